@@ -1,0 +1,10 @@
+//! # smqt
+//!
+//! Facade of the smqt workspace: re-exports the crates so that cross-crate tests, benchmarks and
+//! users can depend on one package.
+//!
+//! - [`core`] (`smqt-core`): model, reduced dynamics, actuation analysis, controllers, allocation,
+//!   thrust-direction control — `no_std`, allocation-free.
+#![forbid(unsafe_code)]
+
+pub use smqt_core as core;

@@ -29,10 +29,17 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod alloc;
+pub mod attitude;
+pub mod control;
+#[cfg(feature = "clarabel")]
+pub mod design;
 pub mod dynamics;
 pub mod math;
+pub mod mixer;
 pub mod model;
 pub mod so3;
+pub mod trajectory;
 pub mod wrench;
 
 pub use dynamics::{ExternalWrench, ToolState};

@@ -91,7 +91,7 @@ pub struct ModelParams<const N: usize> {
 }
 
 #[cfg(feature = "serde")]
-mod serde_arrays {
+pub(crate) mod serde_arrays {
     //! serde for `[T; N]` with a const generic `N` (serde derives only up to 32 and not generically).
     use serde::de::{Error, SeqAccess, Visitor};
     use serde::ser::SerializeTuple;

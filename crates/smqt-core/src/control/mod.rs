@@ -1,0 +1,1 @@
+//! Tool controllers (being written).

@@ -1,1 +1,99 @@
-//! Tool controllers (being written).
+//! Tool controllers: the desired wrench $[F_d; M_d]$ (tool frame) from the tool's state and a
+//! tool-tip reference, by the Lyapunov designs of Theorem 1 (S2QT, under-actuated) and Theorem 2
+//! (S3QT and any fully actuated $N \ge 3$).
+//!
+//! Both are pure functions of (model, gains, state, reference, optional measured tip force) and
+//! return the wrench together with [`Diagnostics`] (errors and the Lyapunov value V).
+
+use crate::{Real, Rot3, Vec3};
+
+/// A tool-tip reference at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ToolReference {
+    /// $y_d$: desired tool-tip position, world (m).
+    pub tip_position: Vec3,
+    /// $\dot y_d$, world (m/s).
+    pub tip_velocity: Vec3,
+    /// $\ddot y_d$, world (m/s²).
+    pub tip_acceleration: Vec3,
+    /// $R_d$: desired tool attitude (tool → world); used by the fully actuated controller.
+    pub attitude: Rot3,
+    /// $\omega_d$: desired angular velocity, in the desired tool frame (rad/s): $\dot R_d = R_d S(\omega_d)$.
+    pub omega: Vec3,
+    /// $\dot\omega_d$, desired tool frame (rad/s²).
+    pub omega_dot: Vec3,
+    /// $\gamma_d \in S^2$: desired pointing direction of the tool's joint line (world, unit);
+    /// used by the S2QT controller. Normally $R_d$'s first column.
+    pub pointing: Vec3,
+}
+
+impl ToolReference {
+    /// Hold the tip at `tip_position` with attitude `attitude` (pointing = its N axis).
+    pub fn hold(tip_position: Vec3, attitude: Rot3) -> Self {
+        Self {
+            tip_position,
+            tip_velocity: Vec3::zeros(),
+            tip_acceleration: Vec3::zeros(),
+            attitude,
+            omega: Vec3::zeros(),
+            omega_dot: Vec3::zeros(),
+            pointing: attitude * Vec3::x(),
+        }
+    }
+    /// True when every component is finite.
+    pub fn is_finite(&self) -> bool {
+        use crate::math::all_finite;
+        all_finite(&self.tip_position)
+            && all_finite(&self.tip_velocity)
+            && all_finite(&self.tip_acceleration)
+            && all_finite(self.attitude.matrix())
+            && all_finite(&self.omega)
+            && all_finite(&self.omega_dot)
+            && all_finite(&self.pointing)
+    }
+}
+
+/// What a controller reports with each wrench.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Diagnostics {
+    /// $e_y = y - y_d$: tool-tip position error, world (m).
+    pub tip_error: Vec3,
+    /// $\dot e_x = \dot x_0 - \dot x_d$: velocity error of the centre of mass, world (m/s).
+    pub velocity_error: Vec3,
+    /// Attitude error: $\tfrac12(R_d^\top R_0 - R_0^\top R_d)^\vee$ (S3QT) or $e_1\times R_0^\top\gamma_d$
+    /// (S2QT), tool frame (dimensionless).
+    pub attitude_error: Vec3,
+    /// Attitude error angle (rad): of $R_d^\top R_0$ (S3QT) or between $R_0 e_1$ and $\gamma_d$ (S2QT).
+    pub attitude_error_angle: Real,
+    /// Angular-velocity error $\omega_0 - R_0^\top R_d\omega_d$, tool frame (rad/s).
+    pub omega_error: Vec3,
+    /// The Lyapunov value V of the law (J-like units, see each controller).
+    pub lyapunov: Real,
+    /// The wrench component along the missing direction that was removed (S2QT; 0 otherwise).
+    pub unactuated_removed: Real,
+}
+
+/// Why a controller gave no wrench. The caller holds its last command or hovers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ControlError {
+    /// The state has a NaN or infinite component.
+    NonFiniteState,
+    /// The reference has a NaN or infinite component.
+    NonFiniteReference,
+    /// The measured tip force has a NaN or infinite component.
+    NonFiniteForce,
+}
+
+impl core::fmt::Display for ControlError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ControlError::NonFiniteState => write!(f, "tool state is not finite"),
+            ControlError::NonFiniteReference => write!(f, "reference is not finite"),
+            ControlError::NonFiniteForce => write!(f, "measured tip force is not finite"),
+        }
+    }
+}
+
+impl core::error::Error for ControlError {}

@@ -240,13 +240,14 @@ impl<const N: usize> SmqtModel<N> {
 /// Time derivative of a [`ToolState`] as a tuple (ẋ₀, ẍ₀, Ṙ₀ as a matrix, ω̇₀).
 type StateDot = (Vec3, Vec3, Mat3, Vec3);
 
-fn state_dot<const N: usize, F: Fn(&ToolState) -> Vec6>(
+fn state_dot<const N: usize, F: Fn(Real, &ToolState) -> Vec6>(
     model: &SmqtModel<N>,
+    t: Real,
     state: &ToolState,
     u_of: &F,
     ext: &ExternalWrench,
 ) -> StateDot {
-    let u = u_of(state);
+    let u = u_of(t, state);
     let acc = model.forward_dynamics_u(state, &u, ext);
     let (xdd, wd) = split(&acc);
     (
@@ -266,20 +267,23 @@ fn advance(state: &ToolState, k: &StateDot, h: Real) -> ToolState {
     }
 }
 
-/// One classical RK4 step of eq. (4) of length `dt` (s), with the control action given as a function
-/// of the (intermediate) state, e.g. an ideal-actuation controller. The attitude is integrated as a
+/// One classical RK4 step of eq. (4) from time `t` (s) of length `dt` (s), with the control action
+/// given as a function of time and the (intermediate) state, e.g. an ideal-actuation controller
+/// `|t, x| model.control_action_of_wrench(&x.attitude, &law(t, x))`. The attitude is integrated as a
 /// matrix and re-orthonormalised at the end (the error of that projection is O(dt⁵)).
-pub fn rk4_step<const N: usize, F: Fn(&ToolState) -> Vec6>(
+pub fn rk4_step<const N: usize, F: Fn(Real, &ToolState) -> Vec6>(
     model: &SmqtModel<N>,
+    t: Real,
     state: &ToolState,
     u_of: F,
     ext: &ExternalWrench,
     dt: Real,
 ) -> ToolState {
-    let k1 = state_dot(model, state, &u_of, ext);
-    let k2 = state_dot(model, &advance(state, &k1, dt * 0.5), &u_of, ext);
-    let k3 = state_dot(model, &advance(state, &k2, dt * 0.5), &u_of, ext);
-    let k4 = state_dot(model, &advance(state, &k3, dt), &u_of, ext);
+    let h = dt * 0.5;
+    let k1 = state_dot(model, t, state, &u_of, ext);
+    let k2 = state_dot(model, t + h, &advance(state, &k1, h), &u_of, ext);
+    let k3 = state_dot(model, t + h, &advance(state, &k2, h), &u_of, ext);
+    let k4 = state_dot(model, t + dt, &advance(state, &k3, dt), &u_of, ext);
     let sum = (
         k1.0 + k2.0 * 2.0 + k3.0 * 2.0 + k4.0,
         k1.1 + k2.1 * 2.0 + k3.1 * 2.0 + k4.1,

@@ -93,8 +93,8 @@ pub fn integrate_body(r: &Rot3, omega_body: &Vec3, dt: Real) -> Rot3 {
 /// It is the gradient of $\Psi = \tfrac12\operatorname{tr}(I - R_d^\top R)$: $\dot\Psi = e_R^\top(\omega - R^\top R_d\omega_d)$.
 #[inline]
 pub fn attitude_error(r: &Rot3, r_d: &Rot3) -> Vec3 {
-    let q = r_d.matrix().transpose() * r.matrix();
-    vee(&(q - q.transpose()))
+    // `vee` takes the skew part: vee(Q) = ½(Q − Qᵀ)^∨
+    vee(&(r_d.matrix().transpose() * r.matrix()))
 }
 
 /// $\Psi(R, R_d) = \tfrac12\operatorname{tr}(I - R_d^\top R) \in [0, 2]$; zero iff $R = R_d$.
@@ -203,7 +203,7 @@ mod tests {
             let h = 1e-6;
             let psi = |s: f64| attitude_error_function(&(r * exp(&(w * s))), &rd);
             let numeric = (psi(h) - psi(-h)) / (2.0 * h);
-            let analytic = 0.5 * attitude_error(&r, &rd).dot(&w);
+            let analytic = attitude_error(&r, &rd).dot(&w);
             prop_assert!((numeric - analytic).abs() < 1e-7, "{numeric} vs {analytic}");
         }
     }

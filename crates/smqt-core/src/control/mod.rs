@@ -5,7 +5,99 @@
 //! Both are pure functions of (model, gains, state, reference, optional measured tip force) and
 //! return the wrench together with [`Diagnostics`] (errors and the Lyapunov value V).
 
-use crate::{Real, Rot3, Vec3};
+mod law;
+pub mod s2qt;
+pub mod s3qt;
+
+pub use s2qt::S2qtController;
+pub use s3qt::S3qtController;
+
+use crate::{ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
+
+/// Gains of the tool laws (Theorems 1 and 2). Immutable parameters; validated by the controllers.
+///
+/// The Lyapunov function is $V = \tfrac{k_e}{2}|e_y|^2 + \tfrac12 s^\top M s + k_R\Psi$ and its
+/// derivative $\dot V = -k_e k_y|e_y|^2 - k_x|\dot e_x|^2 - k_\omega|e_\omega|^2$ (see `law`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Gains {
+    /// $k_e$: tip stiffness of the position error in V (N/m); the paper has 1.
+    pub k_e: Real,
+    /// $k_y$: tip position → desired velocity gain, eq. (11) (1/s).
+    pub k_y: Real,
+    /// $k_x$: velocity-error damping (N·s/m).
+    pub k_x: Real,
+    /// $k_\omega$: angular-velocity damping (N·m·s/rad).
+    pub k_omega: Real,
+    /// $k_R$: attitude stiffness (N·m).
+    pub k_r: Real,
+}
+
+impl Gains {
+    /// Checks that every gain is finite and > 0; the error names the gain.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, v) in [
+            ("k_e", self.k_e),
+            ("k_y", self.k_y),
+            ("k_x", self.k_x),
+            ("k_omega", self.k_omega),
+            ("k_r", self.k_r),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ConfigError::Gain { name, value: v });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why a controller could not be built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ConfigError {
+    /// The model does not suit the controller.
+    Model(ModelError),
+    /// A gain is not finite and positive.
+    Gain {
+        /// `k_e`, `k_y`, `k_x`, `k_omega` or `k_r`
+        name: &'static str,
+        /// the offending value
+        value: Real,
+    },
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ConfigError::Model(e) => write!(f, "{e}"),
+            ConfigError::Gain { name, value } => {
+                write!(f, "gains.{name}: must be positive and finite (got {value})")
+            }
+        }
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+impl From<ModelError> for ConfigError {
+    fn from(e: ModelError) -> Self {
+        ConfigError::Model(e)
+    }
+}
+
+/// A tool controller: the desired wrench from state and reference (one call, no hidden order).
+pub trait ToolController<const N: usize> {
+    /// The model the controller was built for.
+    fn model(&self) -> &SmqtModel<N>;
+    /// The desired wrench $[F_d; M_d]$ (tool frame) and diagnostics. `tip_force_world` is the
+    /// measured external force at the tool tip (world, N), compensated when given; `None` leaves
+    /// external forces to the impedance of the law (compliance $1/(k_e + k_x k_y)$ m/N at rest).
+    fn update(
+        &self,
+        state: &ToolState,
+        reference: &ToolReference,
+        tip_force_world: Option<Vec3>,
+    ) -> Result<(Wrench, Diagnostics), ControlError>;
+}
 
 /// A tool-tip reference at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -84,6 +176,8 @@ pub enum ControlError {
     NonFiniteReference,
     /// The measured tip force has a NaN or infinite component.
     NonFiniteForce,
+    /// Finite inputs gave a non-finite wrench (values too large).
+    Overflow,
 }
 
 impl core::fmt::Display for ControlError {
@@ -92,6 +186,7 @@ impl core::fmt::Display for ControlError {
             ControlError::NonFiniteState => write!(f, "tool state is not finite"),
             ControlError::NonFiniteReference => write!(f, "reference is not finite"),
             ControlError::NonFiniteForce => write!(f, "measured tip force is not finite"),
+            ControlError::Overflow => write!(f, "controller output overflowed (inputs too large)"),
         }
     }
 }

@@ -29,11 +29,13 @@ fn newton_euler<const N: usize>(
     let xi = |i: usize| 6 + 3 * i;
     let ni = |i: usize| 6 + 3 * N + 3 * i;
     // tool translation: m₀ẍ₀ + Σ Nᵢ = m₀ g e₃ + f_e
-    a.view_mut((0, 0), (3, 3)).copy_from(&(Mat3::identity() * p.tool.mass));
+    a.view_mut((0, 0), (3, 3))
+        .copy_from(&(Mat3::identity() * p.tool.mass));
     for i in 0..N {
         a.view_mut((0, ni(i)), (3, 3)).copy_from(&Mat3::identity());
     }
-    b.rows_mut(0, 3).copy_from(&(e3 * p.tool.mass * g + ext.force_world));
+    b.rows_mut(0, 3)
+        .copy_from(&(e3 * p.tool.mass * g + ext.force_world));
     // tool rotation: J₀ω̇₀ + Σ S(rᵢ)R₀ᵀNᵢ = −ω₀×J₀ω₀ + τ_e
     a.view_mut((3, 3), (3, 3)).copy_from(&p.tool.inertia);
     for i in 0..N {
@@ -47,12 +49,16 @@ fn newton_euler<const N: usize>(
         let ri = p.attachments[i].r;
         // quadrotor translation: mᵢẍᵢ − Nᵢ = −λᵢRᵢe₃ + mᵢ g e₃, with λᵢRᵢe₃ = R₀Γᵢ
         let row = 6 + 3 * i;
-        a.view_mut((row, xi(i)), (3, 3)).copy_from(&(Mat3::identity() * mi));
-        a.view_mut((row, ni(i)), (3, 3)).copy_from(&(-Mat3::identity()));
-        b.rows_mut(row, 3).copy_from(&(-(r0 * gammas[i]) + e3 * mi * g));
+        a.view_mut((row, xi(i)), (3, 3))
+            .copy_from(&(Mat3::identity() * mi));
+        a.view_mut((row, ni(i)), (3, 3))
+            .copy_from(&(-Mat3::identity()));
+        b.rows_mut(row, 3)
+            .copy_from(&(-(r0 * gammas[i]) + e3 * mi * g));
         // constraint: ẍᵢ − ẍ₀ − R₀(ω̇₀ × rᵢ) = R₀(ω₀ × (ω₀ × rᵢ)); R₀(ω̇₀×rᵢ) = −R₀S(rᵢ)ω̇₀
         let row = 6 + 3 * N + 3 * i;
-        a.view_mut((row, xi(i)), (3, 3)).copy_from(&Mat3::identity());
+        a.view_mut((row, xi(i)), (3, 3))
+            .copy_from(&Mat3::identity());
         a.view_mut((row, 0), (3, 3)).copy_from(&(-Mat3::identity()));
         a.view_mut((row, 3), (3, 3)).copy_from(&(r0 * skew(&ri)));
         b.rows_mut(row, 3).copy_from(&(r0 * w.cross(&w.cross(&ri))));
@@ -104,7 +110,9 @@ fn eq4_matches_newton_euler_kkt() {
     let w4 = check_random::<4>(3, 50);
     let w6 = check_random::<6>(4, 50);
     let worst = w2.max(w3).max(w4).max(w6);
-    println!("eq. (4) vs Newton-Euler KKT: worst relative error {worst:.2e} over 300 random states");
+    println!(
+        "eq. (4) vs Newton-Euler KKT: worst relative error {worst:.2e} over 300 random states"
+    );
     assert!(worst < 1e-9, "worst relative error {worst}");
 }
 
@@ -136,10 +144,20 @@ fn energy_is_conserved_without_input() {
             let dt = 1e-3;
             let mut worst: f64 = 0.0;
             for k in 0..2000 {
-                s = rk4_step(&model, k as f64 * dt, &s, |_, _| Vec6::zeros(), &ExternalWrench::zero(), dt);
+                s = rk4_step(
+                    &model,
+                    k as f64 * dt,
+                    &s,
+                    |_, _| Vec6::zeros(),
+                    &ExternalWrench::zero(),
+                    dt,
+                );
                 worst = worst.max((model.energy(&s) - e0).abs());
             }
-            let scale = model.kinetic_energy(&random_state(&mut r, 1.0, 3.0)).max(e0.abs()).max(1.0);
+            let scale = model
+                .kinetic_energy(&random_state(&mut r, 1.0, 3.0))
+                .max(e0.abs())
+                .max(1.0);
             assert!(worst < 1e-7 * scale, "energy drift {worst} (g = {gravity})");
         }
     }
@@ -156,7 +174,8 @@ fn quadrotor_attitude_torque_free_invariants() {
     let e0 = 0.5 * w.dot(&(j * w));
     let h0 = r_i * (j * w);
     for _ in 0..5000 {
-        let (rn, wn) = smqt_core::dynamics::quad_attitude_step(&model, 0, &r_i, &w, &Vec3::zeros(), 1e-4);
+        let (rn, wn) =
+            smqt_core::dynamics::quad_attitude_step(&model, 0, &r_i, &w, &Vec3::zeros(), 1e-4);
         r_i = rn;
         w = wn;
     }

@@ -129,14 +129,16 @@ pub(crate) fn evaluate<const N: usize>(
     let tau_meas = d.cross(&f_tool);
 
     // F_d = R₀ᵀ(k_e e_y + k_x ė_x + f̂ + m g e₃ − m ẍ_d) + ω₀ × (σ × ω_r) + σ × ω̇_r
-    let force = r0t * (e_y * gains.k_e + e_x_dot * gains.k_x + f_meas + e3 * (m * g) - x_d_ddot * m)
+    let force = r0t
+        * (e_y * gains.k_e + e_x_dot * gains.k_x + f_meas + e3 * (m * g) - x_d_ddot * m)
         + omega0.cross(&sigma.cross(&omega_r))
         + sigma.cross(&omega_r_dot);
     // C̃(ω₀) ω_r = −Σ m_i r_i × (ω₀ × (r_i × ω_r)) − (J₀ω₀) × ω_r
     let mut c_tilde_omega_r = -(model.params().tool.inertia * omega0).cross(&omega_r);
     for i in 0..N {
         let r = model.r(i);
-        c_tilde_omega_r -= r.cross(&omega0.cross(&r.cross(&omega_r))) * model.params().quadrotors[i].mass;
+        c_tilde_omega_r -=
+            r.cross(&omega0.cross(&r.cross(&omega_r))) * model.params().quadrotors[i].mass;
     }
     let moment = d.cross(&(r0t * e_y)) * gains.k_e
         + e_omega * gains.k_omega

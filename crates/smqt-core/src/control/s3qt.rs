@@ -38,10 +38,10 @@ impl<const N: usize> S3qtController<N> {
     pub fn default_gains() -> Gains {
         Gains {
             k_e: 4.0,
-            k_y: 2.0,
+            k_y: 2.5,
             k_x: 8.0,
-            k_omega: 1.5,
-            k_r: 3.0,
+            k_omega: 2.5,
+            k_r: 6.0,
         }
     }
 }

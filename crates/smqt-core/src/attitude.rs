@@ -499,3 +499,435 @@ pub fn thrust_direction_control(
         diagnostics,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::quad_attitude_step;
+    use crate::mixer::{Mixer, ThrustTorque};
+    use crate::model::{hummingbird, ModelParams, SmqtModel};
+    use crate::so3::{angle_between_vectors, exp};
+    use proptest::prelude::*;
+
+    /// splitmix64: a tiny deterministic generator for the many-case loops.
+    struct Rng(u64);
+    impl Rng {
+        fn next_u64(&mut self) -> u64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^ (z >> 31)
+        }
+        fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+            lo + (hi - lo) * ((self.next_u64() >> 11) as f64 / (1u64 << 53) as f64)
+        }
+        fn unit(&mut self) -> Vec3 {
+            loop {
+                let v = Vec3::new(
+                    self.uniform(-1.0, 1.0),
+                    self.uniform(-1.0, 1.0),
+                    self.uniform(-1.0, 1.0),
+                );
+                let n = v.norm();
+                if n > 0.1 && n <= 1.0 {
+                    return v / n;
+                }
+            }
+        }
+        fn rotation(&mut self) -> Rot3 {
+            exp(&(self.unit() * self.uniform(0.0, core::f64::consts::PI)))
+        }
+    }
+
+    fn params() -> AttitudeParams {
+        AttitudeParams::for_quadrotor(&hummingbird(), AttitudeGains::default()).unwrap()
+    }
+
+    fn model() -> SmqtModel<2> {
+        SmqtModel::new(ModelParams::s2qt_prototype()).unwrap()
+    }
+
+    fn vec3() -> impl Strategy<Value = Vec3> {
+        (-3.0..3.0f64, -3.0..3.0f64, -3.0..3.0f64).prop_map(|(x, y, z)| Vec3::new(x, y, z))
+    }
+
+    /// One closed-loop run of eq. (5) from `r_i0` at rest towards the command; returns the first time
+    /// (s) after which the thrust-direction error stays below `tol` (rad), or None, and the final
+    /// error. `mixer` puts the saturating rotor mixer in the loop.
+    fn run(
+        command: &ThrustCommand,
+        r_i0: Rot3,
+        omega0: Vec3,
+        t_end: f64,
+        dt: f64,
+        tol: f64,
+        mixer: Option<&Mixer>,
+    ) -> (Option<f64>, f64, f64) {
+        let p = params();
+        let m = model();
+        let mut state = QuadAttitudeState {
+            attitude: r_i0,
+            omega: omega0,
+        };
+        let b3_d = (command.tool_attitude * command.gamma).normalize();
+        let steps = (t_end / dt).round() as usize;
+        let mut settled: Option<f64> = None;
+        let mut err = 0.0;
+        let mut full = 0.0;
+        for k in 0..=steps {
+            let out = thrust_direction_control(&p, command, &state);
+            assert!(!out.diagnostics.flags.non_finite_input);
+            err = angle_between_vectors(&(state.attitude * Vec3::z()), &b3_d);
+            full = out.diagnostics.error_angle;
+            if err < tol {
+                settled.get_or_insert(k as f64 * dt);
+            } else {
+                settled = None;
+            }
+            let tau = match mixer {
+                Some(mx) => {
+                    mx.mix(&ThrustTorque {
+                        thrust: out.thrust,
+                        torque: out.torque,
+                    })
+                    .achieved
+                    .torque
+                }
+                None => out.torque,
+            };
+            let (r, w) = quad_attitude_step(&m, 0, &state.attitude, &state.omega, &tau, dt);
+            state = QuadAttitudeState {
+                attitude: r,
+                omega: w,
+            };
+        }
+        (settled, err, full)
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+
+        /// $\dot\Psi = e_R\cdot\omega$ (central difference) and $|e_R| = \sin(\theta/2)$, any angle.
+        #[test]
+        fn large_angle_error_is_gradient_of_psi(t in vec3(), td in vec3(), w in vec3()) {
+            let r = exp(&t);
+            let rd = exp(&td);
+            let h = 1e-6;
+            let psi = |s: f64| large_angle_error(&(r * exp(&(w * s))), &rd).1;
+            let numeric = (psi(h) - psi(-h)) / (2.0 * h);
+            let (e_r, psi0, angle) = large_angle_error(&r, &rd);
+            prop_assume!(angle < core::f64::consts::PI - 1e-3);
+            prop_assert!((numeric - e_r.dot(&w)).abs() < 1e-6, "{} vs {}", numeric, e_r.dot(&w));
+            // independent: the angle of R_dᵀR from nalgebra
+            let reference = (rd.inverse() * r).angle();
+            prop_assert!((angle - reference).abs() < 1e-9);
+            prop_assert!((e_r.norm() - (0.5 * reference).sin()).abs() < 1e-9);
+            prop_assert!((psi0 - (2.0 - 2.0 * (0.5 * reference).cos())).abs() < 1e-9);
+            // e_R is along the axis of R_dᵀR (same sign as its rotation vector)
+            let axis = (rd.inverse() * r).scaled_axis();
+            prop_assert!(e_r.dot(&axis) >= 0.0);
+        }
+
+        /// $R_d$ is a rotation, its third column is $R_0\Gamma/|\Gamma|$, $\lambda = |\Gamma|$, and
+        /// $b_1$ is the normalised projection of the heading onto the plane ⊥ $b_3$.
+        #[test]
+        fn desired_attitude_aligns_thrust_and_heading(
+            g in vec3(), t0 in vec3(), psi in -4.0..4.0f64, tool_north in any::<bool>()
+        ) {
+            prop_assume!(g.norm() > 0.05);
+            let r0 = exp(&t0);
+            let yaw = if tool_north { YawPolicy::ToolNorth } else { YawPolicy::WorldHeading(psi) };
+            let d = desired_attitude(&g, &r0, &yaw, &Rot3::identity(), 1e-3);
+            let rd = d.attitude.matrix();
+            prop_assert!((rd.transpose() * rd - Mat3::identity()).norm() < 1e-12);
+            prop_assert!((rd.determinant() - 1.0).abs() < 1e-12);
+            prop_assert!((d.thrust - g.norm()).abs() < 1e-12);
+            let b3 = r0.matrix() * g / g.norm();
+            prop_assert!((rd.column(2) - b3).norm() < 1e-12);
+            let h = if tool_north { r0.matrix().column(0).into_owned() } else {
+                Vec3::new(psi.cos(), psi.sin(), 0.0)
+            };
+            let proj = h - b3 * h.dot(&b3);
+            if proj.norm() > 1e-2 {
+                prop_assert!(!d.flags.heading_singular);
+                prop_assert!((rd.column(0) - proj.normalize()).norm() < 1e-9);
+            }
+        }
+
+        /// The closed-loop Lyapunov function $V = \frac12|e_\omega|^2 + k_R\Psi$ never increases along
+        /// eq. (5) (fine step, so the zero-order hold error is negligible), from large errors and
+        /// non-zero initial rates.
+        #[test]
+        fn lyapunov_never_increases(seed in any::<u64>()) {
+            let mut rng = Rng(seed);
+            let p = params();
+            let m = model();
+            let command = ThrustCommand::new(rng.unit() * 8.0, rng.rotation(), YawPolicy::WorldHeading(rng.uniform(-3.0, 3.0)));
+            let rd = desired_attitude(&command.gamma, &command.tool_attitude, &command.yaw, &Rot3::identity(), 1e-3).attitude;
+            let mut state = QuadAttitudeState {
+                attitude: rd * exp(&(rng.unit() * rng.uniform(0.0, 170f64.to_radians()))),
+                omega: rng.unit() * rng.uniform(0.0, 3.0),
+            };
+            let dt = 2e-4;
+            let v0 = thrust_direction_control(&p, &command, &state).diagnostics.lyapunov;
+            let mut v_prev = v0;
+            for _ in 0..2_500 {
+                let out = thrust_direction_control(&p, &command, &state);
+                prop_assert!(out.diagnostics.lyapunov <= v_prev + 1e-6 * v0.max(1.0),
+                    "V rose from {} to {}", v_prev, out.diagnostics.lyapunov);
+                v_prev = out.diagnostics.lyapunov;
+                let (r, w) = quad_attitude_step(&m, 0, &state.attitude, &state.omega, &out.torque, dt);
+                state = QuadAttitudeState { attitude: r, omega: w };
+            }
+            prop_assert!(v_prev < 1e-3 * v0.max(1e-9));
+        }
+    }
+
+    /// From thrust-direction errors up to 170° about many random axes (and random yaw), at rest,
+    /// the thrust direction is within 0.5° after 2 s and stays there, with eq. (5) at 1 kHz.
+    #[test]
+    fn converges_from_170_degrees() {
+        let mut rng = Rng(7);
+        let mut worst: f64 = 0.0;
+        for case in 0..200 {
+            let r0 = rng.rotation();
+            let gamma = rng.unit() * rng.uniform(2.0, 15.0);
+            let yaw = if case % 2 == 0 {
+                YawPolicy::ToolNorth
+            } else {
+                YawPolicy::WorldHeading(rng.uniform(-3.1, 3.1))
+            };
+            let command = ThrustCommand::new(gamma, r0, yaw);
+            let rd = desired_attitude(&gamma, &r0, &yaw, &Rot3::identity(), 1e-3).attitude;
+            let b3_d = rd * Vec3::z();
+            // tilt the thrust axis by θ about a random axis ⊥ b3_d, plus a random yaw about b3
+            let theta = if case < 50 {
+                170f64.to_radians()
+            } else {
+                rng.uniform(10f64.to_radians(), 170f64.to_radians())
+            };
+            let n = b3_d.cross(&rng.unit()).normalize();
+            let r_i0 = exp(&(n * theta)) * rd * exp(&(Vec3::z() * rng.uniform(-3.1, 3.1)));
+            let start = angle_between_vectors(&(r_i0 * Vec3::z()), &b3_d);
+            assert!((start - theta).abs() < 1e-9);
+            let (settled, err, full) = run(
+                &command,
+                r_i0,
+                Vec3::zeros(),
+                2.0,
+                1e-3,
+                0.5f64.to_radians(),
+                None,
+            );
+            let t = settled.unwrap_or_else(|| panic!("case {case}: not settled, error {err} rad"));
+            assert!(
+                err < 1e-4,
+                "case {case}: final thrust-direction error {err}"
+            );
+            assert!(full < 1e-3, "case {case}: final attitude error {full}");
+            worst = worst.max(t);
+        }
+        // with k_R = 800 s⁻², k_ω = 36 s⁻¹ the slowest case settles well inside the 2 s bound
+        assert!(worst < 1.0, "slowest settling {worst} s");
+        println!("slowest settling to 0.5 deg from <= 170 deg: {worst:.3} s");
+    }
+
+    /// The same from 170° with the saturating Hummingbird mixer in the loop (torque limited to what
+    /// four 5 N rotors around a hover thrust can give): still converges, more slowly.
+    #[test]
+    fn converges_from_170_degrees_through_the_mixer() {
+        let mixer = Mixer::new(&hummingbird()).unwrap();
+        let mut rng = Rng(11);
+        let mut worst: f64 = 0.0;
+        for case in 0..40 {
+            let r0 = rng.rotation();
+            let gamma = rng.unit() * 8.0;
+            let command = ThrustCommand::new(gamma, r0, YawPolicy::ToolNorth);
+            let rd = desired_attitude(&gamma, &r0, &command.yaw, &Rot3::identity(), 1e-3).attitude;
+            let n = (rd * Vec3::z()).cross(&rng.unit()).normalize();
+            let r_i0 = exp(&(n * 170f64.to_radians())) * rd;
+            let (settled, err, _) = run(
+                &command,
+                r_i0,
+                Vec3::zeros(),
+                3.0,
+                1e-3,
+                0.5f64.to_radians(),
+                Some(&mixer),
+            );
+            let t = settled.unwrap_or_else(|| panic!("case {case}: not settled, error {err} rad"));
+            worst = worst.max(t);
+        }
+        assert!(worst < 2.0, "slowest settling {worst} s");
+        println!("through the mixer: slowest settling from 170 deg: {worst:.3} s");
+    }
+
+    /// Tracking a rotating desired attitude with the rate feed-forward: the error goes to zero
+    /// (without feed-forward it would lag by about $k_\omega\,|\omega_d| / (k_R/2)$ rad).
+    #[test]
+    fn feedforward_tracks_a_rotating_reference() {
+        let p = params();
+        let m = model();
+        // R_d(t) = R_a exp(S(w t + ½ a t²)) about a fixed axis: ω_d = (w + a t) axis, ω̇_d = a axis
+        let axis = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let (w, a) = (2.0, 0.5);
+        let r_a = exp(&Vec3::new(0.2, 0.1, -0.3));
+        let rd = |t: f64| r_a * exp(&(axis * (w * t + 0.5 * a * t * t)));
+        let mut state = QuadAttitudeState {
+            attitude: exp(&Vec3::new(1.5, 0.0, 0.0)) * rd(0.0),
+            omega: Vec3::zeros(),
+        };
+        let dt = 1e-3;
+        let mut last = (0.0, 0.0);
+        for k in 0..3000 {
+            let t = k as f64 * dt;
+            let (tau, diag) =
+                attitude_control(&p, &state, &rd(t), &(axis * (w + a * t)), &(axis * a));
+            last = (diag.error_angle, diag.e_omega.norm());
+            let (r, om) = quad_attitude_step(&m, 0, &state.attitude, &state.omega, &tau, dt);
+            state = QuadAttitudeState {
+                attitude: r,
+                omega: om,
+            };
+        }
+        assert!(last.0 < 1e-3, "attitude error {} rad", last.0);
+        assert!(last.1 < 1e-2, "rate error {} rad/s", last.1);
+    }
+
+    /// Near exactly 180° the error does not vanish (it is a unit vector) and the torque is finite.
+    #[test]
+    fn error_at_180_degrees_is_defined() {
+        for axis in [Vec3::x(), Vec3::y(), Vec3::new(1.0, -2.0, 0.5).normalize()] {
+            for delta in [0.0, 1e-9, 1e-6, 1e-3] {
+                let r = exp(&(axis * (core::f64::consts::PI - delta)));
+                let (e_r, psi, angle) = large_angle_error(&r, &Rot3::identity());
+                assert!((e_r.norm() - 1.0).abs() < 1e-6, "{e_r}");
+                assert!(e_r.cross(&axis).norm() < 1e-5);
+                assert!((psi - 2.0).abs() < 1e-3);
+                assert!((angle - (core::f64::consts::PI - delta)).abs() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_input_gives_the_safe_output() {
+        let p = params();
+        let good = ThrustCommand::new(
+            Vec3::new(0.0, 0.0, 7.0),
+            Rot3::identity(),
+            YawPolicy::ToolNorth,
+        );
+        let state = QuadAttitudeState {
+            attitude: exp(&Vec3::new(0.1, 0.2, 0.3)),
+            omega: Vec3::new(0.1, 0.0, 0.0),
+        };
+        let mut cases = [good; 5];
+        cases[0].gamma.x = f64::NAN;
+        cases[1].tool_attitude = Rot3::from_matrix_unchecked(Mat3::from_element(f64::NAN));
+        cases[2].yaw = YawPolicy::WorldHeading(f64::INFINITY);
+        cases[3].omega_d.z = f64::NAN;
+        cases[4].omega_dot_d.y = f64::NEG_INFINITY;
+        for (k, c) in cases.iter().enumerate() {
+            let out = thrust_direction_control(&p, c, &state);
+            assert!(out.diagnostics.flags.non_finite_input, "case {k}");
+            assert_eq!(out.torque, Vec3::zeros());
+            assert!((out.thrust - 0.6 * 9.81).abs() < 1e-12);
+            assert_eq!(out.attitude_d, state.attitude);
+        }
+        let mut bad_state = state;
+        bad_state.omega.y = f64::NAN;
+        let out = thrust_direction_control(&p, &good, &bad_state);
+        assert!(out.diagnostics.flags.non_finite_input);
+        assert_eq!(out.torque, Vec3::zeros());
+        bad_state.attitude = Rot3::from_matrix_unchecked(Mat3::from_element(f64::NAN));
+        bad_state.omega = Vec3::zeros();
+        let out = thrust_direction_control(&p, &good, &bad_state);
+        assert!(out.diagnostics.flags.non_finite_input);
+        assert_eq!(out.attitude_d, Rot3::identity());
+        // and the good command is fine
+        let out = thrust_direction_control(&p, &good, &state);
+        assert_eq!(out.diagnostics.flags, AttitudeFlags::default());
+    }
+
+    /// $|\Gamma| \to 0$: the current thrust axis is kept, the torque only damps the rates.
+    #[test]
+    fn zero_thrust_keeps_the_current_direction() {
+        let p = params();
+        let state = QuadAttitudeState {
+            attitude: exp(&Vec3::new(0.4, -0.2, 0.1)),
+            omega: Vec3::new(0.5, 0.0, 0.0),
+        };
+        for g in [Vec3::zeros(), Vec3::new(1e-5, 0.0, -1e-5)] {
+            let c = ThrustCommand::new(g, exp(&Vec3::new(0.0, 0.3, 0.0)), YawPolicy::ToolNorth);
+            let out = thrust_direction_control(&p, &c, &state);
+            assert!(out.diagnostics.flags.thrust_too_small);
+            assert!(!out.diagnostics.flags.non_finite_input);
+            assert!(out.thrust <= 1e-4);
+            assert!(out.diagnostics.thrust_direction_error < 1e-9);
+            assert!(math::all_finite(&out.torque));
+        }
+    }
+
+    /// Thrust axis along the heading (90° pitch towards North): a fallback heading, a valid R_d.
+    #[test]
+    fn heading_parallel_to_thrust_is_explicit() {
+        let p = params();
+        let state = QuadAttitudeState {
+            attitude: Rot3::identity(),
+            omega: Vec3::zeros(),
+        };
+        for current in [
+            Rot3::identity(),
+            exp(&Vec3::new(0.0, -core::f64::consts::FRAC_PI_2, 0.0)),
+        ] {
+            let d = desired_attitude(
+                &Vec3::new(5.0, 0.0, 0.0),
+                &Rot3::identity(),
+                &YawPolicy::WorldHeading(0.0),
+                &current,
+                1e-3,
+            );
+            assert!(d.flags.heading_singular);
+            let m = d.attitude.matrix();
+            assert!((m.transpose() * m - Mat3::identity()).norm() < 1e-12);
+            assert!((m.column(2) - Vec3::x()).norm() < 1e-12);
+        }
+        let c = ThrustCommand::new(
+            Vec3::new(5.0, 0.0, 0.0),
+            Rot3::identity(),
+            YawPolicy::WorldHeading(0.0),
+        );
+        let out = thrust_direction_control(&p, &c, &state);
+        assert!(out.diagnostics.flags.heading_singular);
+        assert!(
+            (out.diagnostics.thrust_direction_error - core::f64::consts::FRAC_PI_2).abs() < 1e-9
+        );
+    }
+
+    #[test]
+    fn parameter_validation_names_the_field() {
+        let q = hummingbird();
+        let bad = AttitudeGains {
+            k_r: 0.0,
+            k_omega: 1.0,
+        };
+        let e = AttitudeParams::for_quadrotor(&q, bad).unwrap_err();
+        assert!(format!("{e}").starts_with("gains.k_r"));
+        let bad = AttitudeGains {
+            k_r: 1.0,
+            k_omega: f64::NAN,
+        };
+        let e = AttitudeParams::for_quadrotor(&q, bad).unwrap_err();
+        assert!(format!("{e}").starts_with("gains.k_omega"));
+        let mut q2 = q;
+        q2.inertia[(0, 0)] = -1.0;
+        assert_eq!(
+            AttitudeParams::for_quadrotor(&q2, AttitudeGains::default()),
+            Err(AttitudeParamError::InertiaNotSpd)
+        );
+        let mut p = params();
+        p.fallback_thrust = -1.0;
+        assert!(format!("{}", p.validate().unwrap_err()).starts_with("fallback_thrust"));
+    }
+}

@@ -10,6 +10,12 @@
 
 use crate::{Real, SmqtModel, Vec3, Vec6, Wrench};
 
+#[cfg(feature = "clarabel")]
+pub mod clarabel;
+pub mod closed_form;
+
+pub use closed_form::{ClosedFormAllocator, ClosedFormError, S2qtClosedForm};
+
 /// What happened in one allocation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]

@@ -39,6 +39,7 @@ pub mod math;
 pub mod mixer;
 pub mod model;
 pub mod so3;
+pub mod stack;
 pub mod trajectory;
 pub mod wrench;
 

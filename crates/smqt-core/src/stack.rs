@@ -1,0 +1,194 @@
+//! One control tick, end to end (DESIGN.md "Data flow"):
+//!
+//! reference + measured state → tool controller (Theorem 1 or 2) → $[F_d; M_d]$ → allocator →
+//! $\Gamma_1..\Gamma_N$ → per-quadrotor thrust-direction control ($\lambda_i$, $\tau_i$) → mixer →
+//! 4 rotor thrusts per quadrotor.
+//!
+//! The tool part ([`ControlStack::tool_tick`]) and the attitude part
+//! ([`ControlStack::attitude_tick`]) are separate calls so that a runner can schedule them at
+//! different rates (no rate checks in here). Nothing allocates and nothing panics.
+//!
+//! **Bad input.** A non-finite state, reference or measured force makes the tool controller fail;
+//! the allocator is then handed a non-finite wrench, which by contract returns status
+//! [`AllocationStatus::Error`] with its safe command (the last good thrusts, or level hover before
+//! there were any). A non-finite tool attitude or quadrotor state makes the attitude controller
+//! return its safe output (zero torque, the quadrotor's own weight as thrust).
+
+use crate::alloc::{Allocate, Allocation, AllocationStatus};
+use crate::attitude::{
+    thrust_direction_control, AttitudeGains, AttitudeOutput, AttitudeParamError, AttitudeParams,
+    QuadAttitudeState, ThrustCommand, YawPolicy,
+};
+use crate::control::{ControlError, Diagnostics, ToolController, ToolReference};
+use crate::mixer::{Mixer, MixerError, MixerOutput, ThrustTorque};
+use crate::{Real, Rot3, ToolState, Vec3, Wrench};
+
+/// Why a [`ControlStack`] could not be built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StackError {
+    /// The model has no quadrotors.
+    NoQuadrotors,
+    /// Quadrotor `index`'s attitude parameters are invalid.
+    Attitude {
+        /// quadrotor index
+        index: usize,
+        /// the reason
+        error: AttitudeParamError,
+    },
+    /// Quadrotor `index`'s mixer parameters are invalid.
+    Mixer {
+        /// quadrotor index
+        index: usize,
+        /// the reason
+        error: MixerError,
+    },
+}
+
+impl core::fmt::Display for StackError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            StackError::NoQuadrotors => write!(f, "quadrotors: none given"),
+            StackError::Attitude { index, error } => write!(f, "quadrotors[{index}]: {error}"),
+            StackError::Mixer { index, error } => write!(f, "quadrotors[{index}]: {error}"),
+        }
+    }
+}
+
+impl core::error::Error for StackError {}
+
+/// The tool-rate half of a tick.
+#[derive(Clone, Copy, Debug)]
+pub struct ToolTick<const N: usize> {
+    /// The desired wrench (zero when the controller failed).
+    pub wrench: Wrench,
+    /// The controller's diagnostics (default when it failed).
+    pub diagnostics: Diagnostics,
+    /// The allocation (status `Error` with the safe command when the controller failed).
+    pub allocation: Allocation<N>,
+    /// Why the controller failed, if it did.
+    pub error: Option<ControlError>,
+}
+
+/// The attitude-rate half of a tick, per quadrotor.
+#[derive(Clone, Copy, Debug)]
+pub struct QuadTick {
+    /// Thrust-direction control output ($\lambda_i$, $\tau_i$, $R_{d,i}$, diagnostics).
+    pub attitude: AttitudeOutput,
+    /// Mixer output (4 rotor thrusts, what they achieve, saturation).
+    pub mixer: MixerOutput,
+}
+
+/// The whole on-board control chain for N quadrotors.
+#[derive(Clone, Debug)]
+pub struct ControlStack<const N: usize, C, A> {
+    controller: C,
+    allocator: A,
+    attitude: [AttitudeParams; N],
+    mixers: [Mixer; N],
+    yaw: YawPolicy,
+}
+
+impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A> {
+    /// Builds the chain: attitude parameters and mixers come from the controller's model.
+    pub fn new(
+        controller: C,
+        allocator: A,
+        attitude_gains: AttitudeGains,
+        yaw: YawPolicy,
+    ) -> Result<Self, StackError> {
+        let quads = controller.model().params().quadrotors;
+        let Some(q0) = quads.first() else {
+            return Err(StackError::NoQuadrotors);
+        };
+        let att0 = AttitudeParams::for_quadrotor(q0, attitude_gains)
+            .map_err(|error| StackError::Attitude { index: 0, error })?;
+        let mix0 = Mixer::new(q0).map_err(|error| StackError::Mixer { index: 0, error })?;
+        let mut attitude = [att0; N];
+        let mut mixers = [mix0; N];
+        for (i, q) in quads.iter().enumerate() {
+            attitude[i] = AttitudeParams::for_quadrotor(q, attitude_gains)
+                .map_err(|error| StackError::Attitude { index: i, error })?;
+            mixers[i] = Mixer::new(q).map_err(|error| StackError::Mixer { index: i, error })?;
+        }
+        Ok(Self {
+            controller,
+            allocator,
+            attitude,
+            mixers,
+            yaw,
+        })
+    }
+
+    /// The tool controller.
+    pub fn controller(&self) -> &C {
+        &self.controller
+    }
+    /// The allocator.
+    pub fn allocator(&self) -> &A {
+        &self.allocator
+    }
+    /// The mixers.
+    pub fn mixers(&self) -> &[Mixer; N] {
+        &self.mixers
+    }
+
+    /// Tool controller and allocation (run at the tool-control rate).
+    pub fn tool_tick(
+        &mut self,
+        state: &ToolState,
+        reference: &ToolReference,
+        tip_force_world: Option<Vec3>,
+    ) -> ToolTick<N> {
+        match self.controller.update(state, reference, tip_force_world) {
+            Ok((wrench, diagnostics)) => ToolTick {
+                wrench,
+                diagnostics,
+                allocation: self.allocator.allocate(&wrench),
+                error: None,
+            },
+            Err(error) => {
+                let nan = Wrench::new(Vec3::repeat(Real::NAN), Vec3::repeat(Real::NAN));
+                let mut allocation = self.allocator.allocate(&nan);
+                allocation.status = AllocationStatus::Error;
+                ToolTick {
+                    wrench: Wrench::zero(),
+                    diagnostics: Diagnostics::default(),
+                    allocation,
+                    error: Some(error),
+                }
+            }
+        }
+    }
+
+    /// Thrust-direction control and mixing for every quadrotor (run at the attitude rate), for the
+    /// thrusts `gammas` (tool frame) and the current tool attitude.
+    pub fn attitude_tick(
+        &self,
+        gammas: &[Vec3; N],
+        tool_attitude: &Rot3,
+        quads: &[QuadAttitudeState; N],
+    ) -> [QuadTick; N] {
+        core::array::from_fn(|i| {
+            let command = ThrustCommand::new(gammas[i], *tool_attitude, self.yaw);
+            let attitude = thrust_direction_control(&self.attitude[i], &command, &quads[i]);
+            let mixer = self.mixers[i].mix(&ThrustTorque {
+                thrust: attitude.thrust,
+                torque: attitude.torque,
+            });
+            QuadTick { attitude, mixer }
+        })
+    }
+
+    /// A whole tick at one rate: [`Self::tool_tick`] then [`Self::attitude_tick`].
+    pub fn tick(
+        &mut self,
+        state: &ToolState,
+        reference: &ToolReference,
+        tip_force_world: Option<Vec3>,
+        quads: &[QuadAttitudeState; N],
+    ) -> (ToolTick<N>, [QuadTick; N]) {
+        let tool = self.tool_tick(state, reference, tip_force_world);
+        let quad = self.attitude_tick(&tool.allocation.gammas, &state.attitude, quads);
+        (tool, quad)
+    }
+}

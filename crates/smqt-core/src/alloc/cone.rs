@@ -1,0 +1,410 @@
+//! Closed-form Euclidean projections onto a joint cone (eq. 1) and onto a joint cone intersected
+//! with a thrust ball, with the generalised Jacobians a semi-smooth Newton method needs.
+//!
+//! ## The sets
+//! For a unit axis $p$ and a half-angle $\phi\in(0,\pi/2]$ ($c = \cos\phi$, $s = \sin\phi$):
+//! $$K = \{x : p^\top x \ge |x|\cos\phi\},\qquad K_\lambda = K\cap\{x : |x|\le\lambda\}.$$
+//! $\phi = \pi/2$ makes $K$ the half-space $p^\top x \ge 0$; $\lambda = \infty$ makes $K_\lambda = K$.
+//!
+//! ## Projection onto K
+//! Write $x = a\,p + x_\perp$ with $a = p^\top x$, $b = |x_\perp|$ and, for $b>0$, $u = x_\perp/b$.
+//! $K$ is rotationally symmetric about $p$, so the projection stays in the half-plane spanned by $p$ and
+//! $u$, where $K$ is the wedge $\{a s \ge b c\}$ and its polar cone is
+//! $K^\circ = \{a c + b s \le 0\}$ (the cone of half-angle $\pi/2-\phi$ about $-p$). With the boundary
+//! generator $e = c\,p + s\,u$ (unit) and its outward normal $n = -s\,p + c\,u$ there are three regions:
+//! - **inside** ($a s \ge b c$): $\Pi_K(x) = x$, $J = I$;
+//! - **polar** ($a c + b s \le 0$): $\Pi_K(x) = 0$, $J = 0$;
+//! - **surface** (otherwise, which forces $b>0$): $\Pi_K(x) = q\,e$ with $q = e^\top x = a c + b s > 0$,
+//!   and, differentiating $a$, $b$ and $u$ ($\mathrm d u = (I - pp^\top - uu^\top)\,\mathrm dx / b$),
+//!   $$J = e e^\top + \kappa\, t t^\top,\qquad t = p\times u,\qquad \kappa = \frac{s\,q}{b} = s\Big(s + c\,\frac ab\Big).$$
+//!   In this region $-s/c < a/b < c/s$, so $\kappa\in(0, 1]$: the Jacobian stays bounded as $b\to 0$
+//!   (then $x\to 0$ too, since $|a| < b\max(\tan\phi,\cot\phi)$). For $\phi=\pi/2$ this is
+//!   $J = I - pp^\top$, the half-space projector.
+//!
+//! ## Projection onto $K_\lambda$ (derivation)
+//! In the $(p, u)$ half-plane $K_\lambda$ is the circular sector of radius $\lambda$ between the
+//! angles $0$ and $\phi$ from $p$. Its normal cones are: the ray $\mathbb R_+ x/|x|$ on the arc;
+//! $\mathbb R_+ n$ on the straight edge; $\mathrm{cone}\{e, n\}$ at the corner $\lambda e$; $K^\circ$ at
+//! the apex. Hence, with $v = \Pi_K(x)$:
+//! - $x$ inside $K$: the answer is $x$ if $|x|\le\lambda$, else the radial scaling $\lambda x/|x|$ (arc);
+//! - $x$ in the surface region: $v = q e$ is the answer if $q\le\lambda$ (edge), else $x - \lambda e$
+//!   has $e^\top(x-\lambda e) = q - \lambda \ge 0$ and $n^\top(x - \lambda e) = n^\top x \ge 0$, i.e. it
+//!   lies in the corner's normal cone, so the answer is $\lambda e$ (the circle $K\cap\{|x|=\lambda\}$);
+//! - $x$ polar: $0$.
+//!
+//! In every case $\Pi_{K_\lambda}(x) = \min(1, \lambda/|v|)\,v$: project onto the cone, then onto the ball
+//! (this composition rule holds for any closed convex cone and a ball centred at its apex). Where
+//! $|v|>\lambda$ the chain rule gives $J_\lambda = \frac{\lambda}{|v|}(I - \hat v\hat v^\top)J_K$, i.e.
+//! $\frac{\lambda}{|x|}(I - \hat x\hat x^\top)$ on the arc region and $\frac{\lambda\kappa}{q}\,tt^\top$ on
+//! the corner region (because $(I - ee^\top)(ee^\top + \kappa tt^\top) = \kappa tt^\top$).
+//!
+//! ## Non-smooth points (explicit choices)
+//! Each Jacobian returned is one element of the B-subdifferential (a limit of Jacobians from one
+//! adjacent region), which is all semi-smooth Newton needs:
+//! - the **apex** $x = 0$ counts as *inside*, $J = I$ (the limit from the interior: Newton then
+//!   takes the unconstrained step);
+//! - the cone boundary $a s = b c$ counts as *inside* ($J = I$), the polar boundary
+//!   $a c + b s = 0$ as *polar* ($J = 0$), the sphere $|v| = \lambda$ as *not scaled*;
+//! - non-finite input gives non-finite output: callers check their inputs (the allocator does).
+//!
+//! Accuracy: every result is within a few ulp of $|x|$ of the exact projection; the returned point
+//! satisfies the cone to $O(\varepsilon|x|)$ and the ball to $O(\varepsilon\lambda)$.
+
+use crate::model::Cone;
+use crate::{math, Mat3, Real, Vec3};
+
+/// Which piece of the (cone ∩ ball) projection applied.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConeRegion {
+    /// $x\in K$, $|x|\le\lambda$: $\Pi(x) = x$ (includes the apex and the cone boundary).
+    Inside,
+    /// $x\in K^\circ$: $\Pi(x) = 0$.
+    Polar,
+    /// Onto the lateral surface of the cone: $\Pi(x) = q e$, $q\le\lambda$.
+    Surface,
+    /// $x\in K$, $|x|>\lambda$: radial scaling onto the sphere, $\Pi(x) = \lambda x/|x|$.
+    Sphere,
+    /// Onto the circle where the cone meets the sphere: $\Pi(x) = \lambda e$.
+    Rim,
+}
+
+/// A projection with its generalised Jacobian.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Projection {
+    /// $\Pi(x)$ (same frame and unit as x).
+    pub point: Vec3,
+    /// An element of the B-subdifferential of $\Pi$ at x (symmetric, $0\preceq J\preceq I$).
+    pub jacobian: Mat3,
+    /// The region of x.
+    pub region: ConeRegion,
+}
+
+/// The decomposition $x = a p + b u$ of a point relative to a cone axis.
+#[derive(Clone, Copy)]
+struct Split {
+    a: Real,
+    b: Real,
+    perp: Vec3,
+}
+
+#[inline]
+fn split(cone: &Cone, x: &Vec3) -> Split {
+    let a = cone.axis.dot(x);
+    let perp = x - cone.axis * a;
+    Split {
+        a,
+        b: perp.norm(),
+        perp,
+    }
+}
+
+/// $\Pi_K(x)$: projection onto the cone `cone` (no thrust ball).
+#[inline]
+pub fn project_cone(cone: &Cone, x: &Vec3) -> Vec3 {
+    project_cone_ball(cone, Real::INFINITY, x)
+}
+
+/// $\Pi_{K_\lambda}(x)$: projection onto the cone intersected with the ball $|x|\le\lambda$
+/// (`radius` = λ > 0; `Real::INFINITY` for no ball).
+#[inline]
+pub fn project_cone_ball(cone: &Cone, radius: Real, x: &Vec3) -> Vec3 {
+    let (c, s) = (cone.cos, cone.sin);
+    let sp = split(cone, x);
+    if sp.a * s >= sp.b * c {
+        let n = x.norm();
+        return if n > radius { x * (radius / n) } else { *x };
+    }
+    let q = sp.a * c + sp.b * s;
+    if q <= 0.0 {
+        return Vec3::zeros();
+    }
+    // surface region: b > 0 here (b = 0 falls in one of the two cases above)
+    let u = sp.perp / sp.b;
+    let e = cone.axis * c + u * s;
+    e * q.min(radius)
+}
+
+/// $\Pi_{K_\lambda}(x)$ with its generalised Jacobian and region (see the module doc for the
+/// formulas and the choices at non-smooth points). `radius` = λ > 0, `Real::INFINITY` for none.
+#[inline]
+pub fn project_with_jacobian(cone: &Cone, radius: Real, x: &Vec3) -> Projection {
+    let (c, s) = (cone.cos, cone.sin);
+    let sp = split(cone, x);
+    if sp.a * s >= sp.b * c {
+        let n2 = x.norm_squared();
+        let n = math::sqrt(n2);
+        if n > radius {
+            let k = radius / n;
+            let xh = x / n;
+            return Projection {
+                point: x * k,
+                jacobian: (Mat3::identity() - xh * xh.transpose()) * k,
+                region: ConeRegion::Sphere,
+            };
+        }
+        return Projection {
+            point: *x,
+            jacobian: Mat3::identity(),
+            region: ConeRegion::Inside,
+        };
+    }
+    let q = sp.a * c + sp.b * s;
+    if q <= 0.0 {
+        return Projection {
+            point: Vec3::zeros(),
+            jacobian: Mat3::zeros(),
+            region: ConeRegion::Polar,
+        };
+    }
+    let u = sp.perp / sp.b;
+    let e = cone.axis * c + u * s;
+    let t = cone.axis.cross(&u);
+    // κ = s q / b ∈ (0, 1] (clamped against rounding)
+    let kappa = (s * q / sp.b).clamp(0.0, 1.0);
+    if q > radius {
+        let k = radius * kappa / q;
+        Projection {
+            point: e * radius,
+            jacobian: t * t.transpose() * k,
+            region: ConeRegion::Rim,
+        }
+    } else {
+        Projection {
+            point: e * q,
+            jacobian: e * e.transpose() + t * t.transpose() * kappa,
+            region: ConeRegion::Surface,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn mk_cone(axis: Vec3, phi: Real) -> Cone {
+        let axis = axis.normalize();
+        Cone {
+            axis,
+            half_angle: phi,
+            cos: phi.cos(),
+            sin: phi.sin(),
+        }
+    }
+
+    /// An orthonormal basis (p, u1, u2) built independently of the code under test.
+    fn basis(p: &Vec3) -> (Vec3, Vec3) {
+        let helper = if p.x.abs() < 0.6 {
+            Vec3::x()
+        } else {
+            Vec3::y()
+        };
+        let u1 = p.cross(&helper).normalize();
+        let u2 = p.cross(&u1);
+        (u1, u2)
+    }
+
+    /// The unit direction at angle α from the axis and azimuth β (independent basis).
+    fn direction(cone: &Cone, alpha: Real, beta: Real) -> Vec3 {
+        let (u1, u2) = basis(&cone.axis);
+        cone.axis * alpha.cos() + (u1 * beta.cos() + u2 * beta.sin()) * alpha.sin()
+    }
+
+    /// A point of K_λ: length t along the direction (α, β), α ∈ [0, φ].
+    fn point(cone: &Cone, t: Real, alpha: Real, beta: Real) -> Vec3 {
+        direction(cone, alpha, beta) * t
+    }
+
+    /// Brute-force nearest point of K_λ to x (no use of the closed form). For a fixed direction
+    /// $d$ the best length is $t = \mathrm{clamp}(x^\top d, 0, \lambda)$ (a 1-D quadratic), so the
+    /// search is over directions (α, β) ∈ [0, φ] × [0, 2π): a 48 × 96 grid, then ten zooms of a
+    /// 17 × 17 grid around the best point (each zoom shrinks the window four-fold).
+    fn brute_force(cone: &Cone, radius: Real, x: &Vec3) -> Vec3 {
+        let phi = cone.half_angle;
+        let eval = |a: Real, b: Real| {
+            let d = direction(cone, a.clamp(0.0, phi), b);
+            let t = x.dot(&d).clamp(0.0, radius);
+            ((x - d * t).norm_squared(), d * t)
+        };
+        let (na, nb) = (48usize, 96usize);
+        let (mut ba, mut bb, mut best) = (0.0, 0.0, eval(0.0, 0.0));
+        for i in 0..=na {
+            for k in 0..nb {
+                let a = phi * i as Real / na as Real;
+                let b = 2.0 * core::f64::consts::PI * k as Real / nb as Real;
+                let v = eval(a, b);
+                if v.0 < best.0 {
+                    (ba, bb, best) = (a, b, v);
+                }
+            }
+        }
+        let (mut ha, mut hb) = (
+            2.0 * phi / na as Real,
+            2.0 * 2.0 * core::f64::consts::PI / nb as Real,
+        );
+        for _ in 0..10 {
+            let (ca, cb) = (ba, bb);
+            for i in 0..=16 {
+                for k in 0..=16 {
+                    let a = (ca - ha + 2.0 * ha * i as Real / 16.0).clamp(0.0, phi);
+                    let b = cb - hb + 2.0 * hb * k as Real / 16.0;
+                    let v = eval(a, b);
+                    if v.0 < best.0 {
+                        (ba, bb, best) = (a, b, v);
+                    }
+                }
+            }
+            ha *= 0.25;
+            hb *= 0.25;
+        }
+        best.1
+    }
+
+    fn unit(theta: Real, psi: Real) -> Vec3 {
+        Vec3::new(
+            theta.sin() * psi.cos(),
+            theta.sin() * psi.sin(),
+            theta.cos(),
+        )
+    }
+
+    fn inside(cone: &Cone, radius: Real, y: &Vec3, tol: Real) -> bool {
+        cone.axis.dot(y) >= y.norm() * cone.cos - tol && y.norm() <= radius + tol
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+
+        /// The closed form against the brute-force nearest point, and the variational inequality
+        /// $(x-\Pi)^\top(y-\Pi)\le 0$ for sampled $y\in K_\lambda$.
+        #[test]
+        fn projection_matches_brute_force(
+            th in 0.0..3.14f64, ps in 0.0..6.28f64,
+            phi in 0.05..core::f64::consts::FRAC_PI_2,
+            xth in 0.0..3.14f64, xps in 0.0..6.28f64, xn in 0.0..30.0f64,
+            ball in proptest::bool::ANY, radius in 0.5..20.0f64,
+        ) {
+            let cone = mk_cone(unit(th, ps), phi);
+            let radius = if ball { radius } else { Real::INFINITY };
+            let x = unit(xth, xps) * xn;
+            let pr = project_cone_ball(&cone, radius, &x);
+            let pj = project_with_jacobian(&cone, radius, &x);
+            prop_assert!((pr - pj.point).norm() <= 1e-12 * (1.0 + xn));
+            prop_assert!(inside(&cone, radius, &pr, 1e-12 * (1.0 + xn)));
+            let bf = brute_force(&cone, radius, &x);
+            // the closed form is at least as close as the brute force (up to its resolution) …
+            prop_assert!((x - pr).norm() <= (x - bf).norm() + 1e-9);
+            // … and they are the same point (strict convexity: the nearest point is unique)
+            prop_assert!((pr - bf).norm() <= 1e-6 * (1.0 + xn), "closed {pr:?} brute {bf:?}");
+            for k in 0..64 {
+                let t = if radius.is_finite() { radius } else { 2.0 * xn + 1.0 } * ((k % 8) as Real / 7.0);
+                let a = phi * ((k / 8) as Real / 7.0);
+                let y = point(&cone, t, a, 0.37 * k as Real);
+                prop_assert!((x - pr).dot(&(y - pr)) <= 1e-9 * (1.0 + xn * xn));
+            }
+        }
+
+        /// φ = π/2 (half-space): $x - \min(p^\top x, 0)\,p$, then the ball's radial scaling.
+        #[test]
+        fn half_space_matches_formula(
+            th in 0.0..3.14f64, ps in 0.0..6.28f64,
+            xth in 0.0..3.14f64, xps in 0.0..6.28f64, xn in 0.0..30.0f64,
+            radius in 0.5..20.0f64,
+        ) {
+            let cone = mk_cone(unit(th, ps), core::f64::consts::FRAC_PI_2);
+            let x = unit(xth, xps) * xn;
+            let h = x - cone.axis * cone.axis.dot(&x).min(0.0);
+            let expect = if h.norm() > radius { h * (radius / h.norm()) } else { h };
+            prop_assert!((project_cone(&cone, &x) - h).norm() <= 1e-12 * (1.0 + xn));
+            prop_assert!((project_cone_ball(&cone, radius, &x) - expect).norm() <= 1e-12 * (1.0 + xn));
+        }
+
+        /// The Jacobian against central differences, away from region boundaries.
+        #[test]
+        fn jacobian_matches_finite_differences(
+            th in 0.0..3.14f64, ps in 0.0..6.28f64,
+            phi in 0.05..core::f64::consts::FRAC_PI_2,
+            xth in 0.0..3.14f64, xps in 0.0..6.28f64, xn in 0.1..30.0f64,
+            ball in proptest::bool::ANY, radius in 0.5..20.0f64,
+        ) {
+            let cone = mk_cone(unit(th, ps), phi);
+            let radius = if ball { radius } else { Real::INFINITY };
+            let x = unit(xth, xps) * xn;
+            let pj = project_with_jacobian(&cone, radius, &x);
+            let h = 1e-6 * xn;
+            let mut same = true;
+            let mut fd = Mat3::zeros();
+            for k in 0..3 {
+                let mut d = Vec3::zeros();
+                d[k] = h;
+                let p = project_with_jacobian(&cone, radius, &(x + d));
+                let m = project_with_jacobian(&cone, radius, &(x - d));
+                same &= p.region == pj.region && m.region == pj.region;
+                fd.set_column(k, &((p.point - m.point) / (2.0 * h)));
+            }
+            prop_assume!(same);
+            prop_assert!((fd - pj.jacobian).abs().max() <= 1e-5, "{:?}\n{fd}\n{}", pj.region, pj.jacobian);
+            prop_assert!((pj.jacobian - pj.jacobian.transpose()).abs().max() <= 1e-12);
+        }
+    }
+
+    /// The explicit cases: apex, the axis, the boundary, the polar cone, the half-space φ = π/2,
+    /// a point at the rim, and b → 0 in the surface region.
+    #[test]
+    fn explicit_cases() {
+        let phi = 30f64.to_radians();
+        let cone = mk_cone(Vec3::z(), phi);
+        // apex: inside, J = I
+        let a = project_with_jacobian(&cone, 5.0, &Vec3::zeros());
+        assert_eq!(a.region, ConeRegion::Inside);
+        assert_eq!(a.point, Vec3::zeros());
+        assert_eq!(a.jacobian, Mat3::identity());
+        // on the axis, inside and outside the ball
+        assert_eq!(
+            project_cone_ball(&cone, 5.0, &Vec3::new(0.0, 0.0, 3.0)),
+            Vec3::new(0.0, 0.0, 3.0)
+        );
+        assert!(
+            (project_cone_ball(&cone, 5.0, &Vec3::new(0.0, 0.0, 8.0)) - Vec3::new(0.0, 0.0, 5.0))
+                .norm()
+                < 1e-15
+        );
+        // negative axis: polar
+        let n = project_with_jacobian(&cone, 5.0, &Vec3::new(0.0, 0.0, -1.0));
+        assert_eq!(n.region, ConeRegion::Polar);
+        assert_eq!(n.point, Vec3::zeros());
+        // horizontal point (1, 0, 0): projection onto the generator e = (sin φ, 0, cos φ) is
+        // (e·x) e = sin φ e
+        let h = project_cone(&cone, &Vec3::x());
+        let e = Vec3::new(phi.sin(), 0.0, phi.cos());
+        assert!((h - e * phi.sin()).norm() < 1e-15);
+        // far along the horizontal with a ball of radius 2: the rim point 2e
+        let r = project_with_jacobian(&cone, 2.0, &(Vec3::x() * 10.0));
+        assert_eq!(r.region, ConeRegion::Rim);
+        assert!((r.point - e * 2.0).norm() < 1e-14);
+        // half-space φ = π/2: x − min(p·x, 0) p
+        let hs = mk_cone(Vec3::z(), core::f64::consts::FRAC_PI_2);
+        let x = Vec3::new(1.0, -2.0, -3.0);
+        assert!((project_cone(&hs, &x) - Vec3::new(1.0, -2.0, 0.0)).norm() < 1e-15);
+        assert!(
+            (project_with_jacobian(&hs, Real::INFINITY, &x).jacobian
+                - Mat3::from_diagonal(&Vec3::new(1.0, 1.0, 0.0)))
+            .abs()
+            .max()
+                < 1e-15
+        );
+        // b → 0 in the surface region: a tiny point just outside the cone, J stays bounded
+        let tiny = Vec3::new(1e-100, 0.0, 0.0);
+        let t = project_with_jacobian(&cone, 1.0, &tiny);
+        assert_eq!(t.region, ConeRegion::Surface);
+        assert!(t.point.norm() <= 1e-100);
+        assert!(t
+            .jacobian
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= 1.0 + 1e-15));
+        // the boundary itself counts as inside
+        let on = e * 3.0;
+        let pb = project_with_jacobian(&cone, 5.0, &on);
+        assert!((pb.point - on).norm() < 1e-14);
+    }
+}

@@ -728,8 +728,8 @@ mod tests {
             assert!(full < 1e-3, "case {case}: final attitude error {full}");
             worst = worst.max(t);
         }
-        // with k_R = 800 s⁻², k_ω = 36 s⁻¹ the slowest case settles well inside the 2 s bound
-        assert!(worst < 1.0, "slowest settling {worst} s");
+        // with k_R = 800 s⁻², k_ω = 36 s⁻¹ the slowest case settles in about 0.34 s
+        assert!(worst < 0.5, "slowest settling {worst} s");
         println!("slowest settling to 0.5 deg from <= 170 deg: {worst:.3} s");
     }
 
@@ -759,7 +759,7 @@ mod tests {
             let t = settled.unwrap_or_else(|| panic!("case {case}: not settled, error {err} rad"));
             worst = worst.max(t);
         }
-        assert!(worst < 2.0, "slowest settling {worst} s");
+        assert!(worst < 1.0, "slowest settling {worst} s");
         println!("through the mixer: slowest settling from 170 deg: {worst:.3} s");
     }
 

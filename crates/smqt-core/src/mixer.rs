@@ -29,12 +29,17 @@
 //! ## Saturation: thrust first, then roll/pitch, then yaw
 //! 1. $\lambda$ is clamped to $[0, 4f_{\max}]$; the base $f^\lambda = \frac\lambda4 u_\lambda$ is then
 //!    feasible and the total thrust is *never* given up beyond this clamp.
-//! 2. The roll/pitch part $f^{xy}$ is scaled by the largest $\alpha\in[0,1]$ with
-//!    $f^\lambda + \alpha f^{xy} \in [0, f_{\max}]^4$ (closed form: the minimum over rotors of the
-//!    distance to the violated bound divided by the rotor's increment). Scaling keeps the direction
-//!    of $(\tau_x, \tau_y)$, which is what the thrust-direction controller needs.
-//! 3. The yaw part $f^{z}$ is scaled by the largest $\beta \in [0,1]$ with
-//!    $f^\lambda + \alpha f^{xy} + \beta f^z \in [0, f_{\max}]^4$.
+//! 2. The roll/pitch part $f^{xy}$ is scaled by the largest $\alpha\in[0,1]$ for which *some* yaw
+//!    scale $\beta\in[0,1]$ gives $f^\lambda + \alpha f^{xy} + \beta f^z \in [0, f_{\max}]^4$. Scaling
+//!    keeps the direction of $(\tau_x, \tau_y)$, which is what the thrust-direction controller needs.
+//! 3. The yaw part $f^{z}$ is then scaled by the largest such $\beta$.
+//!
+//! This is the lexicographic maximum of $(\alpha, \beta)$ over a polygon of $[0,1]^2$, in closed
+//! form: each rotor bounds $\beta$ between two affine functions of $\alpha$ (or bounds $\alpha$ alone
+//! when it has no yaw increment); $\alpha^*$ is the smallest root, in $[0, 1]$, of a lower bound
+//! rising above an upper bound (at most 25 pairs), and $\beta^*$ the least upper bound at $\alpha^*$.
+//! (Choosing $\alpha$ with the yaw set to zero would be simpler but wrong: some feasible requests,
+//! e.g. one rotor alone, need their yaw to make the roll/pitch part fit.)
 //!
 //! When the request is feasible, $\alpha = \beta = 1$ and it is reproduced exactly. The result is
 //! finally clamped to $[0, f_{\max}]$ (only rounding can move it) and the *achieved* $(\lambda, \tau)$
@@ -128,17 +133,66 @@ pub struct MixerOutput {
     pub non_finite_input: bool,
 }
 
-/// Largest $s\in[0,1]$ with $base + s\,v \in [0, f_{\max}]^4$, for a feasible `base`.
-fn max_scale(base: &[Real; 4], v: &[Real; 4], f_max: Real) -> Real {
-    let mut s: Real = 1.0;
-    for (b, d) in base.iter().zip(v.iter()) {
-        if *d > 0.0 {
-            s = s.min(((f_max - b) / d).max(0.0));
-        } else if *d < 0.0 {
-            s = s.min((-b / d).max(0.0));
+/// Relative slack of the rotor bounds in the scale computation, so that a request that is feasible
+/// up to rounding (e.g. a rotor at exactly 0 N) is reported unsaturated; the final clamp removes it.
+const BOUND_SLACK: Real = 1e-12;
+
+/// An affine function $c_0 + c_1\alpha$.
+#[derive(Clone, Copy)]
+struct Affine(Real, Real);
+
+/// The lexicographic scales $(\alpha, \beta)$ of the module doc for a feasible `base`, roll/pitch
+/// increments `v` and yaw increments `w` (see the module doc, step 2–3).
+fn priority_scales(base: &[Real; 4], v: &[Real; 4], w: &[Real; 4], f_max: Real) -> (Real, Real) {
+    let slack = BOUND_SLACK * f_max;
+    let (lower, upper) = (-slack, f_max + slack);
+    // β bounds as affine functions of α: 4 rotors (at most one lower and one upper each) + [0, 1]
+    let mut lo = [Affine(0.0, 0.0); 5];
+    let mut hi = [Affine(1.0, 0.0); 5];
+    let mut alpha_max: Real = 1.0;
+    for ((((b, vj), wj), l), h) in base
+        .iter()
+        .zip(v.iter())
+        .zip(w.iter())
+        .zip(lo.iter_mut().skip(1))
+        .zip(hi.iter_mut().skip(1))
+    {
+        if *wj == 0.0 {
+            // a bound on α alone: lower ≤ b + α v ≤ upper
+            if *vj > 0.0 {
+                alpha_max = alpha_max.min(((upper - b) / vj).max(0.0));
+            } else if *vj < 0.0 {
+                alpha_max = alpha_max.min(((lower - b) / vj).max(0.0));
+            }
+            continue;
+        }
+        // lower ≤ b + α v + β w ≤ upper  ⇔  β between (lower − b − α v)/w and (upper − b − α v)/w
+        let at_lower = Affine((lower - b) / wj, -vj / wj);
+        let at_upper = Affine((upper - b) / wj, -vj / wj);
+        if *wj > 0.0 {
+            *l = at_lower;
+            *h = at_upper;
+        } else {
+            *l = at_upper;
+            *h = at_lower;
         }
     }
-    s
+    // largest α with lo_j(α) ≤ hi_k(α) for every pair (each holds at α = 0)
+    for l in lo.iter() {
+        for h in hi.iter() {
+            let c0 = l.0 - h.0;
+            let c1 = l.1 - h.1;
+            if c1 > 0.0 {
+                alpha_max = alpha_max.min((-c0 / c1).max(0.0));
+            }
+        }
+    }
+    let alpha = alpha_max.clamp(0.0, 1.0);
+    let beta = hi
+        .iter()
+        .fold(1.0 as Real, |m, h| m.min(h.0 + h.1 * alpha))
+        .clamp(0.0, 1.0);
+    (alpha, beta)
 }
 
 fn finite_or_zero(x: Real, flag: &mut bool) -> Real {
@@ -237,16 +291,10 @@ impl Mixer {
             *vxy = kx * ux + ky * uy;
             *vz = kz * uz;
         }
-        let alpha = max_scale(&base, &v_xy, f_max);
-        let mut mid = base;
-        for (m, v) in mid.iter_mut().zip(v_xy.iter()) {
-            *m += alpha * v;
-            *m = m.clamp(0.0, f_max);
-        }
-        let beta = max_scale(&mid, &v_z, f_max);
-        let mut rotor_thrusts = mid;
-        for (f, v) in rotor_thrusts.iter_mut().zip(v_z.iter()) {
-            *f = (*f + beta * v).clamp(0.0, f_max);
+        let (alpha, beta) = priority_scales(&base, &v_xy, &v_z, f_max);
+        let mut rotor_thrusts = base;
+        for ((f, vxy), vz) in rotor_thrusts.iter_mut().zip(v_xy.iter()).zip(v_z.iter()) {
+            *f = (*f + alpha * vxy + beta * vz).clamp(0.0, f_max);
         }
         // a rotor thrust can only be non-finite with non-finite parameters; keep the guarantee
         for f in rotor_thrusts.iter_mut() {
@@ -272,5 +320,256 @@ pub fn rotor_speed(quad: &QuadrotorParams, thrust: Real) -> Real {
         math::sqrt(thrust / quad.rotor_thrust_coefficient)
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::hummingbird;
+    use proptest::prelude::*;
+
+    fn mixer() -> Mixer {
+        Mixer::new(&hummingbird()).unwrap()
+    }
+
+    /// Independent reference: sum the rotor forces $-f_j e_3$ at $r_j = L(\cos a_j, \sin a_j, 0)$ and
+    /// their moments $r_j\times F_j$ plus the drag reactions $s_j c_\tau f_j e_3$.
+    fn reference_wrench(q: &QuadrotorParams, f: &[f64; 4]) -> (f64, Vec3) {
+        let mut force = Vec3::zeros();
+        let mut moment = Vec3::zeros();
+        for j in 0..4 {
+            let a = ROTOR_AZIMUTH[j];
+            let r = Vec3::new(a.cos(), a.sin(), 0.0) * q.arm_length;
+            let fj = Vec3::new(0.0, 0.0, -f[j]);
+            force += fj;
+            moment += r.cross(&fj)
+                + Vec3::z()
+                    * (ROTOR_YAW_SIGN[j] * q.rotor_drag_coefficient / q.rotor_thrust_coefficient
+                        * f[j]);
+        }
+        assert!(force.x == 0.0 && force.y == 0.0);
+        (-force.z, moment)
+    }
+
+    fn rotor_thrusts() -> impl Strategy<Value = [f64; 4]> {
+        [0.0..5.0f64, 0.0..5.0f64, 0.0..5.0f64, 0.0..5.0f64]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        /// Whatever is asked (including far outside the envelope), every rotor is in [0, f_max];
+        /// the achieved (λ, τ) is the forward map of the returned rotor thrusts.
+        #[test]
+        fn never_exceeds_rotor_limits(
+            lambda in -10.0..40.0f64, tx in -3.0..3.0f64, ty in -3.0..3.0f64, tz in -1.0..1.0f64
+        ) {
+            let m = mixer();
+            let out = m.mix(&ThrustTorque { thrust: lambda, torque: Vec3::new(tx, ty, tz) });
+            for f in out.rotor_thrusts {
+                prop_assert!((0.0..=5.0).contains(&f), "{:?}", out.rotor_thrusts);
+            }
+            let (l, t) = reference_wrench(&hummingbird(), &out.rotor_thrusts);
+            prop_assert!((l - out.achieved.thrust).abs() < 1e-12);
+            prop_assert!((t - out.achieved.torque).norm() < 1e-12);
+        }
+
+        /// Feasible requests (made from random admissible rotor thrusts by the independent geometric
+        /// reference) are reproduced exactly, unsaturated, with the same rotor thrusts.
+        #[test]
+        fn reproduces_feasible_requests(f in rotor_thrusts()) {
+            let q = hummingbird();
+            let m = mixer();
+            let (lambda, tau) = reference_wrench(&q, &f);
+            let out = m.mix(&ThrustTorque { thrust: lambda, torque: tau });
+            prop_assert!(!out.saturated);
+            prop_assert!((out.achieved.thrust - lambda).abs() < 1e-12);
+            prop_assert!((out.achieved.torque - tau).norm() < 1e-12);
+            for (a, b) in out.rotor_thrusts.iter().zip(f.iter()) {
+                prop_assert!((a - b).abs() < 1e-12);
+            }
+            // forward agrees with the reference
+            let fw = m.forward(&f);
+            prop_assert!((fw.thrust - lambda).abs() < 1e-12 && (fw.torque - tau).norm() < 1e-12);
+        }
+
+        /// Priority: the thrust is kept whenever λ ∈ [0, 4 f_max]; roll/pitch are scaled together
+        /// (direction kept) by a maximal α; yaw by β, and yaw is only reduced once roll/pitch are
+        /// either fully achieved or at a rotor limit.
+        #[test]
+        fn saturation_keeps_thrust_then_roll_pitch(
+            lambda in 0.0..20.0f64, tx in -2.0..2.0f64, ty in -2.0..2.0f64, tz in -0.5..0.5f64
+        ) {
+            let m = mixer();
+            let tau = Vec3::new(tx, ty, tz);
+            let out = m.mix(&ThrustTorque { thrust: lambda, torque: tau });
+            prop_assert!((out.achieved.thrust - lambda).abs() < 1e-9);
+            let a = out.roll_pitch_scale;
+            let b = out.yaw_scale;
+            prop_assert!((0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b));
+            prop_assert!((out.achieved.torque.x - a * tx).abs() < 1e-9);
+            prop_assert!((out.achieved.torque.y - a * ty).abs() < 1e-9);
+            prop_assert!((out.achieved.torque.z - b * tz).abs() < 1e-9);
+            // α is maximal: with thrust kept and no yaw, a slightly larger roll/pitch is infeasible
+            if a < 1.0 - 1e-9 {
+                let at = out.achieved.torque;
+                let bigger = ThrustTorque { thrust: lambda, torque: Vec3::new(tx * (a + 1e-6), ty * (a + 1e-6), 0.0) };
+                let o2 = m.mix(&bigger);
+                prop_assert!(o2.saturated, "alpha {} not maximal ({:?})", a, at);
+            }
+            // β is maximal given α: some rotor that yaw pushes outward is at a bound
+            if b < 1.0 - 1e-9 {
+                let at_bound = out.rotor_thrusts.iter().zip(ROTOR_YAW_SIGN.iter()).any(|(f, s)| {
+                    let dir = s * tz;
+                    (dir > 0.0 && *f >= 5.0 - 1e-9) || (dir < 0.0 && *f <= 1e-9)
+                });
+                prop_assert!(at_bound, "{:?}", out);
+            }
+            // a feasible roll/pitch request is never reduced because of yaw
+            let rp_only = m.mix(&ThrustTorque { thrust: lambda, torque: Vec3::new(tx, ty, 0.0) });
+            if !rp_only.saturated {
+                prop_assert!((a - 1.0).abs() < 1e-12);
+            }
+        }
+    }
+
+    /// Independent inverse: the 4×4 effectiveness matrix of the geometric reference, inverted by
+    /// nalgebra.
+    fn reference_rotor_thrusts(request: &[f64; 4]) -> [f64; 4] {
+        let q = hummingbird();
+        let mut b = nalgebra::Matrix4::<f64>::zeros();
+        for j in 0..4 {
+            let mut unit = [0.0; 4];
+            unit[j] = 1.0;
+            let (l, t) = reference_wrench(&q, &unit);
+            b.set_column(j, &nalgebra::Vector4::new(l, t.x, t.y, t.z));
+        }
+        let f = b.try_inverse().unwrap() * nalgebra::Vector4::from_column_slice(request);
+        [f[0], f[1], f[2], f[3]]
+    }
+
+    fn feasible(f: &[f64; 4]) -> bool {
+        f.iter().all(|x| (-1e-9..=5.0 + 1e-9).contains(x))
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// The lexicographic priority against a brute-force grid over (α, β) with the independent
+        /// inverse: the returned scales are feasible, no feasible grid point has a larger α, and
+        /// none with the returned α a larger β.
+        #[test]
+        fn priority_matches_brute_force(
+            lambda in 0.0..20.0f64, tx in -1.5..1.5f64, ty in -1.5..1.5f64, tz in -0.3..0.3f64
+        ) {
+            let m = mixer();
+            let out = m.mix(&ThrustTorque { thrust: lambda, torque: Vec3::new(tx, ty, tz) });
+            let (a, b) = (out.roll_pitch_scale, out.yaw_scale);
+            let f_of = |a: f64, b: f64| reference_rotor_thrusts(&[lambda, a * tx, a * ty, b * tz]);
+            prop_assert!(feasible(&f_of(a, b)), "returned scales infeasible");
+            let n = 200;
+            let mut best_alpha: f64 = 0.0;
+            for i in 0..=n {
+                let ai = i as f64 / n as f64;
+                if (0..=n).any(|k| feasible(&f_of(ai, k as f64 / n as f64))) {
+                    best_alpha = best_alpha.max(ai);
+                }
+            }
+            prop_assert!(a >= best_alpha - 1e-9, "alpha {} < grid {}", a, best_alpha);
+            // (the returned scales are feasible, so α is at most the true maximum)
+            let best_beta = (0..=n)
+                .map(|k| k as f64 / n as f64)
+                .filter(|bk| feasible(&f_of(a, *bk)))
+                .fold(0.0f64, f64::max);
+            prop_assert!(b >= best_beta - 1e-9, "beta {} < grid {}", b, best_beta);
+        }
+    }
+
+    #[test]
+    fn hover_and_pure_torques() {
+        let m = mixer();
+        let out = m.mix(&ThrustTorque {
+            thrust: 8.0,
+            torque: Vec3::zeros(),
+        });
+        assert_eq!(out.rotor_thrusts, [2.0; 4]);
+        // positive roll (right side down) needs the left rotors (2, 3) up
+        let out = m.mix(&ThrustTorque {
+            thrust: 8.0,
+            torque: Vec3::new(0.1, 0.0, 0.0),
+        });
+        let f = out.rotor_thrusts;
+        assert!(f[1] > 2.0 && f[2] > 2.0 && f[0] < 2.0 && f[3] < 2.0);
+        // positive pitch (nose up) needs the front rotors (1, 3) up
+        let f = m
+            .mix(&ThrustTorque {
+                thrust: 8.0,
+                torque: Vec3::new(0.0, 0.1, 0.0),
+            })
+            .rotor_thrusts;
+        assert!(f[0] > 2.0 && f[2] > 2.0 && f[1] < 2.0 && f[3] < 2.0);
+        // positive yaw (nose right) needs the counter-clockwise rotors (1, 2) up
+        let f = m
+            .mix(&ThrustTorque {
+                thrust: 8.0,
+                torque: Vec3::new(0.0, 0.0, 0.01),
+            })
+            .rotor_thrusts;
+        assert!(f[0] > 2.0 && f[1] > 2.0 && f[2] < 2.0 && f[3] < 2.0);
+    }
+
+    #[test]
+    fn extremes_and_bad_input() {
+        let m = mixer();
+        // thrust beyond 4 f_max: clamped, all rotors at f_max, no torque possible
+        let out = m.mix(&ThrustTorque {
+            thrust: 100.0,
+            torque: Vec3::new(1.0, 0.0, 0.0),
+        });
+        assert!(out.saturated && out.thrust_clamped);
+        for f in out.rotor_thrusts {
+            assert!((f - 5.0).abs() < 1e-9);
+        }
+        assert!(out.roll_pitch_scale < 1e-9);
+        // negative and zero thrust: all rotors off
+        for l in [-3.0, 0.0] {
+            let out = m.mix(&ThrustTorque {
+                thrust: l,
+                torque: Vec3::new(0.2, -0.1, 0.05),
+            });
+            // (up to the 1e-12 f_max bound slack)
+            assert!(out.rotor_thrusts.iter().all(|f| *f < 1e-10), "{out:?}");
+            assert!(out.achieved.torque.norm() < 1e-10);
+        }
+        // NaN components are replaced by 0 and flagged
+        let out = m.mix(&ThrustTorque {
+            thrust: 8.0,
+            torque: Vec3::new(f64::NAN, 0.0, f64::INFINITY),
+        });
+        assert!(out.non_finite_input);
+        assert_eq!(out.rotor_thrusts, [2.0; 4]);
+        let out = m.mix(&ThrustTorque {
+            thrust: f64::NAN,
+            torque: Vec3::zeros(),
+        });
+        assert!(out.non_finite_input);
+        assert_eq!(out.rotor_thrusts, [0.0; 4]);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let mut q = hummingbird();
+        q.arm_length = 0.0;
+        assert!(format!("{}", Mixer::new(&q).unwrap_err()).starts_with("arm_length"));
+        let mut q = hummingbird();
+        q.rotor_thrust_max = f64::NAN;
+        assert!(format!("{}", Mixer::new(&q).unwrap_err()).starts_with("rotor_thrust_max"));
+        let mut q = hummingbird();
+        q.rotor_drag_coefficient = -1.0;
+        assert!(format!("{}", Mixer::new(&q).unwrap_err()).starts_with("rotor_drag_coefficient"));
+        let q = hummingbird();
+        assert!((rotor_speed(&q, 5.0) - (5.0f64 / 6.1e-6).sqrt()).abs() < 1e-9);
+        assert_eq!(rotor_speed(&q, -1.0), 0.0);
     }
 }

@@ -14,6 +14,8 @@ use crate::{Real, SmqtModel, Vec3, Vec6, Wrench};
 pub mod clarabel;
 pub mod closed_form;
 
+#[cfg(feature = "clarabel")]
+pub use clarabel::ClarabelAllocator;
 pub use closed_form::{ClosedFormAllocator, ClosedFormError, S2qtClosedForm};
 
 /// What happened in one allocation.

@@ -13,10 +13,13 @@ use crate::{Real, SmqtModel, Vec3, Vec6, Wrench};
 #[cfg(feature = "clarabel")]
 pub mod clarabel;
 pub mod closed_form;
+pub mod cone;
+pub mod realtime;
 
 #[cfg(feature = "clarabel")]
 pub use clarabel::ClarabelAllocator;
 pub use closed_form::{ClosedFormAllocator, ClosedFormError, S2qtClosedForm};
+pub use realtime::RealtimeAllocator;
 
 /// What happened in one allocation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

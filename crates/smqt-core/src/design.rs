@@ -1,1 +1,502 @@
-//! (being written)
+//! Design analysis (feature `clarabel`): force closure under the joint cones (Prop. 2) and a
+//! capability report (the largest external load the system holds while hovering). Every number is
+//! the optimum of an SOCP solved with clarabel; results are plain structs (no serde) for the CLI
+//! and Python to format.
+//!
+//! Frames and conventions as in the crate doc: tool frame {T} (N-E-D axes at the tool's centre of
+//! mass), world NED, $\Gamma_i$ in the tool frame, body→world rotations.
+//!
+//! ## Force closure (Prop. 2)
+//! The wrenches the thrusts can make under the cones (thrust magnitude unbounded) form the convex
+//! cone $\mathcal W = \{B\Gamma : \Gamma_i\in\mathcal K_i\}$. *Force closure* means
+//! $\mathcal W = \mathbb R^6$: every wrench direction can be produced. The criterion used here is the
+//! one of grasping (Murray, Li, Sastry, *A Mathematical Introduction to Robotic Manipulation*, 1994,
+//! Prop. 5.4): **force closure holds iff rank B = 6 and there is an internal force strictly inside
+//! the cones**, i.e. $\Gamma^0$ with $B\Gamma^0 = 0$ and $\Gamma^0_i\in\operatorname{int}\mathcal K_i$.
+//! (If: any $w$ is $B(t\Gamma^0 + B^+w)$, in the cones for $t$ large. Only if: with $\Gamma^*$ strictly
+//! inside, produce $-B\Gamma^*$ by some $\Gamma''\in\mathcal K$; then $\Gamma^*+\Gamma''$ is strictly
+//! inside and internal.) Its strictness is measured by the SOCP
+//! $$s^\star = \max\ s\quad\text{s.t.}\quad B\Gamma = 0,\quad |\Gamma_i|\le 1,\quad
+//! p_i^\top\Gamma_i - s \ge |\Gamma_i|\cos\phi_i,$$
+//! ($s^\star\ge 0$ always, via Γ = 0; $s^\star > 0$ iff a strictly internal force exists) — reported as
+//! [`ForceClosure::internal_force_margin`] (dimensionless: the cone residual of eq. (1) per newton of
+//! thrust). [`ForceClosure::angle_margin`] is the more readable figure: by bisection, how much every
+//! cone half-angle could shrink (positive) or would have to widen (negative) for closure to hold.
+//!
+//! ## Capability report
+//! The tool is held at rest at attitude $R_0$ (yaw 0, so the tool's N axis points north when level)
+//! against gravity and an external load of magnitude α. At rest eq. (4) reads $U + F_e = G$, i.e.
+//! $$B\Gamma = \underbrace{\big[m g R_0^\top e_3;\ g\,s\times R_0^\top e_3\big]}_{\text{gravity}} +
+//! \alpha\,w_{\text{dir}},\qquad s = \textstyle\sum_i m_i r_i,$$
+//! with, for a **force** along the world direction $e$ acting **at the tool tip** $d$ (the load on the
+//! tool; the tool pushes back on the environment with $-\alpha e$),
+//! $w_{\text{dir}} = [R_0^\top e;\ d\times R_0^\top e]$, and for a **pure moment** about the world axis
+//! $e$, $w_{\text{dir}} = [0;\ R_0^\top e]$. The SOCP is $\max\alpha$ s.t. that equality, $\alpha\ge0$,
+//! the cones (1) and the thrust balls $|\Gamma_i|\le\lambda_{\max,i}$. It is solved
+//! - **level** ($R_0 = I$), and
+//! - **tilted**: on a grid of roll × pitch in $[-\theta_{\max}, \theta_{\max}]^2$ (`tilt_steps` points a
+//!   side, $R_0 = R_y(\text{pitch})R_x(\text{roll})$), keeping the points whose tilt
+//!   $\angle(R_0e_3, e_3)\le\theta_{\max}$, and reporting the best grid point (so the tilted figure is a
+//!   lower bound of the true optimum over the tilt disc, exact at the grid points).
+//!
+//! A point where the tool cannot even hover, or cannot hold the load direction at all, is infeasible
+//! and skipped. For two quadrotors the moment about the joint line must vanish (Prop. 1): a load with
+//! a moment about that line at the given attitude can only be held with α = 0 (the entry is then 0).
+//!
+//! ### Anchor: the S2QT prototype and the paper's "approximately 14 N"
+//! With the tool level, a horizontal force along the joint line (N) is held by tilting both thrusts
+//! inside their 32° cones; the vertical thrust must carry the weight $mg = 1.54\,\text{kg}\times9.81 =
+//! 15.1$ N, so the limit is $\tan 32°\times 15.1 = 9.44$ N (the 20 N thrust bound is not active). A
+//! force across the joint line (E) cannot be held level at all by the preset, because its tip and
+//! centre of mass are 5 cm below the joint line, so the force has a moment about that line. The
+//! paper's ≈ 14 N is reached only with the tool pitched by about 11° ($\tan(32° + 10.8°)\times15.1 =
+//! 14$ N): the cone limits are relative to the tool, so pitching the tool tips the cones towards the
+//! load. The paper gives no measurement protocol; the likely explanations are such a tilt (the tool
+//! was not attitude-held in that test), or joint play beyond the nominal 32°. The tilted figures of
+//! the report show the growth with the tilt bound.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
+
+use crate::alloc::clarabel::{settings, Socp};
+use crate::{math, ModelError, Real, Rot3, SmqtModel, Vec3, Vec6};
+
+/// Why a design analysis failed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DesignError {
+    /// Clarabel could not set up or solve an SOCP.
+    Solver,
+    /// A model derived for the analysis (cones narrowed or widened) was invalid.
+    Model(ModelError),
+    /// An option is out of range (named).
+    Option(&'static str),
+}
+
+impl core::fmt::Display for DesignError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            DesignError::Solver => write!(f, "the SOCP solver failed"),
+            DesignError::Model(e) => write!(f, "derived model invalid: {e}"),
+            DesignError::Option(name) => write!(f, "{name}: out of range"),
+        }
+    }
+}
+
+impl std::error::Error for DesignError {}
+
+/// The force-closure analysis of a model (see the module doc).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ForceClosure {
+    /// Every wrench direction can be produced under the cones (thrust unbounded).
+    pub holds: bool,
+    /// rank of B (Prop. 1).
+    pub rank: usize,
+    /// $s^\star$: the largest cone residual per newton of an internal force with $|\Gamma_i|\le1$
+    /// (dimensionless, ≥ 0; > 0 iff a strictly internal force exists).
+    pub internal_force_margin: Real,
+    /// The internal force attaining it (tool frame, N, each $|\Gamma_i|\le 1$).
+    pub internal_force: Vec<Vec3>,
+    /// Signed angular margin (rad): closure holds with every $\phi_i$ reduced by `angle_margin` (if
+    /// positive), or needs every $\phi_i$ widened by `-angle_margin` (capped at π/2) (if negative);
+    /// `None` when rank B < 6 or even half-space cones (φ = π/2) give no closure. Bisection to 1e-7 rad.
+    pub angle_margin: Option<Real>,
+}
+
+/// Threshold on $s^\star$ above which an internal force counts as strictly inside.
+pub const CLOSURE_THRESHOLD: Real = 1e-8;
+
+fn solve_socp(
+    p: &CscMatrix<Real>,
+    q: &[Real],
+    socp: &Socp,
+    n: usize,
+) -> Result<(SolverStatus, Vec<Real>), DesignError> {
+    let mut s = DefaultSolver::new(
+        p,
+        q,
+        &socp.a(n),
+        &socp.b,
+        &socp.cones,
+        settings().map_err(|_| DesignError::Solver)?,
+    )
+    .map_err(|_| DesignError::Solver)?;
+    s.solve();
+    Ok((s.solution.status, s.solution.x.clone()))
+}
+
+fn solved(st: SolverStatus) -> bool {
+    matches!(st, SolverStatus::Solved | SolverStatus::AlmostSolved)
+}
+
+/// $s^\star$ and the internal force of the module doc.
+fn internal_force_margin<const N: usize>(
+    model: &SmqtModel<N>,
+) -> Result<(Real, Vec<Vec3>), DesignError> {
+    let n = 3 * N + 1;
+    let col_s = 3 * N;
+    let mut socp = Socp::default();
+    socp.wrench_rows(model, &[1.0; 6], &[0.0; 6], |_| Vec::new());
+    for (i, cone) in model.cones().iter().enumerate() {
+        let c = 3 * i;
+        let p = cone.axis;
+        // slack₀ = pᵀΓ − s
+        socp.row(
+            &[(c, -p.x), (c + 1, -p.y), (c + 2, -p.z), (col_s, 1.0)],
+            0.0,
+        );
+        if cone.cos < 1e-12 {
+            socp.cones.push(SupportedConeT::NonnegativeConeT(1));
+        } else {
+            for k in 0..3 {
+                socp.row(&[(c + k, -cone.cos)], 0.0);
+            }
+            socp.cones.push(SupportedConeT::SecondOrderConeT(4));
+        }
+        socp.ball(c, 1.0);
+    }
+    let mut q = vec![0.0; n];
+    q[col_s] = -1.0;
+    let (st, x) = solve_socp(&CscMatrix::zeros((n, n)), &q, &socp, n)?;
+    if !solved(st) {
+        return Err(DesignError::Solver);
+    }
+    let g = (0..N)
+        .map(|i| Vec3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]))
+        .collect();
+    Ok((x[col_s].max(0.0), g))
+}
+
+fn with_half_angles<const N: usize>(
+    model: &SmqtModel<N>,
+    delta: Real,
+) -> Result<SmqtModel<N>, DesignError> {
+    let mut p = *model.params();
+    for a in p.attachments.iter_mut() {
+        a.phi = (a.phi - delta).clamp(1e-6, core::f64::consts::FRAC_PI_2);
+    }
+    SmqtModel::new(p).map_err(DesignError::Model)
+}
+
+fn closes<const N: usize>(model: &SmqtModel<N>, delta: Real) -> Result<bool, DesignError> {
+    let m = with_half_angles(model, delta)?;
+    Ok(internal_force_margin(&m)?.0 > CLOSURE_THRESHOLD)
+}
+
+/// Prop. 2: can every wrench direction be produced under the cones? (criterion and margins in the
+/// module doc).
+pub fn force_closure<const N: usize>(model: &SmqtModel<N>) -> Result<ForceClosure, DesignError> {
+    let rank = model.actuation().rank;
+    let (margin, internal_force) = internal_force_margin(model)?;
+    let holds = rank == 6 && margin > CLOSURE_THRESHOLD;
+    let angle_margin = if rank < 6 {
+        None
+    } else {
+        let min_phi = model
+            .cones()
+            .iter()
+            .map(|c| c.half_angle)
+            .fold(Real::INFINITY, Real::min);
+        let max_phi = model
+            .cones()
+            .iter()
+            .map(|c| c.half_angle)
+            .fold(0.0, Real::max);
+        // closes(δ) is monotone: true for small δ, false for large δ.
+        let (mut lo, mut hi) = if holds {
+            (0.0, min_phi)
+        } else {
+            let widest = -(core::f64::consts::FRAC_PI_2 - min_phi);
+            if !closes(model, widest - max_phi)? {
+                return Ok(ForceClosure {
+                    holds,
+                    rank,
+                    internal_force_margin: margin,
+                    internal_force,
+                    angle_margin: None,
+                });
+            }
+            (widest - max_phi, 0.0)
+        };
+        while hi - lo > 1e-7 {
+            let mid = 0.5 * (lo + hi);
+            if closes(model, mid)? {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(0.5 * (lo + hi))
+    };
+    Ok(ForceClosure {
+        holds,
+        rank,
+        internal_force_margin: margin,
+        internal_force,
+        angle_margin,
+    })
+}
+
+/// A direction of the capability report: ±N, ±E, ±D force at the tip, or ±moment about N, E, D.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoadAxis {
+    /// Force along the world N axis, at the tool tip.
+    ForceN,
+    /// Force along the world E axis, at the tool tip.
+    ForceE,
+    /// Force along the world D axis (down), at the tool tip.
+    ForceD,
+    /// Pure moment about the world N axis.
+    MomentN,
+    /// Pure moment about the world E axis.
+    MomentE,
+    /// Pure moment about the world D axis.
+    MomentD,
+}
+
+impl LoadAxis {
+    /// All six axes.
+    pub const ALL: [LoadAxis; 6] = [
+        LoadAxis::ForceN,
+        LoadAxis::ForceE,
+        LoadAxis::ForceD,
+        LoadAxis::MomentN,
+        LoadAxis::MomentE,
+        LoadAxis::MomentD,
+    ];
+    fn unit(&self) -> Vec3 {
+        match self {
+            LoadAxis::ForceN | LoadAxis::MomentN => Vec3::x(),
+            LoadAxis::ForceE | LoadAxis::MomentE => Vec3::y(),
+            LoadAxis::ForceD | LoadAxis::MomentD => Vec3::z(),
+        }
+    }
+    /// True for the force axes (N), false for the moment axes (N·m).
+    pub fn is_force(&self) -> bool {
+        matches!(self, LoadAxis::ForceN | LoadAxis::ForceE | LoadAxis::ForceD)
+    }
+    /// A short name ("force N", "moment D", …).
+    pub fn name(&self) -> &'static str {
+        match self {
+            LoadAxis::ForceN => "force N",
+            LoadAxis::ForceE => "force E",
+            LoadAxis::ForceD => "force D",
+            LoadAxis::MomentN => "moment N",
+            LoadAxis::MomentE => "moment E",
+            LoadAxis::MomentD => "moment D",
+        }
+    }
+}
+
+/// Options of [`capability`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CapabilityOptions {
+    /// Tilt bound $\theta_{\max}$ of the tilted search (rad, in [0, π/2)).
+    pub max_tilt: Real,
+    /// Grid points per side of the roll × pitch grid (≥ 2; odd includes level).
+    pub tilt_steps: usize,
+}
+
+impl Default for CapabilityOptions {
+    fn default() -> Self {
+        Self {
+            max_tilt: 15f64.to_radians(),
+            tilt_steps: 31,
+        }
+    }
+}
+
+/// The best tilted attitude for one load direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TiltedCapability {
+    /// Largest load (N for forces, N·m for moments).
+    pub value: Real,
+    /// Roll of the tool attaining it (rad).
+    pub roll: Real,
+    /// Pitch of the tool attaining it (rad).
+    pub pitch: Real,
+}
+
+/// One line of the capability report.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CapabilityEntry {
+    /// The axis.
+    pub axis: LoadAxis,
+    /// +1 or −1: the load is `sign · α · axis` (on the tool).
+    pub sign: i8,
+    /// Largest α with the tool level (N or N·m); `None` if the tool cannot even hover level.
+    pub level: Option<Real>,
+    /// Largest α over the tilt grid; `None` if no grid point allows hovering.
+    pub tilted: Option<TiltedCapability>,
+}
+
+/// The capability report (see the module doc).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CapabilityReport {
+    /// Total weight $m g$ (N).
+    pub weight: Real,
+    /// The options used.
+    pub options: CapabilityOptions,
+    /// ±N, ±E, ±D force, ±N, ±E, ±D moment, in that order.
+    pub entries: Vec<CapabilityEntry>,
+}
+
+impl CapabilityReport {
+    /// The entry for `axis` and `sign` (±1).
+    pub fn get(&self, axis: LoadAxis, sign: i8) -> Option<&CapabilityEntry> {
+        self.entries
+            .iter()
+            .find(|e| e.axis == axis && e.sign == sign)
+    }
+}
+
+/// Roll/pitch attitude $R_y(\text{pitch})R_x(\text{roll})$ (body→world).
+pub fn roll_pitch(roll: Real, pitch: Real) -> Rot3 {
+    Rot3::from_axis_angle(&Vec3::y_axis(), pitch) * Rot3::from_axis_angle(&Vec3::x_axis(), roll)
+}
+
+/// The largest load α along `w_dir` held at attitude `r0` (see the module doc), `None` if infeasible.
+pub fn max_load<const N: usize>(
+    model: &SmqtModel<N>,
+    r0: &Rot3,
+    w_dir: &Vec6,
+) -> Result<Option<Real>, DesignError> {
+    let g = model.gravity();
+    let e3 = r0.inverse() * Vec3::z();
+    let f = e3 * (model.mass_total() * g);
+    let m = model.first_moment().cross(&e3) * g;
+    let rhs = [f.x, f.y, f.z, m.x, m.y, m.z];
+    let n = 3 * N + 1;
+    let col_a = 3 * N;
+    let mut socp = Socp::default();
+    socp.wrench_rows(model, &[1.0; 6], &rhs, |k| vec![(col_a, -w_dir[k])]);
+    socp.row(&[(col_a, -1.0)], 0.0);
+    socp.cones.push(SupportedConeT::NonnegativeConeT(1));
+    for (i, cone) in model.cones().iter().enumerate() {
+        socp.joint_cone(3 * i, &cone.axis, cone.cos);
+        socp.ball(3 * i, model.thrust_max()[i]);
+    }
+    let mut q = vec![0.0; n];
+    q[col_a] = -1.0;
+    let (st, x) = solve_socp(&CscMatrix::zeros((n, n)), &q, &socp, n)?;
+    match st {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            // values at the solver's noise level (1e-9 of the weight) are zero loads
+            let a = x[col_a];
+            let noise = 1e-9 * (1.0 + model.mass_total() * g);
+            Ok(Some(if a < noise { 0.0 } else { a }))
+        }
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Ok(None),
+        _ => Err(DesignError::Solver),
+    }
+}
+
+/// $w_{\text{dir}}$ of the module doc for a load `sign · axis` at attitude `r0`.
+pub fn load_direction<const N: usize>(
+    model: &SmqtModel<N>,
+    r0: &Rot3,
+    axis: LoadAxis,
+    sign: i8,
+) -> Vec6 {
+    let e = r0.inverse() * (axis.unit() * Real::from(sign));
+    if axis.is_force() {
+        let m = model.tip().cross(&e);
+        Vec6::new(e.x, e.y, e.z, m.x, m.y, m.z)
+    } else {
+        Vec6::new(0.0, 0.0, 0.0, e.x, e.y, e.z)
+    }
+}
+
+/// The capability report: for ±N, ±E, ±D force at the tip and ±N, ±E, ±D pure moment, the largest
+/// load held while hovering within thrust limits, level and with tilt up to `options.max_tilt`.
+pub fn capability<const N: usize>(
+    model: &SmqtModel<N>,
+    options: &CapabilityOptions,
+) -> Result<CapabilityReport, DesignError> {
+    if !(options.max_tilt.is_finite()
+        && options.max_tilt >= 0.0
+        && options.max_tilt < core::f64::consts::FRAC_PI_2)
+    {
+        return Err(DesignError::Option("max_tilt"));
+    }
+    if options.tilt_steps < 2 {
+        return Err(DesignError::Option("tilt_steps"));
+    }
+    let steps = options.tilt_steps;
+    let th = options.max_tilt;
+    let mut grid = Vec::new();
+    for a in 0..steps {
+        for b in 0..steps {
+            let roll = -th + 2.0 * th * (a as Real) / ((steps - 1) as Real);
+            let pitch = -th + 2.0 * th * (b as Real) / ((steps - 1) as Real);
+            let r0 = roll_pitch(roll, pitch);
+            let tilt = math::acos((r0 * Vec3::z()).z);
+            if tilt <= th + 1e-12 {
+                grid.push((roll, pitch, r0));
+            }
+        }
+    }
+    let mut entries = Vec::with_capacity(12);
+    for axis in LoadAxis::ALL {
+        for sign in [1i8, -1] {
+            let level = max_load(
+                model,
+                &Rot3::identity(),
+                &load_direction(model, &Rot3::identity(), axis, sign),
+            )?;
+            let mut tilted: Option<TiltedCapability> = None;
+            for (roll, pitch, r0) in &grid {
+                if let Some(v) = max_load(model, r0, &load_direction(model, r0, axis, sign))? {
+                    if tilted.is_none_or(|t| v > t.value) {
+                        tilted = Some(TiltedCapability {
+                            value: v,
+                            roll: *roll,
+                            pitch: *pitch,
+                        });
+                    }
+                }
+            }
+            entries.push(CapabilityEntry {
+                axis,
+                sign,
+                level,
+                tilted,
+            });
+        }
+    }
+    Ok(CapabilityReport {
+        weight: model.mass_total() * model.gravity(),
+        options: *options,
+        entries,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ModelParams;
+
+    #[test]
+    fn s2qt_level_force_along_the_joint_line_is_tan_phi_times_weight() {
+        let m = SmqtModel::new(ModelParams::<2>::s2qt_prototype()).unwrap();
+        let w = m.mass_total() * m.gravity();
+        let v = max_load(
+            &m,
+            &Rot3::identity(),
+            &load_direction(&m, &Rot3::identity(), LoadAxis::ForceN, 1),
+        )
+        .unwrap()
+        .unwrap();
+        let expect = 32f64.to_radians().tan() * w;
+        assert!((v - expect).abs() < 1e-6 * expect, "{v} vs {expect}");
+    }
+
+    #[test]
+    fn closure_s3qt_margin_is_five_degrees() {
+        // tilt 30° + φ 65°: the outward-horizontal internal force needs φ ≥ 60° (module doc).
+        let m = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
+        let fc = force_closure(&m).unwrap();
+        assert!(fc.holds);
+        let am = fc.angle_margin.unwrap();
+        assert!((am - 5f64.to_radians()).abs() < 1e-5, "{}", am.to_degrees());
+    }
+}

@@ -41,8 +41,8 @@
 //!
 //! The torque (inertia-normalised gains $k_R$ in s⁻², $k_\omega$ in s⁻¹, so one set of gains gives the
 //! same bandwidth on every axis and every airframe):
-//! $$\tau_i = -J\,(k_R e_R + k_\omega e_\omega) + \omega_i\times J\omega_i
-//!   - J\big(S(\omega_i) Q^\top\omega_d - Q^\top\dot\omega_d\big).$$
+//! $$\tau_i = -J\,(k_R e_R + k_\omega e_\omega) + \omega_i\times J\omega_i -
+//!   J\big(S(\omega_i) Q^\top\omega_d - Q^\top\dot\omega_d\big).$$
 //! With eq. (5), $J\dot\omega_i = \tau_i - \omega_i\times J\omega_i$, and
 //! $\frac{d}{dt}(Q^\top\omega_d) = -S(\omega_i)Q^\top\omega_d + Q^\top\dot\omega_d$ this gives
 //! $\dot e_\omega = -k_R e_R - k_\omega e_\omega$, hence for
@@ -198,20 +198,15 @@ impl AttitudeParams {
 }
 
 /// How the free rotation about the thrust axis (the yaw) is chosen.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum YawPolicy {
     /// Keep $b_1$ closest to the world heading $(\cos\psi_d, \sin\psi_d, 0)$; $\psi_d$ in rad,
     /// from North towards East.
     WorldHeading(Real),
-    /// Keep $b_1$ closest to the tool's N axis $R_0 e_1$ (the joint line of an S2QT).
+    /// Keep $b_1$ closest to the tool's N axis $R_0 e_1$ (the joint line of an S2QT). The default.
+    #[default]
     ToolNorth,
-}
-
-impl Default for YawPolicy {
-    fn default() -> Self {
-        YawPolicy::ToolNorth
-    }
 }
 
 /// The measured attitude state of one quadrotor.
@@ -459,6 +454,28 @@ pub fn attitude_control(
 ///
 /// Returns $\lambda_i$, $\tau_i$, $R_d$ and diagnostics. Any non-finite input (command, state,
 /// feed-forward) gives [`AttitudeOutput::safe`]. Feed them to [`crate::mixer::Mixer::mix`].
+///
+/// ```
+/// use approx::assert_relative_eq;
+/// use smqt_core::attitude::*;
+/// use smqt_core::{model::hummingbird, Rot3, Vec3};
+///
+/// let params = AttitudeParams::for_quadrotor(&hummingbird(), AttitudeGains::default()).unwrap();
+/// // a level tool asks for 6 N straight down in the tool frame (the quadrotor hovers level)
+/// let cmd = ThrustCommand::new(Vec3::new(0.0, 0.0, 6.0), Rot3::identity(), YawPolicy::ToolNorth);
+/// let level = QuadAttitudeState { attitude: Rot3::identity(), omega: Vec3::zeros() };
+/// let out = thrust_direction_control(&params, &cmd, &level);
+/// assert_relative_eq!(out.thrust, 6.0);
+/// assert_relative_eq!(out.torque, Vec3::zeros());
+/// // tilted by 30° about North: the torque rolls it back (negative roll)
+/// let tilted = QuadAttitudeState {
+///     attitude: Rot3::from_axis_angle(&Vec3::x_axis(), 30f64.to_radians()),
+///     omega: Vec3::zeros(),
+/// };
+/// let out = thrust_direction_control(&params, &cmd, &tilted);
+/// assert!(out.torque.x < 0.0);
+/// assert_relative_eq!(out.diagnostics.thrust_direction_error, 30f64.to_radians(), epsilon = 1e-12);
+/// ```
 pub fn thrust_direction_control(
     params: &AttitudeParams,
     command: &ThrustCommand,

@@ -29,19 +29,21 @@
 //! ## Saturation: thrust first, then roll/pitch, then yaw
 //! 1. $\lambda$ is clamped to $[0, 4f_{\max}]$; the base $f^\lambda = \frac\lambda4 u_\lambda$ is then
 //!    feasible and the total thrust is *never* given up beyond this clamp.
-//! 2. The roll/pitch part $f^{xy}$ is scaled by the largest $\alpha\in[0,1]$ for which *some* yaw
-//!    scale $\beta\in[0,1]$ gives $f^\lambda + \alpha f^{xy} + \beta f^z \in [0, f_{\max}]^4$. Scaling
+//! 2. The roll/pitch part $f^{xy}$ is scaled by the largest $\alpha\in [0, 1]$ for which *some* yaw
+//!    scale $\beta\in [0, 1]$ gives $f^\lambda + \alpha f^{xy} + \beta f^z \in [0, f_{\max}]^4$. Scaling
 //!    keeps the direction of $(\tau_x, \tau_y)$, which is what the thrust-direction controller needs.
 //! 3. The yaw part $f^{z}$ is then scaled by the largest such $\beta$.
 //!
-//! This is the lexicographic maximum of $(\alpha, \beta)$ over a polygon of $[0,1]^2$, in closed
+//! This is the lexicographic maximum of $(\alpha, \beta)$ over a polygon of $[0, 1]^2$, in closed
 //! form: each rotor bounds $\beta$ between two affine functions of $\alpha$ (or bounds $\alpha$ alone
 //! when it has no yaw increment); $\alpha^*$ is the smallest root, in $[0, 1]$, of a lower bound
 //! rising above an upper bound (at most 25 pairs), and $\beta^*$ the least upper bound at $\alpha^*$.
 //! (Choosing $\alpha$ with the yaw set to zero would be simpler but wrong: some feasible requests,
 //! e.g. one rotor alone, need their yaw to make the roll/pitch part fit.)
 //!
-//! When the request is feasible, $\alpha = \beta = 1$ and it is reproduced exactly. The result is
+//! When the request is feasible, $\alpha = \beta = 1$ and it is reproduced exactly. (The bounds
+//! carry a slack of $10^{-12} f_{\max}$ so that rounding does not flag feasible requests; the final
+//! clamp can therefore move $\lambda$ by at most $4\cdot10^{-12} f_{\max}$.) The result is
 //! finally clamped to $[0, f_{\max}]$ (only rounding can move it) and the *achieved* $(\lambda, \tau)$
 //! is computed from the returned rotor thrusts by the forward map. Non-finite request components
 //! are replaced by 0 and flagged. Everything is allocation- and panic-free.
@@ -268,6 +270,24 @@ impl Mixer {
 
     /// Rotor thrusts for a request, saturated with the priority thrust > roll/pitch > yaw (module
     /// doc), and what they achieve.
+    ///
+    /// ```
+    /// use approx::assert_relative_eq;
+    /// use smqt_core::mixer::{Mixer, ThrustTorque};
+    /// use smqt_core::{model::hummingbird, Vec3};
+    ///
+    /// let mixer = Mixer::new(&hummingbird()).unwrap(); // 0.17 m arms, 5 N rotors
+    /// // feasible: reproduced exactly
+    /// let out = mixer.mix(&ThrustTorque { thrust: 8.0, torque: Vec3::new(0.1, -0.05, 0.01) });
+    /// assert!(!out.saturated);
+    /// assert_relative_eq!(out.achieved.torque, Vec3::new(0.1, -0.05, 0.01), epsilon = 1e-12);
+    /// // too much roll for 8 N: the thrust is kept, roll/pitch scaled down together
+    /// let out = mixer.mix(&ThrustTorque { thrust: 8.0, torque: Vec3::new(2.0, 1.0, 0.0) });
+    /// assert!(out.saturated);
+    /// assert_relative_eq!(out.achieved.thrust, 8.0, epsilon = 1e-9);
+    /// assert_relative_eq!(out.achieved.torque.x, 2.0 * out.achieved.torque.y, epsilon = 1e-12);
+    /// assert!(out.rotor_thrusts.iter().all(|f| (0.0..=5.0).contains(f)));
+    /// ```
     pub fn mix(&self, request: &ThrustTorque) -> MixerOutput {
         let f_max = self.rotor_thrust_max;
         let mut non_finite_input = false;

@@ -279,9 +279,9 @@ mod tests {
         /// $(x-\Pi)^\top(y-\Pi)\le 0$ for sampled $y\in K_\lambda$.
         #[test]
         fn projection_matches_brute_force(
-            th in 0.0..3.14f64, ps in 0.0..6.28f64,
+            th in 0.0..core::f64::consts::PI, ps in 0.0..core::f64::consts::TAU,
             phi in 0.05..core::f64::consts::FRAC_PI_2,
-            xth in 0.0..3.14f64, xps in 0.0..6.28f64, xn in 0.0..30.0f64,
+            xth in 0.0..core::f64::consts::PI, xps in 0.0..core::f64::consts::TAU, xn in 0.0..30.0f64,
             ball in proptest::bool::ANY, radius in 0.5..20.0f64,
         ) {
             let cone = mk_cone(unit(th, ps), phi);
@@ -307,8 +307,8 @@ mod tests {
         /// φ = π/2 (half-space): $x - \min(p^\top x, 0)\,p$, then the ball's radial scaling.
         #[test]
         fn half_space_matches_formula(
-            th in 0.0..3.14f64, ps in 0.0..6.28f64,
-            xth in 0.0..3.14f64, xps in 0.0..6.28f64, xn in 0.0..30.0f64,
+            th in 0.0..core::f64::consts::PI, ps in 0.0..core::f64::consts::TAU,
+            xth in 0.0..core::f64::consts::PI, xps in 0.0..core::f64::consts::TAU, xn in 0.0..30.0f64,
             radius in 0.5..20.0f64,
         ) {
             let cone = mk_cone(unit(th, ps), core::f64::consts::FRAC_PI_2);
@@ -322,9 +322,9 @@ mod tests {
         /// The Jacobian against central differences, away from region boundaries.
         #[test]
         fn jacobian_matches_finite_differences(
-            th in 0.0..3.14f64, ps in 0.0..6.28f64,
+            th in 0.0..core::f64::consts::PI, ps in 0.0..core::f64::consts::TAU,
             phi in 0.05..core::f64::consts::FRAC_PI_2,
-            xth in 0.0..3.14f64, xps in 0.0..6.28f64, xn in 0.1..30.0f64,
+            xth in 0.0..core::f64::consts::PI, xps in 0.0..core::f64::consts::TAU, xn in 0.1..30.0f64,
             ball in proptest::bool::ANY, radius in 0.5..20.0f64,
         ) {
             let cone = mk_cone(unit(th, ps), phi);

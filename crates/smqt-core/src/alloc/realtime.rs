@@ -65,10 +65,17 @@
 //!    1e-9 is added);
 //! 3. Farkas: every $\Gamma_i(y) = 0$ (all $z_i$ in their polar cones) and $y^\top w > 0$: then
 //!    $g(ty) = t\,y^\top w\to\infty$ (exact);
-//! 4. the hard phase used its share of the budget (two thirds of `max_iterations`, at least one),
-//!    or its line search stalled, or $|y|$ exceeded $10^{8}$ times its start: the dual is taken as
-//!    unbounded (a wrench on the very edge of the feasible set lands here too, and its soft
-//!    solution then has a residual near zero).
+//! 4. the hard phase used its share of the budget (half of `max_iterations`, at most 15, at
+//!    least 1; feasible problems need 0–8), or its line search found no ascent, or $|y|$ exceeded
+//!    $10^{6}$ times its start: the dual is taken as unbounded (a wrench on the very edge of the
+//!    feasible set lands here too, and its soft solution then has a residual near zero).
+//!
+//! Rules 1–3 fire within 0–2 iterations with thrust limits on (rule 2); without thrust limits
+//! an infeasible wrench usually costs the rule-4 budget. Known limit: without thrust limits a
+//! soft optimum with a quadrotor exactly at its cone apex (Γᵢ = 0, its $z_i$ on the polar
+//! boundary) can make Newton zig-zag between the polar and surface pieces; about 1 % of random
+//! such problems then end at the bound with status `MaxIterations` (Γ still feasible). With
+//! thrust limits (the default) the random test set always converges.
 //!
 //! The soft phase gets the remaining iterations. Status: `Optimal` (hard converged), `BestEffort`
 //! (soft converged), `MaxIterations` (soft did not converge in the budget: Γ is the last soft
@@ -99,9 +106,11 @@ use crate::{math, Mat3, Mat6, Real, SmqtModel, Vec3, Vec6, Wrench};
 pub const MAX_WRENCH: Real = 1e9;
 
 /// Backtracking steps of one line search.
-const MAX_LINE_SEARCH: u32 = 40;
+const MAX_LINE_SEARCH: u32 = 30;
 /// Relative growth of |y| (over its start) taken as dual divergence.
-const DIVERGENCE: Real = 1e8;
+const DIVERGENCE: Real = 1e6;
+/// Largest share of the iteration budget for the hard phase (feasible problems need 0–8).
+const HARD_BUDGET: u32 = 15;
 
 /// The real-time SOCP allocator (see the module doc). Build it once per model with
 /// [`RealtimeAllocator::new`]; every [`Allocate::allocate`] call warm-starts from the previous one.
@@ -424,19 +433,7 @@ impl<const N: usize> RealtimeAllocator<N> {
             if dn > cap {
                 d *= cap / dn;
             }
-            let slope = cur.grad.dot(&d);
-            let mut t = 1.0;
-            let mut accepted = false;
-            for _ in 0..MAX_LINE_SEARCH {
-                let trial = self.eval(&(cur.y + d * t), w, soft);
-                let slack = 64.0 * Real::EPSILON * (cur.g_mag + trial.g_mag);
-                if trial.g.is_finite() && trial.g >= cur.g + 1e-4 * t * slope - slack {
-                    *cur = trial;
-                    accepted = true;
-                    break;
-                }
-                t *= 0.5;
-            }
+            let accepted = self.line_search(w, soft, cur, &d);
             if !accepted {
                 // no ascent left at this precision
                 return (
@@ -450,6 +447,79 @@ impl<const N: usize> RealtimeAllocator<N> {
                     },
                 );
             }
+        }
+    }
+
+    /// Line search along the ascent direction d for $\varphi(t) = g(y + t d)$ (concave, so
+    /// $\varphi'(t) = \nabla g(y+td)^\top d$ is non-increasing). The full step is taken when it passes
+    /// Armijo (with a rounding slack) or still ascends ($\varphi'(1)\ge 0$); otherwise the maximiser on
+    /// [0, 1] is bracketed and found by regula falsi (Illinois) on $\varphi'$ until
+    /// $|\varphi'(t)|\le 0.1\,\varphi'(0)$: a Newton step computed where the dual is almost flat (a
+    /// quadrotor in its polar cone or on its rim) can overshoot by orders of magnitude, and halving
+    /// would need dozens of evaluations to come back. Returns false when no ascent was found.
+    fn line_search(&self, w: &Vec6, soft: bool, cur: &mut Eval<N>, d: &Vec6) -> bool {
+        let slope = cur.grad.dot(d);
+        if slope.is_nan() || slope <= 0.0 {
+            return false;
+        }
+        let full = self.eval(&(cur.y + d), w, soft);
+        let slack = 64.0 * Real::EPSILON * (cur.g_mag + full.g_mag);
+        if !full.g.is_finite() {
+            return false;
+        }
+        let d1 = full.grad.dot(d);
+        if full.g >= cur.g + 1e-4 * slope - slack || (d1 >= 0.0 && full.g >= cur.g - slack) {
+            *cur = full;
+            return true;
+        }
+        if d1.is_nan() || d1 >= 0.0 {
+            return false;
+        }
+        // bracket [a, b] with φ'(a) > 0 > φ'(b)
+        let (mut a, mut fa, mut b, mut fb) = (0.0, slope, 1.0, d1);
+        let mut side = 0i8;
+        let mut best: Option<Eval<N>> = None;
+        for _ in 0..MAX_LINE_SEARCH {
+            let t = (a * fb - b * fa) / (fb - fa);
+            let t = if t > a && t < b { t } else { 0.5 * (a + b) };
+            let trial = self.eval(&(cur.y + d * t), w, soft);
+            let ft = trial.grad.dot(d);
+            let slack = 64.0 * Real::EPSILON * (cur.g_mag + trial.g_mag);
+            let ascends = trial.g.is_finite() && trial.g >= cur.g - slack;
+            if ascends && best.as_ref().is_none_or(|e| trial.g > e.g) {
+                best = Some(trial);
+            }
+            if ascends && math::abs(ft) <= 0.1 * slope {
+                break;
+            }
+            if !ft.is_finite() {
+                break;
+            }
+            if ft > 0.0 {
+                a = t;
+                fa = ft;
+                if side == 1 {
+                    fb *= 0.5;
+                }
+                side = 1;
+            } else {
+                b = t;
+                fb = ft;
+                if side == -1 {
+                    fa *= 0.5;
+                }
+                side = -1;
+            }
+            if b - a <= 1e-15 * b {
+                break;
+            }
+        }
+        match best {
+            Some(e) if e.g > cur.g || e.gnorm < cur.gnorm => {
+                *cur = e;
+                true
+            }
+            _ => false,
         }
     }
 
@@ -498,7 +568,7 @@ impl<const N: usize> RealtimeAllocator<N> {
                     }
                 }
             }
-            let hard_budget = (max_it - max_it / 3).max(1).min(max_it);
+            let hard_budget = (max_it / 2).clamp(1, HARD_BUDGET).min(max_it);
             let (it, outcome) = self.newton(&w_hard, false, &mut cur, hard_budget, y_ref);
             used += it;
             if outcome == Outcome::Converged {
@@ -583,10 +653,10 @@ impl<const N: usize> RealtimeAllocator<N> {
         let gammas = self.safe;
         let mut bg = Vec6::zeros();
         let mut objective = 0.0;
-        for i in 0..N {
-            let m = self.r[i].cross(&gammas[i]);
-            bg += Vec6::new(gammas[i].x, gammas[i].y, gammas[i].z, m.x, m.y, m.z);
-            objective += 0.5 * self.config.weights[i] * gammas[i].norm_squared();
+        for (i, g) in gammas.iter().enumerate() {
+            let m = self.r[i].cross(g);
+            bg += Vec6::new(g.x, g.y, g.z, m.x, m.y, m.z);
+            objective += 0.5 * self.config.weights[i] * g.norm_squared();
         }
         self.last_dual = None;
         Allocation {
@@ -957,11 +1027,8 @@ mod tests {
                     (obj - ro).abs() <= 1e-5 * (1.0 + obj),
                     "N={N} problem {k}: {obj} vs ADMM {ro}"
                 );
-                for i in 0..N {
-                    assert!(
-                        (a.gammas[i] - r[i]).norm() <= 1e-3,
-                        "N={N} problem {k}: Γ{i}"
-                    );
+                for (i, (ga, gr)) in a.gammas.iter().zip(r.iter()).enumerate() {
+                    assert!((ga - gr).norm() <= 1e-4, "N={N} problem {k}: Γ{i}");
                 }
             }
         }
@@ -1019,6 +1086,64 @@ mod tests {
                 assert!(soft_objective(m, c, w, &cand) >= f0 - 1e-9 * (1.0 + f0));
             }
         }
+    }
+
+    /// Random wrenches (mostly infeasible: large, any direction) on random geometry: the answer is
+    /// Optimal (then the wrench holds) or BestEffort (then the soft KKT checks hold). With thrust
+    /// limits never MaxIterations with the default budget; without them (unbounded soft
+    /// thrusts, degenerate soft optima at a cone apex) at most 2 % of the cases hit the bound, and
+    /// then Γ is still feasible. Warm starts carry over from one wrench to the next.
+    fn random_wrenches<const N: usize>(seed: u64, count: usize) {
+        let mut rng = Rng(seed);
+        let mut soft = 0;
+        let mut bound_hit = 0;
+        for k in 0..count {
+            let (m, c, _) = random_problem::<N>(&mut rng, k % 2 == 0);
+            let mut alloc = RealtimeAllocator::new(&m, c);
+            for _ in 0..3 {
+                let f = rng.unit() * rng.range(0.0, 80.0) + Vec3::z() * rng.range(0.0, 40.0);
+                let w = Wrench::new(f, rng.unit() * rng.range(0.0, 10.0));
+                let a = alloc.allocate(&w);
+                let y = alloc.last_dual().unwrap();
+                match a.status {
+                    AllocationStatus::Optimal => {
+                        assert!(feasible(&m, &c, &a.gammas, 1e-9));
+                        assert!(a.residual.to_vector().amax() <= 1e-8);
+                        let g = dual_value(&m, &c, &w, &y, false);
+                        assert!(a.objective - g <= 1e-9 * (1.0 + a.objective));
+                    }
+                    AllocationStatus::MaxIterations => {
+                        assert!(!c.thrust_limits, "{a:?}");
+                        let big = a.gammas.iter().map(|g| g.norm()).fold(0.0, Real::max);
+                        assert!(feasible(&m, &c, &a.gammas, 1e-9 * (1.0 + big)));
+                        bound_hit += 1;
+                    }
+                    _ => {
+                        soft += 1;
+                        check_soft(&m, &c, &w, &a, &y);
+                    }
+                }
+            }
+        }
+        assert!(soft > count / 2, "{soft} soft of {}", 3 * count);
+        assert!(
+            bound_hit * 50 <= 3 * count,
+            "{bound_hit} hit the bound of {}",
+            3 * count
+        );
+    }
+
+    #[test]
+    fn random_wrenches_n2() {
+        random_wrenches::<2>(11, 150);
+    }
+    #[test]
+    fn random_wrenches_n3() {
+        random_wrenches::<3>(12, 150);
+    }
+    #[test]
+    fn random_wrenches_n6() {
+        random_wrenches::<6>(13, 150);
     }
 
     #[test]

@@ -270,3 +270,71 @@ fn bad_inputs_give_errors_not_panics() {
     let s2 = SmqtModel::new(ModelParams::<2>::s2qt_prototype()).unwrap();
     assert!(S3qtController::new(s2, S3qtController::<3>::default_gains()).is_err());
 }
+
+/// Tracking the paper's Fig. 5 rectangle (S2QT, pointing held level North) and a circle (S3QT,
+/// attitude held): with ideal actuation V never increases and the tracking error vanishes.
+#[test]
+fn rectangle_and_circle_tracking_converge() {
+    use smqt_core::trajectory::{Circle, Plane, Rectangle, Trajectory};
+    let rect = Rectangle {
+        centre: Vec3::new(0.0, 0.0, -1.5),
+        width: 1.0,
+        height: 0.6,
+        period: 8.0,
+        t0: 0.0,
+        plane: Plane::NorthDown,
+        attitude: Rot3::identity(),
+    };
+    rect.validate().unwrap();
+    let model = SmqtModel::new(ModelParams::<2>::s2qt_ideal()).unwrap();
+    let ctrl = S2qtController::new(model, S2qtController::default_gains()).unwrap();
+    let r0 = rect.sample(0.0);
+    let s0 = ToolState::at_rest(
+        r0.tip_position + Vec3::new(0.2, -0.1, 0.1) - model.tip(),
+        Rot3::from_euler_angles(0.0, 0.1, -0.1),
+    );
+    let (s, inc, _) = simulate(&ctrl, |t| rect.sample(t), s0, 16.0, 2e-3);
+    let (_, d) = ctrl.update(&s, &rect.sample(16.0), None).unwrap();
+    println!(
+        "S2QT rectangle: V increase {inc:.2e}, tip error after 2 periods {:.2e} m",
+        d.tip_error.norm()
+    );
+    assert!(inc < 1e-9, "V increased by {inc} of V0");
+    assert!(
+        d.tip_error.norm() < 1e-4,
+        "tip error {}",
+        d.tip_error.norm()
+    );
+    assert!(d.attitude_error_angle < 1e-3);
+
+    let circle = Circle {
+        centre: Vec3::new(0.0, 0.0, -1.5),
+        radius: 0.5,
+        period: 6.0,
+        t0: 0.0,
+        phase: 0.0,
+        plane: Plane::NorthEast,
+        attitude: Rot3::from_euler_angles(0.0, 0.0, 0.5),
+    };
+    circle.validate().unwrap();
+    let model = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
+    let ctrl = S3qtController::new(model, S3qtController::<3>::default_gains()).unwrap();
+    let c0 = circle.sample(0.0);
+    let s0 = ToolState::at_rest(
+        c0.tip_position - model.tip() + Vec3::new(0.3, 0.2, -0.1),
+        Rot3::identity(),
+    );
+    let (s, inc, _) = simulate(&ctrl, |t| circle.sample(t), s0, 12.0, 2e-3);
+    let (_, d) = ctrl.update(&s, &circle.sample(12.0), None).unwrap();
+    println!(
+        "S3QT circle: V increase {inc:.2e}, tip error after 2 periods {:.2e} m",
+        d.tip_error.norm()
+    );
+    assert!(inc < 1e-9, "V increased by {inc} of V0");
+    assert!(
+        d.tip_error.norm() < 1e-4,
+        "tip error {}",
+        d.tip_error.norm()
+    );
+    assert!(d.attitude_error_angle < 1e-4);
+}

@@ -60,3 +60,9 @@ pub fn all_finite<R: nalgebra::Dim, C: nalgebra::Dim, S: nalgebra::RawStorage<Re
 ) -> bool {
     m.iter().all(|x| x.is_finite())
 }
+
+/// ⌊x⌋.
+#[inline]
+pub fn floor(x: Real) -> Real {
+    libm::floor(x)
+}

@@ -334,7 +334,7 @@ impl Trajectory for Rectangle {
         let [t1, t2, t3, _] = self.corner_times();
         let elapsed = t - self.t0;
         let local = if elapsed > 0.0 {
-            elapsed - self.period * libm::floor(elapsed / self.period)
+            elapsed - self.period * math::floor(elapsed / self.period)
         } else {
             0.0
         };

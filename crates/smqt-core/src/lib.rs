@@ -22,6 +22,35 @@
 //! - The rotors' force on quadrotor $i$ is $-\lambda_i R_i e_3$ (upwards when level), so a hovering
 //!   quadrotor has $\Gamma_i = \lambda_i e_3$ pointing *down* in the tool frame.
 //!
+//! ## Example: hover wrench of the S3QT, allocated under the joint cones
+//! ```
+//! use approx::assert_relative_eq;
+//! use smqt_core::alloc::{Allocate, AllocationStatus, AllocatorConfig, RealtimeAllocator};
+//! use smqt_core::control::{S3qtController, ToolController, ToolReference};
+//! use smqt_core::{ModelParams, Rot3, SmqtModel, ToolState, Vec3};
+//!
+//! let model = SmqtModel::new(ModelParams::<3>::s3qt())?;
+//! assert!(model.actuation().fully_actuated()); // Prop. 1: three non-collinear joints
+//! let controller = S3qtController::new(model, S3qtController::<3>::default_gains())?;
+//! // tool at rest exactly on its reference: the law asks for gravity support only
+//! let reference = ToolReference::hold(Vec3::new(0.0, 0.0, -2.0), Rot3::identity());
+//! let state = ToolState::at_rest(reference.tip_position - model.tip(), Rot3::identity());
+//! let (wrench, diagnostics) = controller.update(&state, &reference, None)?;
+//! let weight = model.mass_total() * model.gravity();
+//! assert_relative_eq!(wrench.force.z, weight, epsilon = 1e-12); // Γ points down (NED)
+//! assert_relative_eq!(diagnostics.lyapunov, 0.0, epsilon = 1e-12);
+//!
+//! let mut allocator = RealtimeAllocator::new(&model, AllocatorConfig::default());
+//! let allocation = allocator.allocate(&wrench);
+//! assert_eq!(allocation.status, AllocationStatus::Optimal);
+//! let produced = model.wrench_of(&allocation.gammas);
+//! assert_relative_eq!(produced.force, wrench.force, epsilon = 1e-8);
+//! for (gamma, cone) in allocation.gammas.iter().zip(model.cones()) {
+//!     assert!(cone.contains(gamma, 1e-9)); // eq. (1)
+//! }
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
 //! ## Properties
 //! `#![no_std]` unless the `std` feature is on, no `alloc`, `#![forbid(unsafe_code)]`; all sizes are
 //! const generics (`N` quadrotors) and nothing on the control path allocates or panics.

@@ -1,1 +1,379 @@
-//! (being written)
+//! Run metrics computed from recorded [`Frame`]s only, so that a log can be re-summarised exactly
+//! (the CLI's `summary LOG.mcap`): [`Metrics::from_frames`], or [`MetricsAccumulator`] to stream.
+//!
+//! Angles are in radians in the struct (helpers give degrees); lengths in metres; solve times in
+//! nanoseconds (wall clock, so not reproducible between runs).
+
+use serde::{Deserialize, Serialize};
+
+use crate::record::{norm3, AllocStatus, Frame};
+use crate::scenario::PassCriteria;
+
+/// Summary of a run (or of the frames with `t ≥ after`).
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Frames used.
+    pub frames: u64,
+    /// First and last frame time used (s).
+    pub t_start: f64,
+    /// Last frame time used (s).
+    pub t_end: f64,
+    /// RMS of |y − y_d| (m).
+    pub tip_rms: f64,
+    /// Largest |y − y_d| (m).
+    pub tip_max: f64,
+    /// |y − y_d| at the last frame (m).
+    pub tip_final: f64,
+    /// RMS of the controller's attitude error angle (rad) — full attitude (S3QT) or pointing (S2QT).
+    pub attitude_rms: f64,
+    /// Largest attitude error angle (rad).
+    pub attitude_max: f64,
+    /// Attitude error angle at the last frame (rad).
+    pub attitude_final: f64,
+    /// Largest angle of the full relative rotation $R_d^\top R_0$ (rad), whatever the controller.
+    pub rotation_from_reference_max: f64,
+    /// Largest tilt of the tool's D axis from the reference's D axis (rad).
+    pub tool_tilt_max: f64,
+    /// Largest tilt of any quadrotor's thrust axis from the world's D axis (rad).
+    pub quad_tilt_max: f64,
+    /// Largest joint swing (rad).
+    pub swing_max: f64,
+    /// Smallest cone margin φᵢ − swing (rad); negative = an excursion.
+    pub cone_margin_min: f64,
+    /// Frames with some joint outside its cone.
+    pub cone_excursion_frames: u64,
+    /// Frames whose allocation was not `optimal`.
+    pub infeasible_ticks: u64,
+    /// Frames whose allocation status was `error`.
+    pub error_ticks: u64,
+    /// Largest wrench-residual norm (mixed N, N·m).
+    pub residual_max: f64,
+    /// Median allocation solve time (ns).
+    pub solve_p50_ns: u64,
+    /// 99th-percentile solve time (ns).
+    pub solve_p99_ns: u64,
+    /// Largest solve time (ns).
+    pub solve_max_ns: u64,
+    /// Mean allocation iterations.
+    pub iterations_mean: f64,
+    /// Largest Lyapunov value.
+    pub lyapunov_max: f64,
+    /// Simulated seconds per wall-clock second (set by the runner; not recoverable from frames).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub real_time_factor: Option<f64>,
+}
+
+impl Metrics {
+    /// Metrics of every frame with `t ≥ after` (s).
+    pub fn from_frames(frames: &[Frame], after: f64) -> Self {
+        let mut acc = MetricsAccumulator::new(after);
+        for f in frames {
+            acc.push(f);
+        }
+        acc.finish()
+    }
+
+    /// The failed criteria, as readable lines; empty when everything passes. The metrics must
+    /// have been computed with `after = criteria.after`.
+    pub fn check(&self, criteria: &PassCriteria) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut le = |name: &str, value: f64, limit: Option<f64>, unit: &str| {
+            if let Some(l) = limit {
+                if !(value <= l) {
+                    out.push(format!("{name} = {value:.6} {unit} exceeds {l} {unit}"));
+                }
+            }
+        };
+        le("tip_rms", self.tip_rms, criteria.max_tip_rms, "m");
+        le("tip_max", self.tip_max, criteria.max_tip_error, "m");
+        le(
+            "attitude_max",
+            self.attitude_max.to_degrees(),
+            criteria.max_attitude_error_deg,
+            "deg",
+        );
+        le(
+            "swing_max",
+            self.swing_max.to_degrees(),
+            criteria.max_swing_deg,
+            "deg",
+        );
+        if let Some(l) = criteria.min_cone_margin_deg {
+            let v = self.cone_margin_min.to_degrees();
+            if !(v >= l) {
+                out.push(format!("cone_margin_min = {v:.4} deg is below {l} deg"));
+            }
+        }
+        if let Some(l) = criteria.max_infeasible_ticks {
+            if self.infeasible_ticks > l {
+                out.push(format!(
+                    "infeasible_ticks = {} exceeds {l}",
+                    self.infeasible_ticks
+                ));
+            }
+        }
+        if self.frames == 0 {
+            out.push("no frames to evaluate".into());
+        }
+        out
+    }
+}
+
+impl std::fmt::Display for Metrics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "frames {} over t = {:.3}..{:.3} s",
+            self.frames, self.t_start, self.t_end
+        )?;
+        writeln!(
+            f,
+            "tip error: rms {:.2} mm, max {:.2} mm, final {:.2} mm",
+            self.tip_rms * 1e3,
+            self.tip_max * 1e3,
+            self.tip_final * 1e3
+        )?;
+        writeln!(
+            f,
+            "attitude error: rms {:.3} deg, max {:.3} deg, final {:.3} deg; full rotation from reference max {:.3} deg, tool tilt max {:.3} deg",
+            self.attitude_rms.to_degrees(),
+            self.attitude_max.to_degrees(),
+            self.attitude_final.to_degrees(),
+            self.rotation_from_reference_max.to_degrees(),
+            self.tool_tilt_max.to_degrees()
+        )?;
+        writeln!(
+            f,
+            "quadrotor tilt max {:.2} deg; swing max {:.2} deg; cone margin min {:.2} deg; excursion frames {}",
+            self.quad_tilt_max.to_degrees(),
+            self.swing_max.to_degrees(),
+            self.cone_margin_min.to_degrees(),
+            self.cone_excursion_frames
+        )?;
+        writeln!(
+            f,
+            "allocation: {} not optimal ({} errors), residual max {:.3e}, iterations mean {:.2}, solve p50 {:.2} us, p99 {:.2} us, max {:.2} us",
+            self.infeasible_ticks,
+            self.error_ticks,
+            self.residual_max,
+            self.iterations_mean,
+            self.solve_p50_ns as f64 * 1e-3,
+            self.solve_p99_ns as f64 * 1e-3,
+            self.solve_max_ns as f64 * 1e-3
+        )?;
+        if let Some(r) = self.real_time_factor {
+            writeln!(f, "real-time factor {r:.1}x")?;
+        }
+        Ok(())
+    }
+}
+
+/// Streaming computation of [`Metrics`] (keeps the solve times for the percentiles).
+#[derive(Clone, Debug)]
+pub struct MetricsAccumulator {
+    after: f64,
+    m: Metrics,
+    tip_sq: f64,
+    att_sq: f64,
+    iterations: u64,
+    solve: Vec<u64>,
+}
+
+impl MetricsAccumulator {
+    /// Uses the frames with `t ≥ after` (s).
+    pub fn new(after: f64) -> Self {
+        Self {
+            after,
+            m: Metrics {
+                cone_margin_min: f64::INFINITY,
+                ..Metrics::default()
+            },
+            tip_sq: 0.0,
+            att_sq: 0.0,
+            iterations: 0,
+            solve: Vec::new(),
+        }
+    }
+
+    /// Adds one frame.
+    pub fn push(&mut self, f: &Frame) {
+        if !(f.t >= self.after) {
+            return;
+        }
+        let m = &mut self.m;
+        if m.frames == 0 {
+            m.t_start = f.t;
+        }
+        m.frames += 1;
+        m.t_end = f.t;
+        let e = norm3(&f.tip_error_world);
+        self.tip_sq += e * e;
+        m.tip_max = nan_max(m.tip_max, e);
+        m.tip_final = e;
+        let a = f.attitude_error_angle;
+        self.att_sq += a * a;
+        m.attitude_max = nan_max(m.attitude_max, a);
+        m.attitude_final = a;
+        let rel = quat_angle_between(&f.tool.attitude, &f.ref_attitude);
+        m.rotation_from_reference_max = nan_max(m.rotation_from_reference_max, rel);
+        let tilt = vec_angle(
+            &quat_rotate(&f.tool.attitude, &[0.0, 0.0, 1.0]),
+            &quat_rotate(&f.ref_attitude, &[0.0, 0.0, 1.0]),
+        );
+        m.tool_tilt_max = nan_max(m.tool_tilt_max, tilt);
+        let mut outside = false;
+        for q in &f.quads {
+            let qt = vec_angle(
+                &quat_rotate(&q.attitude, &[0.0, 0.0, 1.0]),
+                &[0.0, 0.0, 1.0],
+            );
+            m.quad_tilt_max = nan_max(m.quad_tilt_max, qt);
+            m.swing_max = nan_max(m.swing_max, q.swing);
+            m.cone_margin_min = m.cone_margin_min.min(q.cone_margin);
+            outside |= q.cone_margin < 0.0;
+        }
+        if outside {
+            m.cone_excursion_frames += 1;
+        }
+        if f.alloc_status != AllocStatus::Optimal {
+            m.infeasible_ticks += 1;
+        }
+        if f.alloc_status == AllocStatus::Error {
+            m.error_ticks += 1;
+        }
+        let r = f.wrench_residual.iter().map(|x| x * x).sum::<f64>().sqrt();
+        m.residual_max = nan_max(m.residual_max, r);
+        self.iterations += u64::from(f.alloc_iterations);
+        self.solve.push(f.solve_time_ns);
+        m.lyapunov_max = nan_max(m.lyapunov_max, f.lyapunov);
+    }
+
+    /// The metrics so far.
+    pub fn finish(&self) -> Metrics {
+        let mut m = self.m.clone();
+        if m.frames > 0 {
+            let n = m.frames as f64;
+            m.tip_rms = (self.tip_sq / n).sqrt();
+            m.attitude_rms = (self.att_sq / n).sqrt();
+            m.iterations_mean = self.iterations as f64 / n;
+            let mut s = self.solve.clone();
+            s.sort_unstable();
+            m.solve_p50_ns = percentile(&s, 0.50);
+            m.solve_p99_ns = percentile(&s, 0.99);
+            m.solve_max_ns = s.last().copied().unwrap_or(0);
+        } else {
+            m.cone_margin_min = 0.0;
+        }
+        if m.cone_margin_min == f64::INFINITY {
+            m.cone_margin_min = 0.0;
+        }
+        m
+    }
+}
+
+/// Max that lets a NaN through (a NaN error must not look like a small one).
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+/// Nearest-rank percentile of sorted values.
+fn percentile(sorted: &[u64], p: f64) -> u64 {
+    if sorted.is_empty() {
+        return 0;
+    }
+    let rank = (p * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
+}
+
+/// Rotates `v` by the unit quaternion `q = [w, x, y, z]`.
+pub fn quat_rotate(q: &[f64; 4], v: &[f64; 3]) -> [f64; 3] {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    // t = 2 q_v × v ; v' = v + w t + q_v × t
+    let t = [
+        2.0 * (y * v[2] - z * v[1]),
+        2.0 * (z * v[0] - x * v[2]),
+        2.0 * (x * v[1] - y * v[0]),
+    ];
+    [
+        v[0] + w * t[0] + (y * t[2] - z * t[1]),
+        v[1] + w * t[1] + (z * t[0] - x * t[2]),
+        v[2] + w * t[2] + (x * t[1] - y * t[0]),
+    ]
+}
+
+/// Angle (rad) of the rotation between two unit quaternions `[w, x, y, z]`.
+pub fn quat_angle_between(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    let dot = (a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]).abs();
+    2.0 * dot.min(1.0).acos()
+}
+
+fn vec_angle(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let c = [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ];
+    norm3(&c).atan2(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::QuadFrame;
+
+    fn frame(t: f64, e: f64, ns: u64) -> Frame {
+        Frame {
+            t,
+            tip_error_world: [e, 0.0, 0.0],
+            solve_time_ns: ns,
+            tool: crate::record::ToolFrame {
+                attitude: [1.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            },
+            ref_attitude: [1.0, 0.0, 0.0, 0.0],
+            quads: vec![QuadFrame {
+                attitude: [1.0, 0.0, 0.0, 0.0],
+                swing: 0.1,
+                cone_margin: 0.4,
+                ..Default::default()
+            }],
+            ..Frame::default()
+        }
+    }
+
+    #[test]
+    fn rms_max_percentiles() {
+        let frames: Vec<Frame> = (0..100)
+            .map(|k| frame(k as f64 * 0.01, if k % 2 == 0 { 0.03 } else { 0.04 }, k + 1))
+            .collect();
+        let m = Metrics::from_frames(&frames, 0.0);
+        assert_eq!(m.frames, 100);
+        assert!((m.tip_rms - (0.5f64 * (0.03f64.powi(2) + 0.04f64.powi(2))).sqrt()).abs() < 1e-12);
+        assert_eq!(m.tip_max, 0.04);
+        assert_eq!(m.solve_p50_ns, 50);
+        assert_eq!(m.solve_p99_ns, 99);
+        assert_eq!(m.solve_max_ns, 100);
+        assert_eq!(m.cone_margin_min, 0.4);
+        let late = Metrics::from_frames(&frames, 0.5);
+        assert_eq!(late.frames, 50);
+        let pass = PassCriteria {
+            max_tip_rms: Some(0.01),
+            ..PassCriteria::default()
+        };
+        assert_eq!(m.check(&pass).len(), 1);
+    }
+
+    #[test]
+    fn quaternion_helpers() {
+        let h = std::f64::consts::FRAC_PI_4;
+        // 90° about x
+        let q = [h.cos(), h.sin(), 0.0, 0.0];
+        let v = quat_rotate(&q, &[0.0, 1.0, 0.0]);
+        assert!((v[2] - 1.0).abs() < 1e-12 && v[1].abs() < 1e-12);
+        assert!((quat_angle_between(&q, &[1.0, 0.0, 0.0, 0.0]) - 2.0 * h).abs() < 1e-12);
+    }
+}

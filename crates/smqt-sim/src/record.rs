@@ -98,8 +98,9 @@ pub struct SurfaceInfo {
     pub normal_world: [f64; 3],
 }
 
-/// Allocation outcome of one tick (mirror of `smqt_core::alloc::AllocationStatus`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// Allocation outcome of one tick (mirror of `smqt_core::alloc::AllocationStatus`). The default
+/// (for a default [`Frame`]) is `Error`: no allocation happened.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum AllocStatus {
     /// Wrench produced exactly at minimum thrust.
@@ -109,6 +110,7 @@ pub enum AllocStatus {
     /// Iteration bound hit.
     MaxIterations,
     /// Non-finite input or solver failure: safe command used.
+    #[default]
     Error,
 }
 

@@ -27,9 +27,24 @@
 //! - both failing, or a non-finite wrench → [`AllocationStatus::Error`] with the safe command (the last
 //!   good allocation, or the level-hover allocation before there was one).
 //!
-//! Interior-point iterates satisfy the cones only to the solver's feasibility tolerance, so the returned
-//! Γᵢ is cleaned up: projected onto its cone if it is outside by rounding, then scaled into its ball.
-//! The change is of the order of the tolerances below (10⁻¹⁰), far below the tests' 10⁻⁸.
+//! ## Polishing (active-set KKT refinement)
+//! An interior-point method stops at a small but finite barrier parameter: with a cone active, and
+//! above all with a quadrotor at its cone's apex (Γᵢ = 0, a degenerate point), clarabel stalls near
+//! 10⁻¹⁰ in its scaled residuals and Γ is only accurate to ~10⁻⁵ N. Its answer is therefore
+//! *polished*, as OSQP polishes QP solutions: from clarabel's Γ, each quadrotor is classified as
+//! interior, on its cone surface ($g_i = \cos\phi_i|\Gamma_i| - p_i^\top\Gamma_i = 0$), at the apex
+//! (Γᵢ = 0) and/or on its thrust ball ($h_i = \tfrac12(|\Gamma_i|^2-\lambda_{\max,i}^2) = 0$); the
+//! KKT system of that equality-constrained problem,
+//! $$H\Gamma - c - E^\top y + \textstyle\sum\mu_i\nabla g_i + \sum\nu_i\nabla h_i + m = 0,\quad
+//! E\Gamma = w\ (\text{hard only}),\quad g_i = 0,\quad h_i = 0,\quad \Gamma_{\text{apex}} = 0,$$
+//! ($H = W$, $c = 0$, $E = B$ for the hard problem; $H = W + \rho B^\top W_r^2B$,
+//! $c = \rho B^\top W_r^2 w$, no $E$ for the soft one) is solved by Newton's method (dense SVD
+//! solves, so the rank-5 $B$ of two quadrotors is handled), starting from clarabel's Γ and
+//! least-squares multipliers. The polished point is accepted only if it *certifies* optimality:
+//! KKT residual at its rounding floor (10⁻¹² relative), μ, ν ≥ 0, at an apex the gradient in the polar cone, every
+//! inactive cone and bound satisfied (for a convex problem these KKT conditions prove optimality).
+//! Otherwise clarabel's raw answer is kept. Either way Γᵢ is finally cleaned up: projected onto its cone if outside by
+//! rounding, then scaled into its ball.
 //!
 //! `dual_bound` is clarabel's dual objective: a lower bound on $\tfrac12\sum w_i|\Gamma_i|^2$ for an
 //! optimal solve, on the soft objective for a best-effort one.
@@ -41,7 +56,8 @@ use clarabel::solver::{
 
 use super::closed_form::{hover_wrench, project_onto_cone};
 use super::{evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig};
-use crate::{Real, SmqtModel, Vec3, Wrench};
+use crate::{Mat3, Real, SmqtModel, Vec3, Wrench};
+use nalgebra::{DMatrix, DVector};
 
 /// Why a [`ClarabelAllocator`] could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -75,15 +91,15 @@ impl core::fmt::Display for ClarabelSetupError {
 impl std::error::Error for ClarabelSetupError {}
 
 /// The settings every solver of this crate uses: quiet, presolve off, structural zeros kept
-/// (so that `update_b` is allowed), tolerances 10⁻¹⁰ (gap absolute/relative, feasibility).
+/// (so that `update_b` is allowed), tolerances 10⁻¹² (gap absolute/relative, feasibility).
 pub(crate) fn settings() -> Result<DefaultSettings<Real>, ClarabelSetupError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
-        .tol_gap_abs(1e-10)
-        .tol_gap_rel(1e-10)
-        .tol_feas(1e-10)
+        .tol_gap_abs(1e-12)
+        .tol_gap_rel(1e-12)
+        .tol_feas(1e-12)
         .tol_ktratio(1e-8)
         .max_iter(100)
         .build()
@@ -209,6 +225,282 @@ fn gammas_from<const N: usize>(
     Some(g)
 }
 
+/// What the polish works on: $\min \tfrac12\Gamma^\top H\Gamma - c^\top\Gamma$ (s.t. $B\Gamma = w$ if `hard`).
+struct PolishProblem<'a, const N: usize> {
+    model: &'a SmqtModel<N>,
+    thrust_max: &'a [Real; N],
+    h: DMatrix<Real>,
+    c: DVector<Real>,
+    /// `Some(w)` for the hard problem
+    w: Option<[Real; 6]>,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Active {
+    Free,
+    Surface,
+    Apex,
+}
+
+fn b_matrix<const N: usize>(model: &SmqtModel<N>) -> DMatrix<Real> {
+    let mut b = DMatrix::zeros(6, 3 * N);
+    for i in 0..N {
+        let s = model.skew_r()[i];
+        for k in 0..3 {
+            b[(k, 3 * i + k)] = 1.0;
+            for j in 0..3 {
+                b[(3 + k, 3 * i + j)] = s[(k, j)];
+            }
+        }
+    }
+    b
+}
+
+impl<const N: usize> PolishProblem<'_, N> {
+    /// The polished Γ, or `None` when no KKT point can be certified (see the module doc). The
+    /// active set is guessed from `start`, then corrected (a violated inactive constraint becomes
+    /// active, a negative multiplier makes its constraint inactive) for at most 3N + 3 attempts.
+    fn polish(&self, start: &[Vec3; N]) -> Option<[Vec3; N]> {
+        if !(self.h.iter().all(|v| v.is_finite()) && self.c.iter().all(|v| v.is_finite())) {
+            return None;
+        }
+        let cones = self.model.cones();
+        let scale = 1.0 + start.iter().map(|g| g.norm()).fold(0.0, Real::max);
+        let mut act = [Active::Free; N];
+        let mut ball = [false; N];
+        for i in 0..N {
+            let g = &start[i];
+            let n = g.norm();
+            if n < 1e-5 * scale {
+                act[i] = Active::Apex;
+            } else if cones[i].residual(g) < 1e-6 * n {
+                act[i] = Active::Surface;
+            }
+            ball[i] = act[i] != Active::Apex
+                && self.thrust_max[i].is_finite()
+                && self.thrust_max[i] - n < 1e-6 * self.thrust_max[i];
+        }
+        for _ in 0..(3 * N + 3) {
+            match self.attempt(start, &act, &ball, scale) {
+                Ok(g) => return Some(g),
+                Err(Some((a, b))) => {
+                    act = a;
+                    ball = b;
+                }
+                Err(None) => return None,
+            }
+        }
+        None
+    }
+
+    /// One Newton solve of the KKT system for a fixed active set: the certified Γ, or the
+    /// corrected active set to try next (`Err(Some)`), or failure (`Err(None)`).
+    #[allow(clippy::type_complexity)]
+    fn attempt(
+        &self,
+        start: &[Vec3; N],
+        act_in: &[Active; N],
+        ball_in: &[bool; N],
+        scale: Real,
+    ) -> Result<[Vec3; N], Option<([Active; N], [bool; N])>> {
+        let cones = self.model.cones();
+        let act = *act_in;
+        let ball = *ball_in;
+        // unknowns: Γ (3N), y (6, hard), m (3 per apex), μ (surface), ν (ball)
+        let ny = if self.w.is_some() { 6 } else { 0 };
+        let n_apex = act.iter().filter(|a| **a == Active::Apex).count();
+        let n_surf = act.iter().filter(|a| **a == Active::Surface).count();
+        let n_ball = ball.iter().filter(|b| **b).count();
+        let ng = 3 * N;
+        let nv = ng + ny + 3 * n_apex + n_surf + n_ball;
+        let bm = b_matrix(self.model);
+        let mut x = DVector::<Real>::zeros(nv);
+        for i in 0..N {
+            for k in 0..3 {
+                x[3 * i + k] = if act[i] == Active::Apex {
+                    0.0
+                } else {
+                    start[i][k]
+                };
+            }
+        }
+        // residual F(x) and Jacobian J(x)
+        let eval = |x: &DVector<Real>, with_jac: bool| -> (DVector<Real>, DMatrix<Real>) {
+            let gam = x.rows(0, ng).into_owned();
+            let mut f = DVector::<Real>::zeros(nv);
+            let mut jac = DMatrix::<Real>::zeros(
+                if with_jac { nv } else { 0 },
+                if with_jac { nv } else { 0 },
+            );
+            let grad = &self.h * &gam - &self.c;
+            f.rows_mut(0, ng).copy_from(&grad);
+            if with_jac {
+                jac.view_mut((0, 0), (ng, ng)).copy_from(&self.h);
+            }
+            let mut row = ng;
+            if let Some(w) = &self.w {
+                let yv = x.rows(ng, 6).into_owned();
+                let by = bm.transpose() * &yv;
+                for k in 0..ng {
+                    f[k] -= by[k];
+                }
+                let bg = &bm * &gam;
+                for k in 0..6 {
+                    f[row + k] = bg[k] - w[k];
+                }
+                if with_jac {
+                    jac.view_mut((0, ng), (ng, 6)).copy_from(&(-bm.transpose()));
+                    jac.view_mut((ng, 0), (6, ng)).copy_from(&bm);
+                }
+                row += 6;
+            }
+            let mut col = ng + ny;
+            for i in 0..N {
+                if act[i] == Active::Apex {
+                    for k in 0..3 {
+                        f[3 * i + k] += x[col + k];
+                        f[row + k] = x[3 * i + k];
+                        if with_jac {
+                            jac[(3 * i + k, col + k)] = 1.0;
+                            jac[(row + k, 3 * i + k)] = 1.0;
+                        }
+                    }
+                    row += 3;
+                    col += 3;
+                }
+            }
+            for i in 0..N {
+                let gi = Vec3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+                let n = gi.norm().max(1e-300);
+                if act[i] == Active::Surface {
+                    let cone = &cones[i];
+                    let mu = x[col];
+                    let dg = gi * (cone.cos / n) - cone.axis;
+                    let hat = gi / n;
+                    let d2 = (Mat3::identity() - hat * hat.transpose()) * (cone.cos / n);
+                    for k in 0..3 {
+                        f[3 * i + k] += mu * dg[k];
+                    }
+                    f[row] = cone.cos * n - cone.axis.dot(&gi);
+                    if with_jac {
+                        for a in 0..3 {
+                            for b in 0..3 {
+                                jac[(3 * i + a, 3 * i + b)] += mu * d2[(a, b)];
+                            }
+                            jac[(3 * i + a, col)] = dg[a];
+                            jac[(row, 3 * i + a)] = dg[a];
+                        }
+                    }
+                    row += 1;
+                    col += 1;
+                }
+            }
+            for i in 0..N {
+                if ball[i] {
+                    let gi = Vec3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+                    let nu = x[col];
+                    for k in 0..3 {
+                        f[3 * i + k] += nu * gi[k];
+                    }
+                    f[row] = 0.5 * (gi.norm_squared() - self.thrust_max[i] * self.thrust_max[i]);
+                    if with_jac {
+                        for a in 0..3 {
+                            jac[(3 * i + a, 3 * i + a)] += nu;
+                            jac[(3 * i + a, col)] = gi[a];
+                            jac[(row, 3 * i + a)] = gi[a];
+                        }
+                    }
+                    row += 1;
+                    col += 1;
+                }
+            }
+            (f, jac)
+        };
+        // least-squares multipliers at the start Γ: solve the stationarity rows for them
+        if nv > ng {
+            let (f0, j0) = eval(&x, true);
+            let jm = j0.view((0, ng), (ng, nv - ng)).into_owned();
+            let rhs = -f0.rows(0, ng).into_owned();
+            let sol = jm.svd(true, true).solve(&rhs, 1e-12).map_err(|_| None)?;
+            x.rows_mut(ng, nv - ng).copy_from(&sol);
+        }
+        // rounding floor of F: |H||Γ| + |c| + the multipliers' terms
+        let hmax = self.h.amax();
+        let cmax = self.c.amax();
+        let tol =
+            |x: &DVector<Real>| 1e-12 * ((1.0 + hmax) * scale + cmax + x.amax()) * (1.0 + scale);
+        let mut ok = false;
+        for _ in 0..20 {
+            let (f, jac) = eval(&x, true);
+            if f.amax() <= tol(&x) {
+                ok = true;
+                break;
+            }
+            let dx = jac.svd(true, true).solve(&(-f), 1e-13).map_err(|_| None)?;
+            x += dx;
+        }
+        if !ok {
+            let (f, _) = eval(&x, false);
+            ok = f.amax() <= tol(&x);
+        }
+        if !ok || !x.iter().all(|v| v.is_finite()) {
+            return Err(None);
+        }
+        // certify: multiplier signs, apex gradients in the polar cones, feasibility
+        let gam = x.rows(0, ng).into_owned();
+        let mut grad = &self.h * &gam - &self.c;
+        if self.w.is_some() {
+            grad -= bm.transpose() * x.rows(ng, 6).into_owned();
+        }
+        let mut out = [Vec3::zeros(); N];
+        let mut col = ng + ny + 3 * n_apex;
+        for i in 0..N {
+            out[i] = Vec3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]);
+            let cone = &cones[i];
+            match act[i] {
+                Active::Apex => {
+                    let v = -Vec3::new(grad[3 * i], grad[3 * i + 1], grad[3 * i + 2]);
+                    if -cone.axis.dot(&v) < cone.sin * v.norm() - 1e-9 * scale {
+                        let mut a = act;
+                        a[i] = Active::Free;
+                        return Err(Some((a, ball)));
+                    }
+                }
+                Active::Surface => {
+                    if x[col] < -1e-9 * scale {
+                        let mut a = act;
+                        a[i] = Active::Free;
+                        return Err(Some((a, ball)));
+                    }
+                    col += 1;
+                }
+                Active::Free => {
+                    if cone.residual(&out[i]) < -1e-12 * scale {
+                        let mut a = act;
+                        a[i] = Active::Surface;
+                        return Err(Some((a, ball)));
+                    }
+                }
+            }
+        }
+        for i in 0..N {
+            if ball[i] {
+                if x[col] < -1e-9 * scale {
+                    let mut b = ball;
+                    b[i] = false;
+                    return Err(Some((act, b)));
+                }
+                col += 1;
+            } else if out[i].norm() > self.thrust_max[i] * (1.0 + 1e-12) {
+                let mut b = ball;
+                b[i] = true;
+                return Err(Some((act, b)));
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// The SOCP (6)-(7) on clarabel, built once per model and reused (see the module doc).
 pub struct ClarabelAllocator<const N: usize> {
     model: SmqtModel<N>,
@@ -218,6 +510,12 @@ pub struct ClarabelAllocator<const N: usize> {
     soft: DefaultSolver<Real>,
     b_hard: Vec<Real>,
     b_soft: Vec<Real>,
+    /// $W$ (hard polish Hessian)
+    h_hard: DMatrix<Real>,
+    /// $W + \rho B^\top W_r^2 B$ (soft polish Hessian)
+    h_soft: DMatrix<Real>,
+    /// $\rho B^\top W_r^2$ (soft polish: $c = \rho B^\top W_r^2 w$)
+    c_soft: DMatrix<Real>,
     last_good: [Vec3; N],
 }
 
@@ -287,6 +585,17 @@ impl<const N: usize> ClarabelAllocator<N> {
             settings()?,
         )
         .map_err(|_| ClarabelSetupError::Solver)?;
+        let bm = b_matrix(&model);
+        let wr2 = DMatrix::from_diagonal(&DVector::from_iterator(
+            6,
+            wr.iter().map(|x| x * x * config.rho),
+        ));
+        let c_soft = bm.transpose() * wr2;
+        let h_hard = DMatrix::from_diagonal(&DVector::from_iterator(
+            n,
+            (0..n).map(|j| config.weights[j / 3]),
+        ));
+        let h_soft = &h_hard + &c_soft * &bm;
         let mut me = Self {
             model,
             config,
@@ -295,6 +604,9 @@ impl<const N: usize> ClarabelAllocator<N> {
             soft: soft_solver,
             b_hard: hard.b,
             b_soft: soft.b,
+            h_hard,
+            h_soft,
+            c_soft,
             last_good: [Vec3::zeros(); N],
         };
         let hover = me.allocate(&hover_wrench(&model));
@@ -345,6 +657,35 @@ impl<const N: usize> ClarabelAllocator<N> {
         a
     }
 
+    /// Clarabel's Γ (cleaned), polished when the polish certifies (module doc).
+    fn refine(&self, x: &[Real], w: &[Real; 6], hard: bool) -> Option<[Vec3; N]> {
+        let raw = gammas_from(&self.model, &self.thrust_max, x)?;
+        let prob = if hard {
+            PolishProblem {
+                model: &self.model,
+                thrust_max: &self.thrust_max,
+                h: self.h_hard.clone(),
+                c: DVector::zeros(3 * N),
+                w: Some(*w),
+            }
+        } else {
+            PolishProblem {
+                model: &self.model,
+                thrust_max: &self.thrust_max,
+                h: self.h_soft.clone(),
+                c: &self.c_soft * DVector::from_column_slice(w),
+                w: None,
+            }
+        };
+        match prob.polish(&raw) {
+            Some(g) => {
+                let flat: Vec<Real> = g.iter().flat_map(|v| [v.x, v.y, v.z]).collect();
+                gammas_from(&self.model, &self.thrust_max, &flat).or(Some(raw))
+            }
+            None => Some(raw),
+        }
+    }
+
     fn solve_soft(&mut self, wrench: &Wrench, w: &[Real; 6], iterations: u32) -> Allocation<N> {
         for (k, &wk) in w.iter().enumerate() {
             self.b_soft[k] = self.config.residual_weights[k] * wk;
@@ -358,7 +699,8 @@ impl<const N: usize> ClarabelAllocator<N> {
         match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 let dual = sol.obj_val_dual;
-                match gammas_from(&self.model, &self.thrust_max, &sol.x) {
+                let x = sol.x.clone();
+                match self.refine(&x, w, false) {
                     Some(g) => self.finish(g, AllocationStatus::BestEffort, its, dual, wrench),
                     None => self.safe(wrench, its),
                 }
@@ -396,7 +738,8 @@ impl<const N: usize> Allocate<N> for ClarabelAllocator<N> {
         match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 let dual = sol.obj_val_dual;
-                match gammas_from(&self.model, &self.thrust_max, &sol.x) {
+                let x = sol.x.clone();
+                match self.refine(&x, &w, true) {
                     Some(g) => self.finish(g, AllocationStatus::Optimal, its, dual, wrench),
                     None => self.solve_soft(wrench, &w, its),
                 }

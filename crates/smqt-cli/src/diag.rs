@@ -1,0 +1,349 @@
+//! Input diagnostics: TOML errors with `file:line:column`, the key path and a hint.
+//!
+//! The `toml` crate reports a byte span for every parse and deserialisation error (unknown keys,
+//! wrong types). Values that parse but are out of range are found later, by validation, which
+//! names a key path (`model.attachments[1].phi_deg`); [`SpanIndex`] maps between the two so that
+//! both kinds of error point at the offending text.
+
+use std::fmt;
+use std::ops::Range;
+
+use toml::de::{DeTable, DeValue};
+
+/// One located input error, printed as
+///
+/// ```text
+/// error: scenarios/x.toml:12:1: controller.kp: unknown field `kp`
+///    |
+/// 12 | kp = 3.0
+///    | ^^
+///    = hint: did you mean `k_p`?
+/// ```
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Diagnostic {
+    /// File name as given on the command line.
+    pub file: String,
+    /// 1-based line, when the location is known.
+    pub line: Option<usize>,
+    /// 1-based column (in characters), when the location is known.
+    pub column: Option<usize>,
+    /// Dotted key path (`a.b[2].c`), when known.
+    pub key_path: Option<String>,
+    /// What is wrong.
+    pub message: String,
+    /// What to do about it.
+    pub hint: Option<String>,
+    /// The source line and a caret marker under the span.
+    pub excerpt: Option<(String, usize, usize)>,
+}
+
+impl Diagnostic {
+    /// A diagnostic located at `span` in `text`.
+    pub fn at(
+        file: &str,
+        text: &str,
+        span: Option<Range<usize>>,
+        message: impl Into<String>,
+    ) -> Self {
+        let mut d = Diagnostic {
+            file: file.to_owned(),
+            line: None,
+            column: None,
+            key_path: None,
+            message: message.into(),
+            hint: None,
+            excerpt: None,
+        };
+        if let Some(span) = span {
+            let (line, col, src_line) = line_col(text, span.start);
+            let width = text[span.start.min(text.len())..span.end.min(text.len())]
+                .lines()
+                .next()
+                .map(|s| s.chars().count())
+                .unwrap_or(1)
+                .max(1);
+            d.line = Some(line);
+            d.column = Some(col);
+            d.excerpt = Some((src_line.to_owned(), col, width));
+        }
+        d
+    }
+
+    /// Sets the key path.
+    pub fn with_path(mut self, path: Option<String>) -> Self {
+        self.key_path = path;
+        self
+    }
+
+    /// Sets the hint.
+    pub fn with_hint(mut self, hint: Option<String>) -> Self {
+        self.hint = hint;
+        self
+    }
+}
+
+impl fmt::Display for Diagnostic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let (Some(l), Some(c)) = (self.line, self.column) {
+            write!(f, ":{l}:{c}")?;
+        }
+        write!(f, ": ")?;
+        if let Some(p) = &self.key_path {
+            write!(f, "{p}: ")?;
+        }
+        write!(f, "{}", self.message)?;
+        if let (Some((src, col, width)), Some(line)) = (&self.excerpt, self.line) {
+            let gutter = line.to_string().len();
+            write!(
+                f,
+                "\n{:gutter$} |\n{line} | {src}\n{:gutter$} | {}{}",
+                "",
+                "",
+                " ".repeat(col - 1),
+                "^".repeat(*width)
+            )?;
+        }
+        if let Some(h) = &self.hint {
+            write!(f, "\n  = hint: {h}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for Diagnostic {}
+
+/// (1-based line, 1-based column in chars, the line's text) of byte offset `pos`.
+pub fn line_col(text: &str, pos: usize) -> (usize, usize, &str) {
+    let pos = pos.min(text.len());
+    let before = &text[..pos];
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
+    let line_end = text[line_start..]
+        .find('\n')
+        .map(|i| line_start + i)
+        .unwrap_or(text.len());
+    let col = text[line_start..pos].chars().count() + 1;
+    (line, col, text[line_start..line_end].trim_end_matches('\r'))
+}
+
+/// Every key of a TOML document with its key span and value span.
+#[derive(Clone, Debug, Default)]
+pub struct SpanIndex {
+    entries: Vec<Entry>,
+}
+
+#[derive(Clone, Debug)]
+struct Entry {
+    path: String,
+    key: Option<Range<usize>>,
+    value: Range<usize>,
+}
+
+impl SpanIndex {
+    /// Indexes `text` (which must parse as TOML; otherwise the index is empty).
+    pub fn new(text: &str) -> Self {
+        let mut idx = SpanIndex::default();
+        if let Ok(table) = DeTable::parse(text) {
+            idx.walk_table("", table.get_ref());
+        }
+        idx
+    }
+
+    fn walk_table(&mut self, prefix: &str, table: &DeTable<'_>) {
+        for (k, v) in table.iter() {
+            let path = if prefix.is_empty() {
+                k.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", k.get_ref())
+            };
+            self.entries.push(Entry {
+                path: path.clone(),
+                key: Some(k.span()),
+                value: v.span(),
+            });
+            self.walk_value(&path, v.get_ref());
+        }
+    }
+
+    fn walk_value(&mut self, path: &str, v: &DeValue<'_>) {
+        match v {
+            DeValue::Table(t) => self.walk_table(path, t),
+            DeValue::Array(a) => {
+                for (i, item) in a.iter().enumerate() {
+                    let p = format!("{path}[{i}]");
+                    self.entries.push(Entry {
+                        path: p.clone(),
+                        key: None,
+                        value: item.span(),
+                    });
+                    self.walk_value(&p, item.get_ref());
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// The innermost key path whose key or value span contains `span.start`.
+    pub fn path_at(&self, span: &Range<usize>) -> Option<String> {
+        let pos = span.start;
+        let mut best: Option<(&Entry, usize)> = None;
+        for e in &self.entries {
+            for r in e.key.iter().chain(std::iter::once(&e.value)) {
+                let contains =
+                    r.start <= pos && (pos < r.end || (r.start == r.end && pos == r.start));
+                if contains {
+                    let w = r.end - r.start;
+                    if best.is_none_or(|(_, bw)| w < bw) {
+                        best = Some((e, w));
+                    }
+                }
+            }
+        }
+        best.map(|(e, _)| e.path.clone())
+    }
+
+    /// The span of the value at `path` (or of its key, `key = true`), if present in the file.
+    pub fn span_of(&self, path: &str, key: bool) -> Option<Range<usize>> {
+        let e = self.entries.iter().find(|e| e.path == path)?;
+        if key {
+            e.key.clone().or(Some(e.value.clone()))
+        } else {
+            Some(e.value.clone())
+        }
+    }
+
+    /// The longest prefix of `path` present in the file (for errors about missing keys).
+    pub fn nearest(&self, path: &str) -> Option<(String, Range<usize>)> {
+        let mut p = path.to_owned();
+        loop {
+            if let Some(s) = self.span_of(&p, true) {
+                return Some((p, s));
+            }
+            let cut = p.rfind(['.', '['])?;
+            p.truncate(cut);
+        }
+    }
+}
+
+/// Levenshtein distance (for "did you mean" hints).
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            let sub = prev[j] + usize::from(ca != *cb);
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// The closest of `candidates` to `word`, if reasonably close.
+pub fn closest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    candidates
+        .into_iter()
+        .map(|c| (edit_distance(word, c), c))
+        .filter(|(d, c)| *d <= (c.len().max(word.len()) / 3).max(2))
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+/// Hint for a serde/toml error message: "did you mean" for unknown fields and variants, the
+/// expected list otherwise.
+pub fn hint_for_message(message: &str) -> Option<String> {
+    // serde: "unknown field `kp`, expected one of `k_p`, `k_v`" / "expected `a` or `b`"
+    for what in ["unknown field `", "unknown variant `"] {
+        if let Some(rest) = message.split(what).nth(1) {
+            let word = rest.split('`').next().unwrap_or("");
+            let expected: Vec<&str> = rest
+                .split("expected")
+                .nth(1)
+                .map(|e| e.split('`').skip(1).step_by(2).collect())
+                .unwrap_or_default();
+            if let Some(c) = closest(word, expected.iter().copied()) {
+                return Some(format!("did you mean `{c}`?"));
+            }
+            if !expected.is_empty() {
+                let kind = if what.contains("field") {
+                    "keys"
+                } else {
+                    "values"
+                };
+                return Some(format!("valid {kind} here: {}", expected.join(", ")));
+            }
+            if message.contains("there are no fields") {
+                return Some("this table takes no keys".into());
+            }
+        }
+    }
+    if message.starts_with("invalid type") {
+        return Some(
+            "check the value's type (numbers: 1.0 for a float; strings need quotes; vectors are [x, y, z])"
+                .into(),
+        );
+    }
+    if message.starts_with("missing field") {
+        return Some("add the key (see scenarios/README.md for every key and its default)".into());
+    }
+    None
+}
+
+/// Turns a `toml` error into a located [`Diagnostic`] (key path, line, column, hint).
+pub fn from_toml_error(file: &str, text: &str, err: &toml::de::Error) -> Diagnostic {
+    let span = err.span();
+    let index = SpanIndex::new(text);
+    let path = span.as_ref().and_then(|s| index.path_at(s));
+    let message = err.message().trim().to_owned();
+    let hint = hint_for_message(&message);
+    Diagnostic::at(file, text, span, message)
+        .with_path(path)
+        .with_hint(hint)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const DOC: &str =
+        "name = \"x\"\n[model]\nmass = 1.0\n[[model.quad]]\nk = [1, 2]\n[[model.quad]]\nk = 3\n";
+
+    #[test]
+    fn line_col_counts_from_one() {
+        assert_eq!(line_col("ab\ncd", 4), (2, 2, "cd"));
+        assert_eq!(line_col("ab\ncd", 0), (1, 1, "ab"));
+    }
+
+    #[test]
+    fn index_maps_paths_and_spans() {
+        let idx = SpanIndex::new(DOC);
+        let s = idx.span_of("model.mass", false).unwrap();
+        assert_eq!(&DOC[s.clone()], "1.0");
+        assert_eq!(idx.path_at(&s).as_deref(), Some("model.mass"));
+        let s = idx.span_of("model.quad[1].k", false).unwrap();
+        assert_eq!(&DOC[s.clone()], "3");
+        assert_eq!(idx.path_at(&s).as_deref(), Some("model.quad[1].k"));
+        let s = idx.span_of("model.quad[0].k[1]", false).unwrap();
+        assert_eq!(&DOC[s], "2");
+        assert_eq!(idx.nearest("model.quad[1].zzz").unwrap().0, "model.quad[1]");
+    }
+
+    #[test]
+    fn hints() {
+        let m = "unknown field `kp`, expected one of `k_p`, `k_v`";
+        assert_eq!(hint_for_message(m).unwrap(), "did you mean `k_p`?");
+        let m = "unknown field `zzzzzz`, expected `k_p` or `k_v`";
+        assert!(hint_for_message(m).unwrap().contains("k_p, k_v"));
+    }
+
+    #[test]
+    fn renders_location() {
+        let d =
+            Diagnostic::at("f.toml", DOC, Some(19..23), "bad").with_path(Some("model.mass".into()));
+        let s = d.to_string();
+        assert!(s.starts_with("f.toml:3:1: model.mass: bad"), "{s}");
+        assert!(s.contains("3 | mass = 1.0"), "{s}");
+    }
+}

@@ -1,0 +1,187 @@
+//! Scenario and model files: TOML in, located errors out (see [`crate::diag`]).
+//!
+//! Parsing keeps the `toml` crate's spans, so an unknown key or a wrong type points at the text;
+//! validation (`Scenario::validate`, which names the field) is mapped back to the text through a
+//! [`SpanIndex`]. Every error carries `file:line:column`, the key path and a hint.
+
+use std::path::Path;
+
+use serde::Deserialize;
+use smqt_sim::scenario::{self, ModelSpec, Scenario, ScenarioError};
+
+use crate::design::AnyModel;
+use crate::diag::{self, Diagnostic, SpanIndex};
+use crate::Failure;
+
+/// Reads a file, or fails with a clear message (exit code 2).
+pub fn read_text(path: &Path) -> Result<String, Failure> {
+    std::fs::read_to_string(path)
+        .map_err(|e| Failure::input(format!("cannot read {}: {e}", path.display())))
+}
+
+/// A hint for a validation message.
+fn hint_for_validation(path: &str, message: &str) -> Option<String> {
+    let section = path.split(['.', '[']).next().unwrap_or(path);
+    let doc =
+        format!("see scenarios/README.md, `[{section}]`, for the allowed values and defaults");
+    if message.contains("divide the physics rate") {
+        return Some(format!(
+            "choose rates so that rates.physics is a whole multiple of this rate; {doc}"
+        ));
+    }
+    if message.contains("required") || message.contains("give a `preset`") {
+        return Some(format!("add the key; {doc}"));
+    }
+    Some(doc)
+}
+
+/// A validation error located in `text` (at the key's value, or the nearest enclosing key when
+/// the value came from a default or a preset).
+pub fn locate_validation(
+    file: &str,
+    text: &str,
+    err: &ScenarioError,
+    prefix_to_strip: &str,
+) -> Diagnostic {
+    let index = SpanIndex::new(text);
+    let path = err.path.strip_prefix(prefix_to_strip).unwrap_or(&err.path);
+    let (span, shown_path) = match index.span_of(path, false) {
+        Some(s) => (Some(s), err.path.clone()),
+        None => match index.nearest(path) {
+            Some((_, s)) => (Some(s), err.path.clone()),
+            None => (None, err.path.clone()),
+        },
+    };
+    let mut message = err.message.clone();
+    if span.is_some() && index.span_of(path, false).is_none() {
+        message.push_str(" (the value comes from a default or the preset)");
+    }
+    Diagnostic::at(file, text, span, message)
+        .with_path(Some(shown_path))
+        .with_hint(hint_for_validation(&err.path, &err.message))
+}
+
+/// Parses and validates a scenario file. The error is the located diagnostic (exit code 2).
+pub fn load_scenario(path: &Path) -> Result<(Scenario, String), Failure> {
+    let text = read_text(path)?;
+    let file = path.display().to_string();
+    let s = parse_scenario(&file, &text)?;
+    Ok((s, text))
+}
+
+/// [`load_scenario`] on text.
+pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, Failure> {
+    let s: Scenario = toml::from_str(text)
+        .map_err(|e| Failure::input(diag::from_toml_error(file, text, &e).to_string()))?;
+    s.validate()
+        .map_err(|e| Failure::input(locate_validation(file, text, &e, "").to_string()))?;
+    Ok(s)
+}
+
+/// The built-in called `name`, or an error listing the valid names.
+pub fn builtin(name: &str) -> Result<Scenario, Failure> {
+    scenario::builtin(name).ok_or_else(|| {
+        let names = scenario::builtin_names();
+        let mut msg = format!(
+            "unknown built-in scenario `{name}`; valid names: {}",
+            names.join(", ")
+        );
+        if let Some(c) = diag::closest(name, names.iter().copied()) {
+            msg.push_str(&format!(" (did you mean `{c}`?)"));
+        }
+        Failure::input(msg)
+    })
+}
+
+#[derive(Deserialize)]
+struct WithModel {
+    model: ModelSpec,
+}
+
+/// Loads a model for `smqt design`: a scenario file (its `[model]` table) or a file holding the
+/// model keys at the top level (`preset`, `attachments`, `tool`, …).
+pub fn load_model(path: &Path) -> Result<AnyModel, Failure> {
+    let text = read_text(path)?;
+    let file = path.display().to_string();
+    let has_model_table = toml::from_str::<toml::Table>(&text)
+        .map_err(|e| Failure::input(diag::from_toml_error(&file, &text, &e).to_string()))?
+        .get("model")
+        .is_some_and(|v| v.is_table());
+    let (spec, prefix) = if has_model_table {
+        let w: WithModel = toml::from_str(&text)
+            .map_err(|e| Failure::input(diag::from_toml_error(&file, &text, &e).to_string()))?;
+        (w.model, "")
+    } else {
+        let m: ModelSpec = toml::from_str(&text)
+            .map_err(|e| Failure::input(diag::from_toml_error(&file, &text, &e).to_string()))?;
+        (m, "model.")
+    };
+    let located =
+        |e: ScenarioError| Failure::input(locate_validation(&file, &text, &e, prefix).to_string());
+    let n = spec.quad_count().map_err(located)?;
+    match n {
+        2 => spec.build::<2>().map(|m| AnyModel::N2(Box::new(m))),
+        3 => spec.build::<3>().map(|m| AnyModel::N3(Box::new(m))),
+        4 => spec.build::<4>().map(|m| AnyModel::N4(Box::new(m))),
+        6 => spec.build::<6>().map(|m| AnyModel::N6(Box::new(m))),
+        _ => Err(ScenarioError::new(
+            "model.attachments",
+            format!("{n} quadrotors are not supported (2, 3, 4 or 6)"),
+        )),
+    }
+    .map_err(located)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> String {
+        parse_scenario("t.toml", text).unwrap_err().message
+    }
+
+    const GOOD: &str = "duration = 2.0\n[model]\npreset = \"s3qt\"\n[reference]\nkind = \"hold\"\ntip = [0.0, 0.0, -1.0]\n";
+
+    #[test]
+    fn good_file_parses() {
+        assert!(parse_scenario("t.toml", GOOD).is_ok());
+    }
+
+    #[test]
+    fn unknown_key_has_line_column_path_hint() {
+        let text = GOOD.replace("[reference]", "[rates]\nphysiks = 1000.0\n[reference]");
+        let e = err(&text);
+        assert!(
+            e.starts_with("t.toml:5:1: rates.physiks: unknown field `physiks`"),
+            "{e}"
+        );
+        assert!(e.contains("did you mean `physics`?"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_located() {
+        let text = GOOD.replace("duration = 2.0", "duration = \"long\"");
+        let e = err(&text);
+        assert!(e.starts_with("t.toml:1:12: duration: invalid type"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_is_located() {
+        let text = GOOD.replace("[reference]", "[rates]\ncontrol = -5.0\n[reference]");
+        let e = err(&text);
+        assert!(
+            e.starts_with("t.toml:5:11: rates.control: must be > 0"),
+            "{e}"
+        );
+        assert!(e.contains("hint"), "{e}");
+    }
+
+    #[test]
+    fn unknown_builtin_lists_names() {
+        let e = builtin("s3qt-pos").unwrap_err().message;
+        assert!(
+            e.contains("s2qt-rectangle") && e.contains("did you mean `s3qt-pose`"),
+            "{e}"
+        );
+    }
+}

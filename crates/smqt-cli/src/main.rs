@@ -1,0 +1,210 @@
+//! `smqt`: scenario files in; Foxglove-ready MCAP logs, summaries and plots out.
+//!
+//! Exit codes: 0 success; 1 the scenario's pass criteria failed; 2 bad input (usage, scenario
+//! file, unknown name, unwritable output); 3 the run failed (diverged, recorder error);
+//! 130 interrupted (Ctrl-C), with the log finished and readable.
+#![forbid(unsafe_code)]
+
+mod design;
+mod diag;
+mod input;
+mod plot;
+mod run;
+mod summary;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+const EXAMPLES: &str = "\
+Examples:
+  smqt scenarios                                   list the built-in scenarios
+  smqt run --builtin s2qt-rectangle -o rect.mcap   run the paper's Fig. 5 and log it
+  smqt run scenarios/s3qt-pose.toml -o pose.mcap   run a scenario file
+  smqt run --builtin s3qt-gust --no-log --json     metrics only, as JSON
+  smqt check my-scenario.toml                      validate a file without running it
+  smqt design --preset s3qt                        actuation rank, force closure, capability
+  smqt summary rect.mcap                           the end-of-run summary, from a log
+  smqt plot rect.mcap -o rect.png                  tracking errors, attitude, thrusts, cone margins
+
+Open a log in Foxglove (app or browser): File > Open local file > LOG.mcap, then
+Layout > Import from file > scenarios/foxglove-layout.json for the 3D scene and plots.";
+
+/// Aerial tool operation with quadrotors as rotating thrust generators: run scenarios to
+/// Foxglove-ready MCAP logs, check scenario files, analyse designs, summarise and plot logs.
+#[derive(Parser, Debug)]
+#[command(name = "smqt", version, about, after_help = EXAMPLES)]
+struct Cli {
+    /// Print nothing but errors (no progress bar, no summary table).
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run a scenario (a TOML file or a built-in) and log it to MCAP.
+    #[command(
+        after_help = "Examples:\n  smqt run --builtin s2qt-rectangle -o rect.mcap\n  smqt run scenarios/s3qt-pose.toml -o pose.mcap --duration 5\n  smqt run --builtin s2qt-gust --no-log --json"
+    )]
+    Run(RunArgs),
+    /// List the built-in scenarios, one line each.
+    #[command(
+        after_help = "Examples:\n  smqt scenarios\n  smqt scenarios --toml s3qt-pose > my-pose.toml"
+    )]
+    Scenarios {
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Print one built-in as a scenario file (every default filled in).
+        #[arg(long, value_name = "NAME")]
+        toml: Option<String>,
+    },
+    /// Validate a scenario file without running it.
+    #[command(after_help = "Example:\n  smqt check scenarios/s2qt-rectangle.toml")]
+    Check {
+        /// The scenario file.
+        scenario: PathBuf,
+    },
+    /// Actuation rank and missing direction (Prop. 1), force closure and capability of a design.
+    #[command(
+        after_help = "Examples:\n  smqt design --preset s2qt-prototype\n  smqt design scenarios/s3qt-pose.toml --json"
+    )]
+    Design(DesignArgs),
+    /// The end-of-run summary, recomputed from a log.
+    #[command(after_help = "Example:\n  smqt summary rect.mcap --json")]
+    Summary {
+        /// The log (written by `smqt run`).
+        log: PathBuf,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Plot tracking errors, tool attitude, thrust magnitudes and cone margins (like Figs. 5-7).
+    #[command(
+        after_help = "Examples:\n  smqt plot rect.mcap -o rect.png\n  smqt plot rect.mcap -o rect.svg"
+    )]
+    Plot {
+        /// The log (written by `smqt run`).
+        log: PathBuf,
+        /// The figure: FIG.png or FIG.svg.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// The scenario file (TOML; see scenarios/README.md).
+    #[arg(required_unless_present = "builtin", conflicts_with = "builtin")]
+    scenario: Option<PathBuf>,
+    /// Run a built-in scenario instead (see `smqt scenarios`).
+    #[arg(long, value_name = "NAME")]
+    builtin: Option<String>,
+    /// The MCAP log to write (default: NAME.mcap in the current directory).
+    #[arg(short, long, value_name = "LOG.mcap")]
+    output: Option<PathBuf>,
+    /// Do not write a log (metrics only).
+    #[arg(long, conflicts_with = "output")]
+    no_log: bool,
+    /// Override the scenario's duration (s).
+    #[arg(long, value_name = "SECONDS")]
+    duration: Option<f64>,
+    /// Override the scenario's random seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print the summary as JSON (on stdout).
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct DesignArgs {
+    /// A model or scenario file (TOML).
+    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    model: Option<PathBuf>,
+    /// A model preset instead: s2qt-prototype, s2qt-ideal, s3qt.
+    #[arg(long, value_name = "NAME")]
+    preset: Option<String>,
+    /// Print as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Tilt bound of the capability search (deg).
+    #[arg(long, default_value_t = 15.0, value_name = "DEG")]
+    max_tilt_deg: f64,
+    /// Roll × pitch grid points per side of the capability search (odd includes level).
+    #[arg(long, default_value_t = 11, value_name = "N")]
+    tilt_steps: usize,
+}
+
+/// A failure with its exit code; the message is printed as `error: …`.
+#[derive(Debug)]
+pub struct Failure {
+    /// Exit code (see the crate doc).
+    pub code: u8,
+    /// What went wrong.
+    pub message: String,
+}
+
+impl Failure {
+    /// Bad input (exit code 2).
+    pub fn input(message: impl Into<String>) -> Self {
+        Self {
+            code: 2,
+            message: message.into(),
+        }
+    }
+    /// Run failure (exit code 3).
+    pub fn run(message: impl Into<String>) -> Self {
+        Self {
+            code: 3,
+            message: message.into(),
+        }
+    }
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::run(format!("{e:#}"))
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(a) => run::run(
+            &run::RunOptions {
+                scenario: a.scenario,
+                builtin: a.builtin,
+                output: a.output,
+                no_log: a.no_log,
+                duration: a.duration,
+                seed: a.seed,
+                json: a.json,
+            },
+            cli.quiet,
+        ),
+        Command::Scenarios { json, toml } => run::list_scenarios(json, toml.as_deref()),
+        Command::Check { scenario } => run::check(&scenario, cli.quiet),
+        Command::Design(a) => run::design(
+            a.model.as_deref(),
+            a.preset.as_deref(),
+            a.json,
+            &design::AnalysisOptions {
+                max_tilt_deg: a.max_tilt_deg,
+                tilt_steps: a.tilt_steps,
+            },
+        ),
+        Command::Summary { log, json } => run::summary(&log, json),
+        Command::Plot { log, output } => run::plot(&log, &output, cli.quiet),
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}

@@ -1,0 +1,490 @@
+//! The subcommands' bodies.
+
+use std::path::{Path, PathBuf};
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use smqt_sim::mcap_log::McapRecorder;
+use smqt_sim::record::{Frame, NoteLevel, RecordError, Recorder, RunInfo};
+use smqt_sim::runner;
+use smqt_sim::scenario::{self, Scenario};
+
+use crate::input;
+use crate::summary::{self, Summary};
+use crate::{design as dz, Failure};
+
+/// What `smqt run` was asked to do.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Scenario file.
+    pub scenario: Option<PathBuf>,
+    /// Built-in scenario name.
+    pub builtin: Option<String>,
+    /// Log path.
+    pub output: Option<PathBuf>,
+    /// No log.
+    pub no_log: bool,
+    /// Duration override (s).
+    pub duration: Option<f64>,
+    /// Seed override.
+    pub seed: Option<u64>,
+    /// JSON summary.
+    pub json: bool,
+}
+
+/// Where the runner's output goes: the MCAP log (if any), the frames (for the summary) and the
+/// progress bar. `finish` is deferred: the CLI adds the summary to the log, then finishes it
+/// (and `McapRecorder`'s `Drop` finishes it on any other path).
+struct CliRecorder<'a> {
+    log: Option<&'a mut McapRecorder>,
+    frames: Vec<Frame>,
+    progress: Progress,
+}
+
+impl Recorder for CliRecorder<'_> {
+    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+        match self.log.as_deref_mut() {
+            Some(l) => l.begin(info),
+            None => Ok(()),
+        }
+    }
+    fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
+        if let Some(l) = self.log.as_deref_mut() {
+            l.record(frame)?;
+        }
+        self.progress.update(frame.t);
+        self.frames.push(frame.clone());
+        Ok(())
+    }
+    fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
+        match self.log.as_deref_mut() {
+            Some(l) => l.note(t, level, message),
+            None => Ok(()),
+        }
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        self.progress.done();
+        Ok(())
+    }
+}
+
+/// A progress bar on stderr, shown only when stderr is a terminal, not `--quiet`, and the run
+/// has lasted more than about a second.
+struct Progress {
+    enabled: bool,
+    duration: f64,
+    start: Instant,
+    bar: Option<ProgressBar>,
+}
+
+impl Progress {
+    fn new(enabled: bool, duration: f64) -> Self {
+        Self {
+            enabled: enabled && std::io::stderr().is_terminal(),
+            duration,
+            start: Instant::now(),
+            bar: None,
+        }
+    }
+    fn update(&mut self, t: f64) {
+        if !self.enabled {
+            return;
+        }
+        if self.bar.is_none() && self.start.elapsed() > Duration::from_millis(1000) {
+            let bar = ProgressBar::with_draw_target(
+                Some((self.duration * 1000.0).round() as u64),
+                ProgressDrawTarget::stderr(),
+            );
+            if let Ok(style) = ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {wide_bar} {msg} (eta {eta})",
+            ) {
+                bar.set_style(style);
+            }
+            self.bar = Some(bar);
+        }
+        if let Some(b) = &self.bar {
+            b.set_position((t * 1000.0).round() as u64);
+            b.set_message(format!("{t:.1} / {:.1} s simulated", self.duration));
+        }
+    }
+    fn done(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Loads the scenario to run (file or built-in) with the command line's overrides applied.
+fn scenario_to_run(opts: &RunOptions) -> Result<Scenario, Failure> {
+    let mut s = match (&opts.scenario, &opts.builtin) {
+        (_, Some(name)) => input::builtin(name)?,
+        (Some(path), None) => input::load_scenario(path)?.0,
+        (None, None) => return Err(Failure::input("give a scenario file or --builtin NAME")),
+    };
+    if let Some(d) = opts.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(Failure::input(format!(
+                "--duration must be a positive number of seconds (got {d})"
+            )));
+        }
+        s.duration = d;
+    }
+    if let Some(seed) = opts.seed {
+        s.seed = seed;
+    }
+    s.validate().map_err(|e| Failure::input(format!("{e}")))?;
+    Ok(s)
+}
+
+/// Creates the log file (and its folder), so that an unwritable path fails before the run.
+fn create_log(path: &Path) -> Result<McapRecorder, Failure> {
+    if path.is_dir() {
+        return Err(Failure::input(format!(
+            "cannot create the log {}: it is a directory",
+            path.display()
+        )));
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            Failure::input(format!(
+                "cannot create the log {}: cannot create folder {}: {e}",
+                path.display(),
+                dir.display()
+            ))
+        })?;
+    }
+    McapRecorder::create(path)
+        .map_err(|e| Failure::input(format!("cannot create the log {}: {e}", path.display())))
+}
+
+/// `smqt run`.
+pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
+    let scenario = scenario_to_run(opts)?;
+    let log_path = if opts.no_log {
+        None
+    } else {
+        Some(
+            opts.output
+                .clone()
+                .unwrap_or_else(|| PathBuf::from(format!("{}.mcap", scenario.name))),
+        )
+    };
+    let mut log = match &log_path {
+        Some(p) => Some(create_log(p)?),
+        None => None,
+    };
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        // a second handler cannot be installed in one process; the first one stays
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
+    let mut rec = CliRecorder {
+        log: log.as_mut(),
+        frames: Vec::new(),
+        progress: Progress::new(!quiet, scenario.duration),
+    };
+    let started = Instant::now();
+    let result = runner::run_scenario(
+        &scenario,
+        &mut rec,
+        &runner::RunOptions { stop: Some(stop) },
+    );
+    rec.progress.done();
+    let wall = started.elapsed().as_secs_f64();
+    let frames = std::mem::take(&mut rec.frames);
+    drop(rec);
+
+    let mut summary = summary_for(Some(&scenario), &scenario.name, &frames);
+    let sim_t = frames.last().map_or(0.0, |f| f.t);
+    let (code, outcome, problem) = match &result {
+        Ok(r) => {
+            summary.wall_time = Some(r.wall_time.as_secs_f64());
+            summary.real_time_factor = Some(runner::real_time_factor(r));
+            match r.outcome {
+                runner::Outcome::Completed => (
+                    if summary.passed() { 0 } else { 1 },
+                    "completed".to_owned(),
+                    None,
+                ),
+                runner::Outcome::Cancelled => (
+                    130,
+                    format!(
+                        "interrupted at t = {:.2} s of {} s",
+                        r.simulated_time, scenario.duration
+                    ),
+                    Some(format!(
+                        "interrupted (Ctrl-C) at t = {:.2} s of {} s",
+                        r.simulated_time, scenario.duration
+                    )),
+                ),
+            }
+        }
+        Err(e) => {
+            summary.wall_time = Some(wall);
+            summary.real_time_factor = Some(sim_t / wall.max(1e-12));
+            let code = match e {
+                runner::RunError::Scenario(_) => 2,
+                _ => 3,
+            };
+            (code, format!("{e}"), Some(format!("{e}")))
+        }
+    };
+    summary.outcome = Some(outcome);
+
+    // the summary goes into the log, then the log is finished (also after a failed run)
+    let mut log_note = String::new();
+    if let (Some(l), Some(p)) = (log.as_mut(), &log_path) {
+        let mut md = BTreeMap::new();
+        md.insert(
+            "json".to_owned(),
+            serde_json::to_string(&summary).unwrap_or_default(),
+        );
+        let written = l
+            .add_metadata(SUMMARY_METADATA, md)
+            .and_then(|_| l.finish());
+        if let Err(e) = written {
+            return Err(Failure::run(format!(
+                "writing the log {} failed: {e}",
+                p.display()
+            )));
+        }
+        let size = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+        log_note = format!(
+            "{} ({:.2} MiB, {} frames)",
+            p.display(),
+            size as f64 / 1048576.0,
+            frames.len()
+        );
+    }
+
+    if opts.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&summary).map_err(|e| Failure::run(e.to_string()))?
+        );
+    } else if !quiet {
+        let extra = if log_note.is_empty() {
+            Vec::new()
+        } else {
+            vec![("log".to_owned(), log_note.clone())]
+        };
+        print!("{}", summary::table(&summary, &extra));
+    }
+    match problem {
+        Some(p) => {
+            let tail = if log_note.is_empty() {
+                String::new()
+            } else {
+                format!("; the log {log_note} is finished and readable up to the stop")
+            };
+            eprintln!(
+                "{}: {p}{tail}",
+                if code == 130 { "stopped" } else { "error" }
+            );
+            Ok(code)
+        }
+        None => {
+            if code == 1 && !opts.json && quiet {
+                eprintln!("error: the scenario's pass criteria failed");
+            }
+            Ok(code)
+        }
+    }
+}
+
+/// `smqt scenarios`: one line each, or JSON, or one built-in as TOML.
+pub fn list_scenarios(json: bool, toml_of: Option<&str>) -> Result<u8, Failure> {
+    if let Some(name) = toml_of {
+        let s = input::builtin(name)?;
+        let text = s
+            .to_toml_string()
+            .map_err(|e| Failure::run(e.to_string()))?;
+        print!("# {}: {}\n# Generated by `smqt scenarios --toml {}`; every key is documented in scenarios/README.md.\n\n{}", s.name, s.description, s.name, text);
+        return Ok(0);
+    }
+    let mut rows = Vec::new();
+    for name in scenario::builtin_names() {
+        let s = input::builtin(name)?;
+        let n = s.quad_count().map_err(|e| Failure::run(e.to_string()))?;
+        let kind = s
+            .controller_kind()
+            .map_err(|e| Failure::run(e.to_string()))?;
+        rows.push(serde_json::json!({
+            "name": s.name,
+            "description": s.description,
+            "quadrotors": n,
+            "controller": kind.as_str(),
+            "allocator": s.allocator.kind.as_str(),
+            "duration": s.duration,
+        }));
+    }
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&rows).map_err(|e| Failure::run(e.to_string()))?
+        );
+    } else {
+        let w = rows
+            .iter()
+            .map(|r| r["name"].as_str().unwrap_or("").len())
+            .max()
+            .unwrap_or(0);
+        for r in &rows {
+            println!(
+                "{:<w$}  {} quads, {}, {:>4} s  {}",
+                r["name"].as_str().unwrap_or(""),
+                r["quadrotors"],
+                r["controller"].as_str().unwrap_or(""),
+                r["duration"],
+                r["description"].as_str().unwrap_or("")
+            );
+        }
+    }
+    Ok(0)
+}
+
+/// `smqt check`.
+pub fn check(path: &Path, quiet: bool) -> Result<u8, Failure> {
+    let (s, _) = input::load_scenario(path)?;
+    if !quiet {
+        let n = s.quad_count().map_err(|e| Failure::run(e.to_string()))?;
+        let kind = s
+            .controller_kind()
+            .map_err(|e| Failure::run(e.to_string()))?;
+        println!(
+            "ok: {}: scenario `{}` ({n} quadrotors, {} controller, {} allocator, {} engine, {} s{})",
+            path.display(),
+            s.name,
+            kind.as_str(),
+            s.allocator.kind.as_str(),
+            format!("{:?}", s.engine).to_lowercase(),
+            s.duration,
+            if s.pass.is_some() { ", with pass criteria" } else { "" }
+        );
+    }
+    Ok(0)
+}
+
+/// `smqt design`.
+pub fn design(
+    model: Option<&Path>,
+    preset: Option<&str>,
+    json: bool,
+    opts: &dz::AnalysisOptions,
+) -> Result<u8, Failure> {
+    if !(opts.max_tilt_deg >= 0.0 && opts.max_tilt_deg < 90.0) || opts.tilt_steps < 2 {
+        return Err(Failure::input(
+            "--max-tilt-deg must be in [0, 90) and --tilt-steps at least 2",
+        ));
+    }
+    let (m, name) = match (model, preset) {
+        (_, Some(p)) => (dz::preset(p).map_err(Failure::input)?, p.to_owned()),
+        (Some(path), None) => (crate::input::load_model(path)?, path.display().to_string()),
+        (None, None) => return Err(Failure::input("give a model file or --preset NAME")),
+    };
+    let r = dz::report(&m, opts);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&r).map_err(|e| Failure::run(e.to_string()))?
+        );
+    } else {
+        print!("{}", dz::render(&r, &name));
+    }
+    Ok(0)
+}
+
+/// Reads a log for `summary` and `plot`.
+fn read(log: &Path) -> Result<smqt_sim::mcap_log::LogContents, Failure> {
+    let c = smqt_sim::mcap_log::read_log(log).map_err(|e| Failure::input(e.to_string()))?;
+    if c.truncated {
+        eprintln!(
+            "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
+            log.display(),
+            c.frames.len()
+        );
+    }
+    Ok(c)
+}
+
+/// The summary of `frames` of a run of `scenario` (its pass criteria evaluated). `smqt run` and
+/// `smqt summary` both call this, so they agree exactly.
+pub fn summary_for(
+    scenario: Option<&Scenario>,
+    name: &str,
+    frames: &[smqt_sim::record::Frame],
+) -> Summary {
+    let pass = scenario.and_then(|s| s.pass);
+    let settle = pass.map_or(DEFAULT_SETTLE_TIME, |p| p.after);
+    let mut s = summary::summarise(name, frames, settle);
+    if let Some(p) = &pass {
+        s.criteria = Some(summary::check_criteria(p, frames));
+    }
+    s
+}
+
+/// The summary of a log: recomputed from its frames and the scenario stored in it; wall time and
+/// outcome from the `smqt.summary` metadata the run wrote (they cannot be recomputed).
+pub fn summary_of_log(c: &smqt_sim::mcap_log::LogContents) -> Summary {
+    let stored: Option<Summary> = c
+        .metadata
+        .get(SUMMARY_METADATA)
+        .and_then(|m| m.get("json"))
+        .and_then(|j| serde_json::from_str(j).ok());
+    let name = c
+        .info
+        .as_ref()
+        .map(|i| i.scenario_name.clone())
+        .unwrap_or_else(|| "unknown".into());
+    let scenario: Option<Scenario> = c
+        .info
+        .as_ref()
+        .and_then(|i| toml::from_str(&i.scenario_toml).ok());
+    let mut s = summary_for(scenario.as_ref(), &name, &c.frames);
+    if let Some(st) = stored {
+        s.wall_time = st.wall_time;
+        s.real_time_factor = st.real_time_factor;
+        s.outcome = st.outcome;
+        if scenario.is_none() {
+            s.criteria = st.criteria;
+        }
+    }
+    s
+}
+
+/// Name of the metadata record holding the run's summary.
+pub const SUMMARY_METADATA: &str = "smqt.summary";
+/// Settling time excluded from the settled RMS when a scenario gives none (s).
+pub const DEFAULT_SETTLE_TIME: f64 = 1.0;
+
+/// `smqt summary`.
+pub fn summary(log: &Path, json: bool) -> Result<u8, Failure> {
+    let c = read(log)?;
+    let s = summary_of_log(&c);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&s).map_err(|e| Failure::run(e.to_string()))?
+        );
+    } else {
+        print!("{}", summary::table(&s, &[]));
+    }
+    Ok(if s.passed() { 0 } else { 1 })
+}
+
+/// `smqt plot`.
+pub fn plot(log: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
+    crate::plot::Format::from_path(out).map_err(|e| Failure::input(format!("{e:#}")))?;
+    let c = read(log)?;
+    crate::plot::plot(&c.frames, c.info.as_ref(), out)?;
+    if !quiet {
+        eprintln!("wrote {}", out.display());
+    }
+    Ok(0)
+}

@@ -1,0 +1,441 @@
+//! The `smqt` binary end to end: every subcommand and every class of bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command as StdCommand;
+use std::time::{Duration, Instant};
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+
+fn smqt() -> Command {
+    Command::cargo_bin("smqt").unwrap()
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+const BUILTINS: [&str; 5] = [
+    "s2qt-rectangle",
+    "s2qt-impedance",
+    "s3qt-pose",
+    "s2qt-gust",
+    "s3qt-gust",
+];
+
+const MINIMAL: &str = "\
+name = \"mini\"
+duration = 1.0
+
+[model]
+preset = \"s3qt\"
+
+[reference]
+kind = \"hold\"
+tip = [0.0, 0.0, -1.5]
+";
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn stderr_of(cmd: &mut Command) -> (i32, String, String) {
+    let out = cmd.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn help_has_examples() {
+    smqt()
+        .arg("--help")
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("Examples:"))
+        .stdout(predicate::str::contains(
+            "smqt run --builtin s2qt-rectangle",
+        ));
+    for sub in ["run", "scenarios", "check", "design", "summary", "plot"] {
+        smqt()
+            .args([sub, "--help"])
+            .assert()
+            .success()
+            .stdout(predicate::str::contains("Example"));
+    }
+}
+
+#[test]
+fn scenarios_lists_the_builtins() {
+    let out = smqt()
+        .arg("scenarios")
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let text = String::from_utf8(out).unwrap();
+    for b in BUILTINS {
+        assert!(text.contains(b), "{text}");
+    }
+    assert_eq!(text.lines().count(), BUILTINS.len());
+    let out = smqt()
+        .args(["scenarios", "--json"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), BUILTINS.len());
+}
+
+#[test]
+fn example_files_pass_check_and_match_the_builtins() {
+    for b in BUILTINS {
+        let path = repo().join("scenarios").join(format!("{b}.toml"));
+        smqt()
+            .arg("check")
+            .arg(&path)
+            .assert()
+            .success()
+            .stdout(predicate::str::contains(format!("scenario `{b}`")));
+        // the file is the built-in written out (regenerate with `smqt scenarios --toml NAME`)
+        let file = std::fs::read_to_string(&path).unwrap();
+        assert!(
+            file.contains(&format!("smqt scenarios --toml {b}")),
+            "{b}.toml"
+        );
+    }
+}
+
+#[test]
+fn check_unknown_key_gives_line_column_path_and_hint() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = MINIMAL.replace("[reference]", "[rates]\nphysiks = 1000.0\n\n[reference]");
+    let p = write(dir.path(), "bad.toml", &text);
+    let (code, _, err) = stderr_of(smqt().arg("check").arg(&p));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("bad.toml:7:1: rates.physiks: unknown field `physiks`"),
+        "{err}"
+    );
+    assert!(err.contains("hint: did you mean `physics`?"), "{err}");
+}
+
+#[test]
+fn check_wrong_type_is_located() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        dir.path(),
+        "bad.toml",
+        &MINIMAL.replace("duration = 1.0", "duration = \"long\""),
+    );
+    let (code, _, err) = stderr_of(smqt().arg("check").arg(&p));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("bad.toml:2:12: duration: invalid type"),
+        "{err}"
+    );
+    assert!(err.contains("hint:"), "{err}");
+}
+
+#[test]
+fn check_out_of_range_is_located() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = MINIMAL.replace(
+        "preset = \"s3qt\"",
+        "preset = \"s3qt\"\n\n[[model.attachments]]\nr = [0.4, 0.0, 0.0]\np = [0.0, 0.0, 1.0]\nphi_deg = 120.0\n\n[[model.attachments]]\nr = [-0.2, 0.3, 0.0]\np = [0.0, 0.0, 1.0]\nphi_deg = 60.0\n\n[[model.attachments]]\nr = [-0.2, -0.3, 0.0]\np = [0.0, 0.0, 1.0]\nphi_deg = 60.0",
+    );
+    let p = write(dir.path(), "range.toml", &text);
+    let (code, _, err) = stderr_of(smqt().arg("check").arg(&p));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("range.toml:10:11: model.attachments[0].phi_deg: must be in (0, 90] degrees"),
+        "{err}"
+    );
+    assert!(err.contains("hint:"), "{err}");
+    // a negative rate
+    let p = write(
+        dir.path(),
+        "rate.toml",
+        &MINIMAL.replace("[reference]", "[rates]\ncontrol = -5.0\n\n[reference]"),
+    );
+    let (code, _, err) = stderr_of(smqt().arg("check").arg(&p));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("rate.toml:7:11: rates.control: must be > 0"),
+        "{err}"
+    );
+}
+
+#[test]
+fn check_missing_file_and_syntax_error() {
+    let (code, _, err) = stderr_of(smqt().args(["check", "/nonexistent/x.toml"]));
+    assert_eq!(code, 2);
+    assert!(err.contains("cannot read /nonexistent/x.toml"), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "syntax.toml", "duration = = 1\n");
+    let (code, _, err) = stderr_of(smqt().arg("check").arg(&p));
+    assert_eq!(code, 2);
+    assert!(err.contains("syntax.toml:1:"), "{err}");
+}
+
+#[test]
+fn unknown_builtin_and_preset_list_the_names() {
+    let (code, _, err) = stderr_of(smqt().args(["run", "--builtin", "s3qt-pos", "--no-log"]));
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("s2qt-rectangle, s2qt-impedance, s3qt-pose, s2qt-gust, s3qt-gust"),
+        "{err}"
+    );
+    assert!(err.contains("did you mean `s3qt-pose`"), "{err}");
+    let (code, _, err) = stderr_of(smqt().args(["design", "--preset", "s4qt"]));
+    assert_eq!(code, 2);
+    assert!(err.contains("s2qt-prototype, s2qt-ideal, s3qt"), "{err}");
+    let (code, _, err) = stderr_of(smqt().args(["scenarios", "--toml", "nope"]));
+    assert_eq!(code, 2);
+    assert!(err.contains("valid names"), "{err}");
+}
+
+#[test]
+fn design_reports_rank_and_missing_direction() {
+    smqt()
+        .args(["design", "--preset", "s2qt-prototype"])
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("rank B(r) = 5"))
+        .stdout(predicate::str::contains("missing wrench direction"));
+    let out = smqt()
+        .args(["design", "--preset", "s3qt", "--json"])
+        .assert()
+        .success()
+        .get_output()
+        .stdout
+        .clone();
+    let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
+    assert_eq!(v["actuation_rank"], 6);
+    assert!(v["missing_direction"].is_null());
+    // from a scenario file, and from a bare model file
+    smqt()
+        .arg("design")
+        .arg(repo().join("scenarios/s2qt-impedance.toml"))
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("rank B(r) = 5"));
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(
+        dir.path(),
+        "model.toml",
+        "preset = \"s3qt\"\ngravity = 9.8\n",
+    );
+    smqt()
+        .arg("design")
+        .arg(&p)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("rank B(r) = 6"));
+    let p = write(
+        dir.path(),
+        "badmodel.toml",
+        "preset = \"s3qt\"\ngravty = 9.8\n",
+    );
+    let (code, _, err) = stderr_of(smqt().arg("design").arg(&p));
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("badmodel.toml:2:1: gravty: unknown field"),
+        "{err}"
+    );
+}
+
+#[test]
+fn unwritable_output_fails_before_the_run() {
+    let t0 = Instant::now();
+    let (code, _, err) = stderr_of(smqt().args([
+        "run",
+        "--builtin",
+        "s2qt-rectangle",
+        "-o",
+        "/nonexistent-dir/x.mcap",
+    ]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("/nonexistent-dir/x.mcap"), "{err}");
+    assert!(err.contains("cannot create"), "{err}");
+    // the 42-s scenario did not run
+    assert!(t0.elapsed() < Duration::from_secs(20));
+}
+
+#[test]
+fn run_summary_and_plot_each_builtin() {
+    let dir = tempfile::tempdir().unwrap();
+    for b in BUILTINS {
+        let log = dir.path().join(format!("{b}.mcap"));
+        let (code, out, err) = stderr_of(
+            smqt()
+                .args(["run", "--builtin", b, "--duration", "1.0", "--json", "-o"])
+                .arg(&log),
+        );
+        assert!(code == 0 || code == 1, "{b}: exit {code}: {err}");
+        let run: serde_json::Value =
+            serde_json::from_str(&out).unwrap_or_else(|e| panic!("{b}: {e}: {out}"));
+        assert!(run["frames"].as_u64().unwrap() > 10);
+        // the summary recomputed from the log equals the run's
+        let out = smqt()
+            .arg("summary")
+            .arg(&log)
+            .arg("--json")
+            .output()
+            .unwrap();
+        let back: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        for key in [
+            "frames",
+            "tip_error_rms",
+            "tip_error_max",
+            "max_swing",
+            "min_cone_margin",
+            "infeasible_ticks",
+            "solve_time_p99_us",
+        ] {
+            assert_eq!(run[key], back[key], "{b}: {key}");
+        }
+        assert_eq!(out.status.code(), Some(code), "{b}: summary exit code");
+        // a table without --json
+        smqt()
+            .arg("summary")
+            .arg(&log)
+            .assert()
+            .stdout(predicate::str::contains("tip error RMS / max"));
+        for ext in ["png", "svg"] {
+            let fig = dir.path().join(format!("{b}.{ext}"));
+            smqt()
+                .arg("plot")
+                .arg(&log)
+                .arg("-o")
+                .arg(&fig)
+                .assert()
+                .success();
+            let bytes = std::fs::read(&fig).unwrap();
+            assert!(bytes.len() > 10_000, "{b}.{ext}: {} bytes", bytes.len());
+            if ext == "png" {
+                assert_eq!(&bytes[1..4], b"PNG");
+            } else {
+                assert!(String::from_utf8_lossy(&bytes).contains("<svg"));
+            }
+        }
+    }
+    let (code, _, err) = stderr_of(
+        smqt()
+            .arg("plot")
+            .arg(dir.path().join("s3qt-pose.mcap"))
+            .args(["-o", "x.jpg"]),
+    );
+    assert_eq!(code, 2);
+    assert!(err.contains(".png or .svg"), "{err}");
+}
+
+#[test]
+fn run_from_file_quiet_and_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = write(dir.path(), "mini.toml", MINIMAL);
+    let log = dir.path().join("mini.mcap");
+    smqt()
+        .arg("run")
+        .arg(&p)
+        .arg("-o")
+        .arg(&log)
+        .arg("--quiet")
+        .assert()
+        .success()
+        .stdout("")
+        .stderr("");
+    assert!(log.exists());
+    smqt()
+        .arg("run")
+        .arg(&p)
+        .arg("--no-log")
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("real-time factor"))
+        .stdout(predicate::str::contains("solve time p50 / p99"));
+}
+
+#[test]
+fn failed_pass_criteria_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = format!(
+        "{MINIMAL}\n[initial]\ntip_offset = [0.1, 0.0, 0.0]\n\n[pass]\nmax_tip_error = 0.001\n"
+    );
+    let p = write(dir.path(), "strict.toml", &text);
+    let (code, out, err) = stderr_of(smqt().arg("run").arg(&p).arg("--no-log"));
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(out.contains("FAIL"), "{out}");
+}
+
+#[test]
+fn diverging_run_stops_cleanly_with_a_readable_log() {
+    let dir = tempfile::tempdir().unwrap();
+    // a 0.2 m initial error against a 5 cm divergence bound
+    let text = format!(
+        "{MINIMAL}\n[initial]\ntip_offset = [0.2, 0.0, 0.0]\n\n[plant]\nmax_tip_error = 0.05\n"
+    );
+    let p = write(dir.path(), "diverge.toml", &text);
+    let log = dir.path().join("diverge.mcap");
+    let (code, _, err) = stderr_of(smqt().arg("run").arg(&p).arg("-o").arg(&log));
+    assert_eq!(code, 3, "{err}");
+    assert!(err.to_lowercase().contains("diverge"), "{err}");
+    assert!(err.contains("diverge.mcap"), "{err}");
+    let c = smqt_sim::mcap_log::read_log(&log).unwrap();
+    assert!(!c.truncated);
+}
+
+#[test]
+fn sigint_mid_run_leaves_a_finished_readable_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("int.mcap");
+    let mut child = StdCommand::new(assert_cmd::cargo::cargo_bin("smqt"))
+        .args([
+            "run",
+            "--builtin",
+            "s3qt-pose",
+            "--duration",
+            "600",
+            "--quiet",
+            "-o",
+        ])
+        .arg(&log)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // wait until the run has started writing
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(60) {
+        if std::fs::metadata(&log)
+            .map(|m| m.len() > 0)
+            .unwrap_or(false)
+        {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted"), "{err}");
+    let c = smqt_sim::mcap_log::read_log(&log).unwrap();
+    assert!(!c.truncated, "the log was not finished");
+    assert!(!c.frames.is_empty());
+    assert!(c.frames.last().unwrap().t < 600.0);
+    smqt()
+        .arg("summary")
+        .arg(&log)
+        .assert()
+        .stdout(predicate::str::contains("interrupted"));
+}

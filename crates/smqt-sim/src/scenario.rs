@@ -1887,15 +1887,18 @@ fn base(name: &str, description: &str, preset: Preset, reference: ReferenceSpec)
     }
 }
 
-/// Gains of the S2QT scenarios (see the crate docs for the tuning): tip loop $k_y$ = 2.5 1/s,
-/// velocity damping $k_x$ = 8 N·s/m (≈ 5.2 1/s on 1.54 kg), $k_\omega$ = 0.5 N·m·s, $k_R$ = 2 N·m.
+/// Gains of the S2QT scenarios: tip loop $k_y$ = 2.5 1/s, velocity damping $k_x$ = 8 N·s/m
+/// (≈ 5.2 1/s on 1.54 kg), $k_e$ = 3 N/m; pointing stiffness $k_R$ = 10 N·m and damping
+/// $k_\omega$ = 1.6 N·m·s, i.e. about 7.5 rad/s and ζ ≈ 0.6 on the pitch/yaw inertia
+/// $\bar J$ ≈ 0.18 kg·m² — stiff enough that a 2 N force at the 0.75 m tip (1.5 N·m) turns the
+/// tool by only a few degrees, and still well below the quadrotors' 20 rad/s attitude loop.
 pub fn s2qt_gains() -> GainsSpec {
     GainsSpec {
         k_e: Some(3.0),
         k_y: Some(2.5),
         k_x: Some(8.0),
-        k_omega: Some(0.5),
-        k_r: Some(2.0),
+        k_omega: Some(1.6),
+        k_r: Some(10.0),
     }
 }
 
@@ -1911,13 +1914,14 @@ pub fn s3qt_gains() -> GainsSpec {
     }
 }
 
-/// Fig. 5: the S2QT prototype's tip traces a vertical 0.4 m × 0.3 m rectangle in the North–Down
+/// Fig. 5: the S2QT's tip (Theorem 1 geometry, `s2qt-ideal`: joint line and tip through the
+/// centre of mass) traces a vertical 0.4 m × 0.3 m rectangle in the North–Down
 /// plane (20 s per lap, one lap after 2 s at the first corner) with pitch and yaw held at zero.
 pub fn s2qt_rectangle() -> Scenario {
     let mut s = base(
         "s2qt-rectangle",
         "Fig. 5: S2QT tip tracks a vertical rectangle, pitch and yaw held at zero",
-        Preset::S2qtPrototype,
+        Preset::S2qtIdeal,
         ReferenceSpec::Rectangle {
             centre: [0.0, 0.0, -1.5],
             width: 0.4,
@@ -2025,12 +2029,12 @@ fn gust(mut s: Scenario) -> Scenario {
     s
 }
 
-/// A lateral 6 m/s (1 − cos, 2 s) gust on the S2QT prototype's quadrotors while hovering.
+/// A lateral 6 m/s (1 − cos, 2 s) gust on the S2QT's (`s2qt-ideal`) quadrotors while hovering.
 pub fn s2qt_gust() -> Scenario {
     let mut s = gust(base(
         "s2qt-gust",
         "S2QT hover under a lateral gust on the quadrotors",
-        Preset::S2qtPrototype,
+        Preset::S2qtIdeal,
         ReferenceSpec::Hold {
             tip: [0.0, 0.0, -1.5],
             attitude_deg: [0.0, 0.0, 0.0],

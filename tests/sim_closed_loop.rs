@@ -1,0 +1,337 @@
+//! Closed-loop tests on the rapier multibody plant with the whole stack (tool controller →
+//! allocation → thrust-direction control → mixer → rotors with motor dynamics), sensor noise and
+//! latency on (the scenario defaults: 200 Hz motion capture, 5 ms latency, 0.5 mm / 0.1° noise).
+//!
+//! Run with `cargo test -p smqt --test sim_closed_loop -- --nocapture` to see the figures.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+use smqt::sim::metrics::Metrics;
+use smqt::sim::plant::PlantKind;
+use smqt::sim::record::{Frame, MemoryRecorder, NoteLevel, RecordError, Recorder};
+use smqt::sim::runner::{run_scenario, run_to_memory, Outcome, RunError, RunOptions};
+use smqt::sim::scenario::{self, QuadSpec, Scenario};
+
+fn run(s: &Scenario) -> (smqt::sim::runner::RunResult, Vec<Frame>) {
+    match run_to_memory(s) {
+        Ok(x) => x,
+        Err(e) => panic!("{}: {e}", s.name),
+    }
+}
+
+fn report(name: &str, r: &smqt::sim::runner::RunResult) {
+    println!(
+        "--- {name}: {:.1} s simulated in {:.2} s wall ({:.0}x real time)\n{}",
+        r.simulated_time,
+        r.wall_time.as_secs_f64(),
+        r.metrics.real_time_factor.unwrap_or(0.0),
+        r.metrics
+    );
+}
+
+#[test]
+fn s2qt_rectangle_fig5() {
+    let s = scenario::builtin("s2qt-rectangle").unwrap();
+    let (r, frames) = run(&s);
+    report("s2qt-rectangle (Fig. 5)", &r);
+    let m = &r.metrics;
+    assert_eq!(r.outcome, Outcome::Completed);
+    assert!(m.tip_rms < 0.01, "tip RMS {} m", m.tip_rms);
+    assert!(m.tip_max < 0.05, "tip max {} m", m.tip_max);
+    assert!(r.passed(), "{:?}", r.pass_failures);
+    // pitch and yaw held at zero: the pointing error stays small
+    println!(
+        "pointing (pitch/yaw) error max {:.3} deg, rms {:.3} deg",
+        m.attitude_max.to_degrees(),
+        m.attitude_rms.to_degrees()
+    );
+    assert!(m.attitude_max.to_degrees() < 3.0);
+    // the same metrics come back from the frames alone (what `summary LOG.mcap` does)
+    let again = Metrics::from_frames(&frames, s.pass.unwrap().after);
+    assert_eq!(again.tip_rms, m.tip_rms);
+    assert_eq!(again.cone_margin_min, m.cone_margin_min);
+}
+
+/// Mean tip displacement (world) over frames with `t` in `[a, b]`, relative to the reference.
+fn mean_error(frames: &[Frame], a: f64, b: f64) -> [f64; 3] {
+    let sel: Vec<&Frame> = frames.iter().filter(|f| f.t >= a && f.t <= b).collect();
+    let n = sel.len() as f64;
+    let mut out = [0.0; 3];
+    for f in sel {
+        for k in 0..3 {
+            out[k] += f.tip_error_world[k] / n;
+        }
+    }
+    out
+}
+
+#[test]
+fn s2qt_impedance_fig6() {
+    let s = scenario::builtin("s2qt-impedance").unwrap();
+    let (r, frames) = run(&s);
+    report("s2qt-impedance (Fig. 6)", &r);
+    assert_eq!(r.outcome, Outcome::Completed);
+    let m = &r.metrics;
+    assert!(
+        m.cone_margin_min > 0.0,
+        "a joint left its cone: margin {} deg",
+        m.cone_margin_min.to_degrees()
+    );
+    assert!(r.excursions.is_empty(), "{:?}", r.excursions);
+    let gains = s
+        .controller
+        .gains
+        .resolve(scenario::ControllerKind::S2qt.default_gains());
+    println!(
+        "impedance law at rest predicts 1/(k_e + k_x k_y) = {:.4} m/N",
+        1.0 / (gains.k_e + gains.k_x * gains.k_y)
+    );
+    for (axis, pulse) in ["N", "E", "D"].iter().zip(&s.disturbances.tip_force) {
+        let k = pulse.force.iter().position(|f| *f != 0.0).unwrap();
+        let f = pulse.force[k];
+        // the last 2 s of the hold: steady state
+        let hold_end = pulse.start + pulse.ramp + pulse.hold;
+        let e = mean_error(&frames, hold_end - 2.0, hold_end);
+        let c = e[k] / f;
+        println!(
+            "tip force {f} N along {axis}: steady displacement {:+.2} mm along {axis} (cross {:+.2}/{:+.2}/{:+.2} mm) -> compliance {:.4} m/N",
+            e[k] * 1e3,
+            e[0] * 1e3,
+            e[1] * 1e3,
+            e[2] * 1e3,
+            c
+        );
+        assert!(c > 0.0 && c < 0.2, "compliance along {axis}: {c} m/N");
+    }
+    // back at the reference after the last pulse
+    let last = frames.last().unwrap();
+    assert!(last.tip_error_norm() < 0.02, "{}", last.tip_error_norm());
+}
+
+#[test]
+fn s3qt_pose_fig7() {
+    let s = scenario::builtin("s3qt-pose").unwrap();
+    let (r, _) = run(&s);
+    report("s3qt-pose (Fig. 7), t >= 22 s", &r);
+    assert_eq!(r.outcome, Outcome::Completed);
+    let m = &r.metrics;
+    assert!(
+        m.tip_max < 0.01,
+        "tip error {} m after convergence",
+        m.tip_max
+    );
+    assert!(
+        m.attitude_max.to_degrees() < 1.0,
+        "attitude error {} deg after convergence",
+        m.attitude_max.to_degrees()
+    );
+    assert!(r.passed(), "{:?}", r.pass_failures);
+    // the whole run, including the transients of the two pose changes
+    let (_, frames) = run(&s);
+    let all = Metrics::from_frames(&frames, 0.0);
+    println!(
+        "whole run: tip max {:.1} mm, attitude max {:.2} deg, min cone margin {:.1} deg, swing max {:.1} deg",
+        all.tip_max * 1e3,
+        all.attitude_max.to_degrees(),
+        all.cone_margin_min.to_degrees(),
+        all.swing_max.to_degrees()
+    );
+}
+
+#[test]
+fn lateral_gust_tool_attitude_stays_while_quadrotors_tilt() {
+    for name in ["s2qt-gust", "s3qt-gust"] {
+        let s = scenario::builtin(name).unwrap();
+        let (r, frames) = run(&s);
+        report(name, &r);
+        let m = &r.metrics;
+        let calm = Metrics::from_frames(
+            &frames
+                .iter()
+                .filter(|f| f.t < 3.0)
+                .cloned()
+                .collect::<Vec<_>>(),
+            0.0,
+        );
+        println!(
+            "{name}: gust 6 m/s East on the quadrotors: quadrotor tilt max {:.2} deg (calm {:.2} deg), \
+             tool rotation from reference max {:.2} deg (calm {:.2} deg), tool tilt max {:.2} deg, tip max {:.1} mm",
+            m.quad_tilt_max.to_degrees(),
+            calm.quad_tilt_max.to_degrees(),
+            m.rotation_from_reference_max.to_degrees(),
+            calm.rotation_from_reference_max.to_degrees(),
+            m.tool_tilt_max.to_degrees(),
+            m.tip_max * 1e3
+        );
+        assert_eq!(r.outcome, Outcome::Completed);
+        assert!(
+            m.quad_tilt_max.to_degrees() > 3.0,
+            "the gust should tilt the quadrotors"
+        );
+        assert!(
+            m.tool_tilt_max < 0.5 * m.quad_tilt_max,
+            "tool tilt {} deg vs quadrotor tilt {} deg",
+            m.tool_tilt_max.to_degrees(),
+            m.quad_tilt_max.to_degrees()
+        );
+        assert!(m.tool_tilt_max.to_degrees() < 3.0);
+    }
+}
+
+fn short(name: &str, seed: u64, duration: f64) -> Scenario {
+    let mut s = scenario::builtin(name).unwrap();
+    s.seed = seed;
+    s.duration = duration;
+    s.pass = None;
+    s
+}
+
+#[test]
+fn same_seed_is_bit_identical_and_a_different_seed_is_not() {
+    for (name, engine) in [
+        ("s2qt-rectangle", PlantKind::Rapier),
+        ("s3qt-gust", PlantKind::Reduced),
+    ] {
+        let mut a = short(name, 11, 4.0);
+        a.engine = engine;
+        let (_, fa) = run(&a);
+        let (_, fb) = run(&a);
+        assert_eq!(fa.len(), fb.len());
+        assert!(!fa.is_empty());
+        for (x, y) in fa.iter().zip(&fb) {
+            assert!(
+                x.deterministic_eq(y),
+                "{name}: frames differ at t = {}",
+                x.t
+            );
+        }
+        let mut c = a.clone();
+        c.seed = 12;
+        let (_, fc) = run(&c);
+        let differs = fa.iter().zip(&fc).any(|(x, y)| !x.deterministic_eq(y));
+        assert!(differs, "{name}: a different seed gave the same series");
+        println!(
+            "determinism {name} on {engine:?}: {} frames identical; seed 12 differs",
+            fa.len()
+        );
+    }
+}
+
+#[test]
+fn bad_scenario_values_name_the_field() {
+    let base = scenario::builtin("s3qt-pose").unwrap();
+    let cases: Vec<(Box<dyn Fn(&mut Scenario)>, &str)> = vec![
+        (Box::new(|s| s.rates.physics = -1000.0), "rates.physics"),
+        (Box::new(|s| s.rates.control = -5.0), "rates.control"),
+        (Box::new(|s| s.rates.physics = 100.0), "rates.physics"),
+        (Box::new(|s| s.rates.control = 300.0), "rates.control"),
+        (Box::new(|s| s.rates.attitude = f64::NAN), "rates.attitude"),
+        (Box::new(|s| s.duration = 0.0), "duration"),
+        (Box::new(|s| s.duration = -3.0), "duration"),
+        (
+            Box::new(|s| s.sensors.position_std = f64::NAN),
+            "sensors.position_std",
+        ),
+        (Box::new(|s| s.sensors.latency = -0.01), "sensors.latency"),
+        (
+            Box::new(|s| {
+                s.model.quadrotor = Some(QuadSpec {
+                    rotor_thrust_max: Some(f64::NAN),
+                    ..QuadSpec::default()
+                })
+            }),
+            "model.quadrotors[0].rotor_thrust_max",
+        ),
+        (
+            Box::new(|s| s.controller.gains.k_r = Some(0.0)),
+            "controller.gains.k_r",
+        ),
+    ];
+    for (edit, path) in cases {
+        let mut s = base.clone();
+        edit(&mut s);
+        let e = s.validate().unwrap_err();
+        assert_eq!(e.path, path, "{e}");
+        // and the runner refuses it with the same error, finishing nothing
+        let mut rec = MemoryRecorder::new();
+        match run_scenario(&s, &mut rec, &RunOptions::default()) {
+            Err(RunError::Scenario(e2)) => assert_eq!(e2.path, path),
+            other => panic!("expected a scenario error for {path}, got {other:?}"),
+        }
+        println!("rejected: {e}");
+    }
+    // from TOML text (NaN is a TOML literal)
+    let text = base
+        .to_toml_string()
+        .unwrap()
+        .replace("physics = 1000.0", "physics = nan");
+    let e = Scenario::from_toml_str(&text).unwrap_err();
+    assert_eq!(e.path, "rates.physics", "{e}");
+}
+
+#[test]
+fn diverging_run_stops_with_an_error() {
+    // Rotors too weak to carry the tool: the system falls and the runner stops it.
+    let mut s = short("s2qt-rectangle", 1, 10.0);
+    s.model.quadrotor = Some(QuadSpec {
+        rotor_thrust_max: Some(1.0),
+        ..QuadSpec::default()
+    });
+    let mut rec = MemoryRecorder::new();
+    let r = run_scenario(&s, &mut rec, &RunOptions::default());
+    match r {
+        Err(RunError::Diverged { time, what }) => {
+            println!("diverged at t = {time:.3} s: {what}");
+            assert!(time < 10.0);
+        }
+        other => panic!("expected divergence, got {other:?}"),
+    }
+    assert!(
+        rec.finished,
+        "the recorder must be finished after a failed run"
+    );
+    assert!(rec.notes.iter().any(|n| n.level == NoteLevel::Error));
+}
+
+/// Raises the stop flag after `after` frames.
+struct StopAfter {
+    inner: MemoryRecorder,
+    flag: Arc<AtomicBool>,
+    after: usize,
+}
+
+impl Recorder for StopAfter {
+    fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
+        self.inner.record(frame)?;
+        if self.inner.frames.len() >= self.after {
+            self.flag.store(true, Ordering::Relaxed);
+        }
+        Ok(())
+    }
+    fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
+        self.inner.note(t, level, message)
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        self.inner.finish()
+    }
+}
+
+#[test]
+fn stop_flag_ends_the_run_cleanly() {
+    let s = short("s3qt-gust", 1, 10.0);
+    let flag = Arc::new(AtomicBool::new(false));
+    let mut rec = StopAfter {
+        inner: MemoryRecorder::new(),
+        flag: flag.clone(),
+        after: 50,
+    };
+    let opts = RunOptions {
+        stop: Some(flag.clone()),
+    };
+    let r = run_scenario(&s, &mut rec, &opts).unwrap();
+    assert_eq!(r.outcome, Outcome::Cancelled);
+    assert_eq!(rec.inner.frames.len(), 50);
+    assert!(rec.inner.finished);
+    assert!(r.simulated_time < 1.0);
+}

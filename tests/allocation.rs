@@ -100,8 +100,10 @@ fn random_gamma_in_cone<const N: usize>(rng: &mut ChaCha8Rng, m: &SmqtModel<N>, 
 }
 
 fn random_config<const N: usize>(rng: &mut ChaCha8Rng, limits: bool) -> AllocatorConfig<N> {
-    let mut c = AllocatorConfig::<N>::default();
-    c.thrust_limits = limits;
+    let mut c = AllocatorConfig::<N> {
+        thrust_limits: limits,
+        ..Default::default()
+    };
     if rng.random_bool(0.3) {
         for w in c.weights.iter_mut() {
             *w = rng.random_range(0.5..2.0);
@@ -608,13 +610,13 @@ fn search_batch(
         let (t_free, _) = maximise(|t| -obj(t), -span, span);
         let t_ref = t_free.clamp(lo, hi);
         let g_ref = line.gammas(t_ref);
-        for i in 0..2 {
-            let d = (g_ref[i] - s.gammas[i]).norm();
+        for (i, gr) in g_ref.iter().enumerate() {
+            let d = (gr - s.gammas[i]).norm();
             assert!(
                 d < 1e-6 * scale,
                 "w={w:?}: Γ{i} {:?} vs search {:?} ({d})",
                 s.gammas[i],
-                g_ref[i]
+                gr
             );
         }
         if s.zeta.abs() > 1e-6 {

@@ -39,12 +39,13 @@ def test_s3qt_error_pushes_back_and_dicts_work():
         {"position": [0.1, 0, -1]}, {"tip_position": np.array([0, 0, -1]) + model.tip}
     )
     assert d1.tip_error[0] == pytest.approx(0.1)
-    assert w1[0] < w0[0]  # a restoring force towards −N
+    # F_d is ΣΓᵢ (thrusts push the tool along −Γ): a restoring force towards −N is F_d[0] > 0
+    assert w1[0] > w0[0]
     # a measured tip force is compensated
     w2, _ = ctl.update(
         {"position": [0, 0, -1]}, {"tip_position": np.array([0, 0, -1]) + model.tip}, tip_force=[2.0, 0, 0]
     )
-    assert w2[0] == pytest.approx(w0[0] - 2.0, abs=1e-9)
+    assert w2[0] == pytest.approx(w0[0] + 2.0, abs=1e-9)
 
 
 def test_s2qt_removes_the_joint_line_moment():

@@ -33,7 +33,12 @@ def smqt_bin():
         for p in glob.glob(str(ROOT / pattern))
         if os.access(p, os.X_OK)
     ]
-    return max(found, key=os.path.getmtime) if found else None
+    if not found:
+        return None
+    exe = max(found, key=os.path.getmtime)
+    # a binary older than the simulator's sources would compare two different simulators
+    newest_src = max(os.path.getmtime(p) for p in glob.glob(str(ROOT / "crates" / "smqt-*" / "src" / "**" / "*.rs"), recursive=True))
+    return exe if os.path.getmtime(exe) >= newest_src else None
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +111,7 @@ def numeric_items(d, prefix=""):
 def test_same_metrics_as_the_cli(name):
     exe = smqt_bin()
     if exe is None:
-        pytest.skip("smqt CLI not built (set SMQT_BIN or cargo build -p smqt-cli)")
+        pytest.skip("no up-to-date smqt CLI (set SMQT_BIN or cargo build --release -p smqt-cli)")
     proc = subprocess.run(
         [exe, "run", "--builtin", name, "--no-log", "--json", "--quiet", "--duration", str(SHORT)],
         capture_output=True,
@@ -116,12 +121,11 @@ def test_same_metrics_as_the_cli(name):
     if proc.returncode not in (0, 1):
         pytest.fail(f"smqt run failed ({proc.returncode}): {proc.stderr}")
     cli = json.loads(proc.stdout)
-    cli_metrics = cli.get("metrics", cli)
     py = smqt.run(name, duration=SHORT)
-    ours = dict(numeric_items(py.metrics))
-    theirs = dict(numeric_items(cli_metrics))
+    ours = dict(numeric_items(py.summary))
+    theirs = dict(numeric_items(cli))
     shared = [k for k in ours if k in theirs and k.split(".")[-1] not in IGNORED]
-    assert len(shared) >= 5, f"too few shared metrics: {sorted(theirs)}"
+    assert len(shared) >= 10, f"too few shared metrics: {sorted(theirs)}"
     for k in shared:
         assert ours[k] == pytest.approx(theirs[k], rel=1e-9, abs=1e-12), k
 

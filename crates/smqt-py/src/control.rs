@@ -430,9 +430,9 @@ impl PyS2qt {
 }
 
 enum AnyS3 {
-    N3(S3qtController<3>),
-    N4(S3qtController<4>),
-    N6(S3qtController<6>),
+    N3(Box<S3qtController<3>>),
+    N4(Box<S3qtController<4>>),
+    N6(Box<S3qtController<6>>),
 }
 
 /// Theorem 2's controller for any fully actuated model (N ≥ 3, non-collinear joints): full
@@ -459,9 +459,9 @@ impl PyS3qt {
                     ),
                 )))
             }
-            AnyModel::N3(m) => AnyS3::N3(S3qtController::new(*m, gains).map_err(cfg)?),
-            AnyModel::N4(m) => AnyS3::N4(S3qtController::new(*m, gains).map_err(cfg)?),
-            AnyModel::N6(m) => AnyS3::N6(S3qtController::new(*m, gains).map_err(cfg)?),
+            AnyModel::N3(m) => AnyS3::N3(Box::new(S3qtController::new(*m, gains).map_err(cfg)?)),
+            AnyModel::N4(m) => AnyS3::N4(Box::new(S3qtController::new(*m, gains).map_err(cfg)?)),
+            AnyModel::N6(m) => AnyS3::N6(Box::new(S3qtController::new(*m, gains).map_err(cfg)?)),
         };
         Ok(Self { inner })
     }

@@ -237,6 +237,47 @@ pub fn metrics_to_py<'py>(
     json_to_py(py, &v)
 }
 
+/// Settling time excluded from `tip_error_rms_settled` when the scenario has no pass criteria (s);
+/// the CLI's default.
+pub const DEFAULT_SETTLE_TIME: f64 = 1.0;
+
+/// The end-of-run summary with the keys and formulas of `smqt run --json` / `smqt summary --json`
+/// (smqt-sim's `Metrics::from_frames` over every frame, and after the settling time).
+pub fn summary_to_py<'py>(
+    py: Python<'py>,
+    name: &str,
+    frames: &[Frame],
+    scenario: &Scenario,
+) -> PyResult<Bound<'py, PyDict>> {
+    use smqt_sim::metrics::Metrics;
+    let settle = scenario.pass.map_or(DEFAULT_SETTLE_TIME, |p| p.after);
+    let m = Metrics::from_frames(frames, f64::NEG_INFINITY);
+    let settled = Metrics::from_frames(frames, settle);
+    let t0 = frames.first().map_or(0.0, |f| f.t);
+    let t1 = frames.last().map_or(0.0, |f| f.t);
+    let d = PyDict::new(py);
+    d.set_item("scenario", name)?;
+    d.set_item("sim_time", t1 - t0)?;
+    d.set_item("frames", frames.len())?;
+    d.set_item("tip_error_rms", m.tip_rms)?;
+    d.set_item("tip_error_max", m.tip_max)?;
+    d.set_item(
+        "tip_error_rms_settled",
+        (settled.frames > 0).then_some(settled.tip_rms),
+    )?;
+    d.set_item("settle_time", settle)?;
+    d.set_item("attitude_error_rms", m.attitude_rms)?;
+    d.set_item("attitude_error_max", m.attitude_max)?;
+    d.set_item("max_swing", m.swing_max)?;
+    d.set_item("min_cone_margin", m.cone_margin_min)?;
+    d.set_item("infeasible_ticks", m.infeasible_ticks)?;
+    d.set_item("ticks", frames.len())?;
+    d.set_item("solve_time_p50_us", m.solve_p50_ns as f64 * 1e-3)?;
+    d.set_item("solve_time_p99_us", m.solve_p99_ns as f64 * 1e-3)?;
+    d.set_item("max_residual", m.residual_max)?;
+    Ok(d)
+}
+
 fn result_to_py<'py>(
     py: Python<'py>,
     scenario: &Scenario,
@@ -253,6 +294,10 @@ fn result_to_py<'py>(
     let d = PyDict::new(py);
     frames_to_dict(py, &memory.frames, n, &d)?;
     d.set_item("metrics", metrics_to_py(py, &r.metrics)?)?;
+    d.set_item(
+        "summary",
+        summary_to_py(py, &scenario.name, &memory.frames, scenario)?,
+    )?;
     d.set_item(
         "outcome",
         match r.outcome {

@@ -232,7 +232,7 @@ impl<const N: usize> Sim<N> {
         for j in 0..self.control_div {
             let t = self.time();
             let mut qt_now = None;
-            if self.k % self.attitude_div == 0 {
+            if self.k.is_multiple_of(self.attitude_div) {
                 let truth = self.plant.state();
                 let mut quads = [QuadAttitudeState {
                     attitude: Rot3::identity(),
@@ -625,6 +625,8 @@ impl PySimulation {
             sim_dispatch!(&self.inner, s => (&s.frames, s.acc.finish(), s.scenario.name.clone()));
         crate::sim::frames_to_dict(py, frames, self.n, &d)?;
         d.set_item("metrics", crate::sim::metrics_to_py(py, &metrics)?)?;
+        let summary = sim_dispatch!(&self.inner, s => crate::sim::summary_to_py(py, &s.scenario.name, &s.frames, &s.scenario)?);
+        d.set_item("summary", summary)?;
         d.set_item("outcome", "stepped")?;
         let t = self.t();
         d.set_item("simulated_time", t)?;

@@ -115,7 +115,8 @@ def run(
     RunResult
         numpy arrays over the recorded control ticks (``t``, ``tool_position``,
         ``tool_quaternion``, ``tip_position``, ``tip_reference``, ``gammas``, ``swing``,
-        ``rotor_thrusts``, …) and ``metrics`` (the same numbers as ``smqt run --json``).
+        ``rotor_thrusts``, …), ``metrics`` (smqt-sim's Metrics) and ``summary`` (the keys and
+        numbers of ``smqt run --json``).
 
     The GIL is released while the simulation runs; Ctrl-C stops it (the log is finished) and
     raises KeyboardInterrupt. Raises :class:`ConfigError` for an invalid scenario and

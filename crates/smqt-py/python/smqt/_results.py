@@ -56,7 +56,10 @@ class RunResult:
     Every signal of :data:`SIGNALS` is an attribute (``r.tip_position``) and an item
     (``r["tip_position"]``). Metrics (``r.metrics``) are a dict with the keys of smqt-sim's
     ``Metrics`` — the same numbers ``smqt run --json`` prints: tip_rms, tip_max, tip_final (m),
-    attitude_rms/max/final (rad), swing_max, cone_margin_min (rad), infeasible_ticks, … .
+    attitude_rms/max/final (rad), swing_max, cone_margin_min (rad), infeasible_ticks, … (frames
+    with t ≥ the scenario's ``pass.after``). ``r.summary`` is the end-of-run summary with the keys
+    and numbers of ``smqt run --json`` (tip_error_rms, tip_error_max, tip_error_rms_settled,
+    attitude_error_rms, max_swing, min_cone_margin, infeasible_ticks, …).
     """
 
     t: np.ndarray
@@ -77,6 +80,7 @@ class RunResult:
     thrust: np.ndarray
     rotor_thrusts: np.ndarray
     metrics: Dict[str, Any]
+    summary: Dict[str, Any]
     outcome: str
     simulated_time: float
     tool_ticks: int

@@ -154,7 +154,7 @@ pub struct ConeLimitParams {
 impl Default for ConeLimitParams {
     fn default() -> Self {
         Self {
-            frequency_hz: 40.0,
+            frequency_hz: 60.0,
             damping_ratio: 1.0,
         }
     }
@@ -362,8 +362,8 @@ pub trait Plant<const N: usize> {
     fn step(&mut self, dt: Real) -> Result<(), SimError>;
     /// Actual rotor thrusts (N) after the motor dynamics, `[quadrotor][rotor]`.
     fn rotor_thrusts(&self) -> RotorArray<N>;
-    /// Contact force on the tool tip from the surface, world frame (N), if in contact
-    /// (always `None` for the reduced plant).
+    /// Normal contact force on the tool tip from the surface, world frame (N), if in contact
+    /// (friction acts but is not included; always `None` for the reduced plant).
     fn tip_contact_force(&self) -> Option<Vec3>;
     /// Joint-limit bookkeeping (max swing, every excursion beyond φᵢ).
     fn joint_limits(&self) -> &JointLimitLog<N>;

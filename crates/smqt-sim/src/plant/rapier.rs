@@ -28,13 +28,17 @@
 //! at the start of each step (explicit), so keep $\omega_n\,dt \lesssim 0.5$.
 //!
 //! ## Integration
-//! rapier integrates the multibody with a semi-implicit (symplectic) Euler step with an implicit
-//! gyroscopic term; it is first order in `dt`, unlike the RK4 of the reduced plant.
+//! rapier integrates the multibody with [`RapierPlant::substeps`] semi-implicit
+//! (symplectic) Euler substeps per step, with an implicit gyroscopic term; it is first order in
+//! `dt`, unlike the RK4 of the reduced plant. The applied forces are constant over a step.
 //!
 //! ## Contact
 //! With [`PlantConfig::contact`], a ball collider of radius `tip_radius` sits at the tip $d$ (zero
-//! density: it adds no mass) and a fixed half-space collider models the surface; the contact force
-//! on the tip is read back from the solver's impulses (normal + friction) divided by `dt`.
+//! density: it adds no mass) and a fixed half-space collider models the surface. The reported
+//! contact force is the **normal** force on the tip (world, N): the solver's normal impulses of the
+//! step divided by `dt` (checked against the momentum balance in `tests/sim_plants.rs`). The
+//! friction force acts in the simulation but is not included in the readout (rapier stores only
+//! per-substep warm-start friction impulses in an internal basis).
 
 use super::*;
 use crate::actuator::{swing_inertia, thrust_and_torque, Rotors};
@@ -77,6 +81,9 @@ fn rot_from_d(q: &DQuat) -> Rot3 {
         nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q.w, q.x, q.y, q.z));
     uq.to_rotation_matrix()
 }
+
+/// rapier's default number of substeps per step (`num_solver_iterations`).
+pub const DEFAULT_SUBSTEPS: usize = 4;
 
 /// The rapier3d multibody plant. See the module documentation.
 pub struct RapierPlant<const N: usize> {
@@ -300,6 +307,7 @@ impl<const N: usize> RapierPlant<N> {
 
         let params = IntegrationParameters {
             normalized_max_linear_velocity: Real::MAX,
+            num_solver_iterations: DEFAULT_SUBSTEPS,
             ..IntegrationParameters::default()
         };
 
@@ -331,7 +339,23 @@ impl<const N: usize> RapierPlant<N> {
             contact_force: None,
             log: JointLimitLog::default(),
         };
+        check_state(&plant.state(), &config.limits).map_err(|what| SimError::InvalidConfig {
+            field: "init",
+            reason: format!("initial {what} is not finite or out of bounds"),
+        })?;
         Ok(plant)
+    }
+
+    /// Sets the internal substeps per [`Plant::step`] (rapier's `num_solver_iterations`, default
+    /// [`DEFAULT_SUBSTEPS`]); each is one symplectic-Euler step of `dt / substeps`. Fewer is faster
+    /// and less accurate (first order). `0` is treated as 1.
+    pub fn set_substeps(&mut self, substeps: usize) {
+        self.params.num_solver_iterations = substeps.max(1);
+    }
+
+    /// The number of internal substeps per step.
+    pub fn substeps(&self) -> usize {
+        self.params.num_solver_iterations
     }
 
     /// Distance (m) between each joint's two anchors, $|x_i - (x_0 + R_0 r_i)|$, from rapier's body
@@ -426,6 +450,7 @@ impl<const N: usize> RapierPlant<N> {
         })
     }
 
+    /// Normal contact force on the tip (world, N): the solver's normal impulses over the step / dt.
     fn read_contact_force(&self) -> Option<Vec3> {
         let (tip, surface) = (self.tip_collider?, self.surface_collider?);
         let pair = self.narrow_phase.contact_pair(tip, surface)?;
@@ -435,14 +460,14 @@ impl<const N: usize> RapierPlant<N> {
         let mut impulse = DVec3::ZERO;
         for m in pair.manifolds() {
             for pt in m.points.iter() {
-                impulse += m.data.normal * pt.data.impulse + pt.data.warmstart_tangent_world;
+                impulse += m.data.normal * pt.data.impulse;
             }
         }
-        // impulses are those applied to collider1's body
+        // rapier's manifold normal points out of collider1: the impulses act on collider2
         let on_tip = if pair.collider1 == tip {
-            impulse
-        } else {
             -impulse
+        } else {
+            impulse
         };
         Some(from_d(on_tip) / self.params.dt)
     }
@@ -530,6 +555,7 @@ impl<const N: usize> Plant<N> for RapierPlant<N> {
             &s.tool.velocity,
             &wind,
         );
+
         {
             let b = &mut self.bodies[self.tool];
             b.reset_forces(false);

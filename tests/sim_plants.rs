@@ -1,0 +1,424 @@
+//! Cross-checks of the two plants of `smqt::sim::plant`:
+//!
+//! (a) open loop: the same rotor-command law in both engines gives the same tool trajectory;
+//! (b) the joints: anchors stay together; commanded far beyond the cone, the swing stays ≤ φ + 1°;
+//! (c) rapier with no rotors and g = 0 conserves momentum and energy (a check of the mass
+//!     properties), and free fall is exact;
+//! (d) bad inputs and divergence give errors, not panics.
+//!
+//! Run: `cargo test -p smqt --test sim_plants -- --nocapture` (prints the figures).
+
+use smqt::core::mixer::{Mixer, ThrustTorque};
+use smqt::core::model::{ModelParams, SmqtModel};
+use smqt::core::so3::{angle_between, attitude_error, exp};
+use smqt::core::{Real, Rot3, ToolState, Vec3};
+use smqt::sim::plant::rapier::RapierPlant;
+use smqt::sim::plant::reduced::ReducedPlant;
+use smqt::sim::plant::{
+    hover_thrusts, DisturbanceInput, Plant, PlantConfig, PlantInit, RotorArray, SimError,
+};
+
+/// Attitude PD per quadrotor, computed from the plant's own state: τ = −k_R e_R − k_ω ω + ω×Jω
+/// (gains from a 4 Hz, ζ = 0.8 second-order response), mixed by `smqt_core::mixer`.
+fn pd_commands<const N: usize>(
+    plant: &dyn Plant<N>,
+    desired: &[Rot3; N],
+    thrust: &[Real; N],
+) -> RotorArray<N> {
+    let s = plant.state();
+    let p = plant.model().params();
+    let wn = 2.0 * std::f64::consts::PI * 4.0;
+    let mut out = [[0.0; 4]; N];
+    for i in 0..N {
+        let q = &p.quadrotors[i];
+        let qs = &s.quadrotors[i];
+        let e_r = attitude_error(&qs.attitude, &desired[i]);
+        let w = qs.omega;
+        let tau = -(q.inertia * e_r) * (wn * wn) - (q.inertia * w) * (2.0 * 0.8 * wn)
+            + w.cross(&(q.inertia * w));
+        let mixer = Mixer::new(q).unwrap();
+        out[i] = mixer
+            .mix(&ThrustTorque {
+                thrust: thrust[i],
+                torque: tau,
+            })
+            .rotor_thrusts;
+    }
+    out
+}
+
+/// The desired attitudes and thrusts of the open-loop test at time t: small sinusoidal tilts
+/// (≤ 8°, inside the cones) about world N and E with per-quadrotor phases, and ±5 % thrust.
+fn open_loop_reference<const N: usize>(t: Real, hover: &[Real; N]) -> ([Rot3; N], [Real; N]) {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut r = [Rot3::identity(); N];
+    let mut l = [0.0; N];
+    for i in 0..N {
+        let ph = i as Real * 1.3;
+        let roll = 6f64.to_radians() * (two_pi * 0.6 * t + ph).sin();
+        let pitch = 5f64.to_radians() * (two_pi * 0.45 * t + 2.0 * ph).sin();
+        let yaw = 4f64.to_radians() * (two_pi * 0.3 * t + ph).sin();
+        r[i] = exp(&Vec3::new(roll, pitch, yaw));
+        l[i] = hover[i] * (1.0 + 0.05 * (two_pi * 0.8 * t + ph).sin());
+    }
+    (r, l)
+}
+
+struct Agreement {
+    max_position: Real,
+    max_angle_deg: Real,
+    max_swing_deg: Real,
+}
+
+/// Runs both engines for `duration` with commands updated at 1 kHz (held) and `substeps`
+/// physics steps per command (physics step 1 ms / substeps); returns the largest tool position
+/// and attitude difference over the run.
+fn open_loop<const N: usize>(params: ModelParams<N>, substeps: usize, duration: Real) -> Agreement {
+    let model = SmqtModel::new(params).unwrap();
+    let tool0 = ToolState::at_rest(Vec3::new(0.0, 0.0, -2.0), Rot3::identity());
+    let init = PlantInit::hover(&model, tool0);
+    let config = PlantConfig::default();
+    let mut a = RapierPlant::new(model, &config, &init).unwrap();
+    let mut b = ReducedPlant::new(model, &config, &init).unwrap();
+    let hover = hover_thrusts(&model);
+    let control_dt = 1e-3;
+    let dt = control_dt / substeps as Real;
+    let ticks = (duration / control_dt).round() as usize;
+    let mut out = Agreement {
+        max_position: 0.0,
+        max_angle_deg: 0.0,
+        max_swing_deg: 0.0,
+    };
+    for k in 0..ticks {
+        let t = k as Real * control_dt;
+        let (r_d, lambda) = open_loop_reference(t, &hover);
+        let ca = pd_commands(&a, &r_d, &lambda);
+        let cb = pd_commands(&b, &r_d, &lambda);
+        a.set_rotor_commands(&ca).unwrap();
+        b.set_rotor_commands(&cb).unwrap();
+        for _ in 0..substeps {
+            a.step(dt).unwrap();
+            b.step(dt).unwrap();
+        }
+        let (sa, sb) = (a.state(), b.state());
+        out.max_position = out
+            .max_position
+            .max((sa.tool.position - sb.tool.position).norm());
+        out.max_angle_deg = out
+            .max_angle_deg
+            .max(angle_between(&sa.tool.attitude, &sb.tool.attitude).to_degrees());
+        for i in 0..N {
+            out.max_swing_deg = out.max_swing_deg.max(sa.swing[i].to_degrees());
+        }
+    }
+    let (sa, sb) = (a.state(), b.state());
+    eprintln!(
+        "open loop N={N}, dt = {:.2e} s: tool moved {:.3} m, turned {:.2} deg; max |dx0| = {:.3e} m, max angle = {:.3e} deg, max swing {:.1} deg",
+        dt,
+        (sb.tool.position - tool0.position).norm(),
+        angle_between(&sb.tool.attitude, &tool0.attitude).to_degrees(),
+        out.max_position,
+        out.max_angle_deg,
+        out.max_swing_deg,
+    );
+    let _ = sa;
+    out
+}
+
+/// (a) S2QT: rapier multibody vs reduced model (eqs. 4 + 5) for 2 s, same command law.
+#[test]
+fn open_loop_engines_agree_s2qt() {
+    // convergence (rapier is first order): printed for the record
+    for substeps in [2, 4] {
+        open_loop(ModelParams::s2qt_prototype(), substeps, 2.0);
+    }
+    // the assertion at the runner's physics step, 1 ms
+    let r = open_loop(ModelParams::s2qt_prototype(), 1, 2.0);
+    assert!(
+        r.max_swing_deg < 32.0,
+        "the test must stay inside the cones"
+    );
+    assert!(
+        r.max_position < 1e-3,
+        "position differs by {} m",
+        r.max_position
+    );
+    assert!(
+        r.max_angle_deg < 0.1,
+        "attitude differs by {} deg",
+        r.max_angle_deg
+    );
+}
+
+/// (a) S3QT, same check.
+#[test]
+fn open_loop_engines_agree_s3qt() {
+    let r = open_loop(ModelParams::s3qt(), 1, 2.0);
+    assert!(
+        r.max_swing_deg < 65.0,
+        "the test must stay inside the cones"
+    );
+    assert!(
+        r.max_position < 1e-3,
+        "position differs by {} m",
+        r.max_position
+    );
+    assert!(
+        r.max_angle_deg < 0.1,
+        "attitude differs by {} deg",
+        r.max_angle_deg
+    );
+}
+
+/// (b) Each quadrotor commanded to 70° from the tool's D axis (cone 32°): the limit torque holds
+/// the swing within φ + 1°, every excursion is recorded, and the anchors stay together.
+#[test]
+fn joint_cone_is_enforced_and_anchors_hold() {
+    let model = SmqtModel::new(ModelParams::s2qt_prototype()).unwrap();
+    let phi = model.cones()[0].half_angle;
+    let tool0 = ToolState::at_rest(Vec3::new(0.0, 0.0, -5.0), Rot3::identity());
+    let init = PlantInit::hover(&model, tool0);
+    let mut plant = RapierPlant::new(model, &PlantConfig::default(), &init).unwrap();
+    let hover = hover_thrusts(&model);
+    let dt = 1e-3;
+    let mut max_swing: Real = 0.0;
+    let mut max_anchor: Real = 0.0;
+    for k in 0..2000 {
+        let t = k as Real * dt;
+        // push the quadrotors out in changing directions: 70° tilts about rotating axes
+        let a0 = Vec3::new((3.0 * t).cos(), (3.0 * t).sin(), 0.0) * 70f64.to_radians();
+        let a1 = Vec3::new(-(2.0 * t).sin(), (2.0 * t).cos(), 0.0) * 70f64.to_radians();
+        let tool_r = plant.state().tool.attitude;
+        let desired = [tool_r * exp(&a0), tool_r * exp(&a1)];
+        let c = pd_commands(&plant, &desired, &hover);
+        plant.set_rotor_commands(&c).unwrap();
+        plant.step(dt).unwrap();
+        let s = plant.state();
+        for i in 0..2 {
+            max_swing = max_swing.max(s.swing[i]);
+        }
+        for e in plant.joint_anchor_errors() {
+            max_anchor = max_anchor.max(e);
+        }
+    }
+    let log = plant.joint_limits();
+    let overshoot_deg = (max_swing - phi).to_degrees();
+    eprintln!(
+        "cone: phi = {:.1} deg, max swing = {:.3} deg (overshoot {:.3} deg), {} excursions, time outside {:?} s; max anchor gap {:.2e} m",
+        phi.to_degrees(),
+        max_swing.to_degrees(),
+        overshoot_deg,
+        log.excursions.len(),
+        log.time_outside,
+        max_anchor
+    );
+    assert!(overshoot_deg > 0.0, "the command must reach the limit");
+    assert!(overshoot_deg < 1.0, "overshoot {overshoot_deg} deg");
+    assert!(!log.excursions.is_empty());
+    assert!(log
+        .excursions
+        .iter()
+        .all(|e| e.peak_overshoot <= max_swing - phi + 1e-15));
+    assert!(max_anchor < 1e-9, "anchor gap {max_anchor} m");
+}
+
+/// (c) rapier, no rotors, g = 0: linear and angular momentum and kinetic energy are conserved
+/// (with the model's masses and inertias — a check that rapier uses those mass properties), and
+/// the swing stays inside the (widened) cones so no limit torque acts.
+#[test]
+fn rapier_conserves_momentum_and_energy_without_forces() {
+    let mut params = ModelParams::s3qt();
+    params.gravity = 0.0;
+    for a in params.attachments.iter_mut() {
+        a.phi = std::f64::consts::FRAC_PI_2;
+    }
+    let model = SmqtModel::new(params).unwrap();
+    let r0 = exp(&Vec3::new(0.1, -0.2, 0.3));
+    let mut tool0 = ToolState::at_rest(Vec3::new(1.0, -2.0, -3.0), r0);
+    tool0.velocity = Vec3::new(0.5, 0.1, -0.2);
+    tool0.omega = Vec3::new(0.15, -0.1, 0.4);
+    let mut init = PlantInit::hover(&model, tool0);
+    init.rotor_thrusts = [[0.0; 4]; 3];
+    for (i, w) in init.quad_omegas.iter_mut().enumerate() {
+        *w += Vec3::new(0.05 * i as Real, -0.1, 1.0 + 0.5 * i as Real);
+    }
+    let mut plant = RapierPlant::new(model, &PlantConfig::default(), &init).unwrap();
+    plant.set_rotor_commands(&[[0.0; 4]; 3]).unwrap();
+    let (p0, l0) = plant.momentum();
+    let e0 = plant.kinetic_energy();
+    // the initial velocities are those asked for
+    let s = plant.state();
+    assert!((s.tool.velocity - tool0.velocity).norm() < 1e-12);
+    assert!((s.tool.omega - tool0.omega).norm() < 1e-12);
+    for i in 0..3 {
+        assert!((s.quadrotors[i].omega - init.quad_omegas[i]).norm() < 1e-12);
+    }
+    let dt = 1e-3;
+    let (mut dp, mut dl, mut de): (Real, Real, Real) = (0.0, 0.0, 0.0);
+    for _ in 0..2000 {
+        plant.step(dt).unwrap();
+        let (p, l) = plant.momentum();
+        dp = dp.max((p - p0).norm() / p0.norm());
+        dl = dl.max((l - l0).norm() / l0.norm());
+        de = de.max((plant.kinetic_energy() - e0).abs() / e0);
+        assert!(plant.cone_torques().iter().all(|t| t.norm() == 0.0));
+    }
+    eprintln!(
+        "free multibody, dt = 1 ms, 2 s: rel. drift linear momentum {dp:.2e}, angular momentum {dl:.2e}, kinetic energy {de:.2e}"
+    );
+    assert!(dp < 1e-4, "linear momentum drift {dp}");
+    assert!(dl < 1e-4, "angular momentum drift {dl}");
+    assert!(de < 1e-4, "energy drift {de}");
+}
+
+/// (c) Free fall with zero thrust: the system's centre of mass follows ½ g t²: rapier's
+/// symplectic Euler with s substeps gives x_n = ½ g t_n² (1 + 1/(s n)); RK4 is exact.
+#[test]
+fn free_fall_is_exact() {
+    let model = SmqtModel::new(ModelParams::s2qt_prototype()).unwrap();
+    let tool0 = ToolState::at_rest(Vec3::zeros(), Rot3::identity());
+    let mut init = PlantInit::hover(&model, tool0);
+    init.rotor_thrusts = [[0.0; 4]; 2];
+    let config = PlantConfig::default();
+    let mut a = RapierPlant::new(model, &config, &init).unwrap();
+    let mut b = ReducedPlant::new(model, &config, &init).unwrap();
+    let dt = 1e-3;
+    let n = 500;
+    for _ in 0..n {
+        a.step(dt).unwrap();
+        b.step(dt).unwrap();
+    }
+    let t = n as Real * dt;
+    let g = model.gravity();
+    let za = a.state().tool.position.z;
+    let zb = b.state().tool.position.z;
+    let s = a.substeps() as Real;
+    let euler = 0.5 * g * t * t * (1.0 + 1.0 / (s * n as Real));
+    assert!((za - euler).abs() < 1e-9, "rapier {za} vs {euler}");
+    assert!((zb - 0.5 * g * t * t).abs() < 1e-12, "reduced {zb}");
+    assert!(a.state().tool.position.xy().norm() < 1e-12);
+}
+
+/// (d) NaN inputs are refused without effect; a bad step size and a runaway state are errors.
+#[test]
+fn bad_inputs_are_errors_not_panics() {
+    let model = SmqtModel::new(ModelParams::s2qt_prototype()).unwrap();
+    let tool0 = ToolState::at_rest(Vec3::zeros(), Rot3::identity());
+    let init = PlantInit::hover(&model, tool0);
+    let mut config = PlantConfig::default();
+    config.limits.max_speed = 0.5;
+    let mut plants: Vec<Box<dyn Plant<2>>> = vec![
+        Box::new(RapierPlant::new(model, &config, &init).unwrap()),
+        Box::new(ReducedPlant::new(model, &config, &init).unwrap()),
+    ];
+    for plant in plants.iter_mut() {
+        let mut cmd = [[1.0; 4]; 2];
+        cmd[1][2] = f64::NAN;
+        match plant.set_rotor_commands(&cmd) {
+            Err(SimError::NonFiniteCommand {
+                quad: 1,
+                rotor: 2,
+                value,
+            }) => assert!(value.is_nan()),
+            other => panic!("expected NonFiniteCommand, got {other:?}"),
+        }
+        // the refused command had no effect: the thrusts stay at hover
+        let before = plant.rotor_thrusts();
+        plant.step(1e-3).unwrap();
+        let after = plant.rotor_thrusts();
+        for i in 0..2 {
+            for k in 0..4 {
+                assert!((after[i][k] - before[i][k]).abs() < 1e-9);
+            }
+        }
+        assert!(matches!(
+            plant.set_disturbance(&DisturbanceInput {
+                tip_force_world: Vec3::new(0.0, f64::INFINITY, 0.0),
+                wind_world: Vec3::zeros(),
+            }),
+            Err(SimError::NonFiniteInput { .. })
+        ));
+        assert!(matches!(
+            plant.step(f64::NAN),
+            Err(SimError::InvalidStep(_))
+        ));
+        assert!(matches!(plant.step(-1e-3), Err(SimError::InvalidStep(_))));
+        // zero thrust: it falls and passes the 0.5 m/s runaway bound after ~50 ms
+        plant.set_rotor_commands(&[[0.0; 4]; 2]).unwrap();
+        let mut result = Ok(());
+        for _ in 0..500 {
+            result = plant.step(1e-3);
+            if result.is_err() {
+                break;
+            }
+        }
+        match result {
+            Err(SimError::Diverged { what, time }) => {
+                assert!(what.contains("velocity"), "{what}");
+                assert!(time > 0.03 && time < 0.2, "{time}");
+            }
+            other => panic!("expected divergence, got {other:?}"),
+        }
+    }
+}
+
+/// Contact: the tool falls (no thrust) onto a rough horizontal floor, tip first, sliding. The
+/// reported (normal) contact force pushes up and is vertical; its impulse balances the vertical
+/// momentum change of the system minus gravity's impulse (friction is horizontal here); the tip
+/// does not sink.
+#[test]
+fn tip_contact_force_balances_momentum() {
+    use smqt::sim::plant::ContactSurface;
+    let model = SmqtModel::new(ModelParams::s2qt_prototype()).unwrap();
+    let p = model.params();
+    let tilt = exp(&Vec3::new(0.0, -0.3, 0.0)); // tip (forward, +N) lowered
+    let mut tool0 = ToolState::at_rest(Vec3::zeros(), tilt);
+    tool0.velocity = Vec3::new(0.3, 0.2, 0.0);
+    let tip_z = tool0.tip_position(&model.tip()).z;
+    let radius = 0.01;
+    let config = PlantConfig {
+        contact: Some(ContactSurface {
+            point: Vec3::new(0.0, 0.0, tip_z + radius + 0.005),
+            normal: -Vec3::z(),
+            friction: 0.6,
+            tip_radius: radius,
+        }),
+        ..PlantConfig::default()
+    };
+    let mut init = PlantInit::hover(&model, tool0);
+    init.rotor_thrusts = [[0.0; 4]; 2];
+    let mut plant = RapierPlant::new(model, &config, &init).unwrap();
+    plant.set_rotor_commands(&[[0.0; 4]; 2]).unwrap();
+    let dt = 1e-3;
+    let (p0, _) = plant.momentum();
+    let mut impulse = Vec3::zeros();
+    let mut contacts = 0;
+    let mut max_sink: Real = 0.0;
+    let n = 200;
+    for _ in 0..n {
+        plant.step(dt).unwrap();
+        if let Some(f) = plant.tip_contact_force() {
+            assert!(f.z <= 1e-9, "the floor pulls: {f:?}");
+            assert!(
+                f.xy().norm() <= 1e-9 * (1.0 + f.norm()),
+                "not normal: {f:?}"
+            );
+            impulse += f * dt;
+            contacts += 1;
+        }
+        let tip = plant.state().tool.tip_position(&p.tip);
+        max_sink = max_sink.max(tip.z + radius - (tip_z + radius + 0.005));
+    }
+    let (p1, _) = plant.momentum();
+    let gravity_impulse = Vec3::z() * (model.mass_total() * model.gravity() * n as Real * dt);
+    let expected = p1 - p0 - gravity_impulse;
+    eprintln!(
+        "contact: {contacts} steps in contact, impulse {impulse:?} N s vs momentum balance {expected:?} N s, max penetration {max_sink:.2e} m"
+    );
+    assert!(contacts > 50);
+    assert!(impulse.z < -0.1);
+    assert!((impulse.z - expected.z).abs() < 0.02 * expected.z.abs() + 1e-3);
+    // friction acted: the sliding tool lost horizontal momentum
+    assert!(expected.xy().norm() > 0.05);
+    assert!(max_sink < 5e-3);
+}

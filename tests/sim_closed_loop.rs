@@ -59,8 +59,8 @@ fn mean_error(frames: &[Frame], a: f64, b: f64) -> [f64; 3] {
     let n = sel.len() as f64;
     let mut out = [0.0; 3];
     for f in sel {
-        for k in 0..3 {
-            out[k] += f.tip_error_world[k] / n;
+        for (o, e) in out.iter_mut().zip(f.tip_error_world.iter()) {
+            *o += e / n;
         }
     }
     out
@@ -221,7 +221,8 @@ fn same_seed_is_bit_identical_and_a_different_seed_is_not() {
 #[test]
 fn bad_scenario_values_name_the_field() {
     let base = scenario::builtin("s3qt-pose").unwrap();
-    let cases: Vec<(Box<dyn Fn(&mut Scenario)>, &str)> = vec![
+    type Edit = Box<dyn Fn(&mut Scenario)>;
+    let cases: Vec<(Edit, &str)> = vec![
         (Box::new(|s| s.rates.physics = -1000.0), "rates.physics"),
         (Box::new(|s| s.rates.control = -5.0), "rates.control"),
         (Box::new(|s| s.rates.physics = 100.0), "rates.physics"),

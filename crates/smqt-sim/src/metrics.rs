@@ -4,6 +4,9 @@
 //! Angles are in radians in the struct (helpers give degrees); lengths in metres; solve times in
 //! nanoseconds (wall clock, so not reproducible between runs).
 
+// `!(x <= limit)` is deliberate: a NaN metric must fail a criterion (and be skipped as a time).
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use serde::{Deserialize, Serialize};
 
 use crate::record::{norm3, AllocStatus, Frame};

@@ -408,7 +408,8 @@ struct LoopParams {
     pointing_axis: Vec3,
 }
 
-#[allow(clippy::too_many_arguments)]
+// `k % n == 0` rather than `is_multiple_of` keeps the workspace MSRV (1.85).
+#[allow(clippy::too_many_arguments, clippy::manual_is_multiple_of)]
 fn closed_loop<const N: usize, C: ToolController<N>>(
     scenario: &Scenario,
     model: &SmqtModel<N>,

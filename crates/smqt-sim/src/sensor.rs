@@ -121,6 +121,7 @@ impl<const N: usize> Sensors<N> {
     /// Records the state reached after physics step number `step_index` (0 = the initial state,
     /// 1 = after the first step, …) when it is a sampling instant. `tip_force_world` is the true
     /// force at the tip (world, N).
+    #[allow(clippy::manual_is_multiple_of)] // MSRV 1.85
     pub fn on_physics_step(&mut self, state: &PlantState<N>, tip_force_world: &Vec3) {
         self.step += 1;
         if (self.step - 1) % self.steps_per_sample != 0 {

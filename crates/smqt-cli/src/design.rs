@@ -310,11 +310,10 @@ pub fn render(r: &DesignReport, name: &str) -> String {
         );
         let _ = writeln!(
             s,
-            "    {:<12} {:>10} {:>22}  {}",
+            "    {:<12} {:>10} {:>22}  at roll, pitch (deg)",
             "load",
             "level",
             format!("tilt <= {:.0} deg", r.capability_max_tilt_deg),
-            "at roll, pitch (deg)"
         );
         let f = |v: Option<f64>, unit: &str| {
             v.map_or("cannot hover".to_owned(), |x| format!("{x:.2} {unit}"))

@@ -121,7 +121,7 @@ fn check_unknown_key_gives_line_column_path_and_hint() {
     let (code, _, err) = stderr_of(smqt().arg("check").arg(&p));
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("bad.toml:7:1: rates.physiks: unknown field `physiks`"),
+        err.contains("bad.toml:8:1: rates.physiks: unknown field `physiks`"),
         "{err}"
     );
     assert!(err.contains("hint: did you mean `physics`?"), "{err}");
@@ -168,7 +168,7 @@ fn check_out_of_range_is_located() {
     let (code, _, err) = stderr_of(smqt().arg("check").arg(&p));
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("rate.toml:7:11: rates.control: must be > 0"),
+        err.contains("rate.toml:8:11: rates.control: must be > 0"),
         "{err}"
     );
 }
@@ -254,19 +254,46 @@ fn design_reports_rank_and_missing_direction() {
 
 #[test]
 fn unwritable_output_fails_before_the_run() {
-    let t0 = Instant::now();
-    let (code, _, err) = stderr_of(smqt().args([
-        "run",
-        "--builtin",
-        "s2qt-rectangle",
-        "-o",
-        "/nonexistent-dir/x.mcap",
-    ]));
-    assert_eq!(code, 2, "{err}");
-    assert!(err.contains("/nonexistent-dir/x.mcap"), "{err}");
-    assert!(err.contains("cannot create"), "{err}");
-    // the 42-s scenario did not run
-    assert!(t0.elapsed() < Duration::from_secs(20));
+    let dir = tempfile::tempdir().unwrap();
+    // a folder that cannot be created (even as root), and a path that is a directory
+    let bad: [(PathBuf, &str); 2] = [
+        (
+            PathBuf::from("/proc/smqt-no-such-dir/x.mcap"),
+            "cannot create folder",
+        ),
+        (dir.path().to_path_buf(), "it is a directory"),
+    ];
+    for (path, why) in bad {
+        let t0 = Instant::now();
+        let (code, _, err) = stderr_of(
+            smqt()
+                .args(["run", "--builtin", "s2qt-rectangle", "-o"])
+                .arg(&path),
+        );
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains("cannot create the log"), "{err}");
+        assert!(err.contains(why), "{err}");
+        assert!(err.contains(&path.display().to_string()), "{err}");
+        // the 24-s scenario did not run
+        assert!(t0.elapsed() < Duration::from_secs(10));
+    }
+    // a missing folder is created
+    let nested = dir.path().join("a/b/run.mcap");
+    let (code, _, err) = stderr_of(
+        smqt()
+            .args([
+                "run",
+                "--builtin",
+                "s3qt-gust",
+                "--duration",
+                "0.2",
+                "--quiet",
+                "-o",
+            ])
+            .arg(&nested),
+    );
+    assert!(code == 0 || code == 1, "{err}");
+    assert!(nested.exists());
 }
 
 #[test]
@@ -396,7 +423,7 @@ fn diverging_run_stops_cleanly_with_a_readable_log() {
 fn sigint_mid_run_leaves_a_finished_readable_log() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("int.mcap");
-    let mut child = StdCommand::new(assert_cmd::cargo::cargo_bin("smqt"))
+    let child = StdCommand::new(assert_cmd::cargo::cargo_bin("smqt"))
         .args([
             "run",
             "--builtin",

@@ -340,11 +340,12 @@ pub fn infer_json_schema(v: &Value) -> Value {
     }
 }
 
+/// One telemetry message: its topic and JSON object.
+pub type TelemetryMessage = (&'static str, Map<String, Value>);
+
 /// Splits a frame into its telemetry messages (topic, JSON object), adding derived
 /// plot-friendly fields (norms, status code, solve time in µs).
-pub fn telemetry_messages(
-    frame: &Frame,
-) -> Result<Vec<(&'static str, Map<String, Value>)>, RecordError> {
+pub fn telemetry_messages(frame: &Frame) -> Result<Vec<TelemetryMessage>, RecordError> {
     let Value::Object(mut all) = serde_json::to_value(frame).map_err(enc_err)? else {
         return Err(RecordError::Encode(
             "a frame must serialise to an object".into(),

@@ -27,8 +27,22 @@ import pytest
 
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_protobuf = pytest.importorskip("mcap_protobuf.decoder")
+mcap_decoder = pytest.importorskip("mcap.decoder")
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+class JsonDecoderFactory(mcap_decoder.DecoderFactory):
+    """Decodes the JSON telemetry channels."""
+
+    def decoder_for(self, message_encoding, schema):
+        if message_encoding == "json":
+            return lambda data: json.loads(data)
+        return None
+
+
+def decoders():
+    return [mcap_protobuf.DecoderFactory(), JsonDecoderFactory()]
 
 FOXGLOVE_TOPICS = {
     "/tf": "foxglove.FrameTransforms",
@@ -138,7 +152,7 @@ def test_schemas_channels_and_counts(logs):
 def test_log_times_monotonic_and_decodable(logs):
     for name, (path, _summary) in logs.items():
         with open(path, "rb") as f:
-            reader = mcap_reader.make_reader(f, decoder_factories=[mcap_protobuf.DecoderFactory()])
+            reader = mcap_reader.make_reader(f, decoder_factories=decoders())
             last = {}
             last_any = -1
             n = 0
@@ -155,6 +169,9 @@ def test_log_times_monotonic_and_decodable(logs):
                     ned = next(t for t in decoded.transforms if t.child_frame_id == "ned")
                     # NED -> Z-up: half turn about X
                     assert (ned.rotation.x, ned.rotation.w) == (1.0, 0.0)
+                elif channel.topic.startswith("/telemetry/"):
+                    # log time = simulation time
+                    assert abs(decoded["t"] * 1e9 - message.log_time) <= 1.0
                 n += 1
             assert n > 0
 

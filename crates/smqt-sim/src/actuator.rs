@@ -22,6 +22,8 @@
 //! ## Motor dynamics
 //! $T\dot f = \mathrm{sat}(u) - f$ with $\mathrm{sat}(u) = \min(\max(u, 0), f_{\max})$, discretised
 //! exactly for a command held over the step: $f(t_0 + s) = c + (f(t_0) - c)\,e^{-s/T}$.
+// Indexing several per-quadrotor arrays by one index reads clearer than zipped iterators.
+#![allow(clippy::needless_range_loop)]
 
 use smqt_core::model::QuadrotorParams;
 use smqt_core::{Mat3, Real, Vec3};

@@ -20,6 +20,8 @@
 //! Joint $i$'s swing is the angle between the thrust direction seen from the tool,
 //! $R_0^\top R_i e_3$, and the cone axis $p_i$ (rad, in [0, π]); the joint limit (1) is swing ≤ φᵢ.
 //! Twist about the joint (the quadrotor's yaw relative to the tool) is free.
+// Indexing several per-quadrotor arrays by one index reads clearer than zipped iterators.
+#![allow(clippy::needless_range_loop)]
 
 pub mod rapier;
 pub mod reduced;

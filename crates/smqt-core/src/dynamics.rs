@@ -132,7 +132,8 @@ impl<const N: usize> SmqtModel<N> {
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&upper_right);
         m.fixed_view_mut::<3, 3>(3, 0)
             .copy_from(&upper_right.transpose());
-        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.inertia_bar());
+        m.fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&self.inertia_bar());
         m
     }
 
@@ -215,8 +216,7 @@ impl<const N: usize> SmqtModel<N> {
     /// Gravitational potential energy $-g\,e_3^\top(m x_0 + R_0 s)$ (J; NED, so height is $-e_3^\top x$).
     pub fn potential_energy(&self, state: &ToolState) -> Real {
         -self.gravity()
-            * (self.mass_total() * state.position.z
-                + (state.attitude * self.first_moment()).z)
+            * (self.mass_total() * state.position.z + (state.attitude * self.first_moment()).z)
     }
 
     /// Total mechanical energy of the tool dynamics (4) (J); conserved when U = 0 and F_e = 0.
@@ -233,7 +233,9 @@ impl<const N: usize> SmqtModel<N> {
         };
         let j = q.inertia;
         let rhs = tau_i - omega_i.cross(&(j * omega_i));
-        j.cholesky().map(|c| c.solve(&rhs)).unwrap_or_else(Vec3::zeros)
+        j.cholesky()
+            .map(|c| c.solve(&rhs))
+            .unwrap_or_else(Vec3::zeros)
     }
 }
 

@@ -120,7 +120,10 @@ pub(crate) mod serde_arrays {
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[T; N], A::Error> {
                 let mut out: [Option<T>; N] = [None; N];
                 for (i, slot) in out.iter_mut().enumerate() {
-                    *slot = Some(seq.next_element()?.ok_or_else(|| A::Error::invalid_length(i, &self))?);
+                    *slot = Some(
+                        seq.next_element()?
+                            .ok_or_else(|| A::Error::invalid_length(i, &self))?,
+                    );
                 }
                 if seq.next_element::<T>()?.is_some() {
                     return Err(A::Error::invalid_length(N + 1, &self));
@@ -133,7 +136,9 @@ pub(crate) mod serde_arrays {
             }
         }
         if N == 0 {
-            return Err(D::Error::custom("an SmQT model needs at least two quadrotors"));
+            return Err(D::Error::custom(
+                "an SmQT model needs at least two quadrotors",
+            ));
         }
         d.deserialize_tuple(N, V::<T, N>(core::marker::PhantomData))
     }
@@ -708,12 +713,24 @@ mod tests {
         let s2 = SmqtModel::new(ModelParams::s2qt_prototype()).unwrap();
         let s3 = SmqtModel::new(ModelParams::s3qt()).unwrap();
         for (rank, b, missing) in [
-            (s2.actuation().rank, b_matrix(&s2), s2.actuation().missing_direction),
-            (s3.actuation().rank, b_matrix(&s3), s3.actuation().missing_direction),
+            (
+                s2.actuation().rank,
+                b_matrix(&s2),
+                s2.actuation().missing_direction,
+            ),
+            (
+                s3.actuation().rank,
+                b_matrix(&s3),
+                s3.actuation().missing_direction,
+            ),
         ] {
             let svd = b.clone().svd(true, false);
             let smax = svd.singular_values.max();
-            let numeric = svd.singular_values.iter().filter(|s| **s > 1e-9 * smax).count();
+            let numeric = svd
+                .singular_values
+                .iter()
+                .filter(|s| **s > 1e-9 * smax)
+                .count();
             assert_eq!(rank, numeric);
             if let Some(n) = missing {
                 let n = nalgebra::DVector::from_column_slice(n.as_slice());
@@ -756,14 +773,29 @@ mod tests {
             (|p| p.tool.inertia[(0, 1)] = 0.1, "tool.inertia"),
             (|p| p.tool.inertia[(2, 2)] = -0.1, "tool.inertia"),
             (|p| p.quadrotors[1].mass = 0.0, "quadrotors[1].mass"),
-            (|p| p.quadrotors[0].inertia = Mat3::zeros(), "quadrotors[0].inertia"),
-            (|p| p.quadrotors[1].arm_length = Real::INFINITY, "quadrotors[1].arm_length"),
-            (|p| p.quadrotors[0].rotor_thrust_max = 0.0, "quadrotors[0].rotor_thrust_max"),
-            (|p| p.quadrotors[0].motor_time_constant = -0.01, "quadrotors[0].motor_time_constant"),
+            (
+                |p| p.quadrotors[0].inertia = Mat3::zeros(),
+                "quadrotors[0].inertia",
+            ),
+            (
+                |p| p.quadrotors[1].arm_length = Real::INFINITY,
+                "quadrotors[1].arm_length",
+            ),
+            (
+                |p| p.quadrotors[0].rotor_thrust_max = 0.0,
+                "quadrotors[0].rotor_thrust_max",
+            ),
+            (
+                |p| p.quadrotors[0].motor_time_constant = -0.01,
+                "quadrotors[0].motor_time_constant",
+            ),
             (|p| p.attachments[1].phi = 0.0, "attachments[1].phi"),
             (|p| p.attachments[0].phi = 1.6, "attachments[0].phi"),
             (|p| p.attachments[1].p = Vec3::zeros(), "attachments[1].p"),
-            (|p| p.attachments[1].r = p.attachments[0].r, "attachments[0].r"),
+            (
+                |p| p.attachments[1].r = p.attachments[0].r,
+                "attachments[0].r",
+            ),
             (|p| p.gravity = Real::NAN, "gravity"),
         ];
         for (mutate, field) in cases {

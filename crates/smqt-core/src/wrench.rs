@@ -42,7 +42,10 @@ impl Wrench {
     }
     /// True when every component is finite.
     pub fn is_finite(&self) -> bool {
-        self.force.iter().chain(self.moment.iter()).all(|x| x.is_finite())
+        self.force
+            .iter()
+            .chain(self.moment.iter())
+            .all(|x| x.is_finite())
     }
     /// Euclidean norm of $[F; M]$ (mixed units; for residual reports).
     pub fn norm(&self) -> Real {

@@ -4,7 +4,7 @@
 //! with (n quadrotors, $s := \sum_i m_i r_i$, $m := \sum_{i=0}^n m_i$)
 //! $$M = \begin{bmatrix} m I & -R_0 S(s) \\ S(s) R_0^\top & J_0 - \sum_i m_i S(r_i)^2\end{bmatrix},\quad
 //! C = \begin{bmatrix} -\sum_i m_i R_0 S(\omega_0) S(r_i)\omega_0 \\
-//!  -\sum_i m_i S(r_i)S(\omega_0)S(r_i)\omega_0 + S(\omega_0)J_0\omega_0\end{bmatrix},$$
+//!  \quad -\sum_i m_i S(r_i)S(\omega_0)S(r_i)\omega_0 + S(\omega_0)J_0\omega_0\end{bmatrix},$$
 //! $$G = \begin{bmatrix} -m g e_3 \\ -g\,S(s) R_0^\top e_3\end{bmatrix},\quad
 //! U = \bar R B\Gamma = -\begin{bmatrix}R_0\sum_i\Gamma_i \\ \sum_i S(r_i)\Gamma_i\end{bmatrix},\quad
 //! F_e = \begin{bmatrix} f_e \\ \tau_e\end{bmatrix}.$$

@@ -552,9 +552,9 @@ impl<const N: usize> SmqtModel<N> {
     /// Wrench $B(r)\Gamma = [\sum_i\Gamma_i;\ \sum_i r_i\times\Gamma_i]$ (tool frame) produced by the thrusts.
     pub fn wrench_of(&self, gammas: &[Vec3; N]) -> crate::Wrench {
         let mut w = crate::Wrench::zero();
-        for i in 0..N {
-            w.force += gammas[i];
-            w.moment += self.skew_r[i] * gammas[i];
+        for (gamma, s) in gammas.iter().zip(self.skew_r.iter()) {
+            w.force += gamma;
+            w.moment += s * gamma;
         }
         w
     }

@@ -23,7 +23,7 @@
 //! skew-symmetric. With eq. (4), $M\dot s = U + F_e - C - G - M[\ddot x_d;\dot\omega_r]$ and
 //! $\tfrac12 s^\top\dot M s = \dot e_x^\top\dot M_{12}e_\omega$, hence
 //! $$\dot V = k_e e_y^\top(\dot e_x - k_y e_y) + k_e e_\omega^\top S(d)R_0^\top e_y
-//!  + \dot e_x^\top\big(U_1 + f_e - \dot M_{12}\omega_r - G_1 - m\ddot x_d - M_{12}\dot\omega_r\big)$$
+//!  \quad + \dot e_x^\top\big(U_1 + f_e - \dot M_{12}\omega_r - G_1 - m\ddot x_d - M_{12}\dot\omega_r\big)$$
 //! $$\quad + e_\omega^\top\big(U_2 + \tau_e - \tilde C\omega_r - G_2 - M_{12}^\top\ddot x_d - \bar J\dot\omega_r + k_R e_R\big).$$
 //! Choosing
 //! $$U_1 = -k_e e_y - k_x\dot e_x - \hat f_e + \dot M_{12}\omega_r + G_1 + m\ddot x_d + M_{12}\dot\omega_r,$$
@@ -34,7 +34,7 @@
 //! $G_1 = -mge_3$, $G_2 = -g\,S(\sigma)R_0^\top e_3$:
 //! $$F_d = R_0^\top\big(k_e e_y + k_x\dot e_x + \hat f_e + mge_3 - m\ddot x_d\big) + S(\omega_0)S(\sigma)\omega_r + S(\sigma)\dot\omega_r,$$
 //! $$M_d = k_e S(d)R_0^\top e_y + k_\omega e_\omega + k_R e_R + \hat\tau_e + g\,S(\sigma)R_0^\top e_3
-//!  - S(\sigma)R_0^\top\ddot x_d - \bar J\dot\omega_r - \tilde C\omega_r.$$
+//!  \quad - S(\sigma)R_0^\top\ddot x_d - \bar J\dot\omega_r - \tilde C\omega_r.$$
 //!
 //! ## Against the paper
 //! For $\omega_d = 0$ this is Theorem 2's law with three corrections: the sign of $S(d)R_0^\top e_y$

@@ -26,7 +26,8 @@ time_run() { # args: label, smqt args...
   for _ in $(seq "$RUNS"); do
     local t0 t1
     t0=$(date +%s.%N)
-    "$BIN" run --builtin "$SCENARIO" --duration "$DURATION" --quiet "$@" >/dev/null || [ $? -eq 1 ]
+    # exit code 1 = the shortened run misses the scenario's pass criteria: fine for timing
+    "$BIN" run --builtin "$SCENARIO" --duration "$DURATION" --quiet "$@" >/dev/null 2>&1 || [ $? -eq 1 ]
     t1=$(date +%s.%N)
     times+=("$(awk -v a="$t0" -v b="$t1" 'BEGIN {print b - a}')")
   done
@@ -37,7 +38,7 @@ no_log=$(time_run "no log" --no-log)
 with_log=$(time_run "log" -o "$OUT/run.mcap")
 size=$(stat -c %s "$OUT/run.mcap")
 overhead=$(awk -v a="$no_log" -v b="$with_log" 'BEGIN {print 100 * (b - a) / a}')
-frames=$("$BIN" summary "$OUT/run.mcap" --json | python3 -c 'import json,sys; print(json.load(sys.stdin)["frames"])')
+frames=$({ "$BIN" summary "$OUT/run.mcap" --json || true; } | python3 -c 'import json,sys; print(json.load(sys.stdin)["frames"])')
 
 printf 'scenario          %s, %s s simulated, %s runs each (median)\n' "$SCENARIO" "$DURATION" "$RUNS"
 printf 'wall, no log      %.3f s\n' "$no_log"

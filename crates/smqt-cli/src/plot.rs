@@ -9,6 +9,7 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use smqt_sim::record::{Frame, RunInfo};
 
@@ -270,7 +271,12 @@ fn range(curves: &[Curve], hlines: &[(f64, RGBColor)]) -> (f64, f64) {
     if !lo.is_finite() || !hi.is_finite() {
         return (-1.0, 1.0);
     }
-    let span = (hi - lo).max(1e-6 * hi.abs().max(lo.abs())).max(1e-9);
+    // a flat signal still gets a readable axis (at least 1e-3 of its unit)
+    let span = (hi - lo).max(1e-3);
+    if hi - lo < 1e-3 {
+        let mid = 0.5 * (hi + lo);
+        return (mid - 0.6 * span, mid + 0.6 * span);
+    }
     (lo - 0.08 * span, hi + 0.08 * span)
 }
 
@@ -315,9 +321,20 @@ where
         }
         .map_err(|e| anyhow::anyhow!("plot: {e}"))?;
         let color = c.color;
-        s.label(c.label.as_str()).legend(move |(x, y)| {
-            PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
-        });
+        if c.dashed {
+            s.label(c.label.as_str()).legend(move |(x, y)| {
+                DashedPathElement::new(
+                    vec![(x, y), (x + 16, y)].into_iter(),
+                    4,
+                    3,
+                    color.stroke_width(2),
+                )
+            });
+        } else {
+            s.label(c.label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+            });
+        }
     }
     chart
         .configure_series_labels()

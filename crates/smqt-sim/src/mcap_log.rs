@@ -22,10 +22,9 @@
 //! | `/smqt/notes` | `foxglove.Log` | the runner's notes (stop reasons, warnings) |
 //!
 //! Every `/telemetry/*` message carries `t` and `tick`; together they hold every field of a
-//! [`Frame`], which is how [`read_log`] rebuilds the frames (unknown future fields go to
-//! `/telemetry/other`). Metadata records: `smqt` (version, scenario name, the scenario TOML, the
-//! [`RunInfo`] as JSON), and whatever the caller adds with [`McapRecorder::add_metadata`] (the CLI
-//! stores its end-of-run summary as `smqt.summary`).
+//! [`Frame`], which is how [`read_log`] rebuilds the frames. Metadata records: `smqt` (version,
+//! scenario name, the scenario TOML, the [`RunInfo`] as JSON), and whatever the caller adds with
+//! [`McapRecorder::add_metadata`] (the CLI stores its end-of-run summary as `smqt.summary`).
 //!
 //! Frames follow the record module's conventions: NED world, body → world quaternions
 //! `[w, x, y, z]` (reordered to Foxglove's `{x, y, z, w}` here).
@@ -49,7 +48,11 @@ use foxglove::messages::{
 use foxglove::Encode;
 use serde_json::{Map, Value};
 
-use crate::record::{Frame, Note, NoteLevel, RecordError, Recorder, RunInfo};
+use serde::Serialize;
+
+use crate::record::{
+    AllocStatus, Frame, Note, NoteLevel, QuadFrame, RecordError, Recorder, RunInfo, ToolFrame,
+};
 
 /// The smqt version written into every log.
 pub const SMQT_VERSION: &str = env!("CARGO_PKG_VERSION");
@@ -58,43 +61,15 @@ pub const PROFILE: &str = "";
 /// Name of the main metadata record.
 pub const METADATA_NAME: &str = "smqt";
 
-/// Topics of the telemetry groups, and the [`Frame`] fields each holds.
-pub const TELEMETRY_GROUPS: &[(&str, &[&str])] = &[
-    (
-        "/telemetry/tool",
-        &[
-            "tool",
-            "tool_measured",
-            "tip_position_world",
-            "tip_velocity_world",
-            "tip_ref_position_world",
-            "tip_ref_velocity_world",
-            "ref_attitude",
-        ],
-    ),
-    (
-        "/telemetry/errors",
-        &[
-            "tip_error_world",
-            "attitude_error_angle",
-            "attitude_error_tool",
-            "velocity_error_world",
-            "lyapunov",
-        ],
-    ),
-    ("/telemetry/wrench", &["wrench_desired", "wrench_residual"]),
-    (
-        "/telemetry/allocation",
-        &["alloc_status", "alloc_iterations", "solve_time_ns"],
-    ),
-    ("/telemetry/quads", &["quads"]),
-    (
-        "/telemetry/external",
-        &["tip_force_world", "tip_force_measured_world", "wind_world"],
-    ),
+/// The telemetry topics (JSON). Together they hold every field of a [`Frame`].
+pub const TELEMETRY_TOPICS: [&str; 6] = [
+    "/telemetry/tool",
+    "/telemetry/errors",
+    "/telemetry/wrench",
+    "/telemetry/allocation",
+    "/telemetry/quads",
+    "/telemetry/external",
 ];
-/// Where fields of [`Frame`] not named in [`TELEMETRY_GROUPS`] go.
-pub const TELEMETRY_OTHER: &str = "/telemetry/other";
 
 /// Options of [`McapRecorder`].
 #[derive(Clone, Debug, PartialEq)]
@@ -110,7 +85,10 @@ pub struct McapOptions {
     pub chunk_size: u64,
     /// Length scale of thrust arrows (m/N).
     pub thrust_arrow_scale: f64,
-    /// Most points kept in each drawn path (older points are thinned out).
+    /// Sampling period of the drawn reference path and tip trail, in simulation time (s).
+    pub path_period: f64,
+    /// Most points kept in each drawn path (when exceeded, every other point is dropped and the
+    /// sampling period doubles).
     pub max_path_points: usize,
 }
 
@@ -119,10 +97,11 @@ impl Default for McapOptions {
         Self {
             viz_rate: 50.0,
             scene_period: 0.5,
-            compression_level: 3,
+            compression_level: 1,
             chunk_size: 1 << 20,
             thrust_arrow_scale: 0.03,
-            max_path_points: 2000,
+            path_period: 0.05,
+            max_path_points: 1000,
         }
     }
 }
@@ -136,7 +115,7 @@ struct Channels {
     tip: u16,
     tip_reference: u16,
     notes: u16,
-    telemetry: BTreeMap<String, u16>,
+    telemetry: [Option<u16>; 6],
 }
 
 /// Writes a run to an MCAP file (see the module doc for its layout).
@@ -155,8 +134,8 @@ pub struct McapRecorder {
     next_scene_t: f64,
     ref_path: Vec<[f64; 3]>,
     tip_path: Vec<[f64; 3]>,
-    path_stride: usize,
-    path_counter: usize,
+    path_period: f64,
+    next_path_t: f64,
     frames: u64,
     buf: Vec<u8>,
 }
@@ -340,73 +319,75 @@ pub fn infer_json_schema(v: &Value) -> Value {
     }
 }
 
-/// One telemetry message: its topic and JSON object.
-pub type TelemetryMessage = (&'static str, Map<String, Value>);
+// The telemetry messages: borrowed views of a Frame, serialised straight into the message
+// buffer (no intermediate JSON tree). Field names are the Frame's, so the reader can merge the
+// messages of one tick back into a Frame; the extra fields are derived, plot-friendly values.
+// serde_json writes NaN and ±inf as null.
 
-/// Splits a frame into its telemetry messages (topic, JSON object), adding derived
-/// plot-friendly fields (norms, status code, solve time in µs).
-pub fn telemetry_messages(frame: &Frame) -> Result<Vec<TelemetryMessage>, RecordError> {
-    let Value::Object(mut all) = serde_json::to_value(frame).map_err(enc_err)? else {
-        return Err(RecordError::Encode(
-            "a frame must serialise to an object".into(),
-        ));
-    };
-    let t = all.remove("t").unwrap_or(Value::Null);
-    let tick = all.remove("tick").unwrap_or(Value::Null);
-    let mut out = Vec::with_capacity(TELEMETRY_GROUPS.len() + 1);
-    for (topic, fields) in TELEMETRY_GROUPS {
-        let mut m = Map::new();
-        m.insert("t".into(), t.clone());
-        m.insert("tick".into(), tick.clone());
-        for f in *fields {
-            if let Some(v) = all.remove(*f) {
-                m.insert((*f).to_owned(), v);
-            }
-        }
-        match *topic {
-            "/telemetry/errors" => {
-                m.insert("tip_error_norm".into(), num(frame.tip_error_norm()));
-            }
-            "/telemetry/wrench" => {
-                m.insert("residual_norm".into(), num(norm(&frame.wrench_residual)));
-            }
-            "/telemetry/allocation" => {
-                m.insert("status_code".into(), Value::from(frame.alloc_status.code()));
-                m.insert(
-                    "feasible".into(),
-                    Value::from(frame.alloc_status.is_feasible()),
-                );
-                m.insert(
-                    "solve_time_us".into(),
-                    num(frame.solve_time_ns as f64 * 1e-3),
-                );
-                m.insert("residual_norm".into(), num(norm(&frame.wrench_residual)));
-            }
-            "/telemetry/quads" => {
-                m.insert("min_cone_margin".into(), num(frame.min_cone_margin()));
-                m.insert("max_swing".into(), num(frame.max_swing()));
-                let lambda: Vec<Value> = frame.quads.iter().map(|q| num(q.lambda)).collect();
-                m.insert("lambda".into(), Value::Array(lambda));
-            }
-            _ => {}
-        }
-        out.push((*topic, m));
-    }
-    if !all.is_empty() {
-        let mut m = Map::new();
-        m.insert("t".into(), t);
-        m.insert("tick".into(), tick);
-        m.extend(all);
-        out.push((TELEMETRY_OTHER, m));
-    }
-    Ok(out)
+#[derive(Serialize)]
+struct ToolMsg<'a> {
+    t: f64,
+    tick: u64,
+    tool: &'a ToolFrame,
+    tool_measured: &'a ToolFrame,
+    tip_position_world: &'a [f64; 3],
+    tip_velocity_world: &'a [f64; 3],
+    tip_ref_position_world: &'a [f64; 3],
+    tip_ref_velocity_world: &'a [f64; 3],
+    ref_attitude: &'a [f64; 4],
 }
 
-fn num(x: f64) -> Value {
-    // JSON has no NaN/inf: null (the reader maps it back to NaN)
-    serde_json::Number::from_f64(x)
-        .map(Value::Number)
-        .unwrap_or(Value::Null)
+#[derive(Serialize)]
+struct ErrorsMsg<'a> {
+    t: f64,
+    tick: u64,
+    tip_error_world: &'a [f64; 3],
+    tip_error_norm: f64,
+    attitude_error_angle: f64,
+    attitude_error_tool: &'a [f64; 3],
+    velocity_error_world: &'a [f64; 3],
+    lyapunov: f64,
+}
+
+#[derive(Serialize)]
+struct WrenchMsg<'a> {
+    t: f64,
+    tick: u64,
+    wrench_desired: &'a [f64; 6],
+    wrench_residual: &'a [f64; 6],
+    residual_norm: f64,
+}
+
+#[derive(Serialize)]
+struct AllocationMsg {
+    t: f64,
+    tick: u64,
+    alloc_status: AllocStatus,
+    status_code: u8,
+    feasible: bool,
+    alloc_iterations: u32,
+    solve_time_ns: u64,
+    solve_time_us: f64,
+    residual_norm: f64,
+}
+
+#[derive(Serialize)]
+struct QuadsMsg<'a> {
+    t: f64,
+    tick: u64,
+    quads: &'a [QuadFrame],
+    lambda: Vec<f64>,
+    min_cone_margin: f64,
+    max_swing: f64,
+}
+
+#[derive(Serialize)]
+struct ExternalMsg<'a> {
+    t: f64,
+    tick: u64,
+    tip_force_world: &'a [f64; 3],
+    tip_force_measured_world: &'a [f64; 3],
+    wind_world: &'a [f64; 3],
 }
 
 fn norm(v: &[f64]) -> f64 {
@@ -422,6 +403,7 @@ impl McapRecorder {
     /// As [`McapRecorder::create`], with options.
     pub fn with_options(path: impl AsRef<Path>, options: McapOptions) -> Result<Self, RecordError> {
         let path = path.as_ref().to_path_buf();
+        let path_period = options.path_period.max(1e-6);
         let file = File::create(&path)?;
         let writer = mcap::WriteOptions::new()
             .profile(PROFILE)
@@ -444,8 +426,8 @@ impl McapRecorder {
             next_scene_t: f64::NEG_INFINITY,
             ref_path: Vec::new(),
             tip_path: Vec::new(),
-            path_stride: 1,
-            path_counter: 0,
+            path_period,
+            next_path_t: f64::NEG_INFINITY,
             frames: 0,
             buf: Vec::with_capacity(4096),
         })
@@ -515,7 +497,7 @@ impl McapRecorder {
             tip,
             tip_reference,
             notes,
-            telemetry: BTreeMap::new(),
+            telemetry: [None; 6],
         });
         Ok(())
     }
@@ -557,21 +539,20 @@ impl McapRecorder {
         self.write_raw(channel_id, t_ns, true, &[])
     }
 
-    fn write_json(
+    fn write_json<T: Serialize>(
         &mut self,
-        topic: &str,
+        k: usize,
         t_ns: u64,
-        msg: &Map<String, Value>,
+        msg: &T,
     ) -> Result<(), RecordError> {
-        let known = self
-            .channels
-            .as_ref()
-            .and_then(|c| c.telemetry.get(topic).copied());
+        let known = self.channels.as_ref().and_then(|c| c.telemetry[k]);
         let id = match known {
             Some(id) => id,
             None => {
-                let schema = infer_json_schema(&Value::Object(msg.clone()));
-                let data = serde_json::to_vec(&schema).map_err(enc_err)?;
+                // the first message of a topic gives its JSON schema (for Foxglove's Plot panel)
+                let topic = TELEMETRY_TOPICS[k];
+                let sample = serde_json::to_value(msg).map_err(enc_err)?;
+                let data = serde_json::to_vec(&infer_json_schema(&sample)).map_err(enc_err)?;
                 let w = self.writer()?;
                 let sid = w
                     .add_schema(
@@ -584,7 +565,7 @@ impl McapRecorder {
                     .add_channel(sid, topic, "json", &BTreeMap::new())
                     .map_err(mcap_err)?;
                 if let Some(c) = self.channels.as_mut() {
-                    c.telemetry.insert(topic.to_owned(), id);
+                    c.telemetry[k] = Some(id);
                 }
                 id
             }
@@ -592,6 +573,89 @@ impl McapRecorder {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, msg).map_err(enc_err)?;
         self.write_raw(id, t_ns, true, &[])
+    }
+
+    fn write_telemetry(&mut self, t_ns: u64, f: &Frame) -> Result<(), RecordError> {
+        let (t, tick) = (f.t, f.tick);
+        let residual_norm = norm(&f.wrench_residual);
+        self.write_json(
+            0,
+            t_ns,
+            &ToolMsg {
+                t,
+                tick,
+                tool: &f.tool,
+                tool_measured: &f.tool_measured,
+                tip_position_world: &f.tip_position_world,
+                tip_velocity_world: &f.tip_velocity_world,
+                tip_ref_position_world: &f.tip_ref_position_world,
+                tip_ref_velocity_world: &f.tip_ref_velocity_world,
+                ref_attitude: &f.ref_attitude,
+            },
+        )?;
+        self.write_json(
+            1,
+            t_ns,
+            &ErrorsMsg {
+                t,
+                tick,
+                tip_error_world: &f.tip_error_world,
+                tip_error_norm: f.tip_error_norm(),
+                attitude_error_angle: f.attitude_error_angle,
+                attitude_error_tool: &f.attitude_error_tool,
+                velocity_error_world: &f.velocity_error_world,
+                lyapunov: f.lyapunov,
+            },
+        )?;
+        self.write_json(
+            2,
+            t_ns,
+            &WrenchMsg {
+                t,
+                tick,
+                wrench_desired: &f.wrench_desired,
+                wrench_residual: &f.wrench_residual,
+                residual_norm,
+            },
+        )?;
+        self.write_json(
+            3,
+            t_ns,
+            &AllocationMsg {
+                t,
+                tick,
+                alloc_status: f.alloc_status,
+                status_code: f.alloc_status.code(),
+                feasible: f.alloc_status.is_feasible(),
+                alloc_iterations: f.alloc_iterations,
+                solve_time_ns: f.solve_time_ns,
+                solve_time_us: f.solve_time_ns as f64 * 1e-3,
+                residual_norm,
+            },
+        )?;
+        self.write_json(
+            4,
+            t_ns,
+            &QuadsMsg {
+                t,
+                tick,
+                quads: &f.quads,
+                lambda: f.quads.iter().map(|q| q.lambda).collect(),
+                min_cone_margin: f.min_cone_margin(),
+                max_swing: f.max_swing(),
+            },
+        )?;
+        self.write_json(
+            5,
+            t_ns,
+            &ExternalMsg {
+                t,
+                tick,
+                tip_force_world: &f.tip_force_world,
+                tip_force_measured_world: &f.tip_force_measured_world,
+                wind_world: &f.wind_world,
+            },
+        )
     }
 
     fn transforms(&self, t_ns: u64, f: &Frame) -> FrameTransforms {
@@ -824,20 +888,19 @@ impl McapRecorder {
     }
 
     fn push_path_point(&mut self, f: &Frame) {
-        self.path_counter += 1;
-        if self.path_counter < self.path_stride {
+        if f.t < self.next_path_t - 1e-6 {
             return;
         }
-        self.path_counter = 0;
+        self.next_path_t = f.t + self.path_period;
         self.ref_path.push(f.tip_ref_position_world);
         self.tip_path.push(f.tip_position_world);
         if self.ref_path.len() > self.options.max_path_points.max(4) {
-            // thin out: keep every other point, and take points half as often from now on
+            // thin out: keep every other point, and sample half as often from now on
             for p in [&mut self.ref_path, &mut self.tip_path] {
                 let kept: Vec<[f64; 3]> = p.iter().step_by(2).copied().collect();
                 *p = kept;
             }
-            self.path_stride *= 2;
+            self.path_period *= 2.0;
         }
     }
 
@@ -848,10 +911,10 @@ impl McapRecorder {
         w.finish().map_err(mcap_err)?;
         let mut buf = w.into_inner();
         buf.flush()?;
-        let file = buf
-            .into_inner()
+        // the file is closed here; no fsync: the data is safe from a crash of this process (the
+        // OS has it), and a 10-s run should not wait for the disk
+        buf.into_inner()
             .map_err(|e| RecordError::Io(e.into_error()))?;
-        file.sync_all()?;
         Ok(())
     }
 }
@@ -941,10 +1004,7 @@ impl Recorder for McapRecorder {
             )?;
         }
 
-        for (topic, msg) in telemetry_messages(frame)? {
-            self.write_json(topic, t_ns, &msg)?;
-        }
-        Ok(())
+        self.write_telemetry(t_ns, frame)
     }
 
     fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {

@@ -323,12 +323,7 @@ where
         let color = c.color;
         if c.dashed {
             s.label(c.label.as_str()).legend(move |(x, y)| {
-                DashedPathElement::new(
-                    vec![(x, y), (x + 16, y)].into_iter(),
-                    4,
-                    3,
-                    color.stroke_width(2),
-                )
+                DashedPathElement::new(vec![(x, y), (x + 16, y)], 4, 3, color.stroke_width(2))
             });
         } else {
             s.label(c.label.as_str()).legend(move |(x, y)| {

@@ -99,7 +99,8 @@ impl Progress {
             let bar = ProgressBar::with_draw_target(
                 Some((self.duration * 1000.0).round() as u64),
                 ProgressDrawTarget::stderr(),
-            );
+            )
+            .with_elapsed(self.start.elapsed());
             if let Ok(style) = ProgressStyle::with_template(
                 "{spinner} [{elapsed_precise}] {wide_bar} {msg} (eta {eta})",
             ) {

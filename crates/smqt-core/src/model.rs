@@ -767,7 +767,8 @@ mod tests {
     #[test]
     fn validation_names_each_field() {
         let base = ModelParams::<2>::s2qt_prototype();
-        let cases: [(fn(&mut ModelParams<2>), &str); 14] = [
+        type Case = (fn(&mut ModelParams<2>), &'static str);
+        let cases: [Case; 14] = [
             (|p| p.tool.mass = -1.0, "tool.mass"),
             (|p| p.tool.mass = Real::NAN, "tool.mass"),
             (|p| p.tool.inertia[(0, 1)] = 0.1, "tool.inertia"),

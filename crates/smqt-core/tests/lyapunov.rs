@@ -2,6 +2,7 @@
 //! along closed-loop RK4 trajectories the Lyapunov value V never increases beyond integration
 //! error, and the errors converge. The controller is evaluated at every RK4 stage (continuous-time
 //! law) with the reference at the stage's time.
+#![allow(clippy::needless_range_loop)]
 mod common;
 
 use common::*;

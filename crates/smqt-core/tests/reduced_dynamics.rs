@@ -3,6 +3,7 @@
 //! The reference solves eq. (3) directly: unknowns are the tool's accelerations (ẍ₀, ω̇₀), each
 //! quadrotor's ẍᵢ and the constraint forces Nᵢ (a KKT system with the joint constraint (2)
 //! differentiated twice, ẍᵢ = ẍ₀ + R₀(ω̇₀ × rᵢ) + R₀(ω₀ × (ω₀ × rᵢ))), solved by a dense LU.
+#![allow(clippy::needless_range_loop)]
 mod common;
 
 use common::*;

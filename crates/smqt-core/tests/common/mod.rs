@@ -1,5 +1,6 @@
 //! Random models and states for the integration tests.
 #![allow(dead_code)]
+#![allow(clippy::needless_range_loop)]
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

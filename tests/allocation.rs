@@ -379,7 +379,7 @@ fn infeasible_soft_problem_realtime_vs_clarabel() {
     );
     let mi = n2.max_iterations + n3.max_iterations + n4.max_iterations + n6.max_iterations;
     assert_eq!(mi, 0, "MaxIterations with a bound of {it}");
-    // with the default bound (50) a MaxIterations answer is allowed (defined and feasible, checked
+    // with the default bound (200) a MaxIterations answer is allowed (defined and feasible, checked
     // above): report how often it happens
     let d = AllocatorConfig::<2>::default().max_iterations;
     let m2 = infeasible_batch::<2>(12, 400, d);

@@ -770,7 +770,7 @@ pub struct AllocatorSpec {
     /// Residual tolerance (N, N·m; default 1e-10).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<f64>,
-    /// Iteration bound (default 50).
+    /// Iteration bound (default 200).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_iterations: Option<u32>,
     /// Per-quadrotor objective weights (default 1 each).

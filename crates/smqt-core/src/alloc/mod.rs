@@ -74,7 +74,9 @@ pub struct AllocatorConfig<const N: usize> {
     pub residual_weights: Vec6,
     /// Convergence tolerance on the wrench residual (N, N·m).
     pub tolerance: Real,
-    /// Iteration bound of the iterative solvers.
+    /// Iteration bound of the iterative solvers (default 200: on random infeasible wrenches the
+    /// real-time solver needs more than 50 in about 11 % of cold solves; each iteration costs
+    /// well under 1 µs, so the bound caps a tick at tens of µs).
     pub max_iterations: u32,
 }
 
@@ -86,7 +88,7 @@ impl<const N: usize> Default for AllocatorConfig<N> {
             rho: 1e4,
             residual_weights: Vec6::new(1.0, 1.0, 10.0, 1.0, 1.0, 1.0),
             tolerance: 1e-10,
-            max_iterations: 50,
+            max_iterations: 200,
         }
     }
 }

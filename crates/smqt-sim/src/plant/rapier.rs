@@ -28,7 +28,8 @@
 //! at the start of each step (explicit), so keep $\omega_n\,dt \lesssim 0.5$.
 //!
 //! ## Integration
-//! rapier integrates the multibody with [`RapierPlant::substeps`] semi-implicit
+//! rapier integrates the multibody with [`RapierPlant::substeps`] (default [`DEFAULT_SUBSTEPS`],
+//! [`DEFAULT_CONTACT_SUBSTEPS`] with a contact surface) semi-implicit
 //! (symplectic) Euler substeps per step, with an implicit gyroscopic term; it is first order in
 //! `dt`, unlike the RK4 of the reduced plant. The applied forces are constant over a step.
 //!
@@ -82,8 +83,14 @@ fn rot_from_d(q: &DQuat) -> Rot3 {
     uq.to_rotation_matrix()
 }
 
-/// rapier's default number of substeps per step (`num_solver_iterations`).
-pub const DEFAULT_SUBSTEPS: usize = 4;
+/// The default number of substeps per step (`num_solver_iterations`) without a contact surface.
+/// One substep keeps the open-loop agreement with the reduced engine well inside its tolerances
+/// (`tests/sim_plants.rs`) and costs a quarter of rapier's default 4.
+pub const DEFAULT_SUBSTEPS: usize = 1;
+
+/// The default number of substeps per step with a contact surface (rapier's default): the
+/// contact solver needs them.
+pub const DEFAULT_CONTACT_SUBSTEPS: usize = 4;
 
 /// The rapier3d multibody plant. See the module documentation.
 pub struct RapierPlant<const N: usize> {
@@ -305,11 +312,26 @@ impl<const N: usize> RapierPlant<N> {
             }
         }
 
-        let params = IntegrationParameters {
+        let has_contact = config.contact.is_some();
+        let mut params = IntegrationParameters {
             normalized_max_linear_velocity: Real::MAX,
-            num_solver_iterations: DEFAULT_SUBSTEPS,
+            num_solver_iterations: if has_contact {
+                DEFAULT_CONTACT_SUBSTEPS
+            } else {
+                DEFAULT_SUBSTEPS
+            },
+            // no CCD (the tip ball is slow and the surface a half-space)
+            max_ccd_substeps: 0,
             ..IntegrationParameters::default()
         };
+        if !has_contact {
+            // Without colliders there are no contact constraints (and the joints are reduced
+            // coordinates, with no limits or motors): no stabilization pass is needed.
+            params.num_internal_stabilization_iterations = 0;
+        }
+        let mut pipeline = PhysicsPipeline::new();
+        // rapier's profiling counters read the clock ~30 times per step
+        pipeline.counters.disable();
 
         let plant = Self {
             model,
@@ -317,7 +339,7 @@ impl<const N: usize> RapierPlant<N> {
             time: 0.0,
             gravity: DVec3::new(0.0, 0.0, p.gravity),
             params,
-            pipeline: PhysicsPipeline::new(),
+            pipeline,
             islands: IslandManager::new(),
             broad_phase: DefaultBroadPhase::new(),
             narrow_phase: NarrowPhase::new(),
@@ -347,7 +369,7 @@ impl<const N: usize> RapierPlant<N> {
     }
 
     /// Sets the internal substeps per [`Plant::step`] (rapier's `num_solver_iterations`, default
-    /// [`DEFAULT_SUBSTEPS`]); each is one symplectic-Euler step of `dt / substeps`. Fewer is faster
+    /// [`DEFAULT_SUBSTEPS`], or [`DEFAULT_CONTACT_SUBSTEPS`] with a contact surface); each is one symplectic-Euler step of `dt / substeps`. Fewer is faster
     /// and less accurate (first order). `0` is treated as 1.
     pub fn set_substeps(&mut self, substeps: usize) {
         self.params.num_solver_iterations = substeps.max(1);

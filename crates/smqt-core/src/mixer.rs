@@ -311,7 +311,16 @@ impl Mixer {
             *vxy = kx * ux + ky * uy;
             *vz = kz * uz;
         }
-        let (alpha, beta) = priority_scales(&base, &v_xy, &v_z, f_max);
+        // fast path: the unsaturated request already fits every rotor
+        let fits = base
+            .iter()
+            .zip(v_xy.iter().zip(v_z.iter()))
+            .all(|(b, (vxy, vz))| (0.0..=f_max).contains(&(b + vxy + vz)));
+        let (alpha, beta) = if fits {
+            (1.0, 1.0)
+        } else {
+            priority_scales(&base, &v_xy, &v_z, f_max)
+        };
         let mut rotor_thrusts = base;
         for ((f, vxy), vz) in rotor_thrusts.iter_mut().zip(v_xy.iter()).zip(v_z.iter()) {
             *f = (*f + alpha * vxy + beta * vz).clamp(0.0, f_max);

@@ -7,7 +7,8 @@
 //! - `allocation/s3qt_realtime`: the real-time SOCP solver, warm;
 //! - `attitude_mixer/one_quad`: thrust-direction control + mixer for one quadrotor;
 //! - `tick/{s2qt_closed_form,s3qt_realtime}`: the whole on-board tick (controller, allocation,
-//!   N × attitude control + mixer).
+//!   N × attitude control + mixer);
+//! - `tick/s3qt_without_socp`: the S3QT tick with the allocation excepted.
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -109,8 +110,16 @@ fn bench(c: &mut Criterion) {
     g.bench_function("s3qt_realtime", |b| {
         b.iter(|| stack3.tick(black_box(&x3), black_box(&reference), None, black_box(&q3)))
     });
+    // the S3QT tick with the SOCP excepted: Theorem 2 + 3 × (thrust-direction control + mixer)
+    let gammas = stack3.tick(&x3, &reference, None, &q3).0.allocation.gammas;
+    g.bench_function("s3qt_without_socp", |b| {
+        b.iter(|| {
+            let w = c3.update(black_box(&x3), black_box(&reference), None);
+            let q = stack3.attitude_tick(black_box(&gammas), &x3.attitude, black_box(&q3));
+            (w, q)
+        })
+    });
     g.finish();
-    let _ = c3.model();
 }
 
 criterion_group!(benches, bench);

@@ -11,11 +11,7 @@ use smqt_core::{Rot3, ToolState, Vec3, Wrench};
 use crate::convert::{self, py_mat, py_vec3, py_vec6};
 use crate::errors;
 use crate::model::{AnyModel, PyModel};
-
-fn quat_wxyz(r: &Rot3) -> [f64; 4] {
-    let q = nalgebra::UnitQuaternion::from_rotation_matrix(r);
-    [q.w, q.i, q.j, q.k]
-}
+use smqt_sim::record::quat_wxyz;
 
 fn opt<'a, 'py>(o: &'a Option<Bound<'py, PyAny>>) -> Option<&'a Bound<'py, PyAny>> {
     o.as_ref().filter(|x| !x.is_none())

@@ -7,7 +7,6 @@
 //! mixing on the onboard attitude, at `rates.attitude`), the disturbances, the plant step and the
 //! sensors. A frame (the same record as the runner's) is kept per tick.
 
-use nalgebra::UnitQuaternion;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use smqt_core::alloc::{
@@ -23,7 +22,7 @@ use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 use smqt_sim::metrics::MetricsAccumulator;
 use smqt_sim::plant::{self, Plant, PlantInit};
-use smqt_sim::record::{Frame, QuadFrame, ToolFrame};
+use smqt_sim::record::{arr3, quat_wxyz as quat, tool_frame, Frame, QuadFrame};
 use smqt_sim::scenario::{
     attitude_from_deg, steps_per, AllocatorKind, ControllerKind, Reference, Scenario,
 };
@@ -75,24 +74,6 @@ pub enum Command<const N: usize> {
     Wrench(Wrench),
     /// Thrusts Γᵢ (tool frame).
     Gammas([Vec3; N]),
-}
-
-fn arr3(v: &Vec3) -> [f64; 3] {
-    [v.x, v.y, v.z]
-}
-
-fn quat(r: &Rot3) -> [f64; 4] {
-    let q = UnitQuaternion::from_rotation_matrix(r);
-    [q.w, q.i, q.j, q.k]
-}
-
-fn tool_frame(s: &ToolState) -> ToolFrame {
-    ToolFrame {
-        position_world: arr3(&s.position),
-        velocity_world: arr3(&s.velocity),
-        attitude: quat(&s.attitude),
-        omega_tool: arr3(&s.omega),
-    }
 }
 
 /// One closed loop of N quadrotors.

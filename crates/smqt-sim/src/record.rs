@@ -17,6 +17,7 @@
 //! cancellation).
 
 use serde::{Deserialize, Serialize};
+use smqt_core::{Rot3, ToolState, Vec3};
 
 /// Why a recorder failed. The runner stops the run and returns it.
 #[derive(Debug, thiserror::Error)]
@@ -419,6 +420,27 @@ impl Recorder for MemoryRecorder {
         }
         self.finished = true;
         Ok(())
+    }
+}
+
+/// A vector as the `[x, y, z]` array the frames store.
+pub fn arr3(v: &Vec3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+/// A rotation as the `[w, x, y, z]` unit quaternion the frames store (same rotation, body→world).
+pub fn quat_wxyz(r: &Rot3) -> [f64; 4] {
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(r);
+    [q.w, q.i, q.j, q.k]
+}
+
+/// The recorded form of a tool state.
+pub fn tool_frame(s: &ToolState) -> ToolFrame {
+    ToolFrame {
+        position_world: arr3(&s.position),
+        velocity_world: arr3(&s.velocity),
+        attitude: quat_wxyz(&s.attitude),
+        omega_tool: arr3(&s.omega),
     }
 }
 

@@ -23,7 +23,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use nalgebra::UnitQuaternion;
 use smqt_core::alloc::clarabel::ClarabelAllocator;
 use smqt_core::alloc::closed_form::ClosedFormAllocator;
 use smqt_core::alloc::realtime::RealtimeAllocator;
@@ -37,8 +36,8 @@ use smqt_core::{so3, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::plant::{self, Excursion, Plant, PlantInit, SimError};
 use crate::record::{
-    AttachmentInfo, Frame, NoteLevel, QuadFrame, RecordError, Recorder, RunInfo, SurfaceInfo,
-    ToolFrame,
+    arr3, quat_wxyz as quat, tool_frame, AttachmentInfo, Frame, NoteLevel, QuadFrame, RecordError,
+    Recorder, RunInfo, SurfaceInfo,
 };
 use crate::scenario::{
     attitude_from_deg, steps_per, AllocatorKind, ControllerKind, Scenario, ScenarioError,
@@ -153,24 +152,6 @@ impl<const N: usize> Allocate<N> for Timed<N> {
         let a = self.inner.allocate(wrench);
         self.last_ns = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
         a
-    }
-}
-
-fn quat(r: &Rot3) -> [f64; 4] {
-    let q = UnitQuaternion::from_rotation_matrix(r);
-    [q.w, q.i, q.j, q.k]
-}
-
-fn arr3(v: &Vec3) -> [f64; 3] {
-    [v.x, v.y, v.z]
-}
-
-fn tool_frame(s: &ToolState) -> ToolFrame {
-    ToolFrame {
-        position_world: arr3(&s.position),
-        velocity_world: arr3(&s.velocity),
-        attitude: quat(&s.attitude),
-        omega_tool: arr3(&s.omega),
     }
 }
 

@@ -157,7 +157,7 @@ def test_gil_is_released_during_a_run():
     th = threading.Thread(target=counter)
     th.start()
     t0 = time.perf_counter()
-    smqt.run("s3qt-pose", duration=1.0)
+    smqt.run("s3qt-pose", duration=6.0)
     elapsed = time.perf_counter() - t0
     stop.set()
     th.join()

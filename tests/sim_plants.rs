@@ -4,7 +4,9 @@
 //! (b) the joints: anchors stay together; commanded far beyond the cone, the swing stays ≤ φ + 1°;
 //! (c) rapier with no rotors and g = 0 conserves momentum and energy (a check of the mass
 //!     properties), and free fall is exact;
-//! (d) bad inputs and divergence give errors, not panics.
+//! (d) bad inputs and divergence give errors, not panics;
+//! (e) rapier's direct multibody stepping (smqt's rapier patch) equals rapier's pipeline, and the
+//!     patched mass matrix equals upstream's algorithm.
 //!
 //! Run: `cargo test -p smqt --test sim_plants -- --nocapture` (prints the figures).
 
@@ -12,7 +14,7 @@ use smqt::core::mixer::{Mixer, ThrustTorque};
 use smqt::core::model::{ModelParams, SmqtModel};
 use smqt::core::so3::{angle_between, attitude_error, exp};
 use smqt::core::{Real, Rot3, ToolState, Vec3};
-use smqt::sim::plant::rapier::RapierPlant;
+use smqt::sim::plant::rapier::{RapierPlant, RapierStepping};
 use smqt::sim::plant::reduced::ReducedPlant;
 use smqt::sim::plant::{
     hover_thrusts, DisturbanceInput, Plant, PlantConfig, PlantInit, RotorArray, SimError,
@@ -123,6 +125,122 @@ fn open_loop<const N: usize>(params: ModelParams<N>, substeps: usize, duration: 
     );
     let _ = sa;
     out
+}
+
+/// Largest tool and quadrotor pose and velocity differences between two plants.
+fn state_gap<const N: usize>(a: &dyn Plant<N>, b: &dyn Plant<N>) -> (Real, Real) {
+    let (sa, sb) = (a.state(), b.state());
+    let mut pos: Real = (sa.tool.position - sb.tool.position).norm();
+    // attitude gap as |Ra − Rb| (Frobenius): an acos-based angle has a sqrt(eps) ≈ 1e-8 floor
+    let att = |a: &Rot3, b: &Rot3| (a.matrix() - b.matrix()).norm();
+    let mut rest: Real = att(&sa.tool.attitude, &sb.tool.attitude)
+        .max((sa.tool.velocity - sb.tool.velocity).norm())
+        .max((sa.tool.omega - sb.tool.omega).norm());
+    for i in 0..N {
+        let (qa, qb) = (&sa.quadrotors[i], &sb.quadrotors[i]);
+        pos = pos.max((qa.position - qb.position).norm());
+        rest = rest
+            .max(att(&qa.attitude, &qb.attitude))
+            .max((qa.velocity - qb.velocity).norm())
+            .max((qa.omega - qb.omega).norm());
+    }
+    (pos, rest)
+}
+
+/// (e) The direct multibody step (`Multibody::smqt_step_free`) against rapier's
+/// `PhysicsPipeline::step`: the same command law for 2 s, 1 and 4 substeps, S2QT and S3QT.
+/// Both run rapier's multibody dynamics; they must agree to round-off (1e-9 over 2000 steps,
+/// where a one-step lag in the velocities or a missed force would be ~1e-3).
+fn direct_matches_pipeline<const N: usize>(
+    params: ModelParams<N>,
+    substeps: usize,
+) -> (Real, Real) {
+    let model = SmqtModel::new(params).unwrap();
+    let tool0 = ToolState {
+        omega: Vec3::new(0.3, -0.2, 0.5),
+        velocity: Vec3::new(0.2, 0.1, -0.1),
+        ..ToolState::at_rest(Vec3::new(0.0, 0.0, -2.0), Rot3::identity())
+    };
+    let init = PlantInit::hover(&model, tool0);
+    let config = PlantConfig::default();
+    let mut a = RapierPlant::new(model, &config, &init).unwrap();
+    let mut b = RapierPlant::new(model, &config, &init).unwrap();
+    assert_eq!(a.stepping(), RapierStepping::Direct);
+    b.set_stepping(RapierStepping::Pipeline).unwrap();
+    a.set_substeps(substeps);
+    b.set_substeps(substeps);
+    let hover = hover_thrusts(&model);
+    let mut worst = (0.0 as Real, 0.0 as Real);
+    for k in 0..2000 {
+        let t = k as Real * 1e-3;
+        let (r_d, lambda) = open_loop_reference(t, &hover);
+        let cmd = pd_commands(&b, &r_d, &lambda);
+        a.set_rotor_commands(&cmd).unwrap();
+        b.set_rotor_commands(&cmd).unwrap();
+        a.set_disturbance(&DisturbanceInput {
+            tip_force_world: Vec3::new(0.5 * t.sin(), -0.3, 0.2),
+            wind_world: Vec3::new(1.0, 0.5, 0.0),
+        })
+        .unwrap();
+        b.set_disturbance(&DisturbanceInput {
+            tip_force_world: Vec3::new(0.5 * t.sin(), -0.3, 0.2),
+            wind_world: Vec3::new(1.0, 0.5, 0.0),
+        })
+        .unwrap();
+        a.step(1e-3).unwrap();
+        b.step(1e-3).unwrap();
+        let g = state_gap(&a, &b);
+        worst = (worst.0.max(g.0), worst.1.max(g.1));
+    }
+    eprintln!(
+        "direct vs pipeline N={N}, {substeps} substep(s): max position gap {:.2e} m, max attitude/velocity gap {:.2e}",
+        worst.0, worst.1
+    );
+    worst
+}
+
+#[test]
+fn direct_stepping_equals_rapier_pipeline() {
+    for substeps in [1, 4] {
+        let (p, r) = direct_matches_pipeline(ModelParams::s2qt_prototype(), substeps);
+        assert!(p < 1e-9 && r < 1e-9, "S2QT {substeps}: {p:e} m, {r:e}");
+        let (p, r) = direct_matches_pipeline(ModelParams::s3qt(), substeps);
+        assert!(p < 1e-9 && r < 1e-9, "S3QT {substeps}: {p:e} m, {r:e}");
+    }
+}
+
+/// (e) The patched multibody mass matrix (non-zero Jacobian columns only) against upstream
+/// rapier's algorithm, along the open-loop run with spinning quadrotors (so that the gyroscopic
+/// and Coriolis terms of the augmented matrix are non-zero): equal to round-off.
+#[test]
+fn patched_mass_matrix_equals_upstream() {
+    fn worst<const N: usize>(params: ModelParams<N>) -> Real {
+        let model = SmqtModel::new(params).unwrap();
+        let tool0 = ToolState {
+            omega: Vec3::new(0.4, -0.3, 0.6),
+            ..ToolState::at_rest(Vec3::new(0.0, 0.0, -2.0), Rot3::identity())
+        };
+        let mut init = PlantInit::hover(&model, tool0);
+        for (i, w) in init.quad_omegas.iter_mut().enumerate() {
+            *w = Vec3::new(1.0 + i as Real, -2.0, 3.0 - i as Real);
+        }
+        let mut plant = RapierPlant::new(model, &PlantConfig::default(), &init).unwrap();
+        let hover = hover_thrusts(&model);
+        let mut worst: Real = 0.0;
+        for k in 0..500 {
+            let (r_d, lambda) = open_loop_reference(k as Real * 1e-3, &hover);
+            let cmd = pd_commands(&plant, &r_d, &lambda);
+            plant.set_rotor_commands(&cmd).unwrap();
+            plant.step(1e-3).unwrap();
+            if k % 50 == 0 {
+                worst = worst.max(plant.mass_matrix_patch_gap(1e-3));
+            }
+        }
+        eprintln!("patched vs upstream mass matrix, N={N}: worst relative gap {worst:.2e}");
+        worst
+    }
+    assert!(worst(ModelParams::s2qt_prototype()) < 1e-13);
+    assert!(worst(ModelParams::s3qt()) < 1e-13);
 }
 
 /// (a) S2QT: rapier multibody vs reduced model (eqs. 4 + 5) for 2 s, same command law.

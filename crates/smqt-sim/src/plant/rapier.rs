@@ -33,6 +33,17 @@
 //! (symplectic) Euler substeps per step, with an implicit gyroscopic term; it is first order in
 //! `dt`, unlike the RK4 of the reduced plant. The applied forces are constant over a step.
 //!
+//! Two ways of stepping ([`RapierStepping`]) run the same rapier dynamics:
+//! - [`RapierStepping::Pipeline`]: rapier's `PhysicsPipeline::step` (broad and narrow phase,
+//!   islands, constraint solver). Needed with a contact surface.
+//! - [`RapierStepping::Direct`] (the default without contact): the multibody's own step
+//!   (`Multibody::smqt_step_free`, added by smqt's rapier patch, `vendor/rapier3d-f64/SMQT-PATCH.md`),
+//!   which does for the multibody exactly what the pipeline does when nothing collides, and skips
+//!   the rest. `tests/sim_plants.rs` checks that both give the same trajectory to round-off.
+//!
+//! After each step the link bodies carry the end-of-step velocities (the pipeline alone would
+//! leave them at the start-of-step ones; the plant writes them back).
+//!
 //! ## Contact
 //! With [`PlantConfig::contact`], a ball collider of radius `tip_radius` sits at the tip $d$ (zero
 //! density: it adds no mass) and a fixed half-space collider models the surface. The reported
@@ -47,8 +58,8 @@ use crate::disturbance::drag_force;
 use ::rapier3d_f64::prelude as rp;
 use rp::{
     CCDSolver, ColliderBuilder, ColliderHandle, ColliderSet, DefaultBroadPhase, ImpulseJointSet,
-    IntegrationParameters, IslandManager, MassProperties, MultibodyJointSet, NarrowPhase,
-    PhysicsPipeline, RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SharedShape,
+    IntegrationParameters, IslandManager, MassProperties, MultibodyIndex, MultibodyJointSet,
+    NarrowPhase, PhysicsPipeline, RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SharedShape,
     SphericalJointBuilder,
 };
 use smqt_core::Mat3;
@@ -92,6 +103,16 @@ pub const DEFAULT_SUBSTEPS: usize = 1;
 /// contact solver needs them.
 pub const DEFAULT_CONTACT_SUBSTEPS: usize = 4;
 
+/// How a [`RapierPlant`] advances rapier (module documentation, *Integration*).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum RapierStepping {
+    /// rapier's `PhysicsPipeline::step`: collision detection, islands and the constraint solver.
+    Pipeline,
+    /// The multibody's own step (`Multibody::smqt_step_free`): the same dynamics without the
+    /// collision pipeline; only without a contact surface.
+    Direct,
+}
+
 /// The rapier3d multibody plant. See the module documentation.
 pub struct RapierPlant<const N: usize> {
     model: SmqtModel<N>,
@@ -109,6 +130,8 @@ pub struct RapierPlant<const N: usize> {
     multibody_joints: MultibodyJointSet,
     soft_bodies: rp::SoftBodySet,
     ccd: CCDSolver,
+    stepping: RapierStepping,
+    multibody: MultibodyIndex,
     tool: RigidBodyHandle,
     quads: [RigidBodyHandle; N],
     tip_collider: Option<ColliderHandle>,
@@ -273,6 +296,12 @@ impl<const N: usize> RapierPlant<N> {
             surface_collider = Some(colliders.insert_with_parent(surface, ground, &mut bodies));
         }
 
+        // rapier merges the additional mass properties into the bodies' (local and world) mass
+        // properties lazily, in the pipeline's first step; the direct stepping needs them now.
+        for h in core::iter::once(tool).chain(quads.iter().copied()) {
+            bodies[h].recompute_mass_properties_from_colliders(&colliders);
+        }
+
         // Make the root a free joint now (rapier does it lazily at the first step, with zero
         // root velocity), remove the default joint damping, and set the generalized velocities.
         let link =
@@ -289,6 +318,7 @@ impl<const N: usize> RapierPlant<N> {
                 reason: "multibody not found".into(),
             })?;
         mb.forward_kinematics(&bodies, true);
+        mb.update_rigid_bodies(&mut bodies, true);
         mb.damping_mut().fill(0.0);
         if mb.ndofs() != 6 + 3 * N {
             return Err(SimError::InvalidConfig {
@@ -349,6 +379,12 @@ impl<const N: usize> RapierPlant<N> {
             multibody_joints,
             soft_bodies: rp::SoftBodySet::new(),
             ccd: CCDSolver::new(),
+            stepping: if has_contact {
+                RapierStepping::Pipeline
+            } else {
+                RapierStepping::Direct
+            },
+            multibody: link.multibody,
             tool,
             quads,
             tip_collider,
@@ -378,6 +414,42 @@ impl<const N: usize> RapierPlant<N> {
     /// The number of internal substeps per step.
     pub fn substeps(&self) -> usize {
         self.params.num_solver_iterations
+    }
+
+    /// How the plant advances rapier ([`RapierStepping::Direct`] by default without a contact
+    /// surface, [`RapierStepping::Pipeline`] with one).
+    pub fn stepping(&self) -> RapierStepping {
+        self.stepping
+    }
+
+    /// Chooses how the plant advances rapier. Errors: [`RapierStepping::Direct`] with a contact
+    /// surface (contacts need the pipeline's solver).
+    pub fn set_stepping(&mut self, stepping: RapierStepping) -> Result<(), SimError> {
+        if stepping == RapierStepping::Direct && self.config.contact.is_some() {
+            return Err(SimError::InvalidConfig {
+                field: "contact",
+                reason: "direct rapier stepping has no contact solver: use the pipeline".into(),
+            });
+        }
+        self.stepping = stepping;
+        Ok(())
+    }
+
+    /// A check of smqt's rapier patch (`vendor/rapier3d-f64/SMQT-PATCH.md`) at the current state:
+    /// the largest entry of $|M_{fast} - M_{ref}|$ and of $|\tilde M_{fast} - \tilde M_{ref}|$
+    /// (the multibody's mass matrix and its augmented, gyroscopic-and-Coriolis-implicit version
+    /// for a step of `dt`), relative to the largest entry of the reference, where *fast* is the
+    /// patched `update_mass_matrix` and *ref* upstream's algorithm. Round-off (≲ 1e-14) when the
+    /// patch is right. Leaves the dynamics state unchanged.
+    pub fn mass_matrix_patch_gap(&mut self, dt: Real) -> Real {
+        let Some(mb) = self.multibody_joints.get_multibody_mut(self.multibody) else {
+            return Real::NAN;
+        };
+        let [m, ma, m_ref, ma_ref] = mb.smqt_mass_matrices_fast_and_reference(dt, &self.bodies);
+        let rel = |a: &nalgebra::DMatrix<Real>, b: &nalgebra::DMatrix<Real>| {
+            (a - b).amax() / b.amax().max(Real::MIN_POSITIVE)
+        };
+        rel(&m, &m_ref).max(rel(&ma, &ma_ref))
     }
 
     /// Distance (m) between each joint's two anchors, $|x_i - (x_0 + R_0 r_i)|$, from rapier's body
@@ -588,21 +660,41 @@ impl<const N: usize> Plant<N> for RapierPlant<N> {
         }
         self.cone_torque = cone;
         self.params.dt = dt;
-        self.pipeline.step(
-            self.gravity,
-            &self.params,
-            &mut self.islands,
-            &mut self.broad_phase,
-            &mut self.narrow_phase,
-            &mut self.bodies,
-            &mut self.colliders,
-            &mut self.impulse_joints,
-            &mut self.multibody_joints,
-            &mut self.soft_bodies,
-            &mut self.ccd,
-            &(),
-            &(),
-        );
+        match self.stepping {
+            RapierStepping::Pipeline => self.pipeline.step(
+                self.gravity,
+                &self.params,
+                &mut self.islands,
+                &mut self.broad_phase,
+                &mut self.narrow_phase,
+                &mut self.bodies,
+                &mut self.colliders,
+                &mut self.impulse_joints,
+                &mut self.multibody_joints,
+                &mut self.soft_bodies,
+                &mut self.ccd,
+                &(),
+                &(),
+            ),
+            RapierStepping::Direct => {}
+        }
+        let mb = self
+            .multibody_joints
+            .get_multibody_mut(self.multibody)
+            .ok_or_else(|| SimError::Diverged {
+                time: self.time,
+                what: "rapier lost the multibody".into(),
+            })?;
+        match self.stepping {
+            RapierStepping::Pipeline => mb.update_velocities(&mut self.bodies),
+            RapierStepping::Direct => {
+                let substeps = self.params.num_solver_iterations.max(1);
+                let h = dt / substeps as Real;
+                for _ in 0..substeps {
+                    mb.smqt_step_free(h, self.gravity, &mut self.bodies);
+                }
+            }
+        }
         for i in 0..N {
             self.rotors[i].advance(&p.quadrotors[i], dt);
         }

@@ -406,8 +406,11 @@ pub fn desired_attitude(
     }
     let b2_d = b2_d.normalize();
     let b1_d = b2_d.cross(&b3_d);
-    let mut attitude = Rot3::from_matrix_unchecked(Mat3::from_columns(&[b1_d, b2_d, b3_d]));
-    attitude.renormalize();
+    // orthonormal by construction; one polar step removes the round-off
+    let attitude =
+        crate::so3::reorthonormalize(&Rot3::from_matrix_unchecked(Mat3::from_columns(&[
+            b1_d, b2_d, b3_d,
+        ])));
     DesiredAttitude {
         thrust,
         attitude,

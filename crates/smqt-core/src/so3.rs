@@ -80,11 +80,21 @@ pub fn log(r: &Rot3) -> Vec3 {
     axis * angle
 }
 
-/// One step of the body-frame kinematics $\dot R = R S(\omega)$: $R\,\exp(S(\omega)\,dt)$, renormalised.
+/// Pulls a nearly orthonormal $R$ (error $\varepsilon = |R^\top R - I|$) back to SO(3) with one
+/// step of the Newton iteration of the polar decomposition, $R \leftarrow \tfrac12 R\,(3I - R^\top R)$:
+/// the error becomes $O(\varepsilon^2)$, so round-off drift ($\varepsilon \sim 10^{-15}$) is removed
+/// in one step. Unlike nalgebra's `renormalize` (an iterative polar decomposition) it is a fixed
+/// 54 multiply-adds; it is meant for products of rotations, not for arbitrary matrices.
+pub fn reorthonormalize(r: &Rot3) -> Rot3 {
+    let m = r.matrix();
+    let e = Mat3::identity() * 3.0 - m.transpose() * m;
+    Rot3::from_matrix_unchecked(m * e * 0.5)
+}
+
+/// One step of the body-frame kinematics $\dot R = R S(\omega)$: $R\,\exp(S(\omega)\,dt)$,
+/// re-orthonormalised ([`reorthonormalize`]).
 pub fn integrate_body(r: &Rot3, omega_body: &Vec3, dt: Real) -> Rot3 {
-    let mut out = r * exp(&(omega_body * dt));
-    out.renormalize();
-    out
+    reorthonormalize(&(r * exp(&(omega_body * dt))))
 }
 
 /// Geometric attitude error of Lee, Leok & McClamroch (2010):

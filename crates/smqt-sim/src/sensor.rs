@@ -113,9 +113,7 @@ impl<const N: usize> Sensors<N> {
         if eta == Vec3::zeros() {
             return *r;
         }
-        let mut out = r * so3::exp(&eta);
-        out.renormalize();
-        out
+        so3::reorthonormalize(&(r * so3::exp(&eta)))
     }
 
     /// Records the state reached after physics step number `step_index` (0 = the initial state,

@@ -142,6 +142,8 @@ pub struct RapierPlant<const N: usize> {
     /// Last cone-limit torque applied to each quadrotor (world, N·m).
     cone_torque: [Vec3; N],
     input: DisturbanceInput,
+    /// The state after the last step (read once per step from rapier's bodies).
+    state: PlantState<N>,
     contact_force: Option<Vec3>,
     log: JointLimitLog<N>,
 }
@@ -363,7 +365,7 @@ impl<const N: usize> RapierPlant<N> {
         // rapier's profiling counters read the clock ~30 times per step
         pipeline.counters.disable();
 
-        let plant = Self {
+        let mut plant = Self {
             model,
             config: *config,
             time: 0.0,
@@ -394,10 +396,22 @@ impl<const N: usize> RapierPlant<N> {
             cone_damping,
             cone_torque: [Vec3::zeros(); N],
             input: DisturbanceInput::default(),
+            state: PlantState {
+                time: 0.0,
+                tool: t0,
+                quadrotors: [QuadrotorState {
+                    position: Vec3::zeros(),
+                    velocity: Vec3::zeros(),
+                    attitude: Rot3::identity(),
+                    omega: Vec3::zeros(),
+                }; N],
+                swing: [0.0; N],
+            },
             contact_force: None,
             log: JointLimitLog::default(),
         };
-        check_state(&plant.state(), &config.limits).map_err(|what| SimError::InvalidConfig {
+        plant.state = plant.read_state();
+        check_state(&plant.state, &config.limits).map_err(|what| SimError::InvalidConfig {
             field: "init",
             reason: format!("initial {what} is not finite or out of bounds"),
         })?;
@@ -439,17 +453,19 @@ impl<const N: usize> RapierPlant<N> {
     /// the largest entry of $|M_{fast} - M_{ref}|$ and of $|\tilde M_{fast} - \tilde M_{ref}|$
     /// (the multibody's mass matrix and its augmented, gyroscopic-and-Coriolis-implicit version
     /// for a step of `dt`), relative to the largest entry of the reference, where *fast* is the
-    /// patched `update_mass_matrix` and *ref* upstream's algorithm. Round-off (≲ 1e-14) when the
-    /// patch is right. Leaves the dynamics state unchanged.
+    /// patched `update_mass_matrix` and *ref* upstream's algorithm; and the same for the
+    /// solution of $\tilde M x = b$ by the patch's LU and by nalgebra's. Round-off (≲ 1e-14)
+    /// when the patch is right. Leaves the dynamics state unchanged.
     pub fn mass_matrix_patch_gap(&mut self, dt: Real) -> Real {
         let Some(mb) = self.multibody_joints.get_multibody_mut(self.multibody) else {
             return Real::NAN;
         };
-        let [m, ma, m_ref, ma_ref] = mb.smqt_mass_matrices_fast_and_reference(dt, &self.bodies);
+        let [m, ma, m_ref, ma_ref, x, x_ref] =
+            mb.smqt_mass_matrices_fast_and_reference(dt, &self.bodies);
         let rel = |a: &nalgebra::DMatrix<Real>, b: &nalgebra::DMatrix<Real>| {
             (a - b).amax() / b.amax().max(Real::MIN_POSITIVE)
         };
-        rel(&m, &m_ref).max(rel(&ma, &ma_ref))
+        rel(&m, &m_ref).max(rel(&ma, &ma_ref)).max(rel(&x, &x_ref))
     }
 
     /// Distance (m) between each joint's two anchors, $|x_i - (x_0 + R_0 r_i)|$, from rapier's body
@@ -519,6 +535,35 @@ impl<const N: usize> RapierPlant<N> {
         (from_d(b.translation()), from_d(b.linvel()), r, w_body)
     }
 
+    /// The state read from rapier's bodies (cached by [`Plant::state`] after each step).
+    fn read_state(&self) -> PlantState<N> {
+        let (x0, v0, r0, w0) = self.body_state(self.tool);
+        let tool = ToolState {
+            position: x0,
+            velocity: v0,
+            attitude: r0,
+            omega: w0,
+        };
+        let quadrotors = core::array::from_fn(|i| {
+            let (x, v, r, w) = self.body_state(self.quads[i]);
+            QuadrotorState {
+                position: x,
+                velocity: v,
+                attitude: r,
+                omega: w,
+            }
+        });
+        let swing = core::array::from_fn(|i| {
+            swing_angle(&r0, &quadrotors[i].attitude, &self.model.cones()[i].axis)
+        });
+        PlantState {
+            time: self.time,
+            tool,
+            quadrotors,
+            swing,
+        }
+    }
+
     /// Cone-limit torques on each quadrotor (world) for the current state.
     fn cone_limit_torques(&self, s: &PlantState<N>) -> [Vec3; N] {
         let r0 = &s.tool.attitude;
@@ -578,31 +623,7 @@ impl<const N: usize> Plant<N> for RapierPlant<N> {
         self.time
     }
     fn state(&self) -> PlantState<N> {
-        let (x0, v0, r0, w0) = self.body_state(self.tool);
-        let tool = ToolState {
-            position: x0,
-            velocity: v0,
-            attitude: r0,
-            omega: w0,
-        };
-        let quadrotors = core::array::from_fn(|i| {
-            let (x, v, r, w) = self.body_state(self.quads[i]);
-            QuadrotorState {
-                position: x,
-                velocity: v,
-                attitude: r,
-                omega: w,
-            }
-        });
-        let swing = core::array::from_fn(|i| {
-            swing_angle(&r0, &quadrotors[i].attitude, &self.model.cones()[i].axis)
-        });
-        PlantState {
-            time: self.time,
-            tool,
-            quadrotors,
-            swing,
-        }
+        self.state
     }
     fn set_rotor_commands(&mut self, commands: &RotorArray<N>) -> Result<(), SimError> {
         check_commands(commands)?;
@@ -622,7 +643,7 @@ impl<const N: usize> Plant<N> for RapierPlant<N> {
             return Err(SimError::InvalidStep(dt));
         }
         let p = *self.model.params();
-        let s = self.state();
+        let s = self.state;
         let cone = self.cone_limit_torques(&s);
         let wind = self.input.wind_world;
         let drag = self.config.drag;
@@ -699,7 +720,8 @@ impl<const N: usize> Plant<N> for RapierPlant<N> {
             self.rotors[i].advance(&p.quadrotors[i], dt);
         }
         self.time += dt;
-        let s = self.state();
+        self.state = self.read_state();
+        let s = self.state;
         check_state(&s, &self.config.limits).map_err(|what| SimError::Diverged {
             time: self.time,
             what,

@@ -175,10 +175,10 @@ impl<const N: usize> ReducedPlant<N> {
     }
 }
 
+/// Back to SO(3) after an RK4 step on the matrix (its orthogonality error is O(dt⁵), far below
+/// 1e-6 at the steps used), by one polar step ([`smqt_core::so3::reorthonormalize`]: error²).
 fn orthonormalize(m: Mat3) -> Rot3 {
-    let mut r = Rot3::from_matrix_unchecked(m);
-    r.renormalize();
-    r
+    smqt_core::so3::reorthonormalize(&Rot3::from_matrix_unchecked(m))
 }
 
 impl<const N: usize> Plant<N> for ReducedPlant<N> {

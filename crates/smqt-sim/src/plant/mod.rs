@@ -403,37 +403,28 @@ pub(crate) fn check_state<const N: usize>(
     limits: &RunawayLimits,
 ) -> Result<(), String> {
     let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
-    let check = |name: String, p: &Vec3, v: &Vec3, w: &Vec3, r: &Rot3| -> Result<(), String> {
-        if !finite(p) || p.norm() > limits.max_position {
-            return Err(format!("{name} position"));
-        }
-        if !finite(v) || v.norm() > limits.max_speed {
-            return Err(format!("{name} velocity"));
-        }
-        if !finite(w) || w.norm() > limits.max_angular_rate {
-            return Err(format!("{name} angular velocity"));
-        }
-        if !r.matrix().iter().all(|x| x.is_finite()) {
-            return Err(format!("{name} attitude"));
-        }
-        Ok(())
+    // `None` is the tool, `Some(i)` quadrotor i; the message is formatted only on failure.
+    let check = |body: Option<usize>, p: &Vec3, v: &Vec3, w: &Vec3, r: &Rot3| {
+        let what = if !finite(p) || p.norm() > limits.max_position {
+            "position"
+        } else if !finite(v) || v.norm() > limits.max_speed {
+            "velocity"
+        } else if !finite(w) || w.norm() > limits.max_angular_rate {
+            "angular velocity"
+        } else if !r.matrix().iter().all(|x| x.is_finite()) {
+            "attitude"
+        } else {
+            return Ok(());
+        };
+        Err(match body {
+            None => format!("tool {what}"),
+            Some(i) => format!("quadrotor {i} {what}"),
+        })
     };
     let t = &s.tool;
-    check(
-        "tool".into(),
-        &t.position,
-        &t.velocity,
-        &t.omega,
-        &t.attitude,
-    )?;
+    check(None, &t.position, &t.velocity, &t.omega, &t.attitude)?;
     for (i, q) in s.quadrotors.iter().enumerate() {
-        check(
-            format!("quadrotor {i}"),
-            &q.position,
-            &q.velocity,
-            &q.omega,
-            &q.attitude,
-        )?;
+        check(Some(i), &q.position, &q.velocity, &q.omega, &q.attitude)?;
     }
     Ok(())
 }

@@ -154,6 +154,7 @@ fn state_gap<const N: usize>(a: &dyn Plant<N>, b: &dyn Plant<N>) -> (Real, Real)
 fn direct_matches_pipeline<const N: usize>(
     params: ModelParams<N>,
     substeps: usize,
+    quad_spin: Real,
 ) -> (Real, Real) {
     let model = SmqtModel::new(params).unwrap();
     let tool0 = ToolState {
@@ -161,7 +162,10 @@ fn direct_matches_pipeline<const N: usize>(
         velocity: Vec3::new(0.2, 0.1, -0.1),
         ..ToolState::at_rest(Vec3::new(0.0, 0.0, -2.0), Rot3::identity())
     };
-    let init = PlantInit::hover(&model, tool0);
+    let mut init = PlantInit::hover(&model, tool0);
+    for w in init.quad_omegas.iter_mut() {
+        *w = Vec3::new(0.0, 0.0, quad_spin);
+    }
     let config = PlantConfig::default();
     let mut a = RapierPlant::new(model, &config, &init).unwrap();
     let mut b = RapierPlant::new(model, &config, &init).unwrap();
@@ -193,7 +197,7 @@ fn direct_matches_pipeline<const N: usize>(
         worst = (worst.0.max(g.0), worst.1.max(g.1));
     }
     eprintln!(
-        "direct vs pipeline N={N}, {substeps} substep(s): max position gap {:.2e} m, max attitude/velocity gap {:.2e}",
+        "direct vs pipeline N={N}, {substeps} substep(s), yaw spin {quad_spin} rad/s: max position gap {:.2e} m, max attitude/velocity gap {:.2e}",
         worst.0, worst.1
     );
     worst
@@ -201,10 +205,13 @@ fn direct_matches_pipeline<const N: usize>(
 
 #[test]
 fn direct_stepping_equals_rapier_pipeline() {
-    for substeps in [1, 4] {
-        let (p, r) = direct_matches_pipeline(ModelParams::s2qt_prototype(), substeps);
+    // spin 0: rates ≲ 1 rad/s; spin 20 rad/s: rapier's implicit-Coriolis energy guard runs
+    // every step (dt·|v| ≥ 1e-3), computed from the bodies in the direct step and from the
+    // formed mass matrix in the pipeline
+    for (substeps, spin) in [(1, 0.0), (4, 0.0), (1, 20.0)] {
+        let (p, r) = direct_matches_pipeline(ModelParams::s2qt_prototype(), substeps, spin);
         assert!(p < 1e-9 && r < 1e-9, "S2QT {substeps}: {p:e} m, {r:e}");
-        let (p, r) = direct_matches_pipeline(ModelParams::s3qt(), substeps);
+        let (p, r) = direct_matches_pipeline(ModelParams::s3qt(), substeps, spin);
         assert!(p < 1e-9 && r < 1e-9, "S3QT {substeps}: {p:e} m, {r:e}");
     }
 }

@@ -157,7 +157,8 @@ def test_gil_is_released_during_a_run():
     th = threading.Thread(target=counter)
     th.start()
     t0 = time.perf_counter()
-    smqt.run("s3qt-pose", duration=6.0)
+    # long enough to take ≥ 0.05 s even several times faster than today's ~0.3 s
+    smqt.run("s3qt-pose", duration=40.0)
     elapsed = time.perf_counter() - t0
     stop.set()
     th.join()

@@ -11,7 +11,7 @@ use smqt::sim::metrics::Metrics;
 use smqt::sim::plant::PlantKind;
 use smqt::sim::record::{Frame, MemoryRecorder, NoteLevel, RecordError, Recorder};
 use smqt::sim::runner::{run_scenario, run_to_memory, Outcome, RunError, RunOptions};
-use smqt::sim::scenario::{self, QuadSpec, Scenario};
+use smqt::sim::scenario::{self, Preset, QuadSpec, Scenario};
 
 fn run(s: &Scenario) -> (smqt::sim::runner::RunResult, Vec<Frame>) {
     match run_to_memory(s) {
@@ -51,6 +51,43 @@ fn s2qt_rectangle_fig5() {
     let again = Metrics::from_frames(&frames, s.pass.unwrap().after);
     assert_eq!(again.tip_rms, m.tip_rms);
     assert_eq!(again.cone_margin_min, m.cone_margin_min);
+}
+
+/// Fig. 5 on the paper's prototype geometry (centre of mass 5 cm below the joint line), rapier,
+/// noise on. Theorem 1's law alone (roll damping 0) lets the unactuated roll pendulum grow until
+/// the tool tips over; with the default roll damping through the lateral force
+/// (`smqt_core::control::s2qt`) the run completes and meets the figures.
+#[test]
+fn s2qt_rectangle_fig5_on_the_prototype_geometry_needs_roll_damping() {
+    let mut s = scenario::builtin("s2qt-rectangle").unwrap();
+    s.model.preset = Some(Preset::S2qtPrototype);
+    let (r, _) = run(&s);
+    report("s2qt-rectangle on s2qt-prototype, default roll damping", &r);
+    let m = &r.metrics;
+    assert_eq!(r.outcome, Outcome::Completed);
+    assert!(m.tip_rms < 0.01, "tip RMS {} m", m.tip_rms);
+    assert!(m.tip_max < 0.05, "tip max {} m", m.tip_max);
+
+    // without it the roll swings up: the tool tips over (with the gains of
+    // scenarios/s2qt-rectangle.toml, at ≈ 8 s) or, with these, the tip misses Fig. 5's figures
+    s.controller.roll_damping = Some(0.0);
+    match run_scenario(&s, &mut MemoryRecorder::new(), &RunOptions::default()) {
+        Err(RunError::Diverged { time, what }) => {
+            println!("without roll damping: diverged at t = {time:.2} s: {what}");
+        }
+        Ok(r) => {
+            let m = &r.metrics;
+            println!(
+                "without roll damping: tip RMS {:.1} mm, max {:.1} mm, tool tilt max {:.2} deg, {} infeasible allocations",
+                m.tip_rms * 1e3,
+                m.tip_max * 1e3,
+                m.tool_tilt_max.to_degrees(),
+                m.infeasible_ticks
+            );
+            assert!(m.tip_rms > 0.01, "tip RMS {} m", m.tip_rms);
+        }
+        Err(e) => panic!("{e}"),
+    }
 }
 
 /// Mean tip displacement (world) over frames with `t` in `[a, b]`, relative to the reference.

@@ -402,8 +402,11 @@ fn build_sim2(scenario: Scenario) -> PyResult<Sim<2>> {
         .controller
         .gains
         .resolve(ControllerKind::S2qt.default_gains());
-    let controller: Box<dyn ToolController<2>> =
-        Box::new(S2qtController::new(model, gains).map_err(build_err)?);
+    let mut s2 = S2qtController::new(model, gains).map_err(build_err)?;
+    if let Some(k) = scenario.controller.roll_damping {
+        s2 = s2.with_roll_damping(k).map_err(build_err)?;
+    }
+    let controller: Box<dyn ToolController<2>> = Box::new(s2);
     let allocator: Box<dyn Allocate<2>> = match scenario.allocator.kind {
         AllocatorKind::ClosedForm => Box::new(ClosedFormAllocator::new(
             model,

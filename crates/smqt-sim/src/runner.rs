@@ -236,8 +236,13 @@ pub fn run_s2qt(
         .controller
         .gains
         .resolve(ControllerKind::S2qt.default_gains());
-    let controller =
+    let mut controller =
         S2qtController::new(model, gains).map_err(|e| RunError::Build(e.to_string()))?;
+    if let Some(k) = scenario.controller.roll_damping {
+        controller = controller
+            .with_roll_damping(k)
+            .map_err(|e| RunError::Build(e.to_string()))?;
+    }
     let allocator: Box<dyn Allocate<2>> = match scenario.allocator.kind {
         AllocatorKind::ClosedForm => Box::new(ClosedFormAllocator::new(
             model,

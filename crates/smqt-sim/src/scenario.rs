@@ -228,6 +228,20 @@ impl Scenario {
             _ => {}
         }
         self.controller.gains.validate()?;
+        if let Some(k) = self.controller.roll_damping {
+            if !(k.is_finite() && k >= 0.0) {
+                return Err(ScenarioError::new(
+                    "controller.roll_damping",
+                    format!("must be finite and >= 0 (got {k})"),
+                ));
+            }
+            if kind != ControllerKind::S2qt {
+                return Err(ScenarioError::new(
+                    "controller.roll_damping",
+                    "only the s2qt controller has an unactuated roll to damp",
+                ));
+            }
+        }
         self.allocator.validate(n)?;
         self.attitude.validate()?;
         self.reference.validate()?;
@@ -725,6 +739,12 @@ pub struct ControllerSpec {
     /// i.e. external forces meet the law's impedance (compliance $1/(k_e + k_x k_y)$ m/N at rest).
     #[serde(default)]
     pub tip_force_feedforward: bool,
+    /// S2QT only: the roll damping gain $k_\phi$ (N·m·s/rad, ≥ 0) through the lateral force, for a
+    /// centre of mass off the joint line (`smqt_core::control::s2qt`, beyond the paper); unset:
+    /// `S2qtController::default_roll_damping` (0 when the line passes through the centre of mass);
+    /// 0: exactly Theorem 1's law.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub roll_damping: Option<f64>,
 }
 
 /// Which allocator.
@@ -2144,6 +2164,10 @@ mod tests {
         assert_eq!(
             err_path(|s| s.controller.gains.k_x = Some(-2.0)),
             "controller.gains.k_x"
+        );
+        assert_eq!(
+            err_path(|s| s.controller.roll_damping = Some(-0.1)),
+            "controller.roll_damping"
         );
         assert_eq!(
             err_path(|s| s.controller.kind = Some(ControllerKind::S3qt)),

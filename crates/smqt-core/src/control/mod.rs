@@ -63,6 +63,8 @@ pub enum ConfigError {
         /// the offending value
         value: Real,
     },
+    /// The S2QT roll damping gain is negative or not finite.
+    RollDamping(Real),
 }
 
 impl core::fmt::Display for ConfigError {
@@ -71,6 +73,9 @@ impl core::fmt::Display for ConfigError {
             ConfigError::Model(e) => write!(f, "{e}"),
             ConfigError::Gain { name, value } => {
                 write!(f, "gains.{name}: must be positive and finite (got {value})")
+            }
+            ConfigError::RollDamping(v) => {
+                write!(f, "roll_damping: must be finite and >= 0 (got {v})")
             }
         }
     }

@@ -81,6 +81,9 @@ pub struct McapOptions {
     pub scene_period: f64,
     /// zstd level (1 = fastest).
     pub compression_level: u32,
+    /// zstd worker threads (0: compress on the simulation's thread; 1, the default: one
+    /// background thread compresses finished chunks while the simulation goes on).
+    pub compression_threads: u32,
     /// Target chunk size (bytes, before compression).
     pub chunk_size: u64,
     /// Length scale of thrust arrows (m/N).
@@ -98,6 +101,7 @@ impl Default for McapOptions {
             viz_rate: 50.0,
             scene_period: 0.5,
             compression_level: 1,
+            compression_threads: 1,
             chunk_size: 1 << 20,
             thrust_arrow_scale: 0.03,
             path_period: 0.05,
@@ -410,7 +414,7 @@ impl McapRecorder {
             .library(format!("smqt {SMQT_VERSION}"))
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(options.compression_level)
-            .compression_threads(0)
+            .compression_threads(options.compression_threads)
             .chunk_size(Some(options.chunk_size))
             .create(BufWriter::with_capacity(1 << 16, file))
             .map_err(mcap_err)?;

@@ -179,18 +179,14 @@ fn direct_matches_pipeline<const N: usize>(
         let t = k as Real * 1e-3;
         let (r_d, lambda) = open_loop_reference(t, &hover);
         let cmd = pd_commands(&b, &r_d, &lambda);
+        let disturbance = DisturbanceInput {
+            tip_force_world: Vec3::new(0.5 * t.sin(), -0.3, 0.2),
+            wind_world: Vec3::new(1.0, 0.5, 0.0),
+        };
         a.set_rotor_commands(&cmd).unwrap();
         b.set_rotor_commands(&cmd).unwrap();
-        a.set_disturbance(&DisturbanceInput {
-            tip_force_world: Vec3::new(0.5 * t.sin(), -0.3, 0.2),
-            wind_world: Vec3::new(1.0, 0.5, 0.0),
-        })
-        .unwrap();
-        b.set_disturbance(&DisturbanceInput {
-            tip_force_world: Vec3::new(0.5 * t.sin(), -0.3, 0.2),
-            wind_world: Vec3::new(1.0, 0.5, 0.0),
-        })
-        .unwrap();
+        a.set_disturbance(&disturbance).unwrap();
+        b.set_disturbance(&disturbance).unwrap();
         a.step(1e-3).unwrap();
         b.step(1e-3).unwrap();
         let g = state_gap(&a, &b);

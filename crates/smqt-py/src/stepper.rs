@@ -15,7 +15,7 @@ use smqt_core::alloc::{
 };
 use smqt_core::attitude::QuadAttitudeState;
 use smqt_core::control::{
-    ControlError, Diagnostics, S2qtController, S3qtController, ToolController, ToolReference,
+    ControlError, Diagnostics, S3qtController, ToolController, ToolReference,
 };
 use smqt_core::stack::ControlStack;
 use smqt_core::trajectory::Trajectory;
@@ -398,15 +398,8 @@ fn build_sim<const N: usize>(scenario: Scenario) -> PyResult<Sim<N>> {
 
 fn build_sim2(scenario: Scenario) -> PyResult<Sim<2>> {
     let model = scenario.model.build::<2>().map_err(build_err)?;
-    let gains = scenario
-        .controller
-        .gains
-        .resolve(ControllerKind::S2qt.default_gains());
-    let mut s2 = S2qtController::new(model, gains).map_err(build_err)?;
-    if let Some(k) = scenario.controller.roll_damping {
-        s2 = s2.with_roll_damping(k).map_err(build_err)?;
-    }
-    let controller: Box<dyn ToolController<2>> = Box::new(s2);
+    let controller: Box<dyn ToolController<2>> =
+        Box::new(scenario.controller.s2qt(model).map_err(build_err)?);
     let allocator: Box<dyn Allocate<2>> = match scenario.allocator.kind {
         AllocatorKind::ClosedForm => Box::new(ClosedFormAllocator::new(
             model,

@@ -28,7 +28,7 @@ use smqt_core::alloc::closed_form::ClosedFormAllocator;
 use smqt_core::alloc::realtime::RealtimeAllocator;
 use smqt_core::alloc::{Allocate, Allocation};
 use smqt_core::attitude::QuadAttitudeState;
-use smqt_core::control::{S2qtController, S3qtController, ToolController};
+use smqt_core::control::{S3qtController, ToolController};
 use smqt_core::stack::ControlStack;
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
@@ -232,17 +232,10 @@ pub fn run_s2qt(
     if scenario.controller_kind()? != ControllerKind::S2qt {
         return Err(ScenarioError::new("controller.kind", "two quadrotors need s2qt").into());
     }
-    let gains = scenario
+    let controller = scenario
         .controller
-        .gains
-        .resolve(ControllerKind::S2qt.default_gains());
-    let mut controller =
-        S2qtController::new(model, gains).map_err(|e| RunError::Build(e.to_string()))?;
-    if let Some(k) = scenario.controller.roll_damping {
-        controller = controller
-            .with_roll_damping(k)
-            .map_err(|e| RunError::Build(e.to_string()))?;
-    }
+        .s2qt(model)
+        .map_err(|e| RunError::Build(e.to_string()))?;
     let allocator: Box<dyn Allocate<2>> = match scenario.allocator.kind {
         AllocatorKind::ClosedForm => Box::new(ClosedFormAllocator::new(
             model,

@@ -747,6 +747,23 @@ pub struct ControllerSpec {
     pub roll_damping: Option<f64>,
 }
 
+impl ControllerSpec {
+    /// The S2QT controller of this spec for `model`: the gains with unset keys from
+    /// `ControllerKind::S2qt.default_gains()`, and `roll_damping` if set (else the controller's
+    /// default).
+    pub fn s2qt(
+        &self,
+        model: SmqtModel<2>,
+    ) -> Result<S2qtController, smqt_core::control::ConfigError> {
+        let gains = self.gains.resolve(ControllerKind::S2qt.default_gains());
+        let controller = S2qtController::new(model, gains)?;
+        match self.roll_damping {
+            Some(k) => controller.with_roll_damping(k),
+            None => Ok(controller),
+        }
+    }
+}
+
 /// Which allocator.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

@@ -20,3 +20,4 @@ pub mod record;
 pub mod runner;
 pub mod scenario;
 pub mod sensor;
+pub mod sizes;

@@ -61,6 +61,23 @@ pub fn all_finite<R: nalgebra::Dim, C: nalgebra::Dim, S: nalgebra::RawStorage<Re
     m.iter().all(|x| x.is_finite())
 }
 
+/// `x` limited to `[lo, hi]`: `lo` if `x < lo`, `hi` if `x > hi`, else `x` (NaN stays NaN).
+///
+/// The same result as `f64::clamp` whenever `lo <= hi`, but without its assertion, so that a
+/// bound computed at run time (a parameter) never puts a panic on the control path; with
+/// `lo > hi` it returns `hi` (NaN stays NaN).
+#[inline]
+pub fn clamp(x: Real, lo: Real, hi: Real) -> Real {
+    let mut y = x;
+    if y < lo {
+        y = lo;
+    }
+    if y > hi {
+        y = hi;
+    }
+    y
+}
+
 /// ⌊x⌋.
 #[inline]
 pub fn floor(x: Real) -> Real {

@@ -296,7 +296,7 @@ impl Mixer {
         let ty = finite_or_zero(request.torque.y, &mut non_finite_input);
         let tz = finite_or_zero(request.torque.z, &mut non_finite_input);
 
-        let lambda_c = lambda.clamp(0.0, 4.0 * f_max);
+        let lambda_c = math::clamp(lambda, 0.0, 4.0 * f_max);
         let thrust_clamped = lambda_c != lambda;
         let base = [0.25 * lambda_c; 4];
         let (kx, ky, kz) = (
@@ -323,7 +323,7 @@ impl Mixer {
         };
         let mut rotor_thrusts = base;
         for ((f, vxy), vz) in rotor_thrusts.iter_mut().zip(v_xy.iter()).zip(v_z.iter()) {
-            *f = (*f + alpha * vxy + beta * vz).clamp(0.0, f_max);
+            *f = math::clamp(*f + alpha * vxy + beta * vz, 0.0, f_max);
         }
         // a rotor thrust can only be non-finite with non-finite parameters; keep the guarantee
         for f in rotor_thrusts.iter_mut() {

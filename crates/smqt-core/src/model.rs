@@ -565,16 +565,17 @@ impl<const N: usize> SmqtModel<N> {
 fn analyse_actuation<const N: usize>(att: &[Attachment; N]) -> Actuation {
     let r1 = att[0].r;
     // the farthest point from r1 fixes the line direction
-    let mut far = 0usize;
+    // (the point itself, not its index: no bounds check, no counter overflow check)
+    let mut far_r = r1;
     let mut far_d = 0.0;
-    for (k, a) in att.iter().enumerate().skip(1) {
+    for a in att.iter().skip(1) {
         let d = (a.r - r1).norm();
         if d > far_d {
             far_d = d;
-            far = k;
+            far_r = a.r;
         }
     }
-    let u = (att[far].r - r1) / far_d;
+    let u = (far_r - r1) / far_d;
     let mut off_line: Real = 0.0;
     for a in att.iter().skip(1) {
         off_line = off_line.max((a.r - r1).cross(&u).norm());

@@ -593,7 +593,8 @@ impl<const N: usize> RealtimeAllocator<N> {
         }
         let budget = max_it.saturating_sub(used);
         let (it, outcome) = self.newton(&w, true, &mut cur, budget, y_ref);
-        used += it;
+        // it <= budget = max_it - used, so this never saturates (no overflow check on the path)
+        used = used.saturating_add(it);
         if math::all_finite(&cur.y) {
             self.warm_soft = Some(cur.y);
         }

@@ -115,7 +115,9 @@ fn bench(c: &mut Criterion) {
     g.bench_function("s3qt_without_socp", |b| {
         b.iter(|| {
             let w = c3.update(black_box(&x3), black_box(&reference), None);
-            let q = stack3.attitude_tick(black_box(&gammas), &x3.attitude, black_box(&q3));
+            let q = stack3
+                .attitude()
+                .tick(black_box(&gammas), &x3.attitude, black_box(&q3));
             (w, q)
         })
     });

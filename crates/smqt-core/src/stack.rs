@@ -4,9 +4,14 @@
 //! $\Gamma_1..\Gamma_N$ → per-quadrotor thrust-direction control ($\lambda_i$, $\tau_i$) → mixer →
 //! 4 rotor thrusts per quadrotor.
 //!
-//! The tool part ([`ControlStack::tool_tick`]) and the attitude part
-//! ([`ControlStack::attitude_tick`]) are separate calls so that a runner can schedule them at
-//! different rates (no rate checks in here). Nothing allocates and nothing panics.
+//! The chain is two values that run at their own rates (no rate checks in here):
+//! - [`ToolStack`] — the tool half: tool controller and allocator ([`ToolStack::tick`]), or the
+//!   allocator alone for a wrench computed elsewhere ([`ToolStack::allocate`]);
+//! - [`AttitudeStack`] — the attitude half: per quadrotor the thrust-direction controller and the
+//!   rotor mixer ([`AttitudeStack::tick`]), for thrusts $\Gamma_i$ from wherever they come.
+//!
+//! [`ControlStack`] holds both for a flight computer that runs them at one rate. Nothing
+//! allocates and nothing panics.
 //!
 //! **Bad input.** A non-finite state, reference or measured force makes the tool controller fail;
 //! the allocator is then handed a non-finite wrench, which by contract returns status
@@ -21,9 +26,9 @@ use crate::attitude::{
 };
 use crate::control::{ControlError, Diagnostics, ToolController, ToolReference};
 use crate::mixer::{Mixer, MixerError, MixerOutput, ThrustTorque};
-use crate::{Real, Rot3, ToolState, Vec3, Wrench};
+use crate::{Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
-/// Why a [`ControlStack`] could not be built.
+/// Why an [`AttitudeStack`] (or a [`ControlStack`]) could not be built.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum StackError {
     /// The model has no quadrotors.
@@ -78,45 +83,20 @@ pub struct QuadTick {
     pub mixer: MixerOutput,
 }
 
-/// The whole on-board control chain for N quadrotors.
+/// The tool half: a tool controller $C$ (Theorem 1 or 2) and an allocator $A$.
 #[derive(Clone, Debug)]
-pub struct ControlStack<const N: usize, C, A> {
+pub struct ToolStack<const N: usize, C, A> {
     controller: C,
     allocator: A,
-    attitude: [AttitudeParams; N],
-    mixers: [Mixer; N],
-    yaw: YawPolicy,
 }
 
-impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A> {
-    /// Builds the chain: attitude parameters and mixers come from the controller's model.
-    pub fn new(
-        controller: C,
-        allocator: A,
-        attitude_gains: AttitudeGains,
-        yaw: YawPolicy,
-    ) -> Result<Self, StackError> {
-        let quads = controller.model().params().quadrotors;
-        let Some(q0) = quads.first() else {
-            return Err(StackError::NoQuadrotors);
-        };
-        let att0 = AttitudeParams::for_quadrotor(q0, attitude_gains)
-            .map_err(|error| StackError::Attitude { index: 0, error })?;
-        let mix0 = Mixer::new(q0).map_err(|error| StackError::Mixer { index: 0, error })?;
-        let mut attitude = [att0; N];
-        let mut mixers = [mix0; N];
-        for (i, q) in quads.iter().enumerate() {
-            attitude[i] = AttitudeParams::for_quadrotor(q, attitude_gains)
-                .map_err(|error| StackError::Attitude { index: i, error })?;
-            mixers[i] = Mixer::new(q).map_err(|error| StackError::Mixer { index: i, error })?;
-        }
-        Ok(Self {
+impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
+    /// Pairs a controller with an allocator (both built, and so validated, by their owners).
+    pub fn new(controller: C, allocator: A) -> Self {
+        Self {
             controller,
             allocator,
-            attitude,
-            mixers,
-            yaw,
-        })
+        }
     }
 
     /// The tool controller.
@@ -127,13 +107,10 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A>
     pub fn allocator(&self) -> &A {
         &self.allocator
     }
-    /// The mixers.
-    pub fn mixers(&self) -> &[Mixer; N] {
-        &self.mixers
-    }
 
-    /// Tool controller and allocation (run at the tool-control rate).
-    pub fn tool_tick(
+    /// Tool controller and allocation (run at the tool-control rate). When the controller fails
+    /// the allocator is handed a non-finite wrench: its safe command, status `Error`.
+    pub fn tick(
         &mut self,
         state: &ToolState,
         reference: &ToolReference,
@@ -160,9 +137,59 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A>
         }
     }
 
+    /// The allocator alone, for a wrench $[F_d; M_d]$ (tool frame) from another controller.
+    pub fn allocate(&mut self, wrench: &Wrench) -> Allocation<N> {
+        self.allocator.allocate(wrench)
+    }
+}
+
+/// The attitude half: per quadrotor the thrust-direction controller's parameters and the rotor
+/// mixer, and the yaw policy they share.
+#[derive(Clone, Debug)]
+pub struct AttitudeStack<const N: usize> {
+    attitude: [AttitudeParams; N],
+    mixers: [Mixer; N],
+    yaw: YawPolicy,
+}
+
+impl<const N: usize> AttitudeStack<N> {
+    /// Attitude parameters and mixers for every quadrotor of `model`, with the gains `gains`
+    /// (scaled per quadrotor by its inertia) and the yaw policy `yaw`.
+    pub fn new(
+        model: &SmqtModel<N>,
+        gains: AttitudeGains,
+        yaw: YawPolicy,
+    ) -> Result<Self, StackError> {
+        let quads = &model.params().quadrotors;
+        let Some(q0) = quads.first() else {
+            return Err(StackError::NoQuadrotors);
+        };
+        let att0 = AttitudeParams::for_quadrotor(q0, gains)
+            .map_err(|error| StackError::Attitude { index: 0, error })?;
+        let mix0 = Mixer::new(q0).map_err(|error| StackError::Mixer { index: 0, error })?;
+        let mut attitude = [att0; N];
+        let mut mixers = [mix0; N];
+        for (i, q) in quads.iter().enumerate() {
+            attitude[i] = AttitudeParams::for_quadrotor(q, gains)
+                .map_err(|error| StackError::Attitude { index: i, error })?;
+            mixers[i] = Mixer::new(q).map_err(|error| StackError::Mixer { index: i, error })?;
+        }
+        Ok(Self {
+            attitude,
+            mixers,
+            yaw,
+        })
+    }
+
+    /// The mixers.
+    pub fn mixers(&self) -> &[Mixer; N] {
+        &self.mixers
+    }
+
     /// Thrust-direction control and mixing for every quadrotor (run at the attitude rate), for the
-    /// thrusts `gammas` (tool frame) and the current tool attitude.
-    pub fn attitude_tick(
+    /// thrusts `gammas` (tool frame, N), the tool attitude $R_0$ and each quadrotor's attitude and
+    /// body rate.
+    pub fn tick(
         &self,
         gammas: &[Vec3; N],
         tool_attitude: &Rot3,
@@ -178,8 +205,71 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A>
             QuadTick { attitude, mixer }
         })
     }
+}
 
-    /// A whole tick at one rate: [`Self::tool_tick`] then [`Self::attitude_tick`].
+/// The whole on-board chain at one rate: a [`ToolStack`] and the [`AttitudeStack`] of the
+/// controller's model.
+#[derive(Clone, Debug)]
+pub struct ControlStack<const N: usize, C, A> {
+    tool: ToolStack<N, C, A>,
+    attitude: AttitudeStack<N>,
+}
+
+impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A> {
+    /// Builds the chain: attitude parameters and mixers come from the controller's model.
+    pub fn new(
+        controller: C,
+        allocator: A,
+        attitude_gains: AttitudeGains,
+        yaw: YawPolicy,
+    ) -> Result<Self, StackError> {
+        let attitude = AttitudeStack::new(controller.model(), attitude_gains, yaw)?;
+        Ok(Self {
+            tool: ToolStack::new(controller, allocator),
+            attitude,
+        })
+    }
+
+    /// The tool half.
+    pub fn tool(&self) -> &ToolStack<N, C, A> {
+        &self.tool
+    }
+    /// The tool half, to tick or allocate on its own.
+    pub fn tool_mut(&mut self) -> &mut ToolStack<N, C, A> {
+        &mut self.tool
+    }
+    /// The attitude half.
+    pub fn attitude(&self) -> &AttitudeStack<N> {
+        &self.attitude
+    }
+
+    // Transitional delegations while smqt-sim and smqt-py move to the two halves (removed once
+    // the closed loop is one).
+    #[doc(hidden)]
+    pub fn allocator(&self) -> &A {
+        self.tool.allocator()
+    }
+    #[doc(hidden)]
+    pub fn tool_tick(
+        &mut self,
+        state: &ToolState,
+        reference: &ToolReference,
+        tip_force_world: Option<Vec3>,
+    ) -> ToolTick<N> {
+        self.tool.tick(state, reference, tip_force_world)
+    }
+    #[doc(hidden)]
+    pub fn attitude_tick(
+        &self,
+        gammas: &[Vec3; N],
+        tool_attitude: &Rot3,
+        quads: &[QuadAttitudeState; N],
+    ) -> [QuadTick; N] {
+        self.attitude.tick(gammas, tool_attitude, quads)
+    }
+
+    /// A whole tick: [`ToolStack::tick`], then [`AttitudeStack::tick`] on its thrusts and the
+    /// state's tool attitude.
     pub fn tick(
         &mut self,
         state: &ToolState,
@@ -187,8 +277,10 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A>
         tip_force_world: Option<Vec3>,
         quads: &[QuadAttitudeState; N],
     ) -> (ToolTick<N>, [QuadTick; N]) {
-        let tool = self.tool_tick(state, reference, tip_force_world);
-        let quad = self.attitude_tick(&tool.allocation.gammas, &state.attitude, quads);
+        let tool = self.tool.tick(state, reference, tip_force_world);
+        let quad = self
+            .attitude
+            .tick(&tool.allocation.gammas, &state.attitude, quads);
         (tool, quad)
     }
 }

@@ -11,7 +11,6 @@ use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
-use smqt::core::alloc::closed_form::hover_wrench;
 use smqt::core::alloc::{
     Allocate, AllocatorConfig, ClarabelAllocator, ClosedFormAllocator, RealtimeAllocator,
 };
@@ -54,7 +53,7 @@ fn model<const N: usize>() -> SmqtModel<N> {
 /// A slowly varying sequence of wrenches around hover. `hard`: a large sideways force and moments
 /// that make cones active; easy: small perturbations (cones inactive).
 fn sequence<const N: usize>(m: &SmqtModel<N>, hard: bool, len: usize) -> Vec<Wrench> {
-    let h = hover_wrench(m);
+    let h = m.hover_wrench();
     (0..len)
         .map(|k| {
             let t = k as Real * 0.01;

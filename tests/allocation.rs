@@ -10,7 +10,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use smqt::core::alloc::closed_form::{hover_wrench, ClosedFormError, S2qtClosedForm};
+use smqt::core::alloc::closed_form::{ClosedFormError, S2qtClosedForm};
 use smqt::core::alloc::{
     Allocate, Allocation, AllocationStatus, AllocatorConfig, ClarabelAllocator, RealtimeAllocator,
 };
@@ -522,7 +522,7 @@ fn search_batch(
     c: &mut SearchCounts,
 ) {
     let cf = S2qtClosedForm::paper(m);
-    let hover = hover_wrench(m);
+    let hover = m.hover_wrench();
     for _ in 0..n {
         // random wrench around hover; a joint-line moment in 10% of the cases
         let mut g0 = [Vec3::zeros(); 2];

@@ -64,6 +64,7 @@ pub mod control;
 #[cfg(feature = "clarabel")]
 pub mod design;
 pub mod dynamics;
+pub mod effectiveness;
 pub mod math;
 pub mod mixer;
 pub mod model;
@@ -73,6 +74,7 @@ pub mod trajectory;
 pub mod wrench;
 
 pub use dynamics::{ExternalWrench, ToolState};
+pub use effectiveness::Effectiveness;
 pub use model::{Attachment, ModelError, ModelParams, QuadrotorParams, RigidBody, SmqtModel};
 pub use wrench::Wrench;
 

@@ -8,9 +8,10 @@
 
 use core::fmt;
 
+use crate::effectiveness::Effectiveness;
 use crate::math;
 use crate::so3::skew;
-use crate::{Mat3, Real, Vec3, Vec6};
+use crate::{Mat3, Real, Vec3, Vec6, Wrench};
 
 /// Standard gravity (m/s²), the default of every preset.
 pub const STANDARD_GRAVITY: Real = 9.81;
@@ -354,7 +355,10 @@ impl Actuation {
 pub struct SmqtModel<const N: usize> {
     params: ModelParams<N>,
     cones: [Cone; N],
-    skew_r: [Mat3; N],
+    /// $B(r)$ by blocks (eq. 4).
+    effectiveness: Effectiveness<N>,
+    /// $[m g e_3;\ g\,s\times e_3]$: the wrench that holds the level tool at rest (tool frame).
+    hover_wrench: Wrench,
     mass_total: Real,
     /// Σ m_i r_i (kg·m), tool frame.
     first_moment: Vec3,
@@ -405,8 +409,8 @@ fn check_finite_vec(field: Field, v: &Vec3) -> Result<(), ModelError> {
 }
 
 impl<const N: usize> SmqtModel<N> {
-    /// Validates `params` and precomputes the geometry: cones, $S(r_i)$, the total mass, $\bar J$,
-    /// thrust limits and the actuation analysis (Prop. 1).
+    /// Validates `params` and precomputes the geometry: cones, $B(r)$ (with $S(r_i)$), the total
+    /// mass, $\bar J$, the hover wrench, thrust limits and the actuation analysis (Prop. 1).
     ///
     /// Errors name the offending field (see [`ModelError`]).
     pub fn new(params: ModelParams<N>) -> Result<Self, ModelError> {
@@ -428,7 +432,7 @@ impl<const N: usize> SmqtModel<N> {
         }
         check_finite_vec(Field::Tip, &params.tip)?;
         let mut cones = [Cone::new(Vec3::z(), 0.5); N];
-        let mut skew_r = [Mat3::zeros(); N];
+        let mut points = [Vec3::zeros(); N];
         let mut thrust_max = [0.0; N];
         let mut mass_total = params.tool.mass;
         let mut first_moment = Vec3::zeros();
@@ -468,12 +472,22 @@ impl<const N: usize> SmqtModel<N> {
                 }
             }
             cones[i] = Cone::new(a.p / pn, a.phi);
-            skew_r[i] = skew(&a.r);
+            points[i] = a.r;
+        }
+        let effectiveness = Effectiveness::new(&points);
+        for i in 0..N {
+            let q = &params.quadrotors[i];
+            let s_i = &effectiveness.skews()[i];
             thrust_max[i] = q.thrust_max();
             mass_total += q.mass;
-            first_moment += a.r * q.mass;
-            inertia_bar -= skew_r[i] * skew_r[i] * q.mass;
+            first_moment += points[i] * q.mass;
+            inertia_bar -= s_i * s_i * q.mass;
         }
+        let g = params.gravity;
+        let hover_wrench = Wrench::new(
+            Vec3::z() * (mass_total * g),
+            first_moment.cross(&Vec3::z()) * g,
+        );
         let actuation = analyse_actuation(&params.attachments);
         let s = skew(&first_moment);
         // Schur complement of M's upper-left block: J̄ + S(s)²/m, the inertia about the system's
@@ -490,7 +504,8 @@ impl<const N: usize> SmqtModel<N> {
         Ok(Self {
             params,
             cones,
-            skew_r,
+            effectiveness,
+            hover_wrench,
             mass_total,
             first_moment,
             inertia_bar,
@@ -508,9 +523,16 @@ impl<const N: usize> SmqtModel<N> {
     pub fn cones(&self) -> &[Cone; N] {
         &self.cones
     }
-    /// $S(r_i)$ for each attachment.
-    pub fn skew_r(&self) -> &[Mat3; N] {
-        &self.skew_r
+    /// The effectiveness matrix $B(r) = [I\cdots I;\ S(r_1)\cdots S(r_N)]$ of eq. (4), by blocks
+    /// (built once here; every allocator reads it, see [`Effectiveness`]).
+    pub fn effectiveness(&self) -> &Effectiveness<N> {
+        &self.effectiveness
+    }
+    /// The level-hover wrench $[m g e_3;\ g\,s\times e_3]$ ($s = \sum_i m_i r_i$, tool frame, N and
+    /// N·m): the wrench $B\Gamma$ that holds the level tool at rest ($U = G$ in eq. 4 with
+    /// $R_0 = I$). Allocators start from it and fall back to its allocation.
+    pub fn hover_wrench(&self) -> Wrench {
+        self.hover_wrench
     }
     /// Attachment point $r_i$ (tool frame, m).
     pub fn r(&self, i: usize) -> Vec3 {
@@ -549,14 +571,10 @@ impl<const N: usize> SmqtModel<N> {
         &self.actuation
     }
 
-    /// Wrench $B(r)\Gamma = [\sum_i\Gamma_i;\ \sum_i r_i\times\Gamma_i]$ (tool frame) produced by the thrusts.
-    pub fn wrench_of(&self, gammas: &[Vec3; N]) -> crate::Wrench {
-        let mut w = crate::Wrench::zero();
-        for (gamma, s) in gammas.iter().zip(self.skew_r.iter()) {
-            w.force += gamma;
-            w.moment += s * gamma;
-        }
-        w
+    /// Wrench $B(r)\Gamma = [\sum_i\Gamma_i;\ \sum_i r_i\times\Gamma_i]$ (tool frame) produced by the
+    /// thrusts (= [`Effectiveness::wrench_of`]).
+    pub fn wrench_of(&self, gammas: &[Vec3; N]) -> Wrench {
+        self.effectiveness.wrench_of(gammas)
     }
 }
 
@@ -700,12 +718,8 @@ mod tests {
     use super::*;
 
     fn b_matrix<const N: usize>(m: &SmqtModel<N>) -> nalgebra::DMatrix<Real> {
-        let mut b = nalgebra::DMatrix::zeros(6, 3 * N);
-        for i in 0..N {
-            b.view_mut((0, 3 * i), (3, 3)).copy_from(&Mat3::identity());
-            b.view_mut((3, 3 * i), (3, 3)).copy_from(&m.skew_r()[i]);
-        }
-        b
+        let b = m.effectiveness();
+        nalgebra::DMatrix::from_fn(6, 3 * N, |row, col| b.entry(row, col))
     }
 
     /// Prop. 1 against an independent SVD of B.

@@ -212,12 +212,8 @@ pub fn spec_of<const N: usize>(m: &SmqtModel<N>) -> ModelSpec {
 }
 
 fn input_matrix<const N: usize>(m: &SmqtModel<N>) -> nalgebra::DMatrix<Real> {
-    let mut b = nalgebra::DMatrix::zeros(6, 3 * N);
-    for i in 0..N {
-        b.view_mut((0, 3 * i), (3, 3)).copy_from(&Mat3::identity());
-        b.view_mut((3, 3 * i), (3, 3)).copy_from(&m.skew_r()[i]);
-    }
-    b
+    let b = m.effectiveness();
+    nalgebra::DMatrix::from_fn(6, 3 * N, |row, col| b.entry(row, col))
 }
 
 /// The actuation analysis of Prop. 1.

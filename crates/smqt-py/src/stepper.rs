@@ -9,23 +9,16 @@
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use smqt_core::alloc::{
-    Allocate, Allocation, AllocationStatus, ClarabelAllocator, ClosedFormAllocator,
-    RealtimeAllocator,
-};
+use smqt_core::alloc::{Allocate, Allocation, AllocationStatus};
 use smqt_core::attitude::QuadAttitudeState;
-use smqt_core::control::{
-    ControlError, Diagnostics, S3qtController, ToolController, ToolReference,
-};
+use smqt_core::control::{ControlError, Diagnostics, ToolController, ToolReference};
 use smqt_core::stack::ControlStack;
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 use smqt_sim::metrics::MetricsAccumulator;
 use smqt_sim::plant::{self, Plant, PlantInit};
 use smqt_sim::record::{arr3, quat_wxyz as quat, tool_frame, Frame, QuadFrame};
-use smqt_sim::scenario::{
-    attitude_from_deg, steps_per, AllocatorKind, ControllerKind, Reference, Scenario,
-};
+use smqt_sim::scenario::{ControllerKind, Reference, RunConfig, Scenario};
 use smqt_sim::sensor::Sensors;
 
 use crate::control::{diagnostics_to_py, PyReference, PyToolState};
@@ -78,7 +71,9 @@ pub enum Command<const N: usize> {
 
 /// One closed loop of N quadrotors.
 pub struct Sim<const N: usize> {
+    /// The scenario as given (for the summary's settling time only).
     scenario: Scenario,
+    config: RunConfig<N>,
     model: SmqtModel<N>,
     kind: ControllerKind,
     controller: Box<dyn ToolController<N>>,
@@ -107,47 +102,37 @@ fn build_err(e: impl std::fmt::Display) -> PyErr {
 impl<const N: usize> Sim<N> {
     fn new(
         scenario: Scenario,
-        model: SmqtModel<N>,
+        config: RunConfig<N>,
         controller: Box<dyn ToolController<N>>,
         allocator: Box<dyn Allocate<N>>,
     ) -> PyResult<Self> {
-        let kind = scenario.controller_kind().map_err(build_err)?;
+        let model = config.model;
+        let kind = config.controller.kind();
         let stack = ControlStack::new(
             ModelOnly(model),
             NoAllocator,
-            scenario.attitude.gains(),
-            scenario.attitude.yaw(),
+            config.attitude.gains,
+            config.attitude.yaw,
         )
         .map_err(build_err)?;
-        let reference = scenario.reference.build();
-        let ref0 = reference.sample(0.0);
-        let r0 = ref0.attitude * attitude_from_deg(&scenario.initial.attitude_offset_deg);
-        let off = scenario.initial.tip_offset;
-        let tip0 = ref0.tip_position + Vec3::new(off[0], off[1], off[2]);
-        let tool0 = ToolState::at_rest(tip0 - r0 * model.tip(), r0);
-        let init = PlantInit::hover(&model, tool0);
-        let plant = plant::build(scenario.engine, model, &scenario.plant_config(), &init)
+        let reference = config.reference.clone();
+        let init = PlantInit::hover(&model, config.initial_tool);
+        let plant = plant::build(config.engine, model, &config.plant, &init)
             .map_err(|e| errors::simulation(format!("plant: {e}")))?;
-        let rates = &scenario.rates;
-        let dt = rates.dt();
-        let control_div =
-            steps_per(rates.physics, rates.control, "rates.control").map_err(build_err)?;
-        let attitude_div =
-            steps_per(rates.physics, rates.attitude, "rates.attitude").map_err(build_err)?;
-        let mut sensors = Sensors::<N>::new(&scenario.sensors, rates.physics, scenario.seed)
-            .map_err(build_err)?;
-        sensors.on_physics_step(&plant.state(), &scenario.disturbances.tip_force_at(0.0));
-        let pointing_axis = model
-            .actuation()
-            .joint_line
-            .map(|(_, u)| u)
-            .unwrap_or_else(Vec3::x);
-        let after = scenario.pass.map(|p| p.after).unwrap_or(0.0);
-        let hover = smqt_core::alloc::closed_form::hover_wrench(&model);
+        let timing = config.timing;
+        let dt = timing.dt;
+        let control_div = timing.control_div;
+        let attitude_div = timing.attitude_div;
+        let mut sensors = Sensors::<N>::new(&config.sensors, config.seed);
+        sensors.on_physics_step(&plant.state(), &config.disturbances.tip_force_at(0.0));
+        let pointing_axis = config.pointing_axis();
+        let after = config.pass.map(|p| p.after).unwrap_or(0.0);
+        let hover = model.hover_wrench();
         let mut allocator = allocator;
         let gammas = allocator.allocate(&hover).gammas;
         Ok(Self {
             scenario,
+            config,
             model,
             kind,
             controller,
@@ -186,7 +171,7 @@ impl<const N: usize> Sim<N> {
         let t = self.time();
         let meas = self.measured()?;
         let r = self.reference.sample(t);
-        let feedforward = self.scenario.controller.tip_force_feedforward;
+        let feedforward = self.config.tip_force_feedforward;
         let (wrench, diag, alloc) = match command {
             Command::Gammas(g) => (self.model.wrench_of(&g), Diagnostics::default(), None),
             Command::Wrench(w) => {
@@ -209,7 +194,7 @@ impl<const N: usize> Sim<N> {
             self.gammas = a.gammas;
         }
         self.last_diag = Some(diag);
-        let dist = self.scenario.disturbances.clone();
+        let dist = self.config.disturbances.clone();
         for j in 0..self.control_div {
             let t = self.time();
             let mut qt_now = None;
@@ -239,7 +224,7 @@ impl<const N: usize> Sim<N> {
                 qt_now = Some(qt);
             }
             let tip_force = dist.tip_force_at(t);
-            let wind = dist.wind.at(t);
+            let wind = dist.wind_at(t);
             if j == 0 {
                 let truth = self.plant.state();
                 let d = self.model.tip();
@@ -365,49 +350,11 @@ macro_rules! sim_dispatch {
     };
 }
 
-fn allocator_n<const N: usize>(
-    scenario: &Scenario,
-    model: &SmqtModel<N>,
-) -> PyResult<Box<dyn Allocate<N>>> {
-    let config = scenario.allocator.config::<N>();
-    Ok(match scenario.allocator.kind {
-        AllocatorKind::Realtime => Box::new(RealtimeAllocator::new(model, config)),
-        AllocatorKind::Clarabel => Box::new(
-            ClarabelAllocator::new(*model, config)
-                .map_err(|e| errors::config(format!("allocator: {e}")))?,
-        ),
-        AllocatorKind::ClosedForm => {
-            return Err(errors::config(format!(
-                "allocator.kind: closed-form needs exactly two quadrotors (the model has {N})"
-            )))
-        }
-    })
-}
-
-fn build_sim<const N: usize>(scenario: Scenario) -> PyResult<Sim<N>> {
-    let model = scenario.model.build::<N>().map_err(build_err)?;
-    let gains = scenario
-        .controller
-        .gains
-        .resolve(ControllerKind::S3qt.default_gains());
+fn build_sim<const N: usize>(scenario: Scenario, config: RunConfig<N>) -> PyResult<Sim<N>> {
     let controller: Box<dyn ToolController<N>> =
-        Box::new(S3qtController::new(model, gains).map_err(build_err)?);
-    let allocator = allocator_n(&scenario, &model)?;
-    Sim::new(scenario, model, controller, allocator)
-}
-
-fn build_sim2(scenario: Scenario) -> PyResult<Sim<2>> {
-    let model = scenario.model.build::<2>().map_err(build_err)?;
-    let controller: Box<dyn ToolController<2>> =
-        Box::new(scenario.controller.s2qt(model).map_err(build_err)?);
-    let allocator: Box<dyn Allocate<2>> = match scenario.allocator.kind {
-        AllocatorKind::ClosedForm => Box::new(ClosedFormAllocator::new(
-            model,
-            &scenario.allocator.config::<2>(),
-        )),
-        _ => allocator_n(&scenario, &model)?,
-    };
-    Sim::new(scenario, model, controller, allocator)
+        Box::new(config.tool_law().map_err(build_err)?);
+    let allocator = smqt_sim::runner::build_allocator(&config).map_err(build_err)?;
+    Sim::new(scenario, config, controller, allocator)
 }
 
 /// A scenario's closed loop, stepped from Python one control tick at a time.
@@ -445,14 +392,16 @@ impl PySimulation {
         if let Some(s) = seed {
             sc.seed = s;
         }
-        sc.validate()
+        let compiled = sc
+            .compile()
             .map_err(|e| errors::config(format!("invalid scenario: {e}")))?;
-        let n = sc.quad_count().map_err(build_err)?;
-        let inner = match n {
-            2 => AnySim::N2(Box::new(build_sim2(sc)?)),
-            3 => AnySim::N3(Box::new(build_sim::<3>(sc)?)),
-            4 => AnySim::N4(Box::new(build_sim::<4>(sc)?)),
-            6 => AnySim::N6(Box::new(build_sim::<6>(sc)?)),
+        let n = compiled.quad_count();
+        use smqt_sim::scenario::CompiledScenario as C;
+        let inner = match compiled {
+            C::N2(c) => AnySim::N2(Box::new(build_sim(sc, *c)?)),
+            C::N3(c) => AnySim::N3(Box::new(build_sim(sc, *c)?)),
+            C::N4(c) => AnySim::N4(Box::new(build_sim(sc, *c)?)),
+            C::N6(c) => AnySim::N6(Box::new(build_sim(sc, *c)?)),
             _ => {
                 return Err(errors::config(format!(
                     "model.attachments: {n} quadrotors are not supported (2, 3, 4 or 6)"
@@ -507,7 +456,7 @@ impl PySimulation {
     #[pyo3(signature = (until=None))]
     fn run(&mut self, until: Option<f64>) -> PyResult<f64> {
         sim_dispatch!(&mut self.inner, s => {
-            let end = until.unwrap_or(s.scenario.duration);
+            let end = until.unwrap_or(s.config.duration);
             let period = s.dt * s.control_div as f64;
             while s.time() + 0.5 * period <= end {
                 s.step(Command::BuiltIn)?;
@@ -537,7 +486,7 @@ impl PySimulation {
     /// The scenario's duration (s).
     #[getter]
     fn duration(&self) -> f64 {
-        sim_dispatch!(&self.inner, s => s.scenario.duration)
+        sim_dispatch!(&self.inner, s => s.config.duration)
     }
 
     /// The model.
@@ -599,7 +548,7 @@ impl PySimulation {
     fn result_raw<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         let (frames, metrics, name) =
-            sim_dispatch!(&self.inner, s => (&s.frames, s.acc.finish(), s.scenario.name.clone()));
+            sim_dispatch!(&self.inner, s => (&s.frames, s.acc.finish(), s.config.name.clone()));
         crate::sim::frames_to_dict(py, frames, self.n, &d)?;
         d.set_item("metrics", crate::sim::metrics_to_py(py, &metrics)?)?;
         let summary = sim_dispatch!(&self.inner, s => crate::sim::summary_to_py(py, &s.scenario.name, &s.frames, &s.scenario)?);

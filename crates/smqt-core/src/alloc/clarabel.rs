@@ -54,7 +54,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::closed_form::{hover_wrench, project_onto_cone};
+use super::closed_form::project_onto_cone;
 use super::{evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig};
 use crate::{Mat3, Real, SmqtModel, Vec3, Wrench};
 use nalgebra::{DMatrix, DVector};
@@ -160,13 +160,13 @@ impl Socp {
         rhs: &[Real; 6],
         extra: impl Fn(usize) -> Vec<(usize, Real)>,
     ) {
+        let skews = model.effectiveness().skews();
         for (k, (&sk, &rk)) in scale.iter().zip(rhs.iter()).enumerate() {
             let mut e = Vec::with_capacity(3 * N + 2);
-            for i in 0..N {
+            for (i, s) in skews.iter().enumerate() {
                 if k < 3 {
                     e.push((3 * i + k, sk));
                 } else {
-                    let s = model.skew_r()[i];
                     for c in 0..3 {
                         e.push((3 * i + c, sk * s[(k - 3, c)]));
                     }
@@ -242,18 +242,10 @@ enum Active {
     Apex,
 }
 
+/// The dense $B$ (6 × 3N) of the model's [`crate::Effectiveness`] (for the polish's dense solves).
 fn b_matrix<const N: usize>(model: &SmqtModel<N>) -> DMatrix<Real> {
-    let mut b = DMatrix::zeros(6, 3 * N);
-    for i in 0..N {
-        let s = model.skew_r()[i];
-        for k in 0..3 {
-            b[(k, 3 * i + k)] = 1.0;
-            for j in 0..3 {
-                b[(3 + k, 3 * i + j)] = s[(k, j)];
-            }
-        }
-    }
-    b
+    let b = model.effectiveness();
+    DMatrix::from_fn(6, 3 * N, |row, col| b.entry(row, col))
 }
 
 impl<const N: usize> PolishProblem<'_, N> {
@@ -609,7 +601,7 @@ impl<const N: usize> ClarabelAllocator<N> {
             c_soft,
             last_good: [Vec3::zeros(); N],
         };
-        let hover = me.allocate(&hover_wrench(&model));
+        let hover = me.allocate(&model.hover_wrench());
         if hover.status == AllocationStatus::Error {
             me.last_good = [Vec3::zeros(); N];
         }
@@ -759,7 +751,7 @@ mod tests {
     fn hover_s3qt_is_optimal_and_exact() {
         let m = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
         let mut a = ClarabelAllocator::new(m, AllocatorConfig::default()).unwrap();
-        let w = hover_wrench(&m);
+        let w = m.hover_wrench();
         let r = a.allocate(&w);
         assert_eq!(r.status, AllocationStatus::Optimal);
         assert!(r.residual.norm() < 1e-8, "{:?}", r.residual);
@@ -777,7 +769,7 @@ mod tests {
         let cfg = AllocatorConfig::default();
         let mut a = ClarabelAllocator::new(m, cfg).unwrap();
         let cf = S2qtClosedForm::new(&m, cfg.weights, cfg.thrust_limits);
-        let hover = hover_wrench(&m);
+        let hover = m.hover_wrench();
         let mut n_cmp = 0;
         for k in 0..60 {
             let t = k as Real * 0.1;

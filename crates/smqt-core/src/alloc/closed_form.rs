@@ -535,7 +535,7 @@ impl ClosedFormAllocator {
     /// settings and iteration bounds are not used by a closed form).
     pub fn new(model: SmqtModel<2>, config: &AllocatorConfig<2>) -> Self {
         let solver = S2qtClosedForm::new(&model, config.weights, config.thrust_limits);
-        let hover = hover_wrench(&model);
+        let hover = model.hover_wrench();
         let last_good = match solver.solve(&hover) {
             Ok(s) => s.gammas,
             Err(_) => solver.fallback(&hover),
@@ -584,16 +584,6 @@ impl ClosedFormAllocator {
         }
         a
     }
-}
-
-/// The wrench $[m g e_3;\ g\,s\times e_3]$ ($s = \sum_i m_i r_i$) that holds the level tool at rest
-/// (tool frame; from $U = G$ in eq. 4 with $R_0 = I$).
-pub fn hover_wrench<const N: usize>(model: &SmqtModel<N>) -> Wrench {
-    let g = model.gravity();
-    Wrench::new(
-        Vec3::z() * (model.mass_total() * g),
-        model.first_moment().cross(&Vec3::z()) * g,
-    )
 }
 
 impl Allocate<2> for ClosedFormAllocator {
@@ -709,7 +699,7 @@ mod tests {
     fn errors_name_the_reason() {
         let m = ideal();
         let cf = S2qtClosedForm::paper(&m);
-        let hover = hover_wrench(&m);
+        let hover = m.hover_wrench();
         assert!(cf.solve(&hover).is_ok());
         // moment about the joint line (N axis through the centre of mass)
         let mut w = hover;

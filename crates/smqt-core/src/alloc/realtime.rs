@@ -100,7 +100,7 @@ use nalgebra::Cholesky;
 use super::cone::{project_with_jacobian, ConeRegion};
 use super::{Allocate, Allocation, AllocationStatus, AllocatorConfig};
 use crate::model::Cone;
-use crate::{math, Mat3, Mat6, Real, SmqtModel, Vec3, Vec6, Wrench};
+use crate::{math, Effectiveness, Mat3, Mat6, Real, SmqtModel, Vec3, Vec6, Wrench};
 
 /// Largest accepted wrench component (N, N·m); beyond it the input is treated like a non-finite one.
 pub const MAX_WRENCH: Real = 1e9;
@@ -118,9 +118,10 @@ const HARD_BUDGET: u32 = 15;
 pub struct RealtimeAllocator<const N: usize> {
     config: AllocatorConfig<N>,
     cones: [Cone; N],
-    /// attachment points $r_i$ (tool frame, m)
+    /// attachment points $r_i$ (tool frame, m), from the model's [`Effectiveness`]
     r: [Vec3; N],
-    skew_r: [Mat3; N],
+    /// $B(r)$ of the model (for the blocks $B_iJB_i^\top$)
+    effectiveness: Effectiveness<N>,
     /// $1/w_i$
     inv_w: [Real; N],
     /// $\lambda_{\max,i}$ (N), or infinity without thrust limits
@@ -210,8 +211,8 @@ impl<const N: usize> RealtimeAllocator<N> {
             config.tolerance = 1e-10;
         }
         let cones = *model.cones();
-        let skew_r = *model.skew_r();
-        let mut r = [Vec3::zeros(); N];
+        let effectiveness = *model.effectiveness();
+        let r = *effectiveness.points();
         let mut inv_w = [1.0; N];
         let mut radius = [Real::INFINITY; N];
         let mut lever = [1.0; N];
@@ -219,7 +220,6 @@ impl<const N: usize> RealtimeAllocator<N> {
         let mut h0 = Mat6::zeros();
         let mut p_ub = 0.0;
         for i in 0..N {
-            r[i] = model.r(i);
             inv_w[i] = 1.0 / config.weights[i];
             lever[i] = 1.0 + r[i].norm();
             let lam = model.thrust_max()[i];
@@ -229,7 +229,7 @@ impl<const N: usize> RealtimeAllocator<N> {
             } else {
                 p_ub = Real::INFINITY;
             }
-            bbt[i] = block(&Mat3::identity(), &skew_r[i]) * inv_w[i];
+            bbt[i] = effectiveness.congruence(i, &Mat3::identity()) * inv_w[i];
             h0 += bbt[i];
         }
         let h_scale = (h0.trace() / 6.0).max(Real::MIN_POSITIVE);
@@ -250,7 +250,7 @@ impl<const N: usize> RealtimeAllocator<N> {
             config,
             cones,
             r,
-            skew_r,
+            effectiveness,
             inv_w,
             radius,
             lever,
@@ -266,12 +266,7 @@ impl<const N: usize> RealtimeAllocator<N> {
             safe: [Vec3::zeros(); N],
             hover: [Vec3::zeros(); N],
         };
-        let g = model.gravity();
-        let hover_wrench = Wrench::new(
-            Vec3::z() * (model.mass_total() * g),
-            model.first_moment().cross(&Vec3::z()) * g,
-        );
-        let a = me.allocate(&hover_wrench);
+        let a = me.allocate(&model.hover_wrench());
         if a.status != AllocationStatus::Error {
             me.hover = a.gammas;
         }
@@ -374,7 +369,7 @@ impl<const N: usize> RealtimeAllocator<N> {
             match e.region[i] {
                 ConeRegion::Inside => h += self.bbt[i],
                 ConeRegion::Polar => {}
-                _ => h += block(&e.jac[i], &self.skew_r[i]) * self.inv_w[i],
+                _ => h += self.effectiveness.congruence(i, &e.jac[i]) * self.inv_w[i],
             }
         }
         if soft {
@@ -682,19 +677,6 @@ impl<const N: usize> Allocate<N> for RealtimeAllocator<N> {
         }
         self.solve(wrench)
     }
-}
-
-/// $B_i J B_i^\top = [J,\ -JS;\ -(JS)^\top,\ -S J S]$ for $B_i = [I; S]$, $S^\top = -S$, J symmetric.
-#[inline]
-fn block(j: &Mat3, s: &Mat3) -> Mat6 {
-    let js = j * s;
-    let sjs = -(s * js);
-    let mut m = Mat6::zeros();
-    m.fixed_view_mut::<3, 3>(0, 0).copy_from(j);
-    m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-js));
-    m.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-js.transpose()));
-    m.fixed_view_mut::<3, 3>(3, 3).copy_from(&sjs);
-    m
 }
 
 #[cfg(test)]

@@ -247,14 +247,18 @@ fn patched_mass_matrix_equals_upstream() {
 }
 
 /// (a) S2QT: rapier multibody vs reduced model (eqs. 4 + 5) for 2 s, same command law.
+///
+/// The reduced engine integrates with RK4 (error O(dt⁴), negligible here) and rapier with a
+/// first-order (semi-implicit Euler) step, so the gap between them is rapier's error and must
+/// shrink in proportion to the physics step: halving dt halves it. The ratios are checked in
+/// [1.8, 2.2] per halving (first order gives 2, measured 2.00; a second-order error would give 4, an error that
+/// does not come from the step size would give 1).
 #[test]
 fn open_loop_engines_agree_s2qt() {
-    // convergence (rapier is first order): printed for the record
-    for substeps in [2, 4] {
-        open_loop(ModelParams::s2qt_prototype(), substeps, 2.0);
-    }
-    // the assertion at the runner's physics step, 1 ms
     let r = open_loop(ModelParams::s2qt_prototype(), 1, 2.0);
+    let r2 = open_loop(ModelParams::s2qt_prototype(), 2, 2.0);
+    let r4 = open_loop(ModelParams::s2qt_prototype(), 4, 2.0);
+    // the assertion at the runner's physics step, 1 ms
     assert!(
         r.max_swing_deg < 32.0,
         "the test must stay inside the cones"
@@ -269,6 +273,18 @@ fn open_loop_engines_agree_s2qt() {
         "attitude differs by {} deg",
         r.max_angle_deg
     );
+    // first-order convergence of the gap in the physics step
+    for (coarse, fine, what) in [
+        (r.max_position, r2.max_position, "1 → 0.5 ms"),
+        (r2.max_position, r4.max_position, "0.5 → 0.25 ms"),
+    ] {
+        let ratio = coarse / fine;
+        eprintln!("position gap ratio {what}: {ratio:.2}");
+        assert!(
+            (1.8..=2.2).contains(&ratio),
+            "halving the step ({what}) divided the gap by {ratio} (first order: 2)"
+        );
+    }
 }
 
 /// (a) S3QT, same check.

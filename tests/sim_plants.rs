@@ -251,8 +251,8 @@ fn patched_mass_matrix_equals_upstream() {
 /// The reduced engine integrates with RK4 (error O(dt⁴), negligible here) and rapier with a
 /// first-order (semi-implicit Euler) step, so the gap between them is rapier's error and must
 /// shrink in proportion to the physics step: halving dt halves it. The ratios are checked in
-/// [1.8, 2.2] per halving (first order gives 2, measured 2.00; a second-order error would give 4, an error that
-/// does not come from the step size would give 1).
+/// [1.8, 2.2] per halving (first order gives 2, measured 2.00; a second-order error would give
+/// 4, an error that does not come from the step size 1).
 #[test]
 fn open_loop_engines_agree_s2qt() {
     let r = open_loop(ModelParams::s2qt_prototype(), 1, 2.0);

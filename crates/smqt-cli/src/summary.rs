@@ -93,7 +93,7 @@ pub fn summarise(scenario: &str, frames: &[Frame], settle_time: f64) -> Summary 
 /// The failed pass criteria of `frames` (empty = passed), by smqt-sim's `Metrics::check` on the
 /// frames with `t ≥ pass.after`.
 pub fn check_criteria(pass: &PassCriteria, frames: &[Frame]) -> Vec<String> {
-    Metrics::from_frames(frames, pass.after).check(pass)
+    Metrics::from_frames(frames, pass.after).check(&pass.criteria())
 }
 
 fn fmt_opt(v: Option<f64>, unit: &str, digits: usize) -> String {

@@ -351,8 +351,7 @@ macro_rules! sim_dispatch {
 }
 
 fn build_sim<const N: usize>(scenario: Scenario, config: RunConfig<N>) -> PyResult<Sim<N>> {
-    let controller: Box<dyn ToolController<N>> =
-        Box::new(config.tool_law().map_err(build_err)?);
+    let controller: Box<dyn ToolController<N>> = Box::new(config.tool_law().map_err(build_err)?);
     let allocator = smqt_sim::runner::build_allocator(&config).map_err(build_err)?;
     Sim::new(scenario, config, controller, allocator)
 }

@@ -1,225 +1,119 @@
-//! Disturbances: tip-force profiles, wind (steady + discrete gusts) and aerodynamic drag.
+//! Disturbances at run time: trapezoidal tip-force pulses and wind (steady + discrete gusts), as
+//! compiled from a scenario's `[disturbances]` (`crate::scenario::compile`). Drag coefficients
+//! and the contact surface are plant options ([`crate::plant::PlantConfig`]).
 //!
-//! Every profile is a pure function of time. World frame NED, SI units.
+//! Every profile is a pure function of time $t$ (s). World frame NED, SI units.
 
 use smqt_core::{Real, Vec3};
 
-/// Aerodynamic drag coefficients. The drag on a body moving at $v$ (world) in wind $w$ (world) is
-/// $f = -(c_{lin} + c_{quad}\,|v - w|)\,(v - w)$ (world, N), applied at its centre of mass.
-#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(default)]
-pub struct DragCoefficients {
-    /// Linear drag of each quadrotor (N·s/m).
-    pub quad_linear: Real,
-    /// Quadratic drag of each quadrotor (N·s²/m²).
-    pub quad_quadratic: Real,
-    /// Linear drag of the tool (N·s/m).
-    pub tool_linear: Real,
-    /// Quadratic drag of the tool (N·s²/m²).
-    pub tool_quadratic: Real,
-}
+use crate::plant::DisturbanceInput;
 
-/// Drag force (world, N) on a body with velocity `velocity` in wind `wind` (both world, m/s).
-pub fn drag_force(linear: Real, quadratic: Real, velocity: &Vec3, wind: &Vec3) -> Vec3 {
-    let v_rel = velocity - wind;
-    -v_rel * (linear + quadratic * v_rel.norm())
-}
-
-use crate::plant::{DisturbanceInput, SimError};
-
-/// One segment of a tip-force profile: a force (world, N) that ramps up from 0 at `start` over
-/// `rise` seconds, is held, and (if `end` is set) ramps back to 0 from `end` over `fall` seconds.
-/// `rise = 0` / `fall = 0` give steps. Fig. 6 of the paper: steps along N, E and D.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ForceSegment {
-    /// Onset time (s).
+/// A trapezoidal tip-force pulse: from 0 at `start` the force ramps linearly to `force` over
+/// `ramp`, holds for `hold`, and ramps back to 0 over `ramp`:
+/// $$f(t) = F\,s(t),\quad s = \begin{cases}(t - t_s)/\tau & t_s \le t < t_s + \tau\\ 1 & \text{held}\\
+/// (t_e - t)/\tau & t_e - \tau \le t < t_e\\ 0 & \text{otherwise}\end{cases},\quad t_e = t_s + 2\tau + T_h.$$
+/// `ramp = 0` is a step (Fig. 6 of the paper uses ramps of 0.5 s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TipForcePulse {
+    /// Start of the ramp-up $t_s$ (s).
     pub start: Real,
-    /// Ramp-up time (s), ≥ 0; 0 is a step.
-    #[serde(default)]
-    pub rise: Real,
-    /// Time the ramp-down begins (s), ≥ `start + rise`; `None`: held to the end.
-    #[serde(default)]
-    pub end: Option<Real>,
-    /// Ramp-down time (s), ≥ 0; 0 is a step.
-    #[serde(default)]
-    pub fall: Real,
-    /// Full force, world frame NED (N).
+    /// Ramp time $\tau$ (s), ≥ 0.
+    pub ramp: Real,
+    /// Time at full force $T_h$ (s), > 0.
+    pub hold: Real,
+    /// The full force $F$ at the tool tip, world (N).
     pub force: Vec3,
 }
 
-impl ForceSegment {
-    /// Shape factor in [0, 1] at time `t` (s).
-    pub fn factor(&self, t: Real) -> Real {
-        if t < self.start {
-            return 0.0;
-        }
-        let up = if self.rise > 0.0 {
-            ((t - self.start) / self.rise).min(1.0)
-        } else {
+impl TipForcePulse {
+    /// The pulse's force at `t` (world, N).
+    pub fn at(&self, t: Real) -> Vec3 {
+        let t1 = self.start + self.ramp;
+        let t2 = t1 + self.hold;
+        let t3 = t2 + self.ramp;
+        let s = if t < self.start || t >= t3 {
+            0.0
+        } else if t < t1 {
+            (t - self.start) / self.ramp
+        } else if t < t2 {
             1.0
+        } else {
+            (t3 - t) / self.ramp
         };
-        let down = match self.end {
-            None => 1.0,
-            Some(end) if t < end => 1.0,
-            Some(end) => {
-                if self.fall > 0.0 {
-                    (1.0 - (t - end) / self.fall).max(0.0)
-                } else {
-                    0.0
-                }
-            }
-        };
-        up.min(down)
+        self.force * s
     }
-    /// The force at time `t` (world, N).
-    pub fn at(&self, t: Real) -> Vec3 {
-        self.force * self.factor(t)
+    /// End of the ramp-down $t_e$ (s).
+    pub fn end(&self) -> Real {
+        self.start + 2.0 * self.ramp + self.hold
     }
 }
 
-/// A tip-force profile: the sum of its segments.
-#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TipForceProfile {
-    /// The segments (summed).
-    #[serde(default)]
-    pub segments: Vec<ForceSegment>,
-}
-
-impl TipForceProfile {
-    /// The tip force at time `t` (world, N).
-    pub fn at(&self, t: Real) -> Vec3 {
-        self.segments.iter().map(|s| s.at(t)).sum()
-    }
-}
-
-/// A discrete (1 − cos) gust: $w(t) = \tfrac{A}{2}\left(1 - \cos\frac{2\pi (t - t_0)}{T}\right)$ for
-/// $t_0 \le t \le t_0 + T$, zero otherwise (peak $A$ at mid-gust).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+/// A discrete "1 − cos" gust:
+/// $w(t) = \tfrac12 w_{peak}\left(1 - \cos\frac{2\pi (t - t_s)}{T}\right)$ on $[t_s, t_s + T]$, zero
+/// outside (peak at mid-gust).
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Gust {
-    /// Start time $t_0$ (s).
+    /// Start time $t_s$ (s).
     pub start: Real,
     /// Duration $T$ (s), > 0.
     pub duration: Real,
-    /// Peak wind velocity $A$, world frame (m/s).
-    pub amplitude: Vec3,
+    /// Peak wind velocity $w_{peak}$, world (m/s).
+    pub peak: Vec3,
 }
 
 impl Gust {
-    /// Gust wind velocity at `t` (world, m/s).
+    /// The gust's wind velocity at `t` (world, m/s).
     pub fn at(&self, t: Real) -> Vec3 {
-        let s = t - self.start;
-        if s < 0.0 || s > self.duration || self.duration <= 0.0 {
+        if t < self.start || t > self.start + self.duration {
             return Vec3::zeros();
         }
-        self.amplitude * (0.5 * (1.0 - (2.0 * core::f64::consts::PI * s / self.duration).cos()))
+        let ph = 2.0 * core::f64::consts::PI * (t - self.start) / self.duration;
+        self.peak * (0.5 * (1.0 - ph.cos()))
     }
 }
 
-/// Wind: steady plus discrete gusts (world frame).
-#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WindConfig {
+/// Steady wind plus discrete gusts (world frame).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Wind {
     /// Steady wind velocity, world (m/s).
-    #[serde(default = "zero_vec")]
     pub steady: Vec3,
-    /// Gusts (summed on top of the steady wind).
-    #[serde(default)]
+    /// Gusts, summed on top of the steady wind.
     pub gusts: Vec<Gust>,
 }
 
-fn zero_vec() -> Vec3 {
-    Vec3::zeros()
-}
-
-impl WindConfig {
+impl Wind {
     /// Wind velocity at `t` (world, m/s).
     pub fn at(&self, t: Real) -> Vec3 {
-        self.steady + self.gusts.iter().map(|g| g.at(t)).sum::<Vec3>()
+        self.gusts.iter().fold(self.steady, |w, g| w + g.at(t))
     }
 }
 
-/// All disturbances of a scenario. The drag coefficients go to the plant
-/// ([`crate::plant::PlantConfig::drag`]); the profiles are sampled with [`Self::input_at`].
-#[derive(Clone, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct DisturbanceConfig {
-    /// Force at the tool tip.
-    pub tip_force: TipForceProfile,
+/// The prescribed disturbances of a run: tip-force pulses and wind.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Disturbances {
+    /// Tip-force pulses (summed).
+    pub tip_force: Vec<TipForcePulse>,
     /// Wind.
-    pub wind: WindConfig,
-    /// Drag coefficients.
-    pub drag: DragCoefficients,
+    pub wind: Wind,
 }
 
-impl DisturbanceConfig {
-    /// The plant inputs at time `t` (s).
+impl Disturbances {
+    /// Prescribed tip force at `t` (world, N); contact forces are the plant's.
+    pub fn tip_force_at(&self, t: Real) -> Vec3 {
+        self.tip_force
+            .iter()
+            .fold(Vec3::zeros(), |f, p| f + p.at(t))
+    }
+    /// Wind velocity at `t` (world, m/s).
+    pub fn wind_at(&self, t: Real) -> Vec3 {
+        self.wind.at(t)
+    }
+    /// The plant's disturbance inputs at `t`.
     pub fn input_at(&self, t: Real) -> DisturbanceInput {
         DisturbanceInput {
-            tip_force_world: self.tip_force.at(t),
-            wind_world: self.wind.at(t),
+            tip_force_world: self.tip_force_at(t),
+            wind_world: self.wind_at(t),
         }
-    }
-
-    /// Checks every value; the error names the field (e.g. `disturbance.wind.gusts[1].duration`).
-    pub fn validate(&self) -> Result<(), SimError> {
-        let bad = |field: String, reason: &str| SimError::InvalidConfig {
-            field: "disturbance",
-            reason: format!("{field}: {reason}"),
-        };
-        let fin = |v: &Vec3| v.iter().all(|x| x.is_finite());
-        for (k, s) in self.tip_force.segments.iter().enumerate() {
-            let f = |n: &str| format!("disturbance.tip_force.segments[{k}].{n}");
-            if !s.start.is_finite() {
-                return Err(bad(f("start"), "must be finite"));
-            }
-            if !(s.rise.is_finite() && s.rise >= 0.0) {
-                return Err(bad(f("rise"), "must be finite and >= 0"));
-            }
-            if !(s.fall.is_finite() && s.fall >= 0.0) {
-                return Err(bad(f("fall"), "must be finite and >= 0"));
-            }
-            if let Some(end) = s.end {
-                if !(end.is_finite() && end >= s.start + s.rise) {
-                    return Err(bad(f("end"), "must be finite and >= start + rise"));
-                }
-            }
-            if !fin(&s.force) {
-                return Err(bad(f("force"), "must be finite"));
-            }
-        }
-        if !fin(&self.wind.steady) {
-            return Err(bad("disturbance.wind.steady".into(), "must be finite"));
-        }
-        for (k, g) in self.wind.gusts.iter().enumerate() {
-            let f = |n: &str| format!("disturbance.wind.gusts[{k}].{n}");
-            if !g.start.is_finite() {
-                return Err(bad(f("start"), "must be finite"));
-            }
-            if !(g.duration.is_finite() && g.duration > 0.0) {
-                return Err(bad(f("duration"), "must be finite and > 0"));
-            }
-            if !fin(&g.amplitude) {
-                return Err(bad(f("amplitude"), "must be finite"));
-            }
-        }
-        let d = &self.drag;
-        for (name, v) in [
-            ("quad_linear", d.quad_linear),
-            ("quad_quadratic", d.quad_quadratic),
-            ("tool_linear", d.tool_linear),
-            ("tool_quadratic", d.tool_quadratic),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(
-                    format!("disturbance.drag.{name}"),
-                    "must be finite and >= 0",
-                ));
-            }
-        }
-        Ok(())
     }
 }
 
@@ -228,71 +122,86 @@ mod tests {
     use super::*;
     use approx::assert_relative_eq;
 
-    #[test]
-    fn steps_and_ramps_sum() {
-        let p = TipForceProfile {
-            segments: vec![
-                ForceSegment {
-                    start: 1.0,
-                    rise: 0.0,
-                    end: Some(3.0),
-                    fall: 0.0,
-                    force: Vec3::new(2.0, 0.0, 0.0),
-                },
-                ForceSegment {
-                    start: 2.0,
-                    rise: 1.0,
-                    end: None,
-                    fall: 0.0,
-                    force: Vec3::new(0.0, 0.0, -4.0),
-                },
-            ],
-        };
-        assert_eq!(p.at(0.5), Vec3::zeros());
-        assert_eq!(p.at(1.0), Vec3::new(2.0, 0.0, 0.0));
-        assert_relative_eq!(p.at(2.5), Vec3::new(2.0, 0.0, -2.0), epsilon = 1e-12);
-        assert_relative_eq!(p.at(3.5), Vec3::new(0.0, 0.0, -4.0), epsilon = 1e-12);
+    /// Trapezoid-rule integral of `f` over [a, b] with `n` intervals.
+    fn integral(f: impl Fn(Real) -> Real, a: Real, b: Real, n: usize) -> Real {
+        let h = (b - a) / n as Real;
+        let inner: Real = (1..n).map(|k| f(a + k as Real * h)).sum();
+        h * (0.5 * (f(a) + f(b)) + inner)
     }
 
     #[test]
-    fn gust_is_one_minus_cos() {
+    fn pulse_shape() {
+        let p = TipForcePulse {
+            start: 1.0,
+            ramp: 0.5,
+            hold: 2.0,
+            force: Vec3::new(2.0, 0.0, -1.0),
+        };
+        assert_eq!(p.at(0.9), Vec3::zeros());
+        assert_relative_eq!(p.at(1.25), p.force * 0.5, epsilon = 1e-12);
+        assert_eq!(p.at(2.0), p.force);
+        assert_relative_eq!(p.at(3.75), p.force * 0.5, epsilon = 1e-12);
+        assert_eq!(p.at(p.end()), Vec3::zeros());
+        assert_eq!(p.end(), 4.0);
+    }
+
+    #[test]
+    fn pulse_impulse_is_the_trapezoid_area() {
+        // ∫ f dt = F (T_h + τ): two triangles of area τ/2 and the hold.
+        for (ramp, hold) in [(0.5, 2.0), (0.0, 1.5), (1.25, 0.25)] {
+            let p = TipForcePulse {
+                start: 0.3,
+                ramp,
+                hold,
+                force: Vec3::new(2.0, -3.0, 0.5),
+            };
+            let exact = hold + ramp;
+            let got = integral(|t| p.at(t).x, 0.0, p.end() + 1.0, 400_000) / p.force.x;
+            // the trapezoid rule is exact on each linear piece; only the kinks cost O(h)
+            assert!((got - exact).abs() < 1e-4, "ramp {ramp}: {got} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn gust_is_one_minus_cos_with_the_closed_form_mean() {
         let g = Gust {
             start: 1.0,
             duration: 2.0,
-            amplitude: Vec3::new(0.0, 6.0, 0.0),
+            peak: Vec3::new(0.0, 6.0, 0.0),
         };
         assert_eq!(g.at(0.9), Vec3::zeros());
-        assert_relative_eq!(g.at(2.0), Vec3::new(0.0, 6.0, 0.0), epsilon = 1e-12);
-        assert_relative_eq!(g.at(1.5), Vec3::new(0.0, 3.0, 0.0), epsilon = 1e-12);
+        assert_relative_eq!(g.at(2.0), g.peak, epsilon = 1e-12);
+        assert_relative_eq!(g.at(1.5), g.peak * 0.5, epsilon = 1e-12);
         assert_eq!(g.at(3.1), Vec3::zeros());
-        let w = WindConfig {
-            steady: Vec3::new(1.0, 0.0, 0.0),
-            gusts: vec![g],
+        // ∫ ½ w (1 − cos(2π s/T)) ds over one gust = w T / 2
+        let got = integral(|t| g.at(t).y, 0.0, 4.0, 100_000);
+        assert!((got - 6.0 * 2.0 / 2.0).abs() < 1e-6, "{got}");
+    }
+
+    #[test]
+    fn disturbances_sum_pulses_and_gusts() {
+        let pulse = |start: Real, f: [Real; 3]| TipForcePulse {
+            start,
+            ramp: 0.0,
+            hold: 2.0,
+            force: Vec3::new(f[0], f[1], f[2]),
         };
-        assert_relative_eq!(w.at(2.0), Vec3::new(1.0, 6.0, 0.0), epsilon = 1e-12);
-    }
-
-    #[test]
-    fn drag_opposes_relative_velocity() {
-        let f = drag_force(
-            0.1,
-            0.2,
-            &Vec3::new(1.0, 0.0, 0.0),
-            &Vec3::new(-1.0, 0.0, 0.0),
-        );
-        assert_relative_eq!(
-            f,
-            Vec3::new(-(0.1 + 0.2 * 2.0) * 2.0, 0.0, 0.0),
-            epsilon = 1e-14
-        );
-    }
-
-    #[test]
-    fn deserializes_and_validates() {
-        let json = r#"{"tip_force":{"segments":[{"start":1.0,"force":[0.0,2.0,0.0]}]},
-                       "wind":{"gusts":[{"start":0.0,"duration":-1.0,"amplitude":[1,0,0]}]}}"#;
-        let c: DisturbanceConfig = serde_json::from_str(json).unwrap();
-        let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains("disturbance.wind.gusts[0].duration"), "{e}");
+        let d = Disturbances {
+            tip_force: vec![pulse(1.0, [2.0, 0.0, 0.0]), pulse(2.0, [0.0, 0.0, -4.0])],
+            wind: Wind {
+                steady: Vec3::new(1.0, 0.0, 0.0),
+                gusts: vec![Gust {
+                    start: 1.0,
+                    duration: 2.0,
+                    peak: Vec3::new(0.0, 6.0, 0.0),
+                }],
+            },
+        };
+        assert_eq!(d.tip_force_at(0.5), Vec3::zeros());
+        assert_eq!(d.tip_force_at(2.5), Vec3::new(2.0, 0.0, -4.0));
+        assert_eq!(d.tip_force_at(3.5), Vec3::new(0.0, 0.0, -4.0));
+        let i = d.input_at(2.0);
+        assert_eq!(i.tip_force_world, Vec3::new(2.0, 0.0, -4.0));
+        assert_relative_eq!(i.wind_world, Vec3::new(1.0, 6.0, 0.0), epsilon = 1e-12);
     }
 }

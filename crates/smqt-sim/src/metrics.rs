@@ -10,7 +10,32 @@
 use serde::{Deserialize, Serialize};
 
 use crate::record::{norm3, AllocStatus, Frame};
-use crate::scenario::PassCriteria;
+
+/// Pass criteria on the metrics of the frames with `t ≥ after`, in SI units (angles in rad; a
+/// scenario file gives them in degrees, `crate::scenario::PassCriteria`). Unset: not checked.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Criteria {
+    /// Ignore frames before this time (s).
+    pub after: f64,
+    /// Largest RMS tip error (m).
+    pub max_tip_rms: Option<f64>,
+    /// Largest tip error (m).
+    pub max_tip_error: Option<f64>,
+    /// Largest attitude error angle (rad).
+    pub max_attitude_error: Option<f64>,
+    /// Largest joint swing (rad).
+    pub max_swing: Option<f64>,
+    /// Smallest cone margin (rad; negative allows excursions).
+    pub min_cone_margin: Option<f64>,
+    /// Largest number of tool ticks whose allocation was not `optimal`.
+    pub max_infeasible_ticks: Option<u64>,
+}
+
+/// An angle (rad) in degrees for a message, rounded to 9 decimals so that a limit given in
+/// degrees prints as given (75° → "75", not "75.00000000000001").
+fn deg(rad: f64) -> f64 {
+    (rad.to_degrees() * 1e9).round() / 1e9
+}
 
 /// Summary of a run (or of the frames with `t ≥ after`).
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
@@ -78,7 +103,7 @@ impl Metrics {
 
     /// The failed criteria, as readable lines; empty when everything passes. The metrics must
     /// have been computed with `after = criteria.after`.
-    pub fn check(&self, criteria: &PassCriteria) -> Vec<String> {
+    pub fn check(&self, criteria: &Criteria) -> Vec<String> {
         let mut out = Vec::new();
         let mut le = |name: &str, value: f64, limit: Option<f64>, unit: &str| {
             if let Some(l) = limit {
@@ -89,22 +114,30 @@ impl Metrics {
         };
         le("tip_rms", self.tip_rms, criteria.max_tip_rms, "m");
         le("tip_max", self.tip_max, criteria.max_tip_error, "m");
-        le(
+        let mut le_rad = |name: &str, value: f64, limit: Option<f64>| {
+            if let Some(l) = limit {
+                if !(value <= l) {
+                    out.push(format!(
+                        "{name} = {:.6} deg exceeds {} deg",
+                        value.to_degrees(),
+                        deg(l)
+                    ));
+                }
+            }
+        };
+        le_rad(
             "attitude_max",
-            self.attitude_max.to_degrees(),
-            criteria.max_attitude_error_deg,
-            "deg",
+            self.attitude_max,
+            criteria.max_attitude_error,
         );
-        le(
-            "swing_max",
-            self.swing_max.to_degrees(),
-            criteria.max_swing_deg,
-            "deg",
-        );
-        if let Some(l) = criteria.min_cone_margin_deg {
-            let v = self.cone_margin_min.to_degrees();
-            if !(v >= l) {
-                out.push(format!("cone_margin_min = {v:.4} deg is below {l} deg"));
+        le_rad("swing_max", self.swing_max, criteria.max_swing);
+        if let Some(l) = criteria.min_cone_margin {
+            if !(self.cone_margin_min >= l) {
+                out.push(format!(
+                    "cone_margin_min = {:.4} deg is below {} deg",
+                    self.cone_margin_min.to_degrees(),
+                    deg(l)
+                ));
             }
         }
         if let Some(l) = criteria.max_infeasible_ticks {
@@ -363,11 +396,31 @@ mod tests {
         assert_eq!(m.cone_margin_min, 0.4);
         let late = Metrics::from_frames(&frames, 0.5);
         assert_eq!(late.frames, 50);
-        let pass = PassCriteria {
+        let pass = Criteria {
             max_tip_rms: Some(0.01),
-            ..PassCriteria::default()
+            ..Criteria::default()
         };
         assert_eq!(m.check(&pass).len(), 1);
+        // angles are radians inside, degrees in the message
+        let pass = Criteria {
+            max_swing: Some(5f64.to_radians()),
+            min_cone_margin: Some(30f64.to_radians()),
+            ..Criteria::default()
+        };
+        let failed = m.check(&pass);
+        assert_eq!(failed.len(), 2, "{failed:?}");
+        assert!(
+            failed[0].starts_with("swing_max = 5.729578 deg exceeds 5 deg"),
+            "{failed:?}"
+        );
+        assert!(failed[1].contains("is below 30 deg"), "{failed:?}");
+        assert!(m
+            .check(&Criteria {
+                max_swing: Some(0.1),
+                min_cone_margin: Some(0.4),
+                ..Criteria::default()
+            })
+            .is_empty());
     }
 
     #[test]

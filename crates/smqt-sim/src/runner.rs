@@ -28,19 +28,19 @@ use smqt_core::alloc::closed_form::ClosedFormAllocator;
 use smqt_core::alloc::realtime::RealtimeAllocator;
 use smqt_core::alloc::{Allocate, Allocation};
 use smqt_core::attitude::QuadAttitudeState;
-use smqt_core::control::{S3qtController, ToolController};
+use smqt_core::control::ToolController;
 use smqt_core::stack::ControlStack;
 use smqt_core::trajectory::Trajectory;
-use smqt_core::{so3, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
+use smqt_core::{so3, Real, Rot3, SmqtModel, Vec3, Wrench};
 
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::plant::{self, Excursion, Plant, PlantInit, SimError};
 use crate::record::{
-    arr3, quat_wxyz as quat, tool_frame, AttachmentInfo, Frame, NoteLevel, QuadFrame, RecordError,
-    Recorder, RunInfo, SurfaceInfo,
+    arr3, quat_wxyz as quat, tool_frame, Frame, NoteLevel, QuadFrame, RecordError, Recorder,
+    RunInfo,
 };
 use crate::scenario::{
-    attitude_from_deg, steps_per, AllocatorKind, ControllerKind, Scenario, ScenarioError,
+    same_type, AllocatorKind, ControllerKind, RunConfig, Scenario, ScenarioError,
 };
 use crate::sensor::Sensors;
 
@@ -113,24 +113,16 @@ pub struct RunOptions {
     pub stop: Option<Arc<AtomicBool>>,
 }
 
-/// Runs `scenario` (validated first) for its number of quadrotors (2, 3, 4 or 6).
+/// Runs `scenario` (compiled first) for its number of quadrotors.
 pub fn run_scenario(
     scenario: &Scenario,
     recorder: &mut dyn Recorder,
     options: &RunOptions,
 ) -> Result<RunResult, RunError> {
-    scenario.validate()?;
-    match scenario.quad_count()? {
-        2 => run_s2qt(scenario, recorder, options),
-        3 => run_n::<3>(scenario, recorder, options),
-        4 => run_n::<4>(scenario, recorder, options),
-        6 => run_n::<6>(scenario, recorder, options),
-        n => Err(ScenarioError::new(
-            "model.attachments",
-            format!("{n} quadrotors are not supported by the runner (2, 3, 4 or 6)"),
-        )
-        .into()),
-    }
+    let compiled = scenario.compile()?;
+    crate::with_run_config!(&compiled, N, c => run_config::<N>(c, recorder, options), else Err(
+        RunError::Build(crate::sizes::unsupported_message(compiled.quad_count())),
+    ))
 }
 
 /// Runs `scenario` into memory: the result and every recorded frame.
@@ -156,130 +148,63 @@ impl<const N: usize> Allocate<N> for Timed<N> {
 }
 
 /// The run description for the recorder.
-pub fn run_info<const N: usize>(scenario: &Scenario, model: &SmqtModel<N>) -> RunInfo {
-    let p = model.params();
-    RunInfo {
-        scenario_name: scenario.name.clone(),
-        scenario_toml: scenario.to_toml_string().unwrap_or_default(),
-        quad_count: N,
-        engine: match scenario.engine {
-            plant::PlantKind::Rapier => "rapier".into(),
-            plant::PlantKind::Reduced => "reduced".into(),
-        },
-        controller: scenario
-            .controller_kind()
-            .map(|k| k.as_str().to_owned())
-            .unwrap_or_default(),
-        allocator: scenario.allocator.kind.as_str().into(),
-        seed: scenario.seed,
-        duration: scenario.duration,
-        physics_rate: scenario.rates.physics,
-        attitude_rate: scenario.rates.attitude,
-        control_rate: scenario.rates.control,
-        log_decimation: scenario.rates.log_decimation,
-        tip_tool: arr3(&p.tip),
-        tool_mass: p.tool.mass,
-        attachments: (0..N)
-            .map(|i| AttachmentInfo {
-                r_tool: arr3(&p.attachments[i].r),
-                cone_axis_tool: arr3(&model.cones()[i].axis),
-                cone_half_angle: model.cones()[i].half_angle,
-                arm_length: p.quadrotors[i].arm_length,
-                quad_mass: p.quadrotors[i].mass,
-                rotor_thrust_max: p.quadrotors[i].rotor_thrust_max,
-            })
-            .collect(),
-        gravity: p.gravity,
-        contact_surface: scenario.disturbances.contact.as_ref().map(|c| {
-            let n = Vec3::new(c.normal[0], c.normal[1], c.normal[2]).normalize();
-            SurfaceInfo {
-                point_world: c.point,
-                normal_world: arr3(&n),
-            }
-        }),
-    }
+pub fn run_info<const N: usize>(config: &RunConfig<N>) -> RunInfo {
+    config.run_info()
 }
 
-fn build_allocator<const N: usize>(
-    scenario: &Scenario,
-    model: &SmqtModel<N>,
+/// The allocator of `config`, boxed.
+pub fn build_allocator<const N: usize>(
+    config: &RunConfig<N>,
 ) -> Result<Box<dyn Allocate<N>>, RunError> {
-    let config = scenario.allocator.config::<N>();
-    Ok(match scenario.allocator.kind {
-        AllocatorKind::Realtime => Box::new(RealtimeAllocator::new(model, config)),
+    let model = &config.model;
+    let alloc = config.allocator.config;
+    Ok(match config.allocator.kind {
+        AllocatorKind::Realtime => Box::new(RealtimeAllocator::new(model, alloc)),
         AllocatorKind::Clarabel => Box::new(
-            ClarabelAllocator::new(*model, config)
+            ClarabelAllocator::new(*model, alloc)
                 .map_err(|e| RunError::Build(format!("allocator: {e:?}")))?,
         ),
         AllocatorKind::ClosedForm => {
-            return Err(ScenarioError::new(
-                "allocator.kind",
-                format!("closed-form needs exactly two quadrotors (the model has {N})"),
-            )
-            .into())
+            // compile admits closed-form with exactly two quadrotors only
+            let two = same_type::<_, (SmqtModel<2>, smqt_core::alloc::AllocatorConfig<2>)>((
+                *model, alloc,
+            ));
+            let boxed: Option<Box<dyn Allocate<N>>> = two.and_then(|(m, c)| {
+                let b: Box<dyn Allocate<2>> = Box::new(ClosedFormAllocator::new(m, &c));
+                same_type(b)
+            });
+            boxed.ok_or_else(|| {
+                ScenarioError::new(
+                    "allocator.kind",
+                    format!("closed-form needs exactly two quadrotors (the model has {N})"),
+                )
+            })?
         }
     })
 }
 
-/// Runs a two-quadrotor scenario (S2QT controller; any allocator).
-pub fn run_s2qt(
-    scenario: &Scenario,
+/// Runs a compiled scenario with its own controller and allocator.
+pub fn run_config<const N: usize>(
+    config: &RunConfig<N>,
     recorder: &mut dyn Recorder,
     options: &RunOptions,
 ) -> Result<RunResult, RunError> {
-    scenario.validate()?;
-    let model = scenario.model.build::<2>()?;
-    if scenario.controller_kind()? != ControllerKind::S2qt {
-        return Err(ScenarioError::new("controller.kind", "two quadrotors need s2qt").into());
-    }
-    let controller = scenario
-        .controller
-        .s2qt(model)
-        .map_err(|e| RunError::Build(e.to_string()))?;
-    let allocator: Box<dyn Allocate<2>> = match scenario.allocator.kind {
-        AllocatorKind::ClosedForm => Box::new(ClosedFormAllocator::new(
-            model,
-            &scenario.allocator.config::<2>(),
-        )),
-        _ => build_allocator(scenario, &model)?,
-    };
-    run_with(scenario, model, controller, allocator, recorder, options)
+    let controller = config.tool_law()?;
+    let allocator = build_allocator(config)?;
+    run_with(config, controller, allocator, recorder, options)
 }
 
-/// Runs a fully actuated scenario with `N ≥ 3` quadrotors (S3QT controller).
-pub fn run_n<const N: usize>(
-    scenario: &Scenario,
-    recorder: &mut dyn Recorder,
-    options: &RunOptions,
-) -> Result<RunResult, RunError> {
-    scenario.validate()?;
-    let model = scenario.model.build::<N>()?;
-    if scenario.controller_kind()? != ControllerKind::S3qt {
-        return Err(
-            ScenarioError::new("controller.kind", "three or more quadrotors need s3qt").into(),
-        );
-    }
-    let gains = scenario
-        .controller
-        .gains
-        .resolve(ControllerKind::S3qt.default_gains());
-    let controller =
-        S3qtController::new(model, gains).map_err(|e| RunError::Build(e.to_string()))?;
-    let allocator = build_allocator(scenario, &model)?;
-    run_with(scenario, model, controller, allocator, recorder, options)
-}
-
-/// Runs `scenario` with a given controller and allocator (the scenario's own `controller` and
-/// `allocator` sections are then only used for `tip_force_feedforward` and the run info).
+/// Runs `config` with a given controller and allocator (the configuration's own `controller`
+/// and `allocator` are then only used for `tip_force_feedforward` and the run info).
 pub fn run_with<const N: usize, C: ToolController<N>>(
-    scenario: &Scenario,
-    model: SmqtModel<N>,
+    config: &RunConfig<N>,
     controller: C,
     allocator: Box<dyn Allocate<N>>,
     recorder: &mut dyn Recorder,
     options: &RunOptions,
 ) -> Result<RunResult, RunError> {
-    let kind = scenario.controller_kind()?;
+    let model = config.model;
+    let kind = config.controller.kind();
     let timed = Timed {
         inner: allocator,
         last_ns: 0,
@@ -287,58 +212,39 @@ pub fn run_with<const N: usize, C: ToolController<N>>(
     let mut stack = ControlStack::new(
         controller,
         timed,
-        scenario.attitude.gains(),
-        scenario.attitude.yaw(),
+        config.attitude.gains,
+        config.attitude.yaw,
     )
     .map_err(|e| RunError::Build(e.to_string()))?;
 
     // --- reference, initial condition, plant, sensors ---
-    let reference = scenario.reference.build();
-    let ref0 = reference.sample(0.0);
-    let r0 = ref0.attitude * attitude_from_deg(&scenario.initial.attitude_offset_deg);
-    let tip0 = ref0.tip_position
-        + Vec3::new(
-            scenario.initial.tip_offset[0],
-            scenario.initial.tip_offset[1],
-            scenario.initial.tip_offset[2],
-        );
-    let tool0 = ToolState::at_rest(tip0 - r0 * model.tip(), r0);
-    let init = PlantInit::hover(&model, tool0);
-    let mut plant = plant::build(scenario.engine, model, &scenario.plant_config(), &init)
-        .map_err(RunError::Plant)?;
-    let rates = &scenario.rates;
-    let dt = rates.dt();
-    let control_div = steps_per(rates.physics, rates.control, "rates.control")?;
-    let attitude_div = steps_per(rates.physics, rates.attitude, "rates.attitude")?;
-    let mut sensors = Sensors::<N>::new(&scenario.sensors, rates.physics, scenario.seed)?;
-    let total_steps = (scenario.duration * rates.physics).round() as u64;
-
-    let pointing_axis = model
-        .actuation()
-        .joint_line
-        .map(|(_, u)| u)
-        .unwrap_or_else(Vec3::x);
-    let after = scenario.pass.map(|p| p.after).unwrap_or(0.0);
+    let init = PlantInit::hover(&model, config.initial_tool);
+    let mut plant =
+        plant::build(config.engine, model, &config.plant, &init).map_err(RunError::Plant)?;
+    let timing = &config.timing;
+    let mut sensors = Sensors::<N>::new(&config.sensors, config.seed);
+    let pointing_axis = config.pointing_axis();
+    let after = config.pass.map(|p| p.after).unwrap_or(0.0);
     let mut acc = MetricsAccumulator::new(after);
 
-    recorder.begin(&run_info(scenario, &model))?;
+    recorder.begin(&config.run_info())?;
 
     let result = closed_loop(
-        scenario,
+        config,
         &model,
         &mut stack,
-        &reference,
+        &config.reference,
         plant.as_mut(),
         &mut sensors,
         recorder,
         &mut acc,
         options,
         LoopParams {
-            dt,
-            control_div,
-            attitude_div,
-            total_steps,
-            decimation: u64::from(rates.log_decimation),
+            dt: timing.dt,
+            control_div: timing.control_div,
+            attitude_div: timing.attitude_div,
+            total_steps: timing.total_steps,
+            decimation: timing.log_decimation,
             kind,
             pointing_axis,
         },
@@ -352,7 +258,7 @@ pub fn run_with<const N: usize, C: ToolController<N>>(
             recorder.finish()?;
             let mut metrics = acc.finish();
             metrics.real_time_factor = Some(sim_t / wall.as_secs_f64().max(1e-12));
-            let pass_failures = scenario.pass.map(|p| metrics.check(&p));
+            let pass_failures = config.pass.map(|p| metrics.check(&p));
             let jl = plant.joint_limits();
             Ok(RunResult {
                 outcome,
@@ -390,7 +296,7 @@ struct LoopParams {
 // `k % n == 0` rather than `is_multiple_of` keeps the workspace MSRV (1.85).
 #[allow(clippy::too_many_arguments, clippy::manual_is_multiple_of)]
 fn closed_loop<const N: usize, C: ToolController<N>>(
-    scenario: &Scenario,
+    config: &RunConfig<N>,
     model: &SmqtModel<N>,
     stack: &mut ControlStack<N, C, Timed<N>>,
     reference: &impl Trajectory,
@@ -402,10 +308,10 @@ fn closed_loop<const N: usize, C: ToolController<N>>(
     lp: LoopParams,
 ) -> Result<(Outcome, u64, f64, Duration), RunError> {
     let start = Instant::now();
-    let dist = &scenario.disturbances;
-    let feedforward = scenario.controller.tip_force_feedforward;
-    let max_tip = scenario.plant.max_tip_error;
-    let max_tilt = scenario.plant.max_tilt_deg.to_radians();
+    let dist = &config.disturbances;
+    let feedforward = config.tip_force_feedforward;
+    let max_tip = config.bounds.max_tip_error;
+    let max_tilt = config.bounds.max_tilt;
     let cones = *model.cones();
 
     let mut contact = Vec3::zeros();
@@ -470,7 +376,7 @@ fn closed_loop<const N: usize, C: ToolController<N>>(
             last_quads = Some(qt);
         }
         let tip_force = dist.tip_force_at(t);
-        let wind = dist.wind.at(t);
+        let wind = dist.wind_at(t);
         if tool_tick_now {
             let truth = plant.state();
             let r = ref_now.unwrap_or_else(|| reference.sample(t));
@@ -503,7 +409,8 @@ fn closed_loop<const N: usize, C: ToolController<N>>(
                     what: format!(
                         "tool tilt {:.1} deg exceeds plant.max_tilt_deg = {} deg",
                         tilt.to_degrees(),
-                        scenario.plant.max_tilt_deg
+                        // the limit as the file gave it, in degrees (not 75.00000000000001)
+                        (max_tilt.to_degrees() * 1e9).round() / 1e9
                     ),
                 });
             }

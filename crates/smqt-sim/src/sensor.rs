@@ -22,7 +22,6 @@ use smqt_core::so3;
 use smqt_core::{Real, Rot3, ToolState, Vec3};
 
 use crate::plant::{PlantState, QuadrotorState};
-use crate::scenario::{steps_per, ScenarioError, SensorSpec};
 
 /// Noise standard deviations, in SI (rad for angles).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -35,6 +34,45 @@ pub struct NoiseStd {
     pub attitude: Real,
     /// Angular velocity (rad/s).
     pub omega: Real,
+}
+
+/// What the sensors need, in SI units and whole physics steps (compiled from a scenario's
+/// `[sensors]` and `rates.physics`, `crate::scenario::compile`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SensorConfig {
+    /// Master switch for every noise.
+    pub noise: bool,
+    /// Physics steps between motion-capture samples (≥ 1).
+    pub steps_per_sample: u64,
+    /// Motion-capture latency in physics steps.
+    pub latency_steps: u64,
+    /// Physics step (s).
+    pub dt: Real,
+    /// Motion-capture noise standard deviations.
+    pub mocap_std: NoiseStd,
+    /// Onboard (IMU) attitude noise std (rad).
+    pub imu_attitude_std: Real,
+    /// Onboard gyro noise std (rad/s).
+    pub gyro_std: Real,
+    /// Tip force sensor noise std (N).
+    pub force_std: Real,
+}
+
+impl SensorConfig {
+    /// Perfect sensing (no noise, no latency), one sample every `steps_per_sample` physics steps
+    /// of `dt` (s).
+    pub fn ideal(steps_per_sample: u64, dt: Real) -> Self {
+        Self {
+            noise: false,
+            steps_per_sample: steps_per_sample.max(1),
+            latency_steps: 0,
+            dt,
+            mocap_std: NoiseStd::default(),
+            imu_attitude_std: 0.0,
+            gyro_std: 0.0,
+            force_std: 0.0,
+        }
+    }
 }
 
 /// One motion-capture measurement of every body.
@@ -68,29 +106,22 @@ pub struct Sensors<const N: usize> {
 }
 
 impl<const N: usize> Sensors<N> {
-    /// Sensors for `spec` at physics rate `physics_rate` (Hz), seeded with `seed`.
-    pub fn new(spec: &SensorSpec, physics_rate: Real, seed: u64) -> Result<Self, ScenarioError> {
-        let steps_per_sample = steps_per(physics_rate, spec.rate, "sensors.rate")?;
-        let latency_steps = (spec.latency * physics_rate).round().max(0.0) as u64;
-        Ok(Self {
+    /// Sensors for `config`, seeded with `seed`.
+    pub fn new(config: &SensorConfig, seed: u64) -> Self {
+        Self {
             // A distinct stream from any other consumer of the same seed.
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x5EED_5E45_0000_0001),
-            noise_on: spec.noise,
-            mocap_std: NoiseStd {
-                position: spec.position_std,
-                velocity: spec.velocity_std,
-                attitude: spec.attitude_std_deg.to_radians(),
-                omega: spec.omega_std,
-            },
-            imu_attitude_std: spec.imu_attitude_std_deg.to_radians(),
-            gyro_std: spec.gyro_std,
-            force_std: spec.force_std,
-            steps_per_sample,
-            latency_steps,
-            dt: 1.0 / physics_rate,
+            noise_on: config.noise,
+            mocap_std: config.mocap_std,
+            imu_attitude_std: config.imu_attitude_std,
+            gyro_std: config.gyro_std,
+            force_std: config.force_std,
+            steps_per_sample: config.steps_per_sample.max(1),
+            latency_steps: config.latency_steps,
+            dt: config.dt,
             buffer: VecDeque::new(),
             step: 0,
-        })
+        }
     }
 
     fn gauss(&mut self, std: Real) -> Real {
@@ -215,12 +246,11 @@ mod tests {
 
     #[test]
     fn latency_and_rate() {
-        let spec = SensorSpec {
-            rate: 250.0,
-            latency: 0.008,
-            ..SensorSpec::ideal(250.0)
+        let config = SensorConfig {
+            latency_steps: 8,
+            ..SensorConfig::ideal(4, 1e-3)
         };
-        let mut s = Sensors::<2>::new(&spec, 1000.0, 0).unwrap();
+        let mut s = Sensors::<2>::new(&config, 0);
         assert_eq!(s.steps_per_sample(), 4);
         assert_eq!(s.latency_steps(), 8);
         for k in 0..40u64 {
@@ -241,9 +271,20 @@ mod tests {
 
     #[test]
     fn noise_is_seeded_and_has_the_right_spread() {
-        let spec = SensorSpec::default();
+        let position_std = 0.0005;
+        let config = SensorConfig {
+            noise: true,
+            latency_steps: 5,
+            mocap_std: NoiseStd {
+                position: position_std,
+                velocity: 0.005,
+                attitude: 0.1f64.to_radians(),
+                omega: 0.01,
+            },
+            ..SensorConfig::ideal(5, 1e-3)
+        };
         let run = |seed| {
-            let mut s = Sensors::<2>::new(&spec, 1000.0, seed).unwrap();
+            let mut s = Sensors::<2>::new(&config, seed);
             let mut xs = Vec::new();
             for k in 0..20_000u64 {
                 s.on_physics_step(&state(k as f64 * 1e-3, 0.0), &Vec3::zeros());
@@ -259,15 +300,12 @@ mod tests {
         let n = a.len() as f64;
         let mean = a.iter().sum::<f64>() / n;
         let std = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
-        assert!(
-            (std - spec.position_std).abs() < 0.1 * spec.position_std,
-            "{std}"
-        );
+        assert!((std - position_std).abs() < 0.1 * position_std, "{std}");
     }
 
     #[test]
     fn ideal_sensors_are_exact() {
-        let mut s = Sensors::<2>::new(&SensorSpec::ideal(1000.0), 1000.0, 3).unwrap();
+        let mut s = Sensors::<2>::new(&SensorConfig::ideal(1, 1e-3), 3);
         s.on_physics_step(&state(0.0, 1.5), &Vec3::new(1.0, 2.0, 3.0));
         let m = s.mocap().unwrap();
         assert_eq!(m.tool.position.x, 1.5);

@@ -23,6 +23,7 @@
 // Indexing several per-quadrotor arrays by one index reads clearer than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+pub mod drag;
 pub mod rapier;
 pub mod reduced;
 
@@ -30,7 +31,7 @@ use smqt_core::dynamics::ToolState;
 use smqt_core::model::ModelError;
 use smqt_core::{Real, Rot3, SmqtModel, Vec3};
 
-use crate::disturbance::DragCoefficients;
+pub use drag::{drag_force, DragCoefficients};
 
 /// Rotor values of all quadrotors: `[quadrotor][rotor]`, rotor numbering of [`crate::actuator`] (N).
 pub type RotorArray<const N: usize> = [[Real; 4]; N];

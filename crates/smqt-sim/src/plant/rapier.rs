@@ -52,9 +52,9 @@
 //! friction force acts in the simulation but is not included in the readout (rapier stores only
 //! per-substep warm-start friction impulses in an internal basis).
 
+use super::drag::drag_force;
 use super::*;
 use crate::actuator::{swing_inertia, thrust_and_torque, Rotors};
-use crate::disturbance::drag_force;
 use ::rapier3d_f64::prelude as rp;
 use rp::{
     CCDSolver, ColliderBuilder, ColliderHandle, ColliderSet, DefaultBroadPhase, ImpulseJointSet,

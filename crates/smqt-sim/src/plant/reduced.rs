@@ -18,9 +18,9 @@
 //! Rotations are integrated as matrices ($\dot R = R S(\omega)$) and re-orthonormalised once per
 //! step; the projection error is $O(dt^5)$.
 
+use super::drag::drag_force;
 use super::*;
 use crate::actuator::{thrust_and_torque, Rotors};
-use crate::disturbance::drag_force;
 use smqt_core::dynamics::ExternalWrench;
 use smqt_core::so3::skew;
 use smqt_core::{Mat3, Vec6};

@@ -22,13 +22,20 @@
 use serde::{Deserialize, Serialize};
 use smqt_core::alloc::AllocatorConfig;
 use smqt_core::attitude::{AttitudeGains, YawPolicy};
-use smqt_core::control::{Gains, S2qtController, S3qtController, ToolReference};
+use smqt_core::control::{Gains, S2qtController, S3qtController};
 use smqt_core::model::{Attachment, ModelParams, QuadrotorParams, RigidBody};
-use smqt_core::trajectory::{self, MinJerk, Trajectory, TrajectorySpec};
-use smqt_core::{Mat3, Real, Rot3, SmqtModel, Vec3, Vec6};
+use smqt_core::trajectory::{self, MinJerk};
+use smqt_core::{Mat3, Rot3, SmqtModel, Vec3, Vec6};
 
-use crate::disturbance::DragCoefficients;
-use crate::plant::{ConeLimitParams, ContactSurface, PlantConfig, PlantKind, RunawayLimits};
+use crate::plant::{
+    ConeLimitParams, ContactSurface, DragCoefficients, PlantConfig, PlantKind, RunawayLimits,
+};
+
+mod compile;
+pub use compile::{
+    same_type, AllocatorChoice, AttitudeConfig, CompiledScenario, ControllerConfig,
+    DivergenceBounds, Reference, RunConfig, Timing, ToolLaw,
+};
 
 /// A scenario value is invalid; `path` names the field (dotted, with `[i]` indices).
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -50,7 +57,7 @@ impl ScenarioError {
     }
 }
 
-fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
+pub(crate) fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
     if !v.is_finite() {
         return Err(ScenarioError::new(
             path,
@@ -200,60 +207,10 @@ impl Scenario {
         })
     }
 
-    /// Checks every value; the error names the first bad field.
+    /// Checks every value (by compiling, [`Scenario::compile`]); the error names the first bad
+    /// field.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        positive("duration", self.duration)?;
-        let n = self.quad_count()?;
-        if n < 2 {
-            return Err(ScenarioError::new(
-                "model.attachments",
-                format!("at least two quadrotors are needed (got {n})"),
-            ));
-        }
-        self.model.validate(n)?;
-        let kind = self.controller_kind()?;
-        match kind {
-            ControllerKind::S2qt if n != 2 => {
-                return Err(ScenarioError::new(
-                    "controller.kind",
-                    format!("s2qt needs exactly two quadrotors (the model has {n})"),
-                ))
-            }
-            ControllerKind::S3qt if n < 3 => {
-                return Err(ScenarioError::new(
-                    "controller.kind",
-                    format!("s3qt needs at least three quadrotors (the model has {n})"),
-                ))
-            }
-            _ => {}
-        }
-        self.controller.gains.validate()?;
-        if let Some(k) = self.controller.roll_damping {
-            if !(k.is_finite() && k >= 0.0) {
-                return Err(ScenarioError::new(
-                    "controller.roll_damping",
-                    format!("must be finite and >= 0 (got {k})"),
-                ));
-            }
-            if kind != ControllerKind::S2qt {
-                return Err(ScenarioError::new(
-                    "controller.roll_damping",
-                    "only the s2qt controller has an unactuated roll to damp",
-                ));
-            }
-        }
-        self.allocator.validate(n)?;
-        self.attitude.validate()?;
-        self.reference.validate()?;
-        self.initial.validate()?;
-        self.disturbances.validate(self.engine)?;
-        self.sensors.validate()?;
-        self.rates.validate(&self.sensors)?;
-        self.plant.validate()?;
-        if let Some(p) = &self.pass {
-            p.validate()?;
-        }
-        Ok(())
+        self.compile().map(|_| ())
     }
 
     /// The plant configuration (drag, contact, cone enforcement, runaway limits).
@@ -449,7 +406,7 @@ impl ModelSpec {
         }
     }
 
-    fn validate(&self, n: usize) -> Result<(), ScenarioError> {
+    fn check(&self, n: usize) -> Result<(), ScenarioError> {
         if let Some(q) = &self.quadrotors {
             if q.len() != n {
                 return Err(ScenarioError::new(
@@ -487,17 +444,7 @@ impl ModelSpec {
                 }
             }
         }
-        // Building the model checks masses, inertias, cones, coincident points, etc.
-        match n {
-            2 => self.build::<2>().map(|_| ()),
-            3 => self.build::<3>().map(|_| ()),
-            4 => self.build::<4>().map(|_| ()),
-            6 => self.build::<6>().map(|_| ()),
-            _ => Err(ScenarioError::new(
-                "model.attachments",
-                format!("{n} quadrotors are not supported by the runner (2, 3, 4 or 6)"),
-            )),
-        }
+        Ok(())
     }
 
     /// The model parameters for `N` quadrotors.
@@ -699,20 +646,6 @@ pub struct GainsSpec {
 }
 
 impl GainsSpec {
-    fn validate(&self) -> Result<(), ScenarioError> {
-        for (name, v) in [
-            ("k_e", self.k_e),
-            ("k_y", self.k_y),
-            ("k_x", self.k_x),
-            ("k_omega", self.k_omega),
-            ("k_r", self.k_r),
-        ] {
-            if let Some(v) = v {
-                positive(&format!("controller.gains.{name}"), v)?;
-            }
-        }
-        Ok(())
-    }
     /// The gains over `base`.
     pub fn resolve(&self, base: Gains) -> Gains {
         Gains {
@@ -745,23 +678,6 @@ pub struct ControllerSpec {
     /// 0: exactly Theorem 1's law.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub roll_damping: Option<f64>,
-}
-
-impl ControllerSpec {
-    /// The S2QT controller of this spec for `model`: the gains with unset keys from
-    /// `ControllerKind::S2qt.default_gains()`, and `roll_damping` if set (else the controller's
-    /// default).
-    pub fn s2qt(
-        &self,
-        model: SmqtModel<2>,
-    ) -> Result<S2qtController, smqt_core::control::ConfigError> {
-        let gains = self.gains.resolve(ControllerKind::S2qt.default_gains());
-        let controller = S2qtController::new(model, gains)?;
-        match self.roll_damping {
-            Some(k) => controller.with_roll_damping(k),
-            None => Ok(controller),
-        }
-    }
 }
 
 /// Which allocator.
@@ -816,7 +732,7 @@ pub struct AllocatorSpec {
 }
 
 impl AllocatorSpec {
-    fn validate(&self, n: usize) -> Result<(), ScenarioError> {
+    fn check(&self, n: usize) -> Result<(), ScenarioError> {
         if self.kind == AllocatorKind::ClosedForm && n != 2 {
             return Err(ScenarioError::new(
                 "allocator.kind",
@@ -915,7 +831,7 @@ impl Default for AttitudeSpec {
 }
 
 impl AttitudeSpec {
-    fn validate(&self) -> Result<(), ScenarioError> {
+    fn check(&self) -> Result<(), ScenarioError> {
         positive("attitude.k_r", self.k_r)?;
         positive("attitude.k_omega", self.k_omega)?;
         if let Some(y) = self.yaw_deg {
@@ -1062,37 +978,8 @@ pub enum ReferenceSpec {
     },
 }
 
-/// A sampled reference built from a [`ReferenceSpec`].
-#[derive(Clone, Debug, PartialEq)]
-pub enum Reference {
-    /// One of the core trajectories.
-    Single(TrajectorySpec),
-    /// Consecutive minimum-jerk moves (the first one also holds before its start).
-    Sequence(Vec<MinJerk>),
-}
-
-impl Trajectory for Reference {
-    fn sample(&self, t: Real) -> ToolReference {
-        match self {
-            Reference::Single(s) => s.sample(t),
-            Reference::Sequence(moves) => {
-                // The last move that has started (or the first one before any starts).
-                let k = moves
-                    .iter()
-                    .rposition(|m| t >= m.t0)
-                    .unwrap_or(0)
-                    .min(moves.len().saturating_sub(1));
-                match moves.get(k) {
-                    Some(m) => m.sample(t),
-                    None => ToolReference::hold(Vec3::zeros(), Rot3::identity()),
-                }
-            }
-        }
-    }
-}
-
 impl ReferenceSpec {
-    fn validate(&self) -> Result<(), ScenarioError> {
+    fn check(&self) -> Result<(), ScenarioError> {
         match self {
             ReferenceSpec::Hold { tip, attitude_deg } => {
                 finite3("reference.tip", tip)?;
@@ -1178,12 +1065,10 @@ impl ReferenceSpec {
     /// The reference as a sampled trajectory.
     pub fn build(&self) -> Reference {
         match self {
-            ReferenceSpec::Hold { tip, attitude_deg } => {
-                Reference::Single(TrajectorySpec::Hold(trajectory::Hold {
-                    position: v3(tip),
-                    attitude: attitude_from_deg(attitude_deg),
-                }))
-            }
+            ReferenceSpec::Hold { tip, attitude_deg } => Reference::Hold(trajectory::Hold {
+                position: v3(tip),
+                attitude: attitude_from_deg(attitude_deg),
+            }),
             ReferenceSpec::MinJerk {
                 start,
                 end,
@@ -1191,14 +1076,14 @@ impl ReferenceSpec {
                 end_attitude_deg,
                 t0,
                 duration,
-            } => Reference::Single(TrajectorySpec::MinJerk(MinJerk {
+            } => Reference::MinJerk(MinJerk {
                 start: v3(start),
                 end: v3(end),
                 start_attitude: attitude_from_deg(start_attitude_deg),
                 end_attitude: attitude_from_deg(end_attitude_deg),
                 t0: *t0,
                 duration: *duration,
-            })),
+            }),
             ReferenceSpec::Rectangle {
                 centre,
                 width,
@@ -1207,7 +1092,7 @@ impl ReferenceSpec {
                 t0,
                 plane,
                 attitude_deg,
-            } => Reference::Single(TrajectorySpec::Rectangle(trajectory::Rectangle {
+            } => Reference::Rectangle(trajectory::Rectangle {
                 centre: v3(centre),
                 width: *width,
                 height: *height,
@@ -1215,7 +1100,7 @@ impl ReferenceSpec {
                 t0: *t0,
                 plane: plane.to_core(),
                 attitude: attitude_from_deg(attitude_deg),
-            })),
+            }),
             ReferenceSpec::Circle {
                 centre,
                 radius,
@@ -1224,7 +1109,7 @@ impl ReferenceSpec {
                 phase_deg,
                 plane,
                 attitude_deg,
-            } => Reference::Single(TrajectorySpec::Circle(trajectory::Circle {
+            } => Reference::Circle(trajectory::Circle {
                 centre: v3(centre),
                 radius: *radius,
                 period: *period,
@@ -1232,7 +1117,7 @@ impl ReferenceSpec {
                 phase: phase_deg.to_radians(),
                 plane: plane.to_core(),
                 attitude: attitude_from_deg(attitude_deg),
-            })),
+            }),
             ReferenceSpec::Waypoints {
                 start,
                 start_attitude_deg,
@@ -1280,7 +1165,7 @@ pub struct InitialSpec {
 }
 
 impl InitialSpec {
-    fn validate(&self) -> Result<(), ScenarioError> {
+    fn check(&self) -> Result<(), ScenarioError> {
         finite3("initial.tip_offset", &self.tip_offset)?;
         finite3("initial.attitude_offset_deg", &self.attitude_offset_deg)
     }
@@ -1306,30 +1191,6 @@ pub struct TipForceSpec {
     pub force: [f64; 3],
 }
 
-impl TipForceSpec {
-    /// The pulse's force at `t` (world, N).
-    pub fn at(&self, t: f64) -> Vec3 {
-        let f = v3(&self.force);
-        let t1 = self.start + self.ramp;
-        let t2 = t1 + self.hold;
-        let t3 = t2 + self.ramp;
-        let s = if t < self.start || t >= t3 {
-            0.0
-        } else if t < t1 {
-            (t - self.start) / self.ramp
-        } else if t < t2 {
-            1.0
-        } else {
-            (t3 - t) / self.ramp
-        };
-        f * s
-    }
-    /// End of the ramp-down (s).
-    pub fn end(&self) -> f64 {
-        self.start + 2.0 * self.ramp + self.hold
-    }
-}
-
 /// A discrete "1 − cos" gust: $w(t) = \tfrac12 w_{peak}(1 - \cos(2\pi (t - t_s)/T))$ on $[t_s, t_s + T]$.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -1342,17 +1203,6 @@ pub struct GustSpec {
     pub peak: [f64; 3],
 }
 
-impl GustSpec {
-    /// The gust's wind velocity at `t` (world, m/s).
-    pub fn at(&self, t: f64) -> Vec3 {
-        if t < self.start || t > self.start + self.duration {
-            return Vec3::zeros();
-        }
-        let ph = 2.0 * std::f64::consts::PI * (t - self.start) / self.duration;
-        v3(&self.peak) * (0.5 * (1.0 - ph.cos()))
-    }
-}
-
 /// Steady wind plus gusts.
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -1363,13 +1213,6 @@ pub struct WindSpec {
     /// Discrete gusts, added to the steady wind.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub gusts: Vec<GustSpec>,
-}
-
-impl WindSpec {
-    /// Wind velocity at `t` (world, m/s).
-    pub fn at(&self, t: f64) -> Vec3 {
-        self.gusts.iter().fold(v3(&self.steady), |w, g| w + g.at(t))
-    }
 }
 
 /// Aerodynamic drag, $f = -(c_{lin} + c_{quad}|v - w|)(v - w)$ per body (see
@@ -1480,14 +1323,7 @@ pub struct DisturbanceSpec {
 }
 
 impl DisturbanceSpec {
-    /// Prescribed tip force at `t` (world, N), excluding contact.
-    pub fn tip_force_at(&self, t: f64) -> Vec3 {
-        self.tip_force
-            .iter()
-            .fold(Vec3::zeros(), |f, p| f + p.at(t))
-    }
-
-    fn validate(&self, engine: PlantKind) -> Result<(), ScenarioError> {
+    fn check(&self, engine: PlantKind) -> Result<(), ScenarioError> {
         for (i, p) in self.tip_force.iter().enumerate() {
             let b = format!("disturbances.tip_force[{i}]");
             finite(&format!("{b}.start"), p.start)?;
@@ -1633,7 +1469,7 @@ impl SensorSpec {
         }
     }
 
-    fn validate(&self) -> Result<(), ScenarioError> {
+    fn check(&self) -> Result<(), ScenarioError> {
         positive("sensors.rate", self.rate)?;
         non_negative("sensors.latency", self.latency)?;
         non_negative("sensors.position_std", self.position_std)?;
@@ -1705,7 +1541,7 @@ pub fn steps_per(physics: f64, rate: f64, path: &str) -> Result<u64, ScenarioErr
 }
 
 impl Rates {
-    fn validate(&self, sensors: &SensorSpec) -> Result<(), ScenarioError> {
+    fn check(&self, sensors: &SensorSpec) -> Result<(), ScenarioError> {
         positive("rates.physics", self.physics)?;
         positive("rates.attitude", self.attitude)?;
         positive("rates.control", self.control)?;
@@ -1818,7 +1654,7 @@ impl Default for PlantSpec {
 }
 
 impl PlantSpec {
-    fn validate(&self) -> Result<(), ScenarioError> {
+    fn check(&self) -> Result<(), ScenarioError> {
         positive("plant.cone_limit_hz", self.cone_limit_hz)?;
         non_negative("plant.cone_limit_damping", self.cone_limit_damping)?;
         positive("plant.max_position", self.max_position)?;
@@ -1857,7 +1693,20 @@ pub struct PassCriteria {
 }
 
 impl PassCriteria {
-    fn validate(&self) -> Result<(), ScenarioError> {
+    /// The criteria in SI units (degrees → radians), for `crate::metrics::Metrics::check`.
+    pub fn criteria(&self) -> crate::metrics::Criteria {
+        crate::metrics::Criteria {
+            after: self.after,
+            max_tip_rms: self.max_tip_rms,
+            max_tip_error: self.max_tip_error,
+            max_attitude_error: self.max_attitude_error_deg.map(f64::to_radians),
+            max_swing: self.max_swing_deg.map(f64::to_radians),
+            min_cone_margin: self.min_cone_margin_deg.map(f64::to_radians),
+            max_infeasible_ticks: self.max_infeasible_ticks,
+        }
+    }
+
+    fn check(&self) -> Result<(), ScenarioError> {
         non_negative("pass.after", self.after)?;
         for (name, v) in [
             ("max_tip_rms", self.max_tip_rms),
@@ -2267,33 +2116,12 @@ mod tests {
     fn waypoints_sample_in_order() {
         let s = s3qt_pose();
         let r = s.reference.build();
+        use smqt_core::trajectory::Trajectory;
         let a = r.sample(0.0);
         let b = r.sample(12.0);
         let c = r.sample(100.0);
         assert!((a.tip_position - Vec3::new(0.0, 0.0, -1.5)).norm() < 1e-12);
         assert!((b.tip_position - Vec3::new(0.3, 0.2, -1.8)).norm() < 1e-12);
         assert!((c.tip_position - Vec3::new(0.0, -0.2, -1.6)).norm() < 1e-12);
-    }
-
-    #[test]
-    fn pulses_and_gusts() {
-        let p = TipForceSpec {
-            start: 1.0,
-            ramp: 0.5,
-            hold: 2.0,
-            force: [2.0, 0.0, 0.0],
-        };
-        assert_eq!(p.at(0.9).x, 0.0);
-        assert!((p.at(1.25).x - 1.0).abs() < 1e-12);
-        assert_eq!(p.at(2.0).x, 2.0);
-        assert!((p.at(3.75).x - 1.0).abs() < 1e-12);
-        assert_eq!(p.at(4.1).x, 0.0);
-        let g = GustSpec {
-            start: 1.0,
-            duration: 2.0,
-            peak: [0.0, 4.0, 0.0],
-        };
-        assert!((g.at(2.0).y - 4.0).abs() < 1e-12);
-        assert_eq!(g.at(0.5).y, 0.0);
     }
 }

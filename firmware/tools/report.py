@@ -1,0 +1,82 @@
+#!/usr/bin/env python3
+"""Figures of the firmware runs (scripts/firmware.sh): sizes, stack, instruction counts.
+
+Usage: report.py OUT_DIR M7_ELF M4_ELF. Reads OUT_DIR/{m7,m4}.txt (firmware output) and
+OUT_DIR/{m7,m4}-insns.txt (tickcount plugin: an empty begin/end pair first, then one count per
+S3QT tick, then one per S2QT tick).
+"""
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+out, elfs = Path(sys.argv[1]), {"m7": sys.argv[2], "m4": sys.argv[3]}
+CLOCK = {"m7": (216e6, "216 MHz Cortex-M7 (STM32F7, PX4 FMUv5)"),
+         "m4": (168e6, "168 MHz Cortex-M4F (STM32F4, PX4 FMUv2-v4)")}
+
+
+def sections(elf):
+    txt = subprocess.run(["arm-none-eabi-size", "-A", elf], check=True,
+                         capture_output=True, text=True).stdout
+    sizes = {}
+    for line in txt.splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[1].isdigit():
+            sizes[parts[0]] = int(parts[1])
+    return sizes
+
+
+def data_bytes(elf):
+    """Bytes of the recorded states (the S3QT, S2QT statics) in flash."""
+    txt = subprocess.run(["arm-none-eabi-nm", "-S", "-C", elf], check=True,
+                         capture_output=True, text=True).stdout
+    total = 0
+    for line in txt.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[3].split("::")[-1] in ("S3QT", "S2QT"):
+            total += int(parts[1], 16)
+    return total
+
+
+def firmware(name):
+    rows = {"s3qt": [], "s2qt": []}
+    ram = {}
+    for line in (out / f"{name}.txt").read_text().splitlines():
+        p = line.split()
+        if p and p[0] in rows:
+            rows[p[0]].append(int(p[2]))
+        elif p and p[0] == "ram":
+            ram = {p[1]: int(p[2]), p[3]: int(p[4])}
+    return rows, ram
+
+
+def insns(name, n3, n2):
+    vals = [int(l) for l in (out / f"{name}-insns.txt").read_text().splitlines()
+            if l and not l.startswith("#")]
+    empty, rest = vals[0], vals[1:]
+    assert len(rest) == n3 + n2, f"{name}: {len(rest)} counts for {n3}+{n2} ticks"
+    return empty, {"s3qt": [v - empty for v in rest[:n3]],
+                   "s2qt": [v - empty for v in rest[n3:]]}
+
+
+for name in ("m7", "m4"):
+    sec = sections(elfs[name])
+    states = data_bytes(elfs[name])
+    flash = sec.get(".vector_table", 0) + sec.get(".text", 0) + sec.get(".rodata", 0) + sec.get(".data", 0)
+    rows, ram = firmware(name)
+    empty, counts = insns(name, len(rows["s3qt"]), len(rows["s2qt"]))
+    hz, part = CLOCK[name]
+    print(f"[{name}] {'Cortex-M7, mps2-an500' if name == 'm7' else 'Cortex-M4F, mps2-an386'}")
+    print(f"  flash: .text {sec.get('.text', 0)} B, .rodata {sec.get('.rodata', 0)} B "
+          f"(of which recorded states {states} B), .vector_table {sec.get('.vector_table', 0)} B, "
+          f".data {sec.get('.data', 0)} B -> image without the states {flash - states} B")
+    print(f"  static RAM: .data {sec.get('.data', 0)} B, .bss {sec.get('.bss', 0)} B")
+    print(f"  tick objects (parameters + solver state, on main's stack): "
+          f"S3QT {ram.get('s3qt')} B, S2QT {ram.get('s2qt')} B")
+    print(f"  marker overhead (empty begin/end): {empty} instructions (subtracted)")
+    for kind in ("s3qt", "s2qt"):
+        c, st = counts[kind], rows[kind]
+        med = statistics.median(c)
+        print(f"  {kind}: {len(c)} ticks; stack high-water max {max(st)} B (median {statistics.median(st):.0f}); "
+              f"instructions min {min(c)} median {med:.0f} mean {statistics.mean(c):.0f} max {max(c)}; "
+              f"at 1 instruction/cycle on a {part}: median {med / hz * 1e6:.1f} us, max {max(c) / hz * 1e6:.1f} us")

@@ -9,6 +9,9 @@
 //!   wind and gusts, motion-capture-like sensing with noise and latency.
 //! - [`scenario`], [`runner`], [`metrics`], [`record`]: scenario files (serde), the multi-rate
 //!   closed-loop runner, metrics, and the recorder interface (implemented by [`mcap_log`]).
+//! - [`mcap_log`]: the Foxglove-ready MCAP log, one file per job — the recorder (channels,
+//!   rates, metadata), the 3D scene geometry (`/tf`, `/scene`, poses), the JSON telemetry and its
+//!   inferred schemas, and the reader that rebuilds the frames.
 #![forbid(unsafe_code)]
 
 pub mod actuator;

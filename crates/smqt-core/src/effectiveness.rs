@@ -134,7 +134,9 @@ mod tests {
             Vec3::new(0.5, 0.3, 6.0),
             Vec3::new(-1.0, 0.2, 5.5),
         ];
-        let flat = nalgebra::SVector::<Real, 9>::from_iterator(gammas.iter().flat_map(|g| g.iter().copied()));
+        let flat = nalgebra::SVector::<Real, 9>::from_iterator(
+            gammas.iter().flat_map(|g| g.iter().copied()),
+        );
         let expect = dense * flat;
         let w = b.wrench_of(&gammas).to_vector();
         assert!((w - expect).amax() < 1e-14, "{w} vs {expect}");

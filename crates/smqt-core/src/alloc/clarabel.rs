@@ -54,7 +54,7 @@ use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 
-use super::closed_form::project_onto_cone;
+use super::cone::project_cone;
 use super::{evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig};
 use crate::{Mat3, Real, SmqtModel, Vec3, Wrench};
 use nalgebra::{DMatrix, DVector};
@@ -212,7 +212,7 @@ fn gammas_from<const N: usize>(
         }
         let cone = &model.cones()[i];
         let mut v = if cone.residual(&v) < 0.0 {
-            project_onto_cone(cone, &v)
+            project_cone(cone, &v)
         } else {
             v
         };

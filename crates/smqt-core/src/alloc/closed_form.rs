@@ -43,6 +43,7 @@
 //!
 //! No heap, no std, no panics; non-finite input is an error.
 
+use super::cone::project_cone;
 use super::{evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig};
 use crate::model::Cone;
 use crate::{math, Real, SmqtModel, Vec3, Wrench};
@@ -403,7 +404,7 @@ impl S2qtClosedForm {
         let mut g = [s.a[0] + self.u * x1, s.a[1] + self.u * x2];
         for i in 0..2 {
             if !ok[i] {
-                g[i] = project_onto_cone(&self.cones[i], &g[i]);
+                g[i] = project_cone(&self.cones[i], &g[i]);
             }
             let n = g[i].norm();
             if n > self.thrust_max[i] {
@@ -486,30 +487,6 @@ fn roots(qa: Real, qb: Real, qc: Real, disc: Real) -> (Real, Real) {
         (x1, x2)
     } else {
         (x2, x1)
-    }
-}
-
-/// Euclidean projection of Γ onto the cone $p^\top\Gamma \ge |\Gamma|\cos\phi$ (tool frame, N).
-///
-/// Inside: Γ itself. Outside: the projection onto the boundary ray in the plane of $p$ and Γ,
-/// $\max(0, \Gamma^\top g)\,g$ with $g = \cos\phi\,p + \sin\phi\,\hat h$; on the negative axis ($\hat h$
-/// undefined) the apex.
-pub fn project_onto_cone(cone: &Cone, gamma: &Vec3) -> Vec3 {
-    let y = cone.axis.dot(gamma);
-    let h_vec = gamma - cone.axis * y;
-    let h = h_vec.norm();
-    if y >= 0.0 && h * cone.cos <= y * cone.sin {
-        return *gamma;
-    }
-    if h <= 1e-300 {
-        return Vec3::zeros();
-    }
-    let g = cone.axis * cone.cos + h_vec * (cone.sin / h);
-    let t = gamma.dot(&g);
-    if t <= 0.0 {
-        Vec3::zeros()
-    } else {
-        g * t
     }
 }
 
@@ -793,27 +770,5 @@ mod tests {
             }
         }
         assert!(k > 700);
-    }
-
-    #[test]
-    fn projection_is_nearest_point() {
-        let cone = ideal().cones()[0];
-        for k in 0..500 {
-            let t = k as Real;
-            let g = Vec3::new(
-                (t * 0.9).sin() * 3.0,
-                (t * 1.7).cos() * 2.0,
-                (t * 0.3).sin() * 4.0,
-            );
-            let p = project_onto_cone(&cone, &g);
-            assert!(cone.residual(&p) >= -1e-12);
-            // no sampled in-cone point is nearer
-            for j in 0..200 {
-                let s = j as Real * 0.1;
-                let q = Vec3::new(s.sin(), s.cos(), 0.0) * (cone.sin * (j % 7) as Real)
-                    + Vec3::z() * (cone.cos * (j % 7) as Real);
-                assert!((g - p).norm() <= (g - q).norm() + 1e-12);
-            }
-        }
     }
 }

@@ -348,6 +348,38 @@ mod tests {
         }
     }
 
+    /// Points on the negative axis up to rounding (their part normal to the axis is pure rounding
+    /// noise, |x_⊥| ~ ε|x|), for cones from 45° to the half-space: the projection is (to rounding)
+    /// the apex and stays in the cone. A projection computed as $(x^\top e)\,e$ instead of
+    /// $(a c + b s)\,e$ fails this (the deleted `closed_form::project_onto_cone` returned points up to
+    /// |x| outside the cone here): $x^\top e$ picks up $a\,(p^\top u)$ with $p^\top u$ at rounding
+    /// level divided by a rounding-level b.
+    #[test]
+    fn negative_axis_up_to_rounding_stays_in_the_cone() {
+        let mut worst: Real = 0.0;
+        for k in 0..20_000 {
+            let t = k as Real;
+            let axis = unit(
+                (t * 0.618).rem_euclid(core::f64::consts::PI),
+                (t * 1.303).rem_euclid(core::f64::consts::TAU),
+            );
+            let phi = core::f64::consts::FRAC_PI_4
+                + (core::f64::consts::FRAC_PI_2 - core::f64::consts::FRAC_PI_4)
+                    * ((k % 11) as Real / 10.0);
+            let cone = mk_cone(axis, phi);
+            let scale = 10f64.powi((k % 25) - 12);
+            let x = -cone.axis * scale;
+            for radius in [Real::INFINITY, 0.5 * scale] {
+                let p = project_cone_ball(&cone, radius, &x);
+                let pj = project_with_jacobian(&cone, radius, &x);
+                assert!(p.norm() <= 1e-14 * scale, "{x:?} → {p:?} (φ = {phi})");
+                assert!(pj.point.norm() <= 1e-14 * scale);
+                worst = worst.max(-cone.residual(&p) / scale);
+            }
+        }
+        assert!(worst <= 1e-15, "worst cone violation {worst:e} of |x|");
+    }
+
     /// The explicit cases: apex, the axis, the boundary, the polar cone, the half-space φ = π/2,
     /// a point at the rim, and b → 0 in the surface region.
     #[test]

@@ -573,7 +573,7 @@ impl Scenario {
 }
 
 fn positive_duration(d: f64) -> Result<(), ScenarioError> {
-    super::positive("duration", d)
+    super::error::positive("duration", d)
 }
 
 impl super::ControllerSpec {

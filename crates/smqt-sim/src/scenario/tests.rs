@@ -1,0 +1,177 @@
+use super::*;
+use smqt_core::model::ModelParams;
+
+#[test]
+fn builtins_validate_and_round_trip_through_toml() {
+    for name in builtin_names() {
+        let s = builtin(name).unwrap();
+        s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+        let text = s.to_toml_string().unwrap();
+        let back = Scenario::from_toml_str(&text).unwrap_or_else(|e| panic!("{name}: {e}\n{text}"));
+        assert_eq!(s, back, "{name}");
+    }
+    assert!(builtin("nope").is_none());
+}
+
+#[test]
+fn minimal_toml_takes_defaults() {
+    let s = Scenario::from_toml_str(
+        r#"
+        duration = 2.0
+        [model]
+        preset = "s3qt"
+        [reference]
+        kind = "hold"
+        tip = [0.0, 0.0, -1.0]
+        "#,
+    )
+    .unwrap();
+    assert_eq!(s.rates, Rates::default());
+    assert_eq!(s.controller_kind().unwrap(), ControllerKind::S3qt);
+    assert_eq!(s.quad_count().unwrap(), 3);
+}
+
+#[test]
+fn unknown_keys_are_rejected() {
+    let e = Scenario::from_toml_str(
+        r#"
+        duration = 2.0
+        [model]
+        preset = "s3qt"
+        [reference]
+        kind = "hold"
+        tip = [0.0, 0.0, -1.0]
+        [rates]
+        physicz = 1000.0
+        "#,
+    )
+    .unwrap_err();
+    assert!(e.message.contains("physicz"), "{e}");
+    let e = Scenario::from_toml_str(
+        r#"
+        duration = 2.0
+        [model]
+        preset = "s3qt"
+        [reference]
+        kind = "hold"
+        tip = [0.0, 0.0, -1.0]
+        speed = 3
+        "#,
+    )
+    .unwrap_err();
+    assert!(e.message.contains("speed"), "{e}");
+}
+
+fn err_path(f: impl FnOnce(&mut Scenario)) -> String {
+    let mut s = s2qt_rectangle();
+    f(&mut s);
+    s.validate().unwrap_err().path
+}
+
+#[test]
+fn bad_values_name_the_field() {
+    assert_eq!(err_path(|s| s.rates.physics = -1.0), "rates.physics");
+    assert_eq!(err_path(|s| s.rates.control = f64::NAN), "rates.control");
+    assert_eq!(err_path(|s| s.rates.physics = 100.0), "rates.physics");
+    assert_eq!(err_path(|s| s.rates.control = 300.0), "rates.control");
+    assert_eq!(err_path(|s| s.duration = 0.0), "duration");
+    assert_eq!(err_path(|s| s.duration = f64::NAN), "duration");
+    assert_eq!(err_path(|s| s.sensors.latency = -0.1), "sensors.latency");
+    assert_eq!(err_path(|s| s.sensors.rate = 300.0), "sensors.rate");
+    assert_eq!(
+        err_path(|s| s.controller.gains.k_x = Some(-2.0)),
+        "controller.gains.k_x"
+    );
+    assert_eq!(
+        err_path(|s| s.controller.roll_damping = Some(-0.1)),
+        "controller.roll_damping"
+    );
+    assert_eq!(
+        err_path(|s| s.controller.kind = Some(ControllerKind::S3qt)),
+        "controller.kind"
+    );
+    assert_eq!(
+        err_path(|s| s.model.quadrotors = Some(vec![
+            QuadSpec::default(),
+            QuadSpec {
+                mass: Some(-1.0),
+                ..QuadSpec::default()
+            }
+        ])),
+        "model.quadrotors[1].mass"
+    );
+    assert_eq!(
+        err_path(|s| s.model.tool = Some(RigidBodySpec {
+            mass: Some(f64::NAN),
+            inertia: None
+        })),
+        "model.tool.mass"
+    );
+    assert_eq!(
+        err_path(|s| s.disturbances.tip_force = vec![TipForceSpec {
+            start: 1.0,
+            ramp: 0.0,
+            hold: -1.0,
+            force: [1.0, 0.0, 0.0]
+        }]),
+        "disturbances.tip_force[0].hold"
+    );
+    assert_eq!(
+        err_path(|s| s.model.attachments = Some(vec![
+            AttachmentSpec {
+                r: [-0.3, 0.0, 0.0],
+                p: [0.0, 0.0, 1.0],
+                phi_deg: 30.0
+            },
+            AttachmentSpec {
+                r: [0.3, 0.0, 0.0],
+                p: [0.0, 0.0, 1.0],
+                phi_deg: 95.0
+            },
+        ])),
+        "model.attachments[1].phi_deg"
+    );
+    assert_eq!(
+        err_path(|s| {
+            s.engine = PlantKind::Reduced;
+            s.disturbances.contact = Some(ContactSpec {
+                point: [1.0, 0.0, 0.0],
+                normal: [-1.0, 0.0, 0.0],
+                friction: 0.3,
+                tip_radius: 0.01,
+            });
+        }),
+        "disturbances.contact"
+    );
+}
+
+#[test]
+fn overrides_apply() {
+    let mut m = ModelSpec::preset(Preset::S2qtPrototype);
+    m.quadrotor = Some(QuadSpec {
+        rotor_thrust_max: Some(6.0),
+        ..QuadSpec::default()
+    });
+    m.tip = Some([1.0, 0.0, 0.0]);
+    let p = m.params::<2>().unwrap();
+    assert_eq!(p.quadrotors[1].rotor_thrust_max, 6.0);
+    assert_eq!(p.tip, Vec3::new(1.0, 0.0, 0.0));
+    assert_eq!(
+        p.attachments,
+        ModelParams::<2>::s2qt_prototype().attachments
+    );
+    assert!(m.params::<3>().is_err());
+}
+
+#[test]
+fn waypoints_sample_in_order() {
+    let s = s3qt_pose();
+    let r = s.reference.build();
+    use smqt_core::trajectory::Trajectory;
+    let a = r.sample(0.0);
+    let b = r.sample(12.0);
+    let c = r.sample(100.0);
+    assert!((a.tip_position - Vec3::new(0.0, 0.0, -1.5)).norm() < 1e-12);
+    assert!((b.tip_position - Vec3::new(0.3, 0.2, -1.8)).norm() < 1e-12);
+    assert!((c.tip_position - Vec3::new(0.0, -0.2, -1.6)).norm() < 1e-12);
+}

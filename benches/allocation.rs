@@ -82,7 +82,7 @@ fn sequence<const N: usize>(m: &SmqtModel<N>, hard: bool, len: usize) -> Vec<Wre
 }
 
 fn active_fraction<const N: usize>(m: &SmqtModel<N>, seq: &[Wrench]) -> Real {
-    let mut rt = RealtimeAllocator::new(m, AllocatorConfig::default());
+    let mut rt = RealtimeAllocator::new(m, AllocatorConfig::default()).unwrap();
     let mut n = 0;
     for w in seq {
         let a = rt.allocate(w);
@@ -106,7 +106,7 @@ fn bench_n<const N: usize>(
             100.0 * active_fraction(&m, &seq)
         );
         // real-time, warm: the same allocator along the sequence
-        let mut rt = RealtimeAllocator::new(&m, cfg);
+        let mut rt = RealtimeAllocator::new(&m, cfg).unwrap();
         let mut k = 0usize;
         c.bench_function(BenchmarkId::new(format!("realtime/warm/{label}"), N), |b| {
             b.iter(|| {
@@ -115,7 +115,7 @@ fn bench_n<const N: usize>(
             })
         });
         // real-time, cold: reset before each solve (no previous dual)
-        let mut rt = RealtimeAllocator::new(&m, cfg);
+        let mut rt = RealtimeAllocator::new(&m, cfg).unwrap();
         let mut k = 0usize;
         c.bench_function(BenchmarkId::new(format!("realtime/cold/{label}"), N), |b| {
             b.iter(|| {
@@ -155,7 +155,7 @@ fn bench_closed_form(c: &mut criterion::BenchmarkGroup<'_, criterion::measuremen
     for hard in [false, true] {
         let seq = sequence(&m, hard, 1000);
         let label = if hard { "hard" } else { "easy" };
-        let mut cf = ClosedFormAllocator::new(m, &AllocatorConfig::default());
+        let mut cf = ClosedFormAllocator::new(m, &AllocatorConfig::default()).unwrap();
         let mut k = 0usize;
         c.bench_function(BenchmarkId::new(format!("closed_form/{label}"), 2), |b| {
             b.iter(|| {
@@ -177,7 +177,7 @@ fn p99_realtime_n3() {
     let m = model::<3>();
     for hard in [false, true] {
         let seq = sequence(&m, hard, 1000);
-        let mut rt = RealtimeAllocator::new(&m, AllocatorConfig::default());
+        let mut rt = RealtimeAllocator::new(&m, AllocatorConfig::default()).unwrap();
         for w in seq.iter().take(200) {
             black_box(rt.allocate(w));
         }

@@ -61,11 +61,11 @@ fn bench(c: &mut Criterion) {
     let (w2, _) = c2.update(&x2, &reference, None).unwrap();
     let (w3, _) = c3.update(&x3, &reference, None).unwrap();
     let mut g = c.benchmark_group("allocation");
-    let mut cf = ClosedFormAllocator::new(s2, &AllocatorConfig::default());
+    let mut cf = ClosedFormAllocator::new(s2, &AllocatorConfig::default()).unwrap();
     g.bench_function("s2qt_closed_form", |b| {
         b.iter(|| cf.allocate(black_box(&w2)))
     });
-    let mut rt = RealtimeAllocator::new(&s3, AllocatorConfig::default());
+    let mut rt = RealtimeAllocator::new(&s3, AllocatorConfig::default()).unwrap();
     g.bench_function("s3qt_realtime", |b| b.iter(|| rt.allocate(black_box(&w3))));
     g.finish();
 
@@ -90,7 +90,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("tick");
     let mut stack2 = ControlStack::new(
         c2,
-        ClosedFormAllocator::new(s2, &AllocatorConfig::default()),
+        ClosedFormAllocator::new(s2, &AllocatorConfig::default()).unwrap(),
         AttitudeGains::default(),
         YawPolicy::ToolNorth,
     )
@@ -101,7 +101,7 @@ fn bench(c: &mut Criterion) {
     });
     let mut stack3 = ControlStack::new(
         c3,
-        RealtimeAllocator::new(&s3, AllocatorConfig::default()),
+        RealtimeAllocator::new(&s3, AllocatorConfig::default()).unwrap(),
         AttitudeGains::default(),
         YawPolicy::ToolNorth,
     )

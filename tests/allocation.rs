@@ -172,7 +172,7 @@ fn feasible_batch<const N: usize>(seed: u64, problems: usize) -> Counts {
         let m = random_model::<N>(&mut rng);
         let limits = rng.random_bool(0.5);
         let cfg = random_config::<N>(&mut rng, limits);
-        let mut rt = RealtimeAllocator::new(&m, cfg);
+        let mut rt = RealtimeAllocator::new(&m, cfg).unwrap();
         let mut cl = ClarabelAllocator::new(m, cfg).expect("clarabel setup");
         let cf = (N == 2).then(|| {
             let p = m.params();
@@ -184,7 +184,15 @@ fn feasible_batch<const N: usize>(seed: u64, problems: usize) -> Counts {
                 tip: p.tip,
             };
             let m2 = SmqtModel::new(p2).expect("same model");
-            S2qtClosedForm::new(&m2, [cfg.weights[0], cfg.weights[1]], limits)
+            S2qtClosedForm::new(
+                &m2,
+                &AllocatorConfig {
+                    weights: [cfg.weights[0], cfg.weights[1]],
+                    thrust_limits: limits,
+                    ..AllocatorConfig::default()
+                },
+            )
+            .unwrap()
         });
         // several wrenches per model, each made feasible by construction
         for _ in 0..5 {
@@ -311,7 +319,7 @@ fn infeasible_batch<const N: usize>(
         let limits = rng.random_bool(0.5);
         let mut cfg = random_config::<N>(&mut rng, limits);
         cfg.max_iterations = max_iterations;
-        let mut rt = RealtimeAllocator::new(&m, cfg);
+        let mut rt = RealtimeAllocator::new(&m, cfg).unwrap();
         let mut cl = ClarabelAllocator::new(m, cfg).expect("clarabel setup");
         let g0: [Vec3; N] = core::array::from_fn(|i| random_gamma_in_cone(&mut rng, &m, i));
         let mut w = wrench_of(&m, &g0);

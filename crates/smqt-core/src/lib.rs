@@ -40,7 +40,7 @@
 //! assert_relative_eq!(wrench.force.z, weight, epsilon = 1e-12); // Γ points down (NED)
 //! assert_relative_eq!(diagnostics.lyapunov, 0.0, epsilon = 1e-12);
 //!
-//! let mut allocator = RealtimeAllocator::new(&model, AllocatorConfig::default());
+//! let mut allocator = RealtimeAllocator::new(&model, AllocatorConfig::default())?;
 //! let allocation = allocator.allocate(&wrench);
 //! assert_eq!(allocation.status, AllocationStatus::Optimal);
 //! let produced = model.wrench_of(&allocation.gammas);

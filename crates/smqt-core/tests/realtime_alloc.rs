@@ -68,10 +68,10 @@ fn realtime_solves_do_not_allocate() {
         max_iterations: 2,
         ..AllocatorConfig::default()
     };
-    let mut a2 = RealtimeAllocator::new(&s2, c2);
-    let mut a3 = RealtimeAllocator::new(&s3, c3);
-    let mut an = RealtimeAllocator::new(&narrow, c3);
-    let mut ab = RealtimeAllocator::new(&narrow, bounded);
+    let mut a2 = RealtimeAllocator::new(&s2, c2).unwrap();
+    let mut a3 = RealtimeAllocator::new(&s3, c3).unwrap();
+    let mut an = RealtimeAllocator::new(&narrow, c3).unwrap();
+    let mut ab = RealtimeAllocator::new(&narrow, bounded).unwrap();
 
     let (n2, st2) = count(&mut a2);
     let (n3, st3) = count(&mut a3);

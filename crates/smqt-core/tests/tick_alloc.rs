@@ -61,7 +61,7 @@ fn a_whole_control_tick_allocates_nothing() {
     let s2 = SmqtModel::new(ModelParams::<2>::s2qt_prototype()).unwrap();
     let mut stack2 = ControlStack::new(
         S2qtController::new(s2, S2qtController::default_gains()).unwrap(),
-        ClosedFormAllocator::new(s2, &AllocatorConfig::default()),
+        ClosedFormAllocator::new(s2, &AllocatorConfig::default()).unwrap(),
         AttitudeGains::default(),
         YawPolicy::ToolNorth,
     )
@@ -72,7 +72,8 @@ fn a_whole_control_tick_allocates_nothing() {
     let s3 = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
     let mut stack3 = ControlStack::new(
         S3qtController::new(s3, S3qtController::<3>::default_gains()).unwrap(),
-        smqt_core::alloc::realtime::RealtimeAllocator::new(&s3, AllocatorConfig::default()),
+        smqt_core::alloc::realtime::RealtimeAllocator::new(&s3, AllocatorConfig::default())
+            .unwrap(),
         AttitudeGains::default(),
         YawPolicy::ToolNorth,
     )

@@ -55,19 +55,17 @@ use clarabel::solver::{
 };
 
 use super::cone::project_cone;
-use super::{evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig};
+use super::{
+    evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig, AllocatorConfigError,
+};
 use crate::{Mat3, Real, SmqtModel, Vec3, Wrench};
 use nalgebra::{DMatrix, DVector};
 
 /// Why a [`ClarabelAllocator`] could not be built.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ClarabelSetupError {
-    /// `weights[i]` must be positive and finite.
-    Weight(usize),
-    /// `rho` must be positive and finite.
-    Rho,
-    /// `residual_weights` must be finite and non-negative.
-    ResidualWeights,
+    /// The [`AllocatorConfig`] failed [`AllocatorConfig::validate`] (the error names the setting).
+    Config(AllocatorConfigError),
     /// Clarabel rejected the settings.
     Settings,
     /// Clarabel rejected the problem data.
@@ -77,18 +75,27 @@ pub enum ClarabelSetupError {
 impl core::fmt::Display for ClarabelSetupError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            ClarabelSetupError::Weight(i) => write!(f, "weights[{i}]: must be positive and finite"),
-            ClarabelSetupError::Rho => write!(f, "rho: must be positive and finite"),
-            ClarabelSetupError::ResidualWeights => {
-                write!(f, "residual_weights: must be finite and non-negative")
-            }
+            ClarabelSetupError::Config(e) => write!(f, "{e}"),
             ClarabelSetupError::Settings => write!(f, "clarabel rejected the settings"),
             ClarabelSetupError::Solver => write!(f, "clarabel rejected the problem data"),
         }
     }
 }
 
-impl std::error::Error for ClarabelSetupError {}
+impl std::error::Error for ClarabelSetupError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ClarabelSetupError::Config(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<AllocatorConfigError> for ClarabelSetupError {
+    fn from(e: AllocatorConfigError) -> Self {
+        ClarabelSetupError::Config(e)
+    }
+}
 
 /// The settings every solver of this crate uses: quiet, presolve off, structural zeros kept
 /// (so that `update_b` is allowed), tolerances 10⁻¹² (gap absolute/relative, feasibility).
@@ -522,26 +529,16 @@ impl<const N: usize> core::fmt::Debug for ClarabelAllocator<N> {
 
 impl<const N: usize> ClarabelAllocator<N> {
     /// Builds the hard and the soft solver for `model` under `config` (weights, thrust limits, ρ,
-    /// $W_r$; `tolerance` and `max_iterations` are the real-time solver's and not used here).
+    /// $W_r$; `tolerance` and `max_iterations` are the real-time solver's and not used here, but
+    /// checked like every setting).
+    ///
+    /// Errors: [`ClarabelSetupError::Config`] when `config` fails [`AllocatorConfig::validate`];
+    /// the other variants when clarabel refuses the settings or the problem.
     pub fn new(
         model: SmqtModel<N>,
         config: AllocatorConfig<N>,
     ) -> Result<Self, ClarabelSetupError> {
-        for (i, w) in config.weights.iter().enumerate() {
-            if !(w.is_finite() && *w > 0.0) {
-                return Err(ClarabelSetupError::Weight(i));
-            }
-        }
-        if !(config.rho.is_finite() && config.rho > 0.0) {
-            return Err(ClarabelSetupError::Rho);
-        }
-        if !config
-            .residual_weights
-            .iter()
-            .all(|w| w.is_finite() && *w >= 0.0)
-        {
-            return Err(ClarabelSetupError::ResidualWeights);
-        }
+        config.validate()?;
         let thrust_max = if config.thrust_limits {
             *model.thrust_max()
         } else {
@@ -768,7 +765,7 @@ mod tests {
         let m = SmqtModel::new(ModelParams::<2>::s2qt_ideal()).unwrap();
         let cfg = AllocatorConfig::default();
         let mut a = ClarabelAllocator::new(m, cfg).unwrap();
-        let cf = S2qtClosedForm::new(&m, cfg.weights, cfg.thrust_limits);
+        let cf = S2qtClosedForm::new(&m, &cfg).unwrap();
         let hover = m.hover_wrench();
         let mut n_cmp = 0;
         for k in 0..60 {

@@ -44,7 +44,9 @@
 //! No heap, no std, no panics; non-finite input is an error.
 
 use super::cone::project_cone;
-use super::{evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig};
+use super::{
+    evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig, AllocatorConfigError,
+};
 use crate::model::Cone;
 use crate::{math, Real, SmqtModel, Vec3, Wrench};
 
@@ -184,16 +186,31 @@ pub struct S2qtClosedForm {
 const EPS: Real = 1e-12;
 
 impl S2qtClosedForm {
-    /// Precomputes the joint line of `model`. `weights` are the $w_i$ (non-positive or non-finite
-    /// weights are replaced by 1); `thrust_limits` enforces $|\Gamma_i|\le\lambda_{\max,i}$.
-    pub fn new(model: &SmqtModel<2>, weights: [Real; 2], thrust_limits: bool) -> Self {
+    /// Precomputes the joint line of `model` with `config`'s weights $w_i$ and thrust-limit switch
+    /// (`thrust_limits` enforces $|\Gamma_i|\le\lambda_{\max,i}$; the soft-problem settings and the
+    /// iteration bound are not used by a closed form).
+    ///
+    /// Errors: `config` fails [`AllocatorConfig::validate`] (the error names the setting).
+    pub fn new(
+        model: &SmqtModel<2>,
+        config: &AllocatorConfig<2>,
+    ) -> Result<Self, AllocatorConfigError> {
+        config.validate()?;
+        Ok(Self::with_weights(
+            model,
+            config.weights,
+            config.thrust_limits,
+        ))
+    }
+
+    /// [`Self::new`] for weights already known to be finite and > 0.
+    fn with_weights(model: &SmqtModel<2>, weights: [Real; 2], thrust_limits: bool) -> Self {
         let r1 = model.r(0);
         let r2 = model.r(1);
         let ell = r2 - r1;
         let ell_sq = ell.norm_squared();
         // validated models have |ℓ| ≥ 1e-6 m (coincident attachments are rejected)
         let u = ell / math::sqrt(ell_sq);
-        let w = |x: Real| if x.is_finite() && x > 0.0 { x } else { 1.0 };
         let tm = model.thrust_max();
         Self {
             c: (r1 + r2) * 0.5,
@@ -201,7 +218,7 @@ impl S2qtClosedForm {
             ell_sq,
             u,
             cones: *model.cones(),
-            weights: [w(weights[0]), w(weights[1])],
+            weights,
             thrust_max: if thrust_limits {
                 [tm[0], tm[1]]
             } else {
@@ -212,7 +229,7 @@ impl S2qtClosedForm {
 
     /// The paper's closed form: unit weights, no thrust bounds.
     pub fn paper(model: &SmqtModel<2>) -> Self {
-        Self::new(model, [1.0, 1.0], false)
+        Self::with_weights(model, [1.0, 1.0], false)
     }
 
     /// Unit direction $u$ of the joint line (tool frame).
@@ -510,20 +527,25 @@ pub struct ClosedFormAllocator {
 impl ClosedFormAllocator {
     /// An allocator for `model` with `config`'s weights and thrust-limit switch (the soft-problem
     /// settings and iteration bounds are not used by a closed form).
-    pub fn new(model: SmqtModel<2>, config: &AllocatorConfig<2>) -> Self {
-        let solver = S2qtClosedForm::new(&model, config.weights, config.thrust_limits);
+    ///
+    /// Errors: `config` fails [`AllocatorConfig::validate`] (the error names the setting).
+    pub fn new(
+        model: SmqtModel<2>,
+        config: &AllocatorConfig<2>,
+    ) -> Result<Self, AllocatorConfigError> {
+        let solver = S2qtClosedForm::new(&model, config)?;
         let hover = model.hover_wrench();
         let last_good = match solver.solve(&hover) {
             Ok(s) => s.gammas,
             Err(_) => solver.fallback(&hover),
         };
-        Self {
+        Ok(Self {
             model,
             solver,
             weights: config.weights,
             last_good,
             last_error: None,
-        }
+        })
     }
 
     /// The closed-form solver inside.
@@ -721,7 +743,11 @@ mod tests {
             Err(ClosedFormError::OppositeNappe { i: 0 })
         ));
         // thrust bound
-        let cfl = S2qtClosedForm::new(&m, [1.0, 1.0], true);
+        let limited = AllocatorConfig {
+            thrust_limits: true,
+            ..AllocatorConfig::default()
+        };
+        let cfl = S2qtClosedForm::new(&m, &limited).unwrap();
         let w = Wrench::new(Vec3::new(0.0, 0.0, 41.0), Vec3::zeros());
         assert!(matches!(
             cfl.solve(&w),
@@ -736,7 +762,7 @@ mod tests {
     #[test]
     fn allocator_fallback_and_errors_never_leave_the_cones() {
         let m = SmqtModel::new(ModelParams::<2>::s2qt_prototype()).unwrap();
-        let mut al = ClosedFormAllocator::new(m, &AllocatorConfig::default());
+        let mut al = ClosedFormAllocator::new(m, &AllocatorConfig::default()).unwrap();
         let vals = [
             0.0,
             1.0,

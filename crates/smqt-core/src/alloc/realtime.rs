@@ -88,8 +88,8 @@
 //! ($F = m g e_3$, $M = g\,s\times e_3$, $s=\sum_i m_i r_i$: the wrench that holds the system at
 //! rest with the tool level). Its `residual` is taken against the wrench with its non-finite
 //! components set to zero, so the report stays finite. A result that is not finite for any other
-//! reason (not expected) is turned into the same `Error` answer. Config values that are not
-//! finite and positive are replaced (see [`RealtimeAllocator::new`]).
+//! reason (not expected) is turned into the same `Error` answer. A configuration that fails
+//! [`AllocatorConfig::validate`] is refused by [`RealtimeAllocator::new`] (nothing is replaced).
 //!
 //! `dual_bound`: $g(y)$ for `Optimal` (a lower bound on the optimal objective by weak duality),
 //! $g_\rho(y)$ for `BestEffort`/`MaxIterations` (a lower bound on the *soft* objective), `None`
@@ -98,7 +98,7 @@
 use nalgebra::Cholesky;
 
 use super::cone::{project_with_jacobian, ConeRegion};
-use super::{Allocate, Allocation, AllocationStatus, AllocatorConfig};
+use super::{Allocate, Allocation, AllocationStatus, AllocatorConfig, AllocatorConfigError};
 use crate::model::Cone;
 use crate::{math, Effectiveness, Mat3, Mat6, Real, SmqtModel, Vec3, Vec6, Wrench};
 
@@ -186,30 +186,16 @@ fn finite_positive(x: Real) -> bool {
 }
 
 impl<const N: usize> RealtimeAllocator<N> {
-    /// Builds the allocator for `model`: caches $B_iB_i^\top/w_i$, the cones, the thrust limits,
-    /// $(BW^{-1}B^\top)^{-1}$ for the cold start, and the level-hover safe command.
+    /// Builds the allocator for `model`: caches $B_iB_i^\top/w_i$ (from the model's
+    /// [`Effectiveness`]), the cones, the thrust limits, $(BW^{-1}B^\top)^{-1}$ for the cold start,
+    /// and the level-hover safe command.
     ///
-    /// `config` is sanitised, never rejected: a weight $w_i$ or a residual weight that is not finite
-    /// and > 0 becomes 1, a bad `rho` becomes 1e4, a bad (NaN, negative) `tolerance` becomes 1e-10.
-    /// [`Self::config`] returns what is used.
-    pub fn new(model: &SmqtModel<N>, config: AllocatorConfig<N>) -> Self {
-        let mut config = config;
-        for w in config.weights.iter_mut() {
-            if !finite_positive(*w) {
-                *w = 1.0;
-            }
-        }
-        for w in config.residual_weights.iter_mut() {
-            if !finite_positive(*w) {
-                *w = 1.0;
-            }
-        }
-        if !finite_positive(config.rho) {
-            config.rho = 1e4;
-        }
-        if !(config.tolerance.is_finite() && config.tolerance >= 0.0) {
-            config.tolerance = 1e-10;
-        }
+    /// Errors: `config` fails [`AllocatorConfig::validate`] (the error names the setting).
+    pub fn new(
+        model: &SmqtModel<N>,
+        config: AllocatorConfig<N>,
+    ) -> Result<Self, AllocatorConfigError> {
+        config.validate()?;
         let cones = *model.cones();
         let effectiveness = *model.effectiveness();
         let r = *effectiveness.points();
@@ -272,10 +258,10 @@ impl<const N: usize> RealtimeAllocator<N> {
         }
         me.safe = me.hover;
         me.reset();
-        me
+        Ok(me)
     }
 
-    /// The (sanitised) configuration in use.
+    /// The configuration in use.
     pub fn config(&self) -> &AllocatorConfig<N> {
         &self.config
     }
@@ -963,7 +949,7 @@ mod tests {
         for k in 0..count {
             let limits = k % 2 == 0;
             let (m, c, w) = random_problem::<N>(&mut rng, limits);
-            let mut alloc = RealtimeAllocator::new(&m, c);
+            let mut alloc = RealtimeAllocator::new(&m, c).unwrap();
             let a = alloc.allocate(&w);
             assert_eq!(
                 a.status,
@@ -1082,7 +1068,7 @@ mod tests {
         let mut bound_hit = 0;
         for k in 0..count {
             let (m, c, _) = random_problem::<N>(&mut rng, k % 2 == 0);
-            let mut alloc = RealtimeAllocator::new(&m, c);
+            let mut alloc = RealtimeAllocator::new(&m, c).unwrap();
             for _ in 0..3 {
                 let f = rng.unit() * rng.range(0.0, 80.0) + Vec3::z() * rng.range(0.0, 40.0);
                 let w = Wrench::new(f, rng.unit() * rng.range(0.0, 10.0));
@@ -1133,7 +1119,7 @@ mod tests {
     fn infeasible_s2qt_moment_about_joint_line() {
         let m = SmqtModel::new(ModelParams::s2qt_prototype()).unwrap();
         let c = AllocatorConfig::default();
-        let mut alloc = RealtimeAllocator::new(&m, c);
+        let mut alloc = RealtimeAllocator::new(&m, c).unwrap();
         let w = Wrench::new(Vec3::new(0.0, 0.0, 20.0), Vec3::new(0.5, 0.0, 0.0));
         let a = alloc.allocate(&w);
         check_soft(&m, &c, &w, &a, &alloc.last_dual().unwrap());
@@ -1153,7 +1139,7 @@ mod tests {
                 thrust_limits: limits,
                 ..AllocatorConfig::default()
             };
-            let mut alloc = RealtimeAllocator::new(&m, c);
+            let mut alloc = RealtimeAllocator::new(&m, c).unwrap();
             // a lateral force far beyond tan(10°) of the vertical one
             for w in [
                 Wrench::new(Vec3::new(20.0, 0.0, 30.0), Vec3::zeros()),
@@ -1181,7 +1167,7 @@ mod tests {
         }
         let m = SmqtModel::new(p).unwrap();
         let c = AllocatorConfig::default();
-        let mut warm = RealtimeAllocator::new(&m, c);
+        let mut warm = RealtimeAllocator::new(&m, c).unwrap();
         let (mut it_warm, mut it_cold) = (0, 0);
         for k in 0..200 {
             let t = k as Real * 0.01;
@@ -1194,7 +1180,7 @@ mod tests {
             let again = warm.allocate(&w);
             assert_eq!(again.iterations, 0);
             it_warm += a.iterations;
-            let mut cold = RealtimeAllocator::new(&m, c);
+            let mut cold = RealtimeAllocator::new(&m, c).unwrap();
             it_cold += cold.allocate(&w).iterations;
         }
         assert!(it_warm < it_cold, "warm {it_warm} cold {it_cold}");
@@ -1208,7 +1194,7 @@ mod tests {
         for k in 0..100 {
             let (m, mut c, w) = random_problem::<4>(&mut rng, k % 2 == 0);
             c.max_iterations = 1;
-            let mut alloc = RealtimeAllocator::new(&m, c);
+            let mut alloc = RealtimeAllocator::new(&m, c).unwrap();
             let a = alloc.allocate(&w);
             assert!(feasible(&m, &c, &a.gammas, 1e-9));
             if a.status == AllocationStatus::MaxIterations {
@@ -1224,7 +1210,7 @@ mod tests {
     #[test]
     fn error_gives_hover_then_last_good() {
         let m = SmqtModel::new(ModelParams::s3qt()).unwrap();
-        let mut alloc = RealtimeAllocator::new(&m, AllocatorConfig::default());
+        let mut alloc = RealtimeAllocator::new(&m, AllocatorConfig::default()).unwrap();
         let bad = Wrench::new(Vec3::new(Real::NAN, 0.0, 1.0), Vec3::zeros());
         let a = alloc.allocate(&bad);
         assert_eq!(a.status, AllocationStatus::Error);
@@ -1280,8 +1266,8 @@ mod tests {
             let c3 = AllocatorConfig { thrust_limits: limits, ..AllocatorConfig::default() };
             let m2 = SmqtModel::new(ModelParams::s2qt_prototype()).unwrap();
             let m3 = SmqtModel::new(ModelParams::s3qt()).unwrap();
-            let mut a2 = RealtimeAllocator::new(&m2, c2);
-            let mut a3 = RealtimeAllocator::new(&m3, c3);
+            let mut a2 = RealtimeAllocator::new(&m2, c2).unwrap();
+            let mut a3 = RealtimeAllocator::new(&m3, c3).unwrap();
             for v in ws {
                 let w = Wrench::from_vector(&Vec6::from_column_slice(&v));
                 let r2 = a2.allocate(&w);

@@ -150,9 +150,9 @@ fn build_n<const N: usize>(
 ) -> PyResult<Solver<N>> {
     let config = config_of::<N>(opts, thrust_limits);
     match opts.method {
-        Method::Realtime => Ok(Solver::Realtime(Box::new(RealtimeAllocator::new(
-            model, config,
-        )))),
+        Method::Realtime => RealtimeAllocator::new(model, config)
+            .map(|a| Solver::Realtime(Box::new(a)))
+            .map_err(|e| errors::config(e.to_string())),
         Method::Clarabel => ClarabelAllocator::new(*model, config)
             .map(|a| Solver::Clarabel(Box::new(a)))
             .map_err(|e| errors::config(format!("clarabel: {e}"))),
@@ -185,9 +185,9 @@ pub fn build(model: &AnyModel, opts: &Options) -> PyResult<AnySolver> {
     Ok(match &model {
         AnyModel::N2(m) if opts.method == Method::ClosedForm => {
             let config = config_of::<2>(opts, limits);
-            let cell = std::sync::Arc::new(std::sync::Mutex::new(ClosedFormAllocator::new(
-                **m, &config,
-            )));
+            let allocator =
+                ClosedFormAllocator::new(**m, &config).map_err(|e| errors::config(e.to_string()))?;
+            let cell = std::sync::Arc::new(std::sync::Mutex::new(allocator));
             let reader = cell.clone();
             let last_error = move || {
                 reader

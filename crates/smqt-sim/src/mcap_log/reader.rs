@@ -201,7 +201,10 @@ mod tests {
         for f in &cut.frames {
             assert_eq!(f, &frames[f.tick as usize]);
         }
-        assert!(read_log_bytes(&bytes[..4]).is_err());
+        // bytes that are not MCAP at all read as a truncated log holding nothing (as before the
+        // split; the CLI's `summary` then reports no frames)
+        let junk = read_log_bytes(b"PK\x03\x04 not an MCAP file").unwrap();
+        assert!(junk.truncated && junk.frames.is_empty() && junk.info.is_none());
         std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -159,7 +159,10 @@ pub fn build_allocator<const N: usize>(
     let model = &config.model;
     let alloc = config.allocator.config;
     Ok(match config.allocator.kind {
-        AllocatorKind::Realtime => Box::new(RealtimeAllocator::new(model, alloc)),
+        AllocatorKind::Realtime => Box::new(
+            RealtimeAllocator::new(model, alloc)
+                .map_err(|e| RunError::Build(format!("allocator: {e}")))?,
+        ),
         AllocatorKind::Clarabel => Box::new(
             ClarabelAllocator::new(*model, alloc)
                 .map_err(|e| RunError::Build(format!("allocator: {e:?}")))?,
@@ -169,8 +172,12 @@ pub fn build_allocator<const N: usize>(
             let two = same_type::<_, (SmqtModel<2>, smqt_core::alloc::AllocatorConfig<2>)>((
                 *model, alloc,
             ));
-            let boxed: Option<Box<dyn Allocate<N>>> = two.and_then(|(m, c)| {
-                let b: Box<dyn Allocate<2>> = Box::new(ClosedFormAllocator::new(m, &c));
+            let built = two
+                .map(|(m, c)| ClosedFormAllocator::new(m, &c))
+                .transpose()
+                .map_err(|e| RunError::Build(format!("allocator: {e}")))?;
+            let boxed: Option<Box<dyn Allocate<N>>> = built.and_then(|a| {
+                let b: Box<dyn Allocate<2>> = Box::new(a);
                 same_type(b)
             });
             boxed.ok_or_else(|| {

@@ -104,12 +104,29 @@ fn example_files_pass_check_and_match_the_builtins() {
             .assert()
             .success()
             .stdout(predicate::str::contains(format!("scenario `{b}`")));
-        // the file is the built-in written out (regenerate with `smqt scenarios --toml NAME`)
+        // the file is the built-in written out: `smqt scenarios --toml NAME` prints a scenario
+        // that compiles to the same run configuration as the file (drift fails here)
         let file = std::fs::read_to_string(&path).unwrap();
-        assert!(
-            file.contains(&format!("smqt scenarios --toml {b}")),
-            "{b}.toml"
+        let printed = smqt()
+            .args(["scenarios", "--toml", b])
+            .assert()
+            .success()
+            .get_output()
+            .stdout
+            .clone();
+        let printed = String::from_utf8(printed).unwrap();
+        let compile = |text: &str| {
+            smqt_sim::scenario::Scenario::from_toml_str(text)
+                .and_then(|s| s.compile())
+                .unwrap_or_else(|e| panic!("{b}: {e}"))
+        };
+        assert_eq!(
+            compile(&file),
+            compile(&printed),
+            "scenarios/{b}.toml differs from the built-in; regenerate it with \
+             `smqt scenarios --toml {b} > scenarios/{b}.toml`"
         );
+        assert_eq!(file, printed, "{b}.toml");
     }
 }
 

@@ -175,3 +175,71 @@ fn waypoints_sample_in_order() {
     assert!((b.tip_position - Vec3::new(0.3, 0.2, -1.8)).norm() < 1e-12);
     assert!((c.tip_position - Vec3::new(0.0, -0.2, -1.6)).norm() < 1e-12);
 }
+
+/// `scenarios/*.toml`, read from the repository.
+fn shipped(name: &str) -> String {
+    let path = format!("{}/../../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+#[test]
+fn shipped_files_compile_to_the_builtins() {
+    let dir = format!("{}/../../scenarios", env!("CARGO_MANIFEST_DIR"));
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            (p.extension()? == "toml").then(|| p.file_stem()?.to_str().map(str::to_owned))?
+        })
+        .collect();
+    files.sort();
+    let mut names: Vec<String> = builtin_names().iter().map(|n| n.to_string()).collect();
+    names.sort();
+    assert_eq!(files, names, "one file per built-in in scenarios/");
+    for name in builtin_names() {
+        let text = shipped(name);
+        let from_file = Scenario::from_toml_str(&text)
+            .unwrap_or_else(|e| panic!("{name}.toml: {e}"))
+            .compile()
+            .unwrap();
+        let b = builtin(name).unwrap();
+        assert_eq!(
+            from_file,
+            b.compile().unwrap(),
+            "scenarios/{name}.toml is not the built-in: regenerate it with \
+             `smqt scenarios --toml {name} > scenarios/{name}.toml`"
+        );
+        assert_eq!(text, b.to_commented_toml().unwrap(), "{name}.toml");
+    }
+}
+
+#[test]
+fn compiled_equality_sees_a_changed_value() {
+    // what the shipped files once drifted by: a gain, a cone-limit frequency, the preset
+    let text = shipped("s2qt-impedance");
+    let good = Scenario::from_toml_str(&text).unwrap().compile().unwrap();
+    let edits: [(&str, &str); 3] = [
+        ("k_omega = 1.6", "k_omega = 0.5"),
+        ("cone_limit_hz = 60.0", "cone_limit_hz = 40.0"),
+        ("preset = \"s2qt-ideal\"", "preset = \"s2qt-prototype\""),
+    ];
+    for (from, to) in edits {
+        assert!(text.contains(from), "{from}");
+        let edited = Scenario::from_toml_str(&text.replace(from, to))
+            .unwrap()
+            .compile()
+            .unwrap();
+        assert_ne!(edited, good, "{to}");
+    }
+}
+
+#[test]
+fn commented_toml_parses_back() {
+    for name in builtin_names() {
+        let s = builtin(name).unwrap();
+        let text = s.to_commented_toml().unwrap();
+        assert!(text.starts_with(&format!("# {name}: ")), "{text}");
+        assert!(text.contains("\n# The tool controller"), "{text}");
+        assert_eq!(Scenario::from_toml_str(&text).unwrap(), s);
+    }
+}

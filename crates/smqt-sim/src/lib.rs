@@ -19,6 +19,7 @@ pub mod disturbance;
 pub mod mcap_log;
 pub mod metrics;
 pub mod plant;
+pub mod presets;
 pub mod record;
 pub mod runner;
 pub mod scenario;

@@ -5,61 +5,22 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 use smqt_core::design;
-use smqt_core::model::ModelParams;
 use smqt_core::{SmqtModel, Vec3};
+use smqt_sim::presets;
 
-/// The model presets, with a one-line description each.
-pub const PRESETS: &[(&str, &str)] = &[
-    (
-        "s2qt-prototype",
-        "the paper's S2QT prototype (Sec. IV-A): two Hummingbirds, phi = 32 deg, tool CoM 5 cm below the joint line",
-    ),
-    (
-        "s2qt-ideal",
-        "S2QT of Theorem 1's assumptions (eq. 9): joint line and tip through the tool's centre of mass",
-    ),
-    (
-        "s3qt",
-        "S3QT like Fig. 1/Fig. 7: three Hummingbirds at 120 deg, cones tilted 30 deg outward, phi = 65 deg",
-    ),
-];
+pub use smqt_sim::sizes::AnyModel;
 
-/// A model of any supported size.
-#[derive(Clone, Debug)]
-pub enum AnyModel {
-    /// Two quadrotors.
-    N2(Box<SmqtModel<2>>),
-    /// Three quadrotors.
-    N3(Box<SmqtModel<3>>),
-    /// Four quadrotors.
-    N4(Box<SmqtModel<4>>),
-    /// Six quadrotors.
-    N6(Box<SmqtModel<6>>),
-}
-
-/// The preset called `name`, or an error listing the valid names.
+/// The preset called `name` (from `smqt_sim::presets`), or an error listing the valid names.
 pub fn preset(name: &str) -> Result<AnyModel, String> {
-    let model = match name {
-        "s2qt-prototype" => {
-            SmqtModel::new(ModelParams::<2>::s2qt_prototype()).map(|m| AnyModel::N2(Box::new(m)))
+    let Some(p) = presets::by_name(name) else {
+        let mut msg = presets::unknown_message(name);
+        if let Some(c) = crate::diag::closest(name, presets::names()) {
+            let _ = write!(msg, " (did you mean `{c}`?)");
         }
-        "s2qt-ideal" => {
-            SmqtModel::new(ModelParams::<2>::s2qt_ideal()).map(|m| AnyModel::N2(Box::new(m)))
-        }
-        "s3qt" => SmqtModel::new(ModelParams::<3>::s3qt()).map(|m| AnyModel::N3(Box::new(m))),
-        _ => {
-            let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
-            let mut msg = format!(
-                "unknown preset `{name}`; valid presets: {}",
-                names.join(", ")
-            );
-            if let Some(c) = crate::diag::closest(name, names.iter().copied()) {
-                let _ = write!(msg, " (did you mean `{c}`?)");
-            }
-            return Err(msg);
-        }
+        return Err(msg);
     };
-    model.map_err(|e| format!("preset {name} is invalid: {e}"))
+    p.model()
+        .map_err(|e| format!("preset {name} is invalid: {e}"))
 }
 
 /// One attachment row of the report.
@@ -222,12 +183,7 @@ fn report_n<const N: usize>(m: &SmqtModel<N>, opts: &AnalysisOptions) -> DesignR
 
 /// The report of any model.
 pub fn report(m: &AnyModel, opts: &AnalysisOptions) -> DesignReport {
-    match m {
-        AnyModel::N2(m) => report_n(m.as_ref(), opts),
-        AnyModel::N3(m) => report_n(m.as_ref(), opts),
-        AnyModel::N4(m) => report_n(m.as_ref(), opts),
-        AnyModel::N6(m) => report_n(m.as_ref(), opts),
-    }
+    smqt_sim::with_model!(m, m => report_n(m, opts))
 }
 
 fn v(a: &[f64]) -> String {

@@ -8,8 +8,8 @@ use std::path::Path;
 
 use serde::Deserialize;
 use smqt_sim::scenario::{self, ModelSpec, Scenario, ScenarioError};
+use smqt_sim::sizes::AnyModel;
 
-use crate::design::AnyModel;
 use crate::diag::{self, Diagnostic, SpanIndex};
 use crate::Failure;
 
@@ -118,18 +118,7 @@ pub fn load_model(path: &Path) -> Result<AnyModel, Failure> {
     };
     let located =
         |e: ScenarioError| Failure::input(locate_validation(&file, &text, &e, prefix).to_string());
-    let n = spec.quad_count().map_err(located)?;
-    match n {
-        2 => spec.build::<2>().map(|m| AnyModel::N2(Box::new(m))),
-        3 => spec.build::<3>().map(|m| AnyModel::N3(Box::new(m))),
-        4 => spec.build::<4>().map(|m| AnyModel::N4(Box::new(m))),
-        6 => spec.build::<6>().map(|m| AnyModel::N6(Box::new(m))),
-        _ => Err(ScenarioError::new(
-            "model.attachments",
-            format!("{n} quadrotors are not supported (2, 3, 4 or 6)"),
-        )),
-    }
-    .map_err(located)
+    AnyModel::from_spec(&spec).map_err(located)
 }
 
 #[cfg(test)]

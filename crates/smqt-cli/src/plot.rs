@@ -74,13 +74,17 @@ const AXIS: [RGBColor; 3] = [
     RGBColor(44, 160, 44),
     RGBColor(31, 119, 180),
 ];
-const QUAD: [RGBColor; 6] = [
+/// One colour per quadrotor (matplotlib's tab10 without red and grey): as many as the largest
+/// supported size, so that no two quadrotors share a colour.
+const QUAD: [RGBColor; smqt_sim::sizes::MAX_QUADS] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
     RGBColor(148, 103, 189),
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
 ];
 
 /// ZYX Euler angles (roll, pitch, yaw) in degrees of a `[w, x, y, z]` body→world quaternion.

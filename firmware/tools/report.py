@@ -6,6 +6,7 @@ OUT_DIR/{m7,m4}-insns.txt (tickcount plugin: an empty begin/end pair first, then
 S3QT tick, then one per S2QT tick).
 """
 import statistics
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -39,15 +40,18 @@ def data_bytes(elf):
 
 
 def firmware(name):
+    """Stack depth and allocator iterations of every tick, and the tick objects' sizes."""
     rows = {"s3qt": [], "s2qt": []}
+    iters = {"s3qt": [], "s2qt": []}
     ram = {}
     for line in (out / f"{name}.txt").read_text().splitlines():
         p = line.split()
         if p and p[0] in rows:
             rows[p[0]].append(int(p[2]))
+            iters[p[0]].append(int(struct.unpack(">d", bytes.fromhex(p[3 + 7]))[0]))
         elif p and p[0] == "ram":
             ram = {p[1]: int(p[2]), p[3]: int(p[4])}
-    return rows, ram
+    return rows, iters, ram
 
 
 def insns(name, n3, n2):
@@ -63,7 +67,7 @@ for name in ("m7", "m4"):
     sec = sections(elfs[name])
     states = data_bytes(elfs[name])
     flash = sec.get(".vector_table", 0) + sec.get(".text", 0) + sec.get(".rodata", 0) + sec.get(".data", 0)
-    rows, ram = firmware(name)
+    rows, iters, ram = firmware(name)
     empty, counts = insns(name, len(rows["s3qt"]), len(rows["s2qt"]))
     hz, part = CLOCK[name]
     print(f"[{name}] {'Cortex-M7, mps2-an500' if name == 'm7' else 'Cortex-M4F, mps2-an386'}")
@@ -74,9 +78,16 @@ for name in ("m7", "m4"):
     print(f"  tick objects (parameters + solver state, on main's stack): "
           f"S3QT {ram.get('s3qt')} B, S2QT {ram.get('s2qt')} B")
     print(f"  marker overhead (empty begin/end): {empty} instructions (subtracted)")
-    for kind in ("s3qt", "s2qt"):
-        c, st = counts[kind], rows[kind]
+    groups = [("s3qt", "s3qt", lambda i: True), ("s3qt", "s3qt, SOCP iterating", lambda i: i > 0),
+              ("s3qt", "s3qt, no iteration", lambda i: i == 0), ("s2qt", "s2qt", lambda i: True)]
+    for kind, label, keep in groups:
+        sel = [k for k, i in enumerate(iters[kind]) if keep(i)]
+        if not sel:
+            continue
+        c = [counts[kind][k] for k in sel]
+        st = [rows[kind][k] for k in sel]
+        it = [iters[kind][k] for k in sel]
         med = statistics.median(c)
-        print(f"  {kind}: {len(c)} ticks; stack high-water max {max(st)} B (median {statistics.median(st):.0f}); "
+        print(f"  {label}: {len(c)} ticks (allocator iterations {min(it)}-{max(it)}); stack high-water max {max(st)} B (median {statistics.median(st):.0f}); "
               f"instructions min {min(c)} median {med:.0f} mean {statistics.mean(c):.0f} max {max(c)}; "
               f"at 1 instruction/cycle on a {part}: median {med / hz * 1e6:.1f} us, max {max(c) / hz * 1e6:.1f} us")

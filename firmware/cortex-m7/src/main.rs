@@ -3,7 +3,7 @@
 //! mixer) and the S2QT tick (Theorem 1, closed-form allocation) over the recorded states of
 //! `states.rs`, and prints every command over semihosting, as the bit patterns of the `f64`s.
 //!
-//! Output lines (all numbers of a command row in hex `f64` bits, see `ticks::Commands::to_row`):
+//! Output lines (all numbers of a command row in hex `f64` bits, see `ticks::Commands::write_row`):
 //! - `s3qt <row> <stack bytes> <hex> …` and `s2qt <row> <stack bytes> <hex> …`, one per state;
 //! - `ram s3qt <bytes> s2qt <bytes>`: the size of the tick objects (parameters and solver state);
 //! - `done`.
@@ -25,6 +25,8 @@
 mod out;
 #[allow(clippy::all)]
 mod states;
+// shared with tests/firmware_compare.rs, which uses what the firmware does not
+#[allow(dead_code)]
 mod ticks;
 
 use core::sync::atomic::{compiler_fence, Ordering};
@@ -135,7 +137,7 @@ fn print_row<const N: usize>(
     c: &Commands<N>,
 ) {
     let mut row = [0.0f64; 64];
-    let n = c.to_row(&mut row);
+    let n = c.write_row(&mut row);
     line.clear();
     line.bytes(name);
     line.byte(b' ');

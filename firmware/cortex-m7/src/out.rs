@@ -1,7 +1,7 @@
 //! Semihosting output without `core::fmt` (whose code would bring panic paths and size): a fixed
 //! line buffer, decimal and hexadecimal digits, one `SYS_WRITE` per line to the host's stdout.
 
-use cortex_m_semihosting::{nr, syscall};
+use cortex_m_semihosting::syscall;
 
 /// Bytes of one output line (longer lines are cut).
 const CAP: usize = 1536;

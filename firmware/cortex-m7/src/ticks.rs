@@ -15,7 +15,7 @@
 //!
 //! **Rows.** A recorded input row is a flat `[f64; _]` (layout below, SI units, world NED, tool
 //! and body frames as in smqt-core); quaternions are `[w, x, y, z]` (Hamilton, body → world). An
-//! output row ([`Commands::to_row`]) is the wrench, the allocation status and iterations, the
+//! output row ([`Commands::write_row`]) is the wrench, the allocation status and iterations, the
 //! Γᵢ, and per quadrotor λᵢ, τᵢ and the 4 rotor thrusts.
 
 use smqt_core::alloc::{Allocate, AllocationStatus, AllocatorConfig};
@@ -155,7 +155,7 @@ pub fn status_code(s: AllocationStatus) -> Real {
 impl<const N: usize> Commands<N> {
     /// Writes the output row (layout: [`output_len`]) into `out`; values past `out`'s end are
     /// dropped. Returns the number written.
-    pub fn to_row(&self, out: &mut [Real]) -> usize {
+    pub fn write_row(&self, out: &mut [Real]) -> usize {
         let mut n = 0;
         let mut push = |v: Real| {
             if let Some(slot) = out.get_mut(n) {
@@ -185,6 +185,8 @@ impl<const N: usize> Commands<N> {
 pub enum SetupError {
     /// The model parameters were rejected.
     Model(smqt_core::ModelError),
+    /// The allocator's settings were rejected.
+    Allocator(smqt_core::alloc::AllocatorConfigError),
     /// The controller's gains were rejected.
     Controller(smqt_core::control::ConfigError),
     /// A quadrotor's attitude parameters were rejected.
@@ -318,7 +320,8 @@ pub fn s3qt_tick(config: &TickConfig) -> Result<S3qtTick, SetupError> {
     let model = SmqtModel::new(ModelParams::<3>::s3qt()).map_err(SetupError::Model)?;
     let controller =
         S3qtController::new(model, gains_of(&config.gains)).map_err(SetupError::Controller)?;
-    let allocator = RealtimeAllocator::new(&model, AllocatorConfig::default());
+    let allocator = RealtimeAllocator::new(&model, AllocatorConfig::default())
+        .map_err(SetupError::Allocator)?;
     Tick::new(
         controller,
         allocator,
@@ -337,7 +340,8 @@ pub fn s2qt_tick(config: &TickConfig) -> Result<S2qtTick, SetupError> {
             .with_roll_damping(k)
             .map_err(SetupError::Controller)?;
     }
-    let allocator = ClosedFormAllocator::new(model, &AllocatorConfig::default());
+    let allocator = ClosedFormAllocator::new(model, &AllocatorConfig::default())
+        .map_err(SetupError::Allocator)?;
     Tick::new(
         controller,
         allocator,

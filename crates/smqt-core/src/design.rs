@@ -55,10 +55,7 @@
 //! was not attitude-held in that test), or joint play beyond the nominal 32°. The tilted figures of
 //! the report show the growth with the tilt bound.
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-
-use crate::alloc::clarabel::{settings, Socp};
+use crate::alloc::clarabel::{SocpOutcome, ThrustSocp};
 use crate::{math, ModelError, Real, Rot3, SmqtModel, Vec3, Vec6};
 
 /// Why a design analysis failed.
@@ -105,61 +102,29 @@ pub struct ForceClosure {
 /// Threshold on $s^\star$ above which an internal force counts as strictly inside.
 pub const CLOSURE_THRESHOLD: Real = 1e-8;
 
-fn solve_socp(
-    p: &CscMatrix<Real>,
-    q: &[Real],
-    socp: &Socp,
-    n: usize,
-) -> Result<(SolverStatus, Vec<Real>), DesignError> {
-    let mut s = DefaultSolver::new(
-        p,
-        q,
-        &socp.a(n),
-        &socp.b,
-        &socp.cones,
-        settings().map_err(|_| DesignError::Solver)?,
-    )
-    .map_err(|_| DesignError::Solver)?;
-    s.solve();
-    Ok((s.solution.status, s.solution.x.clone()))
-}
-
-fn solved(st: SolverStatus) -> bool {
-    matches!(st, SolverStatus::Solved | SolverStatus::AlmostSolved)
+/// $\min q^\top x$ over `socp` ([`ThrustSocp::minimise`]); a refused set-up is a solver error.
+fn minimise<const N: usize>(socp: &ThrustSocp<N>, q: &[Real]) -> Result<SocpOutcome, DesignError> {
+    socp.minimise(q).map_err(|_| DesignError::Solver)
 }
 
 /// $s^\star$ and the internal force of the module doc.
 fn internal_force_margin<const N: usize>(
     model: &SmqtModel<N>,
 ) -> Result<(Real, Vec<Vec3>), DesignError> {
-    let n = 3 * N + 1;
-    let col_s = 3 * N;
-    let mut socp = Socp::default();
-    socp.wrench_rows(model, &[1.0; 6], &[0.0; 6], |_| Vec::new());
-    for (i, cone) in model.cones().iter().enumerate() {
-        let c = 3 * i;
-        let p = cone.axis;
-        // slack₀ = pᵀΓ − s
-        socp.row(
-            &[(c, -p.x), (c + 1, -p.y), (c + 2, -p.z), (col_s, 1.0)],
-            0.0,
-        );
-        if cone.cos < 1e-12 {
-            socp.cones.push(SupportedConeT::NonnegativeConeT(1));
-        } else {
-            for k in 0..3 {
-                socp.row(&[(c + k, -cone.cos)], 0.0);
-            }
-            socp.cones.push(SupportedConeT::SecondOrderConeT(4));
-        }
-        socp.ball(c, 1.0);
+    // x = [Γ; s]: max s s.t. BΓ = 0, pᵢᵀΓᵢ − s ≥ |Γᵢ| cos φᵢ, |Γᵢ| ≤ 1
+    const S: usize = 0;
+    let mut socp = ThrustSocp::<N>::new(1);
+    socp.wrench_equality(model, &[1.0; 6], &[0.0; 6], |_| Vec::new());
+    for i in 0..N {
+        socp.joint_cone(model, i, Some(S));
+        socp.thrust_ball(i, 1.0);
     }
-    let mut q = vec![0.0; n];
+    let col_s = ThrustSocp::<N>::extra_column(S);
+    let mut q = vec![0.0; socp.variables()];
     q[col_s] = -1.0;
-    let (st, x) = solve_socp(&CscMatrix::zeros((n, n)), &q, &socp, n)?;
-    if !solved(st) {
+    let SocpOutcome::Solved(x) = minimise(&socp, &q)? else {
         return Err(DesignError::Solver);
-    }
+    };
     let g = (0..N)
         .map(|i| Vec3::new(x[3 * i], x[3 * i + 1], x[3 * i + 2]))
         .collect();
@@ -365,28 +330,27 @@ pub fn max_load<const N: usize>(
     let f = e3 * (model.mass_total() * g);
     let m = model.first_moment().cross(&e3) * g;
     let rhs = [f.x, f.y, f.z, m.x, m.y, m.z];
-    let n = 3 * N + 1;
-    let col_a = 3 * N;
-    let mut socp = Socp::default();
-    socp.wrench_rows(model, &[1.0; 6], &rhs, |k| vec![(col_a, -w_dir[k])]);
-    socp.row(&[(col_a, -1.0)], 0.0);
-    socp.cones.push(SupportedConeT::NonnegativeConeT(1));
-    for (i, cone) in model.cones().iter().enumerate() {
-        socp.joint_cone(3 * i, &cone.axis, cone.cos);
-        socp.ball(3 * i, model.thrust_max()[i]);
+    // x = [Γ; α]: max α s.t. BΓ − α w_dir = gravity wrench, α ≥ 0, cones, thrust balls
+    const ALPHA: usize = 0;
+    let mut socp = ThrustSocp::<N>::new(1);
+    socp.wrench_equality(model, &[1.0; 6], &rhs, |k| vec![(ALPHA, -w_dir[k])]);
+    socp.nonnegative(ALPHA);
+    for i in 0..N {
+        socp.joint_cone(model, i, None);
+        socp.thrust_ball(i, model.thrust_max()[i]);
     }
-    let mut q = vec![0.0; n];
+    let col_a = ThrustSocp::<N>::extra_column(ALPHA);
+    let mut q = vec![0.0; socp.variables()];
     q[col_a] = -1.0;
-    let (st, x) = solve_socp(&CscMatrix::zeros((n, n)), &q, &socp, n)?;
-    match st {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+    match minimise(&socp, &q)? {
+        SocpOutcome::Solved(x) => {
             // values at the solver's noise level (1e-9 of the weight) are zero loads
             let a = x[col_a];
             let noise = 1e-9 * (1.0 + model.mass_total() * g);
             Ok(Some(if a < noise { 0.0 } else { a }))
         }
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Ok(None),
-        _ => Err(DesignError::Solver),
+        SocpOutcome::Infeasible => Ok(None),
+        SocpOutcome::Failed => Err(DesignError::Solver),
     }
 }
 

@@ -99,7 +99,7 @@ impl From<AllocatorConfigError> for ClarabelSetupError {
 
 /// The settings every solver of this crate uses: quiet, presolve off, structural zeros kept
 /// (so that `update_b` is allowed), tolerances 10⁻¹² (gap absolute/relative, feasibility).
-pub(crate) fn settings() -> Result<DefaultSettings<Real>, ClarabelSetupError> {
+fn settings() -> Result<DefaultSettings<Real>, ClarabelSetupError> {
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
@@ -113,22 +113,82 @@ pub(crate) fn settings() -> Result<DefaultSettings<Real>, ClarabelSetupError> {
         .map_err(|_| ClarabelSetupError::Settings)
 }
 
-/// Assembles clarabel's $A$, $b$ and cone list row by row.
-#[derive(Default)]
-pub(crate) struct Socp {
+/// An SOCP over the thrusts of a model, in clarabel's form $\min \tfrac12x^\top Px + q^\top x$
+/// s.t. $Ax + s = b$, $s\in\mathcal K$: the allocation problem (6)-(7) and its relatives (the
+/// design analyses of [`crate::design`]).
+///
+/// **Variables** $x = [\Gamma_1; \dots; \Gamma_N; t_0; \dots; t_{k-1}]$: the thrusts (tool frame, N) at
+/// columns $3i..3i+3$ ([`Self::gamma_column`]) and `k` extra scalars $t_j$ (any unit the caller
+/// gives them) at column $3N + j$ ([`Self::extra_column`]).
+///
+/// **Constraints**, added in the order of the calls (the order is clarabel's row order):
+/// - [`Self::wrench_equality`]: $s_k\,(B\Gamma)_k + \sum_j a_{kj}t_j = c_k$ for the six wrench rows
+///   $k$ (B from the model's [`crate::Effectiveness`]);
+/// - [`Self::joint_cone`]: eq. (1) with an optional margin, $p_i^\top\Gamma_i - t_j \ge |\Gamma_i|\cos\phi_i$
+///   (a second-order cone; for $\phi_i = \pi/2$ the half-space row $p_i^\top\Gamma_i - t_j \ge 0$);
+/// - [`Self::thrust_ball`]: $|\Gamma_i|\le\lambda$;
+/// - [`Self::nonnegative`]: $t_j\ge 0$.
+///
+/// The hard problem (6)-(7) is `wrench_equality` with $s = 1$, $c = [F_d; M_d]$, no extras, every
+/// `joint_cone` without margin and (with thrust limits) every `thrust_ball`, under
+/// $P = \mathrm{diag}(w_iI_3)$: that is what [`ClarabelAllocator`] builds (and re-solves with a new
+/// $c$ every tick). [`Self::minimise`] solves a linear objective ($P = 0$) once, as the design
+/// analyses need.
+#[derive(Clone, Debug)]
+pub struct ThrustSocp<const N: usize> {
+    extra: usize,
     rows: Vec<usize>,
     cols: Vec<usize>,
     vals: Vec<Real>,
-    pub(crate) b: Vec<Real>,
-    pub(crate) cones: Vec<SupportedConeT<Real>>,
+    b: Vec<Real>,
+    cones: Vec<SupportedConeT<Real>>,
 }
 
-impl Socp {
+/// What [`ThrustSocp::minimise`] found.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SocpOutcome {
+    /// Solved (clarabel's `Solved` or `AlmostSolved`): the minimiser $x$ (3N + k entries).
+    Solved(Vec<Real>),
+    /// The constraints cannot all hold (clarabel's `PrimalInfeasible` or `AlmostPrimalInfeasible`).
+    Infeasible,
+    /// Any other end of the solve (unbounded, iteration or time limit, numerical failure).
+    Failed,
+}
+
+impl<const N: usize> ThrustSocp<N> {
+    /// No constraints yet; $3N$ thrust components and `extra` scalars.
+    pub fn new(extra: usize) -> Self {
+        Self {
+            extra,
+            rows: Vec::new(),
+            cols: Vec::new(),
+            vals: Vec::new(),
+            b: Vec::new(),
+            cones: Vec::new(),
+        }
+    }
+
+    /// The number of variables, $3N + k$.
+    pub fn variables(&self) -> usize {
+        3 * N + self.extra
+    }
+
+    /// Column of $\Gamma_i$'s first component (N, tool frame): $3i$.
+    pub fn gamma_column(i: usize) -> usize {
+        3 * i
+    }
+
+    /// Column of the extra scalar $t_j$: $3N + j$.
+    pub fn extra_column(j: usize) -> usize {
+        3 * N + j
+    }
+
     fn m(&self) -> usize {
         self.b.len()
     }
+
     /// One row $\sum a_j x_j + s = b_0$ (the cone of the row is pushed separately).
-    pub(crate) fn row(&mut self, entries: &[(usize, Real)], b0: Real) {
+    fn row(&mut self, entries: &[(usize, Real)], b0: Real) {
         let r = self.m();
         for &(c, v) in entries {
             self.rows.push(r);
@@ -137,38 +197,19 @@ impl Socp {
         }
         self.b.push(b0);
     }
-    /// $p^\top\Gamma\ge|\Gamma|\cos\phi$ for the Γ block at column `col` (one SOC₄ or one ≥ row).
-    pub(crate) fn joint_cone(&mut self, col: usize, axis: &Vec3, cos_phi: Real) {
-        let p = [(col, -axis.x), (col + 1, -axis.y), (col + 2, -axis.z)];
-        self.row(&p, 0.0);
-        if cos_phi < 1e-12 {
-            self.cones.push(SupportedConeT::NonnegativeConeT(1));
-            return;
-        }
-        for k in 0..3 {
-            self.row(&[(col + k, -cos_phi)], 0.0);
-        }
-        self.cones.push(SupportedConeT::SecondOrderConeT(4));
-    }
-    /// $|\Gamma|\le\lambda$ for the Γ block at column `col`.
-    pub(crate) fn ball(&mut self, col: usize, lambda: Real) {
-        self.row(&[], lambda);
-        for k in 0..3 {
-            self.row(&[(col + k, -1.0)], 0.0);
-        }
-        self.cones.push(SupportedConeT::SecondOrderConeT(4));
-    }
-    /// $B\Gamma$ (6 rows, Γ at columns 0..3N), each row scaled by `scale[k]`, with extra entries
-    /// `extra(k)` appended to row k, into a zero cone with right side `rhs`.
-    pub(crate) fn wrench_rows<const N: usize>(
+
+    /// The six wrench rows $s_k(B\Gamma)_k + \sum_j a_{kj}t_j = c_k$ (one zero cone):
+    /// `row_scale` = $s$, `rhs` = $c$ (N, N·m times the scale), and `extra(k)` the pairs
+    /// $(j, a_{kj})$ of row $k$ (extra-variable index, coefficient).
+    pub fn wrench_equality(
         &mut self,
         model: &SmqtModel<N>,
-        scale: &[Real; 6],
+        row_scale: &[Real; 6],
         rhs: &[Real; 6],
         extra: impl Fn(usize) -> Vec<(usize, Real)>,
     ) {
         let skews = model.effectiveness().skews();
-        for (k, (&sk, &rk)) in scale.iter().zip(rhs.iter()).enumerate() {
+        for (k, (&sk, &rk)) in row_scale.iter().zip(rhs.iter()).enumerate() {
             let mut e = Vec::with_capacity(3 * N + 2);
             for (i, s) in skews.iter().enumerate() {
                 if k < 3 {
@@ -179,25 +220,112 @@ impl Socp {
                     }
                 }
             }
-            e.extend(extra(k));
+            e.extend(
+                extra(k)
+                    .into_iter()
+                    .map(|(j, a)| (Self::extra_column(j), a)),
+            );
             self.row(&e, rk);
         }
         self.cones.push(SupportedConeT::ZeroConeT(6));
     }
+
+    /// Eq. (1) for quadrotor `i` with an optional margin variable $t_j$ (`margin = Some(j)`):
+    /// $p_i^\top\Gamma_i - t_j \ge |\Gamma_i|\cos\phi_i$, written as
+    /// $(p_i^\top\Gamma_i - t_j,\ \cos\phi_i\,\Gamma_i)\in\mathrm{SOC}_4$ (no division by $\cos\phi_i$);
+    /// for $\cos\phi_i < 10^{-12}$ the half-space row $p_i^\top\Gamma_i - t_j\ge0$.
+    pub fn joint_cone(&mut self, model: &SmqtModel<N>, i: usize, margin: Option<usize>) {
+        let cone = &model.cones()[i];
+        let (col, axis, cos_phi) = (Self::gamma_column(i), cone.axis, cone.cos);
+        let p = [(col, -axis.x), (col + 1, -axis.y), (col + 2, -axis.z)];
+        match margin {
+            Some(j) => self.row(&[p[0], p[1], p[2], (Self::extra_column(j), 1.0)], 0.0),
+            None => self.row(&p, 0.0),
+        }
+        if cos_phi < 1e-12 {
+            self.cones.push(SupportedConeT::NonnegativeConeT(1));
+            return;
+        }
+        for k in 0..3 {
+            self.row(&[(col + k, -cos_phi)], 0.0);
+        }
+        self.cones.push(SupportedConeT::SecondOrderConeT(4));
+    }
+
+    /// $|\Gamma_i|\le\lambda$ (N) for quadrotor `i`, as $(\lambda, \Gamma_i)\in\mathrm{SOC}_4$.
+    pub fn thrust_ball(&mut self, i: usize, lambda: Real) {
+        let col = Self::gamma_column(i);
+        self.row(&[], lambda);
+        for k in 0..3 {
+            self.row(&[(col + k, -1.0)], 0.0);
+        }
+        self.cones.push(SupportedConeT::SecondOrderConeT(4));
+    }
+
+    /// $t_j\ge0$.
+    pub fn nonnegative(&mut self, j: usize) {
+        self.row(&[(Self::extra_column(j), -1.0)], 0.0);
+        self.cones.push(SupportedConeT::NonnegativeConeT(1));
+    }
+
     /// Clarabel's $A$ ($m\times n$).
-    pub(crate) fn a(&self, n: usize) -> CscMatrix<Real> {
+    fn a(&self) -> CscMatrix<Real> {
         CscMatrix::new_from_triplets(
             self.m(),
-            n,
+            self.variables(),
             self.rows.clone(),
             self.cols.clone(),
             self.vals.clone(),
         )
     }
+
+    /// A clarabel solver for $\min\tfrac12x^\top\mathrm{diag}(p)\,x$ under these constraints
+    /// (`p_diag` has [`Self::variables`] entries); its $b$ is [`Self::rhs`].
+    fn quadratic_solver(&self, p_diag: &[Real]) -> Result<DefaultSolver<Real>, ClarabelSetupError> {
+        DefaultSolver::new(
+            &diagonal(p_diag),
+            &vec![0.0; self.variables()],
+            &self.a(),
+            &self.b,
+            &self.cones,
+            settings()?,
+        )
+        .map_err(|_| ClarabelSetupError::Solver)
+    }
+
+    /// The right side $b$ of the rows, in row order.
+    fn rhs(&self) -> &[Real] {
+        &self.b
+    }
+
+    /// Solves $\min q^\top x$ under these constraints once ($P = 0$; `q` has
+    /// [`Self::variables`] entries). Errors: clarabel refused the settings or the data.
+    pub fn minimise(&self, q: &[Real]) -> Result<SocpOutcome, ClarabelSetupError> {
+        let n = self.variables();
+        let mut s = DefaultSolver::new(
+            &CscMatrix::zeros((n, n)),
+            q,
+            &self.a(),
+            &self.b,
+            &self.cones,
+            settings()?,
+        )
+        .map_err(|_| ClarabelSetupError::Solver)?;
+        s.solve();
+        Ok(match s.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                SocpOutcome::Solved(s.solution.x.clone())
+            }
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                SocpOutcome::Infeasible
+            }
+            _ => SocpOutcome::Failed,
+        })
+    }
 }
 
 /// Diagonal $P$ ($n\times n$, upper triangle).
-pub(crate) fn diagonal(d: &[Real]) -> CscMatrix<Real> {
+fn diagonal(d: &[Real]) -> CscMatrix<Real> {
     let n = d.len();
     CscMatrix::new_from_triplets(n, n, (0..n).collect(), (0..n).collect(), d.to_vec())
 }
@@ -547,33 +675,17 @@ impl<const N: usize> ClarabelAllocator<N> {
         let n = 3 * N;
         let mut pd: Vec<Real> = (0..n).map(|j| config.weights[j / 3]).collect();
         // hard problem
-        let mut hard = Socp::default();
-        hard.wrench_rows(&model, &[1.0; 6], &[0.0; 6], |_| Vec::new());
+        let mut hard = ThrustSocp::<N>::new(0);
+        hard.wrench_equality(&model, &[1.0; 6], &[0.0; 6], |_| Vec::new());
         add_constraints(&mut hard, &model, &thrust_max);
-        let hard_solver = DefaultSolver::new(
-            &diagonal(&pd),
-            &vec![0.0; n],
-            &hard.a(n),
-            &hard.b,
-            &hard.cones,
-            settings()?,
-        )
-        .map_err(|_| ClarabelSetupError::Solver)?;
+        let hard_solver = hard.quadratic_solver(&pd)?;
         // soft problem: x = [Γ; e]
         let wr: [Real; 6] = core::array::from_fn(|k| config.residual_weights[k]);
-        let mut soft = Socp::default();
-        soft.wrench_rows(&model, &wr, &[0.0; 6], |k| vec![(n + k, -1.0)]);
+        let mut soft = ThrustSocp::<N>::new(6);
+        soft.wrench_equality(&model, &wr, &[0.0; 6], |k| vec![(k, -1.0)]);
         add_constraints(&mut soft, &model, &thrust_max);
         pd.extend([config.rho; 6]);
-        let soft_solver = DefaultSolver::new(
-            &diagonal(&pd),
-            &vec![0.0; n + 6],
-            &soft.a(n + 6),
-            &soft.b,
-            &soft.cones,
-            settings()?,
-        )
-        .map_err(|_| ClarabelSetupError::Solver)?;
+        let soft_solver = soft.quadratic_solver(&pd)?;
         let bm = b_matrix(&model);
         let wr2 = DMatrix::from_diagonal(&DVector::from_iterator(
             6,
@@ -591,8 +703,8 @@ impl<const N: usize> ClarabelAllocator<N> {
             thrust_max,
             hard: hard_solver,
             soft: soft_solver,
-            b_hard: hard.b,
-            b_soft: soft.b,
+            b_hard: hard.rhs().to_vec(),
+            b_soft: soft.rhs().to_vec(),
             h_hard,
             h_soft,
             c_soft,
@@ -699,13 +811,18 @@ impl<const N: usize> ClarabelAllocator<N> {
     }
 }
 
-fn add_constraints<const N: usize>(socp: &mut Socp, model: &SmqtModel<N>, thrust_max: &[Real; N]) {
-    for (i, cone) in model.cones().iter().enumerate() {
-        socp.joint_cone(3 * i, &cone.axis, cone.cos);
+/// The joint cones (1) of every quadrotor, then the thrust balls where `thrust_max` is finite.
+fn add_constraints<const N: usize>(
+    socp: &mut ThrustSocp<N>,
+    model: &SmqtModel<N>,
+    thrust_max: &[Real; N],
+) {
+    for i in 0..N {
+        socp.joint_cone(model, i, None);
     }
     for (i, &lam) in thrust_max.iter().enumerate() {
         if lam.is_finite() {
-            socp.ball(3 * i, lam);
+            socp.thrust_ball(i, lam);
         }
     }
 }

@@ -10,8 +10,9 @@
 //!   (the tip stops at each corner, so velocity and acceleration are continuous and bounded).
 //! - [`Circle`]: constant speed on a circle in a coordinate plane.
 //!
-//! All implement [`Trajectory`]; [`TrajectorySpec`] is the enum over them for scenario files. Each
-//! has a `validate()` that returns a [`TrajectoryError`] naming the field; `sample` never panics,
+//! All implement [`Trajectory`] (a scenario's reference, `smqt_sim::scenario::Reference`, is an
+//! enum over them). Each has a `validate()` that returns a [`TrajectoryError`] naming the field,
+//! the one check of these values (the scenario layer maps the field to its key); `sample` never panics,
 //! even on parameters that fail validation (it then returns whatever the arithmetic gives, possibly
 //! non-finite, which the controllers reject).
 //!
@@ -71,6 +72,17 @@ impl fmt::Display for TrajectoryError {
             TrajectoryError::NotARotation { field } => {
                 write!(f, "{field}: must be a rotation matrix")
             }
+        }
+    }
+}
+
+impl TrajectoryError {
+    /// The field this error is about (`period`, `attitude`, …).
+    pub fn field(&self) -> &'static str {
+        match *self {
+            TrajectoryError::NonPositive { field, .. }
+            | TrajectoryError::NonFinite { field }
+            | TrajectoryError::NotARotation { field } => field,
         }
     }
 }
@@ -410,47 +422,6 @@ impl Trajectory for Circle {
     }
 }
 
-/// Any of the trajectories, for scenario files (serde: externally tagged, snake_case).
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(
-    feature = "serde",
-    derive(serde::Serialize, serde::Deserialize),
-    serde(rename_all = "snake_case")
-)]
-pub enum TrajectorySpec {
-    /// [`Hold`]
-    Hold(Hold),
-    /// [`MinJerk`]
-    MinJerk(MinJerk),
-    /// [`Rectangle`]
-    Rectangle(Rectangle),
-    /// [`Circle`]
-    Circle(Circle),
-}
-
-impl TrajectorySpec {
-    /// Checks the fields of the trajectory inside.
-    pub fn validate(&self) -> Result<(), TrajectoryError> {
-        match self {
-            TrajectorySpec::Hold(x) => x.validate(),
-            TrajectorySpec::MinJerk(x) => x.validate(),
-            TrajectorySpec::Rectangle(x) => x.validate(),
-            TrajectorySpec::Circle(x) => x.validate(),
-        }
-    }
-}
-
-impl Trajectory for TrajectorySpec {
-    fn sample(&self, t: Real) -> ToolReference {
-        match self {
-            TrajectorySpec::Hold(x) => x.sample(t),
-            TrajectorySpec::MinJerk(x) => x.sample(t),
-            TrajectorySpec::Rectangle(x) => x.sample(t),
-            TrajectorySpec::Circle(x) => x.sample(t),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -667,7 +638,7 @@ mod tests {
             position: Vec3::new(1.0, 2.0, 3.0),
             attitude: r1,
         };
-        let h = TrajectorySpec::Hold(hold).sample(5.0);
+        let h = hold.sample(5.0);
         assert_eq!(h.tip_position, hold.position);
         assert_eq!(h.omega, Vec3::zeros());
         assert!((h.pointing - r1 * Vec3::x()).norm() < 1e-15);
@@ -676,44 +647,46 @@ mod tests {
     #[test]
     fn validation_names_the_field() {
         let rect = rectangle(Plane::NorthDown);
-        let cases: [(TrajectorySpec, &str); 9] = [
+        let bad_rect = |r: Rectangle| (r.validate(), r.sample(0.5));
+        let bad_jerk = |m: MinJerk| (m.validate(), m.sample(0.5));
+        let cases: [((Result<(), TrajectoryError>, ToolReference), &str); 9] = [
             (
-                TrajectorySpec::Rectangle(Rectangle {
+                bad_rect(Rectangle {
                     period: 0.0,
                     ..rect
                 }),
                 "period",
             ),
             (
-                TrajectorySpec::Rectangle(Rectangle {
+                bad_rect(Rectangle {
                     width: -1.0,
                     ..rect
                 }),
                 "width",
             ),
             (
-                TrajectorySpec::Rectangle(Rectangle {
+                bad_rect(Rectangle {
                     height: f64::NAN,
                     ..rect
                 }),
                 "height",
             ),
             (
-                TrajectorySpec::Rectangle(Rectangle {
+                bad_rect(Rectangle {
                     centre: Vec3::new(0.0, f64::INFINITY, 0.0),
                     ..rect
                 }),
                 "centre",
             ),
             (
-                TrajectorySpec::Rectangle(Rectangle {
+                bad_rect(Rectangle {
                     attitude: Rot3::from_matrix_unchecked(crate::Mat3::identity() * 2.0),
                     ..rect
                 }),
                 "attitude",
             ),
             (
-                TrajectorySpec::MinJerk(MinJerk::translation(
+                bad_jerk(MinJerk::translation(
                     Vec3::zeros(),
                     Vec3::x(),
                     Rot3::identity(),
@@ -723,7 +696,7 @@ mod tests {
                 "duration",
             ),
             (
-                TrajectorySpec::MinJerk(MinJerk::translation(
+                bad_jerk(MinJerk::translation(
                     Vec3::zeros(),
                     Vec3::x(),
                     Rot3::identity(),
@@ -733,31 +706,37 @@ mod tests {
                 "t0",
             ),
             (
-                TrajectorySpec::Circle(Circle {
-                    centre: Vec3::zeros(),
-                    radius: 0.0,
-                    period: 1.0,
-                    t0: 0.0,
-                    phase: 0.0,
-                    plane: Plane::NorthEast,
-                    attitude: Rot3::identity(),
-                }),
+                {
+                    let c = Circle {
+                        centre: Vec3::zeros(),
+                        radius: 0.0,
+                        period: 1.0,
+                        t0: 0.0,
+                        phase: 0.0,
+                        plane: Plane::NorthEast,
+                        attitude: Rot3::identity(),
+                    };
+                    (c.validate(), c.sample(0.5))
+                },
                 "radius",
             ),
             (
-                TrajectorySpec::Hold(Hold {
-                    position: Vec3::new(f64::NAN, 0.0, 0.0),
-                    attitude: Rot3::identity(),
-                }),
+                {
+                    let h = Hold {
+                        position: Vec3::new(f64::NAN, 0.0, 0.0),
+                        attitude: Rot3::identity(),
+                    };
+                    (h.validate(), h.sample(0.5))
+                },
                 "position",
             ),
         ];
-        for (spec, field) in cases {
-            let e = spec.validate().unwrap_err();
+        // (sampling an invalid trajectory, above, never panics)
+        for ((result, _sample), field) in cases {
+            let e = result.unwrap_err();
             assert!(format!("{e}").starts_with(field), "{e} should name {field}");
-            // sampling an invalid trajectory never panics
-            let _ = spec.sample(0.5);
+            assert_eq!(e.field(), field);
         }
-        assert!(TrajectorySpec::Rectangle(rect).validate().is_ok());
+        assert!(rect.validate().is_ok());
     }
 }

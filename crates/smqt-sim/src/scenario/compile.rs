@@ -19,7 +19,7 @@
 use std::any::Any;
 
 use smqt_core::alloc::AllocatorConfig;
-use smqt_core::attitude::{AttitudeGains, YawPolicy};
+use smqt_core::attitude::{AttitudeGains, AttitudeParamError, AttitudeParams, YawPolicy};
 use smqt_core::control::{
     ConfigError, ControlError, Diagnostics, Gains, S2qtController, S3qtController, ToolController,
     ToolReference,
@@ -259,18 +259,15 @@ impl<const N: usize> ToolController<N> for ToolLaw<N> {
     }
 }
 
-/// A controller error at `controller.*`.
+/// A controller error at `controller.*` (the gains and the roll damping are checked once, by
+/// the controllers' constructors).
 fn controller_error(e: &ConfigError) -> ScenarioError {
     match e {
-        ConfigError::Gain { name, value } => ScenarioError::new(
-            format!("controller.gains.{name}"),
-            format!("must be finite and > 0 (got {value})"),
-        ),
-        ConfigError::RollDamping(v) => ScenarioError::new(
-            "controller.roll_damping",
-            format!("must be finite and >= 0 (got {v})"),
-        ),
-        ConfigError::Model(m) => ScenarioError::new("controller.kind", m.to_string()),
+        ConfigError::Gain { name, .. } => {
+            ScenarioError::from_core(format!("controller.gains.{name}"), e)
+        }
+        ConfigError::RollDamping(_) => ScenarioError::from_core("controller.roll_damping", e),
+        ConfigError::Model(m) => ScenarioError::from_core("controller.kind", m),
     }
 }
 
@@ -468,6 +465,23 @@ impl Scenario {
             kind: self.allocator.kind,
             config: self.allocator.config::<N>(),
         };
+        allocator
+            .config
+            .validate()
+            .map_err(|e| ScenarioError::from_core(format!("allocator.{}", e.field()), &e))?;
+        let attitude = AttitudeConfig {
+            gains: self.attitude.gains(),
+            yaw: self.attitude.yaw(),
+        };
+        for q in &model.params().quadrotors {
+            AttitudeParams::for_quadrotor(q, attitude.gains).map_err(|e| match e {
+                AttitudeParamError::NonPositive { field, .. } => ScenarioError::from_core(
+                    format!("attitude.{}", field.trim_start_matches("gains.")),
+                    &e,
+                ),
+                AttitudeParamError::InertiaNotSpd => ScenarioError::from_core("model", &e),
+            })?;
+        }
         self.attitude.check()?;
         self.reference.check()?;
         self.initial.check()?;
@@ -553,10 +567,7 @@ impl Scenario {
             controller,
             tip_force_feedforward: self.controller.tip_force_feedforward,
             allocator,
-            attitude: AttitudeConfig {
-                gains: self.attitude.gains(),
-                yaw: self.attitude.yaw(),
-            },
+            attitude,
             reference,
             initial_tool,
             plant: self.plant_config(),

@@ -7,7 +7,7 @@ use smqt_core::attitude::{AttitudeGains, YawPolicy};
 use smqt_core::control::{Gains, S2qtController, S3qtController};
 use smqt_core::Vec6;
 
-use super::error::{finite, positive};
+use super::error::finite;
 use super::ScenarioError;
 
 /// Which tool controller.
@@ -152,23 +152,6 @@ impl AllocatorSpec {
                 format!("closed-form needs exactly two quadrotors (the model has {n})"),
             ));
         }
-        if let Some(r) = self.rho {
-            positive("allocator.rho", r)?;
-        }
-        if let Some(w) = &self.residual_weights {
-            for (k, x) in w.iter().enumerate() {
-                positive(&format!("allocator.residual_weights[{k}]"), *x)?;
-            }
-        }
-        if let Some(t) = self.tolerance {
-            positive("allocator.tolerance", t)?;
-        }
-        if self.max_iterations == Some(0) {
-            return Err(ScenarioError::new(
-                "allocator.max_iterations",
-                "must be ≥ 1 (got 0)",
-            ));
-        }
         if let Some(w) = &self.weights {
             if w.len() != n {
                 return Err(ScenarioError::new(
@@ -176,10 +159,8 @@ impl AllocatorSpec {
                     format!("{} weights given, the model has {n} quadrotors", w.len()),
                 ));
             }
-            for (k, x) in w.iter().enumerate() {
-                positive(&format!("allocator.weights[{k}]"), *x)?;
-            }
         }
+        // The values are checked once, by `AllocatorConfig::validate` (in `compile`).
         Ok(())
     }
 
@@ -245,8 +226,7 @@ impl Default for AttitudeSpec {
 
 impl AttitudeSpec {
     pub(super) fn check(&self) -> Result<(), ScenarioError> {
-        positive("attitude.k_r", self.k_r)?;
-        positive("attitude.k_omega", self.k_omega)?;
+        // The gains are checked once, by `AttitudeParams::validate` (in `compile`).
         if let Some(y) = self.yaw_deg {
             finite("attitude.yaw_deg", y)?;
         }

@@ -23,6 +23,19 @@ impl ScenarioError {
     }
 }
 
+impl ScenarioError {
+    /// An error at `path` from a `smqt-core` error, whose `Display` starts with its own field
+    /// name (`"{field}: …"`): that prefix is replaced by the scenario key `path`.
+    pub(crate) fn from_core(path: impl Into<String>, error: &impl core::fmt::Display) -> Self {
+        let text = error.to_string();
+        let message = match text.split_once(": ") {
+            Some((_, m)) => m.to_owned(),
+            None => text,
+        };
+        Self::new(path, message)
+    }
+}
+
 pub(crate) fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
     if !v.is_finite() {
         return Err(ScenarioError::new(

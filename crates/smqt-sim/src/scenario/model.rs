@@ -5,7 +5,6 @@ use serde::{Deserialize, Serialize};
 use smqt_core::model::{Attachment, ModelParams, QuadrotorParams, RigidBody};
 use smqt_core::{Mat3, SmqtModel, Vec3};
 
-use super::error::{finite, finite3};
 use super::{v3, ScenarioError};
 
 /// A model preset of `smqt_core::model`.
@@ -203,20 +202,8 @@ impl ModelSpec {
                 ));
             }
         }
-        if let Some(a) = &self.attachments {
-            for (i, at) in a.iter().enumerate() {
-                finite3(&format!("model.attachments[{i}].r"), &at.r)?;
-                finite3(&format!("model.attachments[{i}].p"), &at.p)?;
-                let path = format!("model.attachments[{i}].phi_deg");
-                finite(&path, at.phi_deg)?;
-                if at.phi_deg <= 0.0 || at.phi_deg > 90.0 {
-                    return Err(ScenarioError::new(
-                        path,
-                        format!("must be in (0, 90] degrees (got {})", at.phi_deg),
-                    ));
-                }
-            }
-        }
+        // Every value (masses, inertias, attachment points, cone axes and half-angles, …) is
+        // checked once, by `SmqtModel::new` when the model is built (`model_error` names the key).
         Ok(())
     }
 
@@ -316,7 +303,8 @@ impl ModelSpec {
         Ok(p)
     }
 
-    /// The validated model for `N` quadrotors; model errors are prefixed with `model.`.
+    /// The validated model for `N` quadrotors (`SmqtModel::new` checks every value); the error
+    /// names the scenario key (`model.quadrotors[1].mass`, `model.attachments[0].phi_deg`).
     pub fn build<const N: usize>(&self) -> Result<SmqtModel<N>, ScenarioError> {
         let p = self.params::<N>()?;
         SmqtModel::new(p).map_err(|e| model_error(&e))
@@ -340,7 +328,7 @@ fn model_error(e: &smqt_core::ModelError) -> ScenarioError {
         Some(f) => format!("model.{f}"),
         None => "model".into(),
     };
-    ScenarioError::new(path, e.to_string())
+    ScenarioError::from_core(path, e)
 }
 
 fn copy_params<const M: usize, const N: usize>(

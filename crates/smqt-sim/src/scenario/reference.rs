@@ -2,9 +2,9 @@
 //! initial offset from it.
 
 use serde::{Deserialize, Serialize};
-use smqt_core::trajectory::{self, MinJerk};
+use smqt_core::trajectory::{self, MinJerk, TrajectoryError};
 
-use super::error::{finite, finite3, positive};
+use super::error::finite3;
 use super::{attitude_from_deg, v3, Reference, ScenarioError};
 
 /// A plane of a rectangle or circle.
@@ -127,76 +127,44 @@ pub enum ReferenceSpec {
 }
 
 impl ReferenceSpec {
+    /// Checks the reference: the trajectories' own `validate` (`smqt_core::trajectory`, the one
+    /// check of their values, field mapped to the scenario key), and the order of waypoints.
     pub(super) fn check(&self) -> Result<(), ScenarioError> {
-        match self {
-            ReferenceSpec::Hold { tip, attitude_deg } => {
-                finite3("reference.tip", tip)?;
-                finite3("reference.attitude_deg", attitude_deg)?;
+        // the file's key for a core trajectory field (angles are in degrees in the file)
+        fn key(field: &str) -> String {
+            match field {
+                "position" => "tip".into(),
+                "phase" => "phase_deg".into(),
+                f if f.ends_with("attitude") => format!("{f}_deg"),
+                f => f.into(),
             }
-            ReferenceSpec::MinJerk {
-                start,
-                end,
-                start_attitude_deg,
-                end_attitude_deg,
-                t0,
-                duration,
-            } => {
-                finite3("reference.start", start)?;
-                finite3("reference.end", end)?;
-                finite3("reference.start_attitude_deg", start_attitude_deg)?;
-                finite3("reference.end_attitude_deg", end_attitude_deg)?;
-                finite("reference.t0", *t0)?;
-                positive("reference.duration", *duration)?;
-            }
-            ReferenceSpec::Rectangle {
-                centre,
-                width,
-                height,
-                period,
-                t0,
-                attitude_deg,
-                ..
-            } => {
-                finite3("reference.centre", centre)?;
-                positive("reference.width", *width)?;
-                positive("reference.height", *height)?;
-                positive("reference.period", *period)?;
-                finite("reference.t0", *t0)?;
-                finite3("reference.attitude_deg", attitude_deg)?;
-            }
-            ReferenceSpec::Circle {
-                centre,
-                radius,
-                period,
-                t0,
-                phase_deg,
-                attitude_deg,
-                ..
-            } => {
-                finite3("reference.centre", centre)?;
-                positive("reference.radius", *radius)?;
-                positive("reference.period", *period)?;
-                finite("reference.t0", *t0)?;
-                finite("reference.phase_deg", *phase_deg)?;
-                finite3("reference.attitude_deg", attitude_deg)?;
-            }
-            ReferenceSpec::Waypoints {
-                start,
-                start_attitude_deg,
-                moves,
-            } => {
-                finite3("reference.start", start)?;
-                finite3("reference.start_attitude_deg", start_attitude_deg)?;
+        }
+        let at = |e: TrajectoryError| {
+            ScenarioError::from_core(format!("reference.{}", key(e.field())), &e)
+        };
+        match (self, self.build()) {
+            (_, Reference::Hold(x)) => x.validate().map_err(at),
+            (_, Reference::MinJerk(x)) => x.validate().map_err(at),
+            (_, Reference::Rectangle(x)) => x.validate().map_err(at),
+            (_, Reference::Circle(x)) => x.validate().map_err(at),
+            (ReferenceSpec::Waypoints { moves, .. }, Reference::Sequence(built)) => {
+                // move i starts where move i − 1 ends (or at `start`)
+                let key_of = |i: usize, field: &str| match (field, i) {
+                    ("start", 0) | ("start_attitude", 0) => key(field),
+                    ("start", _) => format!("moves[{}].tip", i - 1),
+                    ("start_attitude", _) => format!("moves[{}].attitude_deg", i - 1),
+                    ("end", _) => format!("moves[{i}].tip"),
+                    ("end_attitude", _) => format!("moves[{i}].attitude_deg"),
+                    (f, _) => format!("moves[{i}].{f}"),
+                };
                 let mut end = f64::NEG_INFINITY;
-                for (i, m) in moves.iter().enumerate() {
-                    let p = format!("reference.moves[{i}]");
-                    finite(&format!("{p}.t0"), m.t0)?;
-                    positive(&format!("{p}.duration"), m.duration)?;
-                    finite3(&format!("{p}.tip"), &m.tip)?;
-                    finite3(&format!("{p}.attitude_deg"), &m.attitude_deg)?;
+                for (i, (m, b)) in moves.iter().zip(built.iter()).enumerate() {
+                    b.validate().map_err(|e| {
+                        ScenarioError::from_core(format!("reference.{}", key_of(i, e.field())), &e)
+                    })?;
                     if m.t0 < end {
                         return Err(ScenarioError::new(
-                            format!("{p}.t0"),
+                            format!("reference.moves[{i}].t0"),
                             format!(
                                 "starts at {} s, before the previous move ends ({end} s)",
                                 m.t0
@@ -205,9 +173,14 @@ impl ReferenceSpec {
                     }
                     end = m.t0 + m.duration;
                 }
+                // no moves: the start pose held
+                match built.first() {
+                    Some(b) if moves.is_empty() => b.validate().map_err(at),
+                    _ => Ok(()),
+                }
             }
+            (_, Reference::Sequence(_)) => Ok(()),
         }
-        Ok(())
     }
 
     /// The reference as a sampled trajectory.

@@ -146,6 +146,66 @@ fn bad_values_name_the_field() {
 }
 
 #[test]
+fn core_checks_name_the_scenario_key() {
+    // values checked once by smqt-core (trajectories, allocator settings, attitude gains)
+    assert_eq!(
+        err_path(
+            |s| if let ReferenceSpec::Rectangle { period, .. } = &mut s.reference {
+                *period = 0.0;
+            }
+        ),
+        "reference.period"
+    );
+    assert_eq!(
+        err_path(
+            |s| if let ReferenceSpec::Rectangle { attitude_deg, .. } = &mut s.reference {
+                attitude_deg[1] = f64::NAN;
+            }
+        ),
+        "reference.attitude_deg"
+    );
+    assert_eq!(
+        err_path(|s| s.allocator.weights = Some(vec![1.0, -1.0])),
+        "allocator.weights[1]"
+    );
+    assert_eq!(
+        err_path(|s| s.allocator.rho = Some(f64::INFINITY)),
+        "allocator.rho"
+    );
+    assert_eq!(err_path(|s| s.attitude.k_omega = 0.0), "attitude.k_omega");
+    assert_eq!(
+        err_path(|s| s.controller.gains.k_r = Some(f64::NAN)),
+        "controller.gains.k_r"
+    );
+    let e = {
+        let mut s = s2qt_rectangle();
+        s.controller.gains.k_x = Some(-2.0);
+        s.validate().unwrap_err()
+    };
+    assert_eq!(e.message, "must be positive and finite (got -2)");
+    let pose_err = |f: &dyn Fn(&mut Vec<WaypointSpec>)| {
+        let mut s = s3qt_pose();
+        if let ReferenceSpec::Waypoints { moves, .. } = &mut s.reference {
+            f(moves);
+        }
+        s.validate().unwrap_err().path
+    };
+    assert_eq!(
+        pose_err(&|m| m[1].duration = -1.0),
+        "reference.moves[1].duration"
+    );
+    assert_eq!(
+        pose_err(&|m| m[0].tip[2] = f64::NAN),
+        "reference.moves[0].tip"
+    );
+    assert_eq!(
+        pose_err(&|m| m[1].attitude_deg[0] = f64::INFINITY),
+        "reference.moves[1].attitude_deg"
+    );
+    assert_eq!(pose_err(&|m| m[1].t0 = 7.0), "reference.moves[1].t0");
+}
+
+#[test]
 fn overrides_apply() {
     let mut m = ModelSpec::preset(Preset::S2qtPrototype);
     m.quadrotor = Some(QuadSpec {

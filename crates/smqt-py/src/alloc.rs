@@ -4,29 +4,20 @@
 //!
 //! solved by the real-time dual Newton solver, clarabel, or the S2QT closed form (eq. 16).
 
-use std::collections::HashMap;
-
 use pyo3::prelude::*;
 use smqt_core::alloc::{
     Allocate, Allocation, AllocationStatus, AllocatorConfig, ClarabelAllocator,
     ClosedFormAllocator, RealtimeAllocator,
 };
 use smqt_core::{Real, SmqtModel, Wrench};
+use smqt_sim::dispatch_sized;
+use smqt_sim::sizes::AnyModel;
 
 use crate::convert::{self, py_vec3s, py_vec6};
 use crate::errors;
-use crate::model::{AnyModel, PyModel};
-
-/// Which solver.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Method {
-    /// `realtime`: semi-smooth Newton on the 6-variable dual (smqt-core, no heap).
-    Realtime,
-    /// `clarabel`: the interior-point reference solver.
-    Clarabel,
-    /// `closed-form`: the S2QT closed form (eqs. 14-16), N = 2 only.
-    ClosedForm,
-}
+use crate::model::PyModel;
+use crate::solver_cache::{bits, SolverKey};
+pub use crate::solver_cache::{AnySolver, Method, Solver};
 
 impl Method {
     /// Parses the Python spelling (`closed_form` is accepted too).
@@ -60,34 +51,6 @@ pub fn status_name(s: AllocationStatus) -> &'static str {
     }
 }
 
-/// One allocator of size N.
-pub enum Solver<const N: usize> {
-    /// real-time dual Newton
-    Realtime(Box<RealtimeAllocator<N>>),
-    /// clarabel
-    Clarabel(Box<ClarabelAllocator<N>>),
-    /// the S2QT closed form (only ever built for N = 2)
-    ClosedForm(
-        Box<dyn Allocate<N> + Send>,
-        Box<dyn Fn() -> Option<String> + Send>,
-    ),
-}
-
-impl<const N: usize> Solver<N> {
-    fn allocate(&mut self, w: &Wrench) -> Allocation<N> {
-        match self {
-            Solver::Realtime(a) => a.allocate(w),
-            Solver::Clarabel(a) => a.allocate(w),
-            Solver::ClosedForm(a, _) => a.allocate(w),
-        }
-    }
-    fn reset(&mut self) {
-        if let Solver::Realtime(a) = self {
-            a.reset();
-        }
-    }
-}
-
 /// Wraps the closed-form allocator so that its last error can be read after `allocate`.
 struct ClosedFormCell(std::sync::Arc<std::sync::Mutex<ClosedFormAllocator>>);
 
@@ -98,18 +61,6 @@ impl Allocate<2> for ClosedFormCell {
             Err(p) => p.into_inner().allocate(wrench),
         }
     }
-}
-
-/// An allocator of any supported size.
-pub enum AnySolver {
-    /// N = 2
-    N2(Solver<2>),
-    /// N = 3
-    N3(Solver<3>),
-    /// N = 4
-    N4(Solver<4>),
-    /// N = 6
-    N6(Solver<6>),
 }
 
 /// Options shared by `allocate` and `Allocator`.
@@ -124,13 +75,12 @@ pub struct Options {
 }
 
 impl Options {
-    fn key(&self) -> (Method, Vec<u64>, Vec<u64>) {
-        let bits = |v: &Option<Vec<Real>>| {
-            v.as_ref()
-                .map(|v| v.iter().map(|x| x.to_bits()).collect())
-                .unwrap_or_default()
-        };
-        (self.method, bits(&self.thrust_max), bits(&self.weights))
+    fn key(&self) -> SolverKey {
+        (
+            self.method,
+            bits(self.thrust_max.as_deref()),
+            bits(self.weights.as_deref()),
+        )
     }
 }
 
@@ -163,6 +113,21 @@ fn build_n<const N: usize>(
     }
 }
 
+/// `model` with every quadrotor's total thrust limit set to `lambda_max[i]` (N), i.e.
+/// `rotor_thrust_max = lambda_max / 4`.
+fn with_thrust_max(model: &AnyModel, lambda_max: &[Real]) -> PyResult<AnyModel> {
+    fn re<const N: usize>(m: &SmqtModel<N>, l: &[Real]) -> PyResult<Box<SmqtModel<N>>> {
+        let mut p = *m.params();
+        for (q, l) in p.quadrotors.iter_mut().zip(l) {
+            q.rotor_thrust_max = l / 4.0;
+        }
+        SmqtModel::new(p)
+            .map(Box::new)
+            .map_err(|e| errors::config(format!("thrust_max: {e}")))
+    }
+    Ok(smqt_sim::with_model!(model, m => AnyModel::from(re(m, lambda_max)?)))
+}
+
 /// Builds the allocator for `model` under `opts` (validated by [`parse_options`]).
 pub fn build(model: &AnyModel, opts: &Options) -> PyResult<AnySolver> {
     // thrust limits: the model's, none (all ∞), or a rebuilt model with the given λ_max
@@ -177,7 +142,7 @@ pub fn build(model: &AnyModel, opts: &Options) -> PyResult<AnySolver> {
                     "thrust_max: give every quadrotor a finite limit, or inf for all",
                 ));
             }
-            model.with_thrust_max(t)?
+            with_thrust_max(model, t)?
         }
         _ => model.clone(),
     };
@@ -201,10 +166,7 @@ pub fn build(model: &AnyModel, opts: &Options) -> PyResult<AnySolver> {
                 Box::new(last_error),
             ))
         }
-        AnyModel::N2(m) => AnySolver::N2(build_n(m.as_ref(), opts, limits)?),
-        AnyModel::N3(m) => AnySolver::N3(build_n(m.as_ref(), opts, limits)?),
-        AnyModel::N4(m) => AnySolver::N4(build_n(m.as_ref(), opts, limits)?),
-        AnyModel::N6(m) => AnySolver::N6(build_n(m.as_ref(), opts, limits)?),
+        _ => smqt_sim::with_model!(&model, m => AnySolver::from(build_n(m, opts, limits)?)),
     })
 }
 
@@ -343,19 +305,10 @@ pub fn run(
                 $s.reset();
             }
             let a = $s.allocate(wrench);
-            let msg = match &$s {
-                Solver::ClosedForm(_, last) => last(),
-                _ => None,
-            };
-            to_py(py, &a, method, msg)
+            to_py(py, &a, method, $s.last_message())
         }};
     }
-    match solver {
-        AnySolver::N2(s) => go!(s),
-        AnySolver::N3(s) => go!(s),
-        AnySolver::N4(s) => go!(s),
-        AnySolver::N6(s) => go!(s),
-    }
+    dispatch_sized!(solver, AnySolver, s => go!(s))
 }
 
 fn wrench_arg(force: &Bound<'_, PyAny>, moment: &Bound<'_, PyAny>) -> PyResult<Wrench> {
@@ -380,13 +333,6 @@ fn strict_check(r: PyAllocation, strict: bool, wrench: &Wrench) -> PyResult<PyAl
         )));
     }
     Ok(r)
-}
-
-/// Per-model cache of pristine allocators for the stateless `smqt.allocate` (held by the
-/// `smqt.Model`, keyed by method, thrust limits and weights).
-#[derive(Default)]
-pub struct Cache {
-    map: HashMap<(Method, Vec<u64>, Vec<u64>), AnySolver>,
 }
 
 /// Allocates the tool-frame wrench [F_d; M_d] to thrusts Γᵢ by the SOCP (6)-(7).
@@ -421,20 +367,9 @@ pub fn allocate(
     })?;
     let m = &model.get().inner;
     let wrench = wrench_arg(force, moment)?;
-    let opts = parse_options(m.n(), method, thrust_max, weights)?;
+    let opts = parse_options(m.quad_count(), method, thrust_max, weights)?;
     let mut cache = model.get().cache.lock().unwrap_or_else(|p| p.into_inner());
-    let key = opts.key();
-    if !cache.map.contains_key(&key) {
-        if cache.map.len() >= 32 {
-            cache.map.clear();
-        }
-        let s = build(m, &opts)?;
-        cache.map.insert(key.clone(), s);
-    }
-    let solver = cache
-        .map
-        .get_mut(&key)
-        .ok_or_else(|| errors::config("allocator cache"))?;
+    let solver = cache.get_or_build(opts.key(), || build(m, &opts))?;
     let r = run(py, solver, opts.method, &wrench, true)?;
     drop(cache);
     strict_check(r, strict, &wrench)
@@ -466,10 +401,10 @@ impl PyAllocator {
             ))
         })?;
         let m = &model.get().inner;
-        let opts = parse_options(m.n(), method, thrust_max, weights)?;
+        let opts = parse_options(m.quad_count(), method, thrust_max, weights)?;
         Ok(Self {
             solver: std::sync::Mutex::new(build(m, &opts)?),
-            n: m.n(),
+            n: m.quad_count(),
             opts,
         })
     }
@@ -493,12 +428,7 @@ impl PyAllocator {
     /// Forgets the warm start (the next call starts cold).
     fn reset(&self) {
         let mut s = self.solver.lock().unwrap_or_else(|p| p.into_inner());
-        match &mut *s {
-            AnySolver::N2(s) => s.reset(),
-            AnySolver::N3(s) => s.reset(),
-            AnySolver::N4(s) => s.reset(),
-            AnySolver::N6(s) => s.reset(),
-        }
+        dispatch_sized!(&mut *s, AnySolver, s => s.reset())
     }
 
     /// The method ("realtime", "clarabel" or "closed-form").

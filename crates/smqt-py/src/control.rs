@@ -378,7 +378,7 @@ impl PyS2qt {
                 return Err(errors::config(format!(
                     "{} (this model has {})",
                     smqt_core::ModelError::NotS2qt,
-                    other.n()
+                    other.quad_count()
                 )))
             }
         };
@@ -425,10 +425,11 @@ impl PyS2qt {
     }
 }
 
-enum AnyS3 {
-    N3(Box<S3qtController<3>>),
-    N4(Box<S3qtController<4>>),
-    N6(Box<S3qtController<6>>),
+type S3Box<const N: usize> = Box<S3qtController<N>>;
+
+smqt_sim::sized_enum! {
+    /// Theorem 2's controller of any size (N = 2 is never built: the constructor refuses it).
+    enum AnyS3(S3Box)
 }
 
 /// Theorem 2's controller for any fully actuated model (N ≥ 3, non-collinear joints): full
@@ -447,18 +448,10 @@ impl PyS3qt {
     fn new(model: &Bound<'_, PyAny>, gains: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
         let gains = gains_arg(gains, S3qtController::<3>::default_gains())?;
         let cfg = |e: smqt_core::control::ConfigError| errors::config(e.to_string());
-        let inner = match model_arg(model)? {
-            AnyModel::N2(m) => {
-                return Err(cfg(S3qtController::<2>::new(*m, gains).err().unwrap_or(
-                    smqt_core::control::ConfigError::Model(
-                        smqt_core::ModelError::TooFewQuadrotors { n: 2, needed: 3 },
-                    ),
-                )))
-            }
-            AnyModel::N3(m) => AnyS3::N3(Box::new(S3qtController::new(*m, gains).map_err(cfg)?)),
-            AnyModel::N4(m) => AnyS3::N4(Box::new(S3qtController::new(*m, gains).map_err(cfg)?)),
-            AnyModel::N6(m) => AnyS3::N6(Box::new(S3qtController::new(*m, gains).map_err(cfg)?)),
-        };
+        let model = model_arg(model)?;
+        let inner = smqt_sim::with_model!(&model, m => AnyS3::from(Box::new(
+            S3qtController::new(*m, gains).map_err(cfg)?
+        )));
         Ok(Self { inner })
     }
 
@@ -471,11 +464,7 @@ impl PyS3qt {
     /// The gains in use (dict).
     #[getter]
     fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let g = match &self.inner {
-            AnyS3::N3(c) => *c.gains(),
-            AnyS3::N4(c) => *c.gains(),
-            AnyS3::N6(c) => *c.gains(),
-        };
+        let g = smqt_sim::dispatch_sized!(&self.inner, AnyS3, c => *c.gains());
         gains_to_py(py, &g)
     }
 
@@ -495,11 +484,7 @@ impl PyS3qt {
             Some(f) => Some(convert::vec3(f, "tip_force")?),
             None => None,
         };
-        let out = match &self.inner {
-            AnyS3::N3(c) => c.update(&s, &r, f),
-            AnyS3::N4(c) => c.update(&s, &r, f),
-            AnyS3::N6(c) => c.update(&s, &r, f),
-        };
+        let out = smqt_sim::dispatch_sized!(&self.inner, AnyS3, c => c.update(&s, &r, f));
         output(py, out)
     }
 }

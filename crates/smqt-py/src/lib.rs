@@ -16,6 +16,7 @@ pub mod convert;
 pub mod errors;
 pub mod model;
 pub mod sim;
+pub mod solver_cache;
 pub mod stepper;
 
 use pyo3::prelude::*;

@@ -1,154 +1,52 @@
-//! `smqt.Model`: a validated SmQT model of N ∈ {2, 3, 4, 6} quadrotors, its reduced dynamics
-//! (eq. 4), the input matrix B(r) and the actuation analysis (Prop. 1).
+//! `smqt.Model`: a validated SmQT model of N quadrotors (every N in
+//! `smqt_sim::sizes::QUAD_COUNTS`, 2..=8), its reduced dynamics (eq. 4), the input matrix B(r)
+//! and the actuation analysis (Prop. 1).
 //!
-//! The core's models have a const-generic size `N`; [`AnyModel`] holds one of the supported sizes
-//! and [`dispatch!`] runs the same generic code for whichever it is.
+//! The core's models have a const-generic size `N`; `smqt_sim::sizes::AnyModel` holds one of the
+//! supported sizes and `smqt_sim::with_model!` runs the same generic code for whichever it is.
+//! The presets are `smqt_sim::presets`.
 
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use smqt_core::dynamics::ExternalWrench;
-use smqt_core::model::ModelParams;
 use smqt_core::{Mat3, Real, SmqtModel, ToolState, Vec3};
+use smqt_sim::presets;
 use smqt_sim::scenario::{AttachmentSpec, InertiaSpec, ModelSpec, QuadSpec, RigidBodySpec};
+pub use smqt_sim::sizes::AnyModel;
+use smqt_sim::with_model;
 
 use crate::convert::{self, json_to_py, py_mat, py_to_json, py_vec3, py_vec3s, py_vec6};
 use crate::errors;
+use crate::solver_cache::SolverCache;
 
-/// The supported numbers of quadrotors.
-pub const SIZES: [usize; 4] = [2, 3, 4, 6];
-
-/// A model of any supported size.
-#[derive(Clone, Debug)]
-pub enum AnyModel {
-    /// Two quadrotors (S2QT).
-    N2(Box<SmqtModel<2>>),
-    /// Three quadrotors (S3QT).
-    N3(Box<SmqtModel<3>>),
-    /// Four quadrotors.
-    N4(Box<SmqtModel<4>>),
-    /// Six quadrotors.
-    N6(Box<SmqtModel<6>>),
+/// The preset called `name` (`smqt_sim::presets`).
+pub fn preset(name: &str) -> PyResult<AnyModel> {
+    let p = presets::by_name(name).ok_or_else(|| errors::config(presets::unknown_message(name)))?;
+    p.model()
+        .map_err(|e| errors::config(format!("preset {name} is invalid: {e}")))
 }
 
-/// Runs `$body` with `$m` bound to the `&SmqtModel<N>` inside an [`AnyModel`], for every `N`.
-#[macro_export]
-macro_rules! dispatch {
-    ($model:expr, $m:ident => $body:expr) => {
-        match $model {
-            $crate::model::AnyModel::N2(b) => {
-                let $m = b.as_ref();
-                $body
-            }
-            $crate::model::AnyModel::N3(b) => {
-                let $m = b.as_ref();
-                $body
-            }
-            $crate::model::AnyModel::N4(b) => {
-                let $m = b.as_ref();
-                $body
-            }
-            $crate::model::AnyModel::N6(b) => {
-                let $m = b.as_ref();
-                $body
-            }
-        }
-    };
+/// From the scenario file's model section (`smqt_sim::scenario::ModelSpec`, JSON form): a preset
+/// with overrides, or everything explicit. Errors name the field as the CLI does.
+pub fn from_json(v: serde_json::Value) -> PyResult<AnyModel> {
+    let spec: ModelSpec =
+        serde_json::from_value(v).map_err(|e| errors::config(format!("model: {e}")))?;
+    from_spec(&spec)
 }
 
-/// Model presets: (name, description).
-pub const PRESETS: &[(&str, &str)] = &[
-    (
-        "s2qt-prototype",
-        "the paper's S2QT prototype (Sec. IV-A): two Hummingbirds, phi = 32 deg, tool CoM 5 cm below the joint line",
-    ),
-    (
-        "s2qt-ideal",
-        "S2QT of Theorem 1's assumptions (eq. 9): joint line and tip through the tool's centre of mass",
-    ),
-    (
-        "s3qt",
-        "S3QT like Fig. 1/Fig. 7: three Hummingbirds at 120 deg, cones tilted 30 deg outward, phi = 65 deg",
-    ),
-];
+/// From a `ModelSpec` ([`AnyModel::from_spec`] with the error as a `ConfigError`).
+pub fn from_spec(spec: &ModelSpec) -> PyResult<AnyModel> {
+    AnyModel::from_spec(spec).map_err(|e| errors::config(e.to_string()))
+}
 
-impl AnyModel {
-    /// Number of quadrotors.
-    pub fn n(&self) -> usize {
-        dispatch!(self, m => m.params().quadrotors.len())
-    }
+/// The explicit model section of `m` (no preset): every parameter.
+pub fn to_spec(m: &AnyModel) -> ModelSpec {
+    with_model!(m, m => spec_of(m))
+}
 
-    /// The preset called `name`.
-    pub fn preset(name: &str) -> PyResult<Self> {
-        let r = match name {
-            "s2qt-prototype" => SmqtModel::new(ModelParams::<2>::s2qt_prototype())
-                .map(|m| AnyModel::N2(Box::new(m))),
-            "s2qt-ideal" => {
-                SmqtModel::new(ModelParams::<2>::s2qt_ideal()).map(|m| AnyModel::N2(Box::new(m)))
-            }
-            "s3qt" => SmqtModel::new(ModelParams::<3>::s3qt()).map(|m| AnyModel::N3(Box::new(m))),
-            _ => {
-                let names: Vec<&str> = PRESETS.iter().map(|(n, _)| *n).collect();
-                return Err(errors::config(format!(
-                    "unknown preset `{name}`; valid presets: {}",
-                    names.join(", ")
-                )));
-            }
-        };
-        r.map_err(|e| errors::config(format!("preset {name} is invalid: {e}")))
-    }
-
-    /// From the scenario file's model section (`smqt_sim::scenario::ModelSpec`, JSON form): a
-    /// preset with overrides, or everything explicit. Errors name the field as the CLI does.
-    pub fn from_json(v: serde_json::Value) -> PyResult<Self> {
-        let spec: ModelSpec =
-            serde_json::from_value(v).map_err(|e| errors::config(format!("model: {e}")))?;
-        Self::from_spec(&spec)
-    }
-
-    /// From a `ModelSpec`.
-    pub fn from_spec(spec: &ModelSpec) -> PyResult<Self> {
-        let n = spec
-            .quad_count()
-            .map_err(|e| errors::config(e.to_string()))?;
-        let err = |e: smqt_sim::scenario::ScenarioError| errors::config(e.to_string());
-        match n {
-            2 => Ok(AnyModel::N2(Box::new(spec.build::<2>().map_err(err)?))),
-            3 => Ok(AnyModel::N3(Box::new(spec.build::<3>().map_err(err)?))),
-            4 => Ok(AnyModel::N4(Box::new(spec.build::<4>().map_err(err)?))),
-            6 => Ok(AnyModel::N6(Box::new(spec.build::<6>().map_err(err)?))),
-            _ => Err(errors::config(format!(
-                "model.attachments: {n} quadrotors given; the Python bindings support {SIZES:?}"
-            ))),
-        }
-    }
-
-    /// The explicit model section (no preset): every parameter.
-    pub fn to_spec(&self) -> ModelSpec {
-        dispatch!(self, m => spec_of(m))
-    }
-
-    /// The JSON form of [`Self::to_spec`].
-    pub fn to_json(&self) -> PyResult<serde_json::Value> {
-        serde_json::to_value(self.to_spec()).map_err(|e| errors::config(format!("model: {e}")))
-    }
-
-    /// Rebuilds the model with every quadrotor's total thrust limit set to `lambda_max[i]` (N),
-    /// i.e. `rotor_thrust_max = lambda_max / 4`.
-    pub fn with_thrust_max(&self, lambda_max: &[Real]) -> PyResult<Self> {
-        fn re<const N: usize>(m: &SmqtModel<N>, l: &[Real]) -> PyResult<SmqtModel<N>> {
-            let mut p = *m.params();
-            for (q, l) in p.quadrotors.iter_mut().zip(l) {
-                q.rotor_thrust_max = l / 4.0;
-            }
-            SmqtModel::new(p).map_err(|e| errors::config(format!("thrust_max: {e}")))
-        }
-        Ok(match self {
-            AnyModel::N2(m) => AnyModel::N2(Box::new(re(m, lambda_max)?)),
-            AnyModel::N3(m) => AnyModel::N3(Box::new(re(m, lambda_max)?)),
-            AnyModel::N4(m) => AnyModel::N4(Box::new(re(m, lambda_max)?)),
-            AnyModel::N6(m) => AnyModel::N6(Box::new(re(m, lambda_max)?)),
-        })
-    }
+/// The JSON form of [`to_spec`].
+pub fn to_json(m: &AnyModel) -> PyResult<serde_json::Value> {
+    serde_json::to_value(to_spec(m)).map_err(|e| errors::config(format!("model: {e}")))
 }
 
 /// Reads the (N, 3) thrusts Γ (tool frame, N) as a fixed array.
@@ -254,7 +152,7 @@ pub struct PyModel {
     /// The model.
     pub inner: AnyModel,
     /// Pristine allocators for `smqt.allocate` (built on first use).
-    pub cache: std::sync::Mutex<crate::alloc::Cache>,
+    pub cache: std::sync::Mutex<SolverCache>,
 }
 
 impl Clone for PyModel {
@@ -268,7 +166,7 @@ impl PyModel {
     pub fn new(inner: AnyModel) -> Self {
         Self {
             inner,
-            cache: std::sync::Mutex::new(crate::alloc::Cache::default()),
+            cache: std::sync::Mutex::new(SolverCache::default()),
         }
     }
 }
@@ -291,15 +189,15 @@ impl PyModel {
     /// (Theorem 1's assumptions, eq. 9) or "s3qt" (three quadrotors, Fig. 1/7).
     #[staticmethod]
     fn preset(name: &str) -> PyResult<Self> {
-        Ok(Self::new(AnyModel::preset(name)?))
+        Ok(Self::new(preset(name)?))
     }
 
     /// The names of the presets with a one-line description each, as a dict.
     #[staticmethod]
     fn presets(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
         let d = PyDict::new(py);
-        for (n, desc) in PRESETS {
-            d.set_item(*n, *desc)?;
+        for p in presets::PRESETS {
+            d.set_item(p.name, p.description)?;
         }
         Ok(d)
     }
@@ -308,7 +206,7 @@ impl PyModel {
     #[staticmethod]
     fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
         let v = toml_file_json(&path)?;
-        Ok(Self::new(AnyModel::from_json(v).map_err(|e| {
+        Ok(Self::new(from_json(v).map_err(|e| {
             Python::attach(|py| errors::config(format!("{}: {}", path.display(), e.value(py))))
         })?))
     }
@@ -324,51 +222,52 @@ impl PyModel {
             )));
         }
         let v = py_to_json(d, "model")?;
-        Ok(Self::new(AnyModel::from_json(v)?))
+        Ok(Self::new(from_json(v)?))
     }
 
     /// Every parameter as a dict (masses kg, inertias kg·m² as 3×3 nested lists, attachments rᵢ
     /// and pᵢ in the tool frame (m), φᵢ in rad, tip offset d (m), gravity (m/s²), rotor limits):
     /// the keys of the scenario file's model section. `Model.from_dict(m.to_dict())` is `m`.
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        json_to_py(py, &self.inner.to_json()?)
+        json_to_py(py, &to_json(&self.inner)?)
     }
 
     /// Number of quadrotors N.
     #[getter]
     fn n(&self) -> usize {
-        self.inner.n()
+        self.inner.quad_count()
     }
 
     /// Total mass m = Σᵢ₌₀ⁿ mᵢ of tool and quadrotors (kg).
     #[getter]
     fn mass_total(&self) -> f64 {
-        dispatch!(&self.inner, m => m.mass_total())
+        with_model!(&self.inner, m => m.mass_total())
     }
 
     /// Gravity g along the world's D axis (m/s²).
     #[getter]
     fn g(&self) -> f64 {
-        dispatch!(&self.inner, m => m.gravity())
+        with_model!(&self.inner, m => m.gravity())
     }
 
     /// Tool-tip offset d from the tool's centre of mass, tool frame (m), shape (3,).
     #[getter]
     fn tip<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        py_vec3(py, &dispatch!(&self.inner, m => m.tip()))
+        py_vec3(py, &with_model!(&self.inner, m => m.tip()))
     }
 
     /// Joint points rᵢ (tool frame, m), shape (N, 3).
     #[getter]
     fn attachment_points<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v: Vec<Vec3> = dispatch!(&self.inner, m => (0..m.params().attachments.len()).map(|i| m.r(i)).collect());
+        let v: Vec<Vec3> = with_model!(&self.inner, m => (0..m.params().attachments.len()).map(|i| m.r(i)).collect());
         py_vec3s(py, &v)
     }
 
     /// Unit cone axes pᵢ (tool frame), shape (N, 3).
     #[getter]
     fn cone_axes<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v: Vec<Vec3> = dispatch!(&self.inner, m => m.cones().iter().map(|c| c.axis).collect());
+        let v: Vec<Vec3> =
+            with_model!(&self.inner, m => m.cones().iter().map(|c| c.axis).collect());
         py_vec3s(py, &v)
     }
 
@@ -376,21 +275,21 @@ impl PyModel {
     #[getter]
     fn cone_half_angles<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
         let v: Vec<f64> =
-            dispatch!(&self.inner, m => m.cones().iter().map(|c| c.half_angle).collect());
+            with_model!(&self.inner, m => m.cones().iter().map(|c| c.half_angle).collect());
         convert::arr1(py, &v)
     }
 
     /// Largest total thrust λ_max,i = 4 f_max of each quadrotor (N), shape (N,).
     #[getter]
     fn thrust_max<'py>(&self, py: Python<'py>) -> Bound<'py, PyAny> {
-        let v: Vec<f64> = dispatch!(&self.inner, m => m.thrust_max().to_vec());
+        let v: Vec<f64> = with_model!(&self.inner, m => m.thrust_max().to_vec());
         convert::arr1(py, &v)
     }
 
     /// J̄ = J₀ − Σ mᵢ S(rᵢ)², the lower-right block of M (kg·m²), shape (3, 3).
     #[getter]
     fn inertia_bar<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        py_mat(py, &dispatch!(&self.inner, m => m.inertia_bar()))
+        py_mat(py, &with_model!(&self.inner, m => m.inertia_bar()))
     }
 
     /// The lumped inertia M(R₀) of eq. (4), shape (6, 6), symmetric positive definite
@@ -402,7 +301,7 @@ impl PyModel {
         r0: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let r = convert::rotation(r0, "R0")?;
-        py_mat(py, &dispatch!(&self.inner, m => m.mass_matrix(&r)))
+        py_mat(py, &with_model!(&self.inner, m => m.mass_matrix(&r)))
     }
 
     /// The Coriolis/centrifugal term C(R₀, ω₀) of eq. (4), shape (6,): first three in the world
@@ -419,7 +318,7 @@ impl PyModel {
         let w = convert::vec3(omega0, "omega0")?;
         Ok(py_vec6(
             py,
-            &dispatch!(&self.inner, m => m.coriolis(&r, &w)),
+            &with_model!(&self.inner, m => m.coriolis(&r, &w)),
         ))
     }
 
@@ -434,14 +333,14 @@ impl PyModel {
         let r = convert::rotation(r0, "R0")?;
         Ok(py_vec6(
             py,
-            &dispatch!(&self.inner, m => m.gravity_term(&r)),
+            &with_model!(&self.inner, m => m.gravity_term(&r)),
         ))
     }
 
     /// The input matrix B(r) of eq. (7), shape (6, 3N): B Γ = [Σ Γᵢ; Σ rᵢ × Γᵢ] (tool frame), with
     /// Γ the thrusts stacked as [Γ₁; …; Γ_N] (i.e. `gammas.reshape(-1)`).
     fn input_matrix<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        py_mat(py, &dispatch!(&self.inner, m => input_matrix(m)))
+        py_mat(py, &with_model!(&self.inner, m => input_matrix(m)))
     }
 
     /// The wrench [F; M] (tool frame, N and N·m about the tool's centre of mass) produced by the
@@ -451,7 +350,7 @@ impl PyModel {
         py: Python<'py>,
         gammas: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let w = dispatch!(&self.inner, m => {
+        let w = with_model!(&self.inner, m => {
             let g = gammas_of(gammas, "gammas")?;
             m.wrench_of(&g)
         });
@@ -485,7 +384,7 @@ impl PyModel {
             force_world: convert::vec3_or_zero(f_ext, "f_ext")?,
             torque_tool: convert::vec3_or_zero(tau_ext, "tau_ext")?,
         };
-        let xi_dot = dispatch!(&self.inner, m => {
+        let xi_dot = with_model!(&self.inner, m => {
             let g = gammas_of(gammas, "gammas")?;
             m.forward_dynamics(&state, &g, &ext)
         });
@@ -495,7 +394,7 @@ impl PyModel {
     /// The actuation analysis of Prop. 1: `rank` of B(r), `fully_actuated`, and for rank 5 the
     /// `missing_direction` n (nᵀB = 0, the moment about the joint line) and the `joint_line`.
     fn actuation(&self, py: Python<'_>) -> PyResult<PyActuation> {
-        let a = *dispatch!(&self.inner, m => m.actuation());
+        let a = *with_model!(&self.inner, m => m.actuation());
         Ok(PyActuation {
             rank: a.rank,
             fully_actuated: a.fully_actuated(),
@@ -512,7 +411,7 @@ impl PyModel {
     /// |Γᵢ| ≤ 1) and `angle_margin` (rad; closure survives every φᵢ reduced by it if positive, needs
     /// them widened by −angle_margin if negative; None for rank 5). Solved with clarabel.
     fn force_closure<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let fc = dispatch!(&self.inner, m => smqt_core::design::force_closure(m))
+        let fc = with_model!(&self.inner, m => smqt_core::design::force_closure(m))
             .map_err(|e| errors::config(format!("force closure: {e}")))?;
         let d = PyDict::new(py);
         d.set_item("holds", fc.holds)?;
@@ -542,7 +441,7 @@ impl PyModel {
         }
         opts.tilt_steps = tilt_steps;
         let rep = py
-            .detach(|| dispatch!(&self.inner, m => smqt_core::design::capability(m, &opts)))
+            .detach(|| with_model!(&self.inner, m => smqt_core::design::capability(m, &opts)))
             .map_err(|e| errors::config(format!("capability: {e}")))?;
         let d = PyDict::new(py);
         d.set_item("weight", rep.weight)?;
@@ -582,19 +481,22 @@ impl PyModel {
         let r = convert::rotation(R0, "R0")?;
         let v = convert::array_of_shape(direction, "direction", &[6])?;
         let w = smqt_core::Vec6::from_column_slice(&v);
-        dispatch!(&self.inner, m => smqt_core::design::max_load(m, &r, &w))
+        with_model!(&self.inner, m => smqt_core::design::max_load(m, &r, &w))
             .map_err(|e| errors::config(format!("max_load: {e}")))
     }
 
     fn __repr__(&self) -> String {
-        let mass = dispatch!(&self.inner, m => m.mass_total());
-        format!("Model(n={}, mass_total={mass:.3} kg)", self.inner.n())
+        let mass = with_model!(&self.inner, m => m.mass_total());
+        format!(
+            "Model(n={}, mass_total={mass:.3} kg)",
+            self.inner.quad_count()
+        )
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
         match other.cast::<PyModel>() {
             Ok(o) => {
-                let (a, b) = (self.inner.to_json().ok(), o.get().inner.to_json().ok());
+                let (a, b) = (to_json(&self.inner).ok(), to_json(&o.get().inner).ok());
                 a.is_some() && a == b
             }
             Err(_) => false,
@@ -604,8 +506,7 @@ impl PyModel {
     fn __hash__(&self) -> u64 {
         use std::hash::{Hash, Hasher};
         let mut h = std::collections::hash_map::DefaultHasher::new();
-        self.inner
-            .to_json()
+        to_json(&self.inner)
             .map(|v| v.to_string())
             .unwrap_or_default()
             .hash(&mut h);

@@ -106,17 +106,19 @@ impl ExternalWrench {
     }
     /// Stacked $[f_e; \tau_e]$.
     pub fn to_vector(&self) -> Vec6 {
-        stack(&self.force_world, &self.torque_tool)
+        vec6_from_halves(&self.force_world, &self.torque_tool)
     }
 }
 
+/// The 6-vector $[a; b]$ of two 3-vectors (upper half `a`, lower half `b`).
 #[inline]
-pub(crate) fn stack(a: &Vec3, b: &Vec3) -> Vec6 {
+pub(crate) fn vec6_from_halves(a: &Vec3, b: &Vec3) -> Vec6 {
     Vec6::new(a.x, a.y, a.z, b.x, b.y, b.z)
 }
 
+/// The upper and lower 3-vector halves of a 6-vector (inverse of [`vec6_from_halves`]).
 #[inline]
-pub(crate) fn split(v: &Vec6) -> (Vec3, Vec3) {
+pub(crate) fn vec6_halves(v: &Vec6) -> (Vec3, Vec3) {
     (Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]))
 }
 
@@ -140,7 +142,7 @@ impl<const N: usize> SmqtModel<N> {
     /// The Coriolis/centrifugal term $C(R_0, \omega_0)$ of eq. (4).
     pub fn coriolis(&self, attitude: &Rot3, omega: &Vec3) -> Vec6 {
         let (c1, c2) = self.coriolis_parts(attitude, omega);
-        stack(&c1, &c2)
+        vec6_from_halves(&c1, &c2)
     }
 
     fn coriolis_parts(&self, attitude: &Rot3, omega: &Vec3) -> (Vec3, Vec3) {
@@ -160,7 +162,7 @@ impl<const N: usize> SmqtModel<N> {
     pub fn gravity_term(&self, attitude: &Rot3) -> Vec6 {
         let g = self.gravity();
         let e3_tool = attitude.inverse() * Vec3::z();
-        stack(
+        vec6_from_halves(
             &(-Vec3::z() * (self.mass_total() * g)),
             &(-self.first_moment().cross(&e3_tool) * g),
         )
@@ -169,12 +171,12 @@ impl<const N: usize> SmqtModel<N> {
     /// The control action $U = \bar R B\Gamma$, $\bar R = -\mathrm{diag}(R_0, I)$.
     pub fn control_action(&self, attitude: &Rot3, gammas: &[Vec3; N]) -> Vec6 {
         let w = self.wrench_of(gammas);
-        stack(&(-(attitude * w.force)), &(-w.moment))
+        vec6_from_halves(&(-(attitude * w.force)), &(-w.moment))
     }
 
     /// The control action of a wrench $[F; M]$ (tool frame) produced exactly: $U = \bar R\,[F; M]$.
     pub fn control_action_of_wrench(&self, attitude: &Rot3, w: &crate::Wrench) -> Vec6 {
-        stack(&(-(attitude * w.force)), &(-w.moment))
+        vec6_from_halves(&(-(attitude * w.force)), &(-w.moment))
     }
 
     /// Forward dynamics of eq. (4) for a given control action U:
@@ -183,8 +185,8 @@ impl<const N: usize> SmqtModel<N> {
         let r0 = &state.attitude;
         let (c1, c2) = self.coriolis_parts(r0, &state.omega);
         let gt = self.gravity_term(r0);
-        let rhs = u + ext.to_vector() - stack(&c1, &c2) - gt;
-        let (b1, b2) = split(&rhs);
+        let rhs = u + ext.to_vector() - vec6_from_halves(&c1, &c2) - gt;
+        let (b1, b2) = vec6_halves(&rhs);
         // M = [m I, A; Aᵀ, J̄] with A = −R₀ S(s): eliminate ẍ₀.
         let m = self.mass_total();
         let s = self.first_moment();
@@ -193,7 +195,7 @@ impl<const N: usize> SmqtModel<N> {
         let omega_dot = self.schur_inverse() * (b2 - at_b1 / m);
         // A ω̇ = −R₀ (s × ω̇)
         let x_ddot = (b1 + r0 * s.cross(&omega_dot)) / m;
-        stack(&x_ddot, &omega_dot)
+        vec6_from_halves(&x_ddot, &omega_dot)
     }
 
     /// Forward dynamics of eq. (4) under thrusts Γ (tool frame): $\dot\xi = M^{-1}(\bar R B\Gamma + F_e - C - G)$.
@@ -251,7 +253,7 @@ fn state_dot<const N: usize, F: Fn(Real, &ToolState) -> Vec6>(
 ) -> StateDot {
     let u = u_of(t, state);
     let acc = model.forward_dynamics_u(state, &u, ext);
-    let (xdd, wd) = split(&acc);
+    let (xdd, wd) = vec6_halves(&acc);
     (
         state.velocity,
         xdd,

@@ -56,7 +56,8 @@ use clarabel::solver::{
 
 use super::cone::project_cone;
 use super::{
-    evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig, AllocatorConfigError,
+    residual_and_objective, Allocate, Allocation, AllocationStatus, AllocatorConfig,
+    AllocatorConfigError,
 };
 use crate::{Mat3, Real, SmqtModel, Vec3, Wrench};
 use nalgebra::{DMatrix, DVector};
@@ -122,12 +123,12 @@ fn settings() -> Result<DefaultSettings<Real>, ClarabelSetupError> {
 /// gives them) at column $3N + j$ ([`Self::extra_column`]).
 ///
 /// **Constraints**, added in the order of the calls (the order is clarabel's row order):
-/// - [`Self::wrench_equality`]: $s_k\,(B\Gamma)_k + \sum_j a_{kj}t_j = c_k$ for the six wrench rows
+/// - [`Self::wrench_equality`] gives $s_k\,(B\Gamma)_k + \sum_j a_{kj}t_j = c_k$ for the six wrench rows
 ///   $k$ (B from the model's [`crate::Effectiveness`]);
-/// - [`Self::joint_cone`]: eq. (1) with an optional margin, $p_i^\top\Gamma_i - t_j \ge |\Gamma_i|\cos\phi_i$
+/// - [`Self::joint_cone`] gives eq. (1) with an optional margin, $p_i^\top\Gamma_i - t_j \ge |\Gamma_i|\cos\phi_i$
 ///   (a second-order cone; for $\phi_i = \pi/2$ the half-space row $p_i^\top\Gamma_i - t_j \ge 0$);
-/// - [`Self::thrust_ball`]: $|\Gamma_i|\le\lambda$;
-/// - [`Self::nonnegative`]: $t_j\ge 0$.
+/// - [`Self::thrust_ball`] gives $|\Gamma_i|\le\lambda$;
+/// - [`Self::nonnegative`] gives $t_j\ge 0$.
 ///
 /// The hard problem (6)-(7) is `wrench_equality` with $s = 1$, $c = [F_d; M_d]$, no extras, every
 /// `joint_cone` without margin and (with thrust limits) every `thrust_ball`, under
@@ -735,7 +736,8 @@ impl<const N: usize> ClarabelAllocator<N> {
         dual: Real,
         wrench: &Wrench,
     ) -> Allocation<N> {
-        let (residual, objective) = evaluate(&self.model, &self.config.weights, &gammas, wrench);
+        let (residual, objective) =
+            residual_and_objective(&self.model, &self.config.weights, &gammas, wrench);
         if status != AllocationStatus::Error {
             self.last_good = gammas;
         }

@@ -45,7 +45,8 @@
 
 use super::cone::project_cone;
 use super::{
-    evaluate, Allocate, Allocation, AllocationStatus, AllocatorConfig, AllocatorConfigError,
+    residual_and_objective, Allocate, Allocation, AllocationStatus, AllocatorConfig,
+    AllocatorConfigError,
 };
 use crate::model::Cone;
 use crate::{math, Real, SmqtModel, Vec3, Wrench};
@@ -564,7 +565,8 @@ impl ClosedFormAllocator {
         status: AllocationStatus,
         wrench: &Wrench,
     ) -> Allocation<2> {
-        let (residual, objective) = evaluate(&self.model, &self.weights, &gammas, wrench);
+        let (residual, objective) =
+            residual_and_objective(&self.model, &self.weights, &gammas, wrench);
         Allocation {
             gammas,
             status,
@@ -774,13 +776,18 @@ mod tests {
             Real::NAN,
             Real::INFINITY,
         ];
-        let mut k = 0usize;
+        // [Optimal, BestEffort, Error] over the 9³ wrenches
+        let mut seen = [0usize; 3];
         for &a in &vals {
             for &b in &vals {
                 for &c in &vals {
-                    k += 1;
                     let w = Wrench::new(Vec3::new(a, b, c), Vec3::new(b * 0.1, c * 0.3, a * 0.2));
                     let r = al.allocate(&w);
+                    seen[match r.status {
+                        AllocationStatus::Optimal => 0,
+                        AllocationStatus::BestEffort => 1,
+                        _ => 2,
+                    }] += 1;
                     for i in 0..2 {
                         assert!(r.gammas[i].iter().all(|x| x.is_finite()));
                         assert!(
@@ -791,10 +798,16 @@ mod tests {
                     }
                     if !w.is_finite() {
                         assert_eq!(r.status, AllocationStatus::Error);
+                    } else if w.to_vector().amax() <= 1e6 {
+                        // a finite wrench of sane size is solved or falls back, never an error
+                        assert_ne!(r.status, AllocationStatus::Error, "{w:?}");
                     }
                 }
             }
         }
-        assert!(k > 700);
+        // every path ran: exact solutions, the fallback, and the safe command (the 9³ − 7³ = 386
+        // non-finite wrenches, plus finite ones at 1e300 whose objective overflows)
+        assert!(seen[0] > 0 && seen[1] > 0, "{seen:?}");
+        assert!(seen[2] >= 386, "{seen:?}");
     }
 }

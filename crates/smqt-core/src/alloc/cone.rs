@@ -79,19 +79,20 @@ pub struct Projection {
     pub region: ConeRegion,
 }
 
-/// The decomposition $x = a p + b u$ of a point relative to a cone axis.
+/// The decomposition $x = a p + b u$ of a point relative to a cone axis: axial part $a$, radial
+/// length $b$ and radial vector $x_\perp = b u$.
 #[derive(Clone, Copy)]
-struct Split {
+struct AxialParts {
     a: Real,
     b: Real,
     perp: Vec3,
 }
 
 #[inline]
-fn split(cone: &Cone, x: &Vec3) -> Split {
+fn axial_parts(cone: &Cone, x: &Vec3) -> AxialParts {
     let a = cone.axis.dot(x);
     let perp = x - cone.axis * a;
-    Split {
+    AxialParts {
         a,
         b: perp.norm(),
         perp,
@@ -109,7 +110,7 @@ pub fn project_cone(cone: &Cone, x: &Vec3) -> Vec3 {
 #[inline]
 pub fn project_cone_ball(cone: &Cone, radius: Real, x: &Vec3) -> Vec3 {
     let (c, s) = (cone.cos, cone.sin);
-    let sp = split(cone, x);
+    let sp = axial_parts(cone, x);
     if sp.a * s >= sp.b * c {
         let n = x.norm();
         return if n > radius { x * (radius / n) } else { *x };
@@ -129,7 +130,7 @@ pub fn project_cone_ball(cone: &Cone, radius: Real, x: &Vec3) -> Vec3 {
 #[inline]
 pub fn project_with_jacobian(cone: &Cone, radius: Real, x: &Vec3) -> Projection {
     let (c, s) = (cone.cos, cone.sin);
-    let sp = split(cone, x);
+    let sp = axial_parts(cone, x);
     if sp.a * s >= sp.b * c {
         let n2 = x.norm_squared();
         let n = math::sqrt(n2);

@@ -210,8 +210,9 @@ pub trait Allocate<const N: usize> {
     fn allocate(&mut self, wrench: &Wrench) -> Allocation<N>;
 }
 
-/// Residual and objective of a candidate Γ (helper for every allocator).
-pub fn evaluate<const N: usize>(
+/// The wrench residual $B\Gamma - [F_d; M_d]$ (tool frame, N and N·m) and the objective
+/// $\tfrac12\sum_i w_i|\Gamma_i|^2$ (N²) of a candidate Γ (shared by the allocators).
+pub fn residual_and_objective<const N: usize>(
     model: &SmqtModel<N>,
     weights: &[Real; N],
     gammas: &[Vec3; N],
@@ -311,9 +312,11 @@ mod tests {
                 field,
             );
         }
-        let mut edge = AllocatorConfig::<2>::default();
-        edge.tolerance = 0.0;
-        edge.max_iterations = 1;
+        let edge = AllocatorConfig::<2> {
+            tolerance: 0.0,
+            max_iterations: 1,
+            ..AllocatorConfig::default()
+        };
         for c in [AllocatorConfig::default(), edge] {
             assert_eq!(c.validate(), Ok(()));
             assert!(RealtimeAllocator::new(&m2, c).is_ok());

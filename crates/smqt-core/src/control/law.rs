@@ -59,7 +59,7 @@ pub(crate) enum AttitudeObjective {
 
 /// Validates the inputs, then evaluates the law. Returns the full (6-DOF) desired wrench and the
 /// diagnostics (with V), or the reason there is none.
-pub(crate) fn evaluate<const N: usize>(
+pub(crate) fn desired_wrench<const N: usize>(
     model: &SmqtModel<N>,
     gains: &Gains,
     objective: AttitudeObjective,

@@ -31,7 +31,7 @@
 //! ($h_\perp = 0$), where the law is exactly the paper's. `tests/sim_closed_loop.rs` runs Fig. 5 on
 //! the prototype geometry with it.
 
-use super::law::{evaluate, remove_joint_line_moment, AttitudeObjective};
+use super::law::{desired_wrench, remove_joint_line_moment, AttitudeObjective};
 use super::{ConfigError, ControlError, Diagnostics, Gains, ToolController, ToolReference};
 use crate::{ModelError, Real, SmqtModel, ToolState, Vec3, Wrench};
 
@@ -136,7 +136,7 @@ impl ToolController<2> for S2qtController {
         reference: &ToolReference,
         tip_force_world: Option<Vec3>,
     ) -> Result<(Wrench, Diagnostics), ControlError> {
-        let (w, mut diag) = evaluate(
+        let (w, mut diag) = desired_wrench(
             &self.model,
             &self.gains,
             AttitudeObjective::Pointing(self.line_dir),

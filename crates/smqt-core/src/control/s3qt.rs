@@ -7,7 +7,7 @@
 //! vanish, LaSalle on the attitude part leaves the critical points of Ψ, of which $R_0 = R_d$ is
 //! the only stable one (almost-global convergence, as in the paper's ref. [17]).
 
-use super::law::{evaluate, AttitudeObjective};
+use super::law::{desired_wrench, AttitudeObjective};
 use super::{ConfigError, ControlError, Diagnostics, Gains, ToolController, ToolReference};
 use crate::{ModelError, SmqtModel, ToolState, Vec3, Wrench};
 
@@ -56,7 +56,7 @@ impl<const N: usize> ToolController<N> for S3qtController<N> {
         reference: &ToolReference,
         tip_force_world: Option<Vec3>,
     ) -> Result<(Wrench, Diagnostics), ControlError> {
-        evaluate(
+        desired_wrench(
             &self.model,
             &self.gains,
             AttitudeObjective::Full,

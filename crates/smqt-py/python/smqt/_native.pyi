@@ -30,7 +30,7 @@ class Actuation:
     joint_line: Optional[Tuple[Array, Array]]
 
 class Model:
-    """A validated SmQT model of N ∈ {2, 3, 4, 6} quadrotors (SI units, NED, tool frame at CoM)."""
+    """A validated SmQT model of N quadrotors, 2 ≤ N ≤ 8 (SI units, NED, tool frame at CoM)."""
 
     @staticmethod
     def preset(name: Literal["s2qt-prototype", "s2qt-ideal", "s3qt"]) -> Model: ...

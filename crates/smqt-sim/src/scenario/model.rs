@@ -328,7 +328,17 @@ fn model_error(e: &smqt_core::ModelError) -> ScenarioError {
         Some(f) => format!("model.{f}"),
         None => "model".into(),
     };
-    ScenarioError::from_core(path, e)
+    match e {
+        // the file gives the half-angle in degrees: say it in degrees
+        E::ConeAngleOutOfRange { value, .. } => ScenarioError::new(
+            path,
+            format!(
+                "must be in (0, 90] degrees (got {})",
+                (value.to_degrees() * 1e9).round() / 1e9
+            ),
+        ),
+        _ => ScenarioError::from_core(path, e),
+    }
 }
 
 fn copy_params<const M: usize, const N: usize>(

@@ -203,6 +203,22 @@ fn core_checks_name_the_scenario_key() {
         "reference.moves[1].attitude_deg"
     );
     assert_eq!(pose_err(&|m| m[1].t0 = 7.0), "reference.moves[1].t0");
+    // the cone half-angle, checked by SmqtModel::new in rad, is reported in the file's degrees
+    let mut s = s3qt_pose();
+    s.model.attachments = Some(
+        ModelParams::<3>::s3qt()
+            .attachments
+            .iter()
+            .map(|a| AttachmentSpec {
+                r: [a.r.x, a.r.y, a.r.z],
+                p: [a.p.x, a.p.y, a.p.z],
+                phi_deg: 120.0,
+            })
+            .collect(),
+    );
+    let e = s.validate().unwrap_err();
+    assert_eq!(e.path, "model.attachments[0].phi_deg");
+    assert_eq!(e.message, "must be in (0, 90] degrees (got 120)");
 }
 
 #[test]

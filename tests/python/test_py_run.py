@@ -205,15 +205,88 @@ def test_scenario_errors():
         smqt.run(42)
 
 
-def test_simulation_builtin_controller_matches_run():
-    sim = smqt.Simulation("s3qt-pose", duration=0.5)
-    assert sim.n == 3 and sim.t == 0.0
+# Arrays that are wall-clock measurements, not functions of the scenario.
+WALL_CLOCK = {"solve_time"}
+SOLVE_METRICS = {"solve_p50_ns", "solve_p99_ns", "solve_max_ns", "real_time_factor"}
+
+
+def assert_same_frames(stepped, ran, label):
+    """Every recorded array of two results is equal bit for bit (wall-clock times excepted)."""
+    a, b = stepped.signals, ran.signals
+    keys = sorted(set(a) - WALL_CLOCK)
+    assert len(keys) > 30 and set(keys) <= set(b), (sorted(a), sorted(b))
+    for k in keys:
+        x, y = np.asarray(a[k]), np.asarray(b[k])
+        assert x.shape == y.shape, (label, k)
+        assert x.dtype == y.dtype, (label, k)
+        if x.dtype.kind == "f":
+            assert np.array_equal(x.view(np.uint64), y.view(np.uint64)), (label, k)
+        else:
+            assert np.array_equal(x, y), (label, k)
+    for k, v in ran.metrics.items():
+        if k not in SOLVE_METRICS:
+            assert stepped.metrics[k] == v or (v != v and stepped.metrics[k] != stepped.metrics[k]), (label, k)
+    assert len(stepped) == len(ran) > 0
+
+
+STEP_DURATION = 0.5  # s of every built-in, stepped and run
+
+
+@pytest.mark.parametrize("name", smqt.scenarios())
+def test_simulation_builtin_controller_matches_run(name):
+    """smqt.Simulation with the scenario's own controller is smqt.run, frame for frame."""
+    sim = smqt.Simulation(name, duration=STEP_DURATION)
+    assert sim.t == 0.0
+    assert np.array_equal(sim.gammas, np.zeros((sim.n, 3)))
     sim.run()
     res = sim.result()
-    ref = smqt.run("s3qt-pose", duration=0.5)
-    assert len(res) == len(ref)
-    assert np.allclose(res.tip_position, ref.tip_position, atol=1e-12)
-    assert res.metrics["tip_max"] == pytest.approx(ref.metrics["tip_max"], rel=1e-12)
+    ref = smqt.run(name, duration=STEP_DURATION)
+    assert sim.n == ref.n
+    assert sim.t == pytest.approx(ref.simulated_time, abs=1e-12)
+    assert len(ref) == round(STEP_DURATION / sim.dt)
+    assert_same_frames(res, ref, name)
+    # stepping one tick at a time is the same as run()
+    one = smqt.Simulation(name, duration=0.1)
+    while one.t < 0.1 - 0.5 * one.dt:
+        one.step()
+    assert_same_frames(one.result(), smqt.run(name, duration=0.1), name + " by step()")
+
+
+def weak_rotors(d):
+    d["model"]["quadrotor"] = {"rotor_thrust_max": 1.0}
+    return d
+
+
+def tight_tilt(d):
+    d["plant"]["max_tilt_deg"] = 1.0  # the gust tilts the tool by about 1.9 deg near t = 4.3 s
+    return d
+
+
+@pytest.mark.parametrize(
+    "name, edit, bound",
+    [
+        ("s2qt-rectangle", weak_rotors, "plant.max_tip_error = "),
+        ("s3qt-gust", tight_tilt, "plant.max_tilt_deg = 1 deg"),
+    ],
+)
+def test_simulation_and_run_stop_at_the_same_divergence(name, edit, bound):
+    """The divergence bounds stop smqt.run and smqt.Simulation at the same time, same message."""
+    d = edit(smqt.scenario_dict(name))
+    d["duration"] = 5.0
+    with pytest.raises(smqt.SimulationError) as ran:
+        smqt.run(d)
+    sim = smqt.Simulation(d)
+    with pytest.raises(smqt.SimulationError) as stepped:
+        sim.run()
+    assert str(stepped.value) == str(ran.value)
+    assert "diverged at t = " in str(ran.value) and bound in str(ran.value)
+    t_stop = float(str(ran.value).split("t = ")[1].split(" s")[0])
+    assert t_stop < 5.0
+    res = sim.result()
+    assert len(res) > 0 and res.t[-1] < t_stop
+    # the loop stays stopped
+    with pytest.raises(smqt.SimulationError, match="stopped"):
+        sim.step()
 
 
 def test_simulation_with_a_python_controller():

@@ -243,31 +243,6 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ControlStack<N, C, A>
         &self.attitude
     }
 
-    // Transitional delegations while smqt-sim and smqt-py move to the two halves (removed once
-    // the closed loop is one).
-    #[doc(hidden)]
-    pub fn allocator(&self) -> &A {
-        self.tool.allocator()
-    }
-    #[doc(hidden)]
-    pub fn tool_tick(
-        &mut self,
-        state: &ToolState,
-        reference: &ToolReference,
-        tip_force_world: Option<Vec3>,
-    ) -> ToolTick<N> {
-        self.tool.tick(state, reference, tip_force_world)
-    }
-    #[doc(hidden)]
-    pub fn attitude_tick(
-        &self,
-        gammas: &[Vec3; N],
-        tool_attitude: &Rot3,
-        quads: &[QuadAttitudeState; N],
-    ) -> [QuadTick; N] {
-        self.attitude.tick(gammas, tool_attitude, quads)
-    }
-
     /// A whole tick: [`ToolStack::tick`], then [`AttitudeStack::tick`] on its thrusts and the
     /// state's tool attitude.
     pub fn tick(

@@ -11,10 +11,10 @@
 //! - Wrenches are `[F_N, F_E, F_D, M_N, M_E, M_D]` in the tool frame, moments about the tool's
 //!   centre of mass.
 //!
-//! The runner calls [`Recorder::begin`] once, [`Recorder::record`] every logged tool tick (in
-//! increasing `t`), [`Recorder::note`] for events (stop reasons, cone excursions), and
+//! The runner calls [`Recorder::begin`] once, [`Recorder::note`] for events (stop reasons), and
 //! [`Recorder::finish`] exactly once at the end — also when the run stops early (divergence,
-//! cancellation).
+//! cancellation); the closed loop ([`crate::closed_loop::ClosedLoop::step`]) calls
+//! [`Recorder::record`] every logged tool tick, in increasing `t`.
 
 use serde::{Deserialize, Serialize};
 use smqt_core::{Rot3, ToolState, Vec3};
@@ -110,7 +110,8 @@ pub enum AllocStatus {
     BestEffort,
     /// Iteration bound hit.
     MaxIterations,
-    /// Non-finite input or solver failure: safe command used.
+    /// No allocator produced the thrusts: a non-finite input or a solver failure (safe command
+    /// used), or thrusts given directly (`closed_loop::ToolCommand::Gammas`).
     #[default]
     Error,
 }

@@ -1,0 +1,770 @@
+//! The closed loop of one run, one control period at a time: [`ClosedLoop`].
+//!
+//! This is the only place where a plant is stepped in closed loop. The runner
+//! ([`crate::runner::run_scenario`]) is a loop around [`ClosedLoop::step`] with the scenario's own
+//! controller; Python's `smqt.Simulation` calls the same entry with the scenario's controller, a
+//! user wrench or user thrusts.
+//!
+//! ## One control period
+//! A period is `control_div` physics steps of $\Delta t$ = 1 / physics rate (fewer for the last
+//! period of a run whose duration is not a whole number of periods). Per physics step $k$
+//! (time $t = k\,\Delta t$):
+//! 1. the motion-capture sample (latency, noise) is read; there must be one;
+//! 2. first step of the period only — **tool tick** on the measured tool state and the
+//!    reference $y_d(t)$, $R_d(t)$, by the [`ToolCommand`]:
+//!    - [`ToolCommand::Controller`]: the scenario's tool controller (Theorem 1 or 2) then its
+//!      allocator (timed, wall clock) → $\Gamma_1..\Gamma_N$; when the controller fails (a
+//!      non-finite input) the allocator's safe command with status `Error`, and the run goes on;
+//!    - [`ToolCommand::Wrench`]: the given $[F_d; M_d]$ (tool frame) through the same allocator;
+//!    - [`ToolCommand::Gammas`]: the given $\Gamma_i$ (tool frame) — no allocation (see below);
+//! 3. every `attitude_div` steps — **attitude tick**: per quadrotor, thrust-direction control on
+//!    the onboard (IMU) attitude and rate and the measured tool attitude → $\lambda_i, \tau_i$ →
+//!    mixer → 4 saturated rotor thrust commands → plant;
+//! 4. first step of the period only — the **divergence bounds** on the plant's true state (tip
+//!    error $|y - y_d|$ ≤ `max_tip_error`, tilt of $R_0 e_3$ from $R_d e_3$ ≤ `max_tilt`), then the
+//!    [`Frame`] of the tick; every `log_decimation`-th frame goes to the metrics and the recorder;
+//! 5. the disturbances at $t$ (tip-force pulses, wind) are set, the plant steps by $\Delta t$, and
+//!    the sensors sample the new state (with the prescribed tip force at $t + \Delta t$ plus the
+//!    plant's contact force).
+//!
+//! **No allocation** ([`ToolCommand::Gammas`]): the frame's `wrench_desired` is $B\Gamma$ of the
+//! given thrusts, `wrench_residual` is zero, `alloc_iterations` and `solve_time_ns` are 0 and
+//! `alloc_status` is [`AllocStatus::Error`] — the status that means "no allocator produced these
+//! thrusts" everywhere (it counts as an infeasible and an error tick in the metrics).
+//!
+//! A failed period (divergence, plant or recorder error) returns the error; the loop is then
+//! halted and every later [`ClosedLoop::step`] returns [`RunError::Halted`] naming the first
+//! error. The recorder is given per call: the loop calls only [`Recorder::record`]; `begin`,
+//! `note` and `finish` belong to whoever owns the recorder (the runner).
+//!
+//! **Determinism.** Everything but the solve time is a function of the run configuration and its
+//! seed: one seeded ChaCha8 stream for the sensors, fixed iteration order, single-threaded physics.
+
+use std::time::Instant;
+
+use smqt_core::alloc::clarabel::ClarabelAllocator;
+use smqt_core::alloc::closed_form::ClosedFormAllocator;
+use smqt_core::alloc::realtime::RealtimeAllocator;
+use smqt_core::alloc::{Allocate, Allocation};
+use smqt_core::attitude::QuadAttitudeState;
+use smqt_core::control::{ControlError, Diagnostics, ToolReference};
+use smqt_core::stack::{AttitudeStack, QuadTick, ToolStack};
+use smqt_core::trajectory::Trajectory;
+use smqt_core::{so3, Rot3, SmqtModel, Vec3, Wrench};
+
+use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::plant::{self, JointLimitLog, Plant, PlantInit, SimError};
+use crate::record::{
+    arr3, quat_wxyz, tool_frame, AllocStatus, Frame, QuadFrame, RecordError, Recorder,
+};
+use crate::scenario::{
+    same_type, AllocatorKind, ControllerKind, RunConfig, ScenarioError, ToolLaw,
+};
+use crate::sensor::{MocapSample, Sensors};
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario is invalid (names the field).
+    #[error("invalid scenario: {0}")]
+    Scenario(#[from] ScenarioError),
+    /// The control stack could not be built from valid-looking values.
+    #[error("cannot build the controller: {0}")]
+    Build(String),
+    /// The plant refused its configuration or an input.
+    #[error("plant: {0}")]
+    Plant(SimError),
+    /// The simulation diverged (NaN, runaway state, tip error or tilt past the bounds).
+    #[error("run diverged at t = {time:.4} s: {what}")]
+    Diverged {
+        /// simulated time (s)
+        time: f64,
+        /// what diverged
+        what: String,
+    },
+    /// A [`ClosedLoop`] was stepped after it stopped (a failed period, or the end of its
+    /// duration); `what` says why it stopped.
+    #[error("the closed loop stopped at t = {time:.4} s ({what}); build a new one to run again")]
+    Halted {
+        /// simulated time of the stop (s)
+        time: f64,
+        /// why it stopped (the first error's message)
+        what: String,
+    },
+    /// The recorder failed.
+    #[error(transparent)]
+    Record(#[from] RecordError),
+}
+
+/// The allocator of `config`, boxed. Its settings were validated by [`Scenario::compile`]
+/// (`AllocatorConfig::validate`); a refusal here is a build error.
+///
+/// [`Scenario::compile`]: crate::scenario::Scenario::compile
+pub fn build_allocator<const N: usize>(
+    config: &RunConfig<N>,
+) -> Result<Box<dyn Allocate<N>>, RunError> {
+    fn refused(e: impl core::fmt::Display) -> RunError {
+        RunError::Build(format!("allocator: {e}"))
+    }
+    let model = &config.model;
+    let alloc = config.allocator.config;
+    Ok(match config.allocator.kind {
+        AllocatorKind::Realtime => Box::new(RealtimeAllocator::new(model, alloc).map_err(refused)?),
+        AllocatorKind::Clarabel => {
+            Box::new(ClarabelAllocator::new(*model, alloc).map_err(refused)?)
+        }
+        AllocatorKind::ClosedForm => {
+            // compile admits closed-form with exactly two quadrotors only
+            let two = same_type::<_, (SmqtModel<2>, smqt_core::alloc::AllocatorConfig<2>)>((
+                *model, alloc,
+            ));
+            let built = two
+                .map(|(m, c)| ClosedFormAllocator::new(m, &c))
+                .transpose()
+                .map_err(refused)?;
+            let boxed: Option<Box<dyn Allocate<N>>> = built.and_then(|a| {
+                let b: Box<dyn Allocate<2>> = Box::new(a);
+                same_type(b)
+            });
+            boxed.ok_or_else(|| {
+                ScenarioError::new(
+                    "allocator.kind",
+                    format!("closed-form needs exactly two quadrotors (the model has {N})"),
+                )
+            })?
+        }
+    })
+}
+
+/// What drives the tool tick of one control period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ToolCommand<const N: usize> {
+    /// The scenario's tool controller on the measured state, then the scenario's allocator.
+    Controller,
+    /// A desired wrench $[F_d; M_d]$ (tool frame; N, N·m), through the scenario's allocator.
+    Wrench(Wrench),
+    /// Thrusts $\Gamma_i$ (tool frame, N), used as given: no allocation.
+    Gammas([Vec3; N]),
+}
+
+/// What the tool tick of the last period produced.
+#[derive(Clone, Copy, Debug)]
+pub struct ToolOutput<const N: usize> {
+    /// The desired wrench (tool frame): the controller's (zero when it failed), the given one, or
+    /// $B\Gamma$ of given thrusts.
+    pub wrench: Wrench,
+    /// The controller's diagnostics (default unless the scenario's controller ran and succeeded).
+    pub diagnostics: Diagnostics,
+    /// The allocation, `None` for given thrusts.
+    pub allocation: Option<Allocation<N>>,
+    /// Wall-clock time of the allocation (ns; 0 without one). Not deterministic.
+    pub solve_time_ns: u64,
+    /// Why the scenario's controller failed, if it did.
+    pub error: Option<ControlError>,
+}
+
+/// The scenario's allocator, timing each solve (ns, wall clock).
+struct Timed<const N: usize> {
+    inner: Box<dyn Allocate<N>>,
+    last_ns: u64,
+}
+
+impl<const N: usize> Allocate<N> for Timed<N> {
+    fn allocate(&mut self, wrench: &Wrench) -> Allocation<N> {
+        let start = Instant::now();
+        let a = self.inner.allocate(wrench);
+        self.last_ns = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        a
+    }
+}
+
+/// What a tool tick saw, for its divergence check and frame.
+struct TickInputs<'a, const N: usize> {
+    t: f64,
+    measured: &'a MocapSample<N>,
+    reference: &'a ToolReference,
+    tip_force: Vec3,
+    wind: Vec3,
+}
+
+/// One run's closed loop of N quadrotors: plant, sensors, disturbances, the scenario's tool
+/// controller and allocator, the attitude loop and the metrics, stepped one control period per
+/// [`ClosedLoop::step`].
+pub struct ClosedLoop<const N: usize> {
+    config: RunConfig<N>,
+    tool: ToolStack<N, ToolLaw<N>, Timed<N>>,
+    attitude: AttitudeStack<N>,
+    plant: Box<dyn Plant<N>>,
+    sensors: Sensors<N>,
+    metrics: MetricsAccumulator,
+    pointing_axis: Vec3,
+    /// Physics steps taken.
+    k: u64,
+    /// No physics step at or past this one (`None`: unbounded).
+    end: Option<u64>,
+    /// Tool ticks taken.
+    ticks: u64,
+    /// The thrusts in use (tool frame, N).
+    gammas: [Vec3; N],
+    /// The plant's tip contact force after the last step (world, N).
+    contact: Vec3,
+    last_tool: Option<ToolOutput<N>>,
+    last_quads: Option<[QuadTick; N]>,
+    /// The first error, once a period failed: (time, message).
+    halted: Option<(f64, String)>,
+}
+
+impl<const N: usize> ClosedLoop<N> {
+    /// Builds the loop of `config`: its controller and allocator, the attitude loop, the plant at
+    /// hover in `config.initial_tool`, and the sensors with their first sample. The loop ends
+    /// after `config.timing.total_steps` physics steps (see [`ClosedLoop::without_end`]).
+    pub fn new(config: RunConfig<N>) -> Result<Self, RunError> {
+        let law = config.tool_law()?;
+        let allocator = build_allocator(&config)?;
+        let attitude =
+            AttitudeStack::new(&config.model, config.attitude.gains, config.attitude.yaw)
+                .map_err(|e| RunError::Build(e.to_string()))?;
+        let init = PlantInit::hover(&config.model, config.initial_tool);
+        let plant = plant::build(config.engine, config.model, &config.plant, &init)
+            .map_err(RunError::Plant)?;
+        let mut sensors = Sensors::<N>::new(&config.sensors, config.seed);
+        sensors.on_physics_step(&plant.state(), &config.disturbances.tip_force_at(0.0));
+        let after = config.pass.map(|p| p.after).unwrap_or(0.0);
+        Ok(Self {
+            tool: ToolStack::new(
+                law,
+                Timed {
+                    inner: allocator,
+                    last_ns: 0,
+                },
+            ),
+            attitude,
+            plant,
+            sensors,
+            metrics: MetricsAccumulator::new(after),
+            pointing_axis: config.pointing_axis(),
+            k: 0,
+            end: Some(config.timing.total_steps),
+            ticks: 0,
+            gammas: [Vec3::zeros(); N],
+            contact: Vec3::zeros(),
+            last_tool: None,
+            last_quads: None,
+            halted: None,
+            config,
+        })
+    }
+
+    /// The same loop without an end: every [`ClosedLoop::step`] is a whole control period, past
+    /// the configured duration too (Python's `Simulation`).
+    pub fn without_end(mut self) -> Self {
+        self.end = None;
+        self
+    }
+
+    /// One control period with the tool command `command` (see the module doc); frames of every
+    /// `log_decimation`-th tick go to `recorder`. Returns this tick's frame, recorded or not.
+    pub fn step(
+        &mut self,
+        command: ToolCommand<N>,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Frame, RunError> {
+        if let Some((time, what)) = &self.halted {
+            return Err(RunError::Halted {
+                time: *time,
+                what: what.clone(),
+            });
+        }
+        let result = self.period(&command, recorder);
+        if let Err(e) = &result {
+            let time = match e {
+                RunError::Diverged { time, .. } => *time,
+                _ => self.time(),
+            };
+            self.halted = Some((time, e.to_string()));
+        }
+        result
+    }
+
+    fn period(
+        &mut self,
+        command: &ToolCommand<N>,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Frame, RunError> {
+        let timing = self.config.timing;
+        let steps = match self.end {
+            Some(end) => end.saturating_sub(self.k).min(timing.control_div),
+            None => timing.control_div,
+        };
+        if steps == 0 {
+            return Err(RunError::Halted {
+                time: self.time(),
+                what: format!("the run's duration ({} s) is over", self.config.duration),
+            });
+        }
+        let mut frame = None;
+        for j in 0..steps {
+            let t = self.time();
+            let Some(measured) = self.sensors.mocap().copied() else {
+                return Err(RunError::Diverged {
+                    time: t,
+                    what: "no sensor sample".into(),
+                });
+            };
+            let reference = if j == 0 {
+                let r = self.config.reference.sample(t);
+                self.tool_tick(command, &measured, &r);
+                Some(r)
+            } else {
+                None
+            };
+            // `k % n == 0` rather than `is_multiple_of` keeps the workspace MSRV (1.85).
+            #[allow(clippy::manual_is_multiple_of)]
+            if self.k % timing.attitude_div == 0 {
+                self.attitude_tick(&measured.tool.attitude, t)?;
+            }
+            let dist = &self.config.disturbances;
+            let tip_force = dist.tip_force_at(t);
+            let wind = dist.wind_at(t);
+            if let Some(r) = &reference {
+                let f = self.observe(&TickInputs {
+                    t,
+                    measured: &measured,
+                    reference: r,
+                    tip_force,
+                    wind,
+                })?;
+                #[allow(clippy::manual_is_multiple_of)]
+                if self.ticks % timing.log_decimation == 0 {
+                    self.metrics.push(&f);
+                    recorder.record(&f)?;
+                }
+                self.ticks += 1;
+                frame = Some(f);
+            }
+            self.physics_step(t, tip_force, wind)?;
+        }
+        // `steps ≥ 1`, and the first step made the frame.
+        frame.ok_or_else(|| RunError::Build("a control period without a tool tick".into()))
+    }
+
+    /// The tool tick: sets the thrusts in use and the last tool output.
+    fn tool_tick(
+        &mut self,
+        command: &ToolCommand<N>,
+        measured: &MocapSample<N>,
+        reference: &ToolReference,
+    ) {
+        let out = match command {
+            ToolCommand::Controller => {
+                let f = self
+                    .config
+                    .tip_force_feedforward
+                    .then_some(measured.tip_force_world);
+                let tick = self.tool.tick(&measured.tool, reference, f);
+                ToolOutput {
+                    wrench: tick.wrench,
+                    diagnostics: tick.diagnostics,
+                    allocation: Some(tick.allocation),
+                    solve_time_ns: self.tool.allocator().last_ns,
+                    error: tick.error,
+                }
+            }
+            ToolCommand::Wrench(w) => {
+                let a = self.tool.allocate(w);
+                ToolOutput {
+                    wrench: *w,
+                    diagnostics: Diagnostics::default(),
+                    allocation: Some(a),
+                    solve_time_ns: self.tool.allocator().last_ns,
+                    error: None,
+                }
+            }
+            ToolCommand::Gammas(g) => ToolOutput {
+                wrench: self.config.model.wrench_of(g),
+                diagnostics: Diagnostics::default(),
+                allocation: None,
+                solve_time_ns: 0,
+                error: None,
+            },
+        };
+        self.gammas = match (command, &out.allocation) {
+            (ToolCommand::Gammas(g), _) => *g,
+            (_, Some(a)) => a.gammas,
+            (_, None) => self.gammas,
+        };
+        self.last_tool = Some(out);
+    }
+
+    /// The attitude tick: thrust-direction control and mixing on the IMU, rotor commands to the
+    /// plant.
+    fn attitude_tick(&mut self, tool_attitude: &Rot3, t: f64) -> Result<(), RunError> {
+        let truth = self.plant.state();
+        let mut quads = [QuadAttitudeState {
+            attitude: Rot3::identity(),
+            omega: Vec3::zeros(),
+        }; N];
+        for (q, s) in quads.iter_mut().zip(truth.quadrotors.iter()) {
+            let (attitude, omega) = self.sensors.imu(s);
+            *q = QuadAttitudeState { attitude, omega };
+        }
+        let qt = self.attitude.tick(&self.gammas, tool_attitude, &quads);
+        let mut commands = [[0.0; 4]; N];
+        for (c, q) in commands.iter_mut().zip(qt.iter()) {
+            *c = q.mixer.rotor_thrusts;
+        }
+        self.plant
+            .set_rotor_commands(&commands)
+            .map_err(|e| RunError::Diverged {
+                time: t,
+                what: e.to_string(),
+            })?;
+        self.last_quads = Some(qt);
+        Ok(())
+    }
+
+    /// Disturbances at `t`, one physics step, the sensors on the new state.
+    fn physics_step(&mut self, t: f64, tip_force: Vec3, wind: Vec3) -> Result<(), RunError> {
+        let dt = self.config.timing.dt;
+        self.plant
+            .set_disturbance(&plant::DisturbanceInput {
+                tip_force_world: tip_force,
+                wind_world: wind,
+            })
+            .map_err(|e| RunError::Diverged {
+                time: t,
+                what: e.to_string(),
+            })?;
+        self.plant.step(dt).map_err(|e| match e {
+            SimError::Diverged { time, what } => RunError::Diverged { time, what },
+            other => RunError::Plant(other),
+        })?;
+        self.contact = self.plant.tip_contact_force().unwrap_or_else(Vec3::zeros);
+        let measured_force = self.config.disturbances.tip_force_at(t + dt) + self.contact;
+        self.sensors
+            .on_physics_step(&self.plant.state(), &measured_force);
+        self.k += 1;
+        Ok(())
+    }
+
+    /// The divergence bounds on the true state, then the frame of the tick.
+    fn observe(&self, x: &TickInputs<'_, N>) -> Result<Frame, RunError> {
+        let truth = self.plant.state();
+        let r = x.reference;
+        let model = &self.config.model;
+        let bounds = &self.config.bounds;
+        let d = model.tip();
+        let y = truth.tool.tip_position(&d);
+        let e_y = y - r.tip_position;
+        if !e_y.norm().is_finite() || e_y.norm() > bounds.max_tip_error {
+            return Err(RunError::Diverged {
+                time: x.t,
+                what: format!(
+                    "tip error {:.3} m exceeds plant.max_tip_error = {} m",
+                    e_y.norm(),
+                    bounds.max_tip_error
+                ),
+            });
+        }
+        let tilt = so3::angle_between_vectors(
+            &(truth.tool.attitude * Vec3::z()),
+            &(r.attitude * Vec3::z()),
+        );
+        if !tilt.is_finite() || tilt > bounds.max_tilt {
+            return Err(RunError::Diverged {
+                time: x.t,
+                what: format!(
+                    "tool tilt {:.1} deg exceeds plant.max_tilt_deg = {} deg",
+                    tilt.to_degrees(),
+                    as_given_deg(bounds.max_tilt)
+                ),
+            });
+        }
+        let attitude_error_angle = match self.config.controller.kind() {
+            ControllerKind::S3qt => so3::angle_between(&truth.tool.attitude, &r.attitude),
+            ControllerKind::S2qt => {
+                so3::angle_between_vectors(&(truth.tool.attitude * self.pointing_axis), &r.pointing)
+            }
+        };
+        let cones = model.cones();
+        let thrusts = self.plant.rotor_thrusts();
+        let r0t = truth.tool.attitude.inverse();
+        let qts = self.last_quads.as_ref();
+        let quads = (0..N)
+            .map(|i| {
+                let s = &truth.quadrotors[i];
+                let swing = truth.swing[i];
+                let qt = qts.map(|q| q[i]);
+                QuadFrame {
+                    position_world: arr3(&s.position),
+                    velocity_world: arr3(&s.velocity),
+                    attitude: quat_wxyz(&s.attitude),
+                    omega_body: arr3(&s.omega),
+                    gamma_tool: arr3(&self.gammas[i]),
+                    lambda_cmd: qt.map(|q| q.attitude.thrust).unwrap_or(0.0),
+                    lambda: thrusts[i].iter().sum(),
+                    thrust_axis_tool: arr3(&(r0t * (s.attitude * Vec3::z()))),
+                    swing,
+                    cone_margin: cones[i].half_angle - swing,
+                    gamma_cone_margin: cones[i].margin(&self.gammas[i]),
+                    rotor_thrusts: thrusts[i],
+                    rotor_commands: qt.map(|q| q.mixer.rotor_thrusts).unwrap_or([0.0; 4]),
+                    torque_cmd_body: qt.map(|q| arr3(&q.attitude.torque)).unwrap_or([0.0; 3]),
+                }
+            })
+            .collect();
+        let tool = self.last_tool.as_ref();
+        let diag = tool.map(|o| o.diagnostics).unwrap_or_default();
+        let alloc = tool.and_then(|o| o.allocation);
+        let w = tool
+            .map(|o| o.wrench)
+            .unwrap_or_else(Wrench::zero)
+            .to_vector();
+        let res = alloc.map(|a| a.residual.to_vector()).unwrap_or_default();
+        let feedforward = self.config.tip_force_feedforward;
+        Ok(Frame {
+            t: x.t,
+            tick: self.ticks,
+            tool: tool_frame(&truth.tool),
+            tool_measured: tool_frame(&x.measured.tool),
+            tip_position_world: arr3(&y),
+            tip_velocity_world: arr3(&truth.tool.tip_velocity(&d)),
+            tip_ref_position_world: arr3(&r.tip_position),
+            tip_ref_velocity_world: arr3(&r.tip_velocity),
+            ref_attitude: quat_wxyz(&r.attitude),
+            tip_error_world: arr3(&e_y),
+            attitude_error_angle,
+            attitude_error_tool: arr3(&diag.attitude_error),
+            velocity_error_world: arr3(&diag.velocity_error),
+            wrench_desired: [w[0], w[1], w[2], w[3], w[4], w[5]],
+            wrench_residual: [res[0], res[1], res[2], res[3], res[4], res[5]],
+            alloc_status: alloc.map_or(AllocStatus::Error, |a| a.status.into()),
+            alloc_iterations: alloc.map_or(0, |a| a.iterations),
+            solve_time_ns: tool.map_or(0, |o| o.solve_time_ns),
+            lyapunov: diag.lyapunov,
+            tip_force_world: arr3(&(x.tip_force + self.contact)),
+            tip_force_measured_world: if feedforward {
+                arr3(&x.measured.tip_force_world)
+            } else {
+                [0.0; 3]
+            },
+            wind_world: arr3(&x.wind),
+            quads,
+        })
+    }
+
+    /// Simulated time (s): physics steps taken × $\Delta t$.
+    pub fn time(&self) -> f64 {
+        self.k as f64 * self.config.timing.dt
+    }
+    /// Physics steps taken.
+    pub fn physics_steps(&self) -> u64 {
+        self.k
+    }
+    /// Tool ticks taken (recorded or not).
+    pub fn tool_ticks(&self) -> u64 {
+        self.ticks
+    }
+    /// True once the configured duration is simulated (never without an end).
+    pub fn is_done(&self) -> bool {
+        self.end.is_some_and(|end| self.k >= end)
+    }
+    /// The control period `control_div` × $\Delta t$ (s).
+    pub fn control_period(&self) -> f64 {
+        self.config.timing.control_div as f64 * self.config.timing.dt
+    }
+    /// The run configuration.
+    pub fn config(&self) -> &RunConfig<N> {
+        &self.config
+    }
+    /// The model.
+    pub fn model(&self) -> &SmqtModel<N> {
+        &self.config.model
+    }
+    /// The plant (true state, rotor thrusts, joint-limit log).
+    pub fn plant(&self) -> &dyn Plant<N> {
+        self.plant.as_ref()
+    }
+    /// The latest motion-capture sample (what a tool controller should use), if any yet.
+    pub fn measured(&self) -> Option<&MocapSample<N>> {
+        self.sensors.mocap()
+    }
+    /// The thrusts in use (tool frame, N); zero before the first tool tick.
+    pub fn gammas(&self) -> &[Vec3; N] {
+        &self.gammas
+    }
+    /// What the last tool tick produced, `None` before the first.
+    pub fn last_tool(&self) -> Option<&ToolOutput<N>> {
+        self.last_tool.as_ref()
+    }
+    /// Metrics of the recorded frames with `t ≥ pass.after` (0 without pass criteria) so far.
+    pub fn metrics(&self) -> Metrics {
+        self.metrics.finish()
+    }
+    /// Joint excursions and largest swings over every physics step so far.
+    pub fn joint_limits(&self) -> &JointLimitLog<N> {
+        self.plant.joint_limits()
+    }
+}
+
+/// An angle (rad) in degrees as a configured limit was written: rounded to 9 decimals, so that
+/// 75° prints as "75", not "75.00000000000001".
+fn as_given_deg(rad: f64) -> f64 {
+    (rad.to_degrees() * 1e9).round() / 1e9
+}
+
+#[cfg(test)]
+mod tests {
+    //! The runner is a loop around [`ClosedLoop::step`]: its frames must be the frames of the
+    //! loop stepped by hand, bit for bit (the independent reference here is the runner's own
+    //! recorder output; the hand-stepped loop shares no code with the runner's loop body).
+    use super::*;
+    use crate::record::{MemoryRecorder, NullRecorder};
+    use crate::runner::{run_scenario, RunOptions};
+    use crate::scenario::{builtin, builtin_names, QuadSpec, Scenario};
+
+    fn short(name: &str, duration: f64) -> Scenario {
+        let mut s = builtin(name).unwrap();
+        s.duration = duration;
+        s
+    }
+
+    /// Frames equal bit for bit (Debug prints each f64 exactly: shortest round trip, -0 ≠ 0),
+    /// except the wall-clock solve time.
+    fn same_bits(a: &Frame, b: &Frame) -> bool {
+        let mut a = a.clone();
+        a.solve_time_ns = b.solve_time_ns;
+        format!("{a:?}") == format!("{b:?}")
+    }
+
+    /// Steps the loop of `s` by hand with the scenario's controller until it is done.
+    fn by_hand(s: &Scenario) -> (Vec<Frame>, Vec<Frame>, Result<(), String>) {
+        let compiled = s.compile().unwrap();
+        crate::with_run_config!(&compiled, N, c => {
+            let mut lp = ClosedLoop::<N>::new(c.clone()).unwrap();
+            let mut rec = MemoryRecorder::new();
+            let mut all = Vec::new();
+            let mut end = Ok(());
+            while !lp.is_done() {
+                match lp.step(ToolCommand::Controller, &mut rec) {
+                    Ok(f) => all.push(f),
+                    Err(e) => {
+                        end = Err(e.to_string());
+                        break;
+                    }
+                }
+            }
+            (rec.frames, all, end)
+        }, else unreachable!())
+    }
+
+    fn runner(s: &Scenario) -> (Vec<Frame>, Result<(), String>) {
+        let mut rec = MemoryRecorder::new();
+        let r = run_scenario(s, &mut rec, &RunOptions::default());
+        (rec.frames, r.map(|_| ()).map_err(|e| e.to_string()))
+    }
+
+    #[test]
+    fn the_runner_is_the_loop_stepped_by_hand_for_every_builtin() {
+        for name in builtin_names() {
+            let s = short(name, 0.4);
+            let (ours, all, end) = by_hand(&s);
+            let (theirs, their_end) = runner(&s);
+            assert_eq!(end, their_end, "{name}");
+            assert_eq!(ours.len(), theirs.len(), "{name}");
+            assert_eq!(ours.len(), 80, "{name}: 0.4 s at 200 Hz");
+            for (a, b) in ours.iter().zip(&theirs) {
+                assert!(same_bits(a, b), "{name}: frame {} differs", a.tick);
+            }
+            // decimation 1: every returned frame is the recorded one
+            assert!(all.iter().zip(&ours).all(|(a, b)| same_bits(a, b)));
+        }
+    }
+
+    #[test]
+    fn decimation_and_a_partial_last_period_match_the_runner() {
+        let mut s = short("s3qt-gust", 0.2033);
+        s.rates.log_decimation = 3;
+        s.engine = crate::plant::PlantKind::Reduced;
+        let (ours, all, end) = by_hand(&s);
+        let (theirs, their_end) = runner(&s);
+        assert_eq!((end, their_end), (Ok(()), Ok(())));
+        // 203 physics steps: 41 tool ticks (the last one with 3 steps), frames 0, 3, …, 39
+        assert_eq!(all.len(), 41);
+        assert_eq!(ours.len(), 14);
+        assert_eq!(theirs.len(), 14);
+        for (a, b) in ours.iter().zip(&theirs) {
+            assert!(same_bits(a, b), "frame {} differs", a.tick);
+        }
+        for (i, f) in ours.iter().enumerate() {
+            assert_eq!(f.tick, 3 * i as u64);
+            assert!(same_bits(f, &all[3 * i]));
+        }
+    }
+
+    #[test]
+    fn a_diverging_loop_stops_where_the_runner_stops_and_stays_stopped() {
+        // Rotors too weak to carry the tool: it falls until the tip error passes its bound.
+        let mut s = short("s2qt-rectangle", 5.0);
+        s.model.quadrotor = Some(QuadSpec {
+            rotor_thrust_max: Some(1.0),
+            ..QuadSpec::default()
+        });
+        let (ours, _, end) = by_hand(&s);
+        let (theirs, their_end) = runner(&s);
+        let msg = end.unwrap_err();
+        assert_eq!(Err(msg.clone()), their_end);
+        assert!(msg.contains("plant.max_tip_error"), "{msg}");
+        assert_eq!(ours.len(), theirs.len());
+        assert!(ours.iter().zip(&theirs).all(|(a, b)| same_bits(a, b)));
+
+        let compiled = s.compile().unwrap();
+        let c = compiled.get::<2>().unwrap().clone();
+        let mut lp = ClosedLoop::new(c).unwrap();
+        let first = loop {
+            if let Err(e) = lp.step(ToolCommand::Controller, &mut NullRecorder) {
+                break e;
+            }
+        };
+        let again = lp
+            .step(ToolCommand::Controller, &mut NullRecorder)
+            .unwrap_err();
+        match (&first, &again) {
+            (RunError::Diverged { time, what }, RunError::Halted { time: t2, what: w2 }) => {
+                assert_eq!(time, t2);
+                assert!(w2.contains(what.as_str()));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn given_thrusts_are_not_an_allocation() {
+        let s = short("s3qt-pose", 0.05);
+        let c = s.compile().unwrap().get::<3>().unwrap().clone();
+        let mut lp = ClosedLoop::new(c).unwrap().without_end();
+        let hover = lp.model().hover_wrench();
+        let w = lp
+            .step(ToolCommand::Wrench(hover), &mut NullRecorder)
+            .unwrap();
+        assert_eq!(w.alloc_status, AllocStatus::Optimal);
+        // the allocation is timed (wall clock, ns resolution on the supported hosts)
+        assert!(w.solve_time_ns > 0);
+        let g = *lp.gammas();
+        let f = lp.step(ToolCommand::Gammas(g), &mut NullRecorder).unwrap();
+        assert_eq!(f.alloc_status, AllocStatus::Error);
+        assert_eq!((f.alloc_iterations, f.solve_time_ns), (0, 0));
+        assert_eq!(f.wrench_residual, [0.0; 6]);
+        // the wrench of given thrusts is B Γ: here the hover wrench the allocator produced
+        let bg = lp.model().wrench_of(&g).to_vector();
+        assert_eq!(f.wrench_desired.to_vec(), bg.as_slice().to_vec());
+        for (a, b) in f.wrench_desired.iter().zip(hover.to_vector().iter()) {
+            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        }
+        // unbounded: stepping past the duration goes on
+        for _ in 0..20 {
+            lp.step(ToolCommand::Controller, &mut NullRecorder).unwrap();
+        }
+        assert!(lp.time() > 0.1 && !lp.is_done());
+    }
+}

@@ -649,7 +649,9 @@ mod tests {
         let rect = rectangle(Plane::NorthDown);
         let bad_rect = |r: Rectangle| (r.validate(), r.sample(0.5));
         let bad_jerk = |m: MinJerk| (m.validate(), m.sample(0.5));
-        let cases: [((Result<(), TrajectoryError>, ToolReference), &str); 9] = [
+        // (what validate says, a sample of the invalid trajectory), the field to be named
+        type Case = ((Result<(), TrajectoryError>, ToolReference), &'static str);
+        let cases: [Case; 9] = [
             (
                 bad_rect(Rectangle {
                     period: 0.0,

@@ -232,6 +232,8 @@ pub fn same_type<T: 'static, U: 'static>(value: T) -> Option<U> {
 
 /// The tool controller of a run, for any `N` (static dispatch).
 #[derive(Clone, Copy, Debug)]
+// Built once per run and held by value: boxing the S2QT variant would cost an indirection per tick.
+#[allow(clippy::large_enum_variant)]
 pub enum ToolLaw<const N: usize> {
     /// Theorem 1, with the model it was built for (the same model as `SmqtModel<N>`, N = 2).
     S2qt(S2qtController, SmqtModel<N>),

@@ -150,8 +150,8 @@ pub fn build(model: &AnyModel, opts: &Options) -> PyResult<AnySolver> {
     Ok(match &model {
         AnyModel::N2(m) if opts.method == Method::ClosedForm => {
             let config = config_of::<2>(opts, limits);
-            let allocator =
-                ClosedFormAllocator::new(**m, &config).map_err(|e| errors::config(e.to_string()))?;
+            let allocator = ClosedFormAllocator::new(**m, &config)
+                .map_err(|e| errors::config(e.to_string()))?;
             let cell = std::sync::Arc::new(std::sync::Mutex::new(allocator));
             let reader = cell.clone();
             let last_error = move || {

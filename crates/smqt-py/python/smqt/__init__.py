@@ -136,6 +136,13 @@ class Simulation(_native.Simulation):
     ``dt`` = 1 / rates.control seconds (physics, attitude control, sensors and disturbances run
     inside). Read ``state`` (measured tool state), ``true_state``, ``reference()``, ``t``;
     ``result()`` returns a :class:`RunResult` of the ticks so far.
+
+    Each step is the same closed-loop period that :func:`run` loops over: ``step()`` repeated
+    gives :func:`run`'s frames bit for bit (recorded every ``rates.log_decimation``-th tick), and
+    the scenario's divergence bounds (``plant.max_tip_error``, ``plant.max_tilt_deg``) raise the
+    same :class:`SimulationError` at the same time; after that every step raises. With
+    ``gammas=`` no allocation runs: the tick's ``alloc_status`` is ``"error"``, its residual zero
+    and its ``wrench_desired`` is B Γ. Unlike :func:`run`, stepping may go past ``duration``.
     """
 
     def result(self) -> RunResult:

@@ -67,11 +67,11 @@ class Model:
     @property
     def inertia_bar(self) -> Array:
         """J̄ = J₀ − Σ mᵢ S(rᵢ)² (kg·m²), (3, 3)."""
-    def mass_matrix(self, R0: Rotation) -> Array:
+    def mass_matrix(self, r0: Rotation) -> Array:
         """M(R₀) of eq. (4), (6, 6)."""
-    def coriolis(self, R0: Rotation, omega0: ArrayLike) -> Array:
+    def coriolis(self, r0: Rotation, omega0: ArrayLike) -> Array:
         """C(R₀, ω₀) of eq. (4), (6,)."""
-    def gravity(self, R0: Rotation) -> Array:
+    def gravity(self, r0: Rotation) -> Array:
         """G(R₀) of eq. (4), (6,)."""
     def input_matrix(self) -> Array:
         """B(r), (6, 3N): BΓ = [ΣΓᵢ; Σ rᵢ×Γᵢ] with Γ = gammas.reshape(-1)."""

@@ -60,6 +60,7 @@
 
 pub mod alloc;
 pub mod attitude;
+mod check;
 pub mod control;
 #[cfg(feature = "clarabel")]
 pub mod design;

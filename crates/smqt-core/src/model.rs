@@ -8,6 +8,7 @@
 
 use core::fmt;
 
+use crate::check::{self, Bad};
 use crate::effectiveness::Effectiveness;
 use crate::math;
 use crate::so3::skew;
@@ -371,13 +372,10 @@ pub struct SmqtModel<const N: usize> {
 }
 
 fn check_positive(field: Field, value: Real) -> Result<(), ModelError> {
-    if !value.is_finite() {
-        return Err(ModelError::NonFinite { field });
-    }
-    if value <= 0.0 {
-        return Err(ModelError::NonPositive { field, value });
-    }
-    Ok(())
+    check::positive(value).map_err(|bad| match bad {
+        Bad::NonFinite => ModelError::NonFinite { field },
+        Bad::NonPositive(value) => ModelError::NonPositive { field, value },
+    })
 }
 
 fn check_inertia(field: Field, j: &Mat3) -> Result<(), ModelError> {

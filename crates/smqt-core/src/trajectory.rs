@@ -27,6 +27,7 @@
 
 use core::fmt;
 
+use crate::check::{self, Bad};
 use crate::control::ToolReference;
 use crate::math;
 use crate::so3;
@@ -89,22 +90,21 @@ impl TrajectoryError {
 
 impl core::error::Error for TrajectoryError {}
 
-fn check_positive(field: &'static str, value: Real) -> Result<(), TrajectoryError> {
-    if !value.is_finite() {
-        Err(TrajectoryError::NonFinite { field })
-    } else if value <= 0.0 {
-        Err(TrajectoryError::NonPositive { field, value })
-    } else {
-        Ok(())
+impl TrajectoryError {
+    fn from_bad(field: &'static str, bad: Bad) -> Self {
+        match bad {
+            Bad::NonFinite => TrajectoryError::NonFinite { field },
+            Bad::NonPositive(value) => TrajectoryError::NonPositive { field, value },
+        }
     }
 }
 
+fn check_positive(field: &'static str, value: Real) -> Result<(), TrajectoryError> {
+    check::positive(value).map_err(|bad| TrajectoryError::from_bad(field, bad))
+}
+
 fn check_finite_scalar(field: &'static str, value: Real) -> Result<(), TrajectoryError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(TrajectoryError::NonFinite { field })
-    }
+    check::finite(value).map_err(|bad| TrajectoryError::from_bad(field, bad))
 }
 
 fn check_finite(field: &'static str, v: &Vec3) -> Result<(), TrajectoryError> {

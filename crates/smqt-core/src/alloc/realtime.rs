@@ -99,6 +99,7 @@ use nalgebra::Cholesky;
 
 use super::cone::{project_with_jacobian, ConeRegion};
 use super::{Allocate, Allocation, AllocationStatus, AllocatorConfig, AllocatorConfigError};
+use crate::check;
 use crate::model::Cone;
 use crate::{math, Effectiveness, Mat3, Mat6, Real, SmqtModel, Vec3, Vec6, Wrench};
 
@@ -180,11 +181,6 @@ fn inf_norm(v: &Vec6) -> Real {
     v.iter().fold(0.0, |m: Real, x| m.max(math::abs(*x)))
 }
 
-#[inline]
-fn finite_positive(x: Real) -> bool {
-    x.is_finite() && x > 0.0
-}
-
 impl<const N: usize> RealtimeAllocator<N> {
     /// Builds the allocator for `model`: caches $B_iB_i^\top/w_i$ (from the model's
     /// [`Effectiveness`]), the cones, the thrust limits, $(BW^{-1}B^\top)^{-1}$ for the cold start,
@@ -209,7 +205,7 @@ impl<const N: usize> RealtimeAllocator<N> {
             inv_w[i] = 1.0 / config.weights[i];
             lever[i] = 1.0 + r[i].norm();
             let lam = model.thrust_max()[i];
-            if config.thrust_limits && finite_positive(lam) {
+            if config.thrust_limits && check::positive(lam).is_ok() {
                 radius[i] = lam;
                 p_ub += 0.5 * config.weights[i] * lam * lam;
             } else {

@@ -22,12 +22,9 @@ pub enum Preset {
 }
 
 impl Preset {
-    /// Number of quadrotors of the preset.
+    /// Number of quadrotors of the preset (from the one preset list, `crate::presets`).
     pub fn quad_count(self) -> usize {
-        match self {
-            Preset::S2qtPrototype | Preset::S2qtIdeal => 2,
-            Preset::S3qt => 3,
-        }
+        crate::presets::info(self).quad_count
     }
 }
 
@@ -216,57 +213,28 @@ impl ModelSpec {
                 format!("the model has {n} quadrotors, not {N}"),
             ));
         }
-        let base_quad = smqt_core::model::hummingbird();
-        let mut p: ModelParams<N> = match self.preset {
-            Some(preset) => {
-                let mut out = ModelParams {
-                    tool: RigidBody {
-                        mass: 1.0,
-                        inertia: Mat3::identity(),
-                    },
-                    quadrotors: [base_quad; N],
-                    attachments: [Attachment {
-                        r: Vec3::zeros(),
-                        p: Vec3::z(),
-                        phi: 0.5,
-                    }; N],
-                    gravity: smqt_core::model::STANDARD_GRAVITY,
-                    tip: Vec3::zeros(),
-                };
-                match preset {
-                    Preset::S2qtPrototype | Preset::S2qtIdeal => {
-                        let src = if preset == Preset::S2qtIdeal {
-                            ModelParams::<2>::s2qt_ideal()
-                        } else {
-                            ModelParams::<2>::s2qt_prototype()
-                        };
-                        copy_params(&src, &mut out, self.attachments.is_some())?;
-                    }
-                    Preset::S3qt => {
-                        copy_params(
-                            &ModelParams::<3>::s3qt(),
-                            &mut out,
-                            self.attachments.is_some(),
-                        )?;
-                    }
-                }
-                out
-            }
-            None => ModelParams {
-                tool: RigidBody {
-                    mass: 1.0,
-                    inertia: Mat3::identity(),
-                },
-                quadrotors: [base_quad; N],
-                attachments: [Attachment {
-                    r: Vec3::zeros(),
-                    p: Vec3::z(),
-                    phi: 0.5,
-                }; N],
-                gravity: smqt_core::model::STANDARD_GRAVITY,
-                tip: Vec3::zeros(),
+        let mut p = ModelParams {
+            tool: RigidBody {
+                mass: 1.0,
+                inertia: Mat3::identity(),
             },
+            quadrotors: [smqt_core::model::hummingbird(); N],
+            attachments: [Attachment {
+                r: Vec3::zeros(),
+                p: Vec3::z(),
+                phi: 0.5,
+            }; N],
+            gravity: smqt_core::model::STANDARD_GRAVITY,
+            tip: Vec3::zeros(),
         };
+        if let Some(preset) = self.preset {
+            // the preset's parameters, from the one preset list (`crate::presets`)
+            let src = crate::presets::info(preset)
+                .model()
+                .map_err(|e| model_error(&e))?;
+            let replaced = self.attachments.is_some();
+            crate::with_model!(&src, m => copy_params(m.params(), &mut p, replaced))?;
+        }
         if let Some(t) = &self.tool {
             if let Some(m) = t.mass {
                 p.tool.mass = m;

@@ -442,6 +442,30 @@ pub(crate) fn check_commands<const N: usize>(c: &RotorArray<N>) -> Result<(), Si
     Ok(())
 }
 
+/// [`Plant::set_rotor_commands`] of every plant: rejects non-finite commands, then hands quadrotor
+/// `i`'s four rotor commands (N) to its rotors (motor lag from the model's `quadrotors[i]`).
+pub(crate) fn command_rotors<const N: usize>(
+    rotors: &mut [crate::actuator::Rotors; N],
+    model: &SmqtModel<N>,
+    commands: &RotorArray<N>,
+) -> Result<(), SimError> {
+    check_commands(commands)?;
+    let p = model.params();
+    for i in 0..N {
+        rotors[i].set_command(&p.quadrotors[i], &commands[i]);
+    }
+    Ok(())
+}
+
+/// Rejects a time step that is not finite and > 0 (s).
+pub(crate) fn check_step(dt: Real) -> Result<(), SimError> {
+    if dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::InvalidStep(dt))
+    }
+}
+
 /// Rejects non-finite disturbance inputs.
 pub(crate) fn check_disturbance(d: &DisturbanceInput) -> Result<(), SimError> {
     if !d.tip_force_world.iter().all(|x| x.is_finite()) {

@@ -626,12 +626,7 @@ impl<const N: usize> Plant<N> for RapierPlant<N> {
         self.state
     }
     fn set_rotor_commands(&mut self, commands: &RotorArray<N>) -> Result<(), SimError> {
-        check_commands(commands)?;
-        let p = self.model.params();
-        for i in 0..N {
-            self.rotors[i].set_command(&p.quadrotors[i], &commands[i]);
-        }
-        Ok(())
+        command_rotors(&mut self.rotors, &self.model, commands)
     }
     fn set_disturbance(&mut self, input: &DisturbanceInput) -> Result<(), SimError> {
         check_disturbance(input)?;
@@ -639,9 +634,7 @@ impl<const N: usize> Plant<N> for RapierPlant<N> {
         Ok(())
     }
     fn step(&mut self, dt: Real) -> Result<(), SimError> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(SimError::InvalidStep(dt));
-        }
+        check_step(dt)?;
         let p = *self.model.params();
         let s = self.state;
         let cone = self.cone_limit_torques(&s);

@@ -195,12 +195,7 @@ impl<const N: usize> Plant<N> for ReducedPlant<N> {
         self.make_state(self.time, &self.tool, &self.quad_attitude, &self.quad_omega)
     }
     fn set_rotor_commands(&mut self, commands: &RotorArray<N>) -> Result<(), SimError> {
-        check_commands(commands)?;
-        let p = self.model.params();
-        for i in 0..N {
-            self.rotors[i].set_command(&p.quadrotors[i], &commands[i]);
-        }
-        Ok(())
+        command_rotors(&mut self.rotors, &self.model, commands)
     }
     fn set_disturbance(&mut self, input: &DisturbanceInput) -> Result<(), SimError> {
         check_disturbance(input)?;
@@ -208,9 +203,7 @@ impl<const N: usize> Plant<N> for ReducedPlant<N> {
         Ok(())
     }
     fn step(&mut self, dt: Real) -> Result<(), SimError> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(SimError::InvalidStep(dt));
-        }
+        check_step(dt)?;
         let x = self.pack();
         let k1 = self.deriv(&x, 0.0);
         let k2 = self.deriv(&x.axpy(&k1, 0.5 * dt), 0.5 * dt);

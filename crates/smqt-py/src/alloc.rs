@@ -359,12 +359,7 @@ pub fn allocate(
     weights: Option<&Bound<'_, PyAny>>,
     strict: bool,
 ) -> PyResult<PyAllocation> {
-    let model = model.cast::<PyModel>().map_err(|_| {
-        errors::input(format!(
-            "model: expected smqt.Model, got {}",
-            convert::type_name(model)
-        ))
-    })?;
+    let model = PyModel::arg(model)?;
     let m = &model.get().inner;
     let wrench = wrench_arg(force, moment)?;
     let opts = parse_options(m.quad_count(), method, thrust_max, weights)?;
@@ -394,12 +389,7 @@ impl PyAllocator {
         thrust_max: Option<&Bound<'_, PyAny>>,
         weights: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
-        let model = model.cast::<PyModel>().map_err(|_| {
-            errors::input(format!(
-                "model: expected smqt.Model, got {}",
-                convert::type_name(model)
-            ))
-        })?;
+        let model = PyModel::arg(model)?;
         let m = &model.get().inner;
         let opts = parse_options(m.quad_count(), method, thrust_max, weights)?;
         Ok(Self {

@@ -297,36 +297,42 @@ pub fn gains_to_py<'py>(py: Python<'py>, g: &Gains) -> PyResult<Bound<'py, PyDic
     Ok(d)
 }
 
-/// A state from a ToolState or a dict of its constructor's keywords.
-pub fn state_arg(obj: &Bound<'_, PyAny>) -> PyResult<ToolState> {
-    if let Ok(s) = obj.cast::<PyToolState>() {
-        return Ok(s.get().inner);
+/// An instance of the class `T` (`smqt.{class}`), or a dict of its constructor's keywords (the
+/// class is called with them); anything else is an input error naming `what`.
+fn instance_or_kwargs<'py, T: pyo3::PyClass>(
+    obj: &Bound<'py, PyAny>,
+    what: &str,
+    class: &str,
+) -> PyResult<Bound<'py, T>> {
+    if let Ok(s) = obj.cast::<T>() {
+        return Ok(s.clone());
     }
     if let Ok(d) = obj.cast::<PyDict>() {
-        let cls = obj.py().get_type::<PyToolState>();
-        let s = cls.call((), Some(d))?;
-        return Ok(s.cast::<PyToolState>()?.get().inner);
+        let cls = obj.py().get_type::<T>();
+        return Ok(cls.call((), Some(d))?.cast_into::<T>()?);
     }
     Err(errors::input(format!(
-        "state: expected smqt.ToolState or a dict, got {}",
+        "{what}: expected smqt.{class} or a dict, got {}",
         convert::type_name(obj)
     )))
 }
 
+/// A state from a ToolState or a dict of its constructor's keywords.
+pub fn state_arg(obj: &Bound<'_, PyAny>) -> PyResult<ToolState> {
+    Ok(
+        instance_or_kwargs::<PyToolState>(obj, "state", "ToolState")?
+            .get()
+            .inner,
+    )
+}
+
 /// A reference from a Reference or a dict of its constructor's keywords.
 pub fn reference_arg(obj: &Bound<'_, PyAny>) -> PyResult<ToolReference> {
-    if let Ok(s) = obj.cast::<PyReference>() {
-        return Ok(s.get().inner);
-    }
-    if let Ok(d) = obj.cast::<PyDict>() {
-        let cls = obj.py().get_type::<PyReference>();
-        let s = cls.call((), Some(d))?;
-        return Ok(s.cast::<PyReference>()?.get().inner);
-    }
-    Err(errors::input(format!(
-        "reference: expected smqt.Reference or a dict, got {}",
-        convert::type_name(obj)
-    )))
+    Ok(
+        instance_or_kwargs::<PyReference>(obj, "reference", "Reference")?
+            .get()
+            .inner,
+    )
 }
 
 fn control_error(e: ControlError) -> PyErr {
@@ -342,17 +348,7 @@ fn output<'py>(
 }
 
 fn model_arg(model: &Bound<'_, PyAny>) -> PyResult<AnyModel> {
-    Ok(model
-        .cast::<PyModel>()
-        .map_err(|_| {
-            errors::input(format!(
-                "model: expected smqt.Model, got {}",
-                convert::type_name(model)
-            ))
-        })?
-        .get()
-        .inner
-        .clone())
+    Ok(PyModel::arg(model)?.get().inner.clone())
 }
 
 /// Theorem 1's controller for two quadrotors (S2QT): tool-tip position tracking with a pointing

@@ -169,6 +169,16 @@ impl PyModel {
             cache: std::sync::Mutex::new(SolverCache::default()),
         }
     }
+
+    /// The `model` argument of a function: an `smqt.Model`, or an input error naming its type.
+    pub fn arg<'a, 'py>(model: &'a Bound<'py, PyAny>) -> PyResult<&'a Bound<'py, PyModel>> {
+        model.cast::<PyModel>().map_err(|_| {
+            errors::input(format!(
+                "model: expected smqt.Model, got {}",
+                convert::type_name(model)
+            ))
+        })
+    }
 }
 
 /// Reads a TOML file into JSON; a scenario file's `[model]` table is used when present.

@@ -60,8 +60,11 @@ pub fn log(r: &Rot3) -> Vec3 {
     if angle < core::f64::consts::PI - 1e-4 {
         return w * (angle / (2.0 * math::sin(angle)));
     }
-    // θ ≈ π: R ≈ 2 a aᵀ − I. Take the largest diagonal entry for the axis, fix the sign with w.
-    let b = (m + Mat3::identity()) * 0.5;
+    // θ ≈ π: the symmetric part of R is cos θ I + (1 − cos θ) a aᵀ ≈ 2 a aᵀ − I, so
+    // b = (sym R + I)/2 = (1 + cos θ)/2 I + (1 − cos θ)/2 a aᵀ has a's direction in its columns to
+    // O((π − θ)²). (The antisymmetric part, sin θ S(a), must be left out: it would tilt the axis
+    // by O(π − θ).) Take the largest diagonal entry for the axis, fix the sign with w.
+    let b = ((m + m.transpose()) * 0.5 + Mat3::identity()) * 0.5;
     let (mut i, mut best) = (0usize, b[(0, 0)]);
     for j in 1..3 {
         if b[(j, j)] > best {

@@ -220,7 +220,14 @@ mod tests {
     /// $d$ the best length is $t = \mathrm{clamp}(x^\top d, 0, \lambda)$ (a 1-D quadratic), so the
     /// search is over directions (α, β) ∈ [0, φ] × [0, 2π): a 48 × 96 grid, then ten zooms of a
     /// 17 × 17 grid around the best point (each zoom shrinks the window four-fold).
+    ///
+    /// A point of K_λ is its own nearest point: that case is answered first, because the
+    /// (α, β) search is singular at the axis (every β is the same direction at α = 0), so its
+    /// zoom can lock onto a wrong β when x lies near the axis inside the cone.
     fn brute_force(cone: &Cone, radius: Real, x: &Vec3) -> Vec3 {
+        if inside(cone, radius, x, 0.0) {
+            return *x;
+        }
         let phi = cone.half_angle;
         let eval = |a: Real, b: Real| {
             let d = direction(cone, a.clamp(0.0, phi), b);

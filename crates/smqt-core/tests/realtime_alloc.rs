@@ -1,15 +1,11 @@
 //! Zero heap allocations in real-time allocator solves (construction is allowed to allocate; it
-//! does not either, but only the solves are counted), counted by a global allocator wrapping the
-//! system one. Covers feasible (cones inactive and active), infeasible (soft problem), the
-//! iteration bound, rank 5 (N = 2) and non-finite inputs.
-//!
-//! This file holds a single test so that no other test thread allocates while it counts.
+//! does not either, but only the solves are counted). Counted per thread by
+//! `allocation_counter`'s global allocator, so the test harness's own threads cannot pollute the
+//! count (a process-wide counter saw 4 harness allocations in CI). Covers feasible (cones
+//! inactive and active), infeasible (soft problem), the iteration bound, rank 5 (N = 2) and
+//! non-finite inputs.
 use smqt_core::alloc::{Allocate, AllocationStatus, AllocatorConfig, RealtimeAllocator};
 use smqt_core::{ModelParams, Real, SmqtModel, Vec3, Wrench};
-use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
-
-#[global_allocator]
-static GLOBAL: &StatsAlloc<std::alloc::System> = &INSTRUMENTED_SYSTEM;
 
 fn wrenches(k: usize) -> Wrench {
     let t = k as Real * 0.01;
@@ -36,21 +32,19 @@ fn wrenches(k: usize) -> Wrench {
 fn count<const N: usize>(alloc: &mut RealtimeAllocator<N>) -> (usize, [usize; 4]) {
     let mut statuses = [0usize; 4];
     std::hint::black_box(alloc.allocate(&wrenches(0)));
-    let region = Region::new(GLOBAL);
-    for k in 0..2000 {
-        let a = alloc.allocate(std::hint::black_box(&wrenches(k)));
-        statuses[match a.status {
-            AllocationStatus::Optimal => 0,
-            AllocationStatus::BestEffort => 1,
-            AllocationStatus::MaxIterations => 2,
-            AllocationStatus::Error => 3,
-        }] += 1;
-        std::hint::black_box(a);
-    }
-    (
-        region.change().allocations + region.change().reallocations,
-        statuses,
-    )
+    let stats = allocation_counter::measure(|| {
+        for k in 0..2000 {
+            let a = alloc.allocate(std::hint::black_box(&wrenches(k)));
+            statuses[match a.status {
+                AllocationStatus::Optimal => 0,
+                AllocationStatus::BestEffort => 1,
+                AllocationStatus::MaxIterations => 2,
+                AllocationStatus::Error => 3,
+            }] += 1;
+            std::hint::black_box(a);
+        }
+    });
+    (stats.count_total as usize, statuses)
 }
 
 #[test]
@@ -87,4 +81,9 @@ fn realtime_solves_do_not_allocate() {
     }
     assert!(st3[0] > 0 && stn[0] > 0, "{st3:?} {stn:?}");
     assert!(stb[2] > 0, "{stb:?}");
+    // the counter is live: a boxed value counts once (so the zeros above are not vacuous)
+    let probe = allocation_counter::measure(|| {
+        std::hint::black_box(Box::new(1u64));
+    });
+    assert_eq!(probe.count_total, 1);
 }

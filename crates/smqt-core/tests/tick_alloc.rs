@@ -1,16 +1,11 @@
 //! Zero heap allocations in a whole control tick — tool controller, allocation, N attitude
-//! controllers and mixers — counted by a global allocator that wraps the system one.
-//!
-//! This file holds a single test so that no other test thread allocates while it counts.
+//! controllers and mixers — counted per thread by `allocation_counter`'s global allocator, so
+//! the test harness's own threads (output capture, timers) cannot pollute the count.
 use smqt_core::alloc::{Allocate, AllocatorConfig, ClosedFormAllocator};
 use smqt_core::attitude::{AttitudeGains, QuadAttitudeState, YawPolicy};
 use smqt_core::control::{S2qtController, S3qtController, ToolController, ToolReference};
 use smqt_core::stack::ControlStack;
 use smqt_core::{ModelParams, Real, Rot3, SmqtModel, ToolState, Vec3};
-use stats_alloc::{Region, StatsAlloc, INSTRUMENTED_SYSTEM};
-
-#[global_allocator]
-static GLOBAL: &StatsAlloc<std::alloc::System> = &INSTRUMENTED_SYSTEM;
 
 fn run_ticks<const N: usize, C: ToolController<N>, A: Allocate<N>>(
     stack: &mut ControlStack<N, C, A>,
@@ -24,36 +19,34 @@ fn run_ticks<const N: usize, C: ToolController<N>, A: Allocate<N>>(
     // warm up once outside the counted region (lazy statics of the test harness, if any)
     let s0 = ToolState::at_rest(-tip, Rot3::identity());
     std::hint::black_box(stack.tick(&s0, &reference, None, &quads));
-    let region = Region::new(GLOBAL);
     let mut statuses = 0usize;
-    for k in 0..1000 {
-        let t = k as Real * 1e-3;
-        let attitude = Rot3::from_euler_angles(0.1 * t.sin(), -0.05 * t.cos(), 0.2 * t);
-        let state = ToolState {
-            position: Vec3::new(0.3 * t.sin(), 0.1, -1.0) - attitude * tip,
-            velocity: Vec3::new(0.1, -0.2 * t.cos(), 0.05),
-            attitude,
-            omega: Vec3::new(0.1, 0.2, -0.1 * t),
-        };
-        // every 100th tick a NaN state: the error path must not allocate either
-        let state = if k % 100 == 99 {
-            ToolState {
-                velocity: Vec3::new(Real::NAN, 0.0, 0.0),
-                ..state
-            }
-        } else {
-            state
-        };
-        let (tool, quad) = stack.tick(&state, &reference, Some(Vec3::new(0.5, 0.0, 0.0)), &quads);
-        statuses += tool.allocation.iterations as usize;
-        std::hint::black_box(&quad);
-    }
-    let stats = region.change();
+    let stats = allocation_counter::measure(|| {
+        for k in 0..1000 {
+            let t = k as Real * 1e-3;
+            let attitude = Rot3::from_euler_angles(0.1 * t.sin(), -0.05 * t.cos(), 0.2 * t);
+            let state = ToolState {
+                position: Vec3::new(0.3 * t.sin(), 0.1, -1.0) - attitude * tip,
+                velocity: Vec3::new(0.1, -0.2 * t.cos(), 0.05),
+                attitude,
+                omega: Vec3::new(0.1, 0.2, -0.1 * t),
+            };
+            // every 100th tick a NaN state: the error path must not allocate either
+            let state = if k % 100 == 99 {
+                ToolState {
+                    velocity: Vec3::new(Real::NAN, 0.0, 0.0),
+                    ..state
+                }
+            } else {
+                state
+            };
+            let (tool, quad) =
+                stack.tick(&state, &reference, Some(Vec3::new(0.5, 0.0, 0.0)), &quads);
+            statuses += tool.allocation.iterations as usize;
+            std::hint::black_box(&quad);
+        }
+    });
     std::hint::black_box(statuses);
-    (
-        stats.allocations + stats.reallocations,
-        stats.bytes_allocated,
-    )
+    (stats.count_total as usize, stats.bytes_total as usize)
 }
 
 #[test]
@@ -85,9 +78,10 @@ fn a_whole_control_tick_allocates_nothing() {
         "S3QT tick (real-time SOCP) allocated"
     );
 
-    // the counter itself works: a Vec allocates
-    let region = Region::new(GLOBAL);
-    let v: Vec<u8> = Vec::with_capacity(16);
-    std::hint::black_box(&v);
-    assert!(region.change().allocations >= 1);
+    // the counter itself works: a Vec allocates (so a zero above cannot be vacuous)
+    let probe = allocation_counter::measure(|| {
+        let v: Vec<u8> = Vec::with_capacity(16);
+        std::hint::black_box(&v);
+    });
+    assert_eq!((probe.count_total, probe.bytes_total), (1, 16));
 }

@@ -55,6 +55,7 @@ from ._native import (
     scenarios,
 )
 from ._results import RunResult
+from .sweep import sweep
 
 __version__: str = _native.__version__
 
@@ -80,6 +81,7 @@ __all__ = [
     "scenario_dict",
     "scenario_toml",
     "scenarios",
+    "sweep",
     "quat_to_matrix",
     "rotation_from_rpy",
     "__version__",

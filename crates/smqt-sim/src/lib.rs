@@ -44,3 +44,4 @@ pub mod runner;
 pub mod scenario;
 pub mod sensor;
 pub mod sizes;
+pub mod study;

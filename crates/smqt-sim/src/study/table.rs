@@ -1,0 +1,339 @@
+//! The results table: one row per run, as Arrow record batches, Arrow IPC streams (what Python
+//! receives) and Parquet files.
+//!
+//! Columns, in order (the same from Rust, the CLI and Python):
+//!
+//! | column | type | meaning |
+//! | --- | --- | --- |
+//! | `run` | UInt64 | run index, 0 ..< number of runs |
+//! | `grid_point` | UInt64 | index of the grid point (product of the grid axes, last fastest) |
+//! | `sample` | UInt64 | index of the random draw at that grid point |
+//! | one per axis, named by its key path (`sensors.latency`) | Int64 / Float64 / Boolean / Utf8 | the value set (an axis on `seed` is the `seed` column) |
+//! | `seed` | UInt64 | the scenario seed of the run (sensor noise) |
+//! | `outcome` | Utf8 | `completed`, `diverged` or `error` |
+//! | `pass` | Boolean | completed and every pass criterion held (without criteria: completed) |
+//! | one per kept metric (`tip_rms`, …) | Float64 / UInt64, null when the run did not complete | the run summary's metric, summary units (m, rad, ns) |
+//! | `simulated_time` | Float64 | simulated time reached (s) |
+//! | `wall_time` | Float64 | wall-clock time of the run, compile included (s); not reproducible |
+//! | `message` | Utf8, nullable | why it diverged / failed, or the failed criteria |
+//! | `log_path` | Utf8, nullable | the kept MCAP log |
+//!
+//! The schema's metadata holds `smqt.study.name`, `smqt.study.toml` (the study file's text) and
+//! `smqt.version`.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::builder::{
+    BooleanBuilder, Float64Builder, Int64Builder, StringBuilder, UInt64Builder,
+};
+use arrow_array::{ArrayRef, RecordBatch};
+use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
+
+use super::axis::{AxisValue, ColumnType};
+use super::metric::{self, MetricValue};
+use super::run::Row;
+
+/// Why writing or reading a table failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    /// Arrow refused a batch or a stream.
+    #[error("arrow: {0}")]
+    Arrow(#[from] ArrowError),
+    /// The Parquet writer or reader failed.
+    #[error("parquet: {0}")]
+    Parquet(#[from] parquet::errors::ParquetError),
+    /// A file could not be written, renamed or read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        source: std::io::Error,
+    },
+}
+
+/// The columns of a study's table (see the module doc).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Layout {
+    /// Axis columns: key path and type (an axis on `seed` is not repeated).
+    pub axes: Vec<(String, ColumnType)>,
+    /// Kept metric names, in order.
+    pub metrics: Vec<String>,
+    /// Schema metadata.
+    pub metadata: HashMap<String, String>,
+}
+
+impl Layout {
+    /// The Arrow schema.
+    pub fn schema(&self) -> SchemaRef {
+        let u64f = |n: &str| Field::new(n, DataType::UInt64, false);
+        let mut fields = vec![u64f("run"), u64f("grid_point"), u64f("sample")];
+        for (name, t) in &self.axes {
+            if name == "seed" {
+                continue;
+            }
+            let dt = match t {
+                ColumnType::Int => DataType::Int64,
+                ColumnType::Float => DataType::Float64,
+                ColumnType::Bool => DataType::Boolean,
+                ColumnType::Str | ColumnType::Toml => DataType::Utf8,
+            };
+            fields.push(Field::new(name, dt, false));
+        }
+        fields.push(u64f("seed"));
+        fields.push(Field::new("outcome", DataType::Utf8, false));
+        fields.push(Field::new("pass", DataType::Boolean, false));
+        for m in &self.metrics {
+            let dt = if metric::is_count(m) == Some(true) {
+                DataType::UInt64
+            } else {
+                DataType::Float64
+            };
+            fields.push(Field::new(m, dt, true));
+        }
+        fields.push(Field::new("simulated_time", DataType::Float64, false));
+        fields.push(Field::new("wall_time", DataType::Float64, false));
+        fields.push(Field::new("message", DataType::Utf8, true));
+        fields.push(Field::new("log_path", DataType::Utf8, true));
+        Arc::new(Schema::new_with_metadata(fields, self.metadata.clone()))
+    }
+
+    /// The rows as one record batch of [`Layout::schema`].
+    pub fn batch(&self, rows: &[Row]) -> Result<RecordBatch, TableError> {
+        let u64col = |f: &dyn Fn(&Row) -> u64| -> ArrayRef {
+            let mut b = UInt64Builder::with_capacity(rows.len());
+            for r in rows {
+                b.append_value(f(r));
+            }
+            Arc::new(b.finish())
+        };
+        let mut cols: Vec<ArrayRef> = vec![
+            u64col(&|r| r.run),
+            u64col(&|r| r.grid_point),
+            u64col(&|r| r.sample),
+        ];
+        for (k, (name, t)) in self.axes.iter().enumerate() {
+            if name == "seed" {
+                continue;
+            }
+            let value = |r: &Row| r.axis_values.get(k).cloned();
+            cols.push(match t {
+                ColumnType::Int => {
+                    let mut b = Int64Builder::with_capacity(rows.len());
+                    for r in rows {
+                        b.append_value(match value(r) {
+                            Some(AxisValue::Int(i)) => i,
+                            _ => 0,
+                        });
+                    }
+                    Arc::new(b.finish())
+                }
+                ColumnType::Float => {
+                    let mut b = Float64Builder::with_capacity(rows.len());
+                    for r in rows {
+                        b.append_value(match value(r) {
+                            Some(AxisValue::Float(x)) => x,
+                            Some(AxisValue::Int(i)) => i as f64,
+                            _ => f64::NAN,
+                        });
+                    }
+                    Arc::new(b.finish())
+                }
+                ColumnType::Bool => {
+                    let mut b = BooleanBuilder::with_capacity(rows.len());
+                    for r in rows {
+                        b.append_value(matches!(value(r), Some(AxisValue::Bool(true))));
+                    }
+                    Arc::new(b.finish())
+                }
+                ColumnType::Str | ColumnType::Toml => {
+                    let mut b = StringBuilder::new();
+                    for r in rows {
+                        match value(r) {
+                            Some(AxisValue::Str(s)) => b.append_value(s),
+                            other => b.append_value(format!("{other:?}")),
+                        }
+                    }
+                    Arc::new(b.finish())
+                }
+            });
+        }
+        cols.push(u64col(&|r| r.seed));
+        let mut outcome = StringBuilder::new();
+        let mut pass = BooleanBuilder::with_capacity(rows.len());
+        for r in rows {
+            outcome.append_value(r.outcome.as_str());
+            pass.append_value(r.pass);
+        }
+        cols.push(Arc::new(outcome.finish()));
+        cols.push(Arc::new(pass.finish()));
+        for (k, name) in self.metrics.iter().enumerate() {
+            let value = |r: &Row| r.metrics.get(k).copied().flatten();
+            if metric::is_count(name) == Some(true) {
+                let mut b = UInt64Builder::with_capacity(rows.len());
+                for r in rows {
+                    match value(r) {
+                        Some(MetricValue::Count(c)) => b.append_value(c),
+                        _ => b.append_null(),
+                    }
+                }
+                cols.push(Arc::new(b.finish()));
+            } else {
+                let mut b = Float64Builder::with_capacity(rows.len());
+                for r in rows {
+                    match value(r) {
+                        Some(MetricValue::Float(x)) => b.append_value(x),
+                        Some(MetricValue::Count(c)) => b.append_value(c as f64),
+                        None => b.append_null(),
+                    }
+                }
+                cols.push(Arc::new(b.finish()));
+            }
+        }
+        let mut sim = Float64Builder::with_capacity(rows.len());
+        let mut wall = Float64Builder::with_capacity(rows.len());
+        let mut message = StringBuilder::new();
+        let mut log = StringBuilder::new();
+        for r in rows {
+            sim.append_value(r.simulated_time);
+            wall.append_value(r.wall_time);
+            message.append_option(r.message.as_deref());
+            log.append_option(r.log_path.as_deref());
+        }
+        cols.push(Arc::new(sim.finish()));
+        cols.push(Arc::new(wall.finish()));
+        cols.push(Arc::new(message.finish()));
+        cols.push(Arc::new(log.finish()));
+        Ok(RecordBatch::try_new(self.schema(), cols)?)
+    }
+}
+
+/// Batches as one Arrow IPC stream (`pyarrow.ipc.open_stream(bytes).read_all()` reads it); no
+/// batches give a stream with the schema alone.
+pub fn ipc_stream(schema: &SchemaRef, batches: &[RecordBatch]) -> Result<Vec<u8>, TableError> {
+    let mut out = Vec::new();
+    {
+        let mut w = arrow_ipc::writer::StreamWriter::try_new(&mut out, schema)?;
+        for b in batches {
+            w.write(b)?;
+        }
+        w.finish()?;
+    }
+    Ok(out)
+}
+
+/// An Arrow IPC stream's schema and batches.
+pub fn read_ipc_stream(bytes: &[u8]) -> Result<(SchemaRef, Vec<RecordBatch>), TableError> {
+    let r = arrow_ipc::reader::StreamReader::try_new(std::io::Cursor::new(bytes), None)?;
+    let schema = r.schema();
+    let batches = r.collect::<Result<Vec<_>, _>>()?;
+    Ok((schema, batches))
+}
+
+/// A Parquet file written batch by batch (one row group each), atomically: the rows go to a
+/// temporary file beside the target, which [`ParquetSink::finish`] closes, syncs and renames
+/// onto the target. Dropped unfinished, the temporary file is removed and the target untouched.
+pub struct ParquetSink {
+    writer: Option<parquet::arrow::ArrowWriter<File>>,
+    tmp: PathBuf,
+    path: PathBuf,
+    rows: u64,
+}
+
+impl ParquetSink {
+    /// Starts `path` (Snappy-compressed columns).
+    pub fn create(path: impl AsRef<Path>, schema: SchemaRef) -> Result<Self, TableError> {
+        let path = path.as_ref().to_path_buf();
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "results.parquet".into());
+        let tmp = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
+        let file = File::create(&tmp).map_err(|source| TableError::Io {
+            path: tmp.clone(),
+            source,
+        })?;
+        let props = parquet::file::properties::WriterProperties::builder()
+            .set_compression(parquet::basic::Compression::SNAPPY)
+            .build();
+        let writer = parquet::arrow::ArrowWriter::try_new(file, schema, Some(props))?;
+        Ok(Self {
+            writer: Some(writer),
+            tmp,
+            path,
+            rows: 0,
+        })
+    }
+
+    /// Appends a batch (flushed as its own row group, so that memory stays flat).
+    pub fn write(&mut self, batch: &RecordBatch) -> Result<(), TableError> {
+        if let Some(w) = self.writer.as_mut() {
+            w.write(batch)?;
+            w.flush()?;
+            self.rows += batch.num_rows() as u64;
+        }
+        Ok(())
+    }
+
+    /// Rows written so far.
+    pub fn rows(&self) -> u64 {
+        self.rows
+    }
+
+    /// Closes the file and renames it onto the target; returns the rows written.
+    pub fn finish(mut self) -> Result<u64, TableError> {
+        if let Some(w) = self.writer.take() {
+            let file = w.into_inner()?;
+            let io = |source| TableError::Io {
+                path: self.tmp.clone(),
+                source,
+            };
+            let mut file = file;
+            file.flush().map_err(io)?;
+            file.sync_all().map_err(io)?;
+            std::fs::rename(&self.tmp, &self.path).map_err(|source| TableError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        Ok(self.rows)
+    }
+}
+
+impl Drop for ParquetSink {
+    fn drop(&mut self) {
+        if self.writer.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes `batches` to a Parquet file (atomically, see [`ParquetSink`]).
+pub fn write_parquet(
+    path: impl AsRef<Path>,
+    schema: SchemaRef,
+    batches: &[RecordBatch],
+) -> Result<u64, TableError> {
+    let mut sink = ParquetSink::create(path, schema)?;
+    for b in batches {
+        sink.write(b)?;
+    }
+    sink.finish()
+}
+
+/// Reads a Parquet file: its Arrow schema (with the metadata) and batches.
+pub fn read_parquet(path: impl AsRef<Path>) -> Result<(SchemaRef, Vec<RecordBatch>), TableError> {
+    let path = path.as_ref();
+    let file = File::open(path).map_err(|source| TableError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)?;
+    let schema = builder.schema().clone();
+    let batches = builder.build()?.collect::<Result<Vec<_>, _>>()?;
+    Ok((schema, batches))
+}

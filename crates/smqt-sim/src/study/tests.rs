@@ -1,0 +1,1 @@
+//! Study tests that need the crate's internals (the public API is tested in `tests/study_*.rs`).

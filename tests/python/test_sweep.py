@@ -366,8 +366,8 @@ def test_bad_study_is_located_before_any_run(tmp_path, axis, needle, message):
     # nothing ran: keep_logs = "all" would have written a log of every finished run
     assert not logs.exists()
     assert time.perf_counter() - t0 < 10
-    # the same from text (located in the text) and through the Ray executor's argument check
-    with pytest.raises(smqt.ConfigError, match=message):
+    # the same from text (the native class raises it as an smqt error of its own)
+    with pytest.raises(smqt.SmqtError, match=message):
         smqt._native.Study(text)
 
 

@@ -167,16 +167,32 @@ def study_text(study: StudyLike) -> Tuple[str, Optional[Path]]:
     raise TypeError(f"study: expected a path, TOML text or a dict, got {type(study).__name__}")
 
 
-def _native_study(study: StudyLike):
-    """``smqt._native.Study`` for the argument (a path is given as a path, so that a base
-    scenario file named relative to the study file is found; text and dicts as text)."""
+def _source(study: StudyLike) -> Tuple[str, str]:
+    """(text, origin) of the study: ``origin`` is the study file's path as given (errors name
+    it; a relative ``base`` or ``log_dir`` is found beside it), or ``<study>`` in the current
+    folder for text and dicts."""
+    text, path = study_text(study)
+    return text, (str(path) if path is not None else "<study>")
+
+
+def _portable(source: Tuple[str, str]) -> Tuple[str, str]:
+    """The source with an absolute origin, so that a relative ``base`` or ``log_dir`` resolves to
+    the same file on every Ray worker, whatever its working directory."""
+    text, origin = source
+    return text, os.path.abspath(origin)
+
+
+def _compile(text: str, origin: str):
+    """``smqt._native.Study(text, origin)``; an invalid study is a :class:`smqt.ConfigError`
+    (file:line:column: key.path: message) raised before any run."""
     from . import _native
 
-    if isinstance(study, Mapping):
-        return _native.Study(toml_dumps(study))
-    if isinstance(study, os.PathLike):
-        return _native.Study(os.fspath(study))
-    return _native.Study(study)
+    try:
+        return _native.Study(text, origin)
+    except _native.ConfigError:
+        raise
+    except _native.InputError as e:  # the native class reports a bad study as an input error
+        raise _native.ConfigError(str(e)) from None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -254,24 +270,24 @@ def _run_local(pa, st, workers: Optional[int], progress: bool):
     return _table(pa, ipc)
 
 
-# Ray worker side: one compiled Study per worker process and study text (a task of a study the
-# process has seen reuses it; the text is the key, so two studies never mix).
+# Ray worker side: one compiled Study per worker process and study (a task of a study the process
+# has seen reuses it; the text and origin are the key, so two studies never mix).
 _WORKER_STUDIES: Dict[str, Any] = {}
 
 
-def _worker_run_batch(text: str, indices: Sequence[int]) -> bytes:
-    from . import _native
-
-    st = _WORKER_STUDIES.get(text)
+def _worker_run_batch(source: Tuple[str, str], indices: Sequence[int]) -> bytes:
+    """A Ray task: the runs ``indices`` of the study ``source`` = (text, origin), as IPC bytes."""
+    key = source[0] + "\0" + source[1]
+    st = _WORKER_STUDIES.get(key)
     if st is None:
         if len(_WORKER_STUDIES) > 8:
             _WORKER_STUDIES.clear()
-        st = _native.Study(text)
-        _WORKER_STUDIES[text] = st
+        st = _compile(*source)
+        _WORKER_STUDIES[key] = st
     return st.run_batch(list(indices))
 
 
-def _run_ray(pa, st, text: str, workers: Optional[int], batch_size: Optional[int], progress: bool):
+def _run_ray(pa, st, source: Tuple[str, str], workers: Optional[int], batch_size: Optional[int], progress: bool):
     ray = _ray()
     n = st.n_runs
     if n == 0:
@@ -286,7 +302,7 @@ def _run_ray(pa, st, text: str, workers: Optional[int], batch_size: Optional[int
         raise ValueError(f"batch_size: must be ≥ 1, got {size}")
     batches = _batches(n, size)
     remote = ray.remote(num_cpus=1, max_retries=0)(_worker_run_batch)
-    text_ref = ray.put(text)
+    source_ref = ray.put(source)
     bar = _Progress(n, progress, "sweep (ray)")
     results: Dict[int, bytes] = {}
     pending: Dict[Any, int] = {}
@@ -296,7 +312,7 @@ def _run_ray(pa, st, text: str, workers: Optional[int], batch_size: Optional[int
         while next_batch < len(batches) or pending:
             # keep at most `parallel` × 2 tasks in flight: `workers` caps the cores used
             while next_batch < len(batches) and len(pending) < 2 * parallel:
-                pending[remote.remote(text_ref, batches[next_batch])] = next_batch
+                pending[remote.remote(source_ref, batches[next_batch])] = next_batch
                 next_batch += 1
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
@@ -333,8 +349,9 @@ def sweep(
         ``"ray"``: batches of runs as Ray tasks. If Ray is not initialised, ``ray.init()`` is
         called, which joins the cluster named by ``RAY_ADDRESS`` or else starts a local one; a
         ``ray.init(address=...)`` done before is used as it is. Each task compiles the study
-        from its text (a base scenario *file* must be readable on the workers at the same path)
-        and returns its rows as Arrow IPC bytes.
+        from its text (a base scenario *file*, found relative to the study file, must be readable
+        on the workers at the same absolute path: a local cluster or a shared file system) and
+        returns its rows as Arrow IPC bytes.
     workers
         Local: threads (default: all cores). Ray: at most this many tasks at once (default: the
         cluster's CPUs).
@@ -358,25 +375,8 @@ def sweep(
         raise ValueError(f"workers: must be ≥ 1, got {workers}")
     if executor == "ray":
         _ray()  # the clear "pip install smqt[ray]" error before anything else
-    st = _native_study(study)
+    source = _source(study)
+    st = _compile(*source)
     if executor == "local":
         return _run_local(pa, st, workers, progress)
-    text = _ray_text(study)
-    return _run_ray(pa, st, text, workers, batch_size, progress)
-
-
-def _ray_text(study: StudyLike) -> str:
-    """The study as self-contained text for the Ray workers: a base scenario file named
-    relative to the study file is made absolute (the workers' working directory is not ours)."""
-    text, source = study_text(study)
-    import tomllib
-
-    doc = tomllib.loads(text)
-    base = doc.get("study", {}).get("base")
-    if isinstance(base, str) and not base.startswith("builtin:"):
-        root = source.parent if source is not None else Path.cwd()
-        p = Path(base)
-        if not p.is_absolute():
-            doc["study"]["base"] = str((root / p).resolve())
-            return toml_dumps(doc)
-    return text
+    return _run_ray(pa, st, _portable(source), workers, batch_size, progress)

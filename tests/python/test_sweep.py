@@ -255,9 +255,9 @@ def test_ray_equals_local_and_serial(ray_cluster, study20_path, local20):
     assert default.schema.equals(local20.schema, check_metadata=True)
 
 
-def test_ray_with_a_base_file_relative_to_the_study(ray_cluster, tmp_path):
-    """A study file whose base scenario is a file beside it: the Ray workers (another working
-    directory) find it; the table equals the local one."""
+def test_ray_with_a_base_file_relative_to_the_study(ray_cluster, tmp_path, monkeypatch):
+    """A study given by a relative path whose base scenario is a file beside it: the Ray
+    workers, started in another working directory, find it; the table equals the local one."""
     (tmp_path / "sub").mkdir()
     base = smqt.scenario_dict("s3qt-gust")
     base["duration"] = 1.0
@@ -267,6 +267,8 @@ def test_ray_with_a_base_file_relative_to_the_study(ray_cluster, tmp_path):
         '[study]\nbase = "base.toml"\nkeep_logs = "none"\n'
         '[[axis]]\nkey = "sensors.latency"\nvalues = [0.0, 0.005, 0.01]\n'
     )
+    monkeypatch.chdir(tmp_path)  # the cluster's workers stay where the cluster started
+    study = Path("sub") / "rel.toml"
     with deadline(120):
         local = smqt.sweep(study, progress=False)
         ray_t = smqt.sweep(study, executor="ray", batch_size=1, progress=False)
@@ -345,7 +347,8 @@ HEAD = '[study]\nbase = "builtin:s2qt-gust"\nkeep_logs = "all"\n'
         ('key = "sensors.latency"\nvalues = []\n', "values", r"empty"),
         ('key = "sensors.latency"\nlinspace = { start = 0.0, stop = 1.0, num = 0 }\n', "linspace", r"num"),
         ('key = "sensors.latency"\nvalues = [0.0, -0.01]\n', "values", r"latency"),
-        ('key = "model.attachments[*].phi_deg"\nvalues = [30.0, 95.0]\n', "values", r"phi|95"),
+        ('key = "controller.gains.k_r"\nvalues = [10.0, -1.0]\n', "values", r"k_r"),
+        ('key = "model.attachments[*].phi_deg"\nvalues = [30.0]\n', "attachments", r"not in the base"),
         ('key = "sensors.latency"\nnormal = [0.01, -1.0]\n', "normal", r"sigma"),
         ('key = "sensors.latency"\nuniform = [0.02, 0.01]\n', "uniform", r"a < b"),
         ('key = "sensors.latency"\nlog_uniform = [0.0, 0.01]\n', "log_uniform", r"0 < a < b"),

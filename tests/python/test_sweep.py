@@ -429,6 +429,8 @@ values = [5.0, 1e-5, 5.0]
 SHIPPED = {
     "s2qt-robustness.toml": 13 * 11 * 5,
     "cone-angle-load.toml": 7 * 5 * 41,
+    "model-mismatch-s2qt.toml": 2 * 13 * 7,
+    "model-mismatch-s3qt.toml": 13 * 7,
 }
 
 

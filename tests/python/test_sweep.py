@@ -290,9 +290,10 @@ def test_bad_arguments(study20_path):
 
 
 def test_default_batch_size():
-    # load balance: 4 batches per worker, at most MAX_BATCH runs
+    # load balance: 4 batches per worker, at least 4 runs (task overhead), at most MAX_BATCH
     assert SWEEP.default_batch_size(200, 2) == 25
-    assert SWEEP.default_batch_size(20, 2) == 3
+    assert SWEEP.default_batch_size(20, 2) == 4
+    assert SWEEP.default_batch_size(6, 2) == 3
     assert SWEEP.default_batch_size(3, 8) == 1
     assert SWEEP.default_batch_size(10**6, 2) == SWEEP.MAX_BATCH
 

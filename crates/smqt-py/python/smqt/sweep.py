@@ -21,19 +21,22 @@ import time
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
-__all__ = ["sweep", "study_text", "default_batch_size", "WALL_TIME_COLUMNS"]
+__all__ = ["sweep", "study_text", "default_batch_size", "WALL_TIME_COLUMNS", "toml_dumps"]
 
 StudyLike = Union[str, "os.PathLike[str]", Mapping[str, Any]]
 
 #: Columns that hold wall-clock measurements (differ between two runs of the same study).
 WALL_TIME_COLUMNS = ("wall_time",)
 
-#: Ray's cost of one task on this project's 2-core machine, measured with ``benches/sweep.sh``
-#: (an empty task round trip plus the batch's ``Study`` compile and IPC transfer): about 2 ms.
-TASK_OVERHEAD_S = 2e-3
-#: A task should cost at least this many times its overhead (≤ 2 % overhead).
-TASK_TO_OVERHEAD = 50.0
-#: Fewest batches per worker, so that a slow batch at the end does not leave cores idle.
+#: Ray's cost of one task, per worker slot, on this project's 2-core machine (a round trip of a
+#: task running an empty batch, the worker's compiled study cached; measured by
+#: ``benches/sweep.sh``): 1.5-1.7 ms of wall time per task with 2 workers, so about 3 ms of a
+#: worker's time. Compiling the study costs a worker about 4 ms, once per study.
+TASK_OVERHEAD_S = 3e-3
+#: Fewest runs per task: a run of a scenario worth sweeping costs 25-40 ms (5-8 s of simulated
+#: S2QT/S3QT on rapier), so 4 runs keep the task overhead at or under 3 %.
+MIN_BATCH = 4
+#: Batches per worker, so that a slow batch at the end does not leave cores idle.
 BATCHES_PER_WORKER = 4
 #: Most runs in one batch (bounds a task's result size and keeps the progress fine-grained).
 MAX_BATCH = 256
@@ -200,17 +203,18 @@ def _compile(text: str, origin: str):
 
 
 def default_batch_size(n_runs: int, workers: int) -> int:
-    """Runs per Ray task: enough batches for every worker to stay busy to the end
-    (``BATCHES_PER_WORKER`` per worker), none above ``MAX_BATCH`` runs.
+    """Runs per Ray task: ``BATCHES_PER_WORKER`` batches per worker, so that every worker stays
+    busy to the end, but at least ``MIN_BATCH`` runs (task overhead ≤ 3 % of the batch) unless
+    that would leave a worker without a batch, and at most ``MAX_BATCH``.
 
-    The task overhead (``TASK_OVERHEAD_S``, measured) is small against one run of any scenario
-    worth sweeping (a 5-s run costs 20-40 ms), so the batch size is set by load balance, not by
-    the overhead, down to runs of ``TASK_TO_OVERHEAD × TASK_OVERHEAD_S / batch`` seconds.
+    200 runs on 2 workers: 25 per task (8 tasks); 20 runs: 4 (5 tasks); 10⁶ runs: 256.
     """
     if n_runs <= 0:
         return 1
-    per = math.ceil(n_runs / max(1, workers * BATCHES_PER_WORKER))
-    return max(1, min(MAX_BATCH, per))
+    w = max(1, workers)
+    balanced = math.ceil(n_runs / (w * BATCHES_PER_WORKER))
+    floor = min(MIN_BATCH, math.ceil(n_runs / w))
+    return max(1, min(MAX_BATCH, max(balanced, floor)))
 
 
 def _batches(n_runs: int, size: int) -> List[List[int]]:

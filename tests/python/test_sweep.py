@@ -320,6 +320,23 @@ def test_parquet_from_the_cli_has_the_python_schema(study20_path, local20, tmp_p
     assert_same_rows(local20, table, "CLI parquet vs smqt.sweep")
 
 
+def test_parquet_round_trips_between_the_rust_and_pyarrow(study20_path, local20, tmp_path):
+    """The Rust Parquet writer's file read by pyarrow, and pyarrow's file read by the Rust
+    reader: same schema (metadata included) and rows."""
+    st = smqt._native.Study(str(study20_path))
+    ipc = [st.run_batch(list(range(0, 10))), st.run_batch(list(range(10, 20)))]
+    rust_file = tmp_path / "rust.parquet"
+    assert st.write_parquet(ipc, rust_file) == 20
+    by_pyarrow = pq.read_table(rust_file)
+    assert by_pyarrow.schema.equals(local20.schema, check_metadata=True)
+    assert_same_rows(local20, by_pyarrow, "Rust writer -> pyarrow")
+    py_file = tmp_path / "py.parquet"
+    pq.write_table(local20, py_file)
+    by_rust = pa.ipc.open_stream(smqt._native.Study.read_parquet(py_file)).read_all()
+    assert by_rust.schema.equals(local20.schema, check_metadata=True)
+    assert_same_rows(local20, by_rust, "pyarrow writer -> Rust reader")
+
+
 # ---------------------------------------------------------------------------------------------
 # bad studies: ConfigError with file:line:column before any run
 

@@ -13,6 +13,8 @@ use smqt_core::{Mat3, Rot3, Vec3, Vec6};
 
 use crate::errors;
 
+pub mod projection;
+
 static ASARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 static FLOAT64: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 
@@ -162,24 +164,26 @@ pub fn vec3s(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<Vec3>
     Ok(d.chunks(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect())
 }
 
-/// A rotation (tool → world): a (3, 3) rotation matrix (orthonormal within 1e-6, det +1) or a
-/// unit quaternion `[w, x, y, z]` (Hamilton; normalised here, must be non-zero).
+/// A rotation (tool → world): a (3, 3) rotation matrix (orthonormal within
+/// [`projection::ORTHONORMAL_TOL`], det +1; projected onto SO(3) exactly to round-off, so an
+/// orthonormal matrix is used unchanged: [`projection`]) or a unit quaternion `[w, x, y, z]`
+/// (Hamilton; normalised here, must be non-zero). Anything else raises `InputError` naming `name`.
 pub fn rotation(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Rot3> {
     let a = to_array(obj, name)?;
     match a.shape.as_slice() {
         [3, 3] => {
             check_finite(&a, name)?;
             let m = Mat3::from_row_slice(&a.data);
-            let err = (m.transpose() * m - Mat3::identity()).abs().max();
-            if err > 1e-6 || m.determinant() <= 0.0 {
-                return Err(errors::input(format!(
-                    "{name}: not a rotation matrix (|R^T R - I| = {err:.2e}, det = {:.6}); \
-                     give an orthonormal 3x3 matrix with det +1 or a quaternion [w, x, y, z]",
-                    m.determinant()
-                )));
-            }
-            // project onto SO(3) so that round-off does not accumulate
-            Ok(Rot3::from_matrix_eps(&m, 1e-12, 20, Rot3::identity()))
+            projection::project(&m).map_err(|e| {
+                errors::input(format!(
+                    "{name}: not a rotation matrix: max |R^T R - I| = {:.2e} (at most {:.0e} \
+                     accepted), det = {:.6} (must be > 0); give an orthonormal 3x3 matrix with \
+                     det +1 or a quaternion [w, x, y, z]",
+                    e.orthonormality_error,
+                    projection::ORTHONORMAL_TOL,
+                    e.determinant
+                ))
+            })
         }
         [4] => {
             check_finite(&a, name)?;

@@ -18,6 +18,7 @@ pub mod model;
 pub mod sim;
 pub mod solver_cache;
 pub mod stepper;
+pub mod study;
 
 use pyo3::prelude::*;
 
@@ -41,5 +42,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::scenario_dict, m)?)?;
     m.add_function(wrap_pyfunction!(sim::scenario_toml, m)?)?;
     m.add_class::<stepper::PySimulation>()?;
+    m.add_class::<study::PyStudy>()?;
     Ok(())
 }

@@ -53,7 +53,7 @@ use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, SmqtModel, Vec3, Wrench};
 
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::plant::{self, JointLimitLog, Plant, PlantInit, SimError};
+use crate::plant::{self, JointLimitLog, Plant, PlantInit, PlantState, SimError};
 use crate::record::{
     arr3, quat_wxyz, tool_frame, AllocStatus, Frame, QuadFrame, RecordError, Recorder,
 };
@@ -224,11 +224,16 @@ impl<const N: usize> ClosedLoop<N> {
         let attitude =
             AttitudeStack::new(&config.model, config.attitude.gains, config.attitude.yaw)
                 .map_err(|e| RunError::Build(e.to_string()))?;
-        let init = PlantInit::hover(&config.model, config.initial_tool);
-        let plant = plant::build(config.engine, config.model, &config.plant, &init)
+        // `[mismatch]`: the plant is the true model, its tool frame at the true centre of mass
+        let (plant_model, plant_tool) = match &config.plant_model {
+            Some(p) => (p.model, p.plant_tool(&config.initial_tool)),
+            None => (config.model, config.initial_tool),
+        };
+        let init = PlantInit::hover(&plant_model, plant_tool);
+        let plant = plant::build(config.engine, plant_model, &config.plant, &init)
             .map_err(RunError::Plant)?;
         let mut sensors = Sensors::<N>::new(&config.sensors, config.seed);
-        sensors.on_physics_step(&plant.state(), &config.disturbances.tip_force_at(0.0));
+        sensors.on_physics_step(&seen(&config, plant.state()), &config.disturbances.tip_force_at(0.0));
         let after = config.pass.map(|p| p.after).unwrap_or(0.0);
         Ok(Self {
             tool: ToolStack::new(
@@ -442,18 +447,18 @@ impl<const N: usize> ClosedLoop<N> {
         self.contact = self.plant.tip_contact_force().unwrap_or_else(Vec3::zeros);
         let measured_force = self.config.disturbances.tip_force_at(t + dt) + self.contact;
         self.sensors
-            .on_physics_step(&self.plant.state(), &measured_force);
+            .on_physics_step(&seen(&self.config, self.plant.state()), &measured_force);
         self.k += 1;
         Ok(())
     }
 
     /// The divergence bounds on the true state, then the frame of the tick.
     fn observe(&self, x: &TickInputs<'_, N>) -> Result<Frame, RunError> {
-        let truth = self.plant.state();
+        let truth = seen(&self.config, self.plant.state());
         let r = x.reference;
         let model = &self.config.model;
         let bounds = &self.config.bounds;
-        let d = model.tip();
+        let d = self.config.plant_model.as_ref().map_or(model.tip(), |p| p.tip);
         let y = truth.tool.tip_position(&d);
         let e_y = y - r.tip_position;
         if !e_y.norm().is_finite() || e_y.norm() > bounds.max_tip_error {
@@ -487,6 +492,10 @@ impl<const N: usize> ClosedLoop<N> {
             }
         };
         let cones = model.cones();
+        let true_cones = match &self.config.plant_model {
+            Some(p) => p.model.cones(),
+            None => cones,
+        };
         let thrusts = self.plant.rotor_thrusts();
         let r0t = truth.tool.attitude.inverse();
         let qts = self.last_quads.as_ref();
@@ -505,7 +514,7 @@ impl<const N: usize> ClosedLoop<N> {
                     lambda: thrusts[i].iter().sum(),
                     thrust_axis_tool: arr3(&(r0t * (s.attitude * Vec3::z()))),
                     swing,
-                    cone_margin: cones[i].half_angle - swing,
+                    cone_margin: true_cones[i].half_angle - swing,
                     gamma_cone_margin: cones[i].margin(&self.gammas[i]),
                     rotor_thrusts: thrusts[i],
                     rotor_commands: qt.map(|q| q.mixer.rotor_thrusts).unwrap_or([0.0; 4]),
@@ -605,6 +614,16 @@ impl<const N: usize> ClosedLoop<N> {
     pub fn joint_limits(&self) -> &JointLimitLog<N> {
         self.plant.joint_limits()
     }
+}
+
+/// The plant's state as the rest of the loop sees it: with `[mismatch]`, the tool at the
+/// controller's model centre of mass instead of the true one
+/// ([`crate::scenario::PlantModel::model_tool`]); unchanged otherwise.
+fn seen<const N: usize>(config: &RunConfig<N>, mut state: PlantState<N>) -> PlantState<N> {
+    if let Some(p) = &config.plant_model {
+        state.tool = p.model_tool(&state.tool);
+    }
+    state
 }
 
 /// An angle (rad) in degrees as a configured limit was written: rounded to 9 decimals, so that

@@ -43,6 +43,7 @@ fn base(name: &str, description: &str, preset: Preset, reference: ReferenceSpec)
         sensors: SensorSpec::default(),
         rates: Rates::default(),
         plant: PlantSpec::default(),
+        mismatch: None,
         pass: None,
     }
 }

@@ -197,6 +197,9 @@ pub struct RunConfig<const N: usize> {
     pub disturbances: Disturbances,
     /// Pass criteria (radians), if any.
     pub pass: Option<Criteria>,
+    /// The plant's true model when it differs from `model` (`[mismatch]`); `None`: the plant
+    /// is built from `model`.
+    pub plant_model: Option<super::PlantModel<N>>,
 }
 
 impl<const N: usize> PartialEq for RunConfig<N> {
@@ -220,6 +223,7 @@ impl<const N: usize> PartialEq for RunConfig<N> {
             && self.sensors == other.sensors
             && self.disturbances == other.disturbances
             && self.pass == other.pass
+            && self.plant_model == other.plant_model
     }
 }
 
@@ -558,6 +562,7 @@ impl Scenario {
             },
         };
         let pass = self.pass.map(|p| p.criteria());
+        let plant_model = self.mismatch.map(|m| m.plant_model(&model)).transpose()?;
         Ok(RunConfig {
             name: self.name.clone(),
             description: self.description.clone(),
@@ -581,6 +586,7 @@ impl Scenario {
             sensors,
             disturbances,
             pass,
+            plant_model,
         })
     }
 }

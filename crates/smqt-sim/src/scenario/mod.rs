@@ -29,6 +29,7 @@ mod compile;
 mod control;
 mod disturbances;
 mod error;
+mod mismatch;
 mod model;
 mod pass;
 mod plant;
@@ -46,6 +47,7 @@ pub use compile::{
 pub use control::*;
 pub use disturbances::*;
 pub use error::ScenarioError;
+pub use mismatch::{MismatchSpec, PlantModel};
 pub use model::*;
 pub use pass::*;
 pub use plant::*;
@@ -71,6 +73,7 @@ fn section_comment(section: &str) -> Option<&'static str> {
         "rates" => "Loop rates (Hz); physics must be a whole multiple of the others.",
         "plant" => "Plant options: cone enforcement, runaway limits, divergence bounds.",
         "pass" => "Pass criteria, checked on the frames with t >= after.",
+        "mismatch" => "The plant's true model: how it differs from the controller's [model].",
         _ => return None,
     })
 }
@@ -130,6 +133,10 @@ pub struct Scenario {
     /// Plant options (cone enforcement, divergence bounds).
     #[serde(default)]
     pub plant: PlantSpec,
+    /// How the plant's true model differs from the controller's (default: not at all; see
+    /// [`MismatchSpec`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mismatch: Option<MismatchSpec>,
     /// Optional pass criteria checked on the metrics.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pass: Option<PassCriteria>,

@@ -80,6 +80,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
+/// The Arrow crates of the results table (so that users need no version of their own).
+pub use arrow_array;
+pub use arrow_schema;
+pub use arrow_schema::ArrowError;
 pub use axis::{Axis, AxisKind, AxisValue, ColumnType, Dist};
 pub use error::StudyError;
 pub use key::{KeyPath, Segment};

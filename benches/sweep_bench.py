@@ -3,9 +3,10 @@
 A 200-run study of a 5-s scenario (the built-in ``s2qt-gust`` shortened to 5 s, 200 seeds of its
 sensor noise: a Monte Carlo over the noise) is run
 
-1. by the CLI, ``smqt sweep STUDY -o OUT.parquet --workers 1`` and with all cores (the default),
-   alternating, REPS times each: runs per second (median of wall time) and the CPU time per run
-   (user + sys of the child), whose ratio says how much of the machine the run got;
+1. by the CLI, ``smqt sweep STUDY -o OUT.parquet --workers 1`` and with all cores, and by
+   ``smqt.sweep(study, workers=1 | all)``, alternating, REPS times each: runs per second (median
+   of wall time) and the CPU time per run (user + sys), whose ratio between 1 and all workers is
+   the scaling an otherwise idle machine would give;
 2. from Python, ``smqt.sweep(study, "local")`` and ``smqt.sweep(study, "ray")`` on a local Ray
    cluster of all cores (started once, outside the timing; one warm-up sweep first), alternating:
    the Ray executor's throughput relative to the local one;
@@ -109,23 +110,33 @@ def main() -> int:
         n = _native.Study(str(study)).n_runs
         assert n == a.runs, (n, a.runs)
 
-        # 1. CLI: 1 worker vs all cores, alternating
-        cli = {1: [], ncpu: []}
-        for _ in range(a.reps):
-            for w in (1, ncpu):
-                args = [a.bin, "sweep", str(study), "-o", str(tmp / f"out{w}.parquet"), "--workers", str(w)]
-                with Measure() as m:
-                    subprocess.run(args, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-                cli[w].append(m)
-        for w, ms in cli.items():
-            wall = statistics.median(x.wall for x in ms)
-            cpu = statistics.median(x.cpu for x in ms)
-            other = statistics.median(max(0.0, x.machine_busy - x.cpu) / x.wall for x in ms)
-            rows.append((f"`smqt sweep --workers {w}`", n / wall, 1e3 * cpu / n, other))
-        s1 = statistics.median(x.wall for x in cli[1]) / statistics.median(x.wall for x in cli[ncpu])
-        c1 = statistics.median(x.cpu for x in cli[1]) / a.runs
-        cn = statistics.median(x.cpu for x in cli[ncpu]) / a.runs
-        cpu_bound = ncpu * c1 / cn  # scaling if every worker had a whole core
+        # 1. 1 worker vs all cores, alternating: the CLI (if it has `sweep`) and smqt.sweep
+        has_cli = subprocess.run([a.bin, "sweep", "--help"], capture_output=True).returncode == 0
+        scale = {}
+        for label in (["cli"] if has_cli else []) + ["py"]:
+            ms_by_w = {1: [], ncpu: []}
+            for _ in range(a.reps):
+                for w in (1, ncpu):
+                    with Measure() as m:
+                        if label == "cli":
+                            out = tmp / f"out{w}.parquet"
+                            args = [a.bin, "sweep", str(study), "-o", str(out), "--workers", str(w)]
+                            subprocess.run(args, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                        else:
+                            smqt.sweep(str(study), workers=w, progress=False)
+                    ms_by_w[w].append(m)
+            for w, ms in ms_by_w.items():
+                wall = statistics.median(x.wall for x in ms)
+                cpu = statistics.median(x.cpu for x in ms)
+                other = statistics.median(max(0.0, x.machine_busy - x.cpu) / x.wall for x in ms)
+                name = f"`smqt sweep --workers {w}`" if label == "cli" else f"`smqt.sweep(workers={w})`"
+                rows.append((name, n / wall, 1e3 * cpu / n, other))
+            wall1 = statistics.median(x.wall for x in ms_by_w[1])
+            walln = statistics.median(x.wall for x in ms_by_w[ncpu])
+            c1 = statistics.median(x.cpu for x in ms_by_w[1]) / a.runs
+            cn = statistics.median(x.cpu for x in ms_by_w[ncpu]) / a.runs
+            # CPU-bound scaling: what the workers would give if each had a whole core
+            scale[label] = (wall1 / walln, c1, cn, ncpu * c1 / cn)
 
         # 2. Python local vs Ray
         ray_ratio = None
@@ -157,9 +168,9 @@ def main() -> int:
                 from smqt.sweep import _worker_run_batch
 
                 mod = sys.modules["smqt.sweep"]  # the module (smqt.sweep is the function)
-                text = mod._ray_text(str(study))
+                source = mod._portable(mod._source(str(study)))
                 remote = ray.remote(num_cpus=1)(_worker_run_batch)
-                ref = ray.put(text)
+                ref = ray.put(source)
                 ray.get([remote.remote(ref, []) for _ in range(4 * ncpu)])  # every worker compiles
                 k = 400
                 t0 = time.perf_counter()
@@ -167,7 +178,7 @@ def main() -> int:
                 overhead = (time.perf_counter() - t0) * ncpu / k  # CPU-parallel round trips
                 t0 = time.perf_counter()
                 for _ in range(5):
-                    _native.Study(text)
+                    _native.Study(*source)
                 compile_s = (time.perf_counter() - t0) / 5
             finally:
                 ray.shutdown()
@@ -182,9 +193,13 @@ def main() -> int:
         cpu_txt = "—" if cpu_ms != cpu_ms else f"{cpu_ms:.1f}"
         print(f"| {name} | {rate:.1f} | {cpu_txt} | {other:.2f} |")
     print()
-    print(f"scaling {ncpu} workers / 1 worker (wall): {s1:.2f}x")
-    print(f"CPU per run: {1e3 * c1:.1f} ms (1 worker), {1e3 * cn:.1f} ms ({ncpu} workers) -> "
-          f"CPU-bound scaling {cpu_bound:.2f}x (what an idle machine would give)")
+    for label, (s1, c1, cn, bound) in scale.items():
+        what = "smqt sweep (CLI)" if label == "cli" else "smqt.sweep local"
+        print(f"{what}: scaling {ncpu} workers / 1 worker (wall) {s1:.2f}x; CPU per run "
+              f"{1e3 * c1:.1f} ms (1 worker), {1e3 * cn:.1f} ms ({ncpu} workers) -> CPU-bound "
+              f"scaling {bound:.2f}x (what an otherwise idle machine would give)")
+    if "cli" not in scale:
+        print("(the smqt binary has no `sweep` command: CLI rows skipped)")
     if ray_ratio is not None:
         print(f"Ray executor / local executor throughput: {100 * ray_ratio:.0f} %")
     if overhead is not None:

@@ -8,8 +8,12 @@
 mod design;
 mod diag;
 mod input;
+mod live_summary;
+mod output;
 mod plot;
+mod recover;
 mod run;
+mod signals;
 mod summary;
 
 use std::path::PathBuf;
@@ -91,6 +95,18 @@ enum Command {
         log: PathBuf,
         /// The figure: FIG.png or FIG.svg.
         #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Finish a log cut short (a killed run's NAME.mcap.XXXXXX.partial): a copy with summary
+    /// section, indexes and the run summary.
+    #[command(
+        after_help = "Example:\n  smqt recover pose.mcap.k3J9aB.partial -o pose.mcap\n  smqt summary pose.mcap"
+    )]
+    Recover {
+        /// The log to recover (cut short or finished).
+        input: PathBuf,
+        /// The finished copy (written beside as a temporary file, renamed when done).
+        #[arg(short, long, value_name = "OUT.mcap")]
         output: PathBuf,
     },
 }
@@ -199,6 +215,7 @@ fn main() -> ExitCode {
         ),
         Command::Summary { log, json } => run::summary(&log, json),
         Command::Plot { log, output } => run::plot(&log, &output, cli.quiet),
+        Command::Recover { input, output } => recover::recover(&input, &output, cli.quiet),
     };
     match result {
         Ok(code) => ExitCode::from(code),

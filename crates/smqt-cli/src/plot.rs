@@ -7,11 +7,14 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
+use image::ImageEncoder;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use smqt_sim::record::{Frame, RunInfo};
+
+use crate::Failure;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
@@ -373,11 +376,22 @@ where
 /// Figure size in pixels (width, height).
 pub const SIZE: (u32, u32) = (1500, 1200);
 
-/// Draws `frames` to `out` (format from its extension).
-pub fn plot(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<()> {
-    let format = Format::from_path(out)?;
+/// Draws `frames` to `out` (format from its extension). The figure is drawn in memory and
+/// written atomically ([`crate::output::write_file`]): a failed write (full disk, unwritable
+/// folder) names the cause and the path and leaves no partial file under `out`.
+pub fn plot(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<(), Failure> {
+    let bytes = render(frames, info, out)?;
+    crate::output::write_file(out, "figure", &bytes)
+}
+
+/// The figure's bytes, PNG or SVG as `out`'s extension says.
+fn render(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<Vec<u8>, Failure> {
+    let format = Format::from_path(out).map_err(|e| Failure::input(format!("{e:#}")))?;
     if frames.is_empty() {
-        bail!("the log has no frames to plot");
+        return Err(Failure::input(format!(
+            "cannot plot {}: the log has no frames to plot",
+            out.display()
+        )));
     }
     register_fonts();
     let title = match info {
@@ -389,17 +403,27 @@ pub fn plot(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<()> 
     };
     match format {
         Format::Png => {
-            let root = BitMapBackend::new(out, SIZE).into_drawing_area();
-            draw(root, frames, info, &title)
-                .with_context(|| format!("writing {}", out.display()))?;
+            let (w, h) = SIZE;
+            let mut rgb = vec![0u8; w as usize * h as usize * 3];
+            {
+                let root = BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area();
+                draw(root, frames, info, &title)?;
+            }
+            let mut png = Vec::new();
+            image::codecs::png::PngEncoder::new(&mut png)
+                .write_image(&rgb, w, h, image::ColorType::Rgb8)
+                .map_err(|e| Failure::run(format!("encoding {}: {e}", out.display())))?;
+            Ok(png)
         }
         Format::Svg => {
-            let root = SVGBackend::new(out, SIZE).into_drawing_area();
-            draw(root, frames, info, &title)
-                .with_context(|| format!("writing {}", out.display()))?;
+            let mut svg = String::new();
+            {
+                let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
+                draw(root, frames, info, &title)?;
+            }
+            Ok(svg.into_bytes())
         }
     }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -4,7 +4,6 @@ use std::path::{Path, PathBuf};
 
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -15,6 +14,9 @@ use smqt_sim::runner;
 use smqt_sim::scenario::{self, Scenario};
 
 use crate::input;
+use crate::live_summary::SummaryAccumulator;
+use crate::output::{self, Output};
+use crate::signals::{self, StopSignals};
 use crate::summary::{self, Summary};
 use crate::{design as dz, Failure};
 
@@ -37,12 +39,12 @@ pub struct RunOptions {
     pub json: bool,
 }
 
-/// Where the runner's output goes: the MCAP log (if any), the frames (for the summary) and the
-/// progress bar. `finish` is deferred: the CLI adds the summary to the log, then finishes it
-/// (and `McapRecorder`'s `Drop` finishes it on any other path).
+/// Where the runner's output goes: the MCAP log (if any), the streaming summary and the
+/// progress bar; no frame is kept. `finish` is deferred: the CLI adds the summary to the log,
+/// then finishes it (and `McapRecorder`'s `Drop` finishes it on any other path).
 struct CliRecorder<'a> {
     log: Option<&'a mut McapRecorder>,
-    frames: Vec<Frame>,
+    summary: SummaryAccumulator,
     progress: Progress,
 }
 
@@ -58,7 +60,7 @@ impl Recorder for CliRecorder<'_> {
             l.record(frame)?;
         }
         self.progress.update(frame.t);
-        self.frames.push(frame.clone());
+        self.summary.push(frame);
         Ok(())
     }
     fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
@@ -142,67 +144,114 @@ fn scenario_to_run(opts: &RunOptions) -> Result<Scenario, Failure> {
     Ok(s)
 }
 
-/// Creates the log file (and its folder), so that an unwritable path fails before the run.
-fn create_log(path: &Path) -> Result<McapRecorder, Failure> {
-    if path.is_dir() {
-        return Err(Failure::input(format!(
-            "cannot create the log {}: it is a directory",
-            path.display()
-        )));
+/// The cause of a recorder error: the OS's words for an I/O error (`no space left on device
+/// (os error 28)`), else the recorder's message.
+fn record_cause(e: &RecordError) -> String {
+    match e {
+        RecordError::Io(io) => output::cause(io),
+        other => other.to_string(),
     }
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| {
-            Failure::input(format!(
-                "cannot create the log {}: cannot create folder {}: {e}",
-                path.display(),
-                dir.display()
-            ))
-        })?;
+}
+
+/// The log of a run being written: its [`Output`] (temporary file, final name) and the
+/// recorder writing the temporary file.
+struct Log {
+    output: Output,
+    recorder: McapRecorder,
+}
+
+/// Prepares the log at `path` (folders, temporary file beside it) and starts the recorder, so
+/// that an unwritable path fails before the run (exit 2) and no existing file is touched.
+fn create_log(path: &Path) -> Result<Log, Failure> {
+    let output = Output::prepare(path, "log")?;
+    let recorder = McapRecorder::create(output.write_path()).map_err(|e| {
+        Failure::input(format!(
+            "cannot create the log {}: {}",
+            path.display(),
+            record_cause(&e)
+        ))
+    })?;
+    Ok(Log { output, recorder })
+}
+
+/// Adds the summary to the log, finishes it and renames it into place; on failure the
+/// temporary file is removed and the error names the cause.
+fn finish_log(log: Log, summary: &Summary) -> Result<(), String> {
+    let Log {
+        output,
+        mut recorder,
+    } = log;
+    let mut md = BTreeMap::new();
+    md.insert(
+        "json".to_owned(),
+        serde_json::to_string(summary).unwrap_or_default(),
+    );
+    let written = recorder
+        .add_metadata(SUMMARY_METADATA, md)
+        .and_then(|_| recorder.finish());
+    drop(recorder);
+    match written {
+        Ok(()) => output.commit().map_err(|f| f.message),
+        Err(e) => Err(record_cause(&e)),
     }
-    McapRecorder::create(path)
-        .map_err(|e| Failure::input(format!("cannot create the log {}: {e}", path.display())))
+}
+
+/// The log path of a run: `-o`, else [`output::default_log_name`] of the scenario's name (with a
+/// note when the name had to be changed).
+fn log_path(opts: &RunOptions, scenario: &Scenario, quiet: bool) -> Option<PathBuf> {
+    if opts.no_log {
+        return None;
+    }
+    if let Some(p) = &opts.output {
+        return Some(p.clone());
+    }
+    let p = output::default_log_name(&scenario.name);
+    if !quiet && p.as_os_str() != std::ffi::OsString::from(format!("{}.mcap", scenario.name)) {
+        output::print_stderr(&format!(
+            "note: the log is named {} (the scenario name {:?} is not a plain file name)",
+            p.display(),
+            scenario.name
+        ));
+    }
+    Some(p)
 }
 
 /// `smqt run`.
+///
+/// The log goes to a temporary file beside its target and is renamed into place when finished
+/// ([`crate::output`]): also after SIGINT, SIGTERM or SIGHUP ([`crate::signals`]; exit
+/// 128 + signal) and after a diverged run (exit 3). A run refused before its first frame
+/// (invalid scenario, controller that cannot be built) and a failed write (full disk) leave no
+/// file under the log's name, and an existing log there untouched.
 pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
     let scenario = scenario_to_run(opts)?;
-    let log_path = if opts.no_log {
-        None
-    } else {
-        Some(
-            opts.output
-                .clone()
-                .unwrap_or_else(|| PathBuf::from(format!("{}.mcap", scenario.name))),
-        )
-    };
+    let log_path = log_path(opts, &scenario, quiet);
     let mut log = match &log_path {
         Some(p) => Some(create_log(p)?),
         None => None,
     };
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        // a second handler cannot be installed in one process; the first one stays
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
-    }
+    let signals = StopSignals::install();
     let mut rec = CliRecorder {
-        log: log.as_mut(),
-        frames: Vec::new(),
+        log: log.as_mut().map(|l| &mut l.recorder),
+        summary: SummaryAccumulator::new(Some(&scenario), &scenario.name),
         progress: Progress::new(!quiet, scenario.duration),
     };
     let started = Instant::now();
     let result = runner::run_scenario(
         &scenario,
         &mut rec,
-        &runner::RunOptions { stop: Some(stop) },
+        &runner::RunOptions {
+            stop: Some(Arc::clone(&signals.stop)),
+        },
     );
     rec.progress.done();
     let wall = started.elapsed().as_secs_f64();
-    let frames = std::mem::take(&mut rec.frames);
-    drop(rec);
-
-    let mut summary = summary_for(Some(&scenario), &scenario.name, &frames);
-    let sim_t = frames.last().map_or(0.0, |f| f.t);
+    let acc = rec.summary;
+    let mut summary = acc.summary();
+    let sim_t = acc.last_time();
+    let frames = acc.frames();
+    let signal = signals.received();
+    let mut cancelled = false;
     let (code, outcome, problem) = match &result {
         Ok(r) => {
             summary.wall_time = Some(r.wall_time.as_secs_f64());
@@ -213,17 +262,22 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
                     "completed".to_owned(),
                     None,
                 ),
-                runner::Outcome::Cancelled => (
-                    130,
-                    format!(
-                        "interrupted at t = {:.2} s of {} s",
-                        r.simulated_time, scenario.duration
-                    ),
-                    Some(format!(
-                        "interrupted (Ctrl-C) at t = {:.2} s of {} s",
-                        r.simulated_time, scenario.duration
-                    )),
-                ),
+                runner::Outcome::Cancelled => {
+                    cancelled = true;
+                    (
+                        signals::exit_code(signal),
+                        format!(
+                            "interrupted at t = {:.2} s of {} s",
+                            r.simulated_time, scenario.duration
+                        ),
+                        Some(format!(
+                            "interrupted by {} at t = {:.2} s of {} s",
+                            signals::name(signal),
+                            r.simulated_time,
+                            scenario.duration
+                        )),
+                    )
+                }
             }
         }
         Err(e) => {
@@ -238,61 +292,92 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
     };
     summary.outcome = Some(outcome);
 
-    // the summary goes into the log, then the log is finished (also after a failed run)
+    // the summary goes into the log, then the log is finished and renamed into place (also
+    // after a failed run, unless it failed before its first frame or failed writing the log)
     let mut log_note = String::new();
-    if let (Some(l), Some(p)) = (log.as_mut(), &log_path) {
-        let mut md = BTreeMap::new();
-        md.insert(
-            "json".to_owned(),
-            serde_json::to_string(&summary).unwrap_or_default(),
-        );
-        let written = l
-            .add_metadata(SUMMARY_METADATA, md)
-            .and_then(|_| l.finish());
-        if let Err(e) = written {
-            return Err(Failure::run(format!(
-                "writing the log {} failed: {e}",
+    let mut log_failure = None;
+    if let (Some(l), Some(p)) = (log.take(), &log_path) {
+        let write_failed = match &result {
+            Err(runner::RunError::Record(e)) => Some(record_cause(e)),
+            _ => None,
+        };
+        let refused_at_start = result.is_err() && frames == 0;
+        let in_place = !l.output.is_replaced_atomically();
+        let kept_note = if in_place {
+            String::new()
+        } else {
+            format!(
+                "; nothing was written under that name{}",
+                if p.exists() {
+                    " (the existing file is left as it was)"
+                } else {
+                    ""
+                }
+            )
+        };
+        if let Some(cause) = write_failed {
+            drop(l); // removes the temporary file
+            log_failure = Some(format!(
+                "writing the log {} failed: {cause}{kept_note}",
                 p.display()
-            )));
+            ));
+        } else if refused_at_start {
+            drop(l);
+            log_note = format!("none: the run stopped before its first frame{kept_note}");
+        } else {
+            match finish_log(l, &summary) {
+                Ok(()) => {
+                    let size = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+                    log_note = format!(
+                        "{} ({:.2} MiB, {frames} frames)",
+                        p.display(),
+                        size as f64 / 1048576.0,
+                    );
+                }
+                Err(cause) => {
+                    log_failure = Some(format!(
+                        "writing the log {} failed: {cause}{kept_note}",
+                        p.display()
+                    ));
+                }
+            }
         }
-        let size = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
-        log_note = format!(
-            "{} ({:.2} MiB, {} frames)",
-            p.display(),
-            size as f64 / 1048576.0,
-            frames.len()
-        );
     }
 
     if opts.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&summary).map_err(|e| Failure::run(e.to_string()))?
-        );
+        let text =
+            serde_json::to_string_pretty(&summary).map_err(|e| Failure::run(e.to_string()))?;
+        output::print_stdout(&format!("{text}\n"));
     } else if !quiet {
         let extra = if log_note.is_empty() {
             Vec::new()
         } else {
             vec![("log".to_owned(), log_note.clone())]
         };
-        print!("{}", summary::table(&summary, &extra));
+        output::print_stdout(&summary::table(&summary, &extra));
+    }
+    if let Some(f) = log_failure {
+        if let Some(p) = &problem {
+            output::print_stderr(&format!("error: {p}"));
+        }
+        return Err(Failure::run(f));
     }
     match problem {
         Some(p) => {
-            let tail = if log_note.is_empty() {
+            let tail = if log_note.is_empty() || result.is_err() && frames == 0 {
                 String::new()
             } else {
                 format!("; the log {log_note} is finished and readable up to the stop")
             };
-            eprintln!(
+            output::print_stderr(&format!(
                 "{}: {p}{tail}",
-                if code == 130 { "stopped" } else { "error" }
-            );
+                if cancelled { "stopped" } else { "error" }
+            ));
             Ok(code)
         }
         None => {
             if code == 1 && !opts.json && quiet {
-                eprintln!("error: the scenario's pass criteria failed");
+                output::print_stderr("error: the scenario's pass criteria failed");
             }
             Ok(code)
         }
@@ -479,13 +564,16 @@ pub fn summary(log: &Path, json: bool) -> Result<u8, Failure> {
     Ok(if s.passed() { 0 } else { 1 })
 }
 
-/// `smqt plot`.
+/// `smqt plot`: the output is checked (extension, folder) before the log is read.
 pub fn plot(log: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
     crate::plot::Format::from_path(out).map_err(|e| Failure::input(format!("{e:#}")))?;
+    // fail on an unwritable output before reading the log (the check's temporary file is
+    // removed at once)
+    drop(Output::prepare(out, "figure")?);
     let c = read(log)?;
     crate::plot::plot(&c.frames, c.info.as_ref(), out)?;
     if !quiet {
-        eprintln!("wrote {}", out.display());
+        output::print_stderr(&format!("wrote {}", out.display()));
     }
     Ok(0)
 }

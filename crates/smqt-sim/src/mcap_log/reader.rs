@@ -1,5 +1,11 @@
-//! Reading a log back: [`read_log`] rebuilds the [`Frame`]s from the `/telemetry/*` topics, the
-//! notes from `/smqt/notes`, and returns the metadata, per-topic counts and schemas.
+//! Reading a log back: [`read_log`] checks that the file is an MCAP file and an smqt log, then
+//! rebuilds the [`Frame`]s from the `/telemetry/*` topics, the notes from `/smqt/notes`, and
+//! returns the metadata, per-topic counts and schemas.
+//!
+//! A log without its summary section (a killed run: see the module doc of
+//! [`crate::mcap_log`]) is read up to its last complete chunk and reported as `truncated`.
+//! [`read_log_bytes`] never panics on any input (a fuzz target calls it): whatever is not a log
+//! is a [`ReadError`].
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -7,18 +13,19 @@ use std::path::{Path, PathBuf};
 use foxglove::messages as fg;
 use serde_json::{Map, Value};
 
-use super::telemetry::null_to_nan;
+use super::telemetry::{FrameParts, TELEMETRY_TOPICS};
 use super::METADATA_NAME;
 use crate::record::{Frame, Note, NoteLevel, RunInfo};
 
 /// Everything [`read_log`] gets back out of a log.
 #[derive(Clone, Debug, Default)]
 pub struct LogContents {
-    /// The run description from the `smqt` metadata record (absent in foreign files).
+    /// The run description from the `smqt` metadata record.
     pub info: Option<RunInfo>,
     /// Every metadata record, by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
-    /// The frames rebuilt from the `/telemetry/*` topics, in tick order.
+    /// The frames rebuilt from the `/telemetry/*` topics, in tick order (ticks whose six
+    /// messages are not all there, e.g. cut off by a kill, are left out).
     pub frames: Vec<Frame>,
     /// The notes from `/smqt/notes`.
     pub notes: Vec<Note>,
@@ -26,23 +33,36 @@ pub struct LogContents {
     pub message_counts: BTreeMap<String, u64>,
     /// Schema name per topic.
     pub schemas: BTreeMap<String, String>,
-    /// True when the file ended early (no summary/footer): what was read is every complete chunk.
+    /// True when the file has no summary section (the writer was killed): what was read is
+    /// every complete chunk.
     pub truncated: bool,
 }
 
-/// Why a log could not be read.
+/// Why a file could not be read as an smqt log. `path` is `<bytes>` for [`read_log_bytes`].
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
+    #[error("cannot read {}: {source}", path.display())]
     Io {
         /// the file
         path: PathBuf,
         /// the cause
         source: std::io::Error,
     },
-    /// The file is not a valid MCAP file.
-    #[error("{path} is not a readable MCAP file: {message}")]
+    /// The file does not start with the MCAP magic (empty, text, another format).
+    #[error("{} is not an MCAP file (it does not start with the MCAP magic bytes)", path.display())]
+    NotMcap {
+        /// the file
+        path: PathBuf,
+    },
+    /// An MCAP file without the `smqt` metadata record (written by another tool).
+    #[error("{} is an MCAP file but not an smqt log: no `smqt` metadata", path.display())]
+    NotSmqt {
+        /// the file
+        path: PathBuf,
+    },
+    /// An MCAP file whose structure is broken before its end.
+    #[error("{} is not a readable MCAP file: {message}", path.display())]
     Format {
         /// the file
         path: PathBuf,
@@ -51,100 +71,174 @@ pub enum ReadError {
     },
 }
 
+impl ReadError {
+    /// The same error about `path`.
+    fn at(self, p: &Path) -> Self {
+        let path = p.to_path_buf();
+        match self {
+            ReadError::Io { source, .. } => ReadError::Io { path, source },
+            ReadError::NotMcap { .. } => ReadError::NotMcap { path },
+            ReadError::NotSmqt { .. } => ReadError::NotSmqt { path },
+            ReadError::Format { message, .. } => ReadError::Format { path, message },
+        }
+    }
+}
+
+fn bytes_path() -> PathBuf {
+    PathBuf::from("<bytes>")
+}
+
 /// Reads a log written by [`McapRecorder`](super::McapRecorder) back into frames, notes and
-/// metadata.
-///
-/// Uses the `mcap` crate's reader; a file without its summary section (a killed process) is read
-/// up to its last complete chunk and reported as `truncated`.
+/// metadata (see the module doc).
 pub fn read_log(path: impl AsRef<Path>) -> Result<LogContents, ReadError> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    read_log_bytes(&bytes).map_err(|message| ReadError::Format {
-        path: path.to_path_buf(),
-        message,
-    })
+    read_log_bytes(&bytes).map_err(|e| e.at(path))
 }
 
-/// [`read_log`] on bytes in memory.
-pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, String> {
-    let mut out = LogContents::default();
-    let complete = mcap::read::footer(bytes).is_ok();
-    out.truncated = !complete;
-    let opts: enumset::EnumSet<mcap::read::Options> = if complete {
-        enumset::EnumSet::empty()
-    } else {
-        mcap::read::Options::IgnoreEndMagic.into()
-    };
-    // metadata records sit outside chunks
+/// The metadata records and whether the file is complete (has a summary section), or why the
+/// bytes are not an MCAP file.
+pub(super) fn scan(
+    bytes: &[u8],
+) -> Result<(BTreeMap<String, BTreeMap<String, String>>, bool), ReadError> {
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(ReadError::NotMcap { path: bytes_path() });
+    }
+    // complete = a footer pointing at a summary section (a killed run leaves a provisional
+    // footer with none, or no footer at all)
+    let complete = mcap::read::footer(bytes).is_ok_and(|f| f.summary_start != 0);
+    let opts = read_options(bytes);
+    let mut metadata = BTreeMap::new();
     let linear =
-        mcap::read::LinearReader::new_with_options(bytes, opts).map_err(|e| e.to_string())?;
+        mcap::read::LinearReader::new_with_options(bytes, opts).map_err(|e| ReadError::Format {
+            path: bytes_path(),
+            message: e.to_string(),
+        })?;
     for rec in linear {
         match rec {
             Ok(mcap::records::Record::Metadata(m)) => {
-                out.metadata.insert(m.name.clone(), m.metadata);
+                metadata.insert(m.name.clone(), m.metadata);
             }
             Ok(_) => {}
             Err(e) => {
                 if complete {
-                    return Err(e.to_string());
+                    return Err(ReadError::Format {
+                        path: bytes_path(),
+                        message: e.to_string(),
+                    });
                 }
                 break;
             }
         }
     }
-    if let Some(md) = out.metadata.get(METADATA_NAME) {
-        if let Some(j) = md.get("run_info") {
-            out.info = serde_json::from_str(j).ok();
-        }
+    Ok((metadata, complete))
+}
+
+/// Reader options: a file without its closing magic (cut short) is read up to where it breaks.
+pub(super) fn read_options(bytes: &[u8]) -> enumset::EnumSet<mcap::read::Options> {
+    if bytes.ends_with(mcap::MAGIC) && bytes.len() >= 2 * mcap::MAGIC.len() {
+        enumset::EnumSet::empty()
+    } else {
+        mcap::read::Options::IgnoreEndMagic.into()
     }
-    let mut by_tick: BTreeMap<u64, Map<String, Value>> = BTreeMap::new();
-    let stream = mcap::MessageStream::new_with_options(bytes, opts).map_err(|e| e.to_string())?;
+}
+
+/// [`read_log`] on bytes in memory. Never panics; errors name the path `<bytes>`.
+pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, ReadError> {
+    let (metadata, complete) = scan(bytes)?;
+    if !metadata.contains_key(METADATA_NAME) {
+        return Err(ReadError::NotSmqt { path: bytes_path() });
+    }
+    let mut out = LogContents {
+        info: metadata
+            .get(METADATA_NAME)
+            .and_then(|md| md.get("run_info"))
+            .and_then(|j| serde_json::from_str(j).ok()),
+        metadata,
+        truncated: !complete,
+        ..Default::default()
+    };
+    let mut parts: BTreeMap<u64, FrameParts> = BTreeMap::new();
+    // telemetry of logs written before the protobuf channels (JSON, NaN/inf as null)
+    let mut json: BTreeMap<u64, Map<String, Value>> = BTreeMap::new();
+    let stream =
+        mcap::MessageStream::new_with_options(bytes, read_options(bytes)).map_err(|e| {
+            ReadError::Format {
+                path: bytes_path(),
+                message: e.to_string(),
+            }
+        })?;
     for msg in stream {
         let msg = match msg {
             Ok(m) => m,
             Err(e) => {
                 if complete {
-                    return Err(e.to_string());
+                    return Err(ReadError::Format {
+                        path: bytes_path(),
+                        message: e.to_string(),
+                    });
                 }
-                out.truncated = true;
                 break;
             }
         };
-        let topic = msg.channel.topic.clone();
+        let topic = &msg.channel.topic;
         *out.message_counts.entry(topic.clone()).or_insert(0) += 1;
         if let Some(s) = &msg.channel.schema {
-            out.schemas
-                .entry(topic.clone())
-                .or_insert_with(|| s.name.clone());
+            if !out.schemas.contains_key(topic) {
+                out.schemas.insert(topic.clone(), s.name.clone());
+            }
         }
-        if topic.starts_with("/telemetry/") && msg.channel.message_encoding == "json" {
-            let Ok(Value::Object(m)) = serde_json::from_slice::<Value>(&msg.data) else {
-                continue;
-            };
-            let Some(tick) = m.get("tick").and_then(Value::as_u64) else {
-                continue;
-            };
-            by_tick.entry(tick).or_default().extend(m);
+        if let Some(k) = TELEMETRY_TOPICS.iter().position(|t| t == topic) {
+            match msg.channel.message_encoding.as_str() {
+                "protobuf" => {
+                    if let Some((_, tick)) = FrameParts::decode(k, &msg.data) {
+                        parts.entry(tick).or_default().merge(k, &msg.data);
+                    }
+                }
+                "json" => {
+                    if let Ok(Value::Object(m)) = serde_json::from_slice::<Value>(&msg.data) {
+                        if let Some(tick) = m.get("tick").and_then(Value::as_u64) {
+                            json.entry(tick).or_default().extend(m);
+                        }
+                    }
+                }
+                _ => {}
+            }
         } else if topic == "/smqt/notes" {
             if let Some(note) = note(msg.log_time, &msg.data) {
                 out.notes.push(note);
             }
         }
     }
-    for (_, mut m) in by_tick {
-        null_to_nan(&mut m);
-        match serde_json::from_value::<Frame>(Value::Object(m)) {
-            Ok(f) => out.frames.push(f),
-            Err(_) => {
-                // a tick cut off mid-way in a truncated file: skip it
-                continue;
-            }
+    out.frames = parts
+        .into_values()
+        .filter_map(FrameParts::into_frame)
+        .collect();
+    for (_, mut m) in json {
+        null_to_max(&mut m);
+        // a tick cut off mid-way in a truncated file does not deserialise: skipped
+        if let Ok(f) = serde_json::from_value::<Frame>(Value::Object(m)) {
+            out.frames.push(f);
         }
     }
     Ok(out)
+}
+
+/// JSON nulls (written for NaN/inf by the JSON telemetry of earlier versions) to `f64::MAX`,
+/// recursively, so that `f64` fields deserialise.
+fn null_to_max(m: &mut Map<String, Value>) {
+    fn value(v: &mut Value) {
+        match v {
+            Value::Null => *v = Value::from(f64::MAX),
+            Value::Array(a) => a.iter_mut().for_each(value),
+            Value::Object(m) => null_to_max(m),
+            _ => {}
+        }
+    }
+    m.values_mut().for_each(value);
 }
 
 /// A `/smqt/notes` message (`foxglove.Log`, protobuf) at log time `log_time` (ns) as a [`Note`]
@@ -180,7 +274,6 @@ mod tests {
         let path = dir.join("cut.mcap");
         let options = McapOptions {
             chunk_size: 8 << 10,
-            compression_threads: 0,
             ..Default::default()
         };
         let (mut r, frames) = recording(&path, options, 300);
@@ -201,10 +294,76 @@ mod tests {
         for f in &cut.frames {
             assert_eq!(f, &frames[f.tick as usize]);
         }
-        // bytes that are not MCAP at all read as a truncated log holding nothing (as before the
-        // split; the CLI's `summary` then reports no frames)
-        let junk = read_log_bytes(b"PK\x03\x04 not an MCAP file").unwrap();
-        assert!(junk.truncated && junk.frames.is_empty() && junk.info.is_none());
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Empty, text, random bytes, TOML: not MCAP; an MCAP file without `smqt` metadata: not an
+    /// smqt log. Each error says which.
+    #[test]
+    fn what_is_not_an_smqt_log_is_refused() {
+        let not_mcap: [&[u8]; 5] = [
+            b"",
+            b"\x89MCA",
+            b"PK\x03\x04 not an MCAP file",
+            b"name = \"x\"\nduration = 2.0\n",
+            &[0x5a; 4096],
+        ];
+        for bytes in not_mcap {
+            let e = read_log_bytes(bytes).unwrap_err();
+            assert!(matches!(e, ReadError::NotMcap { .. }), "{e}");
+            assert!(e.to_string().contains("not an MCAP file"), "{e}");
+        }
+        // a foreign MCAP file: a message on a channel, no smqt metadata
+        let mut buf = std::io::Cursor::new(Vec::new());
+        let mut w = mcap::Writer::new(&mut buf).unwrap();
+        let ch = w
+            .add_channel(0, "/chatter", "json", &BTreeMap::new())
+            .unwrap();
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: 0,
+            log_time: 1,
+            publish_time: 1,
+        };
+        w.write_to_known_channel(&header, b"{}").unwrap();
+        w.finish().unwrap();
+        drop(w);
+        let e = read_log_bytes(buf.get_ref()).unwrap_err();
+        assert!(matches!(e, ReadError::NotSmqt { .. }), "{e}");
+        assert!(e.to_string().contains("not an smqt log"), "{e}");
+        // read_log names the path
+        let dir = temp_dir("refuse-");
+        let path = dir.join("x.toml");
+        std::fs::write(&path, "a = 1\n").unwrap();
+        let e = read_log(&path).unwrap_err();
+        assert!(e.to_string().contains("x.toml"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    /// Every prefix of a small log reads without panicking: an error (too short for the
+    /// metadata) or the frames of its complete chunks, each equal to the one written.
+    #[test]
+    fn every_prefix_reads_without_panic() {
+        let dir = temp_dir("prefix-");
+        let path = dir.join("p.mcap");
+        let options = McapOptions {
+            chunk_size: 4 << 10,
+            ..Default::default()
+        };
+        let (mut r, frames) = recording(&path, options, 40);
+        r.finish().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let mut last = 0;
+        for n in 0..=bytes.len() {
+            if let Ok(c) = read_log_bytes(&bytes[..n]) {
+                for f in &c.frames {
+                    assert_eq!(f, &frames[f.tick as usize]);
+                }
+                assert!(c.frames.len() >= last || n == bytes.len());
+                last = c.frames.len();
+            }
+        }
+        assert_eq!(last, 40);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

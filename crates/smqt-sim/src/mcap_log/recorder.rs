@@ -1,19 +1,19 @@
-//! [`McapRecorder`]: the MCAP file of a run — its channels and metadata, which topic is written
-//! at which rate, and finishing the file on every exit path (see the module doc of
-//! [`crate::mcap_log`] for the topics).
+//! [`McapRecorder`]: the [`Recorder`] that writes a run to an MCAP file. On the simulation's
+//! thread it only copies each [`Frame`] (and each note and metadata record) into a bounded
+//! queue; one writer thread ([`LogWriter`]) builds, encodes, compresses and writes every
+//! message (see the module doc of [`crate::mcap_log`] for the topics and the chunk policy).
+//!
+//! Errors of the writer thread (a full disk, an unwritable file) end that thread; the next
+//! [`Recorder::record`], [`Recorder::note`], [`McapRecorder::add_metadata`] or
+//! [`Recorder::finish`] returns the error with its cause and the path. [`Recorder::finish`]
+//! joins the thread; dropping an unfinished recorder finishes the file too.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::thread::JoinHandle;
 
-use foxglove::messages::{self as fg, FrameTransforms, PoseInFrame, SceneUpdate};
-use foxglove::Encode;
-use serde::Serialize;
-
-use super::scene::{self, Trails};
-use super::telemetry::{self, TelemetrySink, TELEMETRY_TOPICS};
-use super::{time_ns, METADATA_NAME, PROFILE, SMQT_VERSION};
+use super::writer::LogWriter;
 use crate::record::{Frame, NoteLevel, RecordError, Recorder, RunInfo};
 
 /// Options of [`McapRecorder`].
@@ -26,11 +26,18 @@ pub struct McapOptions {
     pub scene_period: f64,
     /// zstd level (1 = fastest).
     pub compression_level: u32,
-    /// zstd worker threads (0: compress on the simulation's thread; 1, the default: one
-    /// background thread compresses finished chunks while the simulation goes on).
+    /// zstd worker threads besides the writer thread (0, the default: the writer thread
+    /// compresses).
     pub compression_threads: u32,
-    /// Target chunk size (bytes, before compression).
+    /// A chunk ends at the first frame boundary where it holds at least this many bytes of
+    /// uncompressed records.
     pub chunk_size: u64,
+    /// A chunk ends at the first frame boundary at least this long after its first message, in
+    /// simulation time (s).
+    pub chunk_duration: f64,
+    /// Frames (and notes, metadata records) the simulation thread may queue ahead of the writer
+    /// thread; when full, `record` waits.
+    pub queue_depth: usize,
     /// Length scale of thrust arrows (m/N).
     pub thrust_arrow_scale: f64,
     /// Sampling period of the drawn reference path and tip trail, in simulation time (s).
@@ -46,8 +53,10 @@ impl Default for McapOptions {
             viz_rate: 50.0,
             scene_period: 0.5,
             compression_level: 1,
-            compression_threads: 1,
+            compression_threads: 0,
             chunk_size: 1 << 20,
+            chunk_duration: 1.0,
+            queue_depth: 256,
             thrust_arrow_scale: 0.03,
             path_period: 0.05,
             max_path_points: 1000,
@@ -55,37 +64,26 @@ impl Default for McapOptions {
     }
 }
 
-type McapWriter = mcap::Writer<BufWriter<File>>;
-
-/// Channel ids of the protobuf topics (added by `begin`) and of the telemetry topics (each added
-/// with its first message, whose JSON schema it gets).
-struct Channels {
-    tf: u16,
-    scene: u16,
-    tool_pose: u16,
-    tip: u16,
-    tip_reference: u16,
-    notes: u16,
-    telemetry: [Option<u16>; 6],
+/// What the simulation thread sends the writer thread.
+enum Command {
+    Begin(Box<RunInfo>),
+    Frame(Box<Frame>),
+    Note(f64, NoteLevel, String),
+    Metadata(String, BTreeMap<String, String>),
 }
 
-/// Writes a run to an MCAP file (see the module doc for its layout).
+/// Writes a run to an MCAP file on a writer thread (see the module doc).
 ///
 /// The file is created by [`McapRecorder::create`], so a path that cannot be written fails
 /// before any simulation starts.
 pub struct McapRecorder {
     path: PathBuf,
-    writer: Option<McapWriter>,
-    options: McapOptions,
-    channels: Option<Channels>,
-    info: Option<RunInfo>,
-    sequence: u32,
-    last_t_ns: u64,
-    next_viz_t: f64,
-    next_scene_t: f64,
-    trails: Trails,
+    queue: Option<SyncSender<Command>>,
+    thread: Option<JoinHandle<Result<(), RecordError>>>,
+    /// The writer thread's error, once returned (later calls repeat its message).
+    failed: Option<String>,
+    begun: bool,
     frames: u64,
-    buf: Vec<u8>,
 }
 
 impl std::fmt::Debug for McapRecorder {
@@ -93,24 +91,31 @@ impl std::fmt::Debug for McapRecorder {
         f.debug_struct("McapRecorder")
             .field("path", &self.path)
             .field("frames", &self.frames)
-            .field("finished", &self.writer.is_none())
+            .field("finished", &self.is_finished())
             .finish_non_exhaustive()
     }
 }
 
-fn enc_err(e: impl std::fmt::Display) -> RecordError {
-    RecordError::Encode(e.to_string())
-}
-
-fn mcap_err(e: mcap::McapError) -> RecordError {
-    match e {
-        mcap::McapError::Io(io) => RecordError::Io(io),
-        other => RecordError::Encode(other.to_string()),
+/// The writer thread: commands until the queue closes, then the end of the file. Returns at
+/// the first error (which closes the queue, so the next send fails and collects it).
+fn writer_thread(
+    mut w: LogWriter,
+    queue: std::sync::mpsc::Receiver<Command>,
+) -> Result<(), RecordError> {
+    for cmd in queue {
+        match cmd {
+            Command::Begin(info) => w.begin(*info)?,
+            Command::Frame(f) => w.record(&f)?,
+            Command::Note(t, level, msg) => w.note(t, level, &msg)?,
+            Command::Metadata(name, entries) => w.metadata(&name, entries)?,
+        }
     }
+    w.finish()
 }
 
 impl McapRecorder {
-    /// Creates (truncates) the file at `path` and writes the MCAP header.
+    /// Creates (truncates) the file at `path`, writes the MCAP header and starts the writer
+    /// thread.
     pub fn create(path: impl AsRef<Path>) -> Result<Self, RecordError> {
         Self::with_options(path, McapOptions::default())
     }
@@ -118,30 +123,24 @@ impl McapRecorder {
     /// As [`McapRecorder::create`], with options.
     pub fn with_options(path: impl AsRef<Path>, options: McapOptions) -> Result<Self, RecordError> {
         let path = path.as_ref().to_path_buf();
-        let trails = Trails::new(options.path_period, options.max_path_points);
-        let file = File::create(&path)?;
-        let writer = mcap::WriteOptions::new()
-            .profile(PROFILE)
-            .library(format!("smqt {SMQT_VERSION}"))
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(options.compression_level)
-            .compression_threads(options.compression_threads)
-            .chunk_size(Some(options.chunk_size))
-            .create(BufWriter::with_capacity(1 << 16, file))
-            .map_err(mcap_err)?;
+        let (tx, rx) = sync_channel(options.queue_depth.max(1));
+        let writer = LogWriter::create(&path, options)?;
+        let thread = std::thread::Builder::new()
+            .name("smqt-mcap".into())
+            .spawn(move || writer_thread(writer, rx))
+            .map_err(|e| {
+                RecordError::Io(std::io::Error::new(
+                    e.kind(),
+                    format!("cannot start the log writer thread: {e}"),
+                ))
+            })?;
         Ok(Self {
             path,
-            writer: Some(writer),
-            options,
-            channels: None,
-            info: None,
-            sequence: 0,
-            last_t_ns: 0,
-            next_viz_t: f64::NEG_INFINITY,
-            next_scene_t: f64::NEG_INFINITY,
-            trails,
+            queue: Some(tx),
+            thread: Some(thread),
+            failed: None,
+            begun: false,
             frames: 0,
-            buf: Vec::with_capacity(4096),
         })
     }
 
@@ -155,15 +154,9 @@ impl McapRecorder {
         self.frames
     }
 
-    /// True once the file was finished.
+    /// True once the file was finished (or its writer failed).
     pub fn is_finished(&self) -> bool {
-        self.writer.is_none()
-    }
-
-    fn writer(&mut self) -> Result<&mut McapWriter, RecordError> {
-        self.writer
-            .as_mut()
-            .ok_or_else(|| RecordError::State("the MCAP file is already finished".into()))
+        self.queue.is_none()
     }
 
     /// Writes a metadata record (e.g. a summary). Allowed until [`Recorder::finish`].
@@ -172,254 +165,86 @@ impl McapRecorder {
         name: &str,
         entries: BTreeMap<String, String>,
     ) -> Result<(), RecordError> {
-        let md = mcap::records::Metadata {
-            name: name.to_owned(),
-            metadata: entries,
-        };
-        self.writer()?.write_metadata(&md).map_err(mcap_err)
+        self.send(Command::Metadata(name.to_owned(), entries))
     }
 
-    fn add_channels(&mut self) -> Result<(), RecordError> {
-        let w = self
-            .writer
-            .as_mut()
-            .ok_or_else(|| RecordError::State("finished".into()))?;
-        let none = BTreeMap::new();
-        let proto = |w: &mut McapWriter,
-                     schema: Option<foxglove::Schema>,
-                     topic: &str|
-         -> Result<u16, RecordError> {
-            let s = schema.ok_or_else(|| RecordError::Encode(format!("no schema for {topic}")))?;
-            let sid = w
-                .add_schema(&s.name, &s.encoding, &s.data)
-                .map_err(mcap_err)?;
-            w.add_channel(sid, topic, "protobuf", &none)
-                .map_err(mcap_err)
-        };
-        let tf = proto(w, FrameTransforms::get_schema(), "/tf")?;
-        let scene = proto(w, SceneUpdate::get_schema(), "/scene")?;
-        let tool_pose = proto(w, PoseInFrame::get_schema(), "/tool/pose")?;
-        let tip = proto(w, PoseInFrame::get_schema(), "/tool/tip")?;
-        let tip_reference = proto(w, PoseInFrame::get_schema(), "/tool/tip_reference")?;
-        let notes = proto(w, fg::Log::get_schema(), "/smqt/notes")?;
-        self.channels = Some(Channels {
-            tf,
-            scene,
-            tool_pose,
-            tip,
-            tip_reference,
-            notes,
-            telemetry: [None; 6],
-        });
-        Ok(())
-    }
-
-    /// Writes the message in `self.buf` on `channel_id` at log (and publish) time `t_ns`.
-    fn write_buf(&mut self, channel_id: u16, t_ns: u64) -> Result<(), RecordError> {
-        let header = mcap::records::MessageHeader {
-            channel_id,
-            sequence: self.sequence,
-            log_time: t_ns,
-            publish_time: t_ns,
-        };
-        self.sequence = self.sequence.wrapping_add(1);
-        let w = self
-            .writer
-            .as_mut()
-            .ok_or_else(|| RecordError::State("finished".into()))?;
-        w.write_to_known_channel(&header, &self.buf)
-            .map_err(mcap_err)
-    }
-
-    fn write_proto<T: Encode>(
-        &mut self,
-        channel_id: u16,
-        t_ns: u64,
-        msg: &T,
-    ) -> Result<(), RecordError> {
-        self.buf.clear();
-        msg.encode(&mut self.buf).map_err(enc_err)?;
-        self.write_buf(channel_id, t_ns)
-    }
-
-    /// Writes `msg` as JSON on telemetry topic `k`; its first message also adds the channel, with
-    /// the JSON schema inferred from that message (for Foxglove's Plot panel).
-    fn write_json<T: Serialize>(
-        &mut self,
-        k: usize,
-        t_ns: u64,
-        msg: &T,
-    ) -> Result<(), RecordError> {
-        let known = self.channels.as_ref().and_then(|c| c.telemetry[k]);
-        let id = match known {
-            Some(id) => id,
-            None => {
-                let topic = TELEMETRY_TOPICS[k];
-                let sample = serde_json::to_value(msg).map_err(enc_err)?;
-                let data =
-                    serde_json::to_vec(&telemetry::infer_json_schema(&sample)).map_err(enc_err)?;
-                let w = self.writer()?;
-                let sid = w
-                    .add_schema(&telemetry::schema_name(topic), "jsonschema", &data)
-                    .map_err(mcap_err)?;
-                let id = w
-                    .add_channel(sid, topic, "json", &BTreeMap::new())
-                    .map_err(mcap_err)?;
-                if let Some(c) = self.channels.as_mut() {
-                    c.telemetry[k] = Some(id);
-                }
-                id
-            }
-        };
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, msg).map_err(enc_err)?;
-        self.write_buf(id, t_ns)
-    }
-
-    fn finish_inner(&mut self) -> Result<(), RecordError> {
-        let Some(mut w) = self.writer.take() else {
+    /// Joins the writer thread (the queue must be closed) and returns its result.
+    fn join(&mut self) -> Result<(), RecordError> {
+        self.queue = None;
+        let Some(thread) = self.thread.take() else {
             return Ok(());
         };
-        w.finish().map_err(mcap_err)?;
-        let mut buf = w.into_inner();
-        buf.flush()?;
-        // the file is closed here; no fsync: the data is safe from a crash of this process (the
-        // OS has it), and a 10-s run should not wait for the disk
-        buf.into_inner()
-            .map_err(|e| RecordError::Io(e.into_error()))?;
-        Ok(())
+        let result = thread.join().unwrap_or_else(|_| {
+            Err(RecordError::State(format!(
+                "the writer thread of {} panicked",
+                self.path.display()
+            )))
+        });
+        if let Err(e) = &result {
+            self.failed = Some(e.to_string());
+        }
+        result
     }
-}
 
-/// The recorder at one log time, as the sink of a frame's telemetry messages.
-struct TelemetryAt<'a> {
-    recorder: &'a mut McapRecorder,
-    t_ns: u64,
-}
-
-impl TelemetrySink for TelemetryAt<'_> {
-    fn write<T: Serialize>(&mut self, k: usize, msg: &T) -> Result<(), RecordError> {
-        self.recorder.write_json(k, self.t_ns, msg)
+    fn send(&mut self, cmd: Command) -> Result<(), RecordError> {
+        if let Some(msg) = &self.failed {
+            return Err(RecordError::State(format!(
+                "the log writer failed earlier: {msg}"
+            )));
+        }
+        let Some(queue) = &self.queue else {
+            return Err(RecordError::State(format!(
+                "the MCAP file {} is already finished",
+                self.path.display()
+            )));
+        };
+        if queue.send(cmd).is_ok() {
+            return Ok(());
+        }
+        // the writer thread ended early: its error
+        self.join()?;
+        Err(RecordError::State(format!(
+            "the writer thread of {} stopped",
+            self.path.display()
+        )))
     }
 }
 
 impl Recorder for McapRecorder {
     fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
-        if self.channels.is_some() {
+        if self.begun {
             return Err(RecordError::State("begin called twice".into()));
         }
-        self.info = Some(info.clone());
-        self.add_channels()?;
-        let mut md = BTreeMap::new();
-        md.insert("smqt_version".to_owned(), SMQT_VERSION.to_owned());
-        md.insert("scenario_name".to_owned(), info.scenario_name.clone());
-        md.insert("scenario_toml".to_owned(), info.scenario_toml.clone());
-        md.insert("engine".to_owned(), info.engine.clone());
-        md.insert("controller".to_owned(), info.controller.clone());
-        md.insert("allocator".to_owned(), info.allocator.clone());
-        md.insert("seed".to_owned(), info.seed.to_string());
-        md.insert(
-            "run_info".to_owned(),
-            serde_json::to_string(info).map_err(enc_err)?,
-        );
-        self.add_metadata(METADATA_NAME, md)
+        self.begun = true;
+        self.send(Command::Begin(Box::new(info.clone())))
     }
 
-    /// Every frame: the three `/tool/*` poses and the six telemetry messages. At most
-    /// `viz_rate`: `/tf` and a `/scene` update with the dynamic entities; at most every
-    /// `scene_period`, that update also holds the static geometry and the paths.
+    /// Queues a copy of the frame (see the module doc of [`crate::mcap_log`] for its messages).
     fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
-        if self.writer.is_none() {
+        if self.queue.is_none() && self.failed.is_none() {
             return Err(RecordError::State("record after finish".into()));
         }
-        if self.channels.is_none() {
-            self.add_channels()?;
-        }
-        let t_ns = time_ns(frame.t).max(self.last_t_ns);
-        self.last_t_ns = t_ns;
+        self.send(Command::Frame(Box::new(frame.clone())))?;
         self.frames += 1;
-        let ch = self
-            .channels
-            .as_ref()
-            .map(|c| (c.tf, c.scene, c.tool_pose, c.tip, c.tip_reference));
-        let Some((tf, scene, tool_pose, tip, tip_reference)) = ch else {
-            return Err(RecordError::State("no channels".into()));
-        };
-        self.trails.push(frame);
-
-        let (tool, tip_pos) = (&frame.tool, &frame.tip_position_world);
-        let pose = scene::pose_in_ned(t_ns, &tool.position_world, &tool.attitude);
-        self.write_proto(tool_pose, t_ns, &pose)?;
-        self.write_proto(
-            tip,
-            t_ns,
-            &scene::pose_in_ned(t_ns, tip_pos, &tool.attitude),
-        )?;
-        let reference =
-            scene::pose_in_ned(t_ns, &frame.tip_ref_position_world, &frame.ref_attitude);
-        self.write_proto(tip_reference, t_ns, &reference)?;
-
-        // 1 µs of slack: frame times are multiples of the tick, not exactly of the display period
-        if frame.t >= self.next_viz_t - 1e-6 {
-            self.next_viz_t = frame.t + 1.0 / self.options.viz_rate.max(1e-3);
-            self.write_proto(tf, t_ns, &scene::transforms(t_ns, frame))?;
-            let mut entities = Vec::new();
-            if frame.t >= self.next_scene_t - 1e-6 {
-                self.next_scene_t = frame.t + self.options.scene_period.max(1e-3);
-                if let Some(info) = &self.info {
-                    scene::static_entities(info, t_ns, &mut entities);
-                }
-                self.trails.entities(t_ns, &mut entities);
-            }
-            let attachments = self.info.as_ref().map_or(&[][..], |i| &i.attachments[..]);
-            let scale = self.options.thrust_arrow_scale;
-            scene::dynamic_entities(attachments, scale, t_ns, frame, &mut entities);
-            self.write_proto(
-                scene,
-                t_ns,
-                &SceneUpdate {
-                    deletions: Vec::new(),
-                    entities,
-                },
-            )?;
-        }
-
-        let mut sink = TelemetryAt {
-            recorder: self,
-            t_ns,
-        };
-        telemetry::write_frame(frame, &mut sink)
+        Ok(())
     }
 
     fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
-        if self.channels.is_none() {
-            self.add_channels()?;
-        }
-        let Some(id) = self.channels.as_ref().map(|c| c.notes) else {
-            return Ok(());
-        };
-        let t_ns = time_ns(t).max(self.last_t_ns);
-        let level = match level {
-            NoteLevel::Info => fg::log::Level::Info,
-            NoteLevel::Warning => fg::log::Level::Warning,
-            NoteLevel::Error => fg::log::Level::Error,
-        };
-        let msg = fg::Log {
-            timestamp: Some(scene::stamp(t_ns)),
-            level: level as i32,
-            message: message.to_owned(),
-            name: "smqt".into(),
-            file: String::new(),
-            line: 0,
-        };
-        self.write_proto(id, t_ns, &msg)
+        self.send(Command::Note(t, level, message.to_owned()))
     }
 
+    /// Closes the queue and joins the writer thread, which ends the last chunk and writes the
+    /// summary section and footer.
     fn finish(&mut self) -> Result<(), RecordError> {
-        if self.writer.is_none() {
-            return Err(RecordError::State("finish called twice".into()));
+        if self.queue.is_none() {
+            return match &self.failed {
+                Some(msg) => Err(RecordError::State(format!(
+                    "the log writer failed earlier: {msg}"
+                ))),
+                None => Err(RecordError::State("finish called twice".into())),
+            };
         }
-        self.finish_inner()
+        self.join()
     }
 }
 
@@ -427,7 +252,7 @@ impl Drop for McapRecorder {
     fn drop(&mut self) {
         // fallback: a recorder dropped without `finish` (early return, panic) still leaves a
         // complete, readable file
-        let _ = self.finish_inner();
+        let _ = self.join();
     }
 }
 

@@ -1,0 +1,24 @@
+//! Compiles `proto/smqt/telemetry.proto` with protox (a protobuf compiler in Rust: no system
+//! `protoc`) into Rust types (prost-build) and writes its FileDescriptorSet, without source
+//! info, for the logs to embed as the telemetry channels' schema.
+
+use std::path::PathBuf;
+
+use prost::Message as _;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let proto = "proto/smqt/telemetry.proto";
+    println!("cargo:rerun-if-changed={proto}");
+    let fds = protox::compile([proto], ["proto"])?;
+    let out = PathBuf::from(std::env::var("OUT_DIR")?);
+    let mut embedded = fds.clone();
+    for f in &mut embedded.file {
+        f.source_code_info = None;
+    }
+    std::fs::write(
+        out.join("telemetry_descriptor.bin"),
+        embedded.encode_to_vec(),
+    )?;
+    prost_build::Config::new().compile_fds(fds)?;
+    Ok(())
+}

@@ -285,7 +285,7 @@ impl fmt::Display for ModelError {
             ),
             ModelError::TooLarge { field, value } => write!(
                 f,
-                "{field}: too large (got {value}): the model's weight, inertia products or moments overflow a 64-bit float"
+                "{field}: too large (got {value:e}): the model's weight, inertia products or moments overflow a 64-bit float"
             ),
             ModelError::ConeAngleOutOfRange { field, value } => write!(
                 f,

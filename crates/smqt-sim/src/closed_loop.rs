@@ -233,7 +233,10 @@ impl<const N: usize> ClosedLoop<N> {
         let plant = plant::build(config.engine, plant_model, &config.plant, &init)
             .map_err(RunError::Plant)?;
         let mut sensors = Sensors::<N>::new(&config.sensors, config.seed);
-        sensors.on_physics_step(&seen(&config, plant.state()), &config.disturbances.tip_force_at(0.0));
+        sensors.on_physics_step(
+            &seen(&config, plant.state()),
+            &config.disturbances.tip_force_at(0.0),
+        );
         let after = config.pass.map(|p| p.after).unwrap_or(0.0);
         Ok(Self {
             tool: ToolStack::new(
@@ -458,7 +461,11 @@ impl<const N: usize> ClosedLoop<N> {
         let r = x.reference;
         let model = &self.config.model;
         let bounds = &self.config.bounds;
-        let d = self.config.plant_model.as_ref().map_or(model.tip(), |p| p.tip);
+        let d = self
+            .config
+            .plant_model
+            .as_ref()
+            .map_or(model.tip(), |p| p.tip);
         let y = truth.tool.tip_position(&d);
         let e_y = y - r.tip_position;
         if !e_y.norm().is_finite() || e_y.norm() > bounds.max_tip_error {
@@ -531,7 +538,7 @@ impl<const N: usize> ClosedLoop<N> {
             .to_vector();
         let res = alloc.map(|a| a.residual.to_vector()).unwrap_or_default();
         let feedforward = self.config.tip_force_feedforward;
-        Ok(Frame {
+        let frame = Frame {
             t: x.t,
             tick: self.ticks,
             tool: tool_frame(&truth.tool),
@@ -559,7 +566,15 @@ impl<const N: usize> ClosedLoop<N> {
             },
             wind_world: arr3(&x.wind),
             quads,
-        })
+        };
+        // non-finite numbers never reach the metrics or the log: the loop stops instead
+        match non_finite_output(&frame) {
+            Some(what) => Err(RunError::Diverged {
+                time: x.t,
+                what: format!("{what} is not finite"),
+            }),
+            None => Ok(frame),
+        }
     }
 
     /// Simulated time (s): physics steps taken × $\Delta t$.
@@ -614,6 +629,42 @@ impl<const N: usize> ClosedLoop<N> {
     pub fn joint_limits(&self) -> &JointLimitLog<N> {
         self.plant.joint_limits()
     }
+}
+
+/// The first non-finite controller or actuator output of a frame, by name (the true state is
+/// the plant's business: its runaway limits stop a NaN or runaway state).
+pub(crate) fn non_finite_output(f: &Frame) -> Option<&'static str> {
+    let all = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !all(&f.wrench_desired) {
+        return Some("the desired wrench");
+    }
+    if !all(&f.wrench_residual) {
+        return Some("the allocation residual");
+    }
+    if !f.lyapunov.is_finite() {
+        return Some("the Lyapunov value");
+    }
+    if !f.attitude_error_angle.is_finite()
+        || !all(&f.attitude_error_tool)
+        || !all(&f.velocity_error_world)
+    {
+        return Some("the controller's errors");
+    }
+    if !all(&f.tip_force_measured_world) {
+        return Some("the measured tip force");
+    }
+    for q in &f.quads {
+        if !all(&q.gamma_tool) {
+            return Some("a thrust vector Γ");
+        }
+        if !all(&q.rotor_commands) || !q.lambda_cmd.is_finite() || !all(&q.torque_cmd_body) {
+            return Some("a rotor command");
+        }
+        if !q.gamma_cone_margin.is_finite() {
+            return Some("a thrust cone margin");
+        }
+    }
+    None
 }
 
 /// The plant's state as the rest of the loop sees it: with `[mismatch]`, the tool at the

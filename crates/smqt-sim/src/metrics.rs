@@ -155,6 +155,27 @@ impl Metrics {
     }
 }
 
+/// The outcome of a run that simulated its whole duration, as the CLI's summary and Python's
+/// result state it: `completed`, or, when every recorded tool tick's allocation was not
+/// `optimal` (the thrusts were best effort or a safe command throughout: the wrench asked for was
+/// never produced), `completed, but every allocation was infeasible (k of k ticks)`.
+pub fn completed_outcome(infeasible_ticks: u64, ticks: u64) -> String {
+    if ticks > 0 && infeasible_ticks >= ticks {
+        format!(
+            "completed, but every allocation was infeasible ({infeasible_ticks} of {ticks} ticks)"
+        )
+    } else {
+        "completed".to_owned()
+    }
+}
+
+impl Metrics {
+    /// [`completed_outcome`] of these metrics' frames.
+    pub fn completed_outcome(&self) -> String {
+        completed_outcome(self.infeasible_ticks, self.frames)
+    }
+}
+
 impl std::fmt::Display for Metrics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         writeln!(

@@ -31,6 +31,7 @@ fn base(name: &str, description: &str, preset: Preset, reference: ReferenceSpec)
         name: name.into(),
         description: description.into(),
         duration: 10.0,
+        max_duration: None,
         seed: 1,
         engine: PlantKind::Rapier,
         model: ModelSpec::preset(preset),

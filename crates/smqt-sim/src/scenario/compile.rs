@@ -25,7 +25,7 @@ use smqt_core::control::{
     ToolReference,
 };
 use smqt_core::trajectory::{self, MinJerk, Trajectory};
-use smqt_core::{Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
+use smqt_core::{ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
 use super::{attitude_from_deg, steps_per, AllocatorKind, ControllerKind, Scenario, ScenarioError};
 use crate::disturbance::{Disturbances, Gust, TipForcePulse, Wind};
@@ -273,6 +273,12 @@ fn controller_error(e: &ConfigError) -> ScenarioError {
             ScenarioError::from_core(format!("controller.gains.{name}"), e)
         }
         ConfigError::RollDamping(_) => ScenarioError::from_core("controller.roll_damping", e),
+        // rank B from the actuation analysis (Prop. 1): the attachments are the cause
+        ConfigError::Model(ModelError::NotFullyActuated) => ScenarioError::new(
+            "model.attachments",
+            "the model is under-actuated (rank B = 5: the attachment points are collinear); \
+             the s3qt controller needs three non-collinear attachment points",
+        ),
         ConfigError::Model(m) => ScenarioError::from_core("controller.kind", m),
     }
 }
@@ -563,7 +569,7 @@ impl Scenario {
         };
         let pass = self.pass.map(|p| p.criteria());
         let plant_model = self.mismatch.map(|m| m.plant_model(&model)).transpose()?;
-        Ok(RunConfig {
+        let config = RunConfig {
             name: self.name.clone(),
             description: self.description.clone(),
             scenario_toml: self.to_toml_string().unwrap_or_default(),
@@ -587,7 +593,9 @@ impl Scenario {
             disturbances,
             pass,
             plant_model,
-        })
+        };
+        super::preflight::check(self, &config)?;
+        Ok(config)
     }
 }
 

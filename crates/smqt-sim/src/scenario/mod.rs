@@ -33,6 +33,7 @@ mod mismatch;
 mod model;
 mod pass;
 mod plant;
+mod preflight;
 mod rates;
 mod reference;
 mod sensors;
@@ -51,6 +52,7 @@ pub use mismatch::{MismatchSpec, PlantModel};
 pub use model::*;
 pub use pass::*;
 pub use plant::*;
+pub use preflight::DEFAULT_MAX_DURATION;
 pub use rates::*;
 pub use reference::*;
 pub use sensors::*;
@@ -97,8 +99,14 @@ pub struct Scenario {
     /// Free text (default empty).
     #[serde(default)]
     pub description: String,
-    /// Simulated duration (s), > 0. Required.
+    /// Simulated duration (s), > 0. Required. At least one control period (1 / `rates.control`)
+    /// and at most `max_duration`.
     pub duration: f64,
+    /// The longest `duration` accepted (s); default [`DEFAULT_MAX_DURATION`] (one hour, about
+    /// 1.5 GB of log for three quadrotors at 200 Hz). A longer run is an explicit choice: set
+    /// this to at least the duration (the CLI's `--duration` is checked against it too).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_duration: Option<f64>,
     /// Seed of every random draw (sensor noise); default 0.
     #[serde(default)]
     pub seed: u64,

@@ -90,6 +90,20 @@ pub struct QuadSpec {
 }
 
 impl QuadSpec {
+    /// True when this spec sets the `QuadrotorParams` field `key` (`mass`, `arm_length`, …).
+    fn sets(&self, key: &str) -> bool {
+        match key {
+            "mass" => self.mass.is_some(),
+            "inertia" => self.inertia.is_some(),
+            "arm_length" => self.arm_length.is_some(),
+            "rotor_thrust_coefficient" => self.rotor_thrust_coefficient.is_some(),
+            "rotor_drag_coefficient" => self.rotor_drag_coefficient.is_some(),
+            "rotor_thrust_max" => self.rotor_thrust_max.is_some(),
+            "motor_time_constant" => self.motor_time_constant.is_some(),
+            _ => false,
+        }
+    }
+
     pub(super) fn apply(&self, q: &mut QuadrotorParams) {
         if let Some(v) = self.mass {
             q.mass = v;
@@ -275,7 +289,30 @@ impl ModelSpec {
     /// names the scenario key (`model.quadrotors[1].mass`, `model.attachments[0].phi_deg`).
     pub fn build<const N: usize>(&self) -> Result<SmqtModel<N>, ScenarioError> {
         let p = self.params::<N>()?;
-        SmqtModel::new(p).map_err(|e| model_error(&e))
+        SmqtModel::new(p).map_err(|e| self.where_set(model_error(&e)))
+    }
+
+    /// `model.quadrotors[i].key` as the file gives it: unchanged when `quadrotors[i]` sets the
+    /// key, `model.quadrotor.key` when the value comes from `[model.quadrotor]` (applied to
+    /// every quadrotor), unchanged otherwise (the preset's or the default's value).
+    fn where_set(&self, mut e: ScenarioError) -> ScenarioError {
+        let Some(rest) = e.path.strip_prefix("model.quadrotors[") else {
+            return e;
+        };
+        let Some((i, key)) = rest.split_once("].") else {
+            return e;
+        };
+        let Ok(i) = i.parse::<usize>() else {
+            return e;
+        };
+        let each = self.quadrotors.as_ref().and_then(|q| q.get(i));
+        if each.is_some_and(|q| q.sets(key)) {
+            return e;
+        }
+        if self.quadrotor.is_some_and(|q| q.sets(key)) {
+            e.path = format!("model.quadrotor.{key}");
+        }
+        e
     }
 }
 
@@ -285,6 +322,8 @@ fn model_error(e: &smqt_core::ModelError) -> ScenarioError {
         E::NonPositive { field, .. }
         | E::NonFinite { field }
         | E::InertiaNotSpd { field }
+        | E::InertiaNotPhysical { field }
+        | E::TooLarge { field, .. }
         | E::ConeAngleOutOfRange { field, .. }
         | E::ZeroConeAxis { field } => Some(field.to_string()),
         E::CoincidentAttachments { j, .. } => Some(format!("attachments[{j}].r")),

@@ -1,0 +1,259 @@
+//! The preflight of a compiled scenario: what can be known before the first step is checked
+//! here, once, by [`Scenario::compile`] — so that `smqt check`, `smqt run`, Python's `smqt.run`
+//! and `smqt.Simulation` refuse the same inputs with the same message (exit code 2 in the CLI),
+//! before any log is created.
+//!
+//! 1. **Run length** ([`check_duration`]): at least one control period is simulated
+//!    (`duration` ≥ 1 / `rates.control`, in whole physics steps), and at most `max_duration`
+//!    (default [`DEFAULT_MAX_DURATION`] = 1 h), with the expected log size in the message; a
+//!    longer run is an explicit choice (`max_duration` in the scenario).
+//! 2. **Sensor latency** not longer than the run: otherwise the controller never sees a
+//!    measurement after the initial one.
+//! 3. **The initial state** inside the loop's divergence bounds (tip error, tilt) and the
+//!    plant's runaway bound on position: otherwise the run stops as diverged at t = 0.
+//! 4. **Gain scale** ([`check_gain_scale`]): the tool law's terms over the states the run admits
+//!    (tip error ≤ `plant.max_tip_error`, speeds ≤ `plant.max_speed`, rates ≤
+//!    `plant.max_angular_rate`) stay finite: no gain so large that the desired wrench or the
+//!    Lyapunov value overflows.
+//! 5. **The first control period** ([`first_period`]), run dry on a copy of the loop with no
+//!    recorder: the loop builds (controller, allocator, attitude loop, plant), the first tool
+//!    tick's wrench, thrusts and residual and the rotor commands are finite, and the period does
+//!    not diverge. This is the backstop for what the field checks above do not name.
+//!
+//! [`Scenario::compile`]: super::Scenario::compile
+
+use smqt_core::{so3, Real, Vec3};
+
+use super::{RunConfig, Scenario, ScenarioError};
+use crate::closed_loop::{ClosedLoop, RunError, ToolCommand};
+use crate::record::NullRecorder;
+
+/// Every preflight check of `config` (compiled from `s`), in the order of the module doc.
+pub(super) fn check<const N: usize>(
+    s: &Scenario,
+    config: &RunConfig<N>,
+) -> Result<(), ScenarioError> {
+    check_duration(s, config)?;
+    check_latency(s, config)?;
+    check_initial(s, config)?;
+    check_gain_scale(config)?;
+    first_period(config)
+}
+
+/// The longest run accepted without an explicit `max_duration` (s): one hour, i.e. 720 000
+/// frames at the default 200 Hz control rate, about 1.5 GB of MCAP log for three quadrotors.
+pub const DEFAULT_MAX_DURATION: Real = 3600.0;
+
+/// Bytes of MCAP log per recorded frame, roughly: measured on the built-ins (about 1.7 kB for
+/// two quadrotors, 2.1 kB for three: 900 B + 400 B per quadrotor). For the message only.
+fn bytes_per_frame(n: usize) -> Real {
+    900.0 + 400.0 * n as Real
+}
+
+/// `bytes` as "12.3 GB" (decimal units).
+fn human_bytes(bytes: Real) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
+    let mut v = bytes;
+    let mut k = 0;
+    while v >= 1000.0 && k + 1 < units.len() {
+        v /= 1000.0;
+        k += 1;
+    }
+    if k + 1 == units.len() && v >= 1000.0 {
+        return format!("{bytes:.1e} B");
+    }
+    format!("{v:.1} {}", units[k])
+}
+
+/// `seconds` as the largest sensible unit ("80.0 days").
+fn human_time(seconds: Real) -> String {
+    for (unit, s) in [
+        ("years", 365.25 * 86400.0),
+        ("days", 86400.0),
+        ("h", 3600.0),
+    ] {
+        if seconds >= s {
+            return format!("{:.1} {unit}", seconds / s);
+        }
+    }
+    format!("{seconds} s")
+}
+
+/// Item 1: at least one control period, at most `max_duration`.
+pub(super) fn check_duration<const N: usize>(
+    s: &Scenario,
+    c: &RunConfig<N>,
+) -> Result<(), ScenarioError> {
+    let t = &c.timing;
+    if t.total_steps < t.control_div {
+        let period = t.control_div as Real * t.dt;
+        return Err(ScenarioError::new(
+            "duration",
+            format!(
+                "{} s is shorter than one control period ({period} s at rates.control = {} Hz): \
+                 nothing would be simulated",
+                s.duration, t.control_rate
+            ),
+        ));
+    }
+    let max = match s.max_duration {
+        Some(m) => {
+            super::error::positive("max_duration", m)?;
+            m
+        }
+        None => DEFAULT_MAX_DURATION,
+    };
+    if s.duration > max {
+        let frames = (s.duration * t.control_rate / t.log_decimation as Real).floor();
+        let log = frames * bytes_per_frame(N);
+        return Err(ScenarioError::new(
+            "duration",
+            format!(
+                "{} s ({}) is longer than max_duration = {max} s: {:.3e} physics steps and \
+                 {frames:.3e} frames, about {} of log; set `max_duration = {}` in the scenario \
+                 to run it anyway",
+                s.duration,
+                human_time(s.duration),
+                t.total_steps as Real,
+                human_bytes(log),
+                s.duration
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Item 2: the controller must see a measurement taken during the run.
+pub(super) fn check_latency<const N: usize>(
+    s: &Scenario,
+    c: &RunConfig<N>,
+) -> Result<(), ScenarioError> {
+    if c.sensors.latency_steps > c.timing.total_steps {
+        return Err(ScenarioError::new(
+            "sensors.latency",
+            format!(
+                "{} s is longer than the run (duration = {} s): the controller would never see \
+                 a measurement taken during the run",
+                s.sensors.latency, s.duration
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Item 3: the initial state inside the divergence bounds and the runaway bound on position.
+pub(super) fn check_initial<const N: usize>(
+    s: &Scenario,
+    c: &RunConfig<N>,
+) -> Result<(), ScenarioError> {
+    let ref0 = {
+        use smqt_core::trajectory::Trajectory;
+        c.reference.sample(0.0)
+    };
+    let x0 = &c.initial_tool;
+    let d = c.model.tip();
+    let e = (x0.position + x0.attitude * d - ref0.tip_position).norm();
+    if !(e <= c.bounds.max_tip_error) {
+        return Err(ScenarioError::new(
+            "initial.tip_offset",
+            format!(
+                "the tip starts {e:.3} m from the reference, beyond plant.max_tip_error = {} m: \
+                 the run would stop as diverged at t = 0",
+                s.plant.max_tip_error
+            ),
+        ));
+    }
+    let tilt = so3::angle_between_vectors(&(x0.attitude * Vec3::z()), &(ref0.attitude * Vec3::z()));
+    if !(tilt <= c.bounds.max_tilt) {
+        return Err(ScenarioError::new(
+            "initial.attitude_offset_deg",
+            format!(
+                "the tool starts tilted {:.3} deg from the reference, beyond plant.max_tilt_deg \
+                 = {} deg: the run would stop as diverged at t = 0",
+                tilt.to_degrees(),
+                s.plant.max_tilt_deg
+            ),
+        ));
+    }
+    let max_position = c.plant.limits.max_position;
+    let farthest = (0..N)
+        .map(|i| (x0.position + x0.attitude * c.model.r(i)).norm())
+        .fold(x0.position.norm(), Real::max);
+    if !(farthest <= max_position) {
+        return Err(ScenarioError::new(
+            "plant.max_position",
+            format!(
+                "a body starts {farthest} m from the origin, beyond plant.max_position = \
+                 {max_position} m (the reference at t = 0 minus the tip offset model.tip): the \
+                 run would stop at t = 0"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Item 4: with $E$ the largest error, speed or rate the run admits (`plant.max_tip_error`,
+/// `plant.max_speed`, `plant.max_angular_rate`, at least 1) and
+/// $W = \max(1, m)\,\max(1, |d|)\,E^2$, the tool law's gain terms (Theorems 1/2:
+/// $k_e e_y$ and $\tfrac12 k_e |e_y|^2$, $k_x \dot e_x$ with $\dot e_x \ni k_y e_y$,
+/// $\ddot x_d \ni k_y \dot e_y$, $k_\omega e_\omega$, $k_R e_R$) are bounded by
+/// $\{k_e, k_x, k_x k_y, k_y^2, k_\omega, k_R\} \cdot W$; each must be finite, or the desired
+/// wrench and V overflow on some admitted state. The error names the gain (the larger of $k_x$,
+/// $k_y$ for their product).
+pub(super) fn check_gain_scale<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
+    let g = c.controller.gains();
+    let l = &c.plant.limits;
+    let e = c
+        .bounds
+        .max_tip_error
+        .max(l.max_speed)
+        .max(l.max_angular_rate)
+        .max(1.0);
+    let w = c.model.mass_total().max(1.0) * c.model.tip().norm().max(1.0) * e * e;
+    let xy = if g.k_x >= g.k_y {
+        ("k_x", g.k_x)
+    } else {
+        ("k_y", g.k_y)
+    };
+    for (name, value, term) in [
+        ("k_e", g.k_e, g.k_e),
+        ("k_x", g.k_x, g.k_x),
+        (xy.0, xy.1, g.k_x * g.k_y),
+        ("k_y", g.k_y, g.k_y * g.k_y),
+        ("k_omega", g.k_omega, g.k_omega),
+        ("k_r", g.k_r, g.k_r),
+    ] {
+        if !(term * w).is_finite() {
+            return Err(ScenarioError::new(
+                format!("controller.gains.{name}"),
+                format!(
+                    "too large (got {value:e}): the law's wrench over the states the run admits \
+                     (tip error up to plant.max_tip_error, speeds up to plant.max_speed, rates \
+                     up to plant.max_angular_rate) overflows a 64-bit float"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Item 5: the first control period, dry (a copy of the loop, no recorder).
+pub(super) fn first_period<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
+    let fails = |path: &str, what: String| {
+        ScenarioError::new(
+            path,
+            format!("the first control period fails before anything is recorded: {what}"),
+        )
+    };
+    let mut lp = match ClosedLoop::new(c.clone()) {
+        Ok(lp) => lp,
+        Err(RunError::Scenario(e)) => return Err(e),
+        Err(e) => return Err(fails("model", e.to_string())),
+    };
+    // a non-finite controller or actuator output is a divergence of the loop (never recorded)
+    match lp.step(ToolCommand::Controller, &mut NullRecorder) {
+        Ok(_) => Ok(()),
+        Err(RunError::Scenario(e)) => Err(e),
+        Err(e) => Err(fails("plant", e.to_string())),
+    }
+}

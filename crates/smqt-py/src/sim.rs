@@ -1,7 +1,7 @@
 //! `smqt.run` (a whole scenario, GIL released) and the frames → numpy arrays conversion shared
 //! with `smqt.Simulation`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -342,9 +342,204 @@ fn result_to_py<'py>(
     Ok(d)
 }
 
+/// The log of `smqt.run(..., log=PATH)`, written like the CLI's: to a temporary file beside
+/// `PATH` (`PATH.XXXXXX.partial`, created with `O_EXCL`), renamed onto `PATH` when finished, so
+/// that a reader never sees a half-written log under `PATH`, two concurrent runs never
+/// interleave, and an existing log is replaced only by a finished one. Dropped without
+/// [`PyLog::commit`] (a run refused at start, a failed write) it removes its temporary file.
+/// An existing `PATH` that is not a regular file (`/dev/null`, a FIFO) is written in place; a
+/// symbolic link is followed.
+struct PyLog {
+    target: PathBuf,
+    /// The temporary file, `None` when written in place.
+    temp: Option<PathBuf>,
+}
+
+/// The OS's words for an I/O error, e.g. `no space left on device (os error 28)`.
+fn io_cause(e: &std::io::Error) -> String {
+    let s = e.to_string();
+    let mut c = s.chars();
+    match c.next() {
+        Some(first) => first.to_lowercase().chain(c).collect(),
+        None => "unknown I/O error".into(),
+    }
+}
+
+/// The cause of a recorder error (the OS's words for an I/O error).
+fn record_cause(e: &RecordError) -> String {
+    match e {
+        RecordError::Io(io) => io_cause(io),
+        other => other.to_string(),
+    }
+}
+
+impl PyLog {
+    /// Creates the temporary file beside `target`.
+    fn prepare(target: &Path) -> std::io::Result<Self> {
+        let mut real = target.to_path_buf();
+        if std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink()) {
+            if let Ok(p) = std::fs::canonicalize(target) {
+                real = p;
+            }
+        }
+        match std::fs::metadata(&real) {
+            Ok(m) if m.is_dir() => {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::IsADirectory,
+                    "it is a directory",
+                ))
+            }
+            Ok(m) if !m.is_file() => {
+                return Ok(Self {
+                    target: real,
+                    temp: None,
+                })
+            }
+            _ => {}
+        }
+        let name = real.file_name().ok_or_else(|| {
+            std::io::Error::new(std::io::ErrorKind::InvalidInput, "the path names no file")
+        })?;
+        let dir = real
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let seed = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64)
+            ^ (u64::from(std::process::id()) << 24);
+        let mut last = None;
+        // a bounded number of names: each attempt mixes in its index
+        for attempt in 0u64..64 {
+            let tag = (seed ^ attempt.wrapping_mul(0x9e37_79b9_7f4a_7c15)) & 0xff_ffff;
+            let mut file = name.to_owned();
+            file.push(format!(".{tag:06x}.partial"));
+            let path = dir.join(file);
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(_) => {
+                    return Ok(Self {
+                        target: real,
+                        temp: Some(path),
+                    })
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => last = Some(e),
+                Err(e) => return Err(e),
+            }
+        }
+        Err(last.unwrap_or_else(|| std::io::Error::other("no free temporary name")))
+    }
+
+    /// Where the recorder writes.
+    fn write_path(&self) -> &Path {
+        self.temp.as_deref().unwrap_or(&self.target)
+    }
+
+    /// Renames the finished file onto the target.
+    fn commit(mut self) -> std::io::Result<()> {
+        match self.temp.take() {
+            Some(t) => std::fs::rename(&t, &self.target).inspect_err(|_| {
+                let _ = std::fs::remove_file(&t);
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for PyLog {
+    fn drop(&mut self) {
+        if let Some(t) = self.temp.take() {
+            let _ = std::fs::remove_file(t);
+        }
+    }
+}
+
+/// Python-level handlers for SIGINT, SIGTERM and SIGHUP installed for the duration of one
+/// `smqt.run`: each raises the run's stop flag and records the signal (run by
+/// `py.check_signals()` in the polling loop). [`RunSignals::restore`] puts the previous handlers
+/// back. Signals whose previous handler is `SIG_IGN` are left ignored; outside the main thread
+/// (where Python allows no handler) nothing is installed.
+struct RunSignals {
+    previous: Vec<(i32, Py<PyAny>)>,
+    which: Arc<std::sync::atomic::AtomicI32>,
+}
+
+impl RunSignals {
+    fn install(py: Python<'_>, stop: &Arc<AtomicBool>) -> PyResult<Self> {
+        let which = Arc::new(std::sync::atomic::AtomicI32::new(0));
+        let mut previous = Vec::new();
+        let signal = py.import("signal")?;
+        let threading = py.import("threading")?;
+        let main = threading.call_method0("main_thread")?;
+        let current = threading.call_method0("current_thread")?;
+        if !main.is(&current) {
+            return Ok(Self { previous, which });
+        }
+        let ignore = signal.getattr("SIG_IGN")?;
+        let (stop2, which2) = (stop.clone(), which.clone());
+        let handler = pyo3::types::PyCFunction::new_closure(
+            py,
+            Some(c"smqt_run_stop"),
+            Some(c"Stops the running smqt.run (its log is finished)."),
+            move |args: &Bound<'_, pyo3::types::PyTuple>,
+                  _kw: Option<&Bound<'_, PyDict>>|
+                  -> PyResult<()> {
+                let sig: i32 = args.get_item(0)?.extract()?;
+                which2.store(sig, Ordering::SeqCst);
+                stop2.store(true, Ordering::SeqCst);
+                Ok(())
+            },
+        )?;
+        for name in ["SIGINT", "SIGTERM", "SIGHUP"] {
+            let Ok(sig) = signal.getattr(name) else {
+                continue;
+            };
+            let prev = signal.call_method1("getsignal", (&sig,))?;
+            if prev.eq(&ignore)? {
+                continue;
+            }
+            signal.call_method1("signal", (&sig, &handler))?;
+            previous.push((sig.extract()?, prev.unbind()));
+        }
+        Ok(Self { previous, which })
+    }
+
+    /// The signal that stopped the run, if any.
+    fn received(&self) -> Option<i32> {
+        match self.which.load(Ordering::SeqCst) {
+            0 => None,
+            s => Some(s),
+        }
+    }
+
+    /// Puts the previous handlers back (`None`, a handler not set from Python, becomes
+    /// `SIG_DFL`).
+    fn restore(&mut self, py: Python<'_>) -> PyResult<()> {
+        let signal = py.import("signal")?;
+        let default = signal.getattr("SIG_DFL")?;
+        for (sig, prev) in self.previous.drain(..) {
+            let prev = prev.bind(py);
+            let h = if prev.is_none() { &default } else { prev };
+            signal.call_method1("signal", (sig, h))?;
+        }
+        Ok(())
+    }
+}
+
 /// Runs a scenario (path, built-in name or dict); returns a dict of numpy arrays, the metrics and
 /// the run's outcome (wrapped by `smqt.run` into a `RunResult`). The GIL is released during the
-/// run and Ctrl-C stops it cleanly (the log is finished), raising KeyboardInterrupt.
+/// run.
+///
+/// SIGINT, SIGTERM and SIGHUP stop the run cleanly: for the duration of the run a handler raises
+/// the stop flag; the log is finished and renamed into place (see [`PyLog`]); then the previous
+/// handlers are restored and the signal is raised again under them, so that it does what it
+/// would have done — Python's default SIGINT handler raises KeyboardInterrupt (from this call),
+/// SIGTERM/SIGHUP with their default action end the process (after the log is finished), a
+/// handler of the caller's runs (and if it returns, the run's result is returned with outcome
+/// `cancelled`).
 #[pyfunction]
 #[pyo3(signature = (scenario, log=None, duration=None, seed=None))]
 pub fn run_raw<'py>(
@@ -363,11 +558,17 @@ pub fn run_raw<'py>(
     }
     sc.validate()
         .map_err(|e| errors::config(format!("invalid scenario: {e}")))?;
-    let mcap = match &log {
-        Some(p) => Some(McapRecorder::create(p).map_err(|e| {
-            errors::simulation(format!("{}: cannot write the log: {e}", p.display()))
-        })?),
-        None => None,
+    let cannot_write = |p: &Path, why: String| {
+        errors::simulation(format!("{}: cannot write the log: {why}", p.display()))
+    };
+    let (py_log, mcap) = match &log {
+        Some(p) => {
+            let l = PyLog::prepare(p).map_err(|e| cannot_write(p, io_cause(&e)))?;
+            let m = McapRecorder::create(l.write_path())
+                .map_err(|e| cannot_write(p, record_cause(&e)))?;
+            (Some(l), Some(m))
+        }
+        None => (None, None),
     };
     let mut tee = Tee {
         memory: MemoryRecorder::new(),
@@ -377,9 +578,11 @@ pub fn run_raw<'py>(
     let options = RunOptions {
         stop: Some(stop.clone()),
     };
+    let mut signals = RunSignals::install(py, &stop)?;
     let mut interrupted: Option<PyErr> = None;
     let result = std::thread::scope(|s| {
         let handle = s.spawn(|| runner::run_scenario(&sc, &mut tee, &options));
+        // bounded by the run: the thread ends when the duration is simulated or on the stop flag
         while !handle.is_finished() {
             py.detach(|| std::thread::sleep(std::time::Duration::from_millis(10)));
             if interrupted.is_none() {
@@ -391,9 +594,42 @@ pub fn run_raw<'py>(
         }
         handle.join()
     });
+    // the runner has finished the MCAP file; rename it into place (or remove it)
+    let frames = tee.memory.frames.len();
+    drop(tee.mcap.take());
+    let log_outcome = match (py_log, &result) {
+        (None, _) => Ok(()),
+        (Some(l), Ok(Err(RunError::Record(e)))) => {
+            let cause = record_cause(e);
+            let p = l.target.clone();
+            drop(l);
+            Err(cannot_write(&p, cause))
+        }
+        // refused before its first frame, or the thread panicked: no log, nothing replaced
+        (Some(l), Ok(Err(_))) if frames == 0 => {
+            drop(l);
+            Ok(())
+        }
+        (Some(l), Err(_)) => {
+            drop(l);
+            Ok(())
+        }
+        (Some(l), Ok(_)) => {
+            let p = l.target.clone();
+            l.commit().map_err(|e| cannot_write(&p, io_cause(&e)))
+        }
+    };
+    let received = signals.received();
+    signals.restore(py)?;
     let result = result.map_err(|_| errors::simulation("the simulation thread panicked"))?;
     if let Some(e) = interrupted {
         return Err(e);
+    }
+    log_outcome?;
+    if let Some(sig) = received {
+        // under the restored handler: KeyboardInterrupt, the default action, or the caller's
+        py.import("signal")?.call_method1("raise_signal", (sig,))?;
+        py.check_signals()?;
     }
     let r = result.map_err(|e| run_error(&e))?;
     let log_text = log.as_ref().map(|p| p.display().to_string());

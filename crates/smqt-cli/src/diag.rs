@@ -241,11 +241,49 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
     prev[b.len()]
 }
 
-/// The closest of `candidates` to `word`, if reasonably close.
+/// The closest of `candidates` to `word`, if reasonably close, ranked (case-insensitively):
+/// 1. the word itself;
+/// 2. a candidate that starts with the word (`phi` → `phi_deg`; the shortest such), or that the
+///    word starts with (`physics_hz` → `physics`; the longest such, at least 3 characters);
+/// 3. a candidate that contains the word (`thrust_max` → `rotor_thrust_max`; at least 3
+///    characters; the shortest such);
+/// 4. the smallest edit distance, at most a third of the longer length (and at least 2).
+///
+/// Prefixes come before edit distance because a truncated key is the common typo: `phi` is one
+/// edit from `p` but a prefix of `phi_deg`.
 pub fn closest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let candidates: Vec<&'a str> = candidates.into_iter().collect();
+    let w = word.to_lowercase();
+    let lower = |c: &str| c.to_lowercase();
+    if let Some(c) = candidates.iter().copied().find(|c| lower(c) == w) {
+        return Some(c);
+    }
+    let starts = candidates
+        .iter()
+        .copied()
+        .filter(|c| !w.is_empty() && lower(c).starts_with(&w))
+        .min_by_key(|c| c.len());
+    let started = candidates
+        .iter()
+        .copied()
+        .filter(|c| c.len() >= 3 && w.starts_with(&lower(c)))
+        .max_by_key(|c| c.len());
+    if let Some(c) = starts.or(started) {
+        return Some(c);
+    }
+    if w.chars().count() >= 3 {
+        if let Some(c) = candidates
+            .iter()
+            .copied()
+            .filter(|c| lower(c).contains(&w))
+            .min_by_key(|c| c.len())
+        {
+            return Some(c);
+        }
+    }
     candidates
         .into_iter()
-        .map(|c| (edit_distance(word, c), c))
+        .map(|c| (edit_distance(&w, &lower(c)), c))
         .filter(|(d, c)| *d <= (c.len().max(word.len()) / 3).max(2))
         .min_by_key(|(d, _)| *d)
         .map(|(_, c)| c)
@@ -336,6 +374,30 @@ mod tests {
         assert_eq!(hint_for_message(m).unwrap(), "did you mean `k_p`?");
         let m = "unknown field `zzzzzz`, expected `k_p` or `k_v`";
         assert!(hint_for_message(m).unwrap().contains("k_p, k_v"));
+    }
+
+    #[test]
+    fn suggestions_prefer_prefixes_and_substrings_to_edit_distance() {
+        let att = ["r", "p", "phi_deg"];
+        assert_eq!(closest("phi", att), Some("phi_deg"));
+        assert_eq!(closest("Phi_Deg", att), Some("phi_deg"));
+        assert_eq!(closest("p", att), Some("p"));
+        assert_eq!(
+            closest("physics_hz", ["physics", "attitude"]),
+            Some("physics")
+        );
+        let quad = [
+            "mass",
+            "arm_length",
+            "rotor_thrust_max",
+            "rotor_thrust_coefficient",
+        ];
+        assert_eq!(closest("thrust_max", quad), Some("rotor_thrust_max"));
+        assert_eq!(closest("physiks", ["physics", "control"]), Some("physics"));
+        assert_eq!(closest("kp", ["k_p", "k_v"]), Some("k_p"));
+        assert_eq!(closest("zzzzzz", ["k_p", "k_v"]), None);
+        let m = "unknown field `phi`, expected one of `r`, `p`, `phi_deg`";
+        assert_eq!(hint_for_message(m).unwrap(), "did you mean `phi_deg`?");
     }
 
     #[test]

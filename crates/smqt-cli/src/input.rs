@@ -4,11 +4,13 @@
 //! validation (`Scenario::validate`, which names the field) is mapped back to the text through a
 //! [`SpanIndex`]. Every error carries `file:line:column`, the key path and a hint.
 
+use std::ops::Range;
 use std::path::Path;
 
 use serde::Deserialize;
 use smqt_sim::scenario::{self, ModelSpec, Scenario, ScenarioError};
 use smqt_sim::sizes::AnyModel;
+use toml::de::{DeTable, DeValue};
 
 use crate::diag::{self, Diagnostic, SpanIndex};
 use crate::Failure;
@@ -61,6 +63,73 @@ pub fn locate_validation(
         .with_hint(hint_for_validation(&err.path, &err.message))
 }
 
+/// A `toml` error as a located [`Diagnostic`] (see [`diag::from_toml_error`]), with one
+/// refinement: serde buffers an internally tagged table (`[reference]`, tagged by `kind`)
+/// before it deserialises the variant, so `toml` can only point at the table for a wrong array
+/// length inside it ("invalid length 2, expected an array of length 3"). Then the diagnostic
+/// points at the first array of that length below the table (the key, e.g. `reference.tip`).
+fn toml_diagnostic(file: &str, text: &str, err: &toml::de::Error) -> Diagnostic {
+    let d = diag::from_toml_error(file, text, err);
+    let length = err
+        .message()
+        .strip_prefix("invalid length ")
+        .and_then(|r| r.split(',').next())
+        .and_then(|n| n.trim().parse::<usize>().ok());
+    let (Some(length), Some(table)) = (length, d.key_path.clone()) else {
+        return d;
+    };
+    let Ok(doc) = DeTable::parse(text) else {
+        return d;
+    };
+    let mut arrays = Vec::new();
+    arrays_in_table("", doc.get_ref(), &mut arrays);
+    let below =
+        |p: &str| p.starts_with(&format!("{table}.")) || p.starts_with(&format!("{table}["));
+    match arrays
+        .into_iter()
+        .find(|(p, n, _)| *n == length && below(p))
+    {
+        Some((path, _, span)) => Diagnostic::at(file, text, Some(span), d.message.clone())
+            .with_path(Some(path))
+            .with_hint(d.hint.clone()),
+        None => d,
+    }
+}
+
+/// Every array below `table` as (key path, length, value span), in file order.
+fn arrays_in_table(
+    prefix: &str,
+    table: &DeTable<'_>,
+    out: &mut Vec<(String, usize, Range<usize>)>,
+) {
+    for (k, v) in table.iter() {
+        let path = if prefix.is_empty() {
+            k.get_ref().to_string()
+        } else {
+            format!("{prefix}.{}", k.get_ref())
+        };
+        arrays_in_value(&path, v.get_ref(), v.span(), out);
+    }
+}
+
+fn arrays_in_value(
+    path: &str,
+    v: &DeValue<'_>,
+    span: Range<usize>,
+    out: &mut Vec<(String, usize, Range<usize>)>,
+) {
+    match v {
+        DeValue::Table(t) => arrays_in_table(path, t, out),
+        DeValue::Array(a) => {
+            out.push((path.to_owned(), a.len(), span));
+            for (i, item) in a.iter().enumerate() {
+                arrays_in_value(&format!("{path}[{i}]"), item.get_ref(), item.span(), out);
+            }
+        }
+        _ => {}
+    }
+}
+
 /// Parses and validates a scenario file. The error is the located diagnostic (exit code 2).
 pub fn load_scenario(path: &Path) -> Result<(Scenario, String), Failure> {
     let text = read_text(path)?;
@@ -72,7 +141,7 @@ pub fn load_scenario(path: &Path) -> Result<(Scenario, String), Failure> {
 /// [`load_scenario`] on text.
 pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, Failure> {
     let s: Scenario = toml::from_str(text)
-        .map_err(|e| Failure::input(diag::from_toml_error(file, text, &e).to_string()))?;
+        .map_err(|e| Failure::input(toml_diagnostic(file, text, &e).to_string()))?;
     s.validate()
         .map_err(|e| Failure::input(locate_validation(file, text, &e, "").to_string()))?;
     Ok(s)
@@ -109,7 +178,7 @@ pub fn load_model(path: &Path) -> Result<AnyModel, Failure> {
         .is_some_and(|v| v.is_table());
     let (spec, prefix) = if has_model_table {
         let w: WithModel = toml::from_str(&text)
-            .map_err(|e| Failure::input(diag::from_toml_error(&file, &text, &e).to_string()))?;
+            .map_err(|e| Failure::input(toml_diagnostic(&file, &text, &e).to_string()))?;
         (w.model, "")
     } else {
         let m: ModelSpec = toml::from_str(&text)
@@ -163,6 +232,44 @@ mod tests {
             "{e}"
         );
         assert!(e.contains("hint"), "{e}");
+    }
+
+    /// Issue #11 item 6: a wrong-length vector in the tagged `[reference]` table points at its
+    /// key, not at the table's header.
+    #[test]
+    fn wrong_length_tip_points_at_the_key() {
+        let text = GOOD.replace("tip = [0.0, 0.0, -1.0]", "tip = [0.0, -1.0]");
+        let e = err(&text);
+        assert!(
+            e.starts_with(
+                "t.toml:6:7: reference.tip: invalid length 2, expected an array of length 3"
+            ),
+            "{e}"
+        );
+    }
+
+    /// Issue #11 item 6: `[model.quadrotor]` values point at their key (no "comes from a
+    /// default"); a typo `phi` is offered `phi_deg`.
+    #[test]
+    fn model_quadrotor_values_point_at_the_key_and_phi_gets_phi_deg() {
+        let text = GOOD.replace(
+            "preset = \"s3qt\"",
+            "preset = \"s3qt\"\n[model.quadrotor]\narm_length = 0.0",
+        );
+        let e = err(&text);
+        assert!(
+            e.starts_with(
+                "t.toml:5:14: model.quadrotor.arm_length: must be positive and finite (got 0)"
+            ),
+            "{e}"
+        );
+        assert!(!e.contains("comes from a default"), "{e}");
+        let text = GOOD.replace(
+            "preset = \"s3qt\"",
+            "preset = \"s3qt\"\n[[model.attachments]]\nr = [0.3, 0.0, 0.0]\np = [0.0, 0.0, -1.0]\nphi = 30.0",
+        );
+        let e = err(&text);
+        assert!(e.contains("did you mean `phi_deg`?"), "{e}");
     }
 
     #[test]

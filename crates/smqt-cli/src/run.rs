@@ -259,7 +259,10 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
             match r.outcome {
                 runner::Outcome::Completed => (
                     if summary.passed() { 0 } else { 1 },
-                    "completed".to_owned(),
+                    smqt_sim::metrics::completed_outcome(
+                        summary.infeasible_ticks as u64,
+                        summary.ticks as u64,
+                    ),
                     None,
                 ),
                 runner::Outcome::Cancelled => {

@@ -422,9 +422,10 @@ fn failed_pass_criteria_exit_1() {
 #[test]
 fn diverging_run_stops_cleanly_with_a_readable_log() {
     let dir = tempfile::tempdir().unwrap();
-    // a 0.2 m initial error against a 5 cm divergence bound
+    // rotors too weak to carry the tool (3 × 4 N for 22 N): it falls past a 5 cm bound
+    // (an initial error beyond the bound is refused before the run, exit code 2)
     let text = format!(
-        "{MINIMAL}\n[initial]\ntip_offset = [0.2, 0.0, 0.0]\n\n[plant]\nmax_tip_error = 0.05\n"
+        "{MINIMAL}\n[model.quadrotor]\nrotor_thrust_max = 1.0\n\n[plant]\nmax_tip_error = 0.05\n"
     );
     let p = write(dir.path(), "diverge.toml", &text);
     let log = dir.path().join("diverge.mcap");

@@ -22,6 +22,9 @@
 //!
 //! [`Scenario::compile`]: super::Scenario::compile
 
+// `!(x <= limit)` is deliberate: a NaN must fail a bound.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use smqt_core::{so3, Real, Vec3};
 
 use super::{RunConfig, Scenario, ScenarioError};

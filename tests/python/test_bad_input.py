@@ -1,0 +1,152 @@
+"""Issue #11 items 2-6 through Python: every bad scenario of tests/data/bad is refused by
+`smqt.run`, `smqt.Simulation` and (for a model section) `smqt.Model.from_dict` with a ConfigError
+whose message is the CLI's: `smqt check FILE` prints `FILE:LINE:COL: FIELD: REASON` (exit code 2),
+and the Python message contains the same `FIELD: REASON`.
+
+The CLI is `$SMQT_BIN` (or the newest target/*/smqt, as in test_py_run.py)."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import tomllib
+from pathlib import Path
+
+import pytest
+
+smqt = pytest.importorskip("smqt")
+
+ROOT = Path(__file__).resolve().parents[2]
+BAD = ROOT / "tests" / "data" / "bad"
+
+# file -> (field the CLI names, words of the reason); one per class of issue #11 items 2-6
+CASES = {
+    "duration-tiny": ("duration", "shorter than one control period"),
+    "duration-huge": ("duration", "longer than max_duration"),
+    "collinear-s3qt": ("model.attachments", "under-actuated"),
+    "tool-mass-1e308": ("model.tool.mass", "too large"),
+    "initial-out-of-bounds": ("initial.tip_offset", "beyond plant.max_tip_error"),
+    "gain-1e308": ("controller.gains.k_e", "too large"),
+    "latency-longer-than-run": ("sensors.latency", "never see a measurement"),
+    "inertia-triangle": ("model.tool.inertia", "triangle inequality"),
+    "inertia-1e308": ("model.tool.inertia", "too large"),
+    "quadrotor-arm-length-zero": ("model.quadrotor.arm_length", "got 0"),
+    "quadrotor-mass-zero": ("model.quadrotor.mass", "got 0"),
+    "quadrotor-mass-nan": ("model.quadrotor.mass", "must be finite"),
+    "quadrotor-thrust-max-negative": ("model.quadrotor.rotor_thrust_max", "got -1"),
+    "quadrotor-thrust-max-inf": ("model.quadrotor.rotor_thrust_max", "must be finite"),
+    "quadrotor-inertia-inf": ("model.quadrotor.inertia", "must be finite"),
+    "quadrotor-motor-time-constant-zero": ("model.quadrotor.motor_time_constant", "got 0"),
+    "quadrotor-thrust-coefficient-zero": ("model.quadrotor.rotor_thrust_coefficient", "got 0"),
+}
+# TOML-level errors (the toml crate's message; the CLI adds the key path and a hint)
+PARSE_CASES = {
+    "tip-wrong-length": ("reference.tip", "invalid length 2, expected an array of length 3"),
+    "typo-phi": ("model.attachments[0].phi", "unknown field `phi`, expected one of `r`, `p`, `phi_deg`"),
+}
+# classes whose model section alone is invalid (Model.from_dict applies)
+MODEL_CASES = [k for k, (field, _) in CASES.items() if field.startswith("model.")]
+
+LOCATED = re.compile(r"^error: (?P<file>[^:]+):(?P<line>\d+):(?P<col>\d+): (?P<field>[^:]+): (?P<reason>.*)$")
+FROM_DEFAULT = " (the value comes from a default or the preset)"
+
+
+def smqt_bin():
+    env = os.environ.get("SMQT_BIN")
+    if env and os.access(env, os.X_OK):
+        return env
+    for p in (ROOT / "target" / "release" / "smqt", ROOT / "target" / "debug" / "smqt"):
+        if os.access(p, os.X_OK):
+            return str(p)
+    return None
+
+
+def cli_check(name):
+    """(exit code, field, reason) of `smqt check` on tests/data/bad/NAME.toml."""
+    exe = smqt_bin()
+    if exe is None:
+        pytest.skip("no smqt binary (set SMQT_BIN)")
+    p = subprocess.run([exe, "check", str(BAD / f"{name}.toml")], capture_output=True, text=True)
+    first = p.stderr.splitlines()[0] if p.stderr else ""
+    m = LOCATED.match(first)
+    assert m, f"not a located error: {p.stderr!r}"
+    return p.returncode, m["field"], m["reason"].removesuffix(FROM_DEFAULT), int(m["line"])
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_cli_refuses_at_the_field(name):
+    code, field, reason, _ = cli_check(name)
+    assert code == 2
+    assert field == CASES[name][0]
+    assert CASES[name][1] in reason
+    assert "comes from a default" not in reason
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_run_and_simulation_raise_the_cli_message(name):
+    _, field, reason, _ = cli_check(name)
+    expected = f"{field}: {reason}"
+    path = BAD / f"{name}.toml"
+    with pytest.raises(smqt.ConfigError) as e:
+        smqt.run(str(path))
+    assert expected in str(e.value)
+    with pytest.raises(smqt.ConfigError) as e:
+        smqt.Simulation(str(path))
+    assert expected in str(e.value)
+    # the same scenario as a dict: the same field and reason (a NaN or inf is refused by the
+    # dict conversion already, at the same field: "must be finite (got nan)")
+    d = tomllib.loads(path.read_text())
+    with pytest.raises(smqt.ConfigError) as e:
+        smqt.run(d)
+    assert same_or_non_finite(str(e.value), field, reason, CASES[name][1])
+
+
+def same_or_non_finite(text, field, reason, words):
+    if f"{field}: {reason}" in text:
+        return True
+    return f"{field}: must be finite (got " in text and words in text
+
+
+@pytest.mark.parametrize("name", MODEL_CASES)
+def test_model_from_dict_raises_the_cli_message(name):
+    _, field, reason, _ = cli_check(name)
+    model = tomllib.loads((BAD / f"{name}.toml").read_text())["model"]
+    with pytest.raises(smqt.ConfigError) as e:
+        smqt.Model.from_dict(model)
+    assert same_or_non_finite(str(e.value), field, reason, CASES[name][1]), str(e.value)
+
+
+@pytest.mark.parametrize("name", sorted(PARSE_CASES))
+def test_parse_errors_name_the_key_and_the_same_reason(name):
+    code, field, reason, line = cli_check(name)
+    assert code == 2
+    assert field == PARSE_CASES[name][0]
+    assert reason == PARSE_CASES[name][1]
+    path = BAD / f"{name}.toml"
+    for call in (smqt.run, smqt.Simulation):
+        with pytest.raises(smqt.ConfigError) as e:
+            call(str(path))
+        text = str(e.value)
+        assert reason in text, text
+        if name == "typo-phi":
+            # the toml crate locates an unknown key itself; a wrong length inside the tagged
+            # [reference] table it places at the table (the CLI refines that to the key)
+            assert f"line {line}" in text, text
+
+
+def test_typo_phi_is_offered_phi_deg():
+    exe = smqt_bin()
+    if exe is None:
+        pytest.skip("no smqt binary (set SMQT_BIN)")
+    p = subprocess.run([exe, "check", str(BAD / "typo-phi.toml")], capture_output=True, text=True)
+    assert "did you mean `phi_deg`?" in p.stderr, p.stderr
+
+
+def test_long_run_override():
+    """`max_duration` is the documented override of the one-hour bound (nothing is run here:
+    Simulation only builds the loop)."""
+    d = tomllib.loads((BAD / "duration-huge.toml").read_text())
+    d["max_duration"] = 1e9
+    sim = smqt.Simulation(d)
+    assert sim is not None

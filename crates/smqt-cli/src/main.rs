@@ -213,7 +213,7 @@ fn main() -> ExitCode {
                 tilt_steps: a.tilt_steps,
             },
         ),
-        Command::Summary { log, json } => run::summary(&log, json),
+        Command::Summary { log, json } => summary::command(&log, json, cli.quiet),
         Command::Plot { log, output } => run::plot(&log, &output, cli.quiet),
         Command::Recover { input, output } => recover::recover(&input, &output, cli.quiet),
     };

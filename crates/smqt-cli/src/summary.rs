@@ -1,6 +1,15 @@
 //! The end-of-run summary: tracking errors, joint swing and cone margins, infeasible allocations,
 //! solve times and the real-time factor — computed from frames, so that `smqt run` (from the
-//! frames it records) and `smqt summary LOG.mcap` (from the frames read back) agree exactly.
+//! frames it records) and `smqt summary LOG.mcap` (from the frames read back) agree exactly —
+//! and the `smqt summary` command itself ([`command`]: exit codes, `--quiet`).
+//!
+//! **Non-finite values in the stored summary.** The run writes its summary into the log as JSON
+//! (`smqt.summary`). JSON has no NaN or ±inf: a number field that is not finite is written as
+//! the string `"inf"`, `"-inf"` or `"nan"` ([`nonfinite`]), and read back from such a string,
+//! from a number, or from the `null` that earlier versions wrote. So an infinite residual no
+//! longer makes the whole stored summary unreadable (which lost the run's outcome and wall time).
+
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use smqt_sim::metrics::Metrics;
@@ -13,38 +22,52 @@ pub struct Summary {
     /// Scenario name.
     pub scenario: String,
     /// Simulated time covered by the frames (s).
+    #[serde(with = "nonfinite")]
     pub sim_time: f64,
     /// Frames summarised.
     pub frames: usize,
     /// RMS of |y − y_d| (m).
+    #[serde(with = "nonfinite")]
     pub tip_error_rms: f64,
     /// Max of |y − y_d| (m).
+    #[serde(with = "nonfinite")]
     pub tip_error_max: f64,
     /// RMS of |y − y_d| after the settling time (m); `None` when no frame is that late.
+    #[serde(with = "nonfinite::option", default)]
     pub tip_error_rms_settled: Option<f64>,
     /// Settling time excluded from `*_settled` (s).
+    #[serde(with = "nonfinite")]
     pub settle_time: f64,
     /// RMS of the attitude error angle (rad).
+    #[serde(with = "nonfinite")]
     pub attitude_error_rms: f64,
     /// Max of the attitude error angle (rad).
+    #[serde(with = "nonfinite")]
     pub attitude_error_max: f64,
     /// Largest joint swing of any quadrotor (rad).
+    #[serde(with = "nonfinite")]
     pub max_swing: f64,
     /// Smallest cone margin of any quadrotor (rad); negative = a joint left its range.
+    #[serde(with = "nonfinite")]
     pub min_cone_margin: f64,
     /// Recorded ticks whose allocation was not `optimal`.
     pub infeasible_ticks: usize,
     /// Recorded ticks.
     pub ticks: usize,
     /// Median allocation solve time (µs).
+    #[serde(with = "nonfinite")]
     pub solve_time_p50_us: f64,
     /// 99th-percentile allocation solve time (µs).
+    #[serde(with = "nonfinite")]
     pub solve_time_p99_us: f64,
     /// Largest wrench residual norm (mixed N, N·m).
+    #[serde(with = "nonfinite")]
     pub max_residual: f64,
     /// Wall-clock time of the run (s), when known.
+    #[serde(with = "nonfinite::option", default)]
     pub wall_time: Option<f64>,
     /// Simulated seconds per wall-clock second, when known.
+    #[serde(with = "nonfinite::option", default)]
     pub real_time_factor: Option<f64>,
     /// How the run ended (`completed`, `interrupted`, `diverged: …`), when known.
     pub outcome: Option<String>,
@@ -185,6 +208,131 @@ pub fn table(s: &Summary, extra: &[(String, String)]) -> String {
     out
 }
 
+/// How `smqt summary` ends for a log's summary `s`: the run's own status where the log tells it.
+///
+/// - outcome `completed`, or `interrupted …` (a signal stopped the run, the log was finished):
+///   0 when every pass criterion holds, 1 when one failed;
+/// - any other outcome (diverged, recorder error, a copy made by `smqt recover` of a killed
+///   run's log) and no outcome at all (a log cut short, without the run's summary): 3, the
+///   run failed or did not finish.
+pub fn exit_code(s: &Summary) -> u8 {
+    match s.outcome.as_deref() {
+        Some(o) if o == "completed" || o.starts_with("interrupted") => {
+            if s.passed() {
+                0
+            } else {
+                1
+            }
+        }
+        _ => 3,
+    }
+}
+
+/// `smqt summary LOG`: the table (or `--json`) of the summary recomputed from the log, and
+/// [`exit_code`]. What is not an smqt log (empty, random bytes, TOML, an MCAP file of another
+/// tool, unreadable) is bad input: exit 2 with the reader's message. `quiet` prints nothing but
+/// errors (`--json` is still printed: it was asked for).
+pub fn command(log: &Path, json: bool, quiet: bool) -> Result<u8, crate::Failure> {
+    let c = smqt_sim::mcap_log::read_log(log).map_err(|e| crate::Failure::input(e.to_string()))?;
+    if c.truncated && !quiet {
+        eprintln!(
+            "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
+            log.display(),
+            c.frames.len()
+        );
+    }
+    let s = crate::run::summary_of_log(&c);
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&s).map_err(|e| crate::Failure::run(e.to_string()))?
+        );
+    } else if !quiet {
+        print!("{}", table(&s, &[]));
+    }
+    let code = exit_code(&s);
+    if quiet && !json {
+        match code {
+            1 => eprintln!("error: the run's pass criteria failed"),
+            3 => eprintln!(
+                "error: the run did not complete: {}",
+                s.outcome
+                    .as_deref()
+                    .unwrap_or("the log holds no run summary")
+            ),
+            _ => {}
+        }
+    }
+    Ok(code)
+}
+
+/// Serde for the summary's `f64` fields: finite numbers as numbers, others as `"inf"`, `"-inf"`,
+/// `"nan"`; read from a number, one of these strings (also `"infinity"`, any case) or `null`
+/// (NaN: what earlier versions wrote for a non-finite value).
+pub mod nonfinite {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Number(f64),
+        Text(String),
+        Null(()),
+    }
+
+    fn from_repr<E: serde::de::Error>(r: Repr) -> Result<f64, E> {
+        match r {
+            Repr::Number(x) => Ok(x),
+            Repr::Null(()) => Ok(f64::NAN),
+            Repr::Text(t) => match t.to_ascii_lowercase().as_str() {
+                "inf" | "+inf" | "infinity" => Ok(f64::INFINITY),
+                "-inf" | "-infinity" => Ok(f64::NEG_INFINITY),
+                "nan" => Ok(f64::NAN),
+                _ => Err(E::custom(format!("not a number: {t:?}"))),
+            },
+        }
+    }
+
+    /// Serialises `x` (see the module doc).
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if x.is_finite() {
+            s.serialize_f64(*x)
+        } else if x.is_nan() {
+            s.serialize_str("nan")
+        } else if *x > 0.0 {
+            s.serialize_str("inf")
+        } else {
+            s.serialize_str("-inf")
+        }
+    }
+
+    /// Deserialises (see the module doc).
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        from_repr(Repr::deserialize(d)?)
+    }
+
+    /// The same for `Option<f64>` (`None` ↔ `null`).
+    pub mod option {
+        use super::*;
+
+        /// Serialises `x`.
+        pub fn serialize<S: Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+            match x {
+                Some(x) => super::serialize(x, s),
+                None => s.serialize_none(),
+            }
+        }
+
+        /// Deserialises (`null` is `None`).
+        pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+            match Option::<Repr>::deserialize(d)? {
+                None | Some(Repr::Null(())) => Ok(None),
+                Some(r) => from_repr(r).map(Some),
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -205,5 +353,54 @@ mod tests {
         assert!((s.tip_error_max - 0.05).abs() < 1e-12);
         assert_eq!(s.infeasible_ticks, 0);
         assert!(table(&s, &[]).contains("5.00 cm / 5.00 cm"));
+    }
+
+    /// A summary with an infinite residual and a NaN RMS keeps its outcome and wall time
+    /// through JSON, and reads back the same values; the `null` of earlier versions reads as NaN.
+    #[test]
+    fn non_finite_values_survive_the_stored_summary() {
+        let mut s = summarise("x", &[], 0.5);
+        s.max_residual = f64::INFINITY;
+        s.min_cone_margin = f64::NEG_INFINITY;
+        s.tip_error_rms = f64::NAN;
+        s.wall_time = Some(1.25);
+        s.real_time_factor = Some(f64::INFINITY);
+        s.outcome = Some("completed".into());
+        let j = serde_json::to_string(&s).unwrap();
+        assert!(j.contains("\"max_residual\":\"inf\""), "{j}");
+        let back: Summary = serde_json::from_str(&j).unwrap();
+        assert_eq!(back.max_residual, f64::INFINITY);
+        assert_eq!(back.min_cone_margin, f64::NEG_INFINITY);
+        assert!(back.tip_error_rms.is_nan());
+        assert_eq!(back.real_time_factor, Some(f64::INFINITY));
+        assert_eq!(back.wall_time, Some(1.25));
+        assert_eq!(back.outcome.as_deref(), Some("completed"));
+        let old = j.replace("\"inf\"", "null");
+        let back: Summary = serde_json::from_str(&old).unwrap();
+        assert!(back.max_residual.is_nan());
+        assert_eq!(back.real_time_factor, None);
+        assert_eq!(back.outcome.as_deref(), Some("completed"));
+        assert!(serde_json::from_str::<Summary>(&j.replace("\"inf\"", "\"big\"")).is_err());
+    }
+
+    #[test]
+    fn exit_code_is_the_runs_status() {
+        let mut s = summarise("x", &[], 0.5);
+        for (outcome, criteria, code) in [
+            (Some("completed"), None, 0),
+            (Some("completed"), Some(vec!["tip".to_owned()]), 1),
+            (Some("interrupted at t = 1.00 s of 10 s"), Some(vec![]), 0),
+            (Some("the run diverged at t = 1.2 s: |x0| > 100 m"), None, 3),
+            (
+                Some("recovered: the run's log was cut short at t = 1.00 s"),
+                None,
+                3,
+            ),
+            (None, None, 3),
+        ] {
+            s.outcome = outcome.map(str::to_owned);
+            s.criteria = criteria;
+            assert_eq!(exit_code(&s), code, "{outcome:?}");
+        }
     }
 }

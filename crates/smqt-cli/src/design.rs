@@ -1,12 +1,36 @@
 //! `smqt design`: what a mechanical design can do — the actuation rank of B(r) and the missing
 //! wrench direction (Prop. 1), the attachments and thrust limits, and the hover budget.
+//!
+//! ## Cost of the capability search, and why fine grids are searched coarse to fine
+//! The tilted capability (`smqt_core::design`, module doc) is one clarabel SOCP per load
+//! direction (12) and per roll × pitch grid point inside the tilt disc (≈ π/4 · steps²). A solve
+//! costs ≈ 0.25 ms (profiled with `perf`: > 90 % inside clarabel's interior-point iterations — KKT
+//! factorisation and solves — not in set-up), so the exhaustive grid grows with steps²:
+//! 201 steps are 12 · 31,700 ≈ 380,000 solves ≈ 90 s. For `tilt_steps` up to
+//! [`EXHAUSTIVE_STEPS`] the grid is searched exhaustively by `smqt_core::design::capability`
+//! (unchanged). Beyond, [`capability_rows`] takes that exhaustive coarse grid's best point and
+//! searches the requested fine grid around it: every fine point within one coarse cell, then
+//! hill climbing over the 8 fine neighbours until no neighbour is better. That is ≈ 12 · (4 r² +
+//! a few) solves for a refinement ratio r, 201 steps in ≈ 2 s. The figure is still the exact
+//! value at a grid point inside the disc (the best fine point found, or the coarse optimum if
+//! that is better and not on the fine grid), so a lower bound of the optimum over the tilt disc;
+//! it equals the exhaustive fine grid's best when the load varies unimodally across a coarse
+//! cell, which the test `coarse_to_fine_matches_the_exhaustive_grid` checks for the presets.
 
+use std::collections::HashMap;
 use std::fmt::Write as _;
 
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use serde::Serialize;
 use smqt_core::design;
 use smqt_core::{SmqtModel, Vec3};
 use smqt_sim::presets;
+
+/// Largest `--tilt-steps` searched exhaustively (≈ 12 · 350 SOCPs, about a second).
+pub const EXHAUSTIVE_STEPS: usize = 21;
+/// Largest `--tilt-steps` accepted: a 0.15° grid at the default 15° bound, far below what the
+/// model's accuracy supports; the coarse-to-fine search takes a few seconds there.
+pub const MAX_TILT_STEPS: usize = 201;
 
 pub use smqt_sim::sizes::AnyModel;
 
@@ -21,6 +45,18 @@ pub fn preset(name: &str) -> Result<AnyModel, String> {
     };
     p.model()
         .map_err(|e| format!("preset {name} is invalid: {e}"))
+}
+
+/// The model of `smqt design`: a preset or a model/scenario file, and its name for the report.
+pub fn load(
+    model: Option<&std::path::Path>,
+    preset_name: Option<&str>,
+) -> Result<(AnyModel, String), crate::Failure> {
+    match (model, preset_name) {
+        (_, Some(p)) => Ok((preset(p).map_err(crate::Failure::input)?, p.to_owned())),
+        (Some(path), None) => Ok((crate::input::load_model(path)?, path.display().to_string())),
+        (None, None) => Err(crate::Failure::input("give a model file or --preset NAME")),
+    }
 }
 
 /// One attachment row of the report.
@@ -100,8 +136,10 @@ pub struct CapabilityRow {
 pub struct AnalysisOptions {
     /// Tilt bound (deg).
     pub max_tilt_deg: f64,
-    /// Roll × pitch grid points per side.
+    /// Roll × pitch grid points per side, in 2..=[`MAX_TILT_STEPS`].
     pub tilt_steps: usize,
+    /// Show a progress bar on stderr for the fine-grid search (drawn only on a terminal).
+    pub progress: bool,
 }
 
 fn arr(v: &Vec3) -> [f64; 3] {
@@ -153,26 +191,8 @@ fn report_n<const N: usize>(m: &SmqtModel<N>, opts: &AnalysisOptions) -> DesignR
         }
         Err(e) => errors.push(format!("force closure: {e}")),
     }
-    let copts = design::CapabilityOptions {
-        max_tilt: opts.max_tilt_deg.to_radians(),
-        tilt_steps: opts.tilt_steps,
-    };
-    match design::capability(m, &copts) {
-        Ok(cap) => {
-            r.capability = cap
-                .entries
-                .iter()
-                .map(|e| CapabilityRow {
-                    load: format!("{}{}", if e.sign > 0 { "+" } else { "-" }, e.axis.name()),
-                    unit: if e.axis.is_force() { "N" } else { "N·m" },
-                    level: e.level,
-                    tilted: e.tilted.map(|t| t.value),
-                    tilted_roll_pitch_deg: e
-                        .tilted
-                        .map(|t| (t.roll.to_degrees(), t.pitch.to_degrees())),
-                })
-                .collect()
-        }
+    match capability_rows(m, opts) {
+        Ok(rows) => r.capability = rows,
         Err(e) => errors.push(format!("capability: {e}")),
     }
     if !errors.is_empty() {
@@ -181,13 +201,171 @@ fn report_n<const N: usize>(m: &SmqtModel<N>, opts: &AnalysisOptions) -> DesignR
     r
 }
 
+/// The grid coordinate `k` of `steps` points over [−θ, θ] (the grid of `smqt_core::design`).
+fn grid_angle(th: f64, k: usize, steps: usize) -> f64 {
+    -th + 2.0 * th * (k as f64) / ((steps - 1) as f64)
+}
+
+fn capability_row(e: &design::CapabilityEntry) -> CapabilityRow {
+    CapabilityRow {
+        load: format!("{}{}", if e.sign > 0 { "+" } else { "-" }, e.axis.name()),
+        unit: if e.axis.is_force() { "N" } else { "N·m" },
+        level: e.level,
+        tilted: e.tilted.map(|t| t.value),
+        tilted_roll_pitch_deg: e
+            .tilted
+            .map(|t| (t.roll.to_degrees(), t.pitch.to_degrees())),
+    }
+}
+
+/// The capability table: exhaustive up to [`EXHAUSTIVE_STEPS`], coarse to fine beyond (module doc).
+pub fn capability_rows<const N: usize>(
+    m: &SmqtModel<N>,
+    opts: &AnalysisOptions,
+) -> Result<Vec<CapabilityRow>, String> {
+    let th = opts.max_tilt_deg.to_radians();
+    let coarse_steps = opts.tilt_steps.min(EXHAUSTIVE_STEPS);
+    let coarse = design::capability(
+        m,
+        &design::CapabilityOptions {
+            max_tilt: th,
+            tilt_steps: coarse_steps,
+        },
+    )
+    .map_err(|e| e.to_string())?;
+    if opts.tilt_steps == coarse_steps {
+        return Ok(coarse.entries.iter().map(capability_row).collect());
+    }
+    let steps = opts.tilt_steps;
+    // half-width of one coarse cell in fine grid steps
+    let reach = (steps - 1).div_ceil(coarse_steps - 1);
+    let bar = if opts.progress {
+        let bar = ProgressBar::with_draw_target(
+            Some(coarse.entries.len() as u64),
+            ProgressDrawTarget::stderr(),
+        );
+        if let Ok(style) = ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} load directions (eta {eta})",
+        ) {
+            bar.set_style(style);
+        }
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut rows = Vec::with_capacity(coarse.entries.len());
+    for e in &coarse.entries {
+        let mut e = *e;
+        if let Some(t) = e.tilted {
+            e.tilted = Some(refine(m, &e, t, th, steps, reach).map_err(|e| e.to_string())?);
+        }
+        rows.push(capability_row(&e));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(rows)
+}
+
+/// The fine-grid search around the coarse optimum `start` for one load direction.
+fn refine<const N: usize>(
+    m: &SmqtModel<N>,
+    e: &design::CapabilityEntry,
+    start: design::TiltedCapability,
+    th: f64,
+    steps: usize,
+    reach: usize,
+) -> Result<design::TiltedCapability, design::DesignError> {
+    let mut memo: HashMap<(usize, usize), Option<f64>> = HashMap::new();
+    let mut value = |a: usize, b: usize| -> Result<Option<f64>, design::DesignError> {
+        if let Some(v) = memo.get(&(a, b)) {
+            return Ok(*v);
+        }
+        let (roll, pitch) = (grid_angle(th, a, steps), grid_angle(th, b, steps));
+        let r0 = design::roll_pitch(roll, pitch);
+        // the tilt disc of smqt_core::design::capability
+        let tilt = (r0 * Vec3::z()).z.clamp(-1.0, 1.0).acos();
+        let v = if tilt <= th + 1e-12 {
+            design::max_load(m, &r0, &design::load_direction(m, &r0, e.axis, e.sign))?
+        } else {
+            None
+        };
+        memo.insert((a, b), v);
+        Ok(v)
+    };
+    let index =
+        |x: f64| (((x + th) / (2.0 * th) * (steps - 1) as f64).round() as usize).min(steps - 1);
+    let (a0, b0) = if th > 0.0 {
+        (index(start.roll), index(start.pitch))
+    } else {
+        (0, 0)
+    };
+    let window = |c: usize| c.saturating_sub(reach)..=(c + reach).min(steps - 1);
+    let mut best: Option<(f64, usize, usize)> = None;
+    let better = |v: f64, best: &Option<(f64, usize, usize)>| best.is_none_or(|(bv, _, _)| v > bv);
+    for a in window(a0) {
+        for b in window(b0) {
+            if let Some(v) = value(a, b)? {
+                if better(v, &best) {
+                    best = Some((v, a, b));
+                }
+            }
+        }
+    }
+    // hill climbing over the 8 fine neighbours
+    while let Some((v, a, b)) = best {
+        let mut next = None;
+        for na in window_of(a, steps) {
+            for nb in window_of(b, steps) {
+                if let Some(nv) = value(na, nb)? {
+                    if nv > v && better(nv, &next) {
+                        next = Some((nv, na, nb));
+                    }
+                }
+            }
+        }
+        match next {
+            Some(n) => best = Some(n),
+            None => break,
+        }
+    }
+    Ok(match best {
+        Some((v, a, b)) if v >= start.value => design::TiltedCapability {
+            value: v,
+            roll: grid_angle(th, a, steps),
+            pitch: grid_angle(th, b, steps),
+        },
+        // the coarse point is not on the fine grid and beats every fine point found: keep it
+        // (also an exact value at an attitude inside the disc)
+        _ => start,
+    })
+}
+
+fn window_of(c: usize, steps: usize) -> std::ops::RangeInclusive<usize> {
+    c.saturating_sub(1)..=(c + 1).min(steps - 1)
+}
+
 /// The report of any model.
 pub fn report(m: &AnyModel, opts: &AnalysisOptions) -> DesignReport {
     smqt_sim::with_model!(m, m => report_n(m, opts))
 }
 
+/// `x` with `decimals` decimals when that is readable (|x| in [1e-3, 1e6) or 0), else in
+/// scientific notation with 3 significant decimals (a 1e308-kg model prints `1.000e308`, not 309
+/// digits); `sign` forces a `+`.
+pub fn num(x: f64, decimals: usize, sign: bool) -> String {
+    let x = x + 0.0; // no "-0"
+    let readable = x == 0.0 || (1e-3..1e6).contains(&x.abs());
+    match (x.is_finite(), readable, sign) {
+        (false, _, _) => format!("{x}"),
+        (true, true, true) => format!("{x:+.decimals$}"),
+        (true, true, false) => format!("{x:.decimals$}"),
+        (true, false, true) => format!("{x:+.3e}"),
+        (true, false, false) => format!("{x:.3e}"),
+    }
+}
+
 fn v(a: &[f64]) -> String {
-    let parts: Vec<String> = a.iter().map(|x| format!("{:+.3}", x + 0.0)).collect();
+    let parts: Vec<String> = a.iter().map(|x| num(*x, 3, true)).collect();
     format!("({})", parts.join(", "))
 }
 
@@ -229,34 +407,43 @@ pub fn render(r: &DesignReport, name: &str) -> String {
     for (i, a) in r.attachments.iter().enumerate() {
         let _ = writeln!(
             s,
-            "    {:<3} {:<26} {:<26} {:>8.1} {:>10.1}",
+            "    {:<3} {:<26} {:<26} {:>8} {:>10}",
             i + 1,
             v(&a.r),
             v(&a.p),
-            a.phi_deg,
-            a.thrust_max
+            num(a.phi_deg, 1, false),
+            num(a.thrust_max, 1, false)
         );
     }
     let _ = writeln!(
         s,
-        "  mass {:.3} kg, weight {:.2} N, total thrust {:.1} N, thrust/weight {:.2}",
-        r.mass_total, r.weight, r.thrust_max_total, r.thrust_to_weight
+        "  mass {} kg, weight {} N, total thrust {} N, thrust/weight {}",
+        num(r.mass_total, 3, false),
+        num(r.weight, 2, false),
+        num(r.thrust_max_total, 1, false),
+        num(r.thrust_to_weight, 2, false)
     );
     if let Some(fc) = &r.force_closure {
         let margin = match fc.angle_margin_deg {
-            Some(a) if a >= 0.0 => format!("; every cone could shrink by {a:.2} deg and keep it"),
-            Some(a) => format!("; every cone would have to widen by {:.2} deg", -a),
+            Some(a) if a >= 0.0 => format!(
+                "; every cone could shrink by {} deg and keep it",
+                num(a, 2, false)
+            ),
+            Some(a) => format!(
+                "; every cone would have to widen by {} deg",
+                num(-a, 2, false)
+            ),
             None => String::new(),
         };
         let _ = writeln!(
             s,
-            "  force closure (Prop. 2): {} (internal-force margin s* = {:.4}{margin})",
+            "  force closure (Prop. 2): {} (internal-force margin s* = {}{margin})",
             if fc.holds {
                 "holds: every wrench direction can be produced under the cones"
             } else {
                 "does not hold"
             },
-            fc.internal_force_margin
+            num(fc.internal_force_margin, 4, false)
         );
     }
     if !r.capability.is_empty() {
@@ -272,12 +459,14 @@ pub fn render(r: &DesignReport, name: &str) -> String {
             format!("tilt <= {:.0} deg", r.capability_max_tilt_deg),
         );
         let f = |v: Option<f64>, unit: &str| {
-            v.map_or("cannot hover".to_owned(), |x| format!("{x:.2} {unit}"))
+            v.map_or("cannot hover".to_owned(), |x| {
+                format!("{} {unit}", num(x, 2, false))
+            })
         };
         for c in &r.capability {
-            let rp = c
-                .tilted_roll_pitch_deg
-                .map_or(String::new(), |(a, b)| format!("{a:+.1}, {b:+.1}"));
+            let rp = c.tilted_roll_pitch_deg.map_or(String::new(), |(a, b)| {
+                format!("{}, {}", num(a, 1, true), num(b, 1, true))
+            });
             let _ = writeln!(
                 s,
                 "    {:<12} {:>10} {:>22}  {rp}",
@@ -302,6 +491,7 @@ mod tests {
         let o = AnalysisOptions {
             max_tilt_deg: 10.0,
             tilt_steps: 3,
+            progress: false,
         };
         let r = report(&preset("s2qt-prototype").unwrap(), &o);
         assert_eq!(r.actuation_rank, 5);
@@ -312,6 +502,50 @@ mod tests {
         assert_eq!(r.capability.len(), 12);
         assert_eq!(r.actuation_rank, 6);
         assert!(render(&r, "s3qt").contains("fully actuated"));
+    }
+
+    /// The coarse-to-fine search against the exhaustive grid of `smqt_core::design::capability`
+    /// (the independent reference) at the same number of steps: the same best value, to the
+    /// solver's reproducibility (the same SOCP at the same attitude gives the same bits; 1e-9
+    /// relative allows for a tie resolved at another grid point).
+    #[test]
+    fn coarse_to_fine_matches_the_exhaustive_grid() {
+        for (name, steps, tilt) in [("s2qt-prototype", 41, 15.0), ("s3qt", 31, 25.0)] {
+            let m = preset(name).unwrap();
+            let opts = AnalysisOptions {
+                max_tilt_deg: tilt,
+                tilt_steps: steps,
+                progress: false,
+            };
+            let fast = report(&m, &opts).capability;
+            let full = smqt_sim::with_model!(&m, m => design::capability(
+                m,
+                &design::CapabilityOptions { max_tilt: f64::to_radians(tilt), tilt_steps: steps },
+            ))
+            .unwrap();
+            assert_eq!(fast.len(), full.entries.len());
+            for (f, e) in fast.iter().zip(&full.entries) {
+                assert_eq!(f.level, e.level, "{name} {}", f.load);
+                let (a, b) = (f.tilted, e.tilted.map(|t| t.value));
+                match (a, b) {
+                    (Some(a), Some(b)) => assert!(
+                        (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                        "{name} {}: {a} vs exhaustive {b}",
+                        f.load
+                    ),
+                    _ => assert_eq!(a, b, "{name} {}", f.load),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn huge_numbers_print_in_scientific_notation() {
+        assert_eq!(num(1e308, 3, false), "1.000e308");
+        assert_eq!(num(-2.5e-7, 2, true), "-2.500e-7");
+        assert_eq!(num(15.107, 2, false), "15.11");
+        assert_eq!(num(-0.0, 1, true), "+0.0");
+        assert_eq!(num(f64::INFINITY, 2, false), "inf");
     }
 
     #[test]

@@ -40,7 +40,8 @@ Layout > Import from file > scenarios/foxglove-layout.json for the 3D scene and 
 #[derive(Parser, Debug)]
 #[command(name = "smqt", version, about, after_help = EXAMPLES)]
 struct Cli {
-    /// Print nothing but errors (no progress bar, no summary table).
+    /// Print nothing but errors: no progress bar, no table or report on stdout; output asked for
+    /// with `--json` or `--toml` is still printed.
     #[arg(short, long, global = true)]
     quiet: bool,
     #[command(subcommand)]
@@ -125,11 +126,11 @@ struct RunArgs {
     /// Do not write a log (metrics only).
     #[arg(long, conflicts_with = "output")]
     no_log: bool,
-    /// Override the scenario's duration (s).
-    #[arg(long, value_name = "SECONDS")]
+    /// Override the scenario's duration (s, > 0).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, value_parser = positive_seconds)]
     duration: Option<f64>,
-    /// Override the scenario's random seed.
-    #[arg(long)]
+    /// Override the scenario's random seed (an integer from 0 to 2^64 - 1).
+    #[arg(long, allow_negative_numbers = true, value_parser = seed)]
     seed: Option<u64>,
     /// Print the summary as JSON (on stdout).
     #[arg(long)]
@@ -147,12 +148,58 @@ struct DesignArgs {
     /// Print as JSON.
     #[arg(long)]
     json: bool,
-    /// Tilt bound of the capability search (deg).
-    #[arg(long, default_value_t = 15.0, value_name = "DEG")]
+    /// Tilt bound of the capability search (deg, in [0, 90)).
+    #[arg(long, default_value_t = 15.0, value_name = "DEG", allow_negative_numbers = true, value_parser = tilt_deg)]
     max_tilt_deg: f64,
-    /// Roll × pitch grid points per side of the capability search (odd includes level).
-    #[arg(long, default_value_t = 11, value_name = "N")]
+    /// Roll × pitch grid points per side of the capability search (odd includes level; 2 to 201,
+    /// exhaustive up to 21, coarse to fine beyond).
+    #[arg(long, default_value_t = 11, value_name = "N", allow_negative_numbers = true, value_parser = tilt_steps)]
     tilt_steps: usize,
+}
+
+/// `--duration`: a finite number of seconds > 0.
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        Ok(_) => Err("the duration must be a positive, finite number of seconds".into()),
+        Err(_) => Err("expected a number of seconds, e.g. 2.5".into()),
+    }
+}
+
+/// `--seed`: an unsigned 64-bit integer.
+fn seed(s: &str) -> Result<u64, String> {
+    s.trim().parse::<u64>().map_err(|_| {
+        format!(
+            "the seed must be an integer from 0 to {} (no sign, no fraction)",
+            u64::MAX
+        )
+    })
+}
+
+/// `--max-tilt-deg`: in [0, 90).
+fn tilt_deg(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if (0.0..90.0).contains(&x) => Ok(x),
+        Ok(_) => Err("the tilt bound must be in [0, 90) degrees".into()),
+        Err(_) => Err("expected a number of degrees, e.g. 15".into()),
+    }
+}
+
+/// `--tilt-steps`: in 2..=`design::MAX_TILT_STEPS`.
+fn tilt_steps(s: &str) -> Result<usize, String> {
+    let range = format!(
+        "between 2 and {} (each grid point costs 12 SOCP solves; the search is exhaustive up to {} \
+         and coarse to fine beyond)",
+        design::MAX_TILT_STEPS,
+        design::EXHAUSTIVE_STEPS
+    );
+    match s.trim().parse::<i128>() {
+        Ok(n) if (2..=design::MAX_TILT_STEPS as i128).contains(&n) => Ok(n as usize),
+        Ok(_) => Err(format!(
+            "the number of grid points per side must be {range}"
+        )),
+        Err(_) => Err(format!("expected an integer {range}")),
+    }
 }
 
 /// A failure with its exit code; the message is printed as `error: …`.
@@ -202,8 +249,17 @@ fn main() -> ExitCode {
             },
             cli.quiet,
         ),
+        // quiet: the list is the report, so nothing is printed (--json/--toml still are)
+        Command::Scenarios {
+            json: false,
+            toml: None,
+        } if cli.quiet => Ok(0),
         Command::Scenarios { json, toml } => run::list_scenarios(json, toml.as_deref()),
         Command::Check { scenario } => run::check(&scenario, cli.quiet),
+        // quiet: the model is loaded and validated (exit 2 if bad), no analysis, nothing printed
+        Command::Design(a) if cli.quiet && !a.json => {
+            design::load(a.model.as_deref(), a.preset.as_deref()).map(|_| 0)
+        }
         Command::Design(a) => run::design(
             a.model.as_deref(),
             a.preset.as_deref(),
@@ -211,6 +267,7 @@ fn main() -> ExitCode {
             &design::AnalysisOptions {
                 max_tilt_deg: a.max_tilt_deg,
                 tilt_steps: a.tilt_steps,
+                progress: !cli.quiet,
             },
         ),
         Command::Summary { log, json } => summary::command(&log, json, cli.quiet),

@@ -1,0 +1,156 @@
+//! Command-line arguments (issue #11, item 7): negative and out-of-range values get a message
+//! about the value, `-q` silences `design` and `scenarios`, `design --tilt-steps` is bounded and
+//! fast, and huge model values print readably.
+
+use std::path::Path;
+use std::time::Instant;
+
+use assert_cmd::Command;
+
+fn smqt() -> Command {
+    Command::cargo_bin("smqt").unwrap()
+}
+
+/// (exit code, stdout, stderr)
+fn out(cmd: &mut Command) -> (i32, String, String) {
+    let o = cmd.output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn negative_duration_and_seed_are_refused_for_their_value() {
+    for (args, expect) in [
+        (
+            vec!["run", "--builtin", "s2qt-gust", "--no-log", "--duration", "-1"],
+            "invalid value '-1' for '--duration <SECONDS>': the duration must be a positive, finite number of seconds",
+        ),
+        (
+            vec!["run", "--builtin", "s2qt-gust", "--no-log", "--duration", "0"],
+            "the duration must be a positive",
+        ),
+        (
+            vec!["run", "--builtin", "s2qt-gust", "--no-log", "--duration", "inf"],
+            "the duration must be a positive",
+        ),
+        (
+            vec!["run", "--builtin", "s2qt-gust", "--no-log", "--duration", "abc"],
+            "expected a number of seconds",
+        ),
+        (
+            vec!["run", "--builtin", "s2qt-gust", "--no-log", "--seed", "-1"],
+            "invalid value '-1' for '--seed <SEED>': the seed must be an integer from 0 to 18446744073709551615",
+        ),
+        (
+            vec!["run", "--builtin", "s2qt-gust", "--no-log", "--seed", "1.5"],
+            "the seed must be an integer",
+        ),
+        (
+            vec!["design", "--preset", "s3qt", "--max-tilt-deg", "-5"],
+            "the tilt bound must be in [0, 90) degrees",
+        ),
+        (
+            vec!["design", "--preset", "s3qt", "--tilt-steps", "-3"],
+            "the number of grid points per side must be between 2 and 201",
+        ),
+    ] {
+        let (code, stdout, err) = out(smqt().args(&args));
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+        assert!(!err.contains("unexpected argument"), "{args:?}: {err}");
+        assert!(stdout.is_empty(), "{args:?}: {stdout}");
+    }
+}
+
+#[test]
+fn tilt_steps_are_bounded_with_a_reason() {
+    let (code, _, err) = out(smqt().args(["design", "--preset", "s3qt", "--tilt-steps", "100000"]));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("between 2 and 201 (each grid point costs 12 SOCP solves"),
+        "{err}"
+    );
+}
+
+/// 201 steps took 86 s (exhaustive grid: ≈ 380,000 SOCPs); coarse to fine it is ≈ 12 · 450.
+/// The bound (60 s) is loose for a loaded test machine and a debug build; the point is that it
+/// is not quadratic in the steps any more.
+#[test]
+fn design_at_201_steps_is_fast() {
+    let t = Instant::now();
+    let (code, stdout, err) = out(smqt().args([
+        "design",
+        "--preset",
+        "s2qt-prototype",
+        "--tilt-steps",
+        "201",
+        "--json",
+    ]));
+    let secs = t.elapsed().as_secs_f64();
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["capability"].as_array().unwrap().len(), 12);
+    assert!(secs < 60.0, "{secs} s");
+    // not a terminal: no progress bar in the captured stderr
+    assert!(err.is_empty(), "{err}");
+}
+
+#[test]
+fn quiet_silences_design_and_scenarios() {
+    for args in [
+        vec!["-q", "design", "--preset", "s3qt"],
+        vec!["design", "--preset", "s3qt", "--quiet"],
+        vec!["-q", "scenarios"],
+    ] {
+        let (code, stdout, err) = out(smqt().args(&args));
+        assert_eq!(code, 0, "{args:?}: {err}");
+        assert!(
+            stdout.is_empty() && err.is_empty(),
+            "{args:?}: {stdout}{err}"
+        );
+    }
+    // what is asked for explicitly is still printed, and errors are too
+    let (code, stdout, _) = out(smqt().args([
+        "-q",
+        "design",
+        "--preset",
+        "s3qt",
+        "--json",
+        "--tilt-steps",
+        "3",
+    ]));
+    assert_eq!(code, 0);
+    assert!(stdout.contains("\"actuation_rank\": 6"), "{stdout}");
+    let (code, stdout, _) = out(smqt().args(["-q", "scenarios", "--json"]));
+    assert_eq!(code, 0);
+    assert!(stdout.contains("s3qt-pose"), "{stdout}");
+    let (code, _, err) = out(smqt().args(["-q", "design", "--preset", "s4qt"]));
+    assert_eq!(code, 2);
+    assert!(err.contains("s4qt"), "{err}");
+}
+
+/// A model with a 1e308-kg tool: refused by validation (exit 2) or, if accepted, its report has no
+/// number longer than scientific notation (never the 309 digits of `{:.3}`).
+#[test]
+fn huge_mass_prints_no_300_digit_number() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("huge.toml");
+    std::fs::write(&p, "preset = \"s3qt\"\n[tool]\nmass = 1e308\n").unwrap();
+    let (code, stdout, err) = out(smqt().arg("design").arg(&p).args(["--tilt-steps", "3"]));
+    assert!(code == 0 || code == 2, "{code}: {err}");
+    let longest = stdout
+        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    assert!(longest < 20, "a {longest}-character number:\n{stdout}");
+    if code == 2 {
+        assert!(err.contains("tool.mass") || err.contains("mass"), "{err}");
+    } else {
+        assert!(stdout.contains("e308"), "{stdout}");
+    }
+    assert!(Path::new(&p).exists());
+}

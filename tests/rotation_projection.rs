@@ -74,7 +74,7 @@ fn orthonormal_inputs_are_used_unchanged() {
         let d = (p.matrix() - m).abs().max();
         worst = worst.max(d);
         assert!(d <= 1e-15, "case {i}: moved by {d:e}\n{m}");
-        assert!(projection::orthonormality_error(p.matrix()) <= 2e-15);
+        assert!(projection::orthonormality_error(p.matrix()) <= projection::ROUND_OFF);
         // the projection this replaces (for the record: it is what the test would catch)
         let old = Rot3::from_matrix_eps(&m, 1e-12, 20, Rot3::identity());
         worst_old = worst_old.max((old.matrix() - m).abs().max());
@@ -102,7 +102,7 @@ fn perturbed_inputs_are_projected_to_the_polar_factor_or_refused() {
         let m = r.matrix() + noise;
         let p = projection::project(&m).expect("within the tolerance");
         assert!(
-            projection::orthonormality_error(p.matrix()) <= 2e-15,
+            projection::orthonormality_error(p.matrix()) <= projection::ROUND_OFF,
             "case {i}"
         );
         // the SVD's own round-off is a few 1e-16 per entry

@@ -110,5 +110,5 @@ def test_non_rotations_are_refused_naming_the_argument():
     # within the tolerance: accepted and projected onto SO(3)
     r = rotations(3)[2] + 3e-7
     used = smqt.ToolState(attitude=r).attitude
-    assert np.abs(used.T @ used - np.eye(3)).max() <= 2e-15
+    assert np.abs(used.T @ used - np.eye(3)).max() <= 4e-15
     assert np.abs(used - r).max() < 1e-6

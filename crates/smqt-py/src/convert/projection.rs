@@ -25,9 +25,10 @@ use smqt_core::{Mat3, Rot3};
 /// projection moves an accepted matrix by at most about that much.
 pub const ORTHONORMAL_TOL: f64 = 1e-6;
 
-/// Orthonormality reached by the projection: $|R^\top R - I| \le$ this (a few ulps of 1), and a
+/// Orthonormality reached by the projection: $|R^\top R - I| \le$ this (18 ulps of 1: the
+/// round-off of a rotation built in floating point, e.g. $2uu^\top - I$, reaches 1e-15), and a
 /// matrix already this orthonormal is returned unchanged.
-pub const ROUND_OFF: f64 = 1e-15;
+pub const ROUND_OFF: f64 = 4e-15;
 
 /// Why a matrix is not accepted as a rotation.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -46,7 +46,8 @@ PARSE_CASES = {
     "typo-phi": ("model.attachments[0].phi", "unknown field `phi`, expected one of `r`, `p`, `phi_deg`"),
 }
 # classes whose model section alone is invalid (Model.from_dict applies)
-MODEL_CASES = [k for k, (field, _) in CASES.items() if field.startswith("model.")]
+# (the collinear model is a valid model: it is the s3qt controller that it cannot serve)
+MODEL_CASES = [k for k, (field, _) in CASES.items() if field.startswith("model.") and k != "collinear-s3qt"]
 
 LOCATED = re.compile(r"^error: (?P<file>[^:]+):(?P<line>\d+):(?P<col>\d+): (?P<field>[^:]+): (?P<reason>.*)$")
 FROM_DEFAULT = " (the value comes from a default or the preset)"
@@ -105,7 +106,8 @@ def test_run_and_simulation_raise_the_cli_message(name):
 def same_or_non_finite(text, field, reason, words):
     if f"{field}: {reason}" in text:
         return True
-    return f"{field}: must be finite (got " in text and words in text
+    # the dict conversion names the element of a vector: `model.quadrotor.inertia[0]`
+    return re.search(re.escape(field) + r"(\[\d+\])*: must be finite \(got ", text) is not None and words in text
 
 
 @pytest.mark.parametrize("name", MODEL_CASES)

@@ -15,6 +15,8 @@ mod recover;
 mod run;
 mod signals;
 mod summary;
+mod sweep;
+mod sweep_plot;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -110,6 +112,54 @@ enum Command {
         #[arg(short, long, value_name = "OUT.mcap")]
         output: PathBuf,
     },
+    /// Run every run of a study (a parameter sweep or Monte Carlo) to a Parquet table.
+    #[command(
+        after_help = "Examples:\n  smqt sweep studies/s2qt-robustness.toml -o robust.parquet\n  smqt sweep STUDY.toml -o r.parquet --workers 2\n  smqt sweep STUDY.toml --check\n\nCtrl-C keeps the finished rows: the table is finished and valid.\nStudy files: studies/README.md."
+    )]
+    Sweep(SweepArgs),
+    /// Plot a study's metric against one axis (line with spread) or two (heatmap); `--metric
+    /// pass` draws the pass rate (pass/fail map).
+    #[command(
+        name = "sweep-plot",
+        after_help = "Examples:\n  smqt sweep-plot r.parquet -o r.png --x sensors.latency --metric tip_rms\n  smqt sweep-plot r.parquet -o r.svg --x disturbances.wind.gusts[0].peak[1] --y sensors.latency --metric pass"
+    )]
+    SweepPlot {
+        /// The results (written by `smqt sweep` or `smqt.sweep`).
+        results: PathBuf,
+        /// The figure: FIG.png or FIG.svg.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// The horizontal axis (a column: an axis's key path).
+        #[arg(long, value_name = "AXIS")]
+        x: String,
+        /// A vertical axis: a heatmap of the metric over both.
+        #[arg(long, value_name = "AXIS")]
+        y: Option<String>,
+        /// The metric column (e.g. tip_rms), or `pass` for the pass rate.
+        #[arg(long, value_name = "METRIC")]
+        metric: String,
+    },
+}
+
+#[derive(Args, Debug)]
+struct SweepArgs {
+    /// The study file (TOML; see studies/README.md).
+    study: PathBuf,
+    /// The Parquet table to write (one row per run).
+    #[arg(short, long, value_name = "RESULTS.parquet", required_unless_present = "check")]
+    output: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    workers: Option<usize>,
+    /// Check the study and compile every run's scenario; run nothing.
+    #[arg(long)]
+    check: bool,
+    /// Which runs keep their MCAP log (overrides the study): none, failing, all.
+    #[arg(long, value_name = "WHICH")]
+    keep_logs: Option<String>,
+    /// Where kept logs go (overrides the study's log_dir).
+    #[arg(long, value_name = "DIR")]
+    log_dir: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -273,6 +323,33 @@ fn main() -> ExitCode {
         Command::Summary { log, json } => summary::command(&log, json, cli.quiet),
         Command::Plot { log, output } => run::plot(&log, &output, cli.quiet),
         Command::Recover { input, output } => recover::recover(&input, &output, cli.quiet),
+        Command::Sweep(a) => sweep::sweep(
+            &sweep::SweepOptions {
+                study: a.study,
+                output: a.output,
+                workers: a.workers,
+                check: a.check,
+                keep_logs: a.keep_logs,
+                log_dir: a.log_dir,
+            },
+            cli.quiet,
+        ),
+        Command::SweepPlot {
+            results,
+            output,
+            x,
+            y,
+            metric,
+        } => sweep_plot::sweep_plot(
+            &sweep_plot::SweepPlotOptions {
+                results: &results,
+                output: &output,
+                x: &x,
+                y: y.as_deref(),
+                metric: &metric,
+            },
+            cli.quiet,
+        ),
     };
     match result {
         Ok(code) => ExitCode::from(code),

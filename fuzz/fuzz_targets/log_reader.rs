@@ -1,0 +1,4 @@
+//! Fuzz target: `smqt_fuzz::checks::log_reader` (the property is documented there).
+#![no_main]
+
+libfuzzer_sys::fuzz_target!(|data: &[u8]| smqt_fuzz::checks::log_reader(data));

@@ -14,8 +14,8 @@ file order up to the footer) and the project's own `smqt summary`.
 - two concurrent writers of one path: the final file is one whole log;
 - an unwritable directory (a read-only tmpfs, a path under a regular file — root ignores
   permission bits): exit 2 before the run, the cause and the path named;
-- memory flat in the duration: peak RSS of a 600-s run within 1.2x of a 60-s run's, with and
-  without the log.
+- memory flat in the duration: peak RSS (GNU time's %M) of a 600-s run within 1.2x of a 60-s
+  run's, with and without the log.
 
 The `smqt` binary is $SMQT_BIN (scripts/test.sh builds the release one). Every subprocess has a
 timeout and every wait loop a deadline.
@@ -127,7 +127,8 @@ def assert_complete_log(smqt: str, path: Path) -> dict:
     assert r["nonseeking"] == stats, path
     assert stats.get("/tool/tip", 0) > 0, path
     p = run(smqt, "summary", str(path), "--json")
-    assert p.returncode in (0, 1, 130, 129, 143), p.stderr
+    # the run's status: 0/1 completed or interrupted, 3 for a copy recovered from a killed run
+    assert p.returncode in (0, 1, 3), p.stderr
     assert "warning" not in p.stderr, p.stderr
     js = json.loads(p.stdout)
     assert js["frames"] == stats["/tool/tip"]
@@ -344,25 +345,22 @@ def test_unwritable_directory_fails_before_the_run(smqt, tmp_path):
 # ----------------------------------------------------------------------------- memory
 
 
+TIME = "/usr/bin/time"
+
+
 def peak_rss_kib(args: list[str]) -> int:
-    """Peak RSS (KiB) of one child, from wait4's rusage of that child alone."""
-    p = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.monotonic() + TIMEOUT
-    while True:
-        pid, status, ru = os.wait4(p.pid, os.WNOHANG)
-        if pid == p.pid:
-            p.returncode = os.waitstatus_to_exitcode(status)
-            break
-        if time.monotonic() > deadline:
-            p.kill()
-            raise AssertionError(f"timeout: {args}")
-        time.sleep(0.05)
-    assert p.returncode in (0, 1), args
-    return ru.ru_maxrss
+    """Peak RSS (KiB) of one child, by GNU time's %M (its own small process forks and execs the
+    child: the rusage of a child forked from this Python process would start at this process's
+    RSS, which Linux keeps as the child's maxrss across exec)."""
+    p = subprocess.run([TIME, "-f", "%M", *args], capture_output=True, text=True, timeout=TIMEOUT)
+    assert p.returncode in (0, 1), p.stderr
+    return int(p.stderr.strip().splitlines()[-1])
 
 
 @pytest.mark.parametrize("with_log", [False, True], ids=["no-log", "log"])
 def test_peak_memory_does_not_grow_with_duration(smqt, tmp_path, with_log):
+    if not os.access(TIME, os.X_OK):
+        pytest.skip(f"{TIME} (GNU time) not installed: apt-get install time")
     def rss(duration: int) -> int:
         out = ["-o", str(tmp_path / f"m{duration}.mcap")] if with_log else ["--no-log"]
         return peak_rss_kib([smqt, "run", "--builtin", "s3qt-pose", "--duration", str(duration), "-q", *out])

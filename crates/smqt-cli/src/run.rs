@@ -552,21 +552,6 @@ pub const SUMMARY_METADATA: &str = "smqt.summary";
 /// Settling time excluded from the settled RMS when a scenario gives none (s).
 pub const DEFAULT_SETTLE_TIME: f64 = 1.0;
 
-/// `smqt summary`.
-pub fn summary(log: &Path, json: bool) -> Result<u8, Failure> {
-    let c = read(log)?;
-    let s = summary_of_log(&c);
-    if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&s).map_err(|e| Failure::run(e.to_string()))?
-        );
-    } else {
-        print!("{}", summary::table(&s, &[]));
-    }
-    Ok(if s.passed() { 0 } else { 1 })
-}
-
 /// `smqt plot`: the output is checked (extension, folder) before the log is read.
 pub fn plot(log: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
     crate::plot::Format::from_path(out).map_err(|e| Failure::input(format!("{e:#}")))?;

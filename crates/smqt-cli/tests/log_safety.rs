@@ -63,7 +63,7 @@ fn default_log_name_stays_in_the_current_directory() {
         std::fs::create_dir(&cwd).unwrap();
         let file = root.path().join("s.toml");
         std::fs::write(&file, scenario_named(name)).unwrap();
-        let (code, _, err) = out_of(smqt().current_dir(&cwd).arg("run").arg(&file).arg("-q"));
+        let (code, _, err) = out_of(smqt().current_dir(&cwd).arg("run").arg(&file));
         let files = tree(root.path());
         // whatever happens: nothing outside the current directory, no hidden file
         for f in &files {

@@ -1,0 +1,156 @@
+//! `smqt sweep STUDY.toml -o results.parquet`: every run of a study on all cores (or
+//! `--workers N`), a progress bar with runs/s and ETA, rows streamed to a Parquet file in
+//! batches and the file renamed into place when complete — also on Ctrl-C (SIGINT, SIGTERM,
+//! SIGHUP), when it holds the finished rows and the exit code is 128 + the signal.
+//! `--check` checks the study and compiles every run's scenario without running any.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use smqt_sim::study::{KeepLogs, RunAllOptions, Study};
+
+use crate::signals::{self, StopSignals};
+use crate::Failure;
+
+/// What `smqt sweep` was asked.
+#[derive(Debug)]
+pub struct SweepOptions {
+    /// The study file.
+    pub study: PathBuf,
+    /// The Parquet file to write (required unless `check`).
+    pub output: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    pub workers: Option<usize>,
+    /// Check only.
+    pub check: bool,
+    /// Override `[study] keep_logs`.
+    pub keep_logs: Option<String>,
+    /// Override `[study] log_dir` (relative to the current folder).
+    pub log_dir: Option<PathBuf>,
+}
+
+/// Runs `smqt sweep`; returns the exit code.
+pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
+    let mut study = Study::from_path(&o.study).map_err(|e| Failure::input(e.to_string()))?;
+    if let Some(k) = &o.keep_logs {
+        study.set_keep_logs(match k.as_str() {
+            "none" => KeepLogs::None,
+            "failing" => KeepLogs::Failing,
+            "all" => KeepLogs::All,
+            other => {
+                return Err(Failure::input(format!(
+                    "--keep-logs {other}: expected none, failing or all"
+                )))
+            }
+        });
+    }
+    if let Some(d) = &o.log_dir {
+        study.set_log_dir(d.clone());
+    }
+    if o.workers == Some(0) {
+        return Err(Failure::input("--workers must be ≥ 1"));
+    }
+    let axes: Vec<&str> = study.axes().iter().map(|a| a.key.as_str()).collect();
+    if o.check {
+        study
+            .check_all()
+            .map_err(|e| Failure::input(e.to_string()))?;
+        if !quiet {
+            println!(
+                "{}: valid, {} runs (axes: {}; {} sample(s) per grid point)",
+                o.study.display(),
+                study.len(),
+                if axes.is_empty() {
+                    "none".to_owned()
+                } else {
+                    axes.join(", ")
+                },
+                study.samples()
+            );
+        }
+        return Ok(0);
+    }
+    let output = o
+        .output
+        .as_deref()
+        .ok_or_else(|| Failure::input("give the results file: -o RESULTS.parquet"))?;
+    check_writable(output)?;
+
+    let signals = StopSignals::install();
+    let options = RunAllOptions {
+        workers: o.workers,
+        stop: Some(signals.stop.clone()),
+        batch_rows: None,
+    };
+    let total = study.len() as u64;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        let b = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+        if let Ok(style) = ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} runs, {per_sec}, eta {eta} {msg}",
+        ) {
+            b.set_style(style);
+        }
+        b.enable_steady_tick(Duration::from_millis(200));
+        b
+    };
+    if !quiet {
+        eprintln!(
+            "{}: {} runs on {} worker(s) -> {}",
+            study.name(),
+            total,
+            options.worker_count(),
+            output.display()
+        );
+    }
+    let summary = study
+        .run_to_parquet(output, &options, |p| {
+            bar.set_position(p.done as u64);
+            if p.failed > 0 {
+                bar.set_message(format!("({} not passed)", p.failed));
+            }
+        })
+        .map_err(|e| Failure::run(format!("writing {}: {e}", output.display())))?;
+    bar.finish_and_clear();
+    let secs = summary.elapsed.as_secs_f64().max(1e-9);
+    if !quiet {
+        println!(
+            "{} rows -> {} ({} passed, {} diverged or failed) in {:.1} s ({:.2} runs/s)",
+            summary.rows,
+            output.display(),
+            summary.passed,
+            summary.not_completed,
+            secs,
+            summary.rows as f64 / secs
+        );
+    }
+    if summary.stopped {
+        let signal = signals.received();
+        eprintln!(
+            "stopped by {}: {} of {} runs in the table",
+            signals::name(signal),
+            summary.rows,
+            total
+        );
+        return Ok(signals::exit_code(signal));
+    }
+    Ok(0)
+}
+
+/// The output's folder must exist (the file is written beside it, then renamed).
+fn check_writable(path: &Path) -> Result<(), Failure> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(Failure::input(format!(
+            "cannot write {}: no folder {}",
+            path.display(),
+            dir.display()
+        )));
+    }
+    Ok(())
+}

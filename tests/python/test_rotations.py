@@ -57,7 +57,8 @@ def test_orthonormal_matrices_are_used_unchanged():
     an input orthonormal to round-off needs no projection (before the fix: up to ~1e-6)."""
     worst = 0.0
     for r in rotations(10_000):
-        assert np.abs(r.T @ r - np.eye(3)).max() < 1e-15
+        # orthonormal to round-off (the bindings' threshold, projection::ROUND_OFF = 4e-15)
+        assert np.abs(r.T @ r - np.eye(3)).max() <= 4e-15
         used = smqt.ToolState(attitude=r).attitude
         worst = max(worst, np.abs(used - r).max())
     assert worst <= 1e-15, worst
@@ -103,7 +104,7 @@ def test_eq4_through_the_bindings_equals_rust():
 
 def test_non_rotations_are_refused_naming_the_argument():
     m = smqt.Model.preset("s3qt")
-    with pytest.raises(smqt.InputError, match=r"R0: not a rotation matrix: max \|R\^T R - I\| = 2\.00e-05 \(at most 1e-06"):
+    with pytest.raises(smqt.InputError, match=r"R0: not a rotation matrix: max \|R\^T R - I\| = 2\.00e-5 \(at most 1e-6 accepted\)"):
         m.gravity(np.eye(3) * (1 + 1e-5))
     with pytest.raises(smqt.InputError, match=r"attitude: not a rotation matrix.*det = -1\.000000"):
         smqt.ToolState(attitude=np.diag([1.0, 1.0, -1.0]))

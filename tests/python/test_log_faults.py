@@ -14,6 +14,8 @@ file order up to the footer) and the project's own `smqt summary`.
 - two concurrent writers of one path: the final file is one whole log;
 - an unwritable directory (a read-only tmpfs, a path under a regular file — root ignores
   permission bits): exit 2 before the run, the cause and the path named;
+- `smqt.run(log=...)` from Python under SIGINT (KeyboardInterrupt), SIGTERM (the default action
+  after the log is finished) and a caller's own handler (restored, then run);
 - memory flat in the duration: peak RSS (GNU time's %M) of a 600-s run within 1.2x of a 60-s
   run's, with and without the log.
 
@@ -340,6 +342,75 @@ def test_unwritable_directory_fails_before_the_run(smqt, tmp_path):
             umount(ro)
     if not mounted:
         pytest.skip("read-only tmpfs not mountable here; only the path under a regular file was tried")
+
+
+# ----------------------------------------------------------------------------- Python smqt.run
+
+PY_RUN = """
+import signal, sys, smqt
+if sys.argv[3] == "handler":
+    signal.signal(int(sys.argv[4]), lambda s, f: print("own handler", s, flush=True))
+try:
+    r = smqt.run("s3qt-pose", log=sys.argv[1], duration=float(sys.argv[2]))
+    print("returned", r.outcome, flush=True)
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", flush=True)
+print("after", signal.getsignal(signal.SIGTERM), flush=True)
+"""
+
+
+def py_run(tmp_path: Path, path: Path, sig: int, mode: str = "default"):
+    pytest.importorskip("smqt")
+    p = subprocess.Popen(
+        [sys.executable, "-c", PY_RUN, str(path), "600", mode, str(int(sig))],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert wait_for(lambda: bool(partials(path)), 60), "smqt.run never started its log"
+        time.sleep(1.0)
+        p.send_signal(sig)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=30)
+    return p.returncode, out, err
+
+
+def test_python_run_sigint_raises_keyboardinterrupt_after_finishing_the_log(smqt, tmp_path):
+    path = tmp_path / "py_int.mcap"
+    code, out, err = py_run(tmp_path, path, signal.SIGINT)
+    assert code == 0, err
+    assert "KeyboardInterrupt" in out, out
+    assert partials(path) == []
+    r = read_all(path)
+    assert r["footer"] and r["summary"] is not None
+    assert r["seeking"]["/tool/tip"] > 0
+
+
+def test_python_run_sigterm_finishes_the_log_then_terminates(smqt, tmp_path):
+    path = tmp_path / "py_term.mcap"
+    code, out, err = py_run(tmp_path, path, signal.SIGTERM)
+    # the default action of SIGTERM, re-raised once the log was finished and renamed
+    assert code == -signal.SIGTERM, (out, err)
+    assert partials(path) == []
+    r = read_all(path)
+    assert r["footer"] and r["summary"] is not None
+    assert r["seeking"]["/tool/tip"] > 0
+
+
+def test_python_run_restores_the_callers_handler(smqt, tmp_path):
+    path = tmp_path / "py_hup.mcap"
+    code, out, err = py_run(tmp_path, path, signal.SIGHUP, mode="handler")
+    assert code == 0, err
+    # the caller's handler ran (after the log was finished) and the run returned, cancelled
+    assert f"own handler {int(signal.SIGHUP)}" in out, out
+    assert "returned cancelled" in out, out
+    assert "after Handlers.SIG_DFL" in out, out
+    r = read_all(path)
+    assert r["footer"] and r["seeking"]["/tool/tip"] > 0
 
 
 # ----------------------------------------------------------------------------- memory

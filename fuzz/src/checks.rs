@@ -3,7 +3,9 @@
 //! `tests/fuzz_regressions.rs`, which replays every file of `fuzz/regressions/<target>/` through
 //! the same function under `cargo test` (no nightly needed).
 
-use smqt_core::alloc::{Allocate, AllocationStatus, AllocatorConfig, ClarabelAllocator, RealtimeAllocator};
+use smqt_core::alloc::{
+    Allocate, AllocationStatus, AllocatorConfig, ClarabelAllocator, RealtimeAllocator,
+};
 use smqt_core::{ModelParams, SmqtModel, Vec3, Vec6, Wrench};
 
 /// Scenario text → parse + validate → compile, through the public entries the CLI and Python use
@@ -70,7 +72,11 @@ fn model<const N: usize>(b: &mut Bytes<'_>) -> Option<SmqtModel<N>> {
             b.in_range(-1.0, 1.0),
             b.in_range(-1.0, 1.0),
         );
-        a.p = if p.norm() > 1e-3 { p.normalize() } else { Vec3::z() };
+        a.p = if p.norm() > 1e-3 {
+            p.normalize()
+        } else {
+            Vec3::z()
+        };
         a.phi = b.in_range(0.01, 1.55);
     }
     let params = ModelParams {
@@ -81,7 +87,11 @@ fn model<const N: usize>(b: &mut Bytes<'_>) -> Option<SmqtModel<N>> {
         quadrotors: quads,
         attachments,
         gravity: b.in_range(0.0, 20.0),
-        tip: Vec3::new(b.in_range(-2.0, 2.0), b.in_range(-2.0, 2.0), b.in_range(-2.0, 2.0)),
+        tip: Vec3::new(
+            b.in_range(-2.0, 2.0),
+            b.in_range(-2.0, 2.0),
+            b.in_range(-2.0, 2.0),
+        ),
     };
     SmqtModel::new(params).ok()
 }
@@ -106,7 +116,11 @@ fn assert_sane<const N: usize>(who: &str, w: &Wrench, a: &smqt_core::alloc::Allo
     );
     let input_finite = w.force.iter().chain(w.moment.iter()).all(|x| x.is_finite());
     if !input_finite {
-        assert_eq!(a.status, AllocationStatus::Error, "{who}: non-finite wrench {w:?}");
+        assert_eq!(
+            a.status,
+            AllocationStatus::Error,
+            "{who}: non-finite wrench {w:?}"
+        );
     }
 }
 

@@ -282,6 +282,21 @@ def test_ray_missing_names_the_extra(monkeypatch, study20_path):
         smqt.sweep(study20_path, executor="ray")
 
 
+def test_smqt_imports_without_pyarrow_and_ray():
+    """`import smqt` needs neither; smqt.sweep names the package it lacks."""
+    code = (
+        "import sys; sys.modules['pyarrow'] = None; sys.modules['ray'] = None\n"
+        "import smqt\n"
+        "try:\n"
+        "    smqt.sweep('[study]\\nbase = \"builtin:s2qt-gust\"\\n')\n"
+        "except ImportError as e:\n"
+        "    print('ImportError:', e)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "ImportError:" in r.stdout and "pip install pyarrow" in r.stdout, r.stdout
+
+
 def test_bad_arguments(study20_path):
     with pytest.raises(ValueError, match="executor"):
         smqt.sweep(study20_path, executor="dask")

@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import glob
-import math
 import os
 import re
 import signal

@@ -269,6 +269,9 @@ def _run_local(pa, st, workers: Optional[int], progress: bool):
     if n == 0:
         return _empty(pa, st)
     bar = _Progress(n, progress, "sweep (local)")
+    if bar.enabled:  # the native pool reports nothing until it is done: say what it does
+        w = workers if workers is not None else (os.cpu_count() or 1)
+        sys.stderr.write(f"sweep (local): {n} runs on {w} worker(s)\n")
     ipc = st.run_all(workers) if workers is not None else st.run_all()
     bar.update(n, final=True)
     return _table(pa, ipc)

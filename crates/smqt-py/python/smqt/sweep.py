@@ -33,8 +33,8 @@ WALL_TIME_COLUMNS = ("wall_time",)
 #: ``benches/sweep.sh``): 1.5-1.7 ms of wall time per task with 2 workers, so about 3 ms of a
 #: worker's time. Compiling the study costs a worker about 4 ms, once per study.
 TASK_OVERHEAD_S = 3e-3
-#: Fewest runs per task: a run of a scenario worth sweeping costs 25-40 ms (5-8 s of simulated
-#: S2QT/S3QT on rapier), so 4 runs keep the task overhead at or under 3 %.
+#: Fewest runs per task: a run of a scenario worth sweeping costs 20-40 ms (5-8 s of simulated
+#: S2QT/S3QT on rapier), so 4 runs keep the task overhead under 4 %.
 MIN_BATCH = 4
 #: Batches per worker, so that a slow batch at the end does not leave cores idle.
 BATCHES_PER_WORKER = 4
@@ -204,7 +204,7 @@ def _compile(text: str, origin: str):
 
 def default_batch_size(n_runs: int, workers: int) -> int:
     """Runs per Ray task: ``BATCHES_PER_WORKER`` batches per worker, so that every worker stays
-    busy to the end, but at least ``MIN_BATCH`` runs (task overhead ≤ 3 % of the batch) unless
+    busy to the end, but at least ``MIN_BATCH`` runs (task overhead < 4 % of the batch) unless
     that would leave a worker without a batch, and at most ``MAX_BATCH``.
 
     200 runs on 2 workers: 25 per task (8 tasks); 20 runs: 4 (5 tasks); 10⁶ runs: 256.

@@ -143,8 +143,16 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
     };
     let size = (1000, 700);
     let r = match format {
-        Format::Png => draw(BitMapBackend::new(o.output, size).into_drawing_area(), o, &data),
-        Format::Svg => draw(SVGBackend::new(o.output, size).into_drawing_area(), o, &data),
+        Format::Png => draw(
+            BitMapBackend::new(o.output, size).into_drawing_area(),
+            o,
+            &data,
+        ),
+        Format::Svg => draw(
+            SVGBackend::new(o.output, size).into_drawing_area(),
+            o,
+            &data,
+        ),
     };
     r.map_err(|e| Failure::run(format!("{}: {e:#}", o.output.display())))?;
     if !quiet {

@@ -58,7 +58,12 @@ fn without_wall_time(batches: &[RecordBatch]) -> Vec<RecordBatch> {
 fn workers_do_not_change_the_table_and_plots_are_drawn() {
     let dir = tempfile::tempdir().unwrap();
     let s = study(dir.path(), 0.3, 3);
-    smqt().args(["sweep"]).arg(&s).arg("--check").assert().success();
+    smqt()
+        .args(["sweep"])
+        .arg(&s)
+        .arg("--check")
+        .assert()
+        .success();
     let one = dir.path().join("one.parquet");
     let two = dir.path().join("two.parquet");
     smqt()
@@ -86,9 +91,19 @@ fn workers_do_not_change_the_table_and_plots_are_drawn() {
         assert_eq!(x.columns(), y.columns());
     }
     for (args, out) in [
-        (vec!["--x", "sensors.latency", "--metric", "tip_rms"], "line.png"),
         (
-            vec!["--x", "sensors.latency", "--y", "mismatch.tool_mass_scale", "--metric", "pass"],
+            vec!["--x", "sensors.latency", "--metric", "tip_rms"],
+            "line.png",
+        ),
+        (
+            vec![
+                "--x",
+                "sensors.latency",
+                "--y",
+                "mismatch.tool_mass_scale",
+                "--metric",
+                "pass",
+            ],
             "pass.svg",
         ),
     ] {
@@ -123,7 +138,13 @@ fn a_bad_study_is_located_and_nothing_is_written() {
     )
     .unwrap();
     let out = dir.path().join("r.parquet");
-    let a = smqt().arg("sweep").arg(&p).arg("-o").arg(&out).assert().code(2);
+    let a = smqt()
+        .arg("sweep")
+        .arg(&p)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .code(2);
     let err = String::from_utf8_lossy(&a.get_output().stderr).into_owned();
     assert!(err.contains("bad.toml:5:16: axis[0].values[1]: "), "{err}");
     assert!(!out.exists());
@@ -146,13 +167,20 @@ fn ctrl_c_keeps_the_finished_rows() {
         .unwrap();
     // wait for some rows (a row group is flushed every 3 rows), then SIGINT
     std::thread::sleep(Duration::from_millis(1500));
-    kill(nix::unistd::Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
+    kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        Signal::SIGINT,
+    )
+    .unwrap();
     let start = Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(start.elapsed() < Duration::from_secs(60), "no exit after SIGINT");
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no exit after SIGINT"
+        );
         std::thread::sleep(Duration::from_millis(50));
     };
     assert_eq!(status.code(), Some(130));

@@ -66,8 +66,8 @@ fn settled_tip_error(s: &Scenario) -> [f64; 3] {
     assert!(late.len() > 100);
     let mut e = [0.0; 3];
     for f in &late {
-        for k in 0..3 {
-            e[k] += f.tip_error_world[k] / late.len() as f64;
+        for (ek, fk) in e.iter_mut().zip(f.tip_error_world) {
+            *ek += fk / late.len() as f64;
         }
     }
     e

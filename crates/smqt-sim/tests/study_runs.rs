@@ -6,9 +6,7 @@
 use smqt_sim::runner::run_to_memory;
 use smqt_sim::scenario::{builtin, MismatchSpec};
 use smqt_sim::study::arrow_array::RecordBatch;
-use smqt_sim::study::{
-    read_parquet, AxisValue, MetricValue, RunAllOptions, RunOutcome, Study,
-};
+use smqt_sim::study::{read_parquet, AxisValue, MetricValue, RunAllOptions, RunOutcome, Study};
 
 /// The batch without its wall-time column (the only one that differs between two runs).
 fn without_wall_time(b: &RecordBatch) -> RecordBatch {
@@ -59,7 +57,10 @@ fn rows_equal_direct_runs_of_the_substituted_scenario() {
     for i in 0..st.len() {
         let row = st.run(i);
         assert_eq!(row.outcome, RunOutcome::Completed, "{row:?}");
-        assert_eq!((row.grid_point, row.sample), ((i / 2) as u64, (i % 2) as u64));
+        assert_eq!(
+            (row.grid_point, row.sample),
+            ((i / 2) as u64, (i % 2) as u64)
+        );
         // the reference: the built-in, changed field by field
         let mut s = builtin("s3qt-gust").unwrap();
         s.duration = 0.4;
@@ -155,7 +156,10 @@ fn one_or_two_workers_give_the_same_table_and_parquet_reads_back() {
         )
         .unwrap();
     assert_eq!(seen, vec![1, 2, 3, 4]);
-    assert_eq!(one.iter().map(|b| b.num_rows()).collect::<Vec<_>>(), vec![3, 1]);
+    assert_eq!(
+        one.iter().map(|b| b.num_rows()).collect::<Vec<_>>(),
+        vec![3, 1]
+    );
     assert_eq!(concat(&one), concat(&two));
     // the batch of run_batch is the same rows
     let direct = st.run_batch(&[0, 1, 2]).unwrap();
@@ -201,7 +205,10 @@ fn one_or_two_workers_give_the_same_table_and_parquet_reads_back() {
         )
         .unwrap();
     assert_eq!((s.rows, s.stopped), (0, true));
-    assert_eq!(read_parquet(&path).unwrap().0.fields(), st.schema().fields());
+    assert_eq!(
+        read_parquet(&path).unwrap().0.fields(),
+        st.schema().fields()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -335,7 +342,13 @@ values = [5.0, 0.0001]
     let r = &rows[1];
     assert_eq!(r.outcome, RunOutcome::Diverged, "{r:?}");
     assert!(!r.pass && r.metrics == vec![None]);
-    assert!(r.message.as_deref().unwrap().contains("plant.max_tip_error"), "{r:?}");
+    assert!(
+        r.message
+            .as_deref()
+            .unwrap()
+            .contains("plant.max_tip_error"),
+        "{r:?}"
+    );
     let log = r.log_path.as_deref().unwrap();
     let contents = smqt_sim::mcap_log::read_log(log).unwrap();
     assert!(!contents.frames.is_empty());

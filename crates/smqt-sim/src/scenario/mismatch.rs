@@ -149,8 +149,9 @@ impl MismatchSpec {
             q.mass *= self.quad_mass_scale;
             q.motor_time_constant *= self.motor_time_constant_scale;
         }
-        let true_model = SmqtModel::new(p)
-            .map_err(|e| ScenarioError::new("mismatch", format!("the true model is invalid: {e}")))?;
+        let true_model = SmqtModel::new(p).map_err(|e| {
+            ScenarioError::new("mismatch", format!("the true model is invalid: {e}"))
+        })?;
         Ok(PlantModel {
             model: true_model,
             com_offset: c,

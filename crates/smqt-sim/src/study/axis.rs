@@ -11,6 +11,9 @@
 //! `logspace` the geometric $x_k = x_0 (x_1/x_0)^{k/(n-1)}$ (start and stop are the values, not
 //! exponents; both > 0); $k = 0..n-1$, the end points exact, `num = 1` gives the start.
 
+// `!(a < b)` is deliberate: a NaN parameter must fail the check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
@@ -62,9 +65,7 @@ impl Dist {
     pub fn draw(&self, rng: &mut impl Rng) -> f64 {
         match *self {
             Dist::Uniform(a, b) => a + (b - a) * rng.random::<f64>(),
-            Dist::Normal(mu, sigma) => Normal::new(mu, sigma)
-                .map(|n| n.sample(rng))
-                .unwrap_or(mu),
+            Dist::Normal(mu, sigma) => Normal::new(mu, sigma).map(|n| n.sample(rng)).unwrap_or(mu),
             Dist::LogUniform(a, b) => (a.ln() + (b.ln() - a.ln()) * rng.random::<f64>()).exp(),
         }
     }
@@ -306,14 +307,57 @@ mod tests {
 
     #[test]
     fn spaces_hit_their_end_points() {
-        let v = space(&Space { start: 0.0, stop: 1.0, num: 5 }, false).unwrap();
+        let v = space(
+            &Space {
+                start: 0.0,
+                stop: 1.0,
+                num: 5,
+            },
+            false,
+        )
+        .unwrap();
         assert_eq!(v, vec![0.0, 0.25, 0.5, 0.75, 1.0]);
-        let v = space(&Space { start: 1e-3, stop: 1e-1, num: 3 }, true).unwrap();
+        let v = space(
+            &Space {
+                start: 1e-3,
+                stop: 1e-1,
+                num: 3,
+            },
+            true,
+        )
+        .unwrap();
         assert_eq!((v[0], v[2]), (1e-3, 1e-1));
         assert!((v[1] - 1e-2).abs() < 1e-15);
-        assert_eq!(space(&Space { start: 2.0, stop: 3.0, num: 1 }, false).unwrap(), vec![2.0]);
-        assert!(space(&Space { start: 0.0, stop: 1.0, num: 3 }, true).is_err());
-        assert!(space(&Space { start: 0.0, stop: 1.0, num: 0 }, false).is_err());
+        assert_eq!(
+            space(
+                &Space {
+                    start: 2.0,
+                    stop: 3.0,
+                    num: 1
+                },
+                false
+            )
+            .unwrap(),
+            vec![2.0]
+        );
+        assert!(space(
+            &Space {
+                start: 0.0,
+                stop: 1.0,
+                num: 3
+            },
+            true
+        )
+        .is_err());
+        assert!(space(
+            &Space {
+                start: 0.0,
+                stop: 1.0,
+                num: 0
+            },
+            false
+        )
+        .is_err());
     }
 
     #[test]

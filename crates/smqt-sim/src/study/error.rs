@@ -82,7 +82,7 @@ impl Source {
     }
 
     /// A `toml` parse or deserialisation error, located by its span.
-    pub fn from_toml(&self, e: &toml::de::Error) -> StudyError {
+    pub fn toml_error(&self, e: &toml::de::Error) -> StudyError {
         let span = e.span();
         let path = span.as_ref().and_then(|s| {
             self.index
@@ -136,7 +136,10 @@ fn line_col(text: &str, pos: usize) -> (usize, usize) {
 }
 
 /// Levenshtein distance, for "did you mean" hints.
-pub(crate) fn closest<'a>(word: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+pub(crate) fn closest<'a>(
+    word: &str,
+    candidates: impl IntoIterator<Item = &'a str>,
+) -> Option<&'a str> {
     fn distance(a: &str, b: &str) -> usize {
         let b: Vec<char> = b.chars().collect();
         let mut prev: Vec<usize> = (0..=b.len()).collect();

@@ -170,9 +170,13 @@ mod tests {
     #[test]
     fn parse_and_set() {
         let mut t: toml::Table =
-            toml::from_str("a = 1\n[b]\nc = [[1, 2], [3, 4]]\n[[d]]\nx = 1\n[[d]]\nx = 2\n").unwrap();
+            toml::from_str("a = 1\n[b]\nc = [[1, 2], [3, 4]]\n[[d]]\nx = 1\n[[d]]\nx = 2\n")
+                .unwrap();
         let v = toml::Value::Float(9.5);
-        KeyPath::parse("b.c[1][0]").unwrap().set(&mut t, &v).unwrap();
+        KeyPath::parse("b.c[1][0]")
+            .unwrap()
+            .set(&mut t, &v)
+            .unwrap();
         KeyPath::parse("d[*].x").unwrap().set(&mut t, &v).unwrap();
         KeyPath::parse("e.f").unwrap().set(&mut t, &v).unwrap();
         let expect: toml::Table = toml::from_str(
@@ -180,7 +184,10 @@ mod tests {
         )
         .unwrap();
         assert_eq!(t, expect);
-        let e = KeyPath::parse("b.c[5]").unwrap().set(&mut t, &v).unwrap_err();
+        let e = KeyPath::parse("b.c[5]")
+            .unwrap()
+            .set(&mut t, &v)
+            .unwrap_err();
         assert!(e.contains("out of range (the base scenario has 2)"), "{e}");
         let e = KeyPath::parse("a.z").unwrap().set(&mut t, &v).unwrap_err();
         assert!(e.contains("`a` is not a table"), "{e}");

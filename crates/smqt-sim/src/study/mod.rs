@@ -148,7 +148,7 @@ impl Study {
 
     fn parse(file: &str, text: &str, dir: &Path) -> Result<Self, StudyError> {
         let src = Source::new(file, text);
-        let spec: spec::StudyFile = toml::from_str(text).map_err(|e| src.from_toml(&e))?;
+        let spec: spec::StudyFile = toml::from_str(text).map_err(|e| src.toml_error(&e))?;
         let s = &spec.study;
 
         // The base scenario, every default filled in.
@@ -209,7 +209,10 @@ impl Study {
                 } else {
                     "study.base"
                 };
-                return Err(src.at(at, format!("the base scenario with these values is invalid: {m}")));
+                return Err(src.at(
+                    at,
+                    format!("the base scenario with these values is invalid: {m}"),
+                ));
             }
         };
 
@@ -260,7 +263,11 @@ impl Study {
                         }
                         msg.push_str(&format!(
                             "; the summary's metrics: {}",
-                            METRICS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+                            METRICS
+                                .iter()
+                                .map(|(n, _)| *n)
+                                .collect::<Vec<_>>()
+                                .join(", ")
                         ));
                         return Err(src.at(&format!("study.metrics[{k}]"), msg));
                     }
@@ -455,7 +462,8 @@ impl Study {
 
     /// Where run `index`'s log goes when kept.
     pub fn log_path(&self, index: usize) -> PathBuf {
-        self.log_dir.join(format!("{}-run{index:06}.mcap", self.name))
+        self.log_dir
+            .join(format!("{}-run{index:06}.mcap", self.name))
     }
 
     /// Runs index `index` (see the module doc); a failed run is a row with its outcome.
@@ -568,7 +576,10 @@ fn probe(base: &toml::Table, axis: &Axis, src: &Source) -> Result<(), StudyError
         let scenario = to_scenario(&tree).map_err(|m| {
             // A key the scenario does not have is the key's fault; a wrong type the value's.
             if m.contains("unknown field") {
-                src.at(&key_at, format!("`{}` is not a scenario key: {m}", axis.key))
+                src.at(
+                    &key_at,
+                    format!("`{}` is not a scenario key: {m}", axis.key),
+                )
             } else {
                 src.at(&at, format!("{} = {shown}: {m}", axis.key))
             }

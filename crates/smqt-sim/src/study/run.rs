@@ -146,7 +146,10 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
             let r = crate::with_run_config!(&compiled, N, c => run_config::<N>(c, &mut mem, &options),
                 else Err(RunError::Build(crate::sizes::unsupported_message(compiled.quad_count()))));
             let failing = match &r {
-                Ok(res) => res.outcome == Outcome::Completed && !res.pass_failures.as_ref().is_none_or(|f| f.is_empty()),
+                Ok(res) => {
+                    res.outcome == Outcome::Completed
+                        && !res.pass_failures.as_ref().is_none_or(|f| f.is_empty())
+                }
                 Err(_) => true,
             };
             let cancelled = matches!(&r, Ok(res) if res.outcome == Outcome::Cancelled);

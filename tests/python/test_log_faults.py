@@ -355,7 +355,8 @@ try:
     print("returned", r.outcome, flush=True)
 except KeyboardInterrupt:
     print("KeyboardInterrupt", flush=True)
-print("after", signal.getsignal(signal.SIGTERM), flush=True)
+own = sys.argv[3] == "handler" and callable(signal.getsignal(int(sys.argv[4])))
+print("after", signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, own, flush=True)
 """
 
 
@@ -408,7 +409,8 @@ def test_python_run_restores_the_callers_handler(smqt, tmp_path):
     # the caller's handler ran (after the log was finished) and the run returned, cancelled
     assert f"own handler {int(signal.SIGHUP)}" in out, out
     assert "returned cancelled" in out, out
-    assert "after Handlers.SIG_DFL" in out, out
+    # SIGTERM's default and the caller's SIGHUP handler are back
+    assert "after True True" in out, out
     r = read_all(path)
     assert r["footer"] and r["seeking"]["/tool/tip"] > 0
 

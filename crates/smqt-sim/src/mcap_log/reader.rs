@@ -99,11 +99,12 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<LogContents, ReadError> {
     read_log_bytes(&bytes).map_err(|e| e.at(path))
 }
 
+/// Metadata records by name.
+pub(super) type Metadata = BTreeMap<String, BTreeMap<String, String>>;
+
 /// The metadata records and whether the file is complete (has a summary section), or why the
 /// bytes are not an MCAP file.
-pub(super) fn scan(
-    bytes: &[u8],
-) -> Result<(BTreeMap<String, BTreeMap<String, String>>, bool), ReadError> {
+pub(super) fn scan(bytes: &[u8]) -> Result<(Metadata, bool), ReadError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(ReadError::NotMcap { path: bytes_path() });
     }

@@ -279,7 +279,7 @@ fn bad_scenario_values_name_the_field() {
                     ..QuadSpec::default()
                 })
             }),
-            "model.quadrotors[0].rotor_thrust_max",
+            "model.quadrotor.rotor_thrust_max", // the key the file sets (issue #11 item 6)
         ),
         (
             Box::new(|s| s.controller.gains.k_r = Some(0.0)),

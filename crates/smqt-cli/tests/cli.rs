@@ -456,17 +456,21 @@ fn sigint_mid_run_leaves_a_finished_readable_log() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // wait until the run has started writing
+    // wait until the run has started writing: the log is written to `int.mcap.XXXXXX.partial`
+    // beside the target and renamed into place only when finished
     let t0 = Instant::now();
-    while t0.elapsed() < Duration::from_secs(60) {
-        if std::fs::metadata(&log)
-            .map(|m| m.len() > 0)
-            .unwrap_or(false)
-        {
-            break;
-        }
+    let started = |dir: &std::path::Path| {
+        std::fs::read_dir(dir).is_ok_and(|entries| {
+            entries.flatten().any(|e| {
+                e.file_name().to_string_lossy().starts_with("int.mcap.")
+                    && e.metadata().is_ok_and(|m| m.len() > 0)
+            })
+        })
+    };
+    while t0.elapsed() < Duration::from_secs(60) && !started(dir.path()) {
         std::thread::sleep(Duration::from_millis(50));
     }
+    assert!(!log.exists(), "the final name appears only when the log is finished");
     std::thread::sleep(Duration::from_millis(1500));
     let pid = nix::unistd::Pid::from_raw(child.id() as i32);
     nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();

@@ -36,10 +36,10 @@ unsafe impl GlobalAlloc for LargestAllocation {
 #[global_allocator]
 static ALLOCATOR: LargestAllocation = LargestAllocation;
 
-fn replay(target: &str, check: fn(&[u8])) {
+fn replay(target: &str, dirs: &[&str], check: fn(&[u8])) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz");
     let mut n = 0;
-    for dir in ["regressions", "corpus"] {
+    for dir in dirs {
         let Ok(entries) = std::fs::read_dir(root.join(dir).join(target)) else {
             continue;
         };
@@ -61,24 +61,27 @@ fn replay(target: &str, check: fn(&[u8])) {
 
 #[test]
 fn scenario_inputs() {
-    replay("scenario", checks::scenario);
+    replay("scenario", &["regressions", "corpus"], checks::scenario);
 }
 
 #[test]
 fn allocator_inputs() {
-    replay("allocator", checks::allocator);
+    replay("allocator", &["regressions", "corpus"], checks::allocator);
 }
 
 #[test]
 fn log_reader_inputs() {
-    replay("log_reader", checks::log_reader);
+    // the regressions abort the process (see below): they are replayed in child processes
+    replay("log_reader", &["corpus"], checks::log_reader);
 }
 
-/// The reader must not ask for memory the input cannot hold: a 64-byte file whose MCAP header
-/// claims a 4 GB string (`fuzz/regressions/log_reader/mcap-header-string-length-4gb`, found by
-/// the `log_reader` target as an out-of-memory) made the `mcap` crate reserve 4,278,190,078 bytes
-/// before reading. Bound: 64 MiB, or 16 × the input, whichever is larger (a zstd chunk of a real
-/// log decompresses to at most its recorded uncompressed size, which the writer keeps ≈ 1 MiB).
+/// The reader must not ask for memory the input cannot hold. Found by the `log_reader` target
+/// (`fuzz/regressions/log_reader/`): `mcap-header-string-length-4gb`, a 64-byte file whose MCAP
+/// header claims a 4 GB string (the `mcap` crate reserves 4,278,190,078 bytes before reading:
+/// libFuzzer's out-of-memory), and `mcap-chunk-uncompressed-size-6.7e15`, a chunk claiming
+/// 6.7e15 uncompressed bytes (`mcap`'s `decompress_inner` reserves them: the allocation fails and
+/// the process aborts, so each file is replayed in a child process). Bound per allocation: 64 MiB
+/// or 16 × the input, whichever is larger.
 #[test]
 fn log_reader_allocations_are_bounded_by_the_input() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/log_reader");
@@ -86,24 +89,48 @@ fn log_reader_allocations_are_bounded_by_the_input() {
         .unwrap()
         .filter_map(|e| e.ok())
         .map(|e| e.path())
+        .filter(|f| f.is_file() && !f.ends_with(".gitkeep"))
         .collect();
     files.sort();
     let mut failures = Vec::new();
-    for f in files
-        .iter()
-        .filter(|f| f.is_file() && !f.ends_with(".gitkeep"))
-    {
-        let data = std::fs::read(f).unwrap();
-        LARGEST.store(0, Ordering::Relaxed);
-        let _ = std::hint::black_box(smqt_sim::mcap_log::read_log_bytes(&data));
-        let largest = LARGEST.load(Ordering::Relaxed);
-        let bound = (64 << 20).max(16 * data.len());
-        if largest > bound {
-            failures.push(format!(
-                "{}: asked for {largest} bytes (bound {bound})",
-                f.display()
-            ));
+    for f in &files {
+        let out = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "log_reader_child",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env("SMQT_FUZZ_REPLAY", f)
+            .output()
+            .unwrap();
+        if !out.status.success() {
+            let err = String::from_utf8_lossy(&out.stdout).into_owned()
+                + &String::from_utf8_lossy(&out.stderr);
+            let why = err
+                .lines()
+                .find(|l| l.contains("asked for") || l.contains("memory allocation"))
+                .unwrap_or("the child failed");
+            failures.push(format!("{} ({}): {why}", f.display(), out.status));
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The child of [`log_reader_allocations_are_bounded_by_the_input`] (a no-op without
+/// `SMQT_FUZZ_REPLAY`).
+#[test]
+fn log_reader_child() {
+    let Some(path) = std::env::var_os("SMQT_FUZZ_REPLAY") else {
+        return;
+    };
+    let data = std::fs::read(path).unwrap();
+    LARGEST.store(0, Ordering::Relaxed);
+    let _ = std::hint::black_box(smqt_sim::mcap_log::read_log_bytes(&data));
+    let largest = LARGEST.load(Ordering::Relaxed);
+    let bound = (64 << 20).max(16 * data.len());
+    assert!(
+        largest <= bound,
+        "asked for {largest} bytes (bound {bound})"
+    );
 }

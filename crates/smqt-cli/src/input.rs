@@ -2,132 +2,22 @@
 //!
 //! Parsing keeps the `toml` crate's spans, so an unknown key or a wrong type points at the text;
 //! validation (`Scenario::validate`, which names the field) is mapped back to the text through a
-//! [`SpanIndex`]. Every error carries `file:line:column`, the key path and a hint.
+//! [`diag::SpanIndex`]. Every error carries `file:line:column`, the key path and a hint. The
+//! locating is the library's ([`Scenario::from_toml_source`]), shared with Python.
 
-use std::ops::Range;
 use std::path::Path;
 
 use serde::Deserialize;
 use smqt_sim::scenario::{self, ModelSpec, Scenario, ScenarioError};
 use smqt_sim::sizes::AnyModel;
-use toml::de::{DeTable, DeValue};
 
-use crate::diag::{self, Diagnostic, SpanIndex};
+use crate::diag::{self, locate_validation, toml_diagnostic};
 use crate::Failure;
 
 /// Reads a file, or fails with a clear message (exit code 2).
 pub fn read_text(path: &Path) -> Result<String, Failure> {
     std::fs::read_to_string(path)
         .map_err(|e| Failure::input(format!("cannot read {}: {e}", path.display())))
-}
-
-/// A hint for a validation message.
-fn hint_for_validation(path: &str, message: &str) -> Option<String> {
-    let section = path.split(['.', '[']).next().unwrap_or(path);
-    let doc =
-        format!("see scenarios/README.md, `[{section}]`, for the allowed values and defaults");
-    if message.contains("divide the physics rate") {
-        return Some(format!(
-            "choose rates so that rates.physics is a whole multiple of this rate; {doc}"
-        ));
-    }
-    if message.contains("required") || message.contains("give a `preset`") {
-        return Some(format!("add the key; {doc}"));
-    }
-    Some(doc)
-}
-
-/// A validation error located in `text` (at the key's value, or the nearest enclosing key when
-/// the value came from a default or a preset).
-pub fn locate_validation(
-    file: &str,
-    text: &str,
-    err: &ScenarioError,
-    prefix_to_strip: &str,
-) -> Diagnostic {
-    let index = SpanIndex::new(text);
-    let path = err.path.strip_prefix(prefix_to_strip).unwrap_or(&err.path);
-    let (span, shown_path) = match index.span_of(path, false) {
-        Some(s) => (Some(s), err.path.clone()),
-        None => match index.nearest(path) {
-            Some((_, s)) => (Some(s), err.path.clone()),
-            None => (None, err.path.clone()),
-        },
-    };
-    let mut message = err.message.clone();
-    if span.is_some() && index.span_of(path, false).is_none() {
-        message.push_str(" (the value comes from a default or the preset)");
-    }
-    Diagnostic::at(file, text, span, message)
-        .with_path(Some(shown_path))
-        .with_hint(hint_for_validation(&err.path, &err.message))
-}
-
-/// A `toml` error as a located [`Diagnostic`] (see [`diag::from_toml_error`]), with one
-/// refinement: serde buffers an internally tagged table (`[reference]`, tagged by `kind`)
-/// before it deserialises the variant, so `toml` can only point at the table for a wrong array
-/// length inside it ("invalid length 2, expected an array of length 3"). Then the diagnostic
-/// points at the first array of that length below the table (the key, e.g. `reference.tip`).
-fn toml_diagnostic(file: &str, text: &str, err: &toml::de::Error) -> Diagnostic {
-    let d = diag::from_toml_error(file, text, err);
-    let length = err
-        .message()
-        .strip_prefix("invalid length ")
-        .and_then(|r| r.split(',').next())
-        .and_then(|n| n.trim().parse::<usize>().ok());
-    let (Some(length), Some(table)) = (length, d.key_path.clone()) else {
-        return d;
-    };
-    let Ok(doc) = DeTable::parse(text) else {
-        return d;
-    };
-    let mut arrays = Vec::new();
-    arrays_in_table("", doc.get_ref(), &mut arrays);
-    let below =
-        |p: &str| p.starts_with(&format!("{table}.")) || p.starts_with(&format!("{table}["));
-    match arrays
-        .into_iter()
-        .find(|(p, n, _)| *n == length && below(p))
-    {
-        Some((path, _, span)) => Diagnostic::at(file, text, Some(span), d.message.clone())
-            .with_path(Some(path))
-            .with_hint(d.hint.clone()),
-        None => d,
-    }
-}
-
-/// Every array below `table` as (key path, length, value span), in file order.
-fn arrays_in_table(
-    prefix: &str,
-    table: &DeTable<'_>,
-    out: &mut Vec<(String, usize, Range<usize>)>,
-) {
-    for (k, v) in table.iter() {
-        let path = if prefix.is_empty() {
-            k.get_ref().to_string()
-        } else {
-            format!("{prefix}.{}", k.get_ref())
-        };
-        arrays_in_value(&path, v.get_ref(), v.span(), out);
-    }
-}
-
-fn arrays_in_value(
-    path: &str,
-    v: &DeValue<'_>,
-    span: Range<usize>,
-    out: &mut Vec<(String, usize, Range<usize>)>,
-) {
-    match v {
-        DeValue::Table(t) => arrays_in_table(path, t, out),
-        DeValue::Array(a) => {
-            out.push((path.to_owned(), a.len(), span));
-            for (i, item) in a.iter().enumerate() {
-                arrays_in_value(&format!("{path}[{i}]"), item.get_ref(), item.span(), out);
-            }
-        }
-        _ => {}
-    }
 }
 
 /// Parses and validates a scenario file. The error is the located diagnostic (exit code 2).
@@ -140,11 +30,7 @@ pub fn load_scenario(path: &Path) -> Result<(Scenario, String), Failure> {
 
 /// [`load_scenario`] on text.
 pub fn parse_scenario(file: &str, text: &str) -> Result<Scenario, Failure> {
-    let s: Scenario = toml::from_str(text)
-        .map_err(|e| Failure::input(toml_diagnostic(file, text, &e).to_string()))?;
-    s.validate()
-        .map_err(|e| Failure::input(locate_validation(file, text, &e, "").to_string()))?;
-    Ok(s)
+    Scenario::from_toml_source(file, text).map_err(|d| Failure::input(d.to_string()))
 }
 
 /// The built-in called `name`, or an error listing the valid names.

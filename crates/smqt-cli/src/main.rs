@@ -3,12 +3,19 @@
 //! Exit codes: 0 success; 1 the scenario's pass criteria failed; 2 bad input (usage, scenario
 //! file, unknown name, unwritable output); 3 the run failed (diverged, recorder error);
 //! 130 interrupted (Ctrl-C), with the log finished and readable.
+//!
+//! A closed stdout (`smqt check FILE | head -1`, a broken pipe) is a quiet end of the output, not
+//! a failure: the command finishes and exits with its own code above (no panic, no message, no
+//! 141 or death by SIGPIPE), so a run still writes its log and `set -o pipefail` sees the
+//! command's verdict. Any other error writing stdout (a full disk) is printed as `error: …` and
+//! turns an exit code of 0 into 2 (unwritable output). See [`out`].
 #![forbid(unsafe_code)]
 
 mod design;
 mod diag;
 mod input;
 mod live_summary;
+mod out;
 mod output;
 mod plot;
 mod recover;
@@ -146,7 +153,12 @@ struct SweepArgs {
     /// The study file (TOML; see studies/README.md).
     study: PathBuf,
     /// The Parquet table to write (one row per run).
-    #[arg(short, long, value_name = "RESULTS.parquet", required_unless_present = "check")]
+    #[arg(
+        short,
+        long,
+        value_name = "RESULTS.parquet",
+        required_unless_present = "check"
+    )]
     output: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
@@ -351,11 +363,18 @@ fn main() -> ExitCode {
             cli.quiet,
         ),
     };
-    match result {
-        Ok(code) => ExitCode::from(code),
+    let code = match result {
+        Ok(code) => code,
         Err(f) => {
-            eprintln!("error: {}", f.message);
-            ExitCode::from(f.code)
+            out::eprintln(&format!("error: {}", f.message));
+            f.code
         }
+    };
+    match out::stdout_error() {
+        Some(e) => {
+            out::eprintln(&format!("error: writing to stdout failed: {e}"));
+            ExitCode::from(if code == 0 { 2 } else { code })
+        }
+        None => ExitCode::from(code),
     }
 }

@@ -238,16 +238,15 @@ pub fn default_log_name(name: &str) -> PathBuf {
 }
 
 /// Prints to stdout without panicking when stdout is gone (a closed pipe, a hung-up terminal
-/// after SIGHUP): the run's outcome and exit code matter more than its table.
+/// after SIGHUP): the run's outcome and exit code matter more than its table
+/// ([`crate::out::write_stdout`]).
 pub fn print_stdout(text: &str) {
-    let mut out = std::io::stdout().lock();
-    let _ = out.write_all(text.as_bytes()).and_then(|_| out.flush());
+    crate::out::write_stdout(text);
 }
 
-/// As [`print_stdout`], for stderr, with a newline.
+/// As [`print_stdout`], for stderr, with a newline ([`crate::out::eprintln`]).
 pub fn print_stderr(line: &str) {
-    let mut err = std::io::stderr().lock();
-    let _ = writeln!(err, "{line}");
+    crate::out::eprintln(line);
 }
 
 #[cfg(test)]

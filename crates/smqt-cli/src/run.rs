@@ -394,7 +394,7 @@ pub fn list_scenarios(json: bool, toml_of: Option<&str>) -> Result<u8, Failure> 
         let text = s
             .to_commented_toml()
             .map_err(|e| Failure::run(e.to_string()))?;
-        print!("{text}");
+        crate::out::write_stdout(&text);
         return Ok(0);
     }
     let mut rows = Vec::new();
@@ -414,9 +414,8 @@ pub fn list_scenarios(json: bool, toml_of: Option<&str>) -> Result<u8, Failure> 
         }));
     }
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&rows).map_err(|e| Failure::run(e.to_string()))?
+        crate::out::println(
+            &serde_json::to_string_pretty(&rows).map_err(|e| Failure::run(e.to_string()))?,
         );
     } else {
         let w = rows
@@ -425,14 +424,14 @@ pub fn list_scenarios(json: bool, toml_of: Option<&str>) -> Result<u8, Failure> 
             .max()
             .unwrap_or(0);
         for r in &rows {
-            println!(
+            crate::out::println(&format!(
                 "{:<w$}  {} quads, {}, {:>4} s  {}",
                 r["name"].as_str().unwrap_or(""),
                 r["quadrotors"],
                 r["controller"].as_str().unwrap_or(""),
                 r["duration"],
                 r["description"].as_str().unwrap_or("")
-            );
+            ));
         }
     }
     Ok(0)
@@ -446,7 +445,7 @@ pub fn check(path: &Path, quiet: bool) -> Result<u8, Failure> {
         let kind = s
             .controller_kind()
             .map_err(|e| Failure::run(e.to_string()))?;
-        println!(
+        crate::out::println(&format!(
             "ok: {}: scenario `{}` ({n} quadrotors, {} controller, {} allocator, {} engine, {} s{})",
             path.display(),
             s.name,
@@ -455,7 +454,7 @@ pub fn check(path: &Path, quiet: bool) -> Result<u8, Failure> {
             format!("{:?}", s.engine).to_lowercase(),
             s.duration,
             if s.pass.is_some() { ", with pass criteria" } else { "" }
-        );
+        ));
     }
     Ok(0)
 }
@@ -479,12 +478,11 @@ pub fn design(
     };
     let r = dz::report(&m, opts);
     if json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&r).map_err(|e| Failure::run(e.to_string()))?
+        crate::out::println(
+            &serde_json::to_string_pretty(&r).map_err(|e| Failure::run(e.to_string()))?,
         );
     } else {
-        print!("{}", dz::render(&r, &name));
+        crate::out::write_stdout(&dz::render(&r, &name));
     }
     Ok(0)
 }
@@ -493,11 +491,11 @@ pub fn design(
 fn read(log: &Path) -> Result<smqt_sim::mcap_log::LogContents, Failure> {
     let c = smqt_sim::mcap_log::read_log(log).map_err(|e| Failure::input(e.to_string()))?;
     if c.truncated {
-        eprintln!(
+        crate::out::eprintln(&format!(
             "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
             log.display(),
             c.frames.len()
-        );
+        ));
     }
     Ok(c)
 }

@@ -57,7 +57,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
             .check_all()
             .map_err(|e| Failure::input(e.to_string()))?;
         if !quiet {
-            println!(
+            crate::out::println(&format!(
                 "{}: valid, {} runs (axes: {}; {} sample(s) per grid point)",
                 o.study.display(),
                 study.len(),
@@ -67,7 +67,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
                     axes.join(", ")
                 },
                 study.samples()
-            );
+            ));
         }
         return Ok(0);
     }
@@ -97,13 +97,13 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         b
     };
     if !quiet {
-        eprintln!(
+        crate::out::eprintln(&format!(
             "{}: {} runs on {} worker(s) -> {}",
             study.name(),
             total,
             options.worker_count(),
             output.display()
-        );
+        ));
     }
     let summary = study
         .run_to_parquet(output, &options, |p| {
@@ -116,7 +116,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
     bar.finish_and_clear();
     let secs = summary.elapsed.as_secs_f64().max(1e-9);
     if !quiet {
-        println!(
+        crate::out::println(&format!(
             "{} rows -> {} ({} passed, {} diverged or failed) in {:.1} s ({:.2} runs/s)",
             summary.rows,
             output.display(),
@@ -124,16 +124,16 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
             summary.not_completed,
             secs,
             summary.rows as f64 / secs
-        );
+        ));
     }
     if summary.stopped {
         let signal = signals.received();
-        eprintln!(
+        crate::out::eprintln(&format!(
             "stopped by {}: {} of {} runs in the table",
             signals::name(signal),
             summary.rows,
             total
-        );
+        ));
         return Ok(signals::exit_code(signal));
     }
     Ok(0)

@@ -156,7 +156,7 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
     };
     r.map_err(|e| Failure::run(format!("{}: {e:#}", o.output.display())))?;
     if !quiet {
-        println!("wrote {}", o.output.display());
+        crate::out::println(&format!("wrote {}", o.output.display()));
     }
     Ok(0)
 }

@@ -27,6 +27,7 @@ use crate::plant::{ConeLimitParams, PlantConfig, PlantKind, RunawayLimits};
 mod builtins;
 mod compile;
 mod control;
+pub mod diagnostic;
 mod disturbances;
 mod error;
 mod mismatch;
@@ -161,6 +162,19 @@ impl Scenario {
         let s: Scenario =
             toml::from_str(text).map_err(|e| ScenarioError::new("<toml>", e.to_string()))?;
         s.validate()?;
+        Ok(s)
+    }
+
+    /// [`Self::from_toml_str`] for a file's text, with the error located in it: `file:line:column`,
+    /// the key path, the source line and a hint (the unknown key `phi` is offered `phi_deg`; a
+    /// wrong-length vector in the tagged `[reference]` table points at its key, not the header).
+    /// This is what `smqt check` prints after `error: ` and what Python's `ConfigError` says for
+    /// a scenario file (`smqt.run(path)`, `smqt.Simulation(path)`).
+    pub fn from_toml_source(file: &str, text: &str) -> Result<Self, diagnostic::Diagnostic> {
+        let s: Scenario =
+            toml::from_str(text).map_err(|e| diagnostic::toml_diagnostic(file, text, &e))?;
+        s.validate()
+            .map_err(|e| diagnostic::locate_validation(file, text, &e, ""))?;
         Ok(s)
     }
 

@@ -1,12 +1,15 @@
 """Issue #11 items 2-6 through Python: every bad scenario of tests/data/bad is refused by
 `smqt.run`, `smqt.Simulation` and (for a model section) `smqt.Model.from_dict` with a ConfigError
-whose message is the CLI's: `smqt check FILE` prints `FILE:LINE:COL: FIELD: REASON` (exit code 2),
-and the Python message contains the same `FIELD: REASON`.
+whose message is the CLI's: `smqt check FILE` prints `error: FILE:LINE:COL: FIELD: REASON`, the
+source line and a hint (exit code 2), and a scenario file's ConfigError is that text exactly.
+Item 4: tests/data/bad/all-infeasible.toml is accepted and runs, and its outcome says that every
+allocation was infeasible, in Python as in the CLI.
 
 The CLI is `$SMQT_BIN` (or the newest target/*/smqt, as in test_py_run.py)."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import subprocess
@@ -131,10 +134,63 @@ def test_parse_errors_name_the_key_and_the_same_reason(name):
             call(str(path))
         text = str(e.value)
         assert reason in text, text
-        if name == "typo-phi":
-            # the toml crate locates an unknown key itself; a wrong length inside the tagged
-            # [reference] table it places at the table (the CLI refines that to the key)
-            assert f"line {line}" in text, text
+        # located as the CLI locates it (the library's Scenario::from_toml_source): FILE:LINE:COL
+        assert text.startswith(f"{path}:{line}:"), text
+
+
+def cli_check_stderr(name):
+    """The whole stderr of `smqt check` on tests/data/bad/NAME.toml, without `error: `."""
+    exe = smqt_bin()
+    if exe is None:
+        pytest.skip("no smqt binary (set SMQT_BIN)")
+    path = BAD / f"{name}.toml"
+    p = subprocess.run([exe, "check", str(path)], capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    return p.stderr.removeprefix("error: ").rstrip("\n")
+
+
+@pytest.mark.parametrize("name", sorted(CASES) + sorted(PARSE_CASES))
+def test_python_message_is_the_cli_message(name):
+    """The ConfigError of a scenario file says exactly what `smqt check` prints after `error: `:
+    location, key path, reason, the source line with its caret and the hint (issue #11: a
+    wrong-length `tip` was placed at the `[reference]` header and `phi` had no hint in Python)."""
+    cli = cli_check_stderr(name)
+    path = BAD / f"{name}.toml"
+    for call in (smqt.run, smqt.Simulation):
+        with pytest.raises(smqt.ConfigError) as e:
+            call(str(path))
+        assert str(e.value) == cli, f"python:\n{e.value}\ncli:\n{cli}"
+
+
+def test_python_locates_a_wrong_length_tip_at_its_key():
+    path = BAD / "tip-wrong-length.toml"
+    with pytest.raises(smqt.ConfigError) as e:
+        smqt.run(str(path))
+    assert str(e.value).startswith(
+        f"{path}:9:7: reference.tip: invalid length 2, expected an array of length 3"
+    ), str(e.value)
+
+
+def test_python_offers_phi_deg_for_phi():
+    with pytest.raises(smqt.ConfigError) as e:
+        smqt.run(str(BAD / "typo-phi.toml"))
+    assert "did you mean `phi_deg`?" in str(e.value), str(e.value)
+
+
+def test_all_infeasible_run_says_so_as_the_cli_does():
+    """Issue #11 item 4: rotors of at most 1 N cannot carry the tool; the run completes, every
+    allocation is infeasible, and Python's outcome is the CLI's (`smqt run --json`)."""
+    path = BAD / "all-infeasible.toml"
+    r = smqt.run(str(path))
+    expected = "completed, but every allocation was infeasible (20 of 20 ticks)"
+    assert r.outcome == expected
+    assert r.summary["infeasible_ticks"] == r.summary["ticks"] == 20
+    exe = smqt_bin()
+    if exe is None:
+        pytest.skip("no smqt binary (set SMQT_BIN)")
+    p = subprocess.run([exe, "run", str(path), "--no-log", "--json"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["outcome"] == r.outcome
 
 
 def test_typo_phi_is_offered_phi_deg():

@@ -41,8 +41,9 @@ pub fn scenario_arg(obj: &Bound<'_, PyAny>) -> PyResult<Scenario> {
     if path.is_file() {
         let toml = std::fs::read_to_string(path)
             .map_err(|e| errors::config(format!("{}: {e}", path.display())))?;
-        return Scenario::from_toml_str(&toml)
-            .map_err(|e| errors::config(format!("{}: {e}", path.display())));
+        // located as `smqt check` locates it: FILE:LINE:COL: KEY: REASON, excerpt, hint
+        return Scenario::from_toml_source(&path.display().to_string(), &toml)
+            .map_err(|d| errors::config(d.to_string()));
     }
     if let Some(s) = scenario::builtin(&text) {
         return Ok(s);
@@ -301,8 +302,13 @@ fn result_to_py<'py>(
     d.set_item(
         "outcome",
         match r.outcome {
-            runner::Outcome::Completed => "completed",
-            runner::Outcome::Cancelled => "cancelled",
+            // the CLI's words (`smqt run`): "completed", or "completed, but every allocation
+            // was infeasible (k of k ticks)" over the same frames as the summary
+            runner::Outcome::Completed => {
+                smqt_sim::metrics::Metrics::from_frames(&memory.frames, f64::NEG_INFINITY)
+                    .completed_outcome()
+            }
+            runner::Outcome::Cancelled => "cancelled".to_owned(),
         },
     )?;
     d.set_item("simulated_time", r.simulated_time)?;

@@ -170,11 +170,12 @@ impl Scenario {
     /// wrong-length vector in the tagged `[reference]` table points at its key, not the header).
     /// This is what `smqt check` prints after `error: ` and what Python's `ConfigError` says for
     /// a scenario file (`smqt.run(path)`, `smqt.Simulation(path)`).
-    pub fn from_toml_source(file: &str, text: &str) -> Result<Self, diagnostic::Diagnostic> {
-        let s: Scenario =
-            toml::from_str(text).map_err(|e| diagnostic::toml_diagnostic(file, text, &e))?;
+    /// (The diagnostic is boxed: it holds the file name, key path, message, hint and source line.)
+    pub fn from_toml_source(file: &str, text: &str) -> Result<Self, Box<diagnostic::Diagnostic>> {
+        let s: Scenario = toml::from_str(text)
+            .map_err(|e| Box::new(diagnostic::toml_diagnostic(file, text, &e)))?;
         s.validate()
-            .map_err(|e| diagnostic::locate_validation(file, text, &e, ""))?;
+            .map_err(|e| Box::new(diagnostic::locate_validation(file, text, &e, "")))?;
         Ok(s)
     }
 

@@ -8,7 +8,10 @@ use prost::Message as _;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let proto = "proto/smqt/telemetry.proto";
+    // the all-double messages of earlier logs: Rust types for the reader, not in the schema
+    let old = "proto/smqt/telemetry_f64.proto";
     println!("cargo:rerun-if-changed={proto}");
+    println!("cargo:rerun-if-changed={old}");
     let fds = protox::compile([proto], ["proto"])?;
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
     let mut embedded = fds.clone();
@@ -19,6 +22,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         out.join("telemetry_descriptor.bin"),
         embedded.encode_to_vec(),
     )?;
-    prost_build::Config::new().compile_fds(fds)?;
+    prost_build::Config::new().compile_fds(protox::compile([proto, old], ["proto"])?)?;
     Ok(())
 }

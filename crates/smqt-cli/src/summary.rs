@@ -1,7 +1,7 @@
 //! The end-of-run summary: tracking errors, joint swing and cone margins, infeasible allocations,
-//! solve times and the real-time factor — computed from frames, so that `smqt run` (from the
-//! frames it records) and `smqt summary LOG.mcap` (from the frames read back) agree exactly —
-//! and the `smqt summary` command itself ([`command`]: exit codes, `--quiet`).
+//! solve times and the real-time factor — computed from frames by `smqt run` (and stored in its
+//! log) — and the `smqt summary` command itself ([`command`]: the stored summary, or one
+//! recomputed from the log's f32 telemetry when the log has none; exit codes, `--quiet`).
 //!
 //! **Non-finite values in the stored summary.** The run writes its summary into the log as JSON
 //! (`smqt.summary`). JSON has no NaN or ±inf: a number field that is not finite is written as
@@ -228,10 +228,65 @@ pub fn exit_code(s: &Summary) -> u8 {
     }
 }
 
-/// `smqt summary LOG`: the table (or `--json`) of the summary recomputed from the log, and
-/// [`exit_code`]. What is not an smqt log (empty, random bytes, TOML, an MCAP file of another
-/// tool, unreadable) is bad input: exit 2 with the reader's message. `quiet` prints nothing but
-/// errors (`--json` is still printed: it was asked for).
+/// Where the summary `smqt summary` prints comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Source {
+    /// The run's own summary, stored in the log (`smqt.summary`), computed from the run's f64
+    /// frames: exact.
+    Stored,
+    /// Stored by `smqt recover`, which recomputed it from the frames of a cut log.
+    Recovered,
+    /// No summary in the log (a cut log): recomputed now from the log's frames, whose
+    /// telemetry is f32.
+    Recomputed,
+}
+
+impl Source {
+    /// The line the table shows for it.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Source::Stored => "the run's own (stored in the log)",
+            Source::Recovered => {
+                "recomputed from the log's frames (telemetry stored as f32) by smqt recover"
+            }
+            Source::Recomputed => "recomputed from the log's frames (telemetry stored as f32)",
+        }
+    }
+}
+
+/// The summary of a log read back: the run's own stored summary (`smqt.summary`, exact: the
+/// run computed it from its f64 frames) when the log has one that reads, else one recomputed
+/// from the log's frames ([`crate::run::summary_of_log`]), whose physical values are f32 (each
+/// within 2⁻²⁴ relative of the run's), so its metrics may differ from the run's in the last
+/// digits.
+pub fn of_log(c: &smqt_sim::mcap_log::LogContents) -> (Summary, Source) {
+    let stored: Option<Summary> = c
+        .metadata
+        .get(crate::run::SUMMARY_METADATA)
+        .and_then(|m| m.get("json"))
+        .and_then(|j| serde_json::from_str(j).ok());
+    match stored {
+        Some(s) => {
+            let recovered = s
+                .outcome
+                .as_deref()
+                .is_some_and(|o| o.starts_with("recovered"));
+            let source = if recovered {
+                Source::Recovered
+            } else {
+                Source::Stored
+            };
+            (s, source)
+        }
+        None => (crate::run::summary_of_log(c), Source::Recomputed),
+    }
+}
+
+/// `smqt summary LOG`: the table (or `--json`) of the log's summary ([`of_log`]: the run's own
+/// when stored, else recomputed from the frames, and said so: a `summary` row in the table, a
+/// note on stderr), and [`exit_code`]. What is not an smqt log (empty, random bytes, TOML, an
+/// MCAP file of another tool, unreadable) is bad input: exit 2 with the reader's message.
+/// `quiet` prints nothing but errors (`--json` is still printed: it was asked for).
 pub fn command(log: &Path, json: bool, quiet: bool) -> Result<u8, crate::Failure> {
     let c = smqt_sim::mcap_log::read_log(log).map_err(|e| crate::Failure::input(e.to_string()))?;
     if c.truncated && !quiet {
@@ -241,14 +296,20 @@ pub fn command(log: &Path, json: bool, quiet: bool) -> Result<u8, crate::Failure
             c.frames.len()
         );
     }
-    let s = crate::run::summary_of_log(&c);
+    let (s, source) = of_log(&c);
     if json {
+        if source == Source::Recomputed && !quiet {
+            eprintln!("note: the log holds no run summary: {}", source.describe());
+        }
         println!(
             "{}",
             serde_json::to_string_pretty(&s).map_err(|e| crate::Failure::run(e.to_string()))?
         );
     } else if !quiet {
-        print!("{}", table(&s, &[]));
+        print!(
+            "{}",
+            table(&s, &[("summary".into(), source.describe().into())])
+        );
     }
     let code = exit_code(&s);
     if quiet && !json {

@@ -2,6 +2,12 @@
 //! rebuilds the [`Frame`]s from the `/telemetry/*` topics, the notes from `/smqt/notes`, and
 //! returns the metadata, per-topic counts and schemas.
 //!
+//! The telemetry of this version holds physical values as `f32` (see
+//! [`telemetry`](super::telemetry)): the frames read back are the run's frames with every such
+//! value rounded to the nearest `f32` (relative 2⁻²⁴), `t` and the integers exact. Earlier logs
+//! read as they were written: protobuf with all-`double` fields (told apart by the channel's
+//! schema) exactly, and JSON telemetry with NaN/±inf written as `null` (read as `f64::MAX`).
+//!
 //! A log without its summary section (a killed run: see the module doc of
 //! [`crate::mcap_log`]) is read up to its last complete chunk and reported as `truncated`.
 //! [`read_log_bytes`] never panics on any input (a fuzz target calls it): whatever is not a log
@@ -13,7 +19,7 @@ use std::path::{Path, PathBuf};
 use foxglove::messages as fg;
 use serde_json::{Map, Value};
 
-use super::telemetry::{FrameParts, TELEMETRY_TOPICS};
+use super::telemetry::{FrameParts, Precision, TELEMETRY_TOPICS};
 use super::METADATA_NAME;
 use crate::record::{Frame, Note, NoteLevel, RunInfo};
 
@@ -108,6 +114,11 @@ pub(super) fn scan(bytes: &[u8]) -> Result<(Metadata, bool), ReadError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(ReadError::NotMcap { path: bytes_path() });
     }
+    // every length the `mcap` crate will allocate for is bounded by the input (guard.rs)
+    super::guard::check(bytes).map_err(|e| ReadError::Format {
+        path: bytes_path(),
+        message: e.to_string(),
+    })?;
     // complete = a footer pointing at a summary section (a killed run leaves a provisional
     // footer with none, or no footer at all)
     let complete = mcap::read::footer(bytes).is_ok_and(|f| f.summary_start != 0);
@@ -163,6 +174,9 @@ pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, ReadError> {
         ..Default::default()
     };
     let mut parts: BTreeMap<u64, FrameParts> = BTreeMap::new();
+    // per protobuf telemetry channel: f32 messages (this version) or f64 (earlier logs), from
+    // its schema
+    let mut precision: BTreeMap<u16, Precision> = BTreeMap::new();
     // telemetry of logs written before the protobuf channels (JSON, NaN/inf as null)
     let mut json: BTreeMap<u64, Map<String, Value>> = BTreeMap::new();
     let stream =
@@ -195,8 +209,14 @@ pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, ReadError> {
         if let Some(k) = TELEMETRY_TOPICS.iter().position(|t| t == topic) {
             match msg.channel.message_encoding.as_str() {
                 "protobuf" => {
-                    if let Some((_, tick)) = FrameParts::decode(k, &msg.data) {
-                        parts.entry(tick).or_default().merge(k, &msg.data);
+                    let p = *precision.entry(msg.channel.id).or_insert_with(|| {
+                        msg.channel
+                            .schema
+                            .as_ref()
+                            .map_or(Precision::F32, |s| Precision::of_schema(&s.data))
+                    });
+                    if let Some((_, tick)) = FrameParts::decode(k, p, &msg.data) {
+                        parts.entry(tick).or_default().merge(k, p, &msg.data);
                     }
                 }
                 "json" => {

@@ -294,22 +294,24 @@ pub(super) mod tests {
         }
     }
 
-    /// Frame `k` of a 100-Hz run (deterministic, solve time included).
+    /// Frame `k` of a 100-Hz run (deterministic, solve time included). Its physical values are
+    /// f32 numbers (`r`: the precision of the log's telemetry), so a frame read back equals it.
     pub(in crate::mcap_log) fn frame(k: u64) -> Frame {
         let t = k as f64 * 0.01;
+        let r = |x: f64| f64::from(x as f32);
         Frame {
             t,
             tick: k,
-            tip_position_world: [t, 0.0, -1.0],
-            tip_ref_position_world: [t + 0.01, 0.0, -1.0],
-            tip_error_world: [-0.01, 0.0, 0.0],
+            tip_position_world: [r(t), 0.0, -1.0],
+            tip_ref_position_world: [r(t + 0.01), 0.0, -1.0],
+            tip_error_world: [r(-0.01), 0.0, 0.0],
             tool: crate::record::ToolFrame {
                 attitude: [1.0, 0.0, 0.0, 0.0],
                 ..Default::default()
             },
             ref_attitude: [1.0, 0.0, 0.0, 0.0],
             solve_time_ns: 1000 + k,
-            lyapunov: 1.0 / (1.0 + t),
+            lyapunov: r(1.0 / (1.0 + t)),
             quads: vec![
                 QuadFrame {
                     lambda: 7.5,

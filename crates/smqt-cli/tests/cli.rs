@@ -470,7 +470,10 @@ fn sigint_mid_run_leaves_a_finished_readable_log() {
     while t0.elapsed() < Duration::from_secs(60) && !started(dir.path()) {
         std::thread::sleep(Duration::from_millis(50));
     }
-    assert!(!log.exists(), "the final name appears only when the log is finished");
+    assert!(
+        !log.exists(),
+        "the final name appears only when the log is finished"
+    );
     std::thread::sleep(Duration::from_millis(1500));
     let pid = nix::unistd::Pid::from_raw(child.id() as i32);
     nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();

@@ -84,6 +84,7 @@
 //! [`Recorder::finish`]: crate::record::Recorder::finish
 //! [`RunInfo`]: crate::record::RunInfo
 
+mod guard;
 mod reader;
 mod recorder;
 mod recover;

@@ -1,0 +1,241 @@
+//! A bounds check of an MCAP file's records before the `mcap` crate parses them.
+//!
+//! The `mcap` crate (0.26) allocates what a record *claims* before it checks the claim against
+//! the input: a 64-byte file whose header says its profile string is 4 GB long makes it reserve
+//! 4 GB, and a chunk claiming 6.7e15 uncompressed bytes makes it reserve those and abort the
+//! process (both found by the `log_reader` fuzz target; `fuzz/regressions/log_reader/`). This
+//! module walks the records first — the data section and the summary section, and the records
+//! inside every chunk — and refuses a file in which any length field exceeds what holds it:
+//!
+//! - a record's length may run past the end of the file (a killed run's cut last record: the
+//!   walk stops there, as the reader does);
+//! - inside a record, every string, byte array and map length is ≤ the bytes left in the record;
+//! - a chunk's uncompressed size is ≤ [`MAX_CHUNK_BYTES`] (smqt writes chunks of ≤ 1 MiB:
+//!   `mcap_log/mod.rs`), its compression is `""` or `"zstd"`, and its records decompress to at
+//!   most that size.
+//!
+//! Record layouts are those of the MCAP specification (mcap.dev/spec): opcode `u8`, length `u64`
+//! little-endian, body; strings are `u32` length + UTF-8, maps `u32` byte length + entries.
+//! Cost: one pass over the file and one zstd decompression of each chunk (well under the
+//! protobuf decoding that follows).
+
+/// The largest uncompressed chunk accepted (bytes). smqt's writer closes a chunk at 1 MiB.
+pub const MAX_CHUNK_BYTES: u64 = 64 << 20;
+
+/// Why the bytes cannot be parsed safely: the offset in the file and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Unsafe {
+    /// Byte offset of the record (in the file, or in the chunk's decompressed records).
+    pub offset: u64,
+    /// What is wrong.
+    pub what: String,
+}
+
+impl std::fmt::Display for Unsafe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "record at byte {}: {}", self.offset, self.what)
+    }
+}
+
+/// One field of a record body.
+#[derive(Clone, Copy)]
+enum Field {
+    /// A fixed number of bytes.
+    Fixed(usize),
+    /// `u32` length + bytes (a string or a `u32`-prefixed byte array).
+    Len32,
+    /// `u64` length + bytes.
+    Len64,
+    /// `u32` byte length + `String → String` entries.
+    StringMap,
+}
+
+use Field::{Fixed, Len32, Len64, StringMap};
+
+/// The fields a record's body starts with (what follows them is opaque bytes), by opcode.
+fn layout(opcode: u8) -> &'static [Field] {
+    match opcode {
+        0x01 => &[Len32, Len32],                      // header: profile, library
+        0x03 => &[Fixed(2), Len32, Len32, Len32],     // schema: id, name, encoding, data
+        0x04 => &[Fixed(4), Len32, Len32, StringMap], // channel
+        0x05 => &[Fixed(22)],                         // message: ids and times, data
+        0x07 => &[Fixed(2), Len32],                   // message index
+        0x08 => &[Fixed(32), Len32, Fixed(8), Len32, Fixed(16)], // chunk index
+        0x09 => &[Fixed(16), Len32, Len32, Len64, Fixed(4)], // attachment
+        0x0A => &[Fixed(40), Len32, Len32],           // attachment index
+        0x0B => &[Fixed(42), Len32],                  // statistics
+        0x0C => &[Len32, StringMap],                  // metadata
+        0x0D => &[Fixed(16), Len32],                  // metadata index
+        0x0E => &[Fixed(17)],                         // summary offset
+        0x02 => &[Fixed(20)],                         // footer
+        0x0F => &[Fixed(4)],                          // data end
+        _ => &[],                                     // chunk (below), or unknown
+    }
+}
+
+fn u32_at(b: &[u8], at: usize) -> Option<u64> {
+    Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?) as u64)
+}
+
+fn u64_at(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+}
+
+/// Checks the fields of one record body; returns the position after them.
+fn check_fields(body: &[u8], fields: &[Field]) -> Result<usize, String> {
+    let mut at = 0usize;
+    let left = |at: usize| (body.len() - at.min(body.len())) as u64;
+    for f in fields {
+        let (prefix, n) = match *f {
+            Fixed(n) => (0, n as u64),
+            Len32 | StringMap => (4, u32_at(body, at).ok_or("a length past the record's end")?),
+            Len64 => (8, u64_at(body, at).ok_or("a length past the record's end")?),
+        };
+        if n > left(at + prefix) {
+            return Err(format!(
+                "a field claims {n} bytes where the record has {} left",
+                left(at + prefix)
+            ));
+        }
+        let start = at + prefix;
+        if let StringMap = f {
+            // entries: key (u32 + bytes), value (u32 + bytes)
+            let map = &body[start..start + n as usize];
+            let mut p = 0usize;
+            while p < map.len() {
+                p += check_fields(&map[p..], &[Len32, Len32])?;
+            }
+        }
+        at = start + n as usize;
+    }
+    Ok(at)
+}
+
+/// Checks the records in `bytes` (a file after its magic, or a chunk's decompressed records);
+/// `base` is the offset of `bytes` in the file. Returns the number of records walked.
+fn walk(bytes: &[u8], base: u64, in_chunk: bool) -> Result<usize, Unsafe> {
+    let mut at = 0usize;
+    let mut n = 0usize;
+    while at + 9 <= bytes.len() {
+        let opcode = bytes[at];
+        let len = u64_at(bytes, at + 1).unwrap_or(u64::MAX);
+        let offset = base + at as u64;
+        let left = (bytes.len() - at - 9) as u64;
+        if len > left {
+            if in_chunk {
+                return Err(Unsafe {
+                    offset,
+                    what: format!("claims {len} bytes inside a chunk with {left} left"),
+                });
+            }
+            break; // a cut last record: the reader stops here too
+        }
+        let body = &bytes[at + 9..at + 9 + len as usize];
+        let bad = |what: String| Unsafe { offset, what };
+        if opcode == 0x06 {
+            if in_chunk {
+                return Err(bad("a chunk inside a chunk".into()));
+            }
+            check_chunk(body, offset)?;
+        } else {
+            check_fields(body, layout(opcode)).map_err(bad)?;
+        }
+        at += 9 + len as usize;
+        n += 1;
+    }
+    Ok(n)
+}
+
+/// A chunk: start/end times, uncompressed size and CRC, compression, records (`u64` + bytes).
+fn check_chunk(body: &[u8], offset: u64) -> Result<(), Unsafe> {
+    let bad = |what: String| Unsafe { offset, what };
+    let end = check_fields(body, &[Fixed(16), Fixed(12), Len32, Len64]).map_err(bad)?;
+    let uncompressed = u64_at(body, 16).unwrap_or(u64::MAX);
+    if uncompressed > MAX_CHUNK_BYTES {
+        return Err(bad(format!(
+            "a chunk claims {uncompressed} uncompressed bytes (limit {MAX_CHUNK_BYTES})"
+        )));
+    }
+    let clen = u32_at(body, 28).unwrap_or(0) as usize;
+    let compression = &body[32..32 + clen];
+    let records_len = u64_at(body, 32 + clen).unwrap_or(0) as usize;
+    let records = &body[end - records_len..end];
+    let inner = match compression {
+        b"" => {
+            if records.len() as u64 != uncompressed {
+                return Err(bad(format!(
+                    "an uncompressed chunk of {} bytes claims {uncompressed}",
+                    records.len()
+                )));
+            }
+            std::borrow::Cow::Borrowed(records)
+        }
+        b"zstd" => std::borrow::Cow::Owned(
+            zstd::bulk::decompress(records, uncompressed as usize)
+                .map_err(|e| bad(format!("a zstd chunk does not decompress: {e}")))?,
+        ),
+        other => {
+            return Err(bad(format!(
+                "chunk compression `{}` is not supported (smqt writes zstd)",
+                String::from_utf8_lossy(other)
+            )))
+        }
+    };
+    walk(&inner, 0, true).map(|_| ())
+}
+
+/// Checks a whole MCAP file in memory (starting with the magic). `Ok` means every length the
+/// `mcap` crate will read is bounded by the input.
+pub fn check(bytes: &[u8]) -> Result<(), Unsafe> {
+    let magic = mcap::MAGIC.len();
+    if bytes.len() < magic {
+        return Ok(());
+    }
+    walk(&bytes[magic..], magic as u64, false).map(|_| ())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mcap_log::recorder::tests::{recording, temp_dir};
+    use crate::mcap_log::McapOptions;
+    use crate::record::Recorder;
+
+    #[test]
+    fn a_real_log_and_every_prefix_of_it_pass() {
+        let path = temp_dir("guard").join("g.mcap");
+        let (mut r, _) = recording(&path, McapOptions::default(), 300);
+        r.finish().unwrap();
+        let log = std::fs::read(&path).unwrap();
+        assert_eq!(check(&log), Ok(()));
+        // every cut of a valid log is safe (a killed run): the walk stops at the cut record
+        for cut in (0..log.len()).step_by(97) {
+            assert!(check(&log[..cut]).is_ok(), "cut at {cut}");
+        }
+    }
+
+    #[test]
+    fn claimed_lengths_beyond_the_input_are_refused() {
+        // a header whose profile string claims 4 GB
+        let mut b = mcap::MAGIC.to_vec();
+        b.push(0x01);
+        b.extend_from_slice(&8u64.to_le_bytes());
+        b.extend_from_slice(&0xFF00_0000u32.to_le_bytes());
+        b.extend_from_slice(&0u32.to_le_bytes());
+        let e = check(&b).unwrap_err();
+        assert!(e.what.contains("4278190080"), "{e}");
+        // a chunk claiming 6.7e15 uncompressed bytes
+        let mut c = mcap::MAGIC.to_vec();
+        let mut body = vec![0u8; 16];
+        body.extend_from_slice(&6_700_000_000_000_000u64.to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes());
+        body.extend_from_slice(&4u32.to_le_bytes());
+        body.extend_from_slice(b"zstd");
+        body.extend_from_slice(&0u64.to_le_bytes());
+        c.push(0x06);
+        c.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        c.extend_from_slice(&body);
+        let e = check(&c).unwrap_err();
+        assert!(e.what.contains("uncompressed"), "{e}");
+    }
+}

@@ -504,7 +504,7 @@ mod tests {
             back.tip_error_world,
             [f64::from(0.1_f32), f64::from(-0.333_333_34_f32), 2.5]
         );
-        assert_eq!(back.quads[1].lambda, f64::from(7.123_456_8_f32));
+        assert_eq!(back.quads[1].lambda, f64::from(7.123_457_f32));
         assert_eq!(back.quads[1].rotor_commands, [1.0, 2.0, 3.0, 4.0]);
         // rounding to nearest: within 2^-24 relative of the f64 value
         for (a, b) in back.tip_error_world.iter().zip(&f.tip_error_world) {

@@ -290,37 +290,36 @@ pub fn of_log(c: &smqt_sim::mcap_log::LogContents) -> (Summary, Source) {
 pub fn command(log: &Path, json: bool, quiet: bool) -> Result<u8, crate::Failure> {
     let c = smqt_sim::mcap_log::read_log(log).map_err(|e| crate::Failure::input(e.to_string()))?;
     if c.truncated && !quiet {
-        eprintln!(
+        crate::out::eprintln(&format!(
             "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
             log.display(),
             c.frames.len()
-        );
+        ));
     }
     let (s, source) = of_log(&c);
     if json {
         if source == Source::Recomputed && !quiet {
-            eprintln!("note: the log holds no run summary: {}", source.describe());
+            crate::out::eprintln(&format!(
+                "note: the log holds no run summary: {}",
+                source.describe()
+            ));
         }
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&s).map_err(|e| crate::Failure::run(e.to_string()))?
+        crate::out::println(
+            &serde_json::to_string_pretty(&s).map_err(|e| crate::Failure::run(e.to_string()))?,
         );
     } else if !quiet {
-        print!(
-            "{}",
-            table(&s, &[("summary".into(), source.describe().into())])
-        );
+        crate::out::write_stdout(&table(&s, &[("summary".into(), source.describe().into())]));
     }
     let code = exit_code(&s);
     if quiet && !json {
         match code {
-            1 => eprintln!("error: the run's pass criteria failed"),
-            3 => eprintln!(
+            1 => crate::out::eprintln("error: the run's pass criteria failed"),
+            3 => crate::out::eprintln(&format!(
                 "error: the run did not complete: {}",
                 s.outcome
                     .as_deref()
                     .unwrap_or("the log holds no run summary")
-            ),
+            )),
             _ => {}
         }
     }

@@ -122,3 +122,28 @@ fn a_full_stdout_is_an_error() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("error: writing to stdout failed"), "{err}");
 }
+
+#[test]
+fn summary_into_a_closed_pipe_exits_with_the_logs_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("s.mcap");
+    let run = Command::new(env!("CARGO_BIN_EXE_smqt"))
+        .args([
+            "run",
+            "--builtin",
+            "s2qt-rectangle",
+            "--duration",
+            "0.5",
+            "-q",
+            "-o",
+        ])
+        .arg(&log)
+        .output()
+        .unwrap();
+    // the run's own code (a 0.5-s run may fail its settle-time criteria: 1)
+    let code = run.status.code().unwrap();
+    assert!(code == 0 || code == 1, "{run:?}");
+    let l = log.to_str().unwrap();
+    assert_quiet(&["summary", l], code);
+    assert_quiet(&["summary", l, "--json"], code);
+}

@@ -129,7 +129,7 @@ fn allocator_n<const N: usize>(b: &mut Bytes<'_>) {
         return;
     };
     let config = AllocatorConfig::<N> {
-        thrust_limits: b.u8() % 4 != 0,
+        thrust_limits: b.u8() & 3 != 0, // three in four
         ..AllocatorConfig::default()
     };
     let mut rt = RealtimeAllocator::new(&m, config).expect("the default config is valid");

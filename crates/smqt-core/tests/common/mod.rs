@@ -35,7 +35,17 @@ pub fn spd(r: &mut impl Rng, scale: f64) -> Mat3 {
     (a * a.transpose() + Mat3::identity() * 0.2) * scale
 }
 
-/// A random valid model: masses 0.2–2 kg, random SPD inertias, attachments within 0.8 m.
+/// A random inertia of a body: R diag(s₂+s₃, s₁+s₃, s₁+s₂) Rᵀ from random second moments
+/// sₖ ∈ (0.1, 1)·scale and a random rotation R, so it is SPD and meets the triangle inequality
+/// (each principal moment ≤ the sum of the other two), as `SmqtModel::new` requires.
+pub fn body_inertia(r: &mut impl Rng, scale: f64) -> Mat3 {
+    let s: [f64; 3] = core::array::from_fn(|_| r.random_range(0.1..1.0) * scale);
+    let d = Mat3::from_diagonal(&Vec3::new(s[1] + s[2], s[0] + s[2], s[0] + s[1]));
+    let rot = rotation(r).into_inner();
+    rot * d * rot.transpose()
+}
+
+/// A random valid model: masses 0.2–2 kg, random body inertias, attachments within 0.8 m.
 pub fn random_model<const N: usize>(r: &mut impl Rng) -> SmqtModel<N> {
     let mut quads = [hummingbird(); N];
     let mut att = [Attachment {
@@ -45,7 +55,7 @@ pub fn random_model<const N: usize>(r: &mut impl Rng) -> SmqtModel<N> {
     }; N];
     for i in 0..N {
         quads[i].mass = r.random_range(0.2..2.0);
-        quads[i].inertia = spd(r, 0.01);
+        quads[i].inertia = body_inertia(r, 0.01);
         att[i] = Attachment {
             r: vec3(r, 0.8),
             p: Vec3::new(r.random_range(-0.3..0.3), r.random_range(-0.3..0.3), 1.0),
@@ -55,7 +65,7 @@ pub fn random_model<const N: usize>(r: &mut impl Rng) -> SmqtModel<N> {
     let params = ModelParams {
         tool: RigidBody {
             mass: r.random_range(0.2..2.0),
-            inertia: spd(r, 0.05),
+            inertia: body_inertia(r, 0.05),
         },
         quadrotors: quads,
         attachments: att,

@@ -193,26 +193,36 @@ impl LogWriter {
             .map_err(|e| mcap_err(&self.path, e))
     }
 
+    /// Encodes one message into the reused buffer with `encode` and writes it.
+    fn write_encoded<E: std::fmt::Display>(
+        &mut self,
+        channel_id: u16,
+        t_ns: u64,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
+    ) -> Result<(), RecordError> {
+        self.buf.clear();
+        encode(&mut self.buf).map_err(enc_err)?;
+        self.write_buf(channel_id, t_ns)
+    }
+
+    /// A Foxglove schema message.
     fn write_proto<T: Encode>(
         &mut self,
         channel_id: u16,
         t_ns: u64,
         msg: &T,
     ) -> Result<(), RecordError> {
-        self.buf.clear();
-        msg.encode(&mut self.buf).map_err(enc_err)?;
-        self.write_buf(channel_id, t_ns)
+        self.write_encoded(channel_id, t_ns, |b| msg.encode(b))
     }
 
+    /// A telemetry message (prost, `proto/smqt/telemetry.proto`).
     fn write_prost<T: prost::Message>(
         &mut self,
         channel_id: u16,
         t_ns: u64,
         msg: &T,
     ) -> Result<(), RecordError> {
-        self.buf.clear();
-        msg.encode(&mut self.buf).map_err(enc_err)?;
-        self.write_buf(channel_id, t_ns)
+        self.write_encoded(channel_id, t_ns, |b| msg.encode(b))
     }
 
     pub(super) fn begin(&mut self, info: RunInfo) -> Result<(), RecordError> {

@@ -44,4 +44,5 @@ pub mod runner;
 pub mod scenario;
 pub mod sensor;
 pub mod sizes;
+#[cfg(feature = "study")]
 pub mod study;

@@ -214,6 +214,36 @@ mod tests {
         }
     }
 
+    /// A log written without message indexes (optional in the MCAP spec; 3000 frames, 31
+    /// chunks, a note and a summary record): the guard accepts it and the reader gets every
+    /// frame back (the Python `mcap` 1.6 `make_reader` and `NonSeekingReader` read all 30,001
+    /// messages of the same file).
+    #[test]
+    fn a_log_without_message_indexes_passes_and_reads_back() {
+        let path = temp_dir("guard-noidx").join("g.mcap");
+        let options = McapOptions {
+            message_indexes: false,
+            ..McapOptions::default()
+        };
+        let (mut r, frames) = recording(&path, options, 3000);
+        r.note(2.5, crate::record::NoteLevel::Warning, "a note")
+            .unwrap();
+        r.add_metadata(
+            "smqt.summary",
+            std::collections::BTreeMap::from([(
+                "json".to_owned(),
+                "{\"frames\": 3000}".to_owned(),
+            )]),
+        )
+        .unwrap();
+        r.finish().unwrap();
+        let log = std::fs::read(&path).unwrap();
+        assert_eq!(check(&log), Ok(()));
+        let back = crate::mcap_log::read_log_bytes(&log).unwrap();
+        assert!(!back.truncated);
+        assert_eq!(back.frames, frames);
+    }
+
     #[test]
     fn claimed_lengths_beyond_the_input_are_refused() {
         // a header whose profile string claims 4 GB

@@ -45,6 +45,12 @@ pub struct McapOptions {
     /// Most points kept in each drawn path (when exceeded, every other point is dropped and the
     /// sampling period doubles).
     pub max_path_points: usize,
+    /// Write a message index record per channel after each chunk (default `true`). Optional in
+    /// the MCAP specification and 16 bytes per message, but Foxglove needs them: `@mcap/core`'s
+    /// indexed reader refuses a chunk without them ("Chunks without message indexes are not
+    /// currently supported"). Without them the project's reader (a linear read) still reads
+    /// the whole file.
+    pub message_indexes: bool,
 }
 
 impl Default for McapOptions {
@@ -60,6 +66,7 @@ impl Default for McapOptions {
             thrust_arrow_scale: 0.03,
             path_period: 0.05,
             max_path_points: 1000,
+            message_indexes: true,
         }
     }
 }

@@ -79,6 +79,7 @@ pub(super) fn write_options(options: &McapOptions) -> mcap::WriteOptions {
         .compression_level(options.compression_level)
         .compression_threads(options.compression_threads)
         .disable_seeking(true)
+        .emit_message_indexes(options.message_indexes)
         .chunk_size(None)
 }
 

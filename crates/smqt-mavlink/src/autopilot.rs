@@ -1,0 +1,374 @@
+//! PX4 and ArduPilot specifics: arming, the mode that takes `SET_ATTITUDE_TARGET`, the land
+//! mode, how each reports its mode in `HEARTBEAT`, and `COMMAND_LONG` with `COMMAND_ACK`,
+//! timeouts and retries ([`CommandTracker`], pure: time is passed in).
+//!
+//! ## Commands
+//! - Arm / disarm: `MAV_CMD_COMPONENT_ARM_DISARM` (400), param1 = 1 / 0 (never the force value
+//!   21196: the autopilot's pre-arm checks stay in charge).
+//! - Modes: `MAV_CMD_DO_SET_MODE` (176), param1 = `MAV_MODE_FLAG_CUSTOM_MODE_ENABLED` (1),
+//!   param2 = custom main mode, param3 = custom sub mode.
+//!   - **PX4** (`px4_custom_mode.h`): OFFBOARD = main mode 6; land = main mode 4 (AUTO), sub mode
+//!     6 (LAND). The heartbeat's `custom_mode` carries the main mode in bits 16–23 and the sub
+//!     mode in bits 24–31.
+//!   - **ArduPilot Copter**: GUIDED_NOGPS = 20, LAND = 9 (param2; the heartbeat's `custom_mode`
+//!     is that number).
+//! - Armed: `HEARTBEAT.base_mode & MAV_MODE_FLAG_SAFETY_ARMED` (128), both autopilots.
+//!
+//! ## Parameters a lab must set
+//! Names checked against the PX4 and ArduPilot parameter references (PX4 user guide "Offboard
+//! Mode", ArduCopter `Parameters.cpp`); values are what this bridge assumes.
+//!
+//! **PX4** (offboard attitude control):
+//! - `COM_RC_IN_MODE` = 4 (no manual control needed; or keep RC as a safety pilot's override);
+//! - `COM_OF_LOSS_T` — offboard-loss timeout (s); keep it short (≤ 0.5 s) for a cooperative
+//!   tool: a vehicle that stops receiving setpoints must leave offboard quickly;
+//! - `COM_OBL_RC_ACT` — what to do on offboard loss (Land for this system: a vehicle holding
+//!   position while its partner lands would drag the tool);
+//! - external vision, if the vehicles' own EKF uses the mocap: `EKF2_EV_CTRL` (fusion bits),
+//!   `EKF2_HGT_REF` (= vision), `EKF2_EV_DELAY`; the bridge itself needs only the vehicles'
+//!   attitude estimate, which PX4 has without vision;
+//! - `MAV_x_RATE` / `MAV_x_MODE` of the link's MAVLink instance (x = 0, 1, …): enough data rate
+//!   for `ATTITUDE_QUATERNION` at ≥ 100 Hz plus the setpoints (set the stream rate with
+//!   `MAV_CMD_SET_MESSAGE_INTERVAL` or the instance's mode, e.g. `Onboard`);
+//! - `THR_MDL_FAC` — the thrust model exponent $e$ of [`crate::thrust_curve`]; `MPC_THR_HOVER`
+//!   for a hover calibration.
+//!
+//! **ArduPilot Copter** (GUIDED_NOGPS):
+//! - `GUID_OPTIONS` bit 3 (value 8): "SetAttitudeTarget interprets Thrust As Thrust" — without
+//!   it `thrust` is a climb-rate command (0.5 = hold altitude) and the tool would fall;
+//! - `GUID_TIMEOUT` — seconds without an update before the vehicle levels (range 0.1–5);
+//! - `MOT_THST_EXPO` — the thrust curve exponent $e$; `MOT_THST_HOVER` — hover throttle;
+//!   `MOT_SPIN_MIN`, `MOT_SPIN_MAX` (absorbed by a calibrated curve);
+//! - `MOT_BAT_VOLT_MAX`, `MOT_BAT_VOLT_MIN` — on-board battery compensation (then leave the
+//!   bridge's voltage compensation off);
+//! - `FS_GCS_ENABLE`, `FS_GCS_TIMEOUT` — GCS failsafe (land) when the bridge's heartbeats stop;
+//! - `SYSID_THISMAV` — each vehicle's own system id (must match the flight file); `SYSID_MYGCS`.
+
+use mavlink::common::{MavCmd, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA};
+use serde::{Deserialize, Serialize};
+
+/// PX4 custom main mode OFFBOARD.
+pub const PX4_MAIN_MODE_OFFBOARD: u8 = 6;
+/// PX4 custom main mode AUTO.
+pub const PX4_MAIN_MODE_AUTO: u8 = 4;
+/// PX4 AUTO sub mode LAND.
+pub const PX4_AUTO_SUB_MODE_LAND: u8 = 6;
+/// ArduPilot Copter mode GUIDED_NOGPS.
+pub const ARDUPILOT_MODE_GUIDED_NOGPS: u32 = 20;
+/// ArduPilot Copter mode LAND.
+pub const ARDUPILOT_MODE_LAND: u32 = 9;
+/// ArduPilot `GUID_OPTIONS` bit 3: SetAttitudeTarget interprets thrust as thrust.
+pub const ARDUPILOT_GUID_OPTIONS_THRUST_AS_THRUST: u32 = 1 << 3;
+
+/// Which autopilot a vehicle runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Autopilot {
+    /// PX4 (offboard).
+    Px4,
+    /// ArduPilot Copter (GUIDED_NOGPS).
+    Ardupilot,
+}
+
+/// A flight mode the bridge asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// The external-attitude mode: PX4 OFFBOARD, ArduPilot GUIDED_NOGPS.
+    External,
+    /// The land mode: PX4 AUTO.LAND, ArduPilot LAND.
+    Land,
+}
+
+/// What a heartbeat says about a vehicle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VehicleStatus {
+    /// Motors armed.
+    pub armed: bool,
+    /// In the external-attitude mode.
+    pub external: bool,
+    /// In the land mode.
+    pub landing: bool,
+}
+
+impl Autopilot {
+    /// `(param2, param3)` of `MAV_CMD_DO_SET_MODE` for `mode`.
+    pub fn mode_params(self, mode: Mode) -> (f32, f32) {
+        match (self, mode) {
+            (Autopilot::Px4, Mode::External) => (f32::from(PX4_MAIN_MODE_OFFBOARD), 0.0),
+            (Autopilot::Px4, Mode::Land) => (
+                f32::from(PX4_MAIN_MODE_AUTO),
+                f32::from(PX4_AUTO_SUB_MODE_LAND),
+            ),
+            (Autopilot::Ardupilot, Mode::External) => (ARDUPILOT_MODE_GUIDED_NOGPS as f32, 0.0),
+            (Autopilot::Ardupilot, Mode::Land) => (ARDUPILOT_MODE_LAND as f32, 0.0),
+        }
+    }
+
+    /// The heartbeat's `custom_mode` of `mode`.
+    pub fn custom_mode(self, mode: Mode) -> u32 {
+        match (self, mode) {
+            (Autopilot::Px4, Mode::External) => u32::from(PX4_MAIN_MODE_OFFBOARD) << 16,
+            (Autopilot::Px4, Mode::Land) => {
+                (u32::from(PX4_MAIN_MODE_AUTO) << 16) | (u32::from(PX4_AUTO_SUB_MODE_LAND) << 24)
+            }
+            (Autopilot::Ardupilot, Mode::External) => ARDUPILOT_MODE_GUIDED_NOGPS,
+            (Autopilot::Ardupilot, Mode::Land) => ARDUPILOT_MODE_LAND,
+        }
+    }
+
+    /// What a vehicle's heartbeat says. PX4's main mode is compared alone for OFFBOARD (its sub
+    /// mode is 0 there), main and sub mode for LAND.
+    pub fn status(self, hb: &HEARTBEAT_DATA) -> VehicleStatus {
+        let armed = hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        let custom = hb
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED);
+        let (external, landing) = match self {
+            Autopilot::Px4 => {
+                let main = (hb.custom_mode >> 16) & 0xFF;
+                let sub = (hb.custom_mode >> 24) & 0xFF;
+                (
+                    main == u32::from(PX4_MAIN_MODE_OFFBOARD),
+                    main == u32::from(PX4_MAIN_MODE_AUTO) && sub == u32::from(PX4_AUTO_SUB_MODE_LAND),
+                )
+            }
+            Autopilot::Ardupilot => (
+                hb.custom_mode == ARDUPILOT_MODE_GUIDED_NOGPS,
+                hb.custom_mode == ARDUPILOT_MODE_LAND,
+            ),
+        };
+        VehicleStatus {
+            armed,
+            external: custom && external,
+            landing: custom && landing,
+        }
+    }
+}
+
+/// A command the bridge sends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Command {
+    /// Arm (true) or disarm.
+    Arm(bool),
+    /// Set a mode.
+    SetMode(Mode),
+}
+
+impl Command {
+    /// The MAVLink command id.
+    pub fn mav_cmd(self) -> MavCmd {
+        match self {
+            Command::Arm(_) => MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            Command::SetMode(_) => MavCmd::MAV_CMD_DO_SET_MODE,
+        }
+    }
+
+    /// The `COMMAND_LONG` to `target` (system, component), attempt `confirmation` (0 first).
+    pub fn to_long(
+        self,
+        autopilot: Autopilot,
+        target: (u8, u8),
+        confirmation: u8,
+    ) -> COMMAND_LONG_DATA {
+        let (p1, p2, p3) = match self {
+            Command::Arm(on) => (if on { 1.0 } else { 0.0 }, 0.0, 0.0),
+            Command::SetMode(m) => {
+                let (p2, p3) = autopilot.mode_params(m);
+                (
+                    f32::from(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits()),
+                    p2,
+                    p3,
+                )
+            }
+        };
+        COMMAND_LONG_DATA {
+            param1: p1,
+            param2: p2,
+            param3: p3,
+            param4: 0.0,
+            param5: 0.0,
+            param6: 0.0,
+            param7: 0.0,
+            command: self.mav_cmd(),
+            target_system: target.0,
+            target_component: target.1,
+            confirmation,
+        }
+    }
+}
+
+/// What a [`CommandTracker`] wants done now.
+#[derive(Clone, Debug, PartialEq)]
+pub enum CommandStep {
+    /// Send (or resend) this command now.
+    Send(COMMAND_LONG_DATA),
+    /// Waiting for the acknowledgement.
+    Wait,
+    /// Acknowledged with `MAV_RESULT_ACCEPTED`.
+    Accepted,
+    /// Refused (the result) or unanswered after every attempt (`None`).
+    Failed(Option<MavResult>),
+}
+
+/// One command in flight: sent, resent every `timeout_s` up to `attempts` times, done on its
+/// `COMMAND_ACK`. `MAV_RESULT_IN_PROGRESS` extends the wait without a resend.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CommandTracker {
+    /// The command.
+    pub command: Command,
+    autopilot: Autopilot,
+    target: (u8, u8),
+    timeout_s: f64,
+    attempts: u8,
+    sent: u8,
+    last_sent_s: f64,
+    result: Option<Result<(), Option<MavResult>>>,
+}
+
+impl CommandTracker {
+    /// A tracker for `command` to `target`; nothing is sent until [`CommandTracker::poll`].
+    pub fn new(
+        command: Command,
+        autopilot: Autopilot,
+        target: (u8, u8),
+        timeout_s: f64,
+        attempts: u8,
+    ) -> Self {
+        Self {
+            command,
+            autopilot,
+            target,
+            timeout_s,
+            attempts: attempts.max(1),
+            sent: 0,
+            last_sent_s: f64::NEG_INFINITY,
+            result: None,
+        }
+    }
+
+    /// What to do at `now_s`.
+    pub fn poll(&mut self, now_s: f64) -> CommandStep {
+        match self.result {
+            Some(Ok(())) => return CommandStep::Accepted,
+            Some(Err(r)) => return CommandStep::Failed(r),
+            None => {}
+        }
+        if now_s - self.last_sent_s < self.timeout_s {
+            return CommandStep::Wait;
+        }
+        if self.sent >= self.attempts {
+            self.result = Some(Err(None));
+            return CommandStep::Failed(None);
+        }
+        let long = self
+            .command
+            .to_long(self.autopilot, self.target, self.sent);
+        self.sent += 1;
+        self.last_sent_s = now_s;
+        CommandStep::Send(long)
+    }
+
+    /// Feeds an acknowledgement (ignored unless it is for this command and addressed to `us`
+    /// or to everyone) at `now_s`.
+    pub fn on_ack(&mut self, ack: &COMMAND_ACK_DATA, us: (u8, u8), now_s: f64) {
+        if ack.command != self.command.mav_cmd() || self.result.is_some() || self.sent == 0 {
+            return;
+        }
+        let to_us = (ack.target_system == 0 || ack.target_system == us.0)
+            && (ack.target_component == 0 || ack.target_component == us.1);
+        if !to_us {
+            return;
+        }
+        match ack.result {
+            MavResult::MAV_RESULT_ACCEPTED => self.result = Some(Ok(())),
+            MavResult::MAV_RESULT_IN_PROGRESS => self.last_sent_s = now_s,
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED => {
+                // try again at the next timeout, counted as an attempt
+            }
+            other => self.result = Some(Err(Some(other))),
+        }
+    }
+
+    /// True once accepted, refused or given up.
+    pub fn is_done(&self) -> bool {
+        self.result.is_some()
+    }
+
+    /// Attempts made so far.
+    pub fn attempts_made(&self) -> u8 {
+        self.sent
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::common::{MavAutopilot, MavState, MavType};
+
+    fn hb(base: MavModeFlag, custom: u32) -> HEARTBEAT_DATA {
+        HEARTBEAT_DATA {
+            custom_mode: custom,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: base,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }
+    }
+
+    /// PX4's custom_mode union (px4_custom_mode.h): `{ uint16 reserved; uint8 main; uint8 sub }`
+    /// little-endian, i.e. main << 16 | sub << 24 — an independent derivation of the layout.
+    #[test]
+    fn px4_mode_layout_and_status() {
+        let bytes = [0u8, 0, PX4_MAIN_MODE_AUTO, PX4_AUTO_SUB_MODE_LAND];
+        assert_eq!(Autopilot::Px4.custom_mode(Mode::Land), u32::from_le_bytes(bytes));
+        let flags = MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        let s = Autopilot::Px4.status(&hb(flags, Autopilot::Px4.custom_mode(Mode::External)));
+        assert!(s.armed && s.external && !s.landing);
+        let s = Autopilot::Px4.status(&hb(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4 << 16 | 6 << 24));
+        assert!(!s.armed && s.landing && !s.external);
+        let s = Autopilot::Ardupilot.status(&hb(flags, 20));
+        assert!(s.external);
+        assert_eq!(Autopilot::Ardupilot.mode_params(Mode::Land), (9.0, 0.0));
+        assert_eq!(Autopilot::Px4.mode_params(Mode::External), (6.0, 0.0));
+    }
+
+    fn ack(cmd: MavCmd, result: MavResult) -> COMMAND_ACK_DATA {
+        COMMAND_ACK_DATA {
+            command: cmd,
+            result,
+            target_system: 245,
+            target_component: 191,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn tracker_retries_then_fails_and_accepts_on_ack() {
+        let mut t = CommandTracker::new(Command::Arm(true), Autopilot::Px4, (1, 1), 0.5, 3);
+        let CommandStep::Send(m) = t.poll(0.0) else { panic!() };
+        assert_eq!((m.param1, m.confirmation, m.target_system), (1.0, 0, 1));
+        assert_eq!(t.poll(0.2), CommandStep::Wait);
+        let CommandStep::Send(m) = t.poll(0.5) else { panic!() };
+        assert_eq!(m.confirmation, 1);
+        let CommandStep::Send(_) = t.poll(1.0) else { panic!() };
+        assert_eq!(t.poll(1.5), CommandStep::Failed(None));
+
+        let mut t = CommandTracker::new(Command::SetMode(Mode::External), Autopilot::Px4, (1, 1), 0.5, 3);
+        let CommandStep::Send(m) = t.poll(0.0) else { panic!() };
+        assert_eq!((m.param1, m.param2), (1.0, 6.0));
+        // an ack of another command or to another system is ignored
+        t.on_ack(&ack(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_ACCEPTED), (245, 191), 0.1);
+        let mut other = ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED);
+        other.target_system = 9;
+        t.on_ack(&other, (245, 191), 0.1);
+        assert_eq!(t.poll(0.2), CommandStep::Wait);
+        t.on_ack(&ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED), (245, 191), 0.3);
+        assert_eq!(t.poll(0.3), CommandStep::Accepted);
+
+        let mut t = CommandTracker::new(Command::Arm(true), Autopilot::Ardupilot, (1, 1), 0.5, 3);
+        let _ = t.poll(0.0);
+        t.on_ack(&ack(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_DENIED), (245, 191), 0.1);
+        assert_eq!(t.poll(0.2), CommandStep::Failed(Some(MavResult::MAV_RESULT_DENIED)));
+    }
+}

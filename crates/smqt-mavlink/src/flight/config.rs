@@ -1,0 +1,463 @@
+//! The flight file, FLIGHT.toml: serde, validation, errors located as `file:line:column` with
+//! the key path (the scenario's [`Diagnostic`]).
+//!
+//! ```toml
+//! [flight]
+//! rate_hz = 100            # control rate (≥ 100 Hz; PX4 leaves offboard under 2 Hz)
+//! ramp_s = 2.0             # ramp from the measured rest pose to the reference, and back
+//! mission_s = 10.0         # optional: default the scenario's duration
+//! system_id = 245          # ours (and component_id = 191, onboard computer)
+//! signing_key_file = "lab.key"   # optional: MAVLink 2 signing on every link (32 bytes / 64 hex)
+//!
+//! [scenario]
+//! builtin = "s2qt-rectangle"     # or file = "scenarios/x.toml" (relative to this file)
+//!
+//! [mocap]
+//! url = "udp://127.0.0.1:14600"  # the mocap bridge's address
+//! system_id = 200
+//!
+//! [safety]
+//! max_tip_error = 0.3            # m, against the active reference
+//! max_tilt_deg = 30              # tool tilt (R0 e3 vs Rd e3)
+//! geofence_min = [-3, -3, -3]    # tool centre of mass, world NED (m)
+//! geofence_max = [3, 3, 0.5]
+//! mocap_timeout_s = 0.2
+//! link_timeout_s = 0.5           # a vehicle's heartbeats and attitude
+//!
+//! [[vehicles]]                   # in the scenario's quadrotor order
+//! system_id = 1
+//! url = "udp://127.0.0.1:14581"
+//! autopilot = "px4"              # or "ardupilot"
+//! thrust_curve = { kind = "scenario" }   # or expo / hover / table, see ThrustCurveSpec
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use smqt_sim::scenario::diagnostic::{toml_diagnostic, Diagnostic, SpanIndex};
+use smqt_sim::scenario::Scenario;
+
+use crate::autopilot::Autopilot;
+use crate::link::Endpoint;
+use crate::thrust_curve::ThrustCurve;
+
+/// The whole flight file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FlightFile {
+    /// Timing and identity.
+    #[serde(default)]
+    pub flight: FlightSection,
+    /// Model, controller, allocator, reference.
+    pub scenario: ScenarioSource,
+    /// The tool's state source.
+    pub mocap: MocapSpec,
+    /// Limits.
+    #[serde(default)]
+    pub safety: SafetySpec,
+    /// One per quadrotor, in the scenario's order.
+    pub vehicles: Vec<VehicleSpec>,
+}
+
+/// `[flight]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FlightSection {
+    /// Control rate (Hz).
+    pub rate_hz: f64,
+    /// Ramp time (s), up and down.
+    pub ramp_s: f64,
+    /// Mission time (s); `None`: the scenario's duration.
+    pub mission_s: Option<f64>,
+    /// Setpoints streamed before offboard is asked for (s; PX4 wants > 1 s).
+    pub warmup_s: f64,
+    /// Longest wait for preflight conditions (s).
+    pub preflight_timeout_s: f64,
+    /// Command acknowledgement timeout (s).
+    pub command_timeout_s: f64,
+    /// Attempts per command.
+    pub command_attempts: u8,
+    /// Longest wait for a phase's vehicle state (armed, in the mode) after the acks (s).
+    pub state_timeout_s: f64,
+    /// Our system id.
+    pub system_id: u8,
+    /// Our component id.
+    pub component_id: u8,
+    /// Signing key file (relative to the flight file).
+    pub signing_key_file: Option<PathBuf>,
+}
+
+impl Default for FlightSection {
+    fn default() -> Self {
+        Self {
+            rate_hz: 100.0,
+            ramp_s: 2.0,
+            mission_s: None,
+            warmup_s: 1.2,
+            preflight_timeout_s: 10.0,
+            command_timeout_s: 0.5,
+            command_attempts: 3,
+            state_timeout_s: 3.0,
+            system_id: 245,
+            component_id: 191,
+            signing_key_file: None,
+        }
+    }
+}
+
+/// `[scenario]`: exactly one of `builtin`, `file`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioSource {
+    /// A built-in scenario's name.
+    pub builtin: Option<String>,
+    /// A scenario file (relative to the flight file).
+    pub file: Option<PathBuf>,
+}
+
+/// `[mocap]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MocapSpec {
+    /// The bridge's link (`udp://IP:PORT`).
+    pub url: String,
+    /// The bridge's system id.
+    pub system_id: u8,
+}
+
+/// `[safety]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetySpec {
+    /// Largest tip error (m).
+    pub max_tip_error: f64,
+    /// Largest tool tilt from the reference's (deg).
+    pub max_tilt_deg: f64,
+    /// Geofence corner (NED, m).
+    pub geofence_min: [f64; 3],
+    /// Geofence corner (NED, m).
+    pub geofence_max: [f64; 3],
+    /// Mocap staleness limit (s).
+    pub mocap_timeout_s: f64,
+    /// Vehicle link staleness limit (s).
+    pub link_timeout_s: f64,
+    /// Lowest battery voltage for preflight (V; 0: not checked).
+    pub min_battery_v: f64,
+}
+
+impl Default for SafetySpec {
+    fn default() -> Self {
+        Self {
+            max_tip_error: 0.3,
+            max_tilt_deg: 30.0,
+            geofence_min: [-5.0, -5.0, -5.0],
+            geofence_max: [5.0, 5.0, 0.5],
+            mocap_timeout_s: 0.2,
+            link_timeout_s: 0.5,
+            min_battery_v: 0.0,
+        }
+    }
+}
+
+/// A vehicle's thrust curve in the flight file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum ThrustCurveSpec {
+    /// From the scenario's rotor model: $T_{\max}$ = 4 × `rotor_thrust_max`, exponent `expo`.
+    Scenario {
+        /// Exponent $e$ (default 0: linear).
+        #[serde(default)]
+        expo: f64,
+    },
+    /// $T(u) = T_{\max}((1-e)u + eu^2)$.
+    Expo {
+        /// $T_{\max}$ (N).
+        max_thrust: f64,
+        /// $e$.
+        expo: f64,
+    },
+    /// A hover calibration.
+    Hover {
+        /// Throttle that hovers the vehicle alone.
+        hover_throttle: f64,
+        /// Its weight (N).
+        hover_thrust: f64,
+        /// $e$.
+        expo: f64,
+    },
+    /// Thrust-stand points `[throttle, thrust_N]`.
+    Table {
+        /// The points.
+        points: Vec<[f64; 2]>,
+    },
+}
+
+/// `[[vehicles]]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleSpec {
+    /// Its system id.
+    pub system_id: u8,
+    /// Its autopilot component id.
+    #[serde(default = "one")]
+    pub component_id: u8,
+    /// Its link.
+    pub url: String,
+    /// PX4 or ArduPilot.
+    #[serde(default = "px4")]
+    pub autopilot: Autopilot,
+    /// Its thrust curve.
+    pub thrust_curve: ThrustCurveSpec,
+}
+
+fn one() -> u8 {
+    1
+}
+fn px4() -> Autopilot {
+    Autopilot::Px4
+}
+
+/// A validated flight: the file, its scenario, each vehicle's endpoint and curve.
+#[derive(Clone, Debug)]
+pub struct Flight {
+    /// The file as parsed.
+    pub file: FlightFile,
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Each vehicle's endpoint.
+    pub endpoints: Vec<Endpoint>,
+    /// The mocap's endpoint.
+    pub mocap_endpoint: Endpoint,
+    /// Each vehicle's thrust curve.
+    pub curves: Vec<ThrustCurve>,
+    /// The signing key file, resolved.
+    pub key_path: Option<PathBuf>,
+}
+
+/// One validation error: the key path and the message.
+struct Invalid(String, String);
+
+fn invalid(path: impl Into<String>, msg: impl Into<String>) -> Invalid {
+    Invalid(path.into(), msg.into())
+}
+
+impl Flight {
+    /// Parses and validates `text` (the file `file`; relative paths from `base`).
+    pub fn from_toml_source(file: &str, text: &str, base: &Path) -> Result<Self, Box<Diagnostic>> {
+        let parsed: FlightFile =
+            toml::from_str(text).map_err(|e| Box::new(toml_diagnostic(file, text, &e)))?;
+        Self::validate(parsed, base).map_err(|Invalid(path, message)| {
+            let index = SpanIndex::new(text);
+            let span = index
+                .span_of(&path, false)
+                .or_else(|| index.nearest(&path).map(|(_, s)| s));
+            Box::new(Diagnostic::at(file, text, span, message).with_path(Some(path)))
+        })
+    }
+
+    /// Reads and validates a flight file.
+    pub fn from_path(path: &Path) -> Result<Self, Box<Diagnostic>> {
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| {
+            Box::new(Diagnostic::at(&shown, "", None, format!("cannot read the flight file: {e}")))
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        Self::from_toml_source(&shown, &text, base)
+    }
+
+    fn validate(file: FlightFile, base: &Path) -> Result<Self, Invalid> {
+        let f = &file.flight;
+        let positive = |path: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(path, format!("must be a positive number (got {v})")))
+            }
+        };
+        if !(f.rate_hz.is_finite() && (100.0..=1000.0).contains(&f.rate_hz)) {
+            return Err(invalid(
+                "flight.rate_hz",
+                format!("must be in [100, 1000] Hz (got {})", f.rate_hz),
+            ));
+        }
+        positive("flight.ramp_s", f.ramp_s)?;
+        if let Some(m) = f.mission_s {
+            positive("flight.mission_s", m)?;
+        }
+        if !(f.warmup_s.is_finite() && f.warmup_s >= 1.0) {
+            return Err(invalid(
+                "flight.warmup_s",
+                format!("must be at least 1 s: PX4 wants a second of setpoints before offboard (got {})", f.warmup_s),
+            ));
+        }
+        positive("flight.preflight_timeout_s", f.preflight_timeout_s)?;
+        positive("flight.command_timeout_s", f.command_timeout_s)?;
+        positive("flight.state_timeout_s", f.state_timeout_s)?;
+        if f.command_attempts == 0 {
+            return Err(invalid("flight.command_attempts", "must be at least 1"));
+        }
+        let s = &file.safety;
+        positive("safety.max_tip_error", s.max_tip_error)?;
+        if !(s.max_tilt_deg.is_finite() && s.max_tilt_deg > 0.0 && s.max_tilt_deg <= 90.0) {
+            return Err(invalid("safety.max_tilt_deg", "must be in (0, 90] degrees"));
+        }
+        positive("safety.mocap_timeout_s", s.mocap_timeout_s)?;
+        positive("safety.link_timeout_s", s.link_timeout_s)?;
+        if !(s.min_battery_v.is_finite() && s.min_battery_v >= 0.0) {
+            return Err(invalid("safety.min_battery_v", "must be ≥ 0 V"));
+        }
+        for k in 0..3 {
+            let (lo, hi) = (s.geofence_min[k], s.geofence_max[k]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(invalid(
+                    "safety.geofence_max",
+                    format!("geofence_min[{k}] = {lo} must be below geofence_max[{k}] = {hi}"),
+                ));
+            }
+        }
+        let scenario = match (&file.scenario.builtin, &file.scenario.file) {
+            (Some(name), None) => smqt_sim::scenario::builtin(name).ok_or_else(|| {
+                invalid(
+                    "scenario.builtin",
+                    format!(
+                        "unknown built-in `{name}` (one of {})",
+                        smqt_sim::scenario::builtin_names().join(", ")
+                    ),
+                )
+            })?,
+            (None, Some(path)) => {
+                let p = base.join(path);
+                let text = std::fs::read_to_string(&p).map_err(|e| {
+                    invalid("scenario.file", format!("cannot read {}: {e}", p.display()))
+                })?;
+                Scenario::from_toml_source(&p.display().to_string(), &text)
+                    .map_err(|d| invalid("scenario.file", format!("the scenario is invalid:\n{d}")))?
+            }
+            _ => {
+                return Err(invalid(
+                    "scenario",
+                    "give exactly one of `builtin` and `file`",
+                ))
+            }
+        };
+        let n = scenario
+            .quad_count()
+            .map_err(|e| invalid("scenario", e.to_string()))?;
+        if file.vehicles.len() != n {
+            return Err(invalid(
+                "vehicles",
+                format!(
+                    "the scenario has {n} quadrotors, the flight file {} vehicles",
+                    file.vehicles.len()
+                ),
+            ));
+        }
+        let compiled = scenario
+            .compile()
+            .map_err(|e| invalid("scenario", e.to_string()))?;
+        let rotor_max = rotor_thrust_max(&compiled);
+        let mut endpoints = Vec::new();
+        let mut curves = Vec::new();
+        for (i, v) in file.vehicles.iter().enumerate() {
+            let at = |k: &str| format!("vehicles[{i}].{k}");
+            if v.system_id == 0 || v.system_id == f.system_id {
+                return Err(invalid(at("system_id"), "must be 1..=255 and not ours (flight.system_id)"));
+            }
+            if file.vehicles[..i].iter().any(|w| w.system_id == v.system_id) {
+                return Err(invalid(at("system_id"), format!("{} is used twice", v.system_id)));
+            }
+            endpoints.push(Endpoint::parse(&v.url).map_err(|e| invalid(at("url"), e))?);
+            let curve = match &v.thrust_curve {
+                ThrustCurveSpec::Scenario { expo } => {
+                    let t = rotor_max.get(i).copied().unwrap_or(0.0) * 4.0;
+                    ThrustCurve::expo(t, *expo)
+                }
+                ThrustCurveSpec::Expo { max_thrust, expo } => ThrustCurve::expo(*max_thrust, *expo),
+                ThrustCurveSpec::Hover {
+                    hover_throttle,
+                    hover_thrust,
+                    expo,
+                } => ThrustCurve::from_hover(*hover_throttle, *hover_thrust, *expo),
+                ThrustCurveSpec::Table { points } => {
+                    let pts: Vec<(f64, f64)> = points.iter().map(|p| (p[0], p[1])).collect();
+                    ThrustCurve::table(&pts)
+                }
+            }
+            .map_err(|e| invalid(at("thrust_curve"), e.to_string()))?;
+            curves.push(curve);
+        }
+        let mocap_endpoint = Endpoint::parse(&file.mocap.url).map_err(|e| invalid("mocap.url", e))?;
+        if file.mocap.system_id == 0 || file.vehicles.iter().any(|v| v.system_id == file.mocap.system_id) {
+            return Err(invalid("mocap.system_id", "must be 1..=255 and not a vehicle's"));
+        }
+        let key_path = f.signing_key_file.as_ref().map(|p| base.join(p));
+        Ok(Self {
+            file,
+            scenario,
+            endpoints,
+            mocap_endpoint,
+            curves,
+            key_path,
+        })
+    }
+
+    /// The control period (s).
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.file.flight.rate_hz
+    }
+}
+
+/// Each quadrotor's largest rotor thrust (N) in a compiled scenario.
+fn rotor_thrust_max(compiled: &smqt_sim::scenario::CompiledScenario) -> Vec<f64> {
+    smqt_sim::with_run_config!(compiled, N, c => c.run_info().attachments.iter().map(|a| a.rotor_thrust_max).collect(), else Vec::new())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+[flight]
+rate_hz = 100
+[scenario]
+builtin = "s2qt-rectangle"
+[mocap]
+url = "udp://127.0.0.1:14600"
+system_id = 200
+[[vehicles]]
+system_id = 1
+url = "udp://127.0.0.1:14581"
+thrust_curve = { kind = "scenario" }
+[[vehicles]]
+system_id = 2
+url = "udp://127.0.0.1:14582"
+autopilot = "ardupilot"
+thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9, expo = 0.3 }
+"#;
+
+    #[test]
+    fn a_good_file_validates() {
+        let f = Flight::from_toml_source("f.toml", GOOD, Path::new(".")).unwrap();
+        assert_eq!(f.curves.len(), 2);
+        assert_eq!(f.file.vehicles[1].autopilot, Autopilot::Ardupilot);
+        assert!(f.curves[0].max_thrust_n() > 0.0);
+    }
+
+    #[test]
+    fn errors_are_located() {
+        let bad = GOOD.replace("rate_hz = 100", "rate_hz = 10");
+        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
+        assert_eq!((d.line, d.key_path.as_deref()), (Some(3), Some("flight.rate_hz")));
+        let bad = GOOD.replace("system_id = 2\n", "system_id = 2\nspeed = 3\n");
+        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
+        assert!(d.message.contains("unknown field `speed`"), "{}", d.message);
+        assert_eq!(d.line, Some(15));
+        let bad = GOOD.replace("udp://127.0.0.1:14582", "udp://nowhere");
+        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
+        assert_eq!(d.key_path.as_deref(), Some("vehicles[1].url"));
+        assert_eq!(d.line, Some(15));
+        let bad = GOOD.replace("system_id = 2\n", "system_id = 1\n");
+        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
+        assert!(d.message.contains("used twice"));
+    }
+}

@@ -1,0 +1,13 @@
+//! `smqt fly`: a flight as a state machine with safety limits and aborts.
+//!
+//! - [`config`]: the flight file (FLIGHT.toml): vehicles, mocap, scenario, safety limits.
+//! - [`reference`]: the ramp from the measured rest pose to the mission's reference and back.
+//! - [`machine`]: the flight's state machine, pure (time and observations passed in), every
+//!   transition with its reason.
+//! - [`run`]: the real-time loop over the links: mocap → controller → allocator → setpoints,
+//!   the machine's commands, the log.
+
+pub mod config;
+pub mod machine;
+pub mod reference;
+pub mod run;

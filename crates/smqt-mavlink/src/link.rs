@@ -1,0 +1,789 @@
+//! One MAVLink 2 link per vehicle (or mocap bridge): framing out, filtering in, signing, counters.
+//!
+//! **Out.** [`Framer`] serialises a message into a [`FrameBuf`] (MAVLink 2, our system and
+//! component id, the link's sequence number, signed when a key is configured), on the stack:
+//! nothing here allocates, so the control tick can frame its setpoints.
+//!
+//! **In.** Every datagram (UDP) or byte chunk (serial) goes through [`Inbound::accept`], which
+//! keeps a frame only if all of these hold, and otherwise drops it and **counts** why
+//! ([`LinkCounters`]):
+//! 1. it came from the configured address (UDP) — else `wrong_address` (the whole datagram);
+//! 2. it is a well-formed MAVLink 2 frame (start byte 0xFD, known incompatibility flags, the
+//!    length fits) — else `malformed` (MAVLink 1 frames count here too);
+//! 3. its CRC-16/MCRF4XX with the message's CRC_EXTRA matches — else `crc_error`;
+//! 4. its sender is the configured system id — else `foreign_system`;
+//! 5. with signing on: it is signed (`unsigned`), its SHA-256/48 signature over the frame with
+//!    our 32-byte key matches (`bad_signature`), and its 48-bit timestamp is newer than the last
+//!    one of its stream (link id, system, component) (`replayed`) — MAVLink's signing rules,
+//!    <https://mavlink.io/en/guide/message_signing.html>;
+//! 6. the common dialect knows the message and its payload decodes — else `unknown_message`.
+//!
+//! Scanning goes on after a bad frame (one byte past its start), so garbage in front of a good
+//! frame costs only the garbage.
+//!
+//! **Transports.** [`Transport`] is what a link sends and receives through: [`UdpTransport`]
+//! (a non-blocking socket that sends to the vehicle's address and accepts datagrams from that
+//! address only) and [`SerialTransport`] (a serial port; the address check does not apply).
+//! [`Link`] puts a transport, a framer, the inbound filter and the 1-Hz heartbeat together.
+//!
+//! **Keys** come from a file only ([`SigningKey::from_file`]): 32 raw bytes or 64 hex digits.
+//! There is no way to give a key as a command-line value.
+
+use std::io::{self, Read, Write};
+use std::net::{SocketAddr, UdpSocket};
+use std::path::Path;
+use std::time::{Duration, SystemTime};
+
+use mavlink::common::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, MessageData};
+
+/// Largest MAVLink 2 frame (bytes): 10 header + 255 payload + 2 CRC + 13 signature.
+pub const MAX_FRAME: usize = 280;
+/// MAVLink 2 start byte.
+const STX_V2: u8 = 0xFD;
+/// MAVLink 1 start byte.
+const STX_V1: u8 = 0xFE;
+/// Incompatibility flag: the frame is signed.
+const IFLAG_SIGNED: u8 = 0x01;
+/// Header bytes after the start byte.
+const HEADER_LEN: usize = 9;
+/// Signature block: link id (1) + timestamp (6) + signature (6).
+const SIGNATURE_LEN: usize = 13;
+
+/// One framed message, ready to send.
+#[derive(Clone, Copy)]
+pub struct FrameBuf {
+    bytes: [u8; MAX_FRAME],
+    len: usize,
+}
+
+impl Default for FrameBuf {
+    fn default() -> Self {
+        Self {
+            bytes: [0; MAX_FRAME],
+            len: 0,
+        }
+    }
+}
+
+impl core::fmt::Debug for FrameBuf {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "FrameBuf({} bytes)", self.len)
+    }
+}
+
+impl FrameBuf {
+    /// The frame's bytes.
+    pub fn as_bytes(&self) -> &[u8] {
+        self.bytes.get(..self.len).unwrap_or(&[])
+    }
+}
+
+/// A MAVLink 2 signing key (32 bytes), read from a file.
+#[derive(Clone)]
+pub struct SigningKey([u8; 32]);
+
+impl core::fmt::Debug for SigningKey {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("SigningKey(..)")
+    }
+}
+
+impl SigningKey {
+    /// The key from raw bytes.
+    pub fn from_bytes(bytes: [u8; 32]) -> Self {
+        Self(bytes)
+    }
+
+    /// Reads a key file: exactly 32 bytes, or 64 hexadecimal digits (surrounding whitespace
+    /// ignored). The error never contains key material.
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let data = std::fs::read(path)
+            .map_err(|e| format!("cannot read signing key file {}: {e}", path.display()))?;
+        if let Ok(raw) = <[u8; 32]>::try_from(data.as_slice()) {
+            return Ok(Self(raw));
+        }
+        let text = core::str::from_utf8(&data).unwrap_or("").trim();
+        if text.len() == 64 && text.bytes().all(|b| b.is_ascii_hexdigit()) {
+            let mut key = [0u8; 32];
+            for (k, pair) in key.iter_mut().zip(text.as_bytes().chunks(2)) {
+                let s = core::str::from_utf8(pair).unwrap_or("00");
+                *k = u8::from_str_radix(s, 16).unwrap_or(0);
+            }
+            return Ok(Self(key));
+        }
+        Err(format!(
+            "signing key file {}: expected 32 raw bytes or 64 hex digits ({} bytes read)",
+            path.display(),
+            data.len()
+        ))
+    }
+}
+
+/// MAVLink signing time: 10 µs units since 2015-01-01 00:00 UTC (48 bits used).
+pub fn signing_timestamp_now() -> u64 {
+    let us = SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map(|d| d.as_micros())
+        .unwrap_or(0);
+    u64::try_from(us.saturating_sub(1_420_070_400_000_000) / 10).unwrap_or(u64::MAX)
+}
+
+/// Our side of a link: system and component id, sequence number, optional signing.
+#[derive(Clone, Debug)]
+pub struct Framer {
+    /// Our system id (a ground station: 255 by convention; smqt default 245).
+    pub system_id: u8,
+    /// Our component id (`MAV_COMP_ID_ONBOARD_COMPUTER` = 191 by default).
+    pub component_id: u8,
+    sequence: u8,
+    signing: Option<(SigningKey, u8, u64)>,
+}
+
+impl Framer {
+    /// A framer sending as `system_id`/`component_id`, unsigned.
+    pub fn new(system_id: u8, component_id: u8) -> Self {
+        Self {
+            system_id,
+            component_id,
+            sequence: 0,
+            signing: None,
+        }
+    }
+
+    /// Signs every frame with `key` on `link_id`.
+    pub fn with_signing(mut self, key: SigningKey, link_id: u8) -> Self {
+        self.signing = Some((key, link_id, 0));
+        self
+    }
+
+    /// Frames `data` into `out` (MAVLink 2; signed when configured). Allocation-free.
+    pub fn frame<D: MessageData>(&mut self, data: &D, out: &mut FrameBuf) {
+        let mut raw = MAVLinkV2MessageRaw::new();
+        let header = MavHeader {
+            system_id: u32::from(self.system_id),
+            component_id: self.component_id,
+            sequence: self.sequence,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        if self.signing.is_some() {
+            // the CRC covers the flags: set them before serialising
+            *raw.incompatibility_flags_mut() = IFLAG_SIGNED;
+        }
+        raw.serialize_message_data(header, data);
+        if let Some((key, link_id, last)) = &mut self.signing {
+            let ts = signing_timestamp_now().max(*last + 1);
+            *last = ts;
+            *raw.signature_link_id_mut() = *link_id;
+            raw.signature_timestamp_bytes_mut()
+                .copy_from_slice(&ts.to_le_bytes()[..6]);
+            let mut sig = [0u8; 6];
+            raw.calculate_signature(&key.0, &mut sig);
+            raw.signature_value_mut().copy_from_slice(&sig);
+        }
+        let bytes = raw.raw_bytes();
+        out.len = bytes.len();
+        if let Some(dst) = out.bytes.get_mut(..bytes.len()) {
+            dst.copy_from_slice(bytes);
+        }
+    }
+}
+
+/// Why inbound frames were dropped, and how many were kept. Monotone counts since the link
+/// opened.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LinkCounters {
+    /// Datagrams or chunks received (before any check).
+    pub datagrams: u64,
+    /// Frames accepted.
+    pub accepted: u64,
+    /// Datagrams from another address (dropped whole).
+    pub wrong_address: u64,
+    /// Frames or bytes that are not a MAVLink 2 frame (including MAVLink 1).
+    pub malformed: u64,
+    /// Frames with a bad checksum.
+    pub crc_error: u64,
+    /// Frames from another system id.
+    pub foreign_system: u64,
+    /// Unsigned frames with signing required.
+    pub unsigned: u64,
+    /// Frames whose signature does not match our key.
+    pub bad_signature: u64,
+    /// Signed frames whose timestamp is not newer than their stream's last one.
+    pub replayed: u64,
+    /// Frames of a message the common dialect does not know (or whose payload does not decode).
+    pub unknown_message: u64,
+    /// Frames sent.
+    pub sent: u64,
+    /// Sends that failed.
+    pub send_errors: u64,
+}
+
+impl LinkCounters {
+    /// Every dropped frame or datagram.
+    pub fn dropped(&self) -> u64 {
+        self.wrong_address
+            + self.malformed
+            + self.crc_error
+            + self.foreign_system
+            + self.unsigned
+            + self.bad_signature
+            + self.replayed
+            + self.unknown_message
+    }
+}
+
+/// A frame that passed every check.
+#[derive(Clone, Debug)]
+pub struct Accepted {
+    /// Sender system id.
+    pub system_id: u8,
+    /// Sender component id.
+    pub component_id: u8,
+    /// The message.
+    pub message: MavMessage,
+}
+
+/// The most signing streams remembered per link (link id × component of the one system).
+const MAX_STREAMS: usize = 16;
+
+/// The inbound filter of one link (module doc): configured peer, signing state, counters.
+#[derive(Clone, Debug)]
+pub struct Inbound {
+    /// The only address accepted (UDP); `None`: any (serial).
+    pub peer: Option<SocketAddr>,
+    /// The only system id accepted.
+    pub system_id: u8,
+    key: Option<SigningKey>,
+    /// (link id, component id, last timestamp) per stream; fixed size, no allocation.
+    streams: [(u8, u8, u64); MAX_STREAMS],
+    stream_count: usize,
+    /// Counters.
+    pub counters: LinkCounters,
+}
+
+impl Inbound {
+    /// A filter accepting `system_id` from `peer`; with a key, signed frames only.
+    pub fn new(peer: Option<SocketAddr>, system_id: u8, key: Option<SigningKey>) -> Self {
+        Self {
+            peer,
+            system_id,
+            key,
+            streams: [(0, 0, 0); MAX_STREAMS],
+            stream_count: 0,
+            counters: LinkCounters::default(),
+        }
+    }
+
+    /// Checks every frame of one datagram from `from` (module doc) and calls `on_frame` for each
+    /// accepted one. Allocation-free.
+    pub fn accept(
+        &mut self,
+        datagram: &[u8],
+        from: Option<SocketAddr>,
+        mut on_frame: impl FnMut(Accepted),
+    ) {
+        self.counters.datagrams += 1;
+        if let (Some(peer), Some(from)) = (self.peer, from) {
+            if peer != from {
+                self.counters.wrong_address += 1;
+                return;
+            }
+        }
+        let mut i = 0usize;
+        let mut junk = false;
+        while i < datagram.len() {
+            let rest = datagram.get(i..).unwrap_or(&[]);
+            match rest.first() {
+                Some(&STX_V2) => {}
+                Some(&STX_V1) => {
+                    // MAVLink 1 is not accepted: skip its frame
+                    self.counters.malformed += 1;
+                    let len = rest.get(1).map_or(0, |&l| usize::from(l));
+                    i += (6 + len + 2).min(rest.len());
+                    junk = false;
+                    continue;
+                }
+                _ => {
+                    if !junk {
+                        self.counters.malformed += 1;
+                        junk = true;
+                    }
+                    i += 1;
+                    continue;
+                }
+            }
+            junk = false;
+            match self.one_frame(rest) {
+                Ok((len, accepted)) => {
+                    i += len;
+                    if let Some(a) = accepted {
+                        self.counters.accepted += 1;
+                        on_frame(a);
+                    }
+                }
+                Err(()) => i += 1,
+            }
+        }
+    }
+
+    /// One frame at the start of `rest` (which starts with 0xFD): `Ok((length, kept))` when
+    /// the frame is whole and its CRC right (kept or counted), `Err` to rescan from the next
+    /// byte (counted).
+    fn one_frame(&mut self, rest: &[u8]) -> Result<(usize, Option<Accepted>), ()> {
+        let (Some(&len), Some(&iflags)) = (rest.get(1), rest.get(2)) else {
+            self.counters.malformed += 1;
+            return Err(());
+        };
+        if iflags & !IFLAG_SIGNED != 0 {
+            // unknown incompatibility flags (or 32-bit system ids): must be dropped
+            self.counters.malformed += 1;
+            return Err(());
+        }
+        let signed = iflags & IFLAG_SIGNED != 0;
+        let total = 1 + HEADER_LEN + usize::from(len) + 2 + if signed { SIGNATURE_LEN } else { 0 };
+        let Some(bytes) = rest.get(..total) else {
+            self.counters.malformed += 1;
+            return Err(());
+        };
+        let mut raw = MAVLinkV2MessageRaw::new();
+        if let Some(dst) = raw.as_mut_slice().get_mut(..total) {
+            dst.copy_from_slice(bytes);
+        }
+        if !raw.has_valid_crc::<MavMessage>() {
+            self.counters.crc_error += 1;
+            return Err(());
+        }
+        let system_id = u8::try_from(raw.system_id()).unwrap_or(0);
+        let component_id = raw.component_id();
+        if system_id != self.system_id {
+            self.counters.foreign_system += 1;
+            return Ok((total, None));
+        }
+        if let Some(key) = &self.key {
+            if !signed {
+                self.counters.unsigned += 1;
+                return Ok((total, None));
+            }
+            let mut sig = [0u8; 6];
+            raw.calculate_signature(&key.0, &mut sig);
+            if sig != raw.signature_value() {
+                self.counters.bad_signature += 1;
+                return Ok((total, None));
+            }
+            if !self.fresh(raw.signature_link_id(), component_id, raw.signature_timestamp()) {
+                self.counters.replayed += 1;
+                return Ok((total, None));
+            }
+        }
+        match MavMessage::parse(MavlinkVersion::V2, raw.message_id(), raw.payload()) {
+            Ok(message) => Ok((
+                total,
+                Some(Accepted {
+                    system_id,
+                    component_id,
+                    message,
+                }),
+            )),
+            Err(_) => {
+                self.counters.unknown_message += 1;
+                Ok((total, None))
+            }
+        }
+    }
+
+    /// True (and remembered) when `timestamp` is newer than its stream's last one; a new
+    /// stream must not be more than a minute older than now (MAVLink's rule).
+    fn fresh(&mut self, link_id: u8, component_id: u8, timestamp: u64) -> bool {
+        let n = self.stream_count.min(MAX_STREAMS);
+        for s in self.streams.iter_mut().take(n) {
+            if s.0 == link_id && s.1 == component_id {
+                if timestamp <= s.2 {
+                    return false;
+                }
+                s.2 = timestamp;
+                return true;
+            }
+        }
+        if timestamp.saturating_add(6_000_000) < signing_timestamp_now() {
+            return false;
+        }
+        // a new stream; when the table is full the oldest slot is reused
+        let slot = if n < MAX_STREAMS { n } else { usize::from(link_id) % MAX_STREAMS };
+        if let Some(s) = self.streams.get_mut(slot) {
+            *s = (link_id, component_id, timestamp);
+        }
+        self.stream_count = (n + 1).min(MAX_STREAMS);
+        true
+    }
+}
+
+/// What a link sends and receives through.
+pub trait Transport: Send {
+    /// Sends one frame (a datagram for UDP).
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()>;
+    /// Receives what is there without blocking: `Ok(None)` when nothing is waiting; else the
+    /// byte count in `buf` and the sender's address (UDP).
+    fn try_recv(&mut self, buf: &mut [u8]) -> io::Result<Option<(usize, Option<SocketAddr>)>>;
+    /// The peer's address, when there is one (UDP).
+    fn peer(&self) -> Option<SocketAddr>;
+}
+
+/// UDP: a non-blocking socket sending to the vehicle's address.
+#[derive(Debug)]
+pub struct UdpTransport {
+    socket: UdpSocket,
+    peer: SocketAddr,
+}
+
+impl UdpTransport {
+    /// Binds `local` (e.g. `127.0.0.1:0`) and sends to `peer`.
+    pub fn open(local: SocketAddr, peer: SocketAddr) -> io::Result<Self> {
+        let socket = UdpSocket::bind(local)?;
+        socket.set_nonblocking(true)?;
+        Ok(Self { socket, peer })
+    }
+
+    /// The bound local address.
+    pub fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.socket.local_addr()
+    }
+}
+
+impl Transport for UdpTransport {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.socket.send_to(bytes, self.peer).map(|_| ())
+    }
+    fn try_recv(&mut self, buf: &mut [u8]) -> io::Result<Option<(usize, Option<SocketAddr>)>> {
+        match self.socket.recv_from(buf) {
+            Ok((n, from)) => Ok(Some((n, Some(from)))),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
+            // ICMP port unreachable on loopback surfaces here: nothing to read
+            Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+    fn peer(&self) -> Option<SocketAddr> {
+        Some(self.peer)
+    }
+}
+
+/// A serial port (8N1, no flow control), read with a 1-ms timeout.
+pub struct SerialTransport {
+    port: Box<dyn serialport::SerialPort>,
+}
+
+impl core::fmt::Debug for SerialTransport {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "SerialTransport({:?})", self.port.name())
+    }
+}
+
+impl SerialTransport {
+    /// Opens `path` at `baud`.
+    pub fn open(path: &str, baud: u32) -> io::Result<Self> {
+        let port = serialport::new(path, baud)
+            .timeout(Duration::from_millis(1))
+            .open()
+            .map_err(io::Error::other)?;
+        Ok(Self { port })
+    }
+}
+
+impl Transport for SerialTransport {
+    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.port.write_all(bytes)
+    }
+    fn try_recv(&mut self, buf: &mut [u8]) -> io::Result<Option<(usize, Option<SocketAddr>)>> {
+        match self.port.read(buf) {
+            Ok(0) => Ok(None),
+            Ok(n) => Ok(Some((n, None))),
+            Err(e) if e.kind() == io::ErrorKind::TimedOut => Ok(None),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+    fn peer(&self) -> Option<SocketAddr> {
+        None
+    }
+}
+
+/// Where a link goes, parsed from a flight file's URL.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Endpoint {
+    /// `udp://HOST:PORT`: the peer's address; we bind `local` (default: an ephemeral port on
+    /// the same address family, loopback for a loopback peer).
+    Udp {
+        /// The peer.
+        peer: SocketAddr,
+        /// Our socket.
+        local: SocketAddr,
+    },
+    /// `serial:///dev/ttyX:BAUD`.
+    Serial {
+        /// Device path.
+        path: String,
+        /// Baud rate.
+        baud: u32,
+    },
+}
+
+impl Endpoint {
+    /// Parses `udp://127.0.0.1:14580` or `serial:///dev/ttyUSB0:921600`.
+    pub fn parse(url: &str) -> Result<Self, String> {
+        if let Some(rest) = url.strip_prefix("udp://") {
+            let peer: SocketAddr = rest
+                .parse()
+                .map_err(|_| format!("`{url}`: expected udp://IP:PORT (e.g. udp://127.0.0.1:14580)"))?;
+            let local = if peer.ip().is_loopback() {
+                SocketAddr::new(peer.ip(), 0)
+            } else if peer.is_ipv4() {
+                SocketAddr::from(([0, 0, 0, 0], 0))
+            } else {
+                SocketAddr::from(([0u16; 8], 0))
+            };
+            return Ok(Endpoint::Udp { peer, local });
+        }
+        if let Some(rest) = url.strip_prefix("serial://") {
+            let (path, baud) = rest
+                .rsplit_once(':')
+                .ok_or_else(|| format!("`{url}`: expected serial:///dev/ttyX:BAUD"))?;
+            let baud = baud
+                .parse()
+                .map_err(|_| format!("`{url}`: `{baud}` is not a baud rate"))?;
+            return Ok(Endpoint::Serial {
+                path: path.to_owned(),
+                baud,
+            });
+        }
+        Err(format!(
+            "`{url}`: unknown link (udp://IP:PORT or serial:///dev/ttyX:BAUD)"
+        ))
+    }
+
+    /// Opens the transport.
+    pub fn open(&self) -> io::Result<Box<dyn Transport>> {
+        Ok(match self {
+            Endpoint::Udp { peer, local } => Box::new(UdpTransport::open(*local, *peer)?),
+            Endpoint::Serial { path, baud } => Box::new(SerialTransport::open(path, *baud)?),
+        })
+    }
+}
+
+/// A GCS-style heartbeat from an onboard controller.
+pub fn heartbeat() -> HEARTBEAT_DATA {
+    HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    }
+}
+
+/// The heartbeat period (s).
+pub const HEARTBEAT_PERIOD_S: f64 = 1.0;
+
+/// One link: transport, framer, inbound filter, heartbeat schedule.
+pub struct Link {
+    transport: Box<dyn Transport>,
+    /// Our side.
+    pub framer: Framer,
+    /// The filter.
+    pub inbound: Inbound,
+    next_heartbeat_s: f64,
+    buf: Box<[u8; 2048]>,
+}
+
+impl core::fmt::Debug for Link {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Link")
+            .field("peer", &self.transport.peer())
+            .field("counters", &self.inbound.counters)
+            .finish()
+    }
+}
+
+impl Link {
+    /// A link over `transport` accepting `peer_system_id` (signed with `key` when given, both
+    /// ways).
+    pub fn new(
+        transport: Box<dyn Transport>,
+        framer: Framer,
+        peer_system_id: u8,
+        key: Option<SigningKey>,
+    ) -> Self {
+        let peer = transport.peer();
+        Self {
+            transport,
+            framer,
+            inbound: Inbound::new(peer, peer_system_id, key),
+            next_heartbeat_s: 0.0,
+            buf: Box::new([0u8; 2048]),
+        }
+    }
+
+    /// Sends a framed message; a failure is counted, not returned (the link-loss timeout is
+    /// what ends a flight on a dead link).
+    pub fn send_frame(&mut self, frame: &FrameBuf) {
+        match self.transport.send(frame.as_bytes()) {
+            Ok(()) => self.inbound.counters.sent += 1,
+            Err(_) => self.inbound.counters.send_errors += 1,
+        }
+    }
+
+    /// Frames and sends `data`.
+    pub fn send<D: MessageData>(&mut self, data: &D) {
+        let mut f = FrameBuf::default();
+        self.framer.frame(data, &mut f);
+        self.send_frame(&f);
+    }
+
+    /// Sends a heartbeat when one is due at `now_s` (1 Hz).
+    pub fn heartbeat_if_due(&mut self, now_s: f64) {
+        if now_s >= self.next_heartbeat_s {
+            self.send(&heartbeat());
+            self.next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S;
+        }
+    }
+
+    /// Reads everything waiting (at most `max_datagrams`), calling `on_frame` per accepted frame.
+    pub fn poll(&mut self, max_datagrams: usize, mut on_frame: impl FnMut(Accepted)) {
+        for _ in 0..max_datagrams {
+            match self.transport.try_recv(&mut self.buf[..]) {
+                Ok(Some((n, from))) => {
+                    let data = self.buf.get(..n).unwrap_or(&[]);
+                    self.inbound.accept(data, from, &mut on_frame);
+                }
+                Ok(None) | Err(_) => break,
+            }
+        }
+    }
+
+    /// The counters.
+    pub fn counters(&self) -> LinkCounters {
+        self.inbound.counters
+    }
+}
+
+/// The message id of an accepted message (for logs).
+pub fn message_name(m: &MavMessage) -> &'static str {
+    m.message_name()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::common::ATTITUDE_QUATERNION_DATA;
+
+    fn att() -> ATTITUDE_QUATERNION_DATA {
+        ATTITUDE_QUATERNION_DATA {
+            time_boot_ms: 5,
+            q1: 1.0,
+            ..Default::default()
+        }
+    }
+
+    fn framed(f: &mut Framer) -> Vec<u8> {
+        let mut b = FrameBuf::default();
+        f.frame(&att(), &mut b);
+        b.as_bytes().to_vec()
+    }
+
+    /// Our frames decode with the mavlink crate's own reader (an independent parser).
+    #[test]
+    fn frames_decode_with_the_crate_reader() {
+        let mut f = Framer::new(9, 1);
+        let bytes = framed(&mut f);
+        let mut r = mavlink::MavlinkReader::new(bytes.as_slice());
+        let (h, m) = r.read_message::<MavMessage>(MavlinkVersion::V2).unwrap();
+        assert_eq!((h.system_id, h.component_id, h.sequence), (9, 1, 0));
+        assert!(matches!(m, MavMessage::ATTITUDE_QUATERNION(a) if a.time_boot_ms == 5 && a.q1 == 1.0));
+    }
+
+    #[test]
+    fn filter_counts_every_drop() {
+        let peer: SocketAddr = "127.0.0.1:5000".parse().unwrap();
+        let mut inb = Inbound::new(Some(peer), 9, None);
+        let mut n = 0;
+        let good = framed(&mut Framer::new(9, 1));
+        inb.accept(&good, Some(peer), |_| n += 1);
+        assert_eq!(n, 1);
+        inb.accept(&good, Some("127.0.0.1:5001".parse().unwrap()), |_| n += 1);
+        assert_eq!(inb.counters.wrong_address, 1);
+        inb.accept(&framed(&mut Framer::new(10, 1)), Some(peer), |_| n += 1);
+        assert_eq!(inb.counters.foreign_system, 1);
+        let mut bad = good.clone();
+        bad[12] ^= 0x55;
+        inb.accept(&bad, Some(peer), |_| n += 1);
+        assert_eq!(inb.counters.crc_error, 1);
+        // garbage then a good frame in one datagram: the good one is kept
+        let mut mixed = vec![1, 2, 3, 0xFD];
+        mixed.extend_from_slice(&good);
+        inb.accept(&mixed, Some(peer), |_| n += 1);
+        assert_eq!(n, 2);
+        assert!(inb.counters.malformed >= 1);
+        // truncated
+        inb.accept(&good[..good.len() - 3], Some(peer), |_| n += 1);
+        assert_eq!(n, 2);
+        assert_eq!(inb.counters.accepted, 2);
+    }
+
+    #[test]
+    fn signing_rejects_wrong_key_replay_and_unsigned() {
+        let key = SigningKey::from_bytes([7; 32]);
+        let mut inb = Inbound::new(None, 9, Some(key.clone()));
+        let mut ours = Framer::new(9, 1).with_signing(key, 3);
+        let mut n = 0;
+        let first = framed(&mut ours);
+        inb.accept(&first, None, |_| n += 1);
+        assert_eq!(n, 1);
+        inb.accept(&first, None, |_| n += 1);
+        assert_eq!(inb.counters.replayed, 1);
+        inb.accept(&framed(&mut Framer::new(9, 1)), None, |_| n += 1);
+        assert_eq!(inb.counters.unsigned, 1);
+        let mut wrong = Framer::new(9, 1).with_signing(SigningKey::from_bytes([8; 32]), 3);
+        inb.accept(&framed(&mut wrong), None, |_| n += 1);
+        assert_eq!(inb.counters.bad_signature, 1);
+        inb.accept(&framed(&mut ours), None, |_| n += 1);
+        assert_eq!(n, 2);
+        // the crate's own signing verifier agrees with our signature
+        let cfg = mavlink::SigningConfig::new([7; 32], 0, false, false);
+        let data = mavlink::SigningData::from_config(cfg);
+        let bytes = framed(&mut ours);
+        let mut raw = MAVLinkV2MessageRaw::new();
+        raw.as_mut_slice()[..bytes.len()].copy_from_slice(&bytes);
+        assert!(data.verify_signature(&raw));
+    }
+
+    #[test]
+    fn key_file_forms() {
+        let dir = std::env::temp_dir().join(format!("smqt-key-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let raw = dir.join("raw.key");
+        std::fs::write(&raw, [5u8; 32]).unwrap();
+        assert_eq!(SigningKey::from_file(&raw).unwrap().0, [5; 32]);
+        let hex = dir.join("hex.key");
+        std::fs::write(&hex, format!("{}\n", "0a".repeat(32))).unwrap();
+        assert_eq!(SigningKey::from_file(&hex).unwrap().0, [10; 32]);
+        let short = dir.join("short.key");
+        std::fs::write(&short, b"abc").unwrap();
+        let e = SigningKey::from_file(&short).unwrap_err();
+        assert!(e.contains("3 bytes") && !e.contains("abc"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn endpoints_parse() {
+        assert!(matches!(Endpoint::parse("udp://127.0.0.1:14580"), Ok(Endpoint::Udp { .. })));
+        assert_eq!(
+            Endpoint::parse("serial:///dev/ttyUSB0:921600"),
+            Ok(Endpoint::Serial {
+                path: "/dev/ttyUSB0".into(),
+                baud: 921_600
+            })
+        );
+        assert!(Endpoint::parse("tcp://x").is_err());
+    }
+}

@@ -1,0 +1,150 @@
+//! `smqt fly FLIGHT.toml`: a flight with real (or SITL) vehicles over MAVLink — the state
+//! machine of `smqt_mavlink::flight` at the flight file's control rate, logged to MCAP like a
+//! simulation. Ctrl-C (SIGINT, SIGTERM, SIGHUP) aborts the flight: every vehicle is sent its
+//! land mode, the log is finished.
+//!
+//! Exit codes: 0 the flight completed; 3 it aborted (the reason is printed); 2 bad input (the
+//! flight file, with `file:line:column`); 128 + signal when a signal aborted it.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use smqt_mavlink::flight::config::Flight;
+use smqt_mavlink::flight::run::{fly, FlightReport};
+use smqt_sim::mcap_log::McapRecorder;
+use smqt_sim::record::{NullRecorder, Recorder};
+
+use crate::output::{self, Output};
+use crate::signals::{self, StopSignals};
+use crate::Failure;
+
+/// Examples shown after `smqt fly --help`.
+pub const AFTER_HELP: &str = "\
+Examples:
+  smqt sitl --builtin s2qt-rectangle &          two PX4-like SITL vehicles on UDP 14600..14602
+  smqt fly flight.toml -o flight.mcap           fly them (see crates/smqt-mavlink/src/flight/config.rs)
+  smqt fly flight.toml --no-log --json          the flight report as JSON
+  smqt summary flight.mcap                      the log, as for a simulation
+
+Ctrl-C aborts: every vehicle is sent its land mode (PX4 AUTO.LAND, ArduPilot LAND).";
+
+/// Arguments of `smqt fly`.
+#[derive(Args, Debug)]
+pub struct FlyArgs {
+    /// The flight file (FLIGHT.toml).
+    pub input: PathBuf,
+    /// The MCAP log to write (default: flight-<scenario>.mcap).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Write no log.
+    #[arg(long, conflicts_with = "output")]
+    pub no_log: bool,
+    /// Print the flight report as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn report_json(r: &FlightReport) -> serde_json::Value {
+    let counters = |c: &smqt_mavlink::link::LinkCounters| {
+        serde_json::json!({
+            "datagrams": c.datagrams, "accepted": c.accepted, "wrong_address": c.wrong_address,
+            "malformed": c.malformed, "crc_error": c.crc_error, "foreign_system": c.foreign_system,
+            "unsigned": c.unsigned, "bad_signature": c.bad_signature, "replayed": c.replayed,
+            "unknown_message": c.unknown_message, "sent": c.sent, "send_errors": c.send_errors,
+        })
+    };
+    serde_json::json!({
+        "outcome": r.outcome,
+        "abort_reason": r.abort_reason,
+        "transitions": r.transitions.iter().map(|(t, from, to, why)| serde_json::json!({
+            "t": t, "from": from, "to": to, "reason": why,
+        })).collect::<Vec<_>>(),
+        "ticks": r.ticks,
+        "setpoint_ticks": r.setpoint_ticks,
+        "rate_hz": r.rate_hz,
+        "late_ticks": r.late_ticks,
+        "mission_tip_rms": r.mission_tip_rms,
+        "mission_tip_max": r.mission_tip_max,
+        "links": r.links.iter().map(counters).collect::<Vec<_>>(),
+        "mocap_link": counters(&r.mocap_link),
+        "mocap": {
+            "samples": r.mocap.samples, "bad_frame": r.mocap.bad_frame,
+            "non_finite": r.mocap.non_finite, "out_of_order": r.mocap.out_of_order,
+        },
+        "wall_s": r.wall_s,
+    })
+}
+
+/// Runs `smqt fly`.
+pub fn command(args: FlyArgs, quiet: bool) -> Result<u8, Failure> {
+    let flight = Flight::from_path(&args.input).map_err(|d| Failure::input(d.to_string()))?;
+    let name = flight
+        .file
+        .scenario
+        .builtin
+        .clone()
+        .unwrap_or_else(|| "flight".into());
+    let log = if args.no_log {
+        None
+    } else {
+        let path = args
+            .output
+            .clone()
+            .unwrap_or_else(|| output::default_log_name(&format!("flight-{name}")));
+        let out = Output::prepare(&path, "log")?;
+        let rec = McapRecorder::create(out.write_path()).map_err(|e| {
+            Failure::input(format!("cannot create the log {}: {e}", path.display()))
+        })?;
+        Some((out, rec, path))
+    };
+    let stop_signals = StopSignals::install();
+    let stop_name = || signals::name(stop_signals.received()).to_string();
+    let mut progress = |line: &str| {
+        if !quiet && !args.json {
+            output::print_stderr(line);
+        }
+    };
+    let (report, log) = match log {
+        Some((out, mut rec, path)) => {
+            let r = fly(&flight, &mut rec, &stop_signals.stop, &stop_name, &mut progress);
+            drop(rec);
+            (r, Some((out, path)))
+        }
+        None => {
+            let mut null = NullRecorder;
+            let rec: &mut dyn Recorder = &mut null;
+            (fly(&flight, rec, &stop_signals.stop, &stop_name, &mut progress), None)
+        }
+    };
+    let report = report.map_err(|e| Failure::run(e.to_string()))?;
+    if let Some((out, path)) = log {
+        out.commit()?;
+        if !quiet && !args.json {
+            output::print_stderr(&format!("log: {}", path.display()));
+        }
+    }
+    if args.json {
+        output::print_stdout(&format!("{}\n", report_json(&report)));
+    } else if !quiet {
+        let rms = report
+            .mission_tip_rms
+            .map_or("-".into(), |r| format!("{:.4} m", r));
+        output::print_stdout(&format!(
+            "outcome: {}{}\nticks: {} ({:.1} Hz, {} late), setpoint ticks: {}\nmission tip error RMS: {rms}\n",
+            report.outcome,
+            report
+                .abort_reason
+                .as_ref()
+                .map_or(String::new(), |r| format!(" ({r})")),
+            report.ticks,
+            report.rate_hz,
+            report.late_ticks,
+            report.setpoint_ticks,
+        ));
+    }
+    Ok(match (&report.abort_reason, stop_signals.received()) {
+        (None, _) => 0,
+        (Some(_), Some(s)) => signals::exit_code(Some(s)),
+        (Some(_), None) => 3,
+    })
+}

@@ -1,0 +1,379 @@
+"""`smqt fly` against real MAVLink peers written with pymavlink (an implementation independent of
+the `mavlink` crate smqt uses).
+
+- Two fake PX4 vehicles and a fake mocap bridge, in this test, follow PX4's offboard rules:
+  heartbeats (armed flag, PX4 custom mode main << 16 | sub << 24), ATTITUDE_QUATERNION at
+  100 Hz, COMMAND_ACK for every command, and offboard (DO_SET_MODE, main mode 6) accepted only
+  after >= 1 s of SET_ATTITUDE_TARGET with no gap over 0.5 s (else TEMPORARILY_REJECTED).
+- `test_fly_messages_decode_and_flight_completes`: pymavlink decodes every frame `smqt fly`
+  sends; every SET_ATTITUDE_TARGET has a unit quaternion, thrust in [0, 1], type mask 7 (body
+  rates ignored), the vehicle's target ids; the setpoint rate is >= 95 % of flight.rate_hz; the
+  state machine goes preflight -> arm -> stream -> offboard -> ramp-up -> mission -> ramp-down ->
+  disarm -> done, and the MCAP log reads back with `smqt summary`.
+- `test_link_loss_aborts_and_lands_every_vehicle`: one vehicle goes silent in the mission;
+  `smqt fly` aborts within the link timeout (+ one tick and the test's polling) and sends
+  both vehicles PX4's land mode (AUTO.LAND: main 4, sub 6); exit code 3.
+
+The CLI is `$SMQT_BIN` (or the newest target*/{release,debug}/smqt). Loopback only, free ports
+(bound to port 0), every wait bounded.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+import select
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+mavutil = pytest.importorskip("pymavlink.mavutil")
+from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+RATE_HZ = 100.0
+
+
+def smqt_bin() -> str:
+    env = os.environ.get("SMQT_BIN")
+    if env:
+        return env
+    candidates = [
+        p
+        for pattern in ("target*/release/smqt", "target*/debug/smqt")
+        for p in glob.glob(str(ROOT / pattern))
+        if os.access(p, os.X_OK)
+    ]
+    if not candidates:
+        pytest.skip("no smqt binary: set $SMQT_BIN")
+    return max(candidates, key=os.path.getmtime)
+
+
+class Peer:
+    """A UDP MAVLink 2 peer on a free loopback port that answers whoever sent to it."""
+
+    def __init__(self, sysid: int, compid: int):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+        self.mav = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.ground = None
+        self.silent = False
+        self.received = []  # (t, msg)
+        self.bad = 0
+
+    def send(self, msg):
+        if self.ground is not None and not self.silent:
+            self.sock.sendto(msg.pack(self.mav), self.ground)
+
+    def drain(self, now):
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(4096)
+            except BlockingIOError:
+                return out
+            self.ground = addr
+            for m in self.mav.parse_buffer(data) or []:
+                if m.get_type() == "BAD_DATA":
+                    self.bad += 1
+                    continue
+                self.received.append((now, m))
+                out.append(m)
+
+
+class FakePx4(Peer):
+    """PX4's offboard rules, as the test's vehicle."""
+
+    def __init__(self, sysid: int):
+        super().__init__(sysid, 1)
+        self.sysid = sysid
+        self.armed = False
+        self.main, self.sub = 1, 0  # MANUAL
+        self.stream_since = None
+        self.last_sp = None
+        self.commands = []  # (t, COMMAND_LONG)
+
+    def custom_mode(self):
+        return (self.main << 16) | (self.sub << 24)
+
+    def tick(self, now, send_hb, send_att):
+        for m in self.drain(now):
+            t = m.get_type()
+            if t == "SET_ATTITUDE_TARGET":
+                if self.last_sp is None or now - self.last_sp > 0.5:
+                    self.stream_since = now
+                self.last_sp = now
+            elif t == "COMMAND_LONG":
+                self.commands.append((now, m))
+                self.on_command(now, m)
+        if send_hb:
+            base = mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+                mavlink2.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+            )
+            self.send(
+                self.mav.heartbeat_encode(
+                    mavlink2.MAV_TYPE_QUADROTOR, mavlink2.MAV_AUTOPILOT_PX4, base, self.custom_mode(), 4
+                )
+            )
+            self.send(self.mav.sys_status_encode(0, 0, 0, 500, 16000, -1, -1, 0, 0, 0, 0, 0, 0))
+        if send_att:
+            self.send(self.mav.attitude_quaternion_encode(int(now * 1000), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+
+    def stream_alive(self, now):
+        return (
+            self.last_sp is not None
+            and now - self.last_sp <= 0.5
+            and self.stream_since is not None
+            and now - self.stream_since >= 1.0
+        )
+
+    def on_command(self, now, m):
+        result = mavlink2.MAV_RESULT_ACCEPTED
+        if m.command == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM:
+            self.armed = m.param1 == 1.0
+        elif m.command == mavlink2.MAV_CMD_DO_SET_MODE:
+            main, sub = int(m.param2), int(m.param3)
+            if main == 6 and not self.stream_alive(now):
+                result = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+            elif main in (6, 4):
+                self.main, self.sub = main, sub
+            else:
+                result = mavlink2.MAV_RESULT_UNSUPPORTED
+        else:
+            result = mavlink2.MAV_RESULT_UNSUPPORTED
+        gsys, gcomp = m.get_srcSystem(), m.get_srcComponent()
+        self.send(self.mav.command_ack_encode(m.command, result, 0, 0, gsys, gcomp))
+
+
+class FakeMocap(Peer):
+    def __init__(self):
+        super().__init__(200, 197)
+
+    def tick(self, now):
+        self.drain(now)
+        nan = [float("nan")] + [0.0] * 20
+        self.send(
+            self.mav.odometry_encode(
+                int(now * 1e6), mavlink2.MAV_FRAME_LOCAL_NED, mavlink2.MAV_FRAME_BODY_FRD,
+                0.0, 0.0, -1.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, nan, nan, 0, 0, 0,
+            )
+        )
+
+
+def flight_file(tmp: Path, vehicles, mocap, mission_s=2.0, max_tip=100.0) -> Path:
+    text = f"""
+[flight]
+rate_hz = {RATE_HZ}
+ramp_s = 0.5
+mission_s = {mission_s}
+warmup_s = 1.2
+[scenario]
+builtin = "s2qt-rectangle"
+[mocap]
+url = "udp://127.0.0.1:{mocap.port}"
+system_id = 200
+[safety]
+max_tip_error = {max_tip}
+max_tilt_deg = 60
+geofence_min = [-10, -10, -10]
+geofence_max = [10, 10, 1]
+mocap_timeout_s = 0.3
+link_timeout_s = 0.5
+"""
+    for v in vehicles:
+        text += f"""
+[[vehicles]]
+system_id = {v.sysid}
+url = "udp://127.0.0.1:{v.port}"
+autopilot = "px4"
+thrust_curve = {{ kind = "scenario" }}
+"""
+    p = tmp / "flight.toml"
+    p.write_text(text)
+    return p
+
+
+def run_fleet(proc, vehicles, mocap, budget_s, on_tick=None):
+    """Serves the fakes at 100 Hz (heartbeats at 10 Hz) until `proc` exits or the budget ends."""
+    t0 = time.monotonic()
+    k = 0
+    socks = [v.sock for v in vehicles] + [mocap.sock]
+    while proc.poll() is None:
+        now = time.monotonic() - t0
+        if now > budget_s:
+            proc.kill()
+            pytest.fail(f"smqt fly still running after {budget_s} s")
+        select.select(socks, [], [], 0.002)
+        for v in vehicles:
+            v.tick(now, k % 10 == 0, True)
+        mocap.tick(now)
+        if on_tick:
+            on_tick(now)
+        k += 1
+        time.sleep(max(0.0, t0 + k * 0.01 - time.monotonic()))
+    # what arrived after the exit
+    for v in vehicles:
+        v.drain(time.monotonic() - t0)
+    return time.monotonic() - t0
+
+
+def test_fly_messages_decode_and_flight_completes(tmp_path):
+    exe = smqt_bin()
+    vehicles = [FakePx4(1), FakePx4(2)]
+    mocap = FakeMocap()
+    f = flight_file(tmp_path, vehicles, mocap)
+    log = tmp_path / "flight.mcap"
+    proc = subprocess.Popen([exe, "fly", str(f), "-o", str(log), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run_fleet(proc, vehicles, mocap, budget_s=40.0)
+    out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err
+    report = json.loads(out)
+    assert report["outcome"] == "done", report
+    phases = [t["to"] for t in report["transitions"]]
+    assert phases == ["arm", "stream", "offboard", "ramp-up", "mission", "ramp-down", "disarm", "done"], phases
+
+    for v in vehicles:
+        assert v.bad == 0
+        sps = [(t, m) for t, m in v.received if m.get_type() == "SET_ATTITUDE_TARGET"]
+        assert len(sps) > 100
+        for _, m in sps:
+            assert abs(math.sqrt(sum(q * q for q in m.q)) - 1.0) < 1e-6, m.q
+            assert 0.0 <= m.thrust <= 1.0
+            assert m.type_mask == 7
+            assert (m.target_system, m.target_component) == (v.sysid, 1)
+        # rate over the streaming interval (first to last setpoint)
+        span = sps[-1][0] - sps[0][0]
+        rate = (len(sps) - 1) / span
+        assert rate >= 0.95 * RATE_HZ, (rate, len(sps), span)
+        # offboard was asked only after >= 1 s of setpoints, and armed before
+        modes = [(t, m) for t, m in v.commands if m.command == mavlink2.MAV_CMD_DO_SET_MODE and int(m.param2) == 6]
+        assert modes and modes[0][0] - sps[0][0] >= 1.0
+        # heartbeats from smqt: sysid 245 comp 191, ~1 Hz
+        hbs = [t for t, m in v.received if m.get_type() == "HEARTBEAT"]
+        assert len(hbs) >= 2
+        assert all(m.get_srcSystem() == 245 and m.get_srcComponent() == 191 for _, m in v.received)
+    assert not any(v.armed for v in vehicles)
+    print(f"setpoint rate: {rate:.2f} Hz, report rate {report['rate_hz']:.2f} Hz")
+
+    s = subprocess.run([exe, "summary", str(log)], capture_output=True, text=True, timeout=60)
+    assert s.returncode == 0, s.stderr
+
+
+def test_link_loss_aborts_and_lands_every_vehicle(tmp_path):
+    exe = smqt_bin()
+    vehicles = [FakePx4(1), FakePx4(2)]
+    mocap = FakeMocap()
+    f = flight_file(tmp_path, vehicles, mocap, mission_s=20.0)
+    proc = subprocess.Popen([exe, "fly", str(f), "--no-log", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cut = {}
+
+    def on_tick(now):
+        # in the mission (offboard engaged for 1 s), vehicle 1 goes silent
+        if "t" not in cut and vehicles[1].main == 6 and any(
+            int(m.param2) == 6 for t, m in vehicles[1].commands if now - t > 1.0 and m.command == mavlink2.MAV_CMD_DO_SET_MODE
+        ):
+            vehicles[1].silent = True
+            cut["t"] = now
+
+    run_fleet(proc, vehicles, mocap, budget_s=40.0, on_tick=on_tick)
+    out, err = proc.communicate(timeout=10)
+    assert "t" in cut, "offboard never engaged"
+    assert proc.returncode == 3, (out, err)
+    report = json.loads(out)
+    assert report["outcome"] == "aborted"
+    assert "vehicle 1: link silent" in report["abort_reason"], report["abort_reason"]
+    for v in vehicles:
+        lands = [t for t, m in v.commands if m.command == mavlink2.MAV_CMD_DO_SET_MODE and (int(m.param2), int(m.param3)) == (4, 6)]
+        assert lands, f"vehicle {v.sysid} got no land command"
+        delay = lands[0] - cut["t"]
+        # link timeout 0.5 s, + last heartbeat up to 0.1 s before the cut, + a tick and polling
+        assert 0.4 <= delay <= 0.8, delay
+    abort = [t for t in report["transitions"] if t["to"] == "abort"][0]
+    print(f"abort {abort['t']:.3f} s: {abort['reason']}; land commands {[round(v.commands[-1][0] - cut['t'], 3) for v in vehicles]}")
+
+
+SITL_LINE = __import__("re").compile(r"^(vehicle \d+|mocap)\s+sysid (\d+)\s+comp (\d+)\s+udp ([\d.]+):(\d+)")
+
+
+def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
+    """`smqt sitl` (real time) + `smqt fly` on loopback UDP: a 10-s mission of the built-in
+    s2qt-rectangle. Tip RMS (measured, over the mission) < 1 cm and within 2x of the in-process
+    run of the same scenario for 10 s (`smqt run --duration 10 --json`, its tip RMS)."""
+    exe = smqt_bin()
+    sitl = subprocess.Popen(
+        [exe, "sitl", "--builtin", "s2qt-rectangle", "--base-port", "0", "--duration", "120"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        ports = {}
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60:
+            line = sitl.stdout.readline()
+            if not line:
+                break
+            m = SITL_LINE.match(line.strip())
+            if m:
+                ports[m[1]] = (int(m[2]), int(m[5]))
+            if line.strip() == "ready":
+                break
+        if "mocap" not in ports:
+            sitl.kill()
+            err = sitl.stderr.read()
+            if "not built yet" in err:
+                pytest.skip("smqt sitl is not built")
+            pytest.fail(f"smqt sitl did not start: {ports} {err}")
+        text = f"""
+[flight]
+rate_hz = 100
+ramp_s = 2.0
+mission_s = 10.0
+[scenario]
+builtin = "s2qt-rectangle"
+[mocap]
+url = "udp://127.0.0.1:{ports['mocap'][1]}"
+system_id = {ports['mocap'][0]}
+[safety]
+max_tip_error = 0.3
+max_tilt_deg = 45
+geofence_min = [-10, -10, -10]
+geofence_max = [10, 10, 5]
+"""
+        for k in range(2):
+            sysid, port = ports[f"vehicle {k}"]
+            text += f"""
+[[vehicles]]
+system_id = {sysid}
+url = "udp://127.0.0.1:{port}"
+thrust_curve = {{ kind = "scenario" }}
+"""
+        f = tmp_path / "flight.toml"
+        f.write_text(text)
+        fly = subprocess.run([exe, "fly", str(f), "--no-log", "--json"], capture_output=True, text=True, timeout=90)
+        assert fly.returncode == 0, (fly.stdout, fly.stderr)
+        report = json.loads(fly.stdout)
+        assert report["outcome"] == "done", report
+        rms = report["mission_tip_rms"]
+        run = subprocess.run([exe, "run", "--builtin", "s2qt-rectangle", "--duration", "10", "--json", "--no-log"],
+                             capture_output=True, text=True, timeout=300)
+        assert run.returncode in (0, 1), run.stderr
+        doc = json.loads(run.stdout)
+        ref = doc.get("metrics", doc).get("tip_rms")
+        print(f"flight tip RMS {rms * 1e3:.2f} mm over the mission, in-process {ref * 1e3:.2f} mm, rate {report['rate_hz']:.1f} Hz, late {report['late_ticks']}")
+        assert rms < 0.01
+        assert rms <= 2.0 * ref
+    finally:
+        if sitl.poll() is None:
+            sitl.terminate()
+            try:
+                sitl.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                sitl.kill()

@@ -128,7 +128,23 @@ fn walk(bytes: &[u8], base: u64, in_chunk: bool) -> Result<usize, Unsafe> {
                     what: format!("claims {len} bytes inside a chunk with {left} left"),
                 });
             }
-            break; // a cut last record: the reader stops here too
+            // A cut last record (a killed run): the reader stops here, but it has already begun
+            // on it — it adds the claimed length to its read position and starts decompressing
+            // a chunk from its header — so bound what is there (fuzz/regressions/log_reader/
+            // mcap-cut-chunk-*, mcap-capacity-overflow-*, mcap-linear-reader-543-*).
+            if len > MAX_CHUNK_BYTES + CHUNK_HEADER_SLACK {
+                return Err(Unsafe {
+                    offset,
+                    what: format!(
+                        "a cut last record claims {len} bytes (limit {})",
+                        MAX_CHUNK_BYTES + CHUNK_HEADER_SLACK
+                    ),
+                });
+            }
+            if opcode == 0x06 {
+                check_cut_chunk(&bytes[at + 9..], offset)?;
+            }
+            break;
         }
         let body = &bytes[at + 9..at + 9 + len as usize];
         let bad = |what: String| Unsafe { offset, what };
@@ -144,6 +160,38 @@ fn walk(bytes: &[u8], base: u64, in_chunk: bool) -> Result<usize, Unsafe> {
         n += 1;
     }
     Ok(n)
+}
+
+/// Room for a chunk's own fields around its records (bytes): a record longer than
+/// [`MAX_CHUNK_BYTES`] plus this holds nothing smqt writes.
+const CHUNK_HEADER_SLACK: u64 = 4096;
+
+/// The part of a cut chunk that is present: its uncompressed size and its compression, when
+/// their bytes are there, are held to the same bounds as a whole chunk's.
+fn check_cut_chunk(present: &[u8], offset: u64) -> Result<(), Unsafe> {
+    let bad = |what: String| Unsafe { offset, what };
+    if let Some(uncompressed) = u64_at(present, 16) {
+        if uncompressed > MAX_CHUNK_BYTES {
+            return Err(bad(format!(
+                "a cut chunk claims {uncompressed} uncompressed bytes (limit {MAX_CHUNK_BYTES})"
+            )));
+        }
+    }
+    if let Some(clen) = u32_at(present, 28) {
+        if let Some(compression) = present.get(32..32 + clen as usize) {
+            if compression != b"" && compression != b"zstd" {
+                return Err(bad(format!(
+                    "chunk compression `{}` is not supported (smqt writes zstd)",
+                    String::from_utf8_lossy(compression)
+                )));
+            }
+        } else if clen > 4 {
+            return Err(bad(format!(
+                "a cut chunk's compression name claims {clen} bytes"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// A chunk: start/end times, uncompressed size and CRC, compression, records (`u64` + bytes).

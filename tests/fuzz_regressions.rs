@@ -80,11 +80,12 @@ fn log_reader_inputs() {
 /// header claims a 4 GB string (the `mcap` crate reserves 4,278,190,078 bytes before reading:
 /// libFuzzer's out-of-memory), and `mcap-chunk-uncompressed-size-6.7e15`, a chunk claiming
 /// 6.7e15 uncompressed bytes (`mcap`'s `decompress_inner` reserves them: the allocation fails and
-/// the process aborts, so each file is replayed in a child process); and three on a cut last
-/// record (`mcap-cut-chunk-uncompressed-size-2.6e13`, `mcap-capacity-overflow-panic`,
-/// `mcap-linear-reader-543-add-overflow`: the reader starts on a cut record's claimed length and
-/// chunk header), fixed by `guard.rs` bounding the cut record too. Bound per allocation: 64 MiB
-/// or 16 × the input, whichever is larger; a panic in the child fails it as well.
+/// the process aborts, so each file is replayed in a child process); and
+/// `mcap-linear-reader-543-add-overflow` (a cut last record claiming nearly 2^64 bytes: the reader
+/// adds it to its header size), fixed by `guard.rs` bounding a cut record too. Two findings on
+/// records inside a cut chunk are not fixed yet and wait in `fuzz/pending/log_reader/`
+/// (fuzz/README.md). Bound per allocation: 64 MiB or 16 × the input, whichever is larger; a
+/// panic in the child fails it as well.
 #[test]
 fn log_reader_allocations_are_bounded_by_the_input() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/log_reader");

@@ -25,16 +25,19 @@ fi
 .venv/bin/python -m pip install --quiet -r tests/python/requirements.txt
 
 if [ -d crates/smqt-py ]; then
-  echo "== build and install the smqt wheel"
+  # dev profile: the dependencies are those `cargo test` compiled above (one feature set:
+  # scripts/check-features.sh), so only pyo3 and smqt-py are compiled here; the release wheel is
+  # README's `maturin build --release`
+  echo "== build and install the smqt wheel (dev profile)"
   rm -rf target/wheels
-  .venv/bin/maturin build --release -m crates/smqt-py/Cargo.toml --out target/wheels
+  .venv/bin/maturin build --profile dev -m crates/smqt-py/Cargo.toml --out target/wheels
   .venv/bin/python -m pip install --quiet --force-reinstall --no-deps target/wheels/smqt-*.whl
 fi
 
-echo "== cargo build --release -p smqt-cli (for the log tests)"
+echo "== cargo build -p smqt-cli (for the log tests; built by cargo test above)"
 if [ -d crates/smqt-cli ]; then
-  cargo build --release -p smqt-cli
-  export SMQT_BIN="$PWD/target/release/smqt"
+  cargo build -p smqt-cli
+  export SMQT_BIN="$PWD/target/debug/smqt"
 fi
 
 echo "== pytest"

@@ -22,6 +22,17 @@ for leaf in "smqt-py -e normal,build" "smqt-cli -e normal,build" "smqt -e normal
     rc=1
   fi
 done
+# build-time-only crates (below proc macros and build scripts) and the opt-level-0 list in
+# Cargo.toml: a crate missing from the list only costs build time, so this is a note
+all=$(cargo tree --workspace -e normal,build,dev --prefix none -f '{p}' 2>/dev/null |
+  sed 's/ (\*)$//; s/ (proc-macro)$//' | awk '{print $1}' | sort -u)
+runtime=$(cargo tree --workspace -e normal,dev,no-proc-macro --prefix none -f '{p}' 2>/dev/null |
+  sed 's/ (\*)$//' | awk '{print $1}' | sort -u)
+listed=$(sed -n 's/^\[profile\.dev\.package\.\([A-Za-z0-9_-]*\)\]$/\1/p' Cargo.toml | sort -u)
+missing=$(comm -23 <(comm -23 <(echo "$all") <(echo "$runtime")) <(echo "$listed"))
+if [ -n "$missing" ]; then
+  echo "   note: build-time crates compiled at opt-level 3 (add to the opt-level-0 list in Cargo.toml):" $missing
+fi
 if [ $rc -ne 0 ]; then
   echo "regenerate crates/workspace-hack: cargo install cargo-hakari && cargo hakari generate"
 else

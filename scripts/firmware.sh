@@ -104,7 +104,10 @@ echo "== host build against both QEMU runs"
 cmp -s "$OUT/m7.txt" "$FW/expected/m7.txt" ||
   echo "   note: the M7 output differs from the committed firmware/cortex-m7/expected/m7.txt (refresh: cp target/firmware/m7.txt firmware/cortex-m7/expected/)"
 set +e
-SMQT_FIRMWARE_OUTPUT="$OUT/m7.txt:$OUT/m4.txt" \
+# the host side with the workspace's own toolchain (not the Debian rustc exported above for the
+# firmware): then this build is the one `cargo test --workspace` reuses (one feature set:
+# scripts/check-features.sh), not a second build of every dependency
+SMQT_FIRMWARE_OUTPUT="$OUT/m7.txt:$OUT/m4.txt" env -u RUSTC -u RUSTC_BOOTSTRAP \
   cargo test -p smqt --test firmware_compare -- --nocapture >"$OUT/compare.log" 2>&1
 rc=$?
 set -e

@@ -82,9 +82,10 @@ fn log_reader_inputs() {
 /// 6.7e15 uncompressed bytes (`mcap`'s `decompress_inner` reserves them: the allocation fails and
 /// the process aborts, so each file is replayed in a child process); and
 /// `mcap-linear-reader-543-add-overflow` (a cut last record claiming nearly 2^64 bytes: the reader
-/// adds it to its header size), fixed by `guard.rs` bounding a cut record too. Two findings on
-/// records inside a cut chunk are not fixed yet and wait in `fuzz/pending/log_reader/`
-/// (fuzz/README.md). Bound per allocation: 64 MiB or 16 × the input, whichever is larger; a
+/// adds it to its header size), fixed by `guard.rs` bounding a cut record too; and
+/// `mcap-cut-chunk-uncompressed-size-2.6e13` and `mcap-capacity-overflow-panic` (a record inside
+/// a cut last chunk's decompressed prefix claiming 2.6e13 or 1.5e19 bytes, which the reader
+/// reserves), fixed by the guard walking the records of that prefix. Bound per allocation: 64 MiB or 16 × the input, whichever is larger; a
 /// panic in the child fails it as well.
 #[test]
 fn log_reader_allocations_are_bounded_by_the_input() {

@@ -190,12 +190,19 @@ def test_tracking_errors_match_summary(logs):
             ref = poses(reader, "/tool/tip_reference")
         assert len(tip) == len(ref) == summary["frames"]
         errs = []
+        # The poses are written at f32 precision (scene.rs, `f32_precision`): each component is
+        # within 2^-24 |x| of the value the summary used (f64), so each distance is within
+        # b_k = 2^-24 (|y|_1 + |y_d|_1) of the summary's, and the RMS and the maximum of the
+        # distances within max_k b_k (both are 1-Lipschitz in the max norm); 1e-9 relative is
+        # the f64 arithmetic of the two sums.
+        bound = 0.0
         for (t1, y), (t2, yd) in zip(tip, ref):
             assert t1 == t2
             errs.append(math.dist(y, yd))
+            bound = max(bound, 2.0**-24 * (sum(map(abs, y)) + sum(map(abs, yd))))
         rms = math.sqrt(sum(e * e for e in errs) / len(errs))
-        assert math.isclose(rms, summary["tip_error_rms"], rel_tol=1e-9, abs_tol=1e-12), name
-        assert math.isclose(max(errs), summary["tip_error_max"], rel_tol=1e-9, abs_tol=1e-12), name
+        for got, want in ((rms, summary["tip_error_rms"]), (max(errs), summary["tip_error_max"])):
+            assert abs(got - want) <= bound + 1e-9 * abs(want), (name, got, want, bound)
 
 
 def test_sigint_leaves_a_readable_log(smqt, tmp_path):

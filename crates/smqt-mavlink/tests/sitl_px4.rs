@@ -301,6 +301,9 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
     let mut touchdown_at = None;
     for _ in 0..2000 {
         s.advance(&mut NullRecorder);
+        // read the socket as a ground station does: unread, 10 s of 200-Hz telemetry fill its
+        // buffer and the kernel drops what comes after (the heartbeats checked below)
+        gcs.receive();
         let v = s.plant().closed_loop().plant().state().tool.velocity.z;
         speeds.push(v);
         if s.plant().phase() == &Phase::Landed {
@@ -319,14 +322,15 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
     );
     // the vertical-speed loop settles on the land speed (0.7 m/s) within 10 %
     assert!((v_end - 0.7).abs() < 0.07, "{v_end}");
-    // heartbeat: disarmed after touchdown
+    // heartbeat (1 Hz): disarmed after touchdown, within 1.25 s
+    let mut disarmed = false;
     for _ in 0..250 {
         s.advance(&mut NullRecorder);
+        disarmed |= gcs.receive().iter().any(|(sys, m)| {
+            matches!(m, MavMessage::HEARTBEAT(h) if *sys == 2
+                && !h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))
+        });
     }
-    let disarmed = gcs.receive().iter().any(|(sys, m)| {
-        matches!(m, MavMessage::HEARTBEAT(h) if *sys == 2
-            && !h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED))
-    });
     assert!(disarmed);
 }
 
@@ -413,9 +417,10 @@ fn with_signing_unsigned_wrong_key_and_replayed_frames_are_rejected() {
 /// Hover setpoints over MAVLink hold the tool as the same plant stepped in-process with the
 /// hover thrusts does. Reference: [`ClosedLoop`] of the same compiled scenario (same seed, so
 /// the same sensor noise) stepped with `ToolCommand::Gammas` of each quadrotor's hover thrust
-/// $\lambda_{h,i}R_0^\top R_i e_3$. The two differ only by the setpoint's f32 narrowing (q and
-/// u, ~1e-7 relative) and by the SITL's thrust being fixed in the world rather than in the tool
-/// frame — so they agree to well under a millimetre over 2 s, while the drift itself is bounded.
+/// $\Gamma_i = R_0(t)^\top f_i$, $f_i = \lambda_{h,i}R_i(0) e_3$: the world-fixed thrust that the
+/// hover setpoints $(q, u)$ command. The two differ only by the setpoint's f32 narrowing (q and u,
+/// ~1e-7 relative) and by the vehicle's attitude loop holding $q$; the bound is set below from
+/// what the narrowing alone can do.
 #[test]
 fn hover_setpoints_hold_the_tool_like_the_in_process_hover() {
     let mut s = sitl(None);
@@ -441,10 +446,11 @@ fn hover_setpoints_hold_the_tool_like_the_in_process_hover() {
     let mut lp = ClosedLoop::new(config).unwrap().without_end();
     let st = lp.plant().state();
     let lambda = smqt_sim::plant::hover_thrusts(&model);
-    let r0t = st.tool.attitude.inverse();
-    let gammas = [
-        r0t * (st.quadrotors[0].attitude * Vec3::z()) * lambda[0],
-        r0t * (st.quadrotors[1].attitude * Vec3::z()) * lambda[1],
+    // the setpoints fix each thrust in the world (NED): f_i = λ_h,i R_i(0) e₃; in-process that
+    // is Γ_i = R₀(t)ᵀ f_i, re-expressed in the tool frame at every step
+    let f_world = [
+        (st.quadrotors[0].attitude * Vec3::z()) * lambda[0],
+        (st.quadrotors[1].attitude * Vec3::z()) * lambda[1],
     ];
     let tip0 = st.tool.tip_position(&d);
 
@@ -452,6 +458,8 @@ fn hover_setpoints_hold_the_tool_like_the_in_process_hover() {
     let mut max_drift: f64 = 0.0;
     for _ in 0..400 {
         hover_round(&mut s, &mut gcs, &addrs, &sp);
+        let r0t = lp.plant().state().tool.attitude.inverse();
+        let gammas = [r0t * f_world[0], r0t * f_world[1]];
         lp.step(ToolCommand::Gammas(gammas), &mut NullRecorder).unwrap();
         let a = s.plant().closed_loop().plant().state().tool.tip_position(&d);
         let b = lp.plant().state().tool.tip_position(&d);

@@ -86,11 +86,7 @@ pub fn ned_frd_from_enu_flu(r_enu_flu: &Rot3) -> Rot3 {
 mod tests {
     use super::*;
 
-    fn angle(a: &Rot3, b: &Rot3) -> f64 {
-        (a.inverse() * b).angle()
-    }
-
-    /// The quaternion round trip is the identity up to f32 narrowing (about 1e-7 rad).
+    /// The quaternion round trip is the identity up to f32 narrowing (about 5e-7 per entry).
     #[test]
     fn quaternion_round_trips() {
         for k in 0..200 {
@@ -99,7 +95,12 @@ mod tests {
             let q = q_ned_frd(&r);
             assert!(q[0] >= 0.0);
             let back = rot_from_q_ned_frd(&q).unwrap();
-            assert!(angle(&r, &back) < 1e-6, "{k}");
+            // each component narrowed to f32 moves by ≤ 2⁻²⁴ ≈ 6e-8; an entry of R(q) is a
+            // quadratic form in q whose coefficients sum to ≤ 4 in magnitude, so it moves by
+            // ≤ 8 · 6e-8 ≈ 5e-7 (renormalisation adds second order). Matrices, not the angle:
+            // acos near the identity loses half the digits.
+            let d = (r.matrix() - back.matrix()).amax();
+            assert!(d < 5e-7, "{k}: {d}");
         }
         assert!(rot_from_q_ned_frd(&[f32::NAN, 0.0, 0.0, 0.0]).is_none());
         assert!(rot_from_q_ned_frd(&[0.0, 0.0, 0.0, 0.0]).is_none());
@@ -132,12 +133,15 @@ mod tests {
             let x = k as f64 * 0.41;
             let r = Rot3::from_euler_angles(x.cos(), 0.5 * x.sin(), x);
             let back = ned_frd_from_enu_flu(&enu_flu_from_ned_frd(&r));
-            assert!(angle(&r, &back) < 1e-12);
+            // T and F only permute and negate entries: the round trip is exact
+            assert_eq!(back.matrix(), r.matrix());
             // a proper rotation
             assert!((enu_flu_from_ned_frd(&r).matrix().determinant() - 1.0).abs() < 1e-12);
         }
         let east_ned = Rot3::from_euler_angles(0.0, 0.0, core::f64::consts::FRAC_PI_2);
-        assert!(angle(&enu_flu_from_ned_frd(&east_ned), &Rot3::identity()) < 1e-12);
+        // cos(π/2) = 6.1e-17 in f64: the matrix is the identity to that
+        let d = (enu_flu_from_ned_frd(&east_ned).matrix() - Mat3::identity()).amax();
+        assert!(d < 1e-16, "{d}");
         assert_eq!(
             enu_from_ned(&Vec3::new(1.0, 2.0, 3.0)),
             Vec3::new(2.0, 1.0, -3.0)

@@ -304,12 +304,16 @@ mod tests {
         thrust: 0.5,
     };
 
-    fn stream(v: &mut Px4Vehicle, from: f64, to: f64, dt: f64) {
-        let mut t = from;
+    /// Setpoints every `dt` from `from` to `to`; returns the time of the last one (a sum of
+    /// `dt`s, not exactly `to`).
+    fn stream(v: &mut Px4Vehicle, from: f64, to: f64, dt: f64) -> f64 {
+        let (mut t, mut last) = (from, from);
         while t <= to + 1e-12 {
             v.on_setpoint(t, SP);
+            last = t;
             t += dt;
         }
+        last
     }
 
     /// PX4's custom-mode encoding (`union px4_custom_mode`: main in byte 2, sub in byte 3).
@@ -351,12 +355,13 @@ mod tests {
     #[test]
     fn loss_lands_and_touchdown_disarms() {
         let mut v = Px4Vehicle::new(Px4Params::default());
-        stream(&mut v, 0.0, 1.2, 0.01);
+        let last = stream(&mut v, 0.0, 1.2, 0.01);
         v.on_arm(1.2, true, 0.0, false);
         assert_eq!(v.on_set_mode(1.2, Some(Mode::Offboard)), Verdict::Accepted);
-        let last = 1.2;
-        assert_eq!(v.tick(last + 0.99), None);
-        assert!(matches!(v.tick(last + 1.0), Some(Event::OffboardLost(_))));
+        // COM_OF_LOSS_T = 1 s after the last setpoint, within 1 ns ((last + 1) − last is not
+        // exactly 1 in floating point)
+        assert_eq!(v.tick(last + 1.0 - 1e-9), None);
+        assert!(matches!(v.tick(last + 1.0 + 1e-9), Some(Event::OffboardLost(_))));
         assert_eq!((v.mode(), v.demand()), (Mode::Land, Demand::Land));
         assert!(v.failsafe());
         assert_eq!(v.on_arm(3.0, false, 0.0, true), Verdict::Denied);

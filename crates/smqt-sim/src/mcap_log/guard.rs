@@ -191,6 +191,53 @@ fn check_cut_chunk(present: &[u8], offset: u64) -> Result<(), Unsafe> {
             )));
         }
     }
+    check_cut_chunk_records(present, offset)
+}
+
+/// The records in the present part of a cut chunk: the reader decompresses what is there and
+/// reserves each record's claimed length as it goes (fuzz/regressions/log_reader/
+/// mcap-cut-chunk-uncompressed-size-2.6e13: a record in the prefix claimed 2.6e13 bytes), so
+/// the prefix is decompressed here too (at most the chunk's uncompressed size, ≤
+/// [`MAX_CHUNK_BYTES`]) and each record in it may claim at most what that size leaves.
+fn check_cut_chunk_records(present: &[u8], offset: u64) -> Result<(), Unsafe> {
+    use std::io::Read;
+    let bad = |what: String| Unsafe { offset, what };
+    let (Some(uncompressed), Some(clen)) = (u64_at(present, 16), u32_at(present, 28)) else {
+        return Ok(());
+    };
+    let start = 32 + clen as usize + 8; // after the compression name and the records' length
+    let Some(data) = present.get(start..) else {
+        return Ok(());
+    };
+    let prefix: std::borrow::Cow<[u8]> = match present.get(32..32 + clen as usize) {
+        Some(b"zstd") => {
+            let mut out = Vec::new();
+            if let Ok(decoder) = zstd::stream::read::Decoder::with_buffer(data) {
+                // a cut stream ends in an error: what was decoded before it is kept
+                let _ = decoder.take(uncompressed).read_to_end(&mut out);
+            }
+            std::borrow::Cow::Owned(out)
+        }
+        _ => std::borrow::Cow::Borrowed(data),
+    };
+    let mut at = 0usize;
+    while at + 9 <= prefix.len() {
+        let len = u64_at(&prefix, at + 1).unwrap_or(u64::MAX);
+        let room = uncompressed.saturating_sub(at as u64 + 9);
+        if len > room {
+            return Err(bad(format!(
+                "a record at byte {at} of a cut chunk claims {len} bytes where the chunk has {room} left"
+            )));
+        }
+        let Some(body) = prefix.get(at + 9..at + 9 + len as usize) else {
+            break; // the prefix ends inside this record
+        };
+        if prefix[at] == 0x06 {
+            return Err(bad("a chunk inside a chunk".into()));
+        }
+        check_fields(body, layout(prefix[at])).map_err(&bad)?;
+        at += 9 + len as usize;
+    }
     Ok(())
 }
 
@@ -315,5 +362,45 @@ mod tests {
         c.extend_from_slice(&body);
         let e = check(&c).unwrap_err();
         assert!(e.what.contains("uncompressed"), "{e}");
+    }
+
+    /// A cut last chunk whose present part decompresses to a record claiming 2.6e13 bytes
+    /// (`fuzz/regressions/log_reader/mcap-cut-chunk-uncompressed-size-2.6e13` found it: the
+    /// reader reserves what such a record claims as it decompresses): refused, compressed or
+    /// not. The records are 300 kB of noise after the bad header, so the zstd stream has
+    /// several blocks and its cut prefix decodes to the header.
+    #[test]
+    fn a_record_claiming_more_than_a_cut_chunk_holds_is_refused() {
+        use rand::{RngCore, SeedableRng};
+        let mut records = vec![0x05u8];
+        records.extend_from_slice(&25_875_030_474_752u64.to_le_bytes());
+        let mut noise = vec![0u8; 300_000];
+        rand_chacha::ChaCha8Rng::seed_from_u64(7).fill_bytes(&mut noise);
+        records.extend_from_slice(&noise);
+        for compression in ["zstd", ""] {
+            let data = match compression {
+                "zstd" => zstd::bulk::compress(&records, 1).unwrap(),
+                _ => records.clone(),
+            };
+            let mut body = vec![0u8; 16];
+            body.extend_from_slice(&(records.len() as u64).to_le_bytes());
+            body.extend_from_slice(&0u32.to_le_bytes());
+            body.extend_from_slice(&(compression.len() as u32).to_le_bytes());
+            body.extend_from_slice(compression.as_bytes());
+            body.extend_from_slice(&(data.len() as u64).to_le_bytes());
+            body.extend_from_slice(&data);
+            let mut file = mcap::MAGIC.to_vec();
+            file.push(0x06);
+            file.extend_from_slice(&(body.len() as u64).to_le_bytes());
+            // the file ends at 60 % of the chunk's records (a killed run's cut last chunk)
+            file.extend_from_slice(&body[..body.len() - data.len() * 2 / 5]);
+            let e = check(&file).unwrap_err();
+            assert!(
+                e.what.contains("claims 25875030474752 bytes"),
+                "{compression:?}: {e}"
+            );
+            // the reader gets no further than the guard
+            assert!(crate::mcap_log::read_log_bytes(&file).is_err());
+        }
     }
 }

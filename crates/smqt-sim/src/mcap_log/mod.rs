@@ -32,6 +32,11 @@
 //! Frames follow the record module's conventions: NED world, body → world quaternions
 //! `[w, x, y, z]` (reordered to Foxglove's `{x, y, z, w}` by the scene module).
 //!
+//! **Precision.** The `/telemetry/*` channels hold `f32` (times `t` as `f64`). Foxglove's
+//! schemas hold `f64`; smqt writes their positions, quaternions and lengths at the same `f32`
+//! precision (rounded to nearest, relative error ≤ 2⁻²⁴: 0.06 µm at 1 m; the scene module's
+//! `f32_precision`), which makes the low 29 mantissa bits zero and the log ≈ 9 % smaller.
+//!
 //! **Non-finite values.** Protobuf doubles hold NaN and ±inf bit-exactly, so the writer records
 //! every value as computed and replaces nothing (a non-finite value in a log is a fact about the
 //! run, not an encoding artefact; the JSON channels of earlier versions wrote `null`, which lost

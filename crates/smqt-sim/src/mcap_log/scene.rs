@@ -21,19 +21,46 @@ pub(super) fn stamp(t_ns: u64) -> Timestamp {
     Timestamp::new(sec, (t_ns % 1_000_000_000) as u32)
 }
 
+/// A value of a Foxglove message at **f32 precision**: the nearest `f32`, as the `f64` that
+/// Foxglove's schemas hold. Relative error ≤ 2⁻²⁴ (0.06 µm at 1 m, 1e-7 rad in a unit
+/// quaternion), the precision of the `/telemetry/*` channels, which hold the same positions
+/// and attitudes as `f32`. Such a double's 29 low mantissa bits are zero, which zstd compresses:
+/// the 10-s `s3qt-pose` log is ≈ 9 % smaller (README, "MCAP logs: what they cost").
+/// Non-finite values stay as they are, and a finite value beyond `f32`'s range keeps its `f64`
+/// value (it is not turned into ±inf).
+pub(super) fn f32_precision(x: f64) -> f64 {
+    let r = x as f32;
+    if r.is_finite() || !x.is_finite() {
+        f64::from(r)
+    } else {
+        x
+    }
+}
+
 fn v3(a: &[f64; 3]) -> fg::Vector3 {
     fg::Vector3 {
-        x: a[0],
-        y: a[1],
-        z: a[2],
+        x: f32_precision(a[0]),
+        y: f32_precision(a[1]),
+        z: f32_precision(a[2]),
     }
 }
 
 fn p3(a: &[f64; 3]) -> Point3 {
     Point3 {
-        x: a[0],
-        y: a[1],
-        z: a[2],
+        x: f32_precision(a[0]),
+        y: f32_precision(a[1]),
+        z: f32_precision(a[2]),
+    }
+}
+
+/// A quaternion as written: its components at f32 precision ([`f32_precision`]). The rotation
+/// functions below compute in `f64`; messages get their results through this.
+fn q32(q: fg::Quaternion) -> fg::Quaternion {
+    fg::Quaternion {
+        x: f32_precision(q.x),
+        y: f32_precision(q.y),
+        z: f32_precision(q.z),
+        w: f32_precision(q.w),
     }
 }
 
@@ -61,7 +88,7 @@ const IDENTITY: fg::Quaternion = fg::Quaternion {
 fn pose(p: &[f64; 3], q: fg::Quaternion) -> Option<Pose> {
     Some(Pose {
         position: Some(v3(p)),
-        orientation: Some(q),
+        orientation: Some(q32(q)),
     })
 }
 
@@ -173,14 +200,14 @@ pub(super) fn transforms(t_ns: u64, f: &Frame) -> FrameTransforms {
         parent_frame_id: "ned".into(),
         child_frame_id: "tool".into(),
         translation: Some(v3(&f.tool.position_world)),
-        rotation: Some(quat(&f.tool.attitude)),
+        rotation: Some(q32(quat(&f.tool.attitude))),
     });
     transforms.push(FrameTransform {
         timestamp: ts,
         parent_frame_id: "ned".into(),
         child_frame_id: "tool_reference".into(),
         translation: Some(v3(&f.tip_ref_position_world)),
-        rotation: Some(quat(&f.ref_attitude)),
+        rotation: Some(q32(quat(&f.ref_attitude))),
     });
     for (i, q) in f.quads.iter().enumerate() {
         transforms.push(FrameTransform {
@@ -188,7 +215,7 @@ pub(super) fn transforms(t_ns: u64, f: &Frame) -> FrameTransforms {
             parent_frame_id: "ned".into(),
             child_frame_id: quad_frame_id(i),
             translation: Some(v3(&q.position_world)),
-            rotation: Some(quat(&q.attitude)),
+            rotation: Some(q32(quat(&q.attitude))),
         });
     }
     FrameTransforms { transforms }
@@ -339,9 +366,9 @@ pub(super) fn dynamic_entities(
         let len = (q.lambda * scale).max(0.0);
         e.arrows.push(ArrowPrimitive {
             pose: pose(&[0.0; 3], up_body),
-            shaft_length: len * 0.8,
+            shaft_length: f32_precision(len * 0.8),
             shaft_diameter: 0.015,
-            head_length: len * 0.2,
+            head_length: f32_precision(len * 0.2),
             head_diameter: 0.04,
             color: color(1.0, 0.45, 0.0, 0.95),
         });
@@ -353,9 +380,9 @@ pub(super) fn dynamic_entities(
             let mut e = entity(t_ns, "tool", &format!("gamma_cmd_{}", i + 1));
             e.arrows.push(ArrowPrimitive {
                 pose: pose(&a.r_tool, quat_axis_to(&X_AXIS, &g)),
-                shaft_length: len * 0.8,
+                shaft_length: f32_precision(len * 0.8),
                 shaft_diameter: 0.008,
-                head_length: len * 0.2,
+                head_length: f32_precision(len * 0.2),
                 head_diameter: 0.025,
                 color: color(0.1, 0.8, 0.3, 0.7),
             });
@@ -449,6 +476,30 @@ impl Trails {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Round to nearest: within half an f32 ulp, |r − x| ≤ 2⁻²⁴ |x| for normal f32 values (IEEE
+    /// 754), and 2⁻¹⁵⁰ absolute below f32's smallest normal; exactly representable as f32 (the
+    /// low 29 mantissa bits are zero); beyond f32's range the f64 is kept; NaN and ±inf stay.
+    #[test]
+    fn f32_precision_is_round_to_nearest_and_keeps_what_f32_cannot_hold() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..100_000 {
+            let x: f64 = rng.random_range(-1.0..1.0) * 10f64.powi(rng.random_range(-50..39));
+            let r = f32_precision(x);
+            let bound = (x.abs() * 2f64.powi(-24)).max(2f64.powi(-150));
+            assert!((r - x).abs() <= bound, "{x} -> {r}");
+            assert_eq!(r.to_bits() & ((1 << 29) - 1), 0, "{x} -> {r}");
+            assert_eq!(f64::from(r as f32), r);
+        }
+        for x in [1e39, -3.5e300, f64::MAX, f64::MIN] {
+            assert_eq!(f32_precision(x), x);
+        }
+        assert!(f32_precision(f64::NAN).is_nan());
+        assert_eq!(f32_precision(f64::INFINITY), f64::INFINITY);
+        assert_eq!(f32_precision(f64::NEG_INFINITY), f64::NEG_INFINITY);
+        assert_eq!(f32_precision(0.1), f64::from(0.1f32));
+    }
 
     #[test]
     fn rotations() {

@@ -14,6 +14,8 @@
 # smqt-sim is built without its `study` feature (fuzz/Cargo.toml), so no arrow/parquet.
 #
 # Environment: FUZZ_SECONDS (per target, default 60), FUZZ_TARGETS (default all three),
+# FUZZ_SEED (libFuzzer's -seed; default 0 = a random seed; CI sets 1 so that its pass is
+# repeatable: the same seed and corpus explore the same inputs, up to how many fit the time),
 # FUZZ_CLEAN=1 removes fuzz/target when the script ends (CI: little disk), FUZZ_TOOLCHAIN
 # (default nightly).
 set -euo pipefail
@@ -52,7 +54,7 @@ for target in $targets; do
   seeds=$(find "$work/$target" -type f | wc -l)
   # the same build flags as the build above, or cargo fuzz rebuilds
   cargo "+$toolchain" fuzz run "${build_flags[@]}" "$target" "$work/$target" -- \
-    -max_total_time="$seconds" -print_final_stats=1 -rss_limit_mb=4096 2>&1 |
+    -max_total_time="$seconds" -seed="${FUZZ_SEED:-0}" -print_final_stats=1 -rss_limit_mb=4096 2>&1 |
     tee "$work/$target.log"
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$work/$target.log")
   rate=$(sed -n 's/^stat::average_exec_per_sec: *//p' "$work/$target.log")

@@ -24,6 +24,12 @@ fi
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -r tests/python/requirements.txt
 
+echo "== cargo build -p smqt-cli (for the log tests; built by cargo test above)"
+if [ -d crates/smqt-cli ]; then
+  cargo build -p smqt-cli
+  export SMQT_BIN="$PWD/target/debug/smqt"
+fi
+
 if [ -d crates/smqt-py ]; then
   # dev profile: the dependencies are those `cargo test` compiled above (one feature set:
   # scripts/check-features.sh), so only pyo3 and smqt-py are compiled here; the release wheel is
@@ -32,12 +38,6 @@ if [ -d crates/smqt-py ]; then
   rm -rf target/wheels
   .venv/bin/maturin build --profile dev -m crates/smqt-py/Cargo.toml --out target/wheels
   .venv/bin/python -m pip install --quiet --force-reinstall --no-deps target/wheels/smqt-*.whl
-fi
-
-echo "== cargo build -p smqt-cli (for the log tests; built by cargo test above)"
-if [ -d crates/smqt-cli ]; then
-  cargo build -p smqt-cli
-  export SMQT_BIN="$PWD/target/debug/smqt"
 fi
 
 echo "== pytest"

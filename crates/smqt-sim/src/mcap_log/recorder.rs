@@ -24,7 +24,8 @@ pub struct McapOptions {
     pub viz_rate: f64,
     /// Period of the full scene (static geometry, paths) in simulation time (s).
     pub scene_period: f64,
-    /// zstd level (1 = fastest).
+    /// zstd level (1 = fastest). Default 3: on the f32-precision data of a log it gives 3.3 %
+    /// smaller chunks than level 1 (1.846 → 1.786 MB for the 10-s `s3qt-pose`; level 5: 1.778).
     pub compression_level: u32,
     /// zstd worker threads besides the writer thread (0, the default: the writer thread
     /// compresses).
@@ -58,7 +59,7 @@ impl Default for McapOptions {
         Self {
             viz_rate: 50.0,
             scene_period: 0.5,
-            compression_level: 1,
+            compression_level: 3,
             compression_threads: 0,
             chunk_size: 1 << 20,
             chunk_duration: 1.0,

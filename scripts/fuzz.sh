@@ -26,7 +26,14 @@ toolchain="${FUZZ_TOOLCHAIN:-nightly}"
 build_flags=(--sanitizer none --debug-assertions)
 
 if ! rustup toolchain list | grep -q "^$toolchain"; then
-  rustup toolchain install "$toolchain" --profile minimal
+  if ! rustup toolchain install "$toolchain" --profile minimal; then
+    # no nightly and no way to fetch one (a machine that reaches only package registries):
+    # cargo-fuzz's unstable rustc flags on the stable compiler, unlocked as the firmware build
+    # does (scripts/firmware.sh)
+    echo "   no $toolchain toolchain: using stable with RUSTC_BOOTSTRAP=1"
+    toolchain=stable
+    export RUSTC_BOOTSTRAP=1
+  fi
 fi
 if ! cargo "+$toolchain" fuzz --version >/dev/null 2>&1; then
   cargo install cargo-fuzz --locked

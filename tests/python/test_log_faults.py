@@ -362,8 +362,11 @@ print("after", signal.getsignal(signal.SIGTERM) == signal.SIG_DFL, own, flush=Tr
 
 def py_run(tmp_path: Path, path: Path, sig: int, mode: str = "default"):
     pytest.importorskip("smqt")
+    # 3600 s (the longest run a scenario may ask for without `max_duration`): the signal comes
+    # about a second after the log appears, and a 600-s run of a release build, with this process
+    # starved on a loaded machine, once finished first ("returned completed")
     p = subprocess.Popen(
-        [sys.executable, "-c", PY_RUN, str(path), "600", mode, str(int(sig))],
+        [sys.executable, "-c", PY_RUN, str(path), "3600", mode, str(int(sig))],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -112,8 +112,11 @@ fn check_fields(body: &[u8], fields: &[Field]) -> Result<usize, String> {
 }
 
 /// Checks the records in `bytes` (a file after its magic, or a chunk's decompressed records);
-/// `base` is the offset of `bytes` in the file. Returns the number of records walked.
-fn walk(bytes: &[u8], base: u64, in_chunk: bool) -> Result<usize, Unsafe> {
+/// `base` is the offset of `bytes` in the file. `chunk_len` is, inside a chunk, the chunk's
+/// uncompressed size: no record may claim more than it leaves, and where `bytes` is only the
+/// decoded prefix of a cut chunk (shorter than `chunk_len`) the walk stops at the record the
+/// prefix ends in. Returns the number of records walked.
+fn walk(bytes: &[u8], base: u64, chunk_len: Option<u64>) -> Result<usize, Unsafe> {
     let mut at = 0usize;
     let mut n = 0usize;
     while at + 9 <= bytes.len() {
@@ -121,13 +124,19 @@ fn walk(bytes: &[u8], base: u64, in_chunk: bool) -> Result<usize, Unsafe> {
         let len = u64_at(bytes, at + 1).unwrap_or(u64::MAX);
         let offset = base + at as u64;
         let left = (bytes.len() - at - 9) as u64;
-        if len > left {
-            if in_chunk {
+        if let Some(chunk_len) = chunk_len {
+            let room = chunk_len.saturating_sub(at as u64 + 9);
+            if len > room {
                 return Err(Unsafe {
                     offset,
-                    what: format!("claims {len} bytes inside a chunk with {left} left"),
+                    what: format!("claims {len} bytes inside a chunk with {room} left"),
                 });
             }
+            if len > left {
+                break; // a cut chunk's decoded prefix ends inside this record
+            }
+        }
+        if len > left {
             // A cut last record (a killed run): the reader stops here, but it has already begun
             // on it — it adds the claimed length to its read position and starts decompressing
             // a chunk from its header — so bound what is there (fuzz/regressions/log_reader/
@@ -149,7 +158,7 @@ fn walk(bytes: &[u8], base: u64, in_chunk: bool) -> Result<usize, Unsafe> {
         let body = &bytes[at + 9..at + 9 + len as usize];
         let bad = |what: String| Unsafe { offset, what };
         if opcode == 0x06 {
-            if in_chunk {
+            if chunk_len.is_some() {
                 return Err(bad("a chunk inside a chunk".into()));
             }
             check_chunk(body, offset)?;
@@ -191,7 +200,7 @@ fn check_cut_chunk(present: &[u8], offset: u64) -> Result<(), Unsafe> {
             )));
         }
     }
-    check_cut_chunk_records(present, offset)
+    check_cut_chunk_records(present)
 }
 
 /// The records in the present part of a cut chunk: the reader decompresses what is there and
@@ -199,9 +208,8 @@ fn check_cut_chunk(present: &[u8], offset: u64) -> Result<(), Unsafe> {
 /// mcap-cut-chunk-uncompressed-size-2.6e13: a record in the prefix claimed 2.6e13 bytes), so
 /// the prefix is decompressed here too (at most the chunk's uncompressed size, ≤
 /// [`MAX_CHUNK_BYTES`]) and each record in it may claim at most what that size leaves.
-fn check_cut_chunk_records(present: &[u8], offset: u64) -> Result<(), Unsafe> {
+fn check_cut_chunk_records(present: &[u8]) -> Result<(), Unsafe> {
     use std::io::Read;
-    let bad = |what: String| Unsafe { offset, what };
     let (Some(uncompressed), Some(clen)) = (u64_at(present, 16), u32_at(present, 28)) else {
         return Ok(());
     };
@@ -220,25 +228,8 @@ fn check_cut_chunk_records(present: &[u8], offset: u64) -> Result<(), Unsafe> {
         }
         _ => std::borrow::Cow::Borrowed(data),
     };
-    let mut at = 0usize;
-    while at + 9 <= prefix.len() {
-        let len = u64_at(&prefix, at + 1).unwrap_or(u64::MAX);
-        let room = uncompressed.saturating_sub(at as u64 + 9);
-        if len > room {
-            return Err(bad(format!(
-                "a record at byte {at} of a cut chunk claims {len} bytes where the chunk has {room} left"
-            )));
-        }
-        let Some(body) = prefix.get(at + 9..at + 9 + len as usize) else {
-            break; // the prefix ends inside this record
-        };
-        if prefix[at] == 0x06 {
-            return Err(bad("a chunk inside a chunk".into()));
-        }
-        check_fields(body, layout(prefix[at])).map_err(&bad)?;
-        at += 9 + len as usize;
-    }
-    Ok(())
+    // offsets in the decoded records, as for a whole chunk
+    walk(&prefix, 0, Some(uncompressed)).map(|_| ())
 }
 
 /// A chunk: start/end times, uncompressed size and CRC, compression, records (`u64` + bytes).
@@ -276,7 +267,7 @@ fn check_chunk(body: &[u8], offset: u64) -> Result<(), Unsafe> {
             )))
         }
     };
-    walk(&inner, 0, true).map(|_| ())
+    walk(&inner, 0, Some(inner.len() as u64)).map(|_| ())
 }
 
 /// Checks a whole MCAP file in memory (starting with the magic). `Ok` means every length the
@@ -286,7 +277,7 @@ pub fn check(bytes: &[u8]) -> Result<(), Unsafe> {
     if bytes.len() < magic {
         return Ok(());
     }
-    walk(&bytes[magic..], magic as u64, false).map(|_| ())
+    walk(&bytes[magic..], magic as u64, None).map(|_| ())
 }
 
 #[cfg(test)]

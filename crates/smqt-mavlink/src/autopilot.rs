@@ -44,7 +44,9 @@
 //! - `FS_GCS_ENABLE`, `FS_GCS_TIMEOUT` — GCS failsafe (land) when the bridge's heartbeats stop;
 //! - `SYSID_THISMAV` — each vehicle's own system id (must match the flight file); `SYSID_MYGCS`.
 
-use mavlink::common::{MavCmd, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA};
+use mavlink::dialects::common::{
+    MavCmd, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA,
+};
 use serde::{Deserialize, Serialize};
 
 /// PX4 custom main mode OFFBOARD.
@@ -119,7 +121,9 @@ impl Autopilot {
     /// What a vehicle's heartbeat says. PX4's main mode is compared alone for OFFBOARD (its sub
     /// mode is 0 there), main and sub mode for LAND.
     pub fn status(self, hb: &HEARTBEAT_DATA) -> VehicleStatus {
-        let armed = hb.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+        let armed = hb
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
         let custom = hb
             .base_mode
             .contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED);
@@ -129,7 +133,8 @@ impl Autopilot {
                 let sub = (hb.custom_mode >> 24) & 0xFF;
                 (
                     main == u32::from(PX4_MAIN_MODE_OFFBOARD),
-                    main == u32::from(PX4_MAIN_MODE_AUTO) && sub == u32::from(PX4_AUTO_SUB_MODE_LAND),
+                    main == u32::from(PX4_MAIN_MODE_AUTO)
+                        && sub == u32::from(PX4_AUTO_SUB_MODE_LAND),
                 )
             }
             Autopilot::Ardupilot => (
@@ -260,9 +265,7 @@ impl CommandTracker {
             self.result = Some(Err(None));
             return CommandStep::Failed(None);
         }
-        let long = self
-            .command
-            .to_long(self.autopilot, self.target, self.sent);
+        let long = self.command.to_long(self.autopilot, self.target, self.sent);
         self.sent += 1;
         self.last_sent_s = now_s;
         CommandStep::Send(long)
@@ -303,7 +306,7 @@ impl CommandTracker {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::common::{MavAutopilot, MavState, MavType};
+    use mavlink::dialects::common::{MavAutopilot, MavState, MavType};
 
     fn hb(base: MavModeFlag, custom: u32) -> HEARTBEAT_DATA {
         HEARTBEAT_DATA {
@@ -321,11 +324,18 @@ mod tests {
     #[test]
     fn px4_mode_layout_and_status() {
         let bytes = [0u8, 0, PX4_MAIN_MODE_AUTO, PX4_AUTO_SUB_MODE_LAND];
-        assert_eq!(Autopilot::Px4.custom_mode(Mode::Land), u32::from_le_bytes(bytes));
-        let flags = MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+        assert_eq!(
+            Autopilot::Px4.custom_mode(Mode::Land),
+            u32::from_le_bytes(bytes)
+        );
+        let flags = MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+            | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
         let s = Autopilot::Px4.status(&hb(flags, Autopilot::Px4.custom_mode(Mode::External)));
         assert!(s.armed && s.external && !s.landing);
-        let s = Autopilot::Px4.status(&hb(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4 << 16 | 6 << 24));
+        let s = Autopilot::Px4.status(&hb(
+            MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            4 << 16 | 6 << 24,
+        ));
         assert!(!s.armed && s.landing && !s.external);
         let s = Autopilot::Ardupilot.status(&hb(flags, 20));
         assert!(s.external);
@@ -346,29 +356,64 @@ mod tests {
     #[test]
     fn tracker_retries_then_fails_and_accepts_on_ack() {
         let mut t = CommandTracker::new(Command::Arm(true), Autopilot::Px4, (1, 1), 0.5, 3);
-        let CommandStep::Send(m) = t.poll(0.0) else { panic!() };
+        let CommandStep::Send(m) = t.poll(0.0) else {
+            panic!()
+        };
         assert_eq!((m.param1, m.confirmation, m.target_system), (1.0, 0, 1));
         assert_eq!(t.poll(0.2), CommandStep::Wait);
-        let CommandStep::Send(m) = t.poll(0.5) else { panic!() };
+        let CommandStep::Send(m) = t.poll(0.5) else {
+            panic!()
+        };
         assert_eq!(m.confirmation, 1);
-        let CommandStep::Send(_) = t.poll(1.0) else { panic!() };
+        let CommandStep::Send(_) = t.poll(1.0) else {
+            panic!()
+        };
         assert_eq!(t.poll(1.5), CommandStep::Failed(None));
 
-        let mut t = CommandTracker::new(Command::SetMode(Mode::External), Autopilot::Px4, (1, 1), 0.5, 3);
-        let CommandStep::Send(m) = t.poll(0.0) else { panic!() };
+        let mut t = CommandTracker::new(
+            Command::SetMode(Mode::External),
+            Autopilot::Px4,
+            (1, 1),
+            0.5,
+            3,
+        );
+        let CommandStep::Send(m) = t.poll(0.0) else {
+            panic!()
+        };
         assert_eq!((m.param1, m.param2), (1.0, 6.0));
         // an ack of another command or to another system is ignored
-        t.on_ack(&ack(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_ACCEPTED), (245, 191), 0.1);
+        t.on_ack(
+            &ack(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                MavResult::MAV_RESULT_ACCEPTED,
+            ),
+            (245, 191),
+            0.1,
+        );
         let mut other = ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED);
         other.target_system = 9;
         t.on_ack(&other, (245, 191), 0.1);
         assert_eq!(t.poll(0.2), CommandStep::Wait);
-        t.on_ack(&ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED), (245, 191), 0.3);
+        t.on_ack(
+            &ack(MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED),
+            (245, 191),
+            0.3,
+        );
         assert_eq!(t.poll(0.3), CommandStep::Accepted);
 
         let mut t = CommandTracker::new(Command::Arm(true), Autopilot::Ardupilot, (1, 1), 0.5, 3);
         let _ = t.poll(0.0);
-        t.on_ack(&ack(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_DENIED), (245, 191), 0.1);
-        assert_eq!(t.poll(0.2), CommandStep::Failed(Some(MavResult::MAV_RESULT_DENIED)));
+        t.on_ack(
+            &ack(
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                MavResult::MAV_RESULT_DENIED,
+            ),
+            (245, 191),
+            0.1,
+        );
+        assert_eq!(
+            t.poll(0.2),
+            CommandStep::Failed(Some(MavResult::MAV_RESULT_DENIED))
+        );
     }
 }

@@ -34,7 +34,9 @@ use std::net::{SocketAddr, UdpSocket};
 use std::path::Path;
 use std::time::{Duration, SystemTime};
 
-use mavlink::common::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+use mavlink::dialects::common::{
+    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+};
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message, MessageData};
 
 /// Largest MAVLink 2 frame (bytes): 10 header + 255 payload + 2 CRC + 13 signature.
@@ -371,7 +373,11 @@ impl Inbound {
                 self.counters.bad_signature += 1;
                 return Ok((total, None));
             }
-            if !self.fresh(raw.signature_link_id(), component_id, raw.signature_timestamp()) {
+            if !self.fresh(
+                raw.signature_link_id(),
+                component_id,
+                raw.signature_timestamp(),
+            ) {
                 self.counters.replayed += 1;
                 return Ok((total, None));
             }
@@ -409,7 +415,11 @@ impl Inbound {
             return false;
         }
         // a new stream; when the table is full the oldest slot is reused
-        let slot = if n < MAX_STREAMS { n } else { usize::from(link_id) % MAX_STREAMS };
+        let slot = if n < MAX_STREAMS {
+            n
+        } else {
+            usize::from(link_id) % MAX_STREAMS
+        };
         if let Some(s) = self.streams.get_mut(slot) {
             *s = (link_id, component_id, timestamp);
         }
@@ -532,9 +542,9 @@ impl Endpoint {
     /// Parses `udp://127.0.0.1:14580` or `serial:///dev/ttyUSB0:921600`.
     pub fn parse(url: &str) -> Result<Self, String> {
         if let Some(rest) = url.strip_prefix("udp://") {
-            let peer: SocketAddr = rest
-                .parse()
-                .map_err(|_| format!("`{url}`: expected udp://IP:PORT (e.g. udp://127.0.0.1:14580)"))?;
+            let peer: SocketAddr = rest.parse().map_err(|_| {
+                format!("`{url}`: expected udp://IP:PORT (e.g. udp://127.0.0.1:14580)")
+            })?;
             let local = if peer.ip().is_loopback() {
                 SocketAddr::new(peer.ip(), 0)
             } else if peer.is_ipv4() {
@@ -675,7 +685,7 @@ pub fn message_name(m: &MavMessage) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::common::ATTITUDE_QUATERNION_DATA;
+    use mavlink::dialects::common::ATTITUDE_QUATERNION_DATA;
 
     fn att() -> ATTITUDE_QUATERNION_DATA {
         ATTITUDE_QUATERNION_DATA {
@@ -699,7 +709,9 @@ mod tests {
         let mut r = mavlink::MavlinkReader::new(bytes.as_slice());
         let (h, m) = r.read_message::<MavMessage>(MavlinkVersion::V2).unwrap();
         assert_eq!((h.system_id, h.component_id, h.sequence), (9, 1, 0));
-        assert!(matches!(m, MavMessage::ATTITUDE_QUATERNION(a) if a.time_boot_ms == 5 && a.q1 == 1.0));
+        assert!(
+            matches!(m, MavMessage::ATTITUDE_QUATERNION(a) if a.time_boot_ms == 5 && a.q1 == 1.0)
+        );
     }
 
     #[test]
@@ -776,7 +788,10 @@ mod tests {
 
     #[test]
     fn endpoints_parse() {
-        assert!(matches!(Endpoint::parse("udp://127.0.0.1:14580"), Ok(Endpoint::Udp { .. })));
+        assert!(matches!(
+            Endpoint::parse("udp://127.0.0.1:14580"),
+            Ok(Endpoint::Udp { .. })
+        ));
         assert_eq!(
             Endpoint::parse("serial:///dev/ttyUSB0:921600"),
             Ok(Endpoint::Serial {

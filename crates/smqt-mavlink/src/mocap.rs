@@ -21,7 +21,7 @@
 //! number is dropped and counted (`non_finite`). Only the configured system id and address are
 //! read ([`crate::link`]): a spoofed `ODOMETRY` is dropped and counted there.
 
-use mavlink::common::{MavFrame, MavMessage, ATT_POS_MOCAP_DATA, ODOMETRY_DATA};
+use mavlink::dialects::common::{MavFrame, MavMessage, ATT_POS_MOCAP_DATA, ODOMETRY_DATA};
 use nalgebra::{Quaternion, UnitQuaternion};
 use smqt_core::{so3, Rot3, ToolState, Vec3};
 
@@ -71,7 +71,12 @@ pub trait MocapSource {
 
 /// A unit quaternion from MAVLink's `[w, x, y, z]`, `None` if not finite or (near) zero.
 pub fn unit_quaternion(q: [f32; 4]) -> Option<UnitQuaternion<f64>> {
-    let q = Quaternion::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), f64::from(q[3]));
+    let q = Quaternion::new(
+        f64::from(q[0]),
+        f64::from(q[1]),
+        f64::from(q[2]),
+        f64::from(q[3]),
+    );
     let n = q.norm();
     if !n.is_finite() || n < 0.5 {
         return None;
@@ -126,7 +131,10 @@ impl MocapDecoder {
 
     fn on_odometry(&mut self, o: &ODOMETRY_DATA, now_s: f64) {
         let local = |f: MavFrame| {
-            matches!(f, MavFrame::MAV_FRAME_LOCAL_NED | MavFrame::MAV_FRAME_LOCAL_FRD)
+            matches!(
+                f,
+                MavFrame::MAV_FRAME_LOCAL_NED | MavFrame::MAV_FRAME_LOCAL_FRD
+            )
         };
         if !local(o.frame_id) {
             self.counters.bad_frame += 1;
@@ -265,7 +273,10 @@ mod tests {
     fn odometry_body_velocity_is_rotated_to_world() {
         let r = exp(&Vec3::new(0.0, 0.0, core::f64::consts::FRAC_PI_2));
         let mut d = MocapDecoder::default();
-        d.on_message(&MavMessage::ODOMETRY(odo(&r, Vec3::new(1.0, 0.0, 0.0), 10)), 0.5);
+        d.on_message(
+            &MavMessage::ODOMETRY(odo(&r, Vec3::new(1.0, 0.0, 0.0), 10)),
+            0.5,
+        );
         let s = d.latest().unwrap();
         // body forward = world east after a 90° yaw
         assert!((s.tool.velocity - Vec3::new(0.0, 1.0, 0.0)).norm() < 1e-6);
@@ -279,7 +290,10 @@ mod tests {
         o.x = f32::NAN;
         d.on_message(&MavMessage::ODOMETRY(o), 0.6);
         let c = d.counters();
-        assert_eq!((c.samples, c.out_of_order, c.bad_frame, c.non_finite), (1, 1, 1, 1));
+        assert_eq!(
+            (c.samples, c.out_of_order, c.bad_frame, c.non_finite),
+            (1, 1, 1, 1)
+        );
     }
 
     #[test]

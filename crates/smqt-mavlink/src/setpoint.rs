@@ -49,7 +49,7 @@
 //! Everything here is allocation-free and panic-free: [`SetpointEncoder::encode`] turns the
 //! measured state into N framed messages in the caller's buffers.
 
-use mavlink::common::{AttitudeTargetTypemask, SET_ATTITUDE_TARGET_DATA};
+use mavlink::dialects::common::{AttitudeTargetTypemask, SET_ATTITUDE_TARGET_DATA};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion};
 use smqt_core::{Rot3, Vec3};
 
@@ -321,16 +321,24 @@ mod tests {
                 let phi = kf * 2.399_963_229_728_653;
                 let r = (1.0 - z * z).sqrt();
                 let dir = Vec3::new(r * phi.cos(), r * phi.sin(), z);
-                let r0 = exp(&Vec3::new(0.3 * (kf * 0.7).sin(), -0.2 * kf.cos(), 1.3 * kf));
+                let r0 = exp(&Vec3::new(
+                    0.3 * (kf * 0.7).sin(),
+                    -0.2 * kf.cos(),
+                    1.3 * kf,
+                ));
                 let gamma = r0.inverse() * dir * (1.0 + 0.05 * kf);
                 (gamma, r0, -3.0 + 6.0 * ((kf * 0.37) % 1.0))
             })
             .collect()
     }
 
-    /// Body z of $q_d$ is $R_0\Gamma/|\Gamma|$ to 2e-15: $q_{\text{tilt}}$ is four products and a
-    /// normalisation from the unit vector itself, so its rotation of $e_3$ is a few roundings
-    /// (≤ ~10 ulp of 1.1e-16) away; the yaw factor leaves $e_3$ fixed up to the same.
+    /// Body z of $q_d$ is $b_3 = R_0\Gamma/|\Gamma|$ to a derived bound. $q_{\text{tilt}} \propto
+    /// (1 + b_{3z}, -b_{3y}, b_{3x}, 0)$ has $|q|^2 = 2(1 + b_{3z})$ only if $|b_3| = 1$; the
+    /// computed $b_3$ is unit to $\delta \le 3\varepsilon$, and the normalisation then scales the
+    /// rotated $e_3$'s horizontal part by $1 - \delta/(2(1 + b_{3z}))$: an error of
+    /// $3\varepsilon\,|b_{3,xy}|/(2(1 + b_{3z}))$, large near the inverted case ($b_{3z} \to -1$:
+    /// 2.4e-15 seen at $b_{3z} = -0.9975$), plus a few roundings (2e-15) for the products and the
+    /// yaw factor, which leaves $e_3$ fixed.
     #[test]
     fn body_z_is_the_thrust_direction_and_yaw_is_kept() {
         for (gamma, r0, yaw) in cases() {
@@ -340,7 +348,8 @@ mod tests {
                 continue;
             }
             let z = sp.q_ned_frd * Vec3::z();
-            assert!((z - b3).norm() < 2e-15, "{z} vs {b3}");
+            let tol = 2e-15 + 3.0 * f64::EPSILON * b3.xy().norm() / (2.0 * (1.0 + b3.z));
+            assert!((z - b3).norm() < tol, "{z} vs {b3} (bound {tol:e})");
             assert!((sp.q_ned_frd.quaternion().norm() - 1.0).abs() < 1e-15);
             // independent reference: nalgebra's shortest arc, then the yaw
             let reference = UnitQuaternion::rotation_between(&Vec3::z(), &b3).unwrap()
@@ -348,7 +357,10 @@ mod tests {
             assert!(sp.q_ned_frd.angle_to(&reference) < 1e-7, "{b3}");
             // the twist about body z is the yaw
             let e = (twist_yaw(&sp.q_ned_frd) - yaw).rem_euclid(2.0 * core::f64::consts::PI);
-            assert!(e < 1e-12 || (2.0 * core::f64::consts::PI - e) < 1e-12, "{e}");
+            assert!(
+                e < 1e-12 || (2.0 * core::f64::consts::PI - e) < 1e-12,
+                "{e}"
+            );
             assert!((sp.thrust_n - gamma.norm()).abs() < 1e-12);
             assert!((curve().thrust_n(sp.throttle) - sp.thrust_n).abs() < 1e-9);
         }
@@ -358,7 +370,13 @@ mod tests {
     /// body x is ψ.
     #[test]
     fn level_thrust_gives_the_yaw_only_attitude() {
-        let sp = attitude_setpoint(&Vec3::new(0.0, 0.0, 6.0), &Rot3::identity(), 0.7, &curve(), 1e-3);
+        let sp = attitude_setpoint(
+            &Vec3::new(0.0, 0.0, 6.0),
+            &Rot3::identity(),
+            0.7,
+            &curve(),
+            1e-3,
+        );
         let x = sp.q_ned_frd * Vec3::x();
         assert!((x.y.atan2(x.x) - 0.7).abs() < 1e-15);
         assert!(((sp.q_ned_frd * Vec3::z()) - Vec3::z()).norm() < 1e-15);
@@ -368,9 +386,14 @@ mod tests {
     fn frame_changes_round_trip_and_match_the_axes() {
         for (_, r0, _) in cases().into_iter().take(50) {
             let q = UnitQuaternion::from_rotation_matrix(&r0);
+            // matrices compared entry by entry (an angle from acos near 0 is only good to
+            // ~1e-8); each way is a quaternion ↔ matrix conversion (a square root and a few
+            // products: a few ulp) and an exact signed permutation ($T$, $F$)
             let back = q_ned_frd_from_enu_flu(&q_enu_flu_from_ned_frd(&q));
-            assert!(back.angle_to(&q) < 1e-12);
-            assert!(smqt_from_q_ned_frd(&q_ned_frd_from_smqt(&r0)).angle_to(&r0) < 1e-12);
+            let d = (back.to_rotation_matrix().matrix() - q.to_rotation_matrix().matrix()).amax();
+            assert!(d < 2e-15, "ENU/FLU round trip {d:e}");
+            let d = (smqt_from_q_ned_frd(&q_ned_frd_from_smqt(&r0)).matrix() - r0.matrix()).amax();
+            assert!(d < 2e-15, "smqt round trip {d:e}");
             // a vector through both: R_ned v_frd = ned_from_enu(R_enu flu_from_frd(v))
             let v = Vec3::new(0.3, -1.2, 0.5);
             let q_enu = q_enu_flu_from_ned_frd(&q);
@@ -389,7 +412,11 @@ mod tests {
         let bad = [
             (Vec3::new(f64::NAN, 0.0, 1.0), Rot3::identity(), 0.3),
             (Vec3::new(0.0, f64::INFINITY, 1.0), Rot3::identity(), 0.3),
-            (Vec3::new(0.0, 0.0, 5.0), Rot3::from_matrix_unchecked(Matrix3::from_element(f64::NAN)), 0.3),
+            (
+                Vec3::new(0.0, 0.0, 5.0),
+                Rot3::from_matrix_unchecked(Matrix3::from_element(f64::NAN)),
+                0.3,
+            ),
             (Vec3::new(0.0, 0.0, 5.0), Rot3::identity(), f64::NAN),
         ];
         for (g, r0, yaw) in bad {
@@ -411,7 +438,13 @@ mod tests {
         assert!(sp.flags.thrust_too_small && sp.throttle == 0.0);
         assert!((twist_yaw(&sp.q_ned_frd) - 0.4).abs() < 1e-15);
         // thrust straight up (inverted): defined, unit
-        let sp = attitude_setpoint(&Vec3::new(0.0, 0.0, -5.0), &Rot3::identity(), 0.0, &curve(), 1e-3);
+        let sp = attitude_setpoint(
+            &Vec3::new(0.0, 0.0, -5.0),
+            &Rot3::identity(),
+            0.0,
+            &curve(),
+            1e-3,
+        );
         assert!(sp.flags.inverted);
         assert!(((sp.q_ned_frd * Vec3::z()) + Vec3::z()).norm() < 1e-15);
     }
@@ -424,9 +457,18 @@ mod tests {
             curve: curve(),
             yaw_rad: 0.0,
         };
-        let sp = attitude_setpoint(&Vec3::new(1.0, 0.5, 9.0), &Rot3::identity(), 0.0, &curve(), 1e-3);
+        let sp = attitude_setpoint(
+            &Vec3::new(1.0, 0.5, 9.0),
+            &Rot3::identity(),
+            0.0,
+            &curve(),
+            1e-3,
+        );
         let m = set_attitude_target(&sp, &t, 1234);
-        assert_eq!((m.target_system, m.target_component, m.time_boot_ms), (7, 1, 1234));
+        assert_eq!(
+            (m.target_system, m.target_component, m.time_boot_ms),
+            (7, 1, 1234)
+        );
         assert_eq!(m.type_mask.bits(), 0b111);
         let n: f32 = m.q.iter().map(|x| x * x).sum::<f32>().sqrt();
         assert!((n - 1.0).abs() < 2.0 * f32::EPSILON);

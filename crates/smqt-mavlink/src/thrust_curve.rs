@@ -31,6 +31,9 @@ use core::fmt;
 pub const MAX_TABLE_POINTS: usize = 32;
 
 /// A vehicle's thrust curve.
+// The table variant is 520 bytes and the expo one 16: kept inline (no Box) because the setpoint
+// tick that reads it allocates nothing and a curve is stored once per vehicle.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ThrustCurve {
     /// $T(u) = T_{\max}((1-e)u + e u^2)$.
@@ -83,7 +86,12 @@ impl fmt::Display for CurveError {
 
 impl std::error::Error for CurveError {}
 
-fn check(name: &'static str, value: f64, ok: bool, must_be: &'static str) -> Result<(), CurveError> {
+fn check(
+    name: &'static str,
+    value: f64,
+    ok: bool,
+    must_be: &'static str,
+) -> Result<(), CurveError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
@@ -147,7 +155,7 @@ impl ThrustCurve {
             return Err(CurveError::Table("more than 32 points"));
         }
         for &(u, t) in points {
-            if !(u.is_finite() && t.is_finite()) || !(0.0..=1.0).contains(&u) || t < 0.0 {
+            if !(u.is_finite() && t.is_finite() && (0.0..=1.0).contains(&u)) || t < 0.0 {
                 return Err(CurveError::Table(
                     "every throttle must be in [0, 1] and every thrust finite and ≥ 0",
                 ));
@@ -162,7 +170,9 @@ impl ThrustCurve {
             len += 1;
         }
         if len < 2 {
-            return Err(CurveError::Table("at least one point above (0, 0) is needed"));
+            return Err(CurveError::Table(
+                "at least one point above (0, 0) is needed",
+            ));
         }
         Ok(Self::Table {
             throttle,

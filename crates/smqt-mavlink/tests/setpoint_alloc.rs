@@ -31,7 +31,13 @@ fn the_setpoint_tick_does_not_allocate() {
     let mut out = [FrameBuf::default(); 3];
     let mut inbound = Inbound::new(None, 245, None);
     // warm up once outside the counted region
-    let _ = enc.encode(&[Vec3::z(); 3], &Rot3::identity(), 0, &mut framers, &mut out);
+    let _ = enc.encode(
+        &[Vec3::z(); 3],
+        &Rot3::identity(),
+        0,
+        &mut framers,
+        &mut out,
+    );
     let mut accepted = 0u64;
     let stats = allocation_counter::measure(|| {
         for k in 0..1000u32 {

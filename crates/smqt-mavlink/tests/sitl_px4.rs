@@ -13,7 +13,7 @@ use mavlink::dialects::common::{
     MavType, COMMAND_LONG_DATA, HEARTBEAT_DATA, SET_ATTITUDE_TARGET_DATA,
 };
 use mavlink::{MAVLinkV2MessageRaw, MavHeader, MavlinkReader, SigningConfig, SigningData};
-use smqt_core::Vec3;
+use smqt_core::{Rot3, Vec3};
 use smqt_mavlink::sitl::frames::q_ned_frd;
 use smqt_mavlink::sitl::plant::{sitl_scenario, Phase};
 use smqt_mavlink::sitl::px4_rules::{custom, Mode};
@@ -200,18 +200,26 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
     for a in &addrs {
         gcs.send(*a, &heartbeat());
     }
-    drive(&mut s, |s, _| s.stats().vehicles.iter().all(|v| v.0.accepted >= 1));
+    drive(&mut s, |s, _| {
+        s.stats().vehicles.iter().all(|v| v.0.accepted >= 1)
+    });
     let sp = hover_setpoints(&s);
 
     // arm both; offboard before any setpoint: temporarily rejected
-    for i in 0..2 {
-        gcs.send(addrs[i], &arm(1 + i as u8));
-        gcs.send(addrs[i], &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
+    for (i, &addr) in addrs[..2].iter().enumerate() {
+        gcs.send(addr, &arm(1 + i as u8));
+        gcs.send(addr, &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
     }
-    drive(&mut s, |s, _| s.stats().vehicles.iter().all(|v| v.1.commands >= 2));
+    drive(&mut s, |s, _| {
+        s.stats().vehicles.iter().all(|v| v.1.commands >= 2)
+    });
     s.advance(&mut NullRecorder);
     let a = acks(&gcs.receive());
-    assert!(a.contains(&(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_ACCEPTED)));
+    assert!(a.contains(&(
+        1,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        MavResult::MAV_RESULT_ACCEPTED
+    )));
     assert!(a.contains(&(
         2,
         MavCmd::MAV_CMD_DO_SET_MODE,
@@ -230,7 +238,11 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
     let a = acks(&gcs.receive());
     assert_eq!(
         a,
-        vec![(1, MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_TEMPORARILY_REJECTED)]
+        vec![(
+            1,
+            MavCmd::MAV_CMD_DO_SET_MODE,
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+        )]
     );
     assert_eq!(s.plant().phase(), &Phase::Held);
 
@@ -239,17 +251,25 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
         hover_round(&mut s, &mut gcs, &addrs, &sp);
     }
     let engaged_at = s.clock();
-    for i in 0..2 {
-        gcs.send(addrs[i], &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
+    for (i, &addr) in addrs[..2].iter().enumerate() {
+        gcs.send(addr, &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
     }
-    drive(&mut s, |s, _| s.vehicle(1).unwrap().rules().mode() == Mode::Offboard
-        && s.vehicle(0).unwrap().rules().mode() == Mode::Offboard);
+    drive(&mut s, |s, _| {
+        s.vehicle(1).unwrap().rules().mode() == Mode::Offboard
+            && s.vehicle(0).unwrap().rules().mode() == Mode::Offboard
+    });
     hover_round(&mut s, &mut gcs, &addrs, &sp);
     let a = acks(&gcs.receive());
     assert_eq!(a.len(), 2, "{a:?}");
-    assert!(a.iter().all(|x| x.2 == MavResult::MAV_RESULT_ACCEPTED), "{a:?}");
+    assert!(
+        a.iter().all(|x| x.2 == MavResult::MAV_RESULT_ACCEPTED),
+        "{a:?}"
+    );
     assert_eq!(s.plant().phase(), &Phase::Flying);
-    eprintln!("offboard accepted {:.3} s after the first setpoint", engaged_at - start);
+    eprintln!(
+        "offboard accepted {:.3} s after the first setpoint",
+        engaged_at - start
+    );
 
     // one second of hover in offboard
     while s.clock() < engaged_at + 1.0 {
@@ -260,7 +280,10 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
     gcs.receive();
 
     // stop streaming; let time pass with MAV_CMD_USER_1 step requests to the mocap port
-    gcs.send(addrs[2], &command(200, MavCmd::MAV_CMD_USER_1, 400.0, 0.0, 0.0));
+    gcs.send(
+        addrs[2],
+        &command(200, MavCmd::MAV_CMD_USER_1, 400.0, 0.0, 0.0),
+    );
     let mut requested = 0;
     drive(&mut s, |_, r| {
         requested += r.step_requests;
@@ -276,9 +299,14 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
         }
         for (sys, m) in gcs.receive() {
             if let MavMessage::HEARTBEAT(h) = m {
-                if sys == 1 && h.custom_mode == Mode::Land.custom_mode() && land_heartbeat_at.is_none() {
+                if sys == 1
+                    && h.custom_mode == Mode::Land.custom_mode()
+                    && land_heartbeat_at.is_none()
+                {
                     assert_eq!(h.system_status, MavState::MAV_STATE_CRITICAL);
-                    assert!(h.base_mode.contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
+                    assert!(h
+                        .base_mode
+                        .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED));
                     land_heartbeat_at = Some(s.clock());
                 }
             }
@@ -371,7 +399,11 @@ fn malformed_and_foreign_packets_are_counted_and_ignored() {
     let a = acks(&gcs.receive());
     assert_eq!(
         a,
-        vec![(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_ACCEPTED)]
+        vec![(
+            1,
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            MavResult::MAV_RESULT_ACCEPTED
+        )]
     );
 }
 
@@ -390,7 +422,10 @@ fn with_signing_unsigned_wrong_key_and_replayed_frames_are_rejected() {
     let bytes = right.send(addrs[0], &arm(1));
     drive(&mut s, |s, _| s.vehicle(0).unwrap().rules().armed());
     // disarm, then replay the signed arm: refused
-    right.send(addrs[0], &command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 0.0, 0.0));
+    right.send(
+        addrs[0],
+        &command(1, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, 0.0, 0.0),
+    );
     drive(&mut s, |s, _| !s.vehicle(0).unwrap().rules().armed());
     right.send_raw(addrs[0], &bytes);
     drive(&mut s, |s, _| s.stats().vehicles[0].0.datagrams >= 5);
@@ -405,7 +440,9 @@ fn with_signing_unsigned_wrong_key_and_replayed_frames_are_rejected() {
     assert!(!s.vehicle(0).unwrap().rules().armed());
     // the vehicle signs what it sends: the right key's reader accepts its ACKs and heartbeat
     let rx = right.receive();
-    assert!(rx.iter().any(|(_, m)| matches!(m, MavMessage::HEARTBEAT(_))));
+    assert!(rx
+        .iter()
+        .any(|(_, m)| matches!(m, MavMessage::HEARTBEAT(_))));
     assert_eq!(acks(&rx).len(), 2);
     let mut r2 = Gcs::new(None);
     r2.send(addrs[0], &heartbeat()); // unsigned: refused, so never a peer of the vehicle
@@ -419,24 +456,27 @@ fn with_signing_unsigned_wrong_key_and_replayed_frames_are_rejected() {
 /// the same sensor noise) stepped with `ToolCommand::Gammas` of each quadrotor's hover thrust
 /// $\Gamma_i = R_0(t)^\top f_i$, $f_i = \lambda_{h,i}R_i(0) e_3$: the world-fixed thrust that the
 /// hover setpoints $(q, u)$ command. The two differ only by the setpoint's f32 narrowing (q and u,
-/// ~1e-7 relative) and by the vehicle's attitude loop holding $q$; the bound is set below from
-/// what the narrowing alone can do.
+/// ~1e-7 relative): the vehicle's thrust is the world-fixed $f_i$ that the in-process loop
+/// re-expresses with the same measured $\hat R_0$ (same seed, same mocap noise). The bound is
+/// derived below from what the narrowing alone can do.
 #[test]
 fn hover_setpoints_hold_the_tool_like_the_in_process_hover() {
     let mut s = sitl(None);
     let addrs: Vec<SocketAddr> = s.endpoints().iter().map(|e| e.addr).collect();
     let mut gcs = Gcs::new(None);
     let sp = hover_setpoints(&s);
-    for i in 0..2 {
-        gcs.send(addrs[i], &arm(1 + i as u8));
+    for (i, &addr) in addrs[..2].iter().enumerate() {
+        gcs.send(addr, &arm(1 + i as u8));
     }
     for _ in 0..210 {
         hover_round(&mut s, &mut gcs, &addrs, &sp);
     }
-    for i in 0..2 {
-        gcs.send(addrs[i], &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
+    for (i, &addr) in addrs[..2].iter().enumerate() {
+        gcs.send(addr, &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
     }
-    drive(&mut s, |s, _| (0..2).all(|i| s.vehicle(i).unwrap().rules().mode() == Mode::Offboard));
+    drive(&mut s, |s, _| {
+        (0..2).all(|i| s.vehicle(i).unwrap().rules().mode() == Mode::Offboard)
+    });
 
     // the reference: the same plant in-process with the hover thrusts
     let sc = sitl_scenario(builtin("s2qt-rectangle").unwrap());
@@ -458,16 +498,37 @@ fn hover_setpoints_hold_the_tool_like_the_in_process_hover() {
     let mut max_drift: f64 = 0.0;
     for _ in 0..400 {
         hover_round(&mut s, &mut gcs, &addrs, &sp);
-        let r0t = lp.plant().state().tool.attitude.inverse();
+        // the SITL re-expresses the world thrust with the *measured* tool attitude (mocap noise
+        // and latency, as a real vehicle's thrust is fixed in the world, not in the tool); the
+        // same seed gives this loop the same measurements
+        let r0t = lp
+            .measured()
+            .map_or_else(Rot3::identity, |m| m.tool.attitude)
+            .inverse();
         let gammas = [r0t * f_world[0], r0t * f_world[1]];
-        lp.step(ToolCommand::Gammas(gammas), &mut NullRecorder).unwrap();
-        let a = s.plant().closed_loop().plant().state().tool.tip_position(&d);
+        lp.step(ToolCommand::Gammas(gammas), &mut NullRecorder)
+            .unwrap();
+        let a = s
+            .plant()
+            .closed_loop()
+            .plant()
+            .state()
+            .tool
+            .tip_position(&d);
         let b = lp.plant().state().tool.tip_position(&d);
         max_diff = max_diff.max((a - b).norm());
         max_drift = max_drift.max((a - tip0).norm());
     }
     assert_eq!(s.plant().phase(), &Phase::Flying);
     eprintln!("2 s of hover: tip drift {max_drift:.2e} m, SITL vs in-process {max_diff:.2e} m");
-    assert!(max_diff < 1e-3, "{max_diff}");
+    // The bound from the f32 narrowing alone: q's entries and u carry a relative 2⁻²⁴ each, so
+    // each thrust's direction is off by ≤ 2·2⁻²⁴ rad and its magnitude by ≤ 2·2⁻²⁴ (the expo
+    // curve's u T'(u)/T ≤ 2): a force error ≤ 4·2⁻²⁴ of the hover thrusts, whose sum is the
+    // weight, i.e. an acceleration ≤ 4·2⁻²⁴ g, ½ a T² after T = 2 s; doubled for the tool's
+    // rotation moving the tip (lever ≤ the tool's length, the same order): 4·2⁻²⁴ g T² = 9.4e-6 m.
+    // Measured 4.85e-7 m (2026-12-16).
+    let t_s = 400.0 * s.period();
+    let bound = 4.0 * 2f64.powi(-24) * 9.81 * t_s * t_s;
+    assert!(max_diff < bound, "{max_diff:e} m ≥ {bound:e} m");
     assert!(max_drift < 0.05, "{max_drift}");
 }

@@ -259,7 +259,12 @@ impl Flight {
     pub fn from_path(path: &Path) -> Result<Self, Box<Diagnostic>> {
         let shown = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|e| {
-            Box::new(Diagnostic::at(&shown, "", None, format!("cannot read the flight file: {e}")))
+            Box::new(Diagnostic::at(
+                &shown,
+                "",
+                None,
+                format!("cannot read the flight file: {e}"),
+            ))
         })?;
         let base = path.parent().unwrap_or(Path::new("."));
         Self::from_toml_source(&shown, &text, base)
@@ -271,7 +276,10 @@ impl Flight {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(invalid(path, format!("must be a positive number (got {v})")))
+                Err(invalid(
+                    path,
+                    format!("must be a positive number (got {v})"),
+                ))
             }
         };
         if !(f.rate_hz.is_finite() && (100.0..=1000.0).contains(&f.rate_hz)) {
@@ -330,8 +338,9 @@ impl Flight {
                 let text = std::fs::read_to_string(&p).map_err(|e| {
                     invalid("scenario.file", format!("cannot read {}: {e}", p.display()))
                 })?;
-                Scenario::from_toml_source(&p.display().to_string(), &text)
-                    .map_err(|d| invalid("scenario.file", format!("the scenario is invalid:\n{d}")))?
+                Scenario::from_toml_source(&p.display().to_string(), &text).map_err(|d| {
+                    invalid("scenario.file", format!("the scenario is invalid:\n{d}"))
+                })?
             }
             _ => {
                 return Err(invalid(
@@ -361,10 +370,19 @@ impl Flight {
         for (i, v) in file.vehicles.iter().enumerate() {
             let at = |k: &str| format!("vehicles[{i}].{k}");
             if v.system_id == 0 || v.system_id == f.system_id {
-                return Err(invalid(at("system_id"), "must be 1..=255 and not ours (flight.system_id)"));
+                return Err(invalid(
+                    at("system_id"),
+                    "must be 1..=255 and not ours (flight.system_id)",
+                ));
             }
-            if file.vehicles[..i].iter().any(|w| w.system_id == v.system_id) {
-                return Err(invalid(at("system_id"), format!("{} is used twice", v.system_id)));
+            if file.vehicles[..i]
+                .iter()
+                .any(|w| w.system_id == v.system_id)
+            {
+                return Err(invalid(
+                    at("system_id"),
+                    format!("{} is used twice", v.system_id),
+                ));
             }
             endpoints.push(Endpoint::parse(&v.url).map_err(|e| invalid(at("url"), e))?);
             let curve = match &v.thrust_curve {
@@ -386,9 +404,18 @@ impl Flight {
             .map_err(|e| invalid(at("thrust_curve"), e.to_string()))?;
             curves.push(curve);
         }
-        let mocap_endpoint = Endpoint::parse(&file.mocap.url).map_err(|e| invalid("mocap.url", e))?;
-        if file.mocap.system_id == 0 || file.vehicles.iter().any(|v| v.system_id == file.mocap.system_id) {
-            return Err(invalid("mocap.system_id", "must be 1..=255 and not a vehicle's"));
+        let mocap_endpoint =
+            Endpoint::parse(&file.mocap.url).map_err(|e| invalid("mocap.url", e))?;
+        if file.mocap.system_id == 0
+            || file
+                .vehicles
+                .iter()
+                .any(|v| v.system_id == file.mocap.system_id)
+        {
+            return Err(invalid(
+                "mocap.system_id",
+                "must be 1..=255 and not a vehicle's",
+            ));
         }
         let key_path = f.signing_key_file.as_ref().map(|p| base.join(p));
         Ok(Self {
@@ -447,7 +474,10 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9, expo 
     fn errors_are_located() {
         let bad = GOOD.replace("rate_hz = 100", "rate_hz = 10");
         let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
-        assert_eq!((d.line, d.key_path.as_deref()), (Some(3), Some("flight.rate_hz")));
+        assert_eq!(
+            (d.line, d.key_path.as_deref()),
+            (Some(3), Some("flight.rate_hz"))
+        );
         let bad = GOOD.replace("system_id = 2\n", "system_id = 2\nspeed = 3\n");
         let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
         assert!(d.message.contains("unknown field `speed`"), "{}", d.message);

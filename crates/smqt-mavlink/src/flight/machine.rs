@@ -27,7 +27,7 @@
 //! Streaming: from Stream to RampDown the caller sends every vehicle its setpoint each tick;
 //! in Preflight, Arm, Disarm and after an abort it does not.
 
-use mavlink::common::{MavMessage, COMMAND_LONG_DATA};
+use mavlink::dialects::common::{MavMessage, COMMAND_LONG_DATA};
 
 use crate::autopilot::{Autopilot, Command, CommandStep, CommandTracker, Mode, VehicleStatus};
 
@@ -245,7 +245,12 @@ pub struct Machine {
 impl Machine {
     /// A machine for vehicles `targets` (system, component) running `autopilots`; `us` is our
     /// (system, component) for acknowledgements.
-    pub fn new(limits: Limits, autopilots: Vec<Autopilot>, targets: Vec<(u8, u8)>, us: (u8, u8)) -> Self {
+    pub fn new(
+        limits: Limits,
+        autopilots: Vec<Autopilot>,
+        targets: Vec<(u8, u8)>,
+        us: (u8, u8),
+    ) -> Self {
         let n = autopilots.len();
         Self {
             limits,
@@ -401,7 +406,11 @@ impl Machine {
     }
 
     /// One tick at `o.t`: checks, transitions, commands (through `send`).
-    pub fn step(&mut self, o: &Observation<'_>, send: &mut dyn FnMut(usize, COMMAND_LONG_DATA)) -> Output {
+    pub fn step(
+        &mut self,
+        o: &Observation<'_>,
+        send: &mut dyn FnMut(usize, COMMAND_LONG_DATA),
+    ) -> Output {
         let t = o.t;
         let l = self.limits;
         let elapsed = t - self.since;
@@ -446,7 +455,11 @@ impl Machine {
                 if let Some(r) = self.violation(o, true) {
                     self.abort(t, r);
                 } else if elapsed >= l.warmup_s {
-                    self.go(t, Phase::Offboard, format!("{elapsed:.2} s of setpoints streamed"));
+                    self.go(
+                        t,
+                        Phase::Offboard,
+                        format!("{elapsed:.2} s of setpoints streamed"),
+                    );
                     self.start_commands(Command::SetMode(Mode::External));
                 }
             }
@@ -461,9 +474,15 @@ impl Machine {
                     self.abort(t, AbortReason::LeftMode(i));
                 } else {
                     let next = match self.phase {
-                        Phase::RampUp if elapsed >= l.ramp_s => Some((Phase::Mission, "ramp up done")),
-                        Phase::Mission if elapsed >= l.mission_s => Some((Phase::RampDown, "mission time over")),
-                        Phase::RampDown if elapsed >= l.ramp_s => Some((Phase::Disarm, "back at the rest pose")),
+                        Phase::RampUp if elapsed >= l.ramp_s => {
+                            Some((Phase::Mission, "ramp up done"))
+                        }
+                        Phase::Mission if elapsed >= l.mission_s => {
+                            Some((Phase::RampDown, "mission time over"))
+                        }
+                        Phase::RampDown if elapsed >= l.ramp_s => {
+                            Some((Phase::Disarm, "back at the rest pose"))
+                        }
                         _ => None,
                     };
                     if let Some((p, why)) = next {
@@ -476,7 +495,11 @@ impl Machine {
                 }
             }
             Phase::Abort(reason) => match self.run_commands(t, send) {
-                Ok(true) => self.go(t, Phase::Aborted(reason), "every vehicle acknowledged its land mode"),
+                Ok(true) => self.go(
+                    t,
+                    Phase::Aborted(reason),
+                    "every vehicle acknowledged its land mode",
+                ),
                 Ok(false) => {}
                 Err((i, what)) => {
                     // give up on that vehicle, keep sending to the others
@@ -520,18 +543,35 @@ impl Machine {
                 self.go(t, Phase::Stream, "every vehicle armed (acked, heartbeat)");
             }
             Phase::Offboard if acked && all(&|s| s.external && s.armed) => {
-                self.go(t, Phase::RampUp, "every vehicle in its external-attitude mode");
+                self.go(
+                    t,
+                    Phase::RampUp,
+                    "every vehicle in its external-attitude mode",
+                );
             }
             Phase::Disarm if acked && all(&|s| !s.armed) => {
                 self.go(t, Phase::Done, "every vehicle disarmed");
             }
-            _ if elapsed > self.limits.state_timeout_s + self.limits.command_timeout_s * f64::from(self.limits.command_attempts) => {
+            _ if elapsed
+                > self.limits.state_timeout_s
+                    + self.limits.command_timeout_s * f64::from(self.limits.command_attempts) =>
+            {
                 let name = self.phase.name();
                 if matches!(self.phase, Phase::Disarm) {
-                    self.go(t, Phase::Done, "disarm not confirmed by every heartbeat; landing them");
+                    self.go(
+                        t,
+                        Phase::Done,
+                        "disarm not confirmed by every heartbeat; landing them",
+                    );
                     self.start_commands(Command::SetMode(Mode::Land));
                 } else {
-                    self.abort(t, AbortReason::Timeout(name, "vehicle state did not follow the acknowledged command".into()));
+                    self.abort(
+                        t,
+                        AbortReason::Timeout(
+                            name,
+                            "vehicle state did not follow the acknowledged command".into(),
+                        ),
+                    );
                 }
             }
             _ => {}
@@ -566,7 +606,7 @@ impl Machine {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::common::{MavCmd, MavResult, COMMAND_ACK_DATA};
+    use mavlink::dialects::common::{MavCmd, MavResult, COMMAND_ACK_DATA};
 
     fn limits() -> Limits {
         Limits {
@@ -603,7 +643,11 @@ mod tests {
 
     impl Fake {
         fn new() -> Self {
-            let s = VehicleStatus { armed: false, external: false, landing: false };
+            let s = VehicleStatus {
+                armed: false,
+                external: false,
+                landing: false,
+            };
             let v = VehicleObservation {
                 heartbeat_age_s: Some(0.05),
                 attitude_age_s: Some(0.01),
@@ -611,7 +655,12 @@ mod tests {
                 battery_v: Some(16.0),
             };
             Self {
-                m: Machine::new(limits(), vec![Autopilot::Px4; 2], vec![(1, 1), (2, 1)], (245, 191)),
+                m: Machine::new(
+                    limits(),
+                    vec![Autopilot::Px4; 2],
+                    vec![(1, 1), (2, 1)],
+                    (245, 191),
+                ),
                 status: [s; 2],
                 obs: [v; 2],
                 mocap_age: Some(0.01),
@@ -643,7 +692,7 @@ mod tests {
             let mut out = Vec::new();
             let r = self.m.step(&o, &mut |i, c| out.push((i, c)));
             for (i, c) in out {
-                self.sent.push((i, c));
+                self.sent.push((i, c.clone()));
                 if !self.obey {
                     continue;
                 }
@@ -697,7 +746,16 @@ mod tests {
         }
         assert_eq!(
             f.names(),
-            ["arm", "stream", "offboard", "ramp-up", "mission", "ramp-down", "disarm", "done"]
+            [
+                "arm",
+                "stream",
+                "offboard",
+                "ramp-up",
+                "mission",
+                "ramp-down",
+                "disarm",
+                "done"
+            ]
         );
         // stream ≥ warmup before offboard was asked: the first SET_MODE comes ≥ 1.2 s after arm
         let tr = f.m.transitions();
@@ -732,17 +790,47 @@ mod tests {
 
     #[test]
     fn every_abort_cause_lands_every_vehicle() {
-        aborts_with(|f| f.tip_error = 0.5, |r| matches!(r, AbortReason::TipError(_)));
+        aborts_with(
+            |f| f.tip_error = 0.5,
+            |r| matches!(r, AbortReason::TipError(_)),
+        );
         aborts_with(|f| f.tilt = 40.0, |r| matches!(r, AbortReason::Tilt(_)));
-        aborts_with(|f| f.position = [0.0, 0.0, 1.0], |r| matches!(r, AbortReason::Geofence(_)));
-        aborts_with(|f| f.mocap_age = Some(0.5), |r| matches!(r, AbortReason::MocapStale(_)));
-        aborts_with(|f| f.mocap_age = None, |r| matches!(r, AbortReason::MocapStale(a) if a.is_infinite()));
-        aborts_with(|f| f.obs[1].heartbeat_age_s = Some(0.8), |r| matches!(r, AbortReason::LinkLost(1, _)));
-        aborts_with(|f| f.obs[0].attitude_age_s = None, |r| matches!(r, AbortReason::LinkLost(0, _)));
-        aborts_with(|f| f.stop = Some("SIGINT"), |r| matches!(r, AbortReason::Stopped(s) if s == "SIGINT"));
-        aborts_with(|f| f.finite = false, |r| matches!(r, AbortReason::NonFinite));
-        aborts_with(|f| f.status[1].external = false, |r| matches!(r, AbortReason::LeftMode(1)));
-        aborts_with(|f| f.tip_error = f64::NAN, |r| matches!(r, AbortReason::TipError(_)));
+        aborts_with(
+            |f| f.position = [0.0, 0.0, 1.0],
+            |r| matches!(r, AbortReason::Geofence(_)),
+        );
+        aborts_with(
+            |f| f.mocap_age = Some(0.5),
+            |r| matches!(r, AbortReason::MocapStale(_)),
+        );
+        aborts_with(
+            |f| f.mocap_age = None,
+            |r| matches!(r, AbortReason::MocapStale(a) if a.is_infinite()),
+        );
+        aborts_with(
+            |f| f.obs[1].heartbeat_age_s = Some(0.8),
+            |r| matches!(r, AbortReason::LinkLost(1, _)),
+        );
+        aborts_with(
+            |f| f.obs[0].attitude_age_s = None,
+            |r| matches!(r, AbortReason::LinkLost(0, _)),
+        );
+        aborts_with(
+            |f| f.stop = Some("SIGINT"),
+            |r| matches!(r, AbortReason::Stopped(s) if s == "SIGINT"),
+        );
+        aborts_with(
+            |f| f.finite = false,
+            |r| matches!(r, AbortReason::NonFinite),
+        );
+        aborts_with(
+            |f| f.status[1].external = false,
+            |r| matches!(r, AbortReason::LeftMode(1)),
+        );
+        aborts_with(
+            |f| f.tip_error = f64::NAN,
+            |r| matches!(r, AbortReason::TipError(_)),
+        );
     }
 
     #[test]
@@ -751,7 +839,11 @@ mod tests {
         let mut f = Fake::new();
         f.obey = false;
         f.run(0.0, 10.0);
-        let arms = f.sent.iter().filter(|(_, c)| c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM).count();
+        let arms = f
+            .sent
+            .iter()
+            .filter(|(_, c)| c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM)
+            .count();
         assert_eq!(arms, 6, "3 attempts × 2 vehicles");
         assert!(matches!(f.m.transitions()[1].to, "abort"));
         assert!(matches!(
@@ -767,13 +859,18 @@ mod tests {
         f.run(0.0, 2.0);
         assert_eq!(f.m.phase(), &Phase::Preflight);
         f.run(2.0, 5.0);
-        assert!(matches!(f.m.phase(), Phase::Aborted(AbortReason::Timeout("preflight", w)) if w.contains("vehicle 1")));
+        assert!(
+            matches!(f.m.phase(), Phase::Aborted(AbortReason::Timeout("preflight", w)) if w.contains("vehicle 1"))
+        );
         // ctrl-c in preflight
         let mut f = Fake::new();
         f.mocap_age = None;
         f.stop = Some("SIGINT");
         f.run(0.0, 1.0);
-        assert!(matches!(f.m.phase(), Phase::Aborted(AbortReason::Stopped(_))));
+        assert!(matches!(
+            f.m.phase(),
+            Phase::Aborted(AbortReason::Stopped(_))
+        ));
     }
 
     #[test]
@@ -783,7 +880,13 @@ mod tests {
         assert_eq!(f.m.phase(), &Phase::Stream);
         f.obs[0].heartbeat_age_s = Some(1.0);
         f.run(t, t + 1.0);
-        assert!(matches!(f.m.phase(), Phase::Aborted(AbortReason::LinkLost(0, _))));
-        assert!(!f.sent.iter().any(|(_, c)| c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.param2 == 6.0));
+        assert!(matches!(
+            f.m.phase(),
+            Phase::Aborted(AbortReason::LinkLost(0, _))
+        ));
+        assert!(!f
+            .sent
+            .iter()
+            .any(|(_, c)| c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.param2 == 6.0));
     }
 }

@@ -19,18 +19,22 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use mavlink::common::MavMessage;
+use mavlink::dialects::common::MavMessage;
 use smqt_core::alloc::{Allocate, Allocation};
 use smqt_core::control::ToolReference;
 use smqt_core::stack::ToolStack;
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, ToolState, Vec3, Wrench};
 use smqt_sim::closed_loop::build_allocator;
-use smqt_sim::record::{arr3, quat_wxyz, tool_frame, AllocStatus, Frame, NoteLevel, QuadFrame, Recorder};
+use smqt_sim::record::{
+    arr3, quat_wxyz, tool_frame, AllocStatus, Frame, NoteLevel, QuadFrame, Recorder,
+};
 use smqt_sim::scenario::RunConfig;
 
 use super::config::Flight;
-use super::machine::{Limits, Machine, Observation, Output, Phase, ReferencePlan, VehicleObservation};
+use super::machine::{
+    Limits, Machine, Observation, Output, Phase, ReferencePlan, VehicleObservation,
+};
 use super::reference::{at_rest, ramp};
 use crate::autopilot::VehicleStatus;
 use crate::link::{Framer, Link, LinkCounters, SigningKey};
@@ -178,7 +182,10 @@ fn fly_n<const N: usize>(
     let mut machine = Machine::new(
         limits,
         file.vehicles.iter().map(|v| v.autopilot).collect(),
-        file.vehicles.iter().map(|v| (v.system_id, v.component_id)).collect(),
+        file.vehicles
+            .iter()
+            .map(|v| (v.system_id, v.component_id))
+            .collect(),
         (f.system_id, f.component_id),
     );
     let mut encoder = SetpointEncoder::<N>::new(core::array::from_fn(|i| VehicleTarget {
@@ -201,7 +208,7 @@ fn fly_n<const N: usize>(
     let start = Instant::now();
     let mut vehicles = [VehicleState::default(); N];
     let mut rest: Option<ToolReference> = None;
-    let mut reference = ToolReference::hold(Vec3::zeros(), Rot3::identity());
+    let mut reference: ToolReference;
     let (mut tip_error, mut tilt_deg, mut finite) = (0.0, 0.0, true);
     let (mut ticks, mut setpoint_ticks, mut late) = (0u64, 0u64, 0u64);
     let (mut sq, mut n_mission, mut max_mission) = (0.0, 0u64, 0.0f64);
@@ -209,7 +216,13 @@ fn fly_n<const N: usize>(
     let mut stop_text: Option<String> = None;
     let mut boot_ms = 0u32;
     // bounded: the machine always ends (every phase has a timeout); the cap is a backstop
-    let max_ticks = ((f.preflight_timeout_s + 4.0 * (f.state_timeout_s + 2.0) + f.warmup_s + 2.0 * f.ramp_s + mission_s + 30.0) * f.rate_hz) as u64;
+    let max_ticks = ((f.preflight_timeout_s
+        + 4.0 * (f.state_timeout_s + 2.0)
+        + f.warmup_s
+        + 2.0 * f.ramp_s
+        + mission_s
+        + 30.0)
+        * f.rate_hz) as u64;
     while ticks < max_ticks {
         let deadline = start + Duration::from_secs_f64(ticks as f64 * period);
         let now_i = Instant::now();
@@ -235,14 +248,16 @@ fn fly_n<const N: usize>(
                     MavMessage::ATTITUDE_QUATERNION(q) => {
                         if let Some(u) = unit_quaternion([q.q1, q.q2, q.q3, q.q4]) {
                             v.last_attitude = Some(now);
-                            let w = Vec3::new(f64::from(q.rollspeed), f64::from(q.pitchspeed), f64::from(q.yawspeed));
+                            let w = Vec3::new(
+                                f64::from(q.rollspeed),
+                                f64::from(q.pitchspeed),
+                                f64::from(q.yawspeed),
+                            );
                             v.attitude = Some((u.to_rotation_matrix(), w));
                         }
                     }
-                    MavMessage::SYS_STATUS(st) => {
-                        if st.voltage_battery != u16::MAX {
-                            v.battery_v = Some(f64::from(st.voltage_battery) * 1e-3);
-                        }
+                    MavMessage::SYS_STATUS(st) if st.voltage_battery != u16::MAX => {
+                        v.battery_v = Some(f64::from(st.voltage_battery) * 1e-3);
                     }
                     _ => {}
                 }
@@ -296,7 +311,11 @@ fn fly_n<const N: usize>(
         }
         for tr in machine.transitions().iter().skip(logged_transitions) {
             let text = format!("t = {:.3} s: {} → {}: {}", tr.t, tr.from, tr.to, tr.reason);
-            let level = if tr.to == "abort" { NoteLevel::Error } else { NoteLevel::Info };
+            let level = if tr.to == "abort" {
+                NoteLevel::Error
+            } else {
+                NoteLevel::Info
+            };
             recorder.note(now, level, &text)?;
             progress(&text);
         }
@@ -325,7 +344,11 @@ fn fly_n<const N: usize>(
             let y = s.tool.tip_position(&d);
             let e = y - reference.tip_position;
             tip_error = e.norm();
-            tilt_deg = so3::angle_between_vectors(&(s.tool.attitude * Vec3::z()), &(reference.attitude * Vec3::z())).to_degrees();
+            tilt_deg = so3::angle_between_vectors(
+                &(s.tool.attitude * Vec3::z()),
+                &(reference.attitude * Vec3::z()),
+            )
+            .to_degrees();
             if matches!(out.reference, ReferencePlan::Mission(_)) {
                 sq += tip_error * tip_error;
                 n_mission += 1;
@@ -357,7 +380,11 @@ fn fly_n<const N: usize>(
         ticks += 1;
     }
     if !machine.phase().is_final() {
-        recorder.note(start.elapsed().as_secs_f64(), NoteLevel::Error, "the flight loop hit its tick bound")?;
+        recorder.note(
+            start.elapsed().as_secs_f64(),
+            NoteLevel::Error,
+            "the flight loop hit its tick bound",
+        )?;
     }
     let wall_s = start.elapsed().as_secs_f64();
     let links_c: Vec<LinkCounters> = links.iter().map(|l| l.counters()).collect();
@@ -365,7 +392,11 @@ fn fly_n<const N: usize>(
     for (i, c) in links_c.iter().enumerate() {
         recorder.note(wall_s, NoteLevel::Info, &format!("link vehicle {i}: {c:?}"))?;
     }
-    recorder.note(wall_s, NoteLevel::Info, &format!("link mocap: {mocap_link:?}; mocap: {:?}", mocap.counters()))?;
+    recorder.note(
+        wall_s,
+        NoteLevel::Info,
+        &format!("link mocap: {mocap_link:?}; mocap: {:?}", mocap.counters()),
+    )?;
     recorder.finish()?;
     let (outcome, abort_reason) = match machine.phase() {
         Phase::Aborted(r) | Phase::Abort(r) => ("aborted".to_string(), Some(r.to_string())),
@@ -416,7 +447,9 @@ fn frame_of<const N: usize>(x: &FrameInputs<'_, N>) -> Frame {
     let quads = (0..N)
         .map(|i| {
             let r_i = x.model.r(i);
-            let (att, omega) = x.vehicles[i].attitude.unwrap_or((Rot3::identity(), Vec3::zeros()));
+            let (att, omega) = x.vehicles[i]
+                .attitude
+                .unwrap_or((Rot3::identity(), Vec3::zeros()));
             let axis = r0t * (att * Vec3::z());
             let swing = so3::angle_between_vectors(&axis, &cones[i].axis);
             let lambda = x.gammas[i].norm();

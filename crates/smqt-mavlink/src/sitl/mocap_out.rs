@@ -23,8 +23,7 @@
 //! many periods (acknowledged `ACCEPTED`; ignored in real time: `DENIED`).
 
 use mavlink::dialects::common::{
-    MavCmd, MavFrame, MavMessage, MavResult, ATT_POS_MOCAP_DATA,
-    COMMAND_ACK_DATA, ODOMETRY_DATA,
+    MavCmd, MavFrame, MavMessage, MavResult, ATT_POS_MOCAP_DATA, COMMAND_ACK_DATA, ODOMETRY_DATA,
 };
 
 use super::endpoint::{Counters, Endpoint, Received};
@@ -140,6 +139,8 @@ impl MocapOut {
             x: tool.position.x as f32,
             y: tool.position.y as f32,
             z: tool.position.z as f32,
+            // the pose block of ODOMETRY's covariance (upper triangle of the 6 x 6, row-major)
+            covariance: cov,
         };
         self.endpoint.send(&MavMessage::ATT_POS_MOCAP(pose));
         self.sent += 1;

@@ -199,12 +199,7 @@ pub struct Sitl<const N: usize> {
     lockstep: bool,
 }
 
-fn bind(
-    opts: &SitlOptions,
-    offset: usize,
-    sysid: u8,
-    compid: u8,
-) -> Result<Endpoint, SitlError> {
+fn bind(opts: &SitlOptions, offset: usize, sysid: u8, compid: u8) -> Result<Endpoint, SitlError> {
     let port = if opts.base_port == 0 {
         0
     } else {
@@ -231,12 +226,21 @@ fn bind(
 impl<const N: usize> Sitl<N> {
     /// The SITL of `config` (compile it from [`plant::sitl_scenario`]) with `opts`; `lockstep`
     /// only changes how the mocap port answers step requests.
-    pub fn new(config: RunConfig<N>, opts: &SitlOptions, lockstep: bool) -> Result<Self, SitlError> {
+    pub fn new(
+        config: RunConfig<N>,
+        opts: &SitlOptions,
+        lockstep: bool,
+    ) -> Result<Self, SitlError> {
         let timing = config.timing;
         let period = timing.control_div as f64 * timing.dt;
         let mocap_steps = config.sensors.steps_per_sample.max(1);
-        let plant = SitlPlant::new(config, opts.thrust_expo, opts.ground_depth, opts.px4.land_speed)
-            .map_err(SitlError::Build)?;
+        let plant = SitlPlant::new(
+            config,
+            opts.thrust_expo,
+            opts.ground_depth,
+            opts.px4.land_speed,
+        )
+        .map_err(SitlError::Build)?;
         let mut vehicles = Vec::with_capacity(N);
         for i in 0..N {
             let sysid = u8::try_from(usize::from(opts.first_sysid) + i)
@@ -253,7 +257,9 @@ impl<const N: usize> Sitl<N> {
         }
         let mocap = MocapOut::new(bind(opts, N, opts.mocap_sysid, MOCAP_COMPONENT)?);
         let per_second = (1.0 / period).round().max(1.0) as u64;
-        let mocap_every = (mocap_steps as f64 / timing.control_div as f64).ceil().max(1.0) as u64;
+        let mocap_every = (mocap_steps as f64 / timing.control_div as f64)
+            .ceil()
+            .max(1.0) as u64;
         Ok(Self {
             plant,
             vehicles,
@@ -420,9 +426,10 @@ impl<const N: usize> Sitl<N> {
             if flying {
                 if self.last_mocap != Some(sample.time) {
                     self.last_mocap = Some(sample.time);
-                    self.mocap.publish(&sample, self.release_clock + sample.time);
+                    self.mocap
+                        .publish(&sample, self.release_clock + sample.time);
                 }
-            } else if self.periods % self.mocap_every == 0 {
+            } else if self.periods.is_multiple_of(self.mocap_every) {
                 self.mocap.publish(&sample, t);
             }
         }

@@ -361,7 +361,10 @@ mod tests {
         // COM_OF_LOSS_T = 1 s after the last setpoint, within 1 ns ((last + 1) − last is not
         // exactly 1 in floating point)
         assert_eq!(v.tick(last + 1.0 - 1e-9), None);
-        assert!(matches!(v.tick(last + 1.0 + 1e-9), Some(Event::OffboardLost(_))));
+        assert!(matches!(
+            v.tick(last + 1.0 + 1e-9),
+            Some(Event::OffboardLost(_))
+        ));
         assert_eq!((v.mode(), v.demand()), (Mode::Land, Demand::Land));
         assert!(v.failsafe());
         assert_eq!(v.on_arm(3.0, false, 0.0, true), Verdict::Denied);

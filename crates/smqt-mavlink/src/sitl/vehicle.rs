@@ -51,7 +51,11 @@ pub mod battery {
     pub fn state(armed_s: f64, armed: bool) -> (f64, f64, f64) {
         let used = (armed_s / BATTERY_ENDURANCE_S).clamp(0.0, 1.0);
         let current = if armed { 10.0 } else { 0.5 };
-        (FULL_V - (FULL_V - EMPTY_V) * used, 100.0 * (1.0 - used), current)
+        (
+            FULL_V - (FULL_V - EMPTY_V) * used,
+            100.0 * (1.0 - used),
+            current,
+        )
     }
 }
 
@@ -240,7 +244,9 @@ impl Vehicle {
                 verdict_result(self.rules.on_arm(t, arm, c.param2, flying))
             }
             MavCmd::MAV_CMD_DO_SET_MODE => {
-                let custom = (c.param1 as u32) & MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as u32 != 0;
+                let custom = (c.param1 as u32)
+                    & MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as u32
+                    != 0;
                 let mode = if custom {
                     Mode::from_custom(c.param2 as u8, c.param3 as u8)
                 } else {

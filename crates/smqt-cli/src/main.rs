@@ -13,6 +13,7 @@
 
 mod design;
 mod diag;
+mod fly;
 mod input;
 mod live_summary;
 mod out;
@@ -21,6 +22,7 @@ mod plot;
 mod recover;
 mod run;
 mod signals;
+mod sitl;
 mod summary;
 mod sweep;
 mod sweep_plot;
@@ -146,6 +148,14 @@ enum Command {
         #[arg(long, value_name = "METRIC")]
         metric: String,
     },
+    /// Software in the loop: the scenario's plant in real time (or lock-step), each quadrotor a
+    /// MAVLink vehicle on its own UDP port behaving like PX4 in offboard.
+    #[command(after_help = sitl::AFTER_HELP)]
+    Sitl(sitl::SitlArgs),
+    /// Fly a tool with real (or SITL) vehicles over MAVLink: preflight, arm, offboard, ramp,
+    /// mission, land; aborts to land on any safety limit. Logged to MCAP like a simulation.
+    #[command(after_help = fly::AFTER_HELP)]
+    Fly(fly::FlyArgs),
 }
 
 #[derive(Args, Debug)]
@@ -362,6 +372,8 @@ fn main() -> ExitCode {
             },
             cli.quiet,
         ),
+        Command::Sitl(a) => sitl::command(a, cli.quiet),
+        Command::Fly(a) => fly::command(a, cli.quiet),
     };
     let code = match result {
         Ok(code) => code,

@@ -47,8 +47,11 @@ pub struct MocapCounters {
     pub bad_frame: u64,
     /// Samples with a non-finite number (or a zero quaternion).
     pub non_finite: u64,
-    /// Samples not newer than the last one (sender time).
+    /// Samples older than the last one (sender time).
     pub out_of_order: u64,
+    /// Samples with the last one's sender time (the same pose again, e.g. a source that sends
+    /// both ODOMETRY and ATT_POS_MOCAP per frame): not used, not an error.
+    pub duplicates: u64,
 }
 
 /// Where the tool's state comes from.
@@ -116,7 +119,11 @@ impl MocapDecoder {
             return;
         }
         if let Some(l) = &self.latest {
-            if sender_time_us <= l.sender_time_us && sender_time_us != 0 {
+            if sender_time_us != 0 && sender_time_us == l.sender_time_us {
+                self.counters.duplicates += 1;
+                return;
+            }
+            if sender_time_us != 0 && sender_time_us < l.sender_time_us {
                 self.counters.out_of_order += 1;
                 return;
             }
@@ -289,11 +296,21 @@ mod tests {
         let mut o = odo(&r, Vec3::zeros(), 30);
         o.x = f32::NAN;
         d.on_message(&MavMessage::ODOMETRY(o), 0.6);
+        // the same sender time again (a source sending ODOMETRY and ATT_POS_MOCAP per frame):
+        // a duplicate, not an error
+        d.on_message(&MavMessage::ODOMETRY(odo(&r, Vec3::zeros(), 10)), 0.7);
         let c = d.counters();
         assert_eq!(
-            (c.samples, c.out_of_order, c.bad_frame, c.non_finite),
-            (1, 1, 1, 1)
+            (
+                c.samples,
+                c.out_of_order,
+                c.bad_frame,
+                c.non_finite,
+                c.duplicates
+            ),
+            (1, 1, 1, 1, 1)
         );
+        assert_eq!(d.latest().unwrap().received_s, 0.5);
     }
 
     #[test]

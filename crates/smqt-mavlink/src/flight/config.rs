@@ -22,7 +22,8 @@
 //! geofence_min = [-3, -3, -3]    # tool centre of mass, world NED (m)
 //! geofence_max = [3, 3, 0.5]
 //! mocap_timeout_s = 0.2
-//! link_timeout_s = 0.5           # a vehicle's heartbeats and attitude
+//! link_timeout_s = 0.5           # a vehicle's attitude stream (ATTITUDE_QUATERNION, ≥ 50 Hz)
+//! heartbeat_timeout_s = 3.5      # its HEARTBEAT (1 Hz on PX4 and ArduPilot: 3 missed + margin)
 //!
 //! [[vehicles]]                   # in the scenario's quadrotor order
 //! system_id = 1
@@ -139,8 +140,10 @@ pub struct SafetySpec {
     pub geofence_max: [f64; 3],
     /// Mocap staleness limit (s).
     pub mocap_timeout_s: f64,
-    /// Vehicle link staleness limit (s).
+    /// Vehicle link staleness limit (s): the age of its newest attitude message.
     pub link_timeout_s: f64,
+    /// Vehicle heartbeat staleness limit (s); heartbeats come at 1 Hz, so this must be above 1 s.
+    pub heartbeat_timeout_s: f64,
     /// Lowest battery voltage for preflight (V; 0: not checked).
     pub min_battery_v: f64,
 }
@@ -154,6 +157,7 @@ impl Default for SafetySpec {
             geofence_max: [5.0, 5.0, 0.5],
             mocap_timeout_s: 0.2,
             link_timeout_s: 0.5,
+            heartbeat_timeout_s: 3.5,
             min_battery_v: 0.0,
         }
     }
@@ -311,6 +315,12 @@ impl Flight {
         }
         positive("safety.mocap_timeout_s", s.mocap_timeout_s)?;
         positive("safety.link_timeout_s", s.link_timeout_s)?;
+        if !(s.heartbeat_timeout_s.is_finite() && s.heartbeat_timeout_s > 1.0) {
+            return Err(invalid(
+                "safety.heartbeat_timeout_s",
+                "must be more than 1 s (autopilots send HEARTBEAT at 1 Hz)",
+            ));
+        }
         if !(s.min_battery_v.is_finite() && s.min_battery_v >= 0.0) {
             return Err(invalid("safety.min_battery_v", "must be ≥ 0 V"));
         }

@@ -186,8 +186,10 @@ pub struct Limits {
     pub geofence: ([f64; 3], [f64; 3]),
     /// Mocap staleness limit (s).
     pub mocap_timeout_s: f64,
-    /// Link staleness limit (s).
+    /// Link staleness limit (s): the newest attitude message's age.
     pub link_timeout_s: f64,
+    /// Heartbeat staleness limit (s; heartbeats come at 1 Hz).
+    pub heartbeat_timeout_s: f64,
     /// Lowest battery (V; 0: unchecked).
     pub min_battery_v: f64,
     /// Setpoints streamed before offboard (s).
@@ -377,12 +379,14 @@ impl Machine {
             return Some(AbortReason::MocapStale(age));
         }
         for (i, v) in o.vehicles.iter().enumerate() {
-            let a = v
-                .heartbeat_age_s
-                .unwrap_or(f64::INFINITY)
-                .max(v.attitude_age_s.unwrap_or(f64::INFINITY));
-            if a.is_nan() || a > l.link_timeout_s {
-                return Some(AbortReason::LinkLost(i, a));
+            // the attitude stream against the link timeout, the 1-Hz heartbeat against its own
+            let att = v.attitude_age_s.unwrap_or(f64::INFINITY);
+            let hb = v.heartbeat_age_s.unwrap_or(f64::INFINITY);
+            if att.is_nan() || att > l.link_timeout_s {
+                return Some(AbortReason::LinkLost(i, att));
+            }
+            if hb.is_nan() || hb > l.heartbeat_timeout_s {
+                return Some(AbortReason::LinkLost(i, hb));
             }
         }
         if let Some(p) = o.tool_position {
@@ -585,7 +589,10 @@ impl Machine {
             return Some("no fresh mocap".into());
         }
         for (i, v) in o.vehicles.iter().enumerate() {
-            if !v.heartbeat_age_s.is_some_and(|a| a <= l.link_timeout_s) {
+            if !v
+                .heartbeat_age_s
+                .is_some_and(|a| a <= l.heartbeat_timeout_s)
+            {
                 return Some(format!("vehicle {i}: no heartbeat"));
             }
             if !v.attitude_age_s.is_some_and(|a| a <= l.link_timeout_s) {
@@ -615,6 +622,7 @@ mod tests {
             geofence: ([-5.0; 3], [5.0, 5.0, 0.5]),
             mocap_timeout_s: 0.2,
             link_timeout_s: 0.5,
+            heartbeat_timeout_s: 3.5,
             min_battery_v: 0.0,
             warmup_s: 1.2,
             ramp_s: 2.0,
@@ -808,7 +816,7 @@ mod tests {
             |r| matches!(r, AbortReason::MocapStale(a) if a.is_infinite()),
         );
         aborts_with(
-            |f| f.obs[1].heartbeat_age_s = Some(0.8),
+            |f| f.obs[1].heartbeat_age_s = Some(3.6),
             |r| matches!(r, AbortReason::LinkLost(1, _)),
         );
         aborts_with(
@@ -878,7 +886,7 @@ mod tests {
         let mut f = Fake::new();
         let t = f.run(0.0, 0.5);
         assert_eq!(f.m.phase(), &Phase::Stream);
-        f.obs[0].heartbeat_age_s = Some(1.0);
+        f.obs[0].attitude_age_s = Some(1.0);
         f.run(t, t + 1.0);
         assert!(matches!(
             f.m.phase(),

@@ -170,6 +170,7 @@ fn fly_n<const N: usize>(
         geofence: (s.geofence_min, s.geofence_max),
         mocap_timeout_s: s.mocap_timeout_s,
         link_timeout_s: s.link_timeout_s,
+        heartbeat_timeout_s: s.heartbeat_timeout_s,
         min_battery_v: s.min_battery_v,
         warmup_s: f.warmup_s,
         ramp_s: f.ramp_s,

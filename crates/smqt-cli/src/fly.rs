@@ -69,7 +69,7 @@ fn report_json(r: &FlightReport) -> serde_json::Value {
         "mocap_link": counters(&r.mocap_link),
         "mocap": {
             "samples": r.mocap.samples, "bad_frame": r.mocap.bad_frame,
-            "non_finite": r.mocap.non_finite, "out_of_order": r.mocap.out_of_order,
+            "non_finite": r.mocap.non_finite, "out_of_order": r.mocap.out_of_order, "duplicates": r.mocap.duplicates,
         },
         "wall_s": r.wall_s,
     })
@@ -106,14 +106,23 @@ pub fn command(args: FlyArgs, quiet: bool) -> Result<u8, Failure> {
     };
     let (report, log) = match log {
         Some((out, mut rec, path)) => {
-            let r = fly(&flight, &mut rec, &stop_signals.stop, &stop_name, &mut progress);
+            let r = fly(
+                &flight,
+                &mut rec,
+                &stop_signals.stop,
+                &stop_name,
+                &mut progress,
+            );
             drop(rec);
             (r, Some((out, path)))
         }
         None => {
             let mut null = NullRecorder;
             let rec: &mut dyn Recorder = &mut null;
-            (fly(&flight, rec, &stop_signals.stop, &stop_name, &mut progress), None)
+            (
+                fly(&flight, rec, &stop_signals.stop, &stop_name, &mut progress),
+                None,
+            )
         }
     };
     let report = report.map_err(|e| Failure::run(e.to_string()))?;

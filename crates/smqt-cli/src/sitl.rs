@@ -122,8 +122,9 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
     let mut log = match &args.output {
         Some(p) => {
             let out = Output::prepare(p, "log")?;
-            let rec = McapRecorder::create(out.write_path())
-                .map_err(|e| Failure::input(format!("cannot create the log {}: {e}", p.display())))?;
+            let rec = McapRecorder::create(out.write_path()).map_err(|e| {
+                Failure::input(format!("cannot create the log {}: {e}", p.display()))
+            })?;
             Some((out, rec))
         }
         None => None,

@@ -48,6 +48,26 @@ pub fn builtin(name: &str) -> Result<Scenario, Failure> {
     })
 }
 
+/// The scenario a command names: `--builtin NAME` (which wins) or a scenario file.
+pub fn scenario_from(file: Option<&Path>, builtin_name: Option<&str>) -> Result<Scenario, Failure> {
+    match (file, builtin_name) {
+        (_, Some(name)) => builtin(name),
+        (Some(path), None) => Ok(load_scenario(path)?.0),
+        (None, None) => Err(Failure::input("give a scenario file or --builtin NAME")),
+    }
+}
+
+/// `--duration`: a positive, finite number of seconds.
+pub fn check_duration(d: f64) -> Result<f64, Failure> {
+    if d.is_finite() && d > 0.0 {
+        Ok(d)
+    } else {
+        Err(Failure::input(format!(
+            "--duration must be a positive number of seconds (got {d})"
+        )))
+    }
+}
+
 #[derive(Deserialize)]
 struct WithModel {
     model: ModelSpec,

@@ -124,18 +124,9 @@ impl Progress {
 
 /// Loads the scenario to run (file or built-in) with the command line's overrides applied.
 fn scenario_to_run(opts: &RunOptions) -> Result<Scenario, Failure> {
-    let mut s = match (&opts.scenario, &opts.builtin) {
-        (_, Some(name)) => input::builtin(name)?,
-        (Some(path), None) => input::load_scenario(path)?.0,
-        (None, None) => return Err(Failure::input("give a scenario file or --builtin NAME")),
-    };
+    let mut s = input::scenario_from(opts.scenario.as_deref(), opts.builtin.as_deref())?;
     if let Some(d) = opts.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(Failure::input(format!(
-                "--duration must be a positive number of seconds (got {d})"
-            )));
-        }
-        s.duration = d;
+        s.duration = input::check_duration(d)?;
     }
     if let Some(seed) = opts.seed {
         s.seed = seed;

@@ -72,17 +72,9 @@ pub struct SitlArgs {
 
 /// Runs `smqt sitl`.
 pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
-    let scenario = match (&args.input, &args.builtin) {
-        (_, Some(name)) => input::builtin(name)?,
-        (Some(path), None) => input::load_scenario(path)?.0,
-        (None, None) => return Err(Failure::input("give a scenario file or --builtin NAME")),
-    };
+    let scenario = input::scenario_from(args.input.as_deref(), args.builtin.as_deref())?;
     if let Some(d) = args.duration {
-        if !(d.is_finite() && d > 0.0) {
-            return Err(Failure::input(format!(
-                "--duration must be a positive number of seconds (got {d})"
-            )));
-        }
+        input::check_duration(d)?;
     }
     if !(args.thrust_expo.is_finite() && (0.0..=1.0).contains(&args.thrust_expo)) {
         return Err(Failure::input(format!(

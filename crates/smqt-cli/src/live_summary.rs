@@ -88,6 +88,7 @@ struct Window {
     after: f64,
     frames: u64,
     tip_sq: f64,
+    tip_measured_sq: f64,
     tip_max: f64,
     att_sq: f64,
     attitude_max: f64,
@@ -103,6 +104,7 @@ impl Window {
             after,
             frames: 0,
             tip_sq: 0.0,
+            tip_measured_sq: 0.0,
             tip_max: 0.0,
             att_sq: 0.0,
             attitude_max: 0.0,
@@ -123,6 +125,8 @@ impl Window {
         let v = &f.tip_error_world;
         let e = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         self.tip_sq += e * e;
+        let em = smqt_sim::metrics::measured_tip_error(f);
+        self.tip_measured_sq += em * em;
         self.tip_max = nan_max(self.tip_max, e);
         let a = f.attitude_error_angle;
         self.att_sq += a * a;
@@ -157,6 +161,7 @@ impl Window {
         Metrics {
             frames: self.frames,
             tip_rms: rms(self.tip_sq),
+            tip_measured_rms: rms(self.tip_measured_sq),
             tip_max: self.tip_max,
             attitude_rms: rms(self.att_sq),
             attitude_max: self.attitude_max,
@@ -237,6 +242,7 @@ impl SummaryAccumulator {
             tip_error_rms: m.tip_rms,
             tip_error_max: m.tip_max,
             tip_error_rms_settled: (settled.frames > 0).then_some(settled.tip_rms),
+            tip_error_measured_rms: Some(m.tip_measured_rms),
             settle_time: self.settle,
             attitude_error_rms: m.attitude_rms,
             attitude_error_max: m.attitude_max,

@@ -35,6 +35,11 @@ pub struct Summary {
     /// RMS of |y − y_d| after the settling time (m); `None` when no frame is that late.
     #[serde(with = "nonfinite::option", default)]
     pub tip_error_rms_settled: Option<f64>,
+    /// RMS of the tip error as the sensors see it, |ŷ − y_d| (m; smqt-sim's
+    /// `metrics::measured_tip_error`): what a flight's report can give, for a like-for-like
+    /// comparison with one. `None` in a summary stored by an earlier version.
+    #[serde(with = "nonfinite::option", default)]
+    pub tip_error_measured_rms: Option<f64>,
     /// Settling time excluded from `*_settled` (s).
     #[serde(with = "nonfinite")]
     pub settle_time: f64,
@@ -96,6 +101,7 @@ pub fn summarise(scenario: &str, frames: &[Frame], settle_time: f64) -> Summary 
         tip_error_rms: m.tip_rms,
         tip_error_max: m.tip_max,
         tip_error_rms_settled: (settled.frames > 0).then_some(settled.tip_rms),
+        tip_error_measured_rms: Some(m.tip_measured_rms),
         settle_time,
         attitude_error_rms: m.attitude_rms,
         attitude_error_max: m.attitude_max,
@@ -145,6 +151,10 @@ pub fn table(s: &Summary, extra: &[(String, String)]) -> String {
         (
             format!("tip error RMS after {:.1} s", s.settle_time),
             fmt_opt(s.tip_error_rms_settled.map(|x| 100.0 * x), " cm", 2),
+        ),
+        (
+            "tip error RMS, measured".into(),
+            fmt_opt(s.tip_error_measured_rms.map(|x| 100.0 * x), " cm", 2),
         ),
         (
             "attitude error RMS / max".into(),

@@ -266,6 +266,7 @@ pub fn summary_to_py<'py>(
         "tip_error_rms_settled",
         (settled.frames > 0).then_some(settled.tip_rms),
     )?;
+    d.set_item("tip_error_measured_rms", m.tip_measured_rms)?;
     d.set_item("settle_time", settle)?;
     d.set_item("attitude_error_rms", m.attitude_rms)?;
     d.set_item("attitude_error_max", m.attitude_max)?;

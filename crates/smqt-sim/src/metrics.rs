@@ -52,6 +52,11 @@ pub struct Metrics {
     pub tip_max: f64,
     /// |y − y_d| at the last frame (m).
     pub tip_final: f64,
+    /// RMS of the tip error as the sensors see it, |ŷ − y_d| ([`measured_tip_error`]; m): the
+    /// figure a flight, which knows only its motion capture, can report, to compare a
+    /// simulation with a flight like for like.
+    #[serde(default)]
+    pub tip_measured_rms: f64,
     /// RMS of the controller's attitude error angle (rad) — full attitude (S3QT) or pointing (S2QT).
     pub attitude_rms: f64,
     /// Largest attitude error angle (rad).
@@ -231,6 +236,7 @@ pub struct MetricsAccumulator {
     after: f64,
     m: Metrics,
     tip_sq: f64,
+    tip_measured_sq: f64,
     att_sq: f64,
     iterations: u64,
     solve: Vec<u64>,
@@ -246,6 +252,7 @@ impl MetricsAccumulator {
                 ..Metrics::default()
             },
             tip_sq: 0.0,
+            tip_measured_sq: 0.0,
             att_sq: 0.0,
             iterations: 0,
             solve: Vec::new(),
@@ -267,6 +274,8 @@ impl MetricsAccumulator {
         self.tip_sq += e * e;
         m.tip_max = nan_max(m.tip_max, e);
         m.tip_final = e;
+        let em = measured_tip_error(f);
+        self.tip_measured_sq += em * em;
         let a = f.attitude_error_angle;
         self.att_sq += a * a;
         m.attitude_max = nan_max(m.attitude_max, a);
@@ -311,6 +320,7 @@ impl MetricsAccumulator {
         if m.frames > 0 {
             let n = m.frames as f64;
             m.tip_rms = (self.tip_sq / n).sqrt();
+            m.tip_measured_rms = (self.tip_measured_sq / n).sqrt();
             m.attitude_rms = (self.att_sq / n).sqrt();
             m.iterations_mean = self.iterations as f64 / n;
             let mut s = self.solve.clone();
@@ -326,6 +336,25 @@ impl MetricsAccumulator {
         }
         m
     }
+}
+
+/// The tip error as the sensors see it (m): $|\hat y - y_d|$ with $\hat y = \hat x_0 + \hat R_0 d$
+/// the tip of the *measured* tool pose, and $d = R_0^\top (y - x_0)$ the tip offset in the tool
+/// frame, recovered from the true pose of the same frame. Mocap noise enters twice in a closed
+/// loop — through the controller (in `tip_error_world` too) and in the reading itself — so this
+/// is larger than the true error by about the noise of $\hat y$. A flight's log, whose true and
+/// measured states are both the mocap's, gives the same value as its true-error RMS.
+pub fn measured_tip_error(f: &Frame) -> f64 {
+    let x0 = &f.tool.position_world;
+    let y = &f.tip_position_world;
+    let q = &f.tool.attitude;
+    let q_conj = [q[0], -q[1], -q[2], -q[3]];
+    let d_tool = quat_rotate(&q_conj, &[y[0] - x0[0], y[1] - x0[1], y[2] - x0[2]]);
+    let m = &f.tool_measured;
+    let d_world = quat_rotate(&m.attitude, &d_tool);
+    let e: [f64; 3] =
+        core::array::from_fn(|k| m.position_world[k] + d_world[k] - f.tip_ref_position_world[k]);
+    norm3(&e)
 }
 
 /// Max that lets a NaN through (a NaN error must not look like a small one).
@@ -400,6 +429,49 @@ mod tests {
             }],
             ..Frame::default()
         }
+    }
+
+    /// ŷ from nalgebra's quaternion algebra, independently of the hand-written rotation: the
+    /// two differ only by rounding (a few ulp of the 1–2 m lengths: 1e-14 m).
+    #[test]
+    fn measured_tip_error_is_the_tip_of_the_measured_pose() {
+        use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+        let q = |w, x, y, z| UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+        let wxyz = |u: &UnitQuaternion<f64>| [u.w, u.i, u.j, u.k];
+        let (r_true, r_meas) = (q(0.9, 0.1, -0.3, 0.2), q(0.88, 0.12, -0.29, 0.21));
+        let (x_true, x_meas) = (
+            Vector3::new(0.3, -0.2, -1.1),
+            Vector3::new(0.302, -0.199, -1.097),
+        );
+        let d_tool = Vector3::new(0.0, 0.0, 0.6);
+        let y_true = x_true + r_true * d_tool;
+        let y_ref = Vector3::new(0.31, -0.18, -0.52);
+        let f = Frame {
+            tool: crate::record::ToolFrame {
+                position_world: x_true.into(),
+                attitude: wxyz(&r_true),
+                ..Default::default()
+            },
+            tool_measured: crate::record::ToolFrame {
+                position_world: x_meas.into(),
+                attitude: wxyz(&r_meas),
+                ..Default::default()
+            },
+            tip_position_world: y_true.into(),
+            tip_ref_position_world: y_ref.into(),
+            tip_error_world: (y_true - y_ref).into(),
+            ..Frame::default()
+        };
+        let expected = (x_meas + r_meas * d_tool - y_ref).norm();
+        assert!((measured_tip_error(&f) - expected).abs() < 1e-14);
+        // a perfect sensor sees the true error (same rounding bound)
+        let perfect = Frame {
+            tool_measured: f.tool.clone(),
+            ..f.clone()
+        };
+        let e_true = norm3(&f.tip_error_world);
+        assert!((measured_tip_error(&perfect) - e_true).abs() < 1e-14);
+        assert!((expected - e_true).abs() > 1e-3, "the poses differ by mm");
     }
 
     #[test]

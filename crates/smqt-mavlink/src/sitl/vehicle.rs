@@ -7,7 +7,10 @@
 //!   PX4's main/sub mode ([`super::px4_rules::Mode::custom_mode`]), `system_status` STANDBY
 //!   (disarmed), ACTIVE (armed), CRITICAL (failsafe), EMERGENCY (the plant crashed);
 //! - `ATTITUDE_QUATERNION` every control period (200 Hz for the built-ins): the quadrotor's
-//!   attitude FRD → NED and body rates (the plant's true state; PX4 sends its estimate);
+//!   attitude FRD → NED and body rates (the plant's true state; PX4 sends its estimate); and, as
+//!   PX4 does too, `ATTITUDE` (roll, pitch, yaw: $R = R_z(\psi) R_y(\theta) R_x(\phi)$) every
+//!   [`EULER_EVERY`]-th period (50 Hz at 200 Hz), which is where MAVSDK's `attitude_euler` comes
+//!   from;
 //! - `SYS_STATUS` and `EXTENDED_SYS_STATE` at 1 Hz: battery (a toy 4S pack, [`battery`]), and
 //!   landed state (on ground / in air / landing).
 //!
@@ -25,15 +28,18 @@ use std::net::SocketAddr;
 use mavlink::dialects::common::{
     AttitudeTargetTypemask, MavAutopilot, MavCmd, MavLandedState, MavMessage, MavModeFlag,
     MavProtocolCapability, MavResult, MavState, MavSysStatusSensor, MavType, MavVtolState,
-    ATTITUDE_QUATERNION_DATA, AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA, COMMAND_LONG_DATA,
-    EXTENDED_SYS_STATE_DATA, HEARTBEAT_DATA, SET_ATTITUDE_TARGET_DATA, SYS_STATUS_DATA,
-    TIMESYNC_DATA,
+    ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA,
+    COMMAND_LONG_DATA, EXTENDED_SYS_STATE_DATA, HEARTBEAT_DATA, SET_ATTITUDE_TARGET_DATA,
+    SYS_STATUS_DATA, TIMESYNC_DATA,
 };
 
 use super::endpoint::{Counters, Endpoint, Received};
 use super::frames::{q_ned_frd, rot_from_q_ned_frd};
 use super::px4_rules::{Event, Mode, Px4Params, Px4Vehicle, Setpoint, Verdict};
 use smqt_sim::plant::QuadrotorState;
+
+/// `ATTITUDE` (Euler angles) goes out with every `EULER_EVERY`-th `ATTITUDE_QUATERNION`.
+pub const EULER_EVERY: u64 = 4;
 
 /// `MAV_COMP_ID_AUTOPILOT1`.
 pub const AUTOPILOT_COMPONENT: u8 = 1;
@@ -180,7 +186,7 @@ impl Vehicle {
     /// Handles one frame; true for an accepted setpoint.
     fn handle(&mut self, t: f64, flying: bool, r: Received, notes: &mut Vec<VehicleNote>) -> bool {
         match r.message {
-            MavMessage::SET_ATTITUDE_TARGET(sp) => self.on_setpoint(t, &sp),
+            MavMessage::SET_ATTITUDE_TARGET(sp) => self.on_setpoint(t, &sp, notes),
             MavMessage::COMMAND_LONG(c) => {
                 if !self.for_us(c.target_system, c.target_component) {
                     self.endpoint.count_foreign();
@@ -204,17 +210,41 @@ impl Vehicle {
         }
     }
 
-    fn on_setpoint(&mut self, t: f64, sp: &SET_ATTITUDE_TARGET_DATA) -> bool {
+    /// A setpoint for this vehicle; a refused one is counted, and the first is noted with why.
+    fn on_setpoint(
+        &mut self,
+        t: f64,
+        sp: &SET_ATTITUDE_TARGET_DATA,
+        notes: &mut Vec<VehicleNote>,
+    ) -> bool {
         if !self.for_us(sp.target_system, sp.target_component) {
             self.endpoint.count_foreign();
             return false;
         }
         let ignores = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
             | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE;
-        let ok = !sp.type_mask.intersects(ignores)
-            && rot_from_q_ned_frd(&sp.q).is_some()
-            && sp.thrust.is_finite();
-        if !ok {
+        let why = if sp.type_mask.intersects(ignores) {
+            Some(format!(
+                "its type mask {:#04x} ignores the attitude or the thrust",
+                sp.type_mask.bits()
+            ))
+        } else if rot_from_q_ned_frd(&sp.q).is_none() {
+            Some(format!("q = {:?} is not a unit quaternion", sp.q))
+        } else if !sp.thrust.is_finite() {
+            Some(format!("thrust = {} is not finite", sp.thrust))
+        } else {
+            None
+        };
+        if let Some(why) = why {
+            if self.counters.bad_setpoints == 0 {
+                self.note(
+                    t,
+                    notes,
+                    format!(
+                        "SET_ATTITUDE_TARGET refused (first of its kind; all are counted): {why}"
+                    ),
+                );
+            }
             self.counters.bad_setpoints += 1;
             return false;
         }
@@ -287,7 +317,12 @@ impl Vehicle {
         self.endpoint.send(&MavMessage::COMMAND_ACK(ack));
         let after = (self.rules.armed(), self.rules.mode());
         if result != MavResult::MAV_RESULT_ACCEPTED {
-            self.note(t, notes, format!("{:?} refused: {:?}", c.command, result));
+            let what = if c.command == MavCmd::MAV_CMD_REQUEST_MESSAGE {
+                format!("{:?} (message id {})", c.command, c.param1)
+            } else {
+                format!("{:?}", c.command)
+            };
+            self.note(t, notes, format!("{what} refused: {result:?}"));
         } else if after != before {
             self.note(
                 t,
@@ -374,6 +409,19 @@ impl Vehicle {
             ..Default::default()
         };
         self.endpoint.send(&MavMessage::ATTITUDE_QUATERNION(msg));
+        if self.counters.attitude_sent % EULER_EVERY == 0 {
+            let (roll, pitch, yaw) = state.attitude.euler_angles();
+            let euler = ATTITUDE_DATA {
+                time_boot_ms: (t * 1e3) as u32,
+                roll: roll as f32,
+                pitch: pitch as f32,
+                yaw: yaw as f32,
+                rollspeed: state.omega.x as f32,
+                pitchspeed: state.omega.y as f32,
+                yawspeed: state.omega.z as f32,
+            };
+            self.endpoint.send(&MavMessage::ATTITUDE(euler));
+        }
         self.counters.attitude_sent += 1;
     }
 

@@ -264,8 +264,13 @@ def test_fly_messages_decode_and_flight_completes(tmp_path):
     assert not any(v.armed for v in vehicles)
     print(f"setpoint rate: {rate:.2f} Hz, report rate {report['rate_hz']:.2f} Hz")
 
-    s = subprocess.run([exe, "summary", str(log)], capture_output=True, text=True, timeout=60)
-    assert s.returncode == 0, s.stderr
+    # the flight log reads back like a simulation's; the fakes do not move the tool, so the
+    # scenario's pass criteria fail (exit 3) and say so
+    s = subprocess.run([exe, "summary", str(log), "--json"], capture_output=True, text=True, timeout=60)
+    assert s.returncode in (0, 3), s.stderr
+    summary = json.loads(s.stdout)
+    assert summary["scenario"] == "flight of s2qt-rectangle"
+    assert 0 < summary["frames"] <= report["ticks"], (summary["frames"], report["ticks"])
 
 
 def test_link_loss_aborts_and_lands_every_vehicle(tmp_path):
@@ -306,8 +311,11 @@ SITL_LINE = __import__("re").compile(r"^(vehicle \d+|mocap)\s+sysid (\d+)\s+comp
 
 def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
     """`smqt sitl` (real time) + `smqt fly` on loopback UDP: a 10-s mission of the built-in
-    s2qt-rectangle. Tip RMS (measured, over the mission) < 1 cm and within 2x of the in-process
-    run of the same scenario for 10 s (`smqt run --duration 10 --json`, its tip RMS)."""
+    s2qt-rectangle at the scenario's control rate (200 Hz). Tip RMS over the mission < 1 cm and
+    within 2x of the in-process run of the same scenario for 10 s, like for like: a flight knows
+    only its motion capture, so its figure is the *measured* tip's error, compared with the
+    in-process run's measured-tip RMS (`tip_error_measured_rms` of `smqt run --json`; the same
+    sensors: 0.5 mm, 0.1 deg, 5 ms). The in-process true-state RMS is printed beside them."""
     exe = smqt_bin()
     sitl = subprocess.Popen(
         [exe, "sitl", "--builtin", "s2qt-rectangle", "--base-port", "0", "--duration", "120"],
@@ -333,7 +341,7 @@ def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
             pytest.fail(f"smqt sitl did not start: {ports} {err}")
         text = f"""
 [flight]
-rate_hz = 100
+rate_hz = 200
 ramp_s = 2.0
 mission_s = 10.0
 [scenario]
@@ -366,8 +374,12 @@ thrust_curve = {{ kind = "scenario" }}
                              capture_output=True, text=True, timeout=300)
         assert run.returncode in (0, 1), run.stderr
         doc = json.loads(run.stdout)
-        ref = doc.get("metrics", doc).get("tip_rms")
-        print(f"flight tip RMS {rms * 1e3:.2f} mm over the mission, in-process {ref * 1e3:.2f} mm, rate {report['rate_hz']:.1f} Hz, late {report['late_ticks']}")
+        ref = doc["tip_error_measured_rms"]
+        print(
+            f"flight: measured tip RMS {rms * 1e3:.2f} mm (max {report['mission_tip_max'] * 1e3:.2f} mm) over the "
+            f"mission, {report['rate_hz']:.1f} Hz, "
+            f"late {report['late_ticks']}; in-process: measured {ref * 1e3:.2f} mm, true {doc['tip_error_rms'] * 1e3:.2f} mm"
+        )
         assert rms < 0.01
         assert rms <= 2.0 * ref
     finally:

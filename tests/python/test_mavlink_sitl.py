@@ -184,14 +184,19 @@ def test_mavsdk_connects_arms_and_drives_a_sitl_vehicle():
         offboard = Offboard(drone)
 
         # sees it: attitude telemetry, disarmed, a PX4 flight mode
+        # (MAVSDK's telemetry reads NaN until the first ATTITUDE_QUATERNION has arrived)
         att = None
         deadline = time.monotonic() + 10
-        while att is None and time.monotonic() < deadline:
+        while time.monotonic() < deadline:
             try:
-                att = telemetry.attitude_euler()
+                a = telemetry.attitude_euler()
+                if all(math.isfinite(x) for x in (a.roll_deg, a.pitch_deg, a.yaw_deg)):
+                    att = a
+                    break
             except Exception:
-                time.sleep(0.1)
-        assert att is not None
+                pass
+            time.sleep(0.1)
+        assert att is not None, "no finite attitude from the vehicle"
         assert telemetry.armed() is False
         roll0, pitch0, yaw0 = att.roll_deg, att.pitch_deg, att.yaw_deg
 

@@ -272,6 +272,31 @@ def test_fly_messages_decode_and_flight_completes(tmp_path):
     assert summary["scenario"] == "flight of s2qt-rectangle"
     assert 0 < summary["frames"] <= report["ticks"], (summary["frames"], report["ticks"])
 
+    # the links' state: /flight/links, JSON with a JSON Schema, 10 Hz and at every transition,
+    # read with the independent `mcap` package; its last counters are the report's
+    from mcap.reader import make_reader
+
+    with open(log, "rb") as fh:
+        reader = make_reader(fh)
+        links = []
+        for schema, channel, message in reader.iter_messages(topics=["/flight/links"]):
+            assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
+            assert schema.name == "smqt.flight.Links"
+            json.loads(schema.data)
+            links.append(json.loads(message.data))
+    assert links, "no /flight/links messages"
+    span = links[-1]["t"] - links[0]["t"]
+    n_transitions = len(report["transitions"])
+    assert abs(len(links) - (10.0 * span + n_transitions)) <= n_transitions + 2, (len(links), span)
+    phases = [m["phase"] for m in links]
+    assert "mission" in phases and phases[-1] in ("done", "disarm")
+    for i, v in enumerate(links[-1]["vehicles"]):
+        assert v["system_id"] == vehicles[i].sysid
+        last = report["links"][i]
+        # the log's last message is a tick or two before the report's final count
+        assert v["counters"]["accepted"] <= last["accepted"] <= v["counters"]["accepted"] + 50
+        assert v["counters"]["wrong_address"] == last["wrong_address"] == 0
+
 
 def test_link_loss_aborts_and_lands_every_vehicle(tmp_path):
     exe = smqt_bin()

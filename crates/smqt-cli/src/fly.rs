@@ -99,8 +99,9 @@ pub fn command(args: FlyArgs, quiet: bool) -> Result<u8, Failure> {
     };
     let stop_signals = StopSignals::install();
     let stop_name = || signals::name(stop_signals.received()).to_string();
+    // every transition on stderr as it happens (also with --json, whose report goes to stdout)
     let mut progress = |line: &str| {
-        if !quiet && !args.json {
+        if !quiet {
             output::print_stderr(line);
         }
     };

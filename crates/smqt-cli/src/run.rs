@@ -69,6 +69,17 @@ impl Recorder for CliRecorder<'_> {
             None => Ok(()),
         }
     }
+    fn json(
+        &mut self,
+        t: f64,
+        channel: &smqt_sim::record::JsonChannel,
+        json: &str,
+    ) -> Result<(), RecordError> {
+        match self.log.as_deref_mut() {
+            Some(l) => l.json(t, channel, json),
+            None => Ok(()),
+        }
+    }
     fn finish(&mut self) -> Result<(), RecordError> {
         self.progress.done();
         Ok(())

@@ -193,7 +193,7 @@ impl Framer {
 
 /// Why inbound frames were dropped, and how many were kept. Monotone counts since the link
 /// opened.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct LinkCounters {
     /// Datagrams or chunks received (before any check).
     pub datagrams: u64,

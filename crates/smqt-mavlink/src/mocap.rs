@@ -39,7 +39,7 @@ pub struct MocapSample {
 }
 
 /// Counts of a mocap source's own drops (on top of its link's).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct MocapCounters {
     /// Samples used.
     pub samples: u64,

@@ -91,6 +91,17 @@ impl Recorder for Tee {
         }
         Ok(())
     }
+    fn json(
+        &mut self,
+        t: f64,
+        channel: &smqt_sim::record::JsonChannel,
+        json: &str,
+    ) -> Result<(), RecordError> {
+        if let Some(m) = &mut self.mcap {
+            m.json(t, channel, json)?;
+        }
+        Ok(())
+    }
     fn finish(&mut self) -> Result<(), RecordError> {
         self.memory.finish()?;
         if let Some(m) = &mut self.mcap {

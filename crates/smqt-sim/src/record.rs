@@ -317,8 +317,26 @@ pub trait Recorder {
         let _ = (t, level, message);
         Ok(())
     }
+    /// A JSON message on its own `topic` at time `t` (s), described by `channel` (e.g. a
+    /// flight's link states); the default drops it. The MCAP recorder writes it with message
+    /// encoding `json` and the channel's JSON Schema (Foxglove plots its fields).
+    fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
+        let _ = (t, channel, json);
+        Ok(())
+    }
     /// Flush and close. Called exactly once, also after an early stop.
     fn finish(&mut self) -> Result<(), RecordError>;
+}
+
+/// A JSON channel beside the telemetry: its topic, schema name and JSON Schema text.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct JsonChannel {
+    /// Topic, e.g. `/flight/links`.
+    pub topic: &'static str,
+    /// Schema name, e.g. `smqt.flight.Links`.
+    pub schema_name: &'static str,
+    /// The JSON Schema (draft 2020-12) of the messages.
+    pub schema: &'static str,
 }
 
 impl<R: Recorder + ?Sized> Recorder for &mut R {
@@ -330,6 +348,9 @@ impl<R: Recorder + ?Sized> Recorder for &mut R {
     }
     fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
         (**self).note(t, level, message)
+    }
+    fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
+        (**self).json(t, channel, json)
     }
     fn finish(&mut self) -> Result<(), RecordError> {
         (**self).finish()
@@ -345,6 +366,9 @@ impl<R: Recorder + ?Sized> Recorder for Box<R> {
     }
     fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
         (**self).note(t, level, message)
+    }
+    fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
+        (**self).json(t, channel, json)
     }
     fn finish(&mut self) -> Result<(), RecordError> {
         (**self).finish()

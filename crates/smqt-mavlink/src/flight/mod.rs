@@ -4,10 +4,12 @@
 //! - [`reference`]: the ramp from the measured rest pose to the mission's reference and back.
 //! - [`machine`]: the flight's state machine, pure (time and observations passed in), every
 //!   transition with its reason.
+//! - [`links_log`]: the links' state as the log's `/flight/links` channel (JSON, 10 Hz).
 //! - [`run`]: the real-time loop over the links: mocap → controller → allocator → setpoints,
 //!   the machine's commands, the log.
 
 pub mod config;
+pub mod links_log;
 pub mod machine;
 pub mod reference;
 pub mod run;

@@ -32,6 +32,7 @@ use smqt_sim::record::{
 use smqt_sim::scenario::RunConfig;
 
 use super::config::Flight;
+use super::links_log::{LinksMessage, MocapLink, VehicleLink, LINKS_CHANNEL, LINKS_RATE_HZ};
 use super::machine::{
     Limits, Machine, Observation, Output, Phase, ReferencePlan, VehicleObservation,
 };
@@ -214,6 +215,7 @@ fn fly_n<const N: usize>(
     let (mut ticks, mut setpoint_ticks, mut late) = (0u64, 0u64, 0u64);
     let (mut sq, mut n_mission, mut max_mission) = (0.0, 0u64, 0.0f64);
     let mut logged_transitions = 0usize;
+    let links_every = ((f.rate_hz / LINKS_RATE_HZ).round() as u64).max(1);
     let mut stop_text: Option<String> = None;
     let mut boot_ms = 0u32;
     // bounded: the machine always ends (every phase has a timeout); the cap is a backstop
@@ -320,7 +322,31 @@ fn fly_n<const N: usize>(
             recorder.note(now, level, &text)?;
             progress(&text);
         }
+        let changed = machine.transitions().len() != logged_transitions;
         logged_transitions = machine.transitions().len();
+        if changed || ticks.is_multiple_of(links_every) {
+            let v: [VehicleLink; N] = core::array::from_fn(|i| VehicleLink {
+                system_id: file.vehicles[i].system_id,
+                heartbeat_age_s: obs_v[i].heartbeat_age_s,
+                attitude_age_s: obs_v[i].attitude_age_s,
+                armed: obs_v[i].status.map(|s| s.armed),
+                external_mode: obs_v[i].status.map(|s| s.external),
+                landing: obs_v[i].status.map(|s| s.landing),
+                battery_v: obs_v[i].battery_v,
+                counters: links[i].counters(),
+            });
+            let m = LinksMessage {
+                t: now,
+                phase: machine.phase().name(),
+                vehicles: &v,
+                mocap: MocapLink {
+                    age_s: obs.mocap_age_s,
+                    link: mocap.link_counters().unwrap_or_default(),
+                    decoder: mocap.counters(),
+                },
+            };
+            recorder.json(now, &LINKS_CHANNEL, &m.to_json())?;
+        }
         if machine.phase().is_final() {
             if !machine.pending() {
                 break;

@@ -409,7 +409,7 @@ impl Vehicle {
             ..Default::default()
         };
         self.endpoint.send(&MavMessage::ATTITUDE_QUATERNION(msg));
-        if self.counters.attitude_sent % EULER_EVERY == 0 {
+        if self.counters.attitude_sent.is_multiple_of(EULER_EVERY) {
             let (roll, pitch, yaw) = state.attitude.euler_angles();
             let euler = ATTITUDE_DATA {
                 time_boot_ms: (t * 1e3) as u32,

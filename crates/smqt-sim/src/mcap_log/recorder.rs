@@ -14,7 +14,7 @@ use std::sync::mpsc::{sync_channel, SyncSender};
 use std::thread::JoinHandle;
 
 use super::writer::LogWriter;
-use crate::record::{Frame, NoteLevel, RecordError, Recorder, RunInfo};
+use crate::record::{Frame, JsonChannel, NoteLevel, RecordError, Recorder, RunInfo};
 
 /// Options of [`McapRecorder`].
 #[derive(Clone, Debug, PartialEq)]
@@ -77,6 +77,7 @@ enum Command {
     Begin(Box<RunInfo>),
     Frame(Box<Frame>),
     Note(f64, NoteLevel, String),
+    Json(f64, JsonChannel, String),
     Metadata(String, BTreeMap<String, String>),
 }
 
@@ -115,6 +116,7 @@ fn writer_thread(
             Command::Begin(info) => w.begin(*info)?,
             Command::Frame(f) => w.record(&f)?,
             Command::Note(t, level, msg) => w.note(t, level, &msg)?,
+            Command::Json(t, channel, msg) => w.json(t, &channel, &msg)?,
             Command::Metadata(name, entries) => w.metadata(&name, entries)?,
         }
     }
@@ -239,6 +241,10 @@ impl Recorder for McapRecorder {
 
     fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
         self.send(Command::Note(t, level, message.to_owned()))
+    }
+
+    fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
+        self.send(Command::Json(t, *channel, json.to_owned()))
     }
 
     /// Closes the queue and joins the writer thread, which ends the last chunk and writes the

@@ -14,7 +14,7 @@ use super::scene::{self, Trails};
 use super::sink::CommitFile;
 use super::telemetry::{self, DESCRIPTOR_SET, TELEMETRY_SCHEMAS, TELEMETRY_TOPICS};
 use super::{time_ns, METADATA_NAME, PROFILE, SMQT_VERSION};
-use crate::record::{Frame, NoteLevel, RecordError, RunInfo};
+use crate::record::{Frame, JsonChannel, NoteLevel, RecordError, RunInfo};
 
 pub(super) type McapWriter = mcap::Writer<CommitFile>;
 
@@ -59,6 +59,8 @@ pub(super) struct LogWriter {
     mcap: McapWriter,
     options: McapOptions,
     channels: Option<Channels>,
+    /// The JSON channels added so far, by topic.
+    json_channels: BTreeMap<&'static str, u16>,
     info: Option<RunInfo>,
     sequence: u32,
     last_t_ns: u64,
@@ -98,6 +100,7 @@ impl LogWriter {
             trails: Trails::new(options.path_period, options.max_path_points),
             options,
             channels: None,
+            json_channels: BTreeMap::new(),
             info: None,
             sequence: 0,
             last_t_ns: 0,
@@ -341,6 +344,35 @@ impl LogWriter {
             line: 0,
         };
         self.write_proto(id, t_ns, &msg)
+    }
+
+    /// A JSON message on `channel` (added with its JSON Schema on first use) at time `t`.
+    pub(super) fn json(
+        &mut self,
+        t: f64,
+        channel: &JsonChannel,
+        message: &str,
+    ) -> Result<(), RecordError> {
+        self.channels()?;
+        let id = match self.json_channels.get(channel.topic) {
+            Some(id) => *id,
+            None => {
+                let sid = self
+                    .mcap
+                    .add_schema(channel.schema_name, "jsonschema", channel.schema.as_bytes())
+                    .map_err(|e| mcap_err(&self.path, e))?;
+                let id = self
+                    .mcap
+                    .add_channel(sid, channel.topic, "json", &BTreeMap::new())
+                    .map_err(|e| mcap_err(&self.path, e))?;
+                self.json_channels.insert(channel.topic, id);
+                id
+            }
+        };
+        let t_ns = time_ns(t).max(self.last_t_ns);
+        self.buf.clear();
+        self.buf.extend_from_slice(message.as_bytes());
+        self.write_buf(id, t_ns)
     }
 
     /// Ends the last chunk, writes the summary section and footer, and closes the file.

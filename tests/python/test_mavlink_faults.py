@@ -245,22 +245,11 @@ def sitl_in(ns: Netns, *args: str, duration: float = 120.0, scenario_file=None):
     return proc, ports, err
 
 
-def delay_tolerant_rectangle(tmp_path, latency_s: float | None = None):
+def delay_tolerant_rectangle(tmp_path, latency_s: float = 0.005):
     """The built-in rectangle with its position and attitude gains halved (k_x 8 → 4, k_r 10 →
-    5), optionally with a longer sensor latency. The paper's gains have less than 10 ms of delay
-    margin: in-process, 15 ms of sensor latency (5 ms + 10) gives a 11-cm tip RMS and 30 ms
-    diverges, while the halved gains hold 1.7 mm at 30 ms (and 1.0 mm at 5 ms)."""
-    text = (ROOT / "scenarios" / "s2qt-rectangle.toml").read_text()
-    for old, new in (("k_x = 8.0", "k_x = 4.0"), ("k_r = 10.0", "k_r = 5.0")):
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    if latency_s is not None:
-        assert text.count("latency = 0.005") == 1
-        text = text.replace("latency = 0.005", f"latency = {latency_s}")
-    name = "rectangle-halved-gains" + ("" if latency_s is None else f"-latency-{latency_s}")
-    path = tmp_path / f"{name}.toml"
-    path.write_text(text)
-    return path
+    5), optionally with a longer sensor latency: the paper's gains have less than 10 ms of delay
+    margin (`test_delay_margin_of_the_paper_gains_in_process`)."""
+    return rectangle_with(tmp_path, f"rectangle-halved-gains-{latency_s}", latency_s, True)
 
 
 def in_process(scenario, duration: float = 12.0) -> dict:
@@ -268,6 +257,37 @@ def in_process(scenario, duration: float = 12.0) -> dict:
                         "--json", "--quiet"], capture_output=True, text=True, timeout=300)
     assert r.returncode in (0, 1, 3), r.stderr
     return json.loads(r.stdout[: r.stdout.index("\n}") + 2])
+
+
+def rectangle_with(tmp_path, name: str, latency_s: float, halved: bool):
+    text = (ROOT / "scenarios" / "s2qt-rectangle.toml").read_text()
+    subs = [("latency = 0.005", f"latency = {latency_s}")]
+    if halved:
+        subs += [("k_x = 8.0", "k_x = 4.0"), ("k_r = 10.0", "k_r = 5.0")]
+    for old, new in subs:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def test_delay_margin_of_the_paper_gains_in_process(tmp_path):
+    """Why the faulted flight uses halved gains, shown with no MAVLink at all (the in-process
+    simulation, 12 s of the rectangle): the paper's gains lose the tip at 15 ms of sensor
+    latency (5 ms nominal + 10), the halved ones (k_x 8 → 4, k_r 10 → 5) still track at 30 ms."""
+    runs = {
+        (lat, halved): in_process(rectangle_with(tmp_path, f"r-{lat}-{halved}", lat, halved))
+        for lat, halved in ((0.005, False), (0.015, False), (0.005, True), (0.030, True))
+    }
+    for (lat, halved), r in runs.items():
+        print(f"\n{'halved' if halved else 'paper '} gains, latency {lat * 1e3:.0f} ms: "
+              f"{r['outcome']}, tip RMS {r['tip_error_rms'] * 1e3:.2f} mm, max {r['tip_error_max'] * 1e3:.2f} mm",
+              end="")
+    assert runs[(0.005, False)]["tip_error_rms"] < 0.002  # the nominal run tracks (1.2 mm)
+    assert runs[(0.015, False)]["tip_error_rms"] > 0.05  # 10 ms more: lost (11 cm)
+    assert runs[(0.005, True)]["tip_error_rms"] < 0.002
+    assert runs[(0.030, True)]["tip_error_rms"] < 0.005  # 25 ms more: still tracks (1.7 mm)
 
 
 def test_loss_and_delay_on_the_setpoint_links_flight_completes(tmp_path):

@@ -272,6 +272,14 @@ def test_fly_messages_decode_and_flight_completes(tmp_path):
     assert summary["scenario"] == "flight of s2qt-rectangle"
     assert 0 < summary["frames"] <= report["ticks"], (summary["frames"], report["ticks"])
 
+    # and plots like one (an SVG that parses as XML)
+    fig = tmp_path / "flight.svg"
+    pl = subprocess.run([exe, "plot", str(log), "-o", str(fig)], capture_output=True, text=True, timeout=120)
+    assert pl.returncode == 0, pl.stderr
+    import xml.etree.ElementTree as ET
+
+    assert ET.parse(fig).getroot().tag.endswith("svg")
+
     # the links' state: /flight/links, JSON with a JSON Schema, 10 Hz and at every transition,
     # read with the independent `mcap` package; its last counters are the report's
     from mcap.reader import make_reader

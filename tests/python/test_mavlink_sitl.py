@@ -228,6 +228,14 @@ def test_mavsdk_connects_arms_and_drives_a_sitl_vehicle():
                               thrust_axis(after.roll_deg, after.pitch_deg, after.yaw_deg))
         print(f"thrust-axis error to the new setpoint: {err_before:.2f} deg before, "
               f"{err_after:.2f} deg 1 s after")
+        # ATTITUDE (Euler, 50 Hz) and ATTITUDE_QUATERNION (200 Hz) describe the same attitude:
+        # the thrust axis of each, by independent formulas, agree to 0.1 deg (the settled
+        # vehicle moves less than that between the two messages)
+        q = telemetry.attitude_quaternion()
+        axis_q = (2 * (q.x * q.z + q.w * q.y), 2 * (q.y * q.z - q.w * q.x), 1 - 2 * (q.x * q.x + q.y * q.y))
+        gap = angle_deg(axis_q, thrust_axis(after.roll_deg, after.pitch_deg, after.yaw_deg))
+        print(f"Euler vs quaternion thrust axis: {gap:.4f} deg")
+        assert gap < 0.1, gap
         assert err_before > 4.0
         # the onboard attitude loop settles in well under a second; 1 degree covers the yaw
         # it does not track (the scenario's heading policy) and the tool's swing

@@ -21,7 +21,7 @@ use crate::Failure;
 /// Examples shown after `smqt fly --help`.
 pub const AFTER_HELP: &str = "\
 Examples:
-  smqt sitl --builtin s2qt-rectangle &          two PX4-like SITL vehicles on UDP 14600..14602
+  smqt sitl --builtin s2qt-rectangle &          two PX4-like SITL vehicles on UDP 14600, 14601, mocap on 14602
   smqt fly flight.toml -o flight.mcap           fly them (see crates/smqt-mavlink/src/flight/config.rs)
   smqt fly flight.toml --no-log --json          the flight report as JSON
   smqt summary flight.mcap                      the log, as for a simulation

@@ -25,11 +25,16 @@
 //! link_timeout_s = 0.5           # a vehicle's attitude stream (ATTITUDE_QUATERNION, ≥ 50 Hz)
 //! heartbeat_timeout_s = 3.5      # its HEARTBEAT (1 Hz on PX4 and ArduPilot: 3 missed + margin)
 //!
-//! [[vehicles]]                   # in the scenario's quadrotor order
+//! [[vehicles]]                   # one per quadrotor, in the scenario's order (two here)
 //! system_id = 1
 //! url = "udp://127.0.0.1:14581"
 //! autopilot = "px4"              # or "ardupilot"
 //! thrust_curve = { kind = "scenario" }   # or expo / hover / table, see ThrustCurveSpec
+//!
+//! [[vehicles]]
+//! system_id = 2
+//! url = "udp://127.0.0.1:14582"
+//! thrust_curve = { kind = "scenario" }
 //! ```
 
 use std::path::{Path, PathBuf};

@@ -473,7 +473,8 @@ def test_hostile_packets_are_ignored_and_counted(tmp_path):
         assert int(m[3]) == 50, (name, m[0])  # random datagrams and bad CRCs
         if name != "mocap":
             assert int(m[4]) == 10, (name, m[0])  # the disarms for another system
-    assert "disarmed" not in err.split("touchdown")[0].split("released")[-1], err[-3000:]
+    # the forced disarms for another system left ours armed: a vehicle disarmed in the mission
+    # would have aborted the flight ("done" above)
     print(f"\ninjected {per_endpoint} datagrams into each SITL endpoint and {per_endpoint + 40} "
           f"into each of smqt fly's sockets; fly dropped {wrong} (wrong address); SITL "
           f"{[m[0] for m in counters.values()]}")

@@ -3,14 +3,16 @@
 //! simulation. Ctrl-C (SIGINT, SIGTERM, SIGHUP) aborts the flight: every vehicle is sent its
 //! land mode, the log is finished.
 //!
-//! Exit codes: 0 the flight completed; 3 it aborted (the reason is printed); 2 bad input (the
-//! flight file, with `file:line:column`); 128 + signal when a signal aborted it.
+//! Exit codes: 0 the flight completed; 3 it aborted (the reason is printed) or its log failed; 2
+//! bad input (the flight file, with `file:line:column`, or what it names and cannot be used: the
+//! scenario, the signing key file, a URL that does not open); 128 + signal when a signal
+//! aborted it.
 
 use std::path::PathBuf;
 
 use clap::Args;
 use smqt_mavlink::flight::config::Flight;
-use smqt_mavlink::flight::run::{fly, FlightReport};
+use smqt_mavlink::flight::run::{fly, FlightReport, FlyError};
 use smqt_sim::mcap_log::McapRecorder;
 use smqt_sim::record::{NullRecorder, Recorder};
 
@@ -126,7 +128,12 @@ pub fn command(args: FlyArgs, quiet: bool) -> Result<u8, Failure> {
             )
         }
     };
-    let report = report.map_err(|e| Failure::run(e.to_string()))?;
+    // what the flight file names and cannot be used (its scenario, signing key file, a URL that
+    // does not open) is bad input, exit 2, with the file; a failing log is a run failure, 3
+    let report = report.map_err(|e| match e {
+        FlyError::Setup(m) => Failure::input(format!("{}: {m}", args.input.display())),
+        other => Failure::run(other.to_string()),
+    })?;
     if let Some((out, path)) = log {
         out.commit()?;
         if !quiet && !args.json {

@@ -104,3 +104,52 @@ fn the_duration_option_is_bounded_too() {
         assert!(err.contains(words), "{err}");
     }
 }
+
+/// `smqt fly`: what the flight file names and cannot be used is bad input too (exit 2, the
+/// flight file and the cause), before any socket opens or any vehicle is commanded: a signing
+/// key file of the wrong length, and one that does not exist.
+#[test]
+fn fly_refuses_a_bad_signing_key_file_with_exit_2() {
+    let dir = std::env::temp_dir().join(format!("smqt-fly-bad-key-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("short.key"), [7u8; 31]).unwrap();
+    for (key, cause) in [
+        (
+            "short.key",
+            "expected 32 raw bytes or 64 hex digits (31 bytes read)",
+        ),
+        ("missing.key", "cannot read signing key file"),
+    ] {
+        let flight = dir.join(format!("flight-{key}.toml"));
+        std::fs::write(
+            &flight,
+            format!(
+                r#"[flight]
+signing_key_file = "{key}"
+[scenario]
+builtin = "s2qt-rectangle"
+[mocap]
+url = "udp://127.0.0.1:9"
+system_id = 200
+[[vehicles]]
+system_id = 1
+url = "udp://127.0.0.1:9"
+thrust_curve = {{ kind = "scenario" }}
+[[vehicles]]
+system_id = 2
+url = "udp://127.0.0.1:9"
+thrust_curve = {{ kind = "scenario" }}
+"#
+            ),
+        )
+        .unwrap();
+        let (code, err) = output(smqt().arg("fly").arg(&flight).arg("--no-log"));
+        assert_eq!(code, 2, "{key}: {err}");
+        let first = err.lines().next().unwrap_or("");
+        assert!(
+            first.starts_with(&format!("error: {}: ", flight.display())) && first.contains(cause),
+            "{key}: {first}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -17,6 +17,7 @@ import glob
 import os
 import re
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -42,6 +43,28 @@ def smqt_bin() -> str:
     return max(candidates, key=os.path.getmtime)
 
 
+class StderrLines(threading.Thread):
+    """Reads a process's stderr line by line, with the time each arrived (monotonic), so that
+    the pipe never fills (a full pipe would block the process's next note)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        super().__init__(daemon=True)
+        self.proc = proc
+        self.lines: list[tuple[float, str]] = []
+
+    def run(self):
+        for line in self.proc.stderr:
+            self.lines.append((time.monotonic(), line.rstrip("\n")))
+
+    def first(self, pattern: str) -> float | None:
+        """When the first line matching `pattern` arrived."""
+        r = re.compile(pattern)
+        return next((t for t, l in list(self.lines) if r.search(l)), None)
+
+    def text(self) -> str:
+        return "\n".join(l for _, l in list(self.lines))
+
+
 def start_sitl(*args: str, prefix: list[str] | None = None, scenario: str = "s2qt-rectangle",
                scenario_file: str | None = None, duration: float = 120.0, wait_s: float = 60.0):
     """`smqt sitl --builtin SCENARIO (or SCENARIO_FILE) --base-port 0 --duration D ARGS…`;
@@ -64,23 +87,36 @@ def start_sitl(*args: str, prefix: list[str] | None = None, scenario: str = "s2q
         if line.strip() == "ready":
             ready = True
             break
+    proc.stderr_lines = StderrLines(proc)
+    proc.stderr_lines.start()
     if not ready or "mocap" not in ports:
-        stop(proc)
-        pytest.fail(f"smqt sitl did not start: {ports} {proc.stderr.read()[-2000:]}")
+        _, err = stop(proc)
+        pytest.fail(f"smqt sitl did not start: {ports} {err[-2000:]}")
     return proc, ports
 
 
 def stop(proc: subprocess.Popen, timeout: float = 10.0) -> tuple[str, str]:
-    """SIGTERM, then SIGKILL after `timeout`; returns what is left of (stdout, stderr)."""
+    """SIGTERM, then SIGKILL after `timeout`; returns (the rest of stdout, all of stderr when a
+    `StderrLines` reads it, else the rest of it)."""
     if proc.poll() is None:
         proc.terminate()
+    reader = getattr(proc, "stderr_lines", None)
     try:
+        if reader is not None:
+            proc.wait(timeout=timeout)
+            out = proc.stdout.read() if proc.stdout else ""
+            reader.join(timeout=timeout)
+            return out, reader.text()
         return proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
+        proc.wait(timeout=timeout)
+        if reader is not None:
+            reader.join(timeout=timeout)
+            return "", reader.text()
         return proc.communicate(timeout=timeout)
     except ValueError:  # streams already read
-        return "", ""
+        return "", reader.text() if reader is not None else ""
 
 
 def flight_toml(ports: dict, *, rate_hz: float = 200.0, ramp_s: float = 2.0, mission_s: float = 10.0,

@@ -36,7 +36,7 @@ import time
 
 import pytest
 
-from sitl_fleet import ROOT, flight_toml, smqt_bin, start_sitl, stop
+from sitl_fleet import ROOT, StderrLines, flight_toml, smqt_bin, start_sitl, stop
 
 os.environ.setdefault("MAVLINK20", "1")
 mavutil = pytest.importorskip("pymavlink.mavutil")
@@ -185,26 +185,6 @@ class DelayRelay(threading.Thread):
                         heapq.heappush(heap, (now + self.delay_s, next(seq), front, data, flight_addr[k]))
 
 
-class StderrLines(threading.Thread):
-    """Reads a process's stderr line by line, with the time each arrived (monotonic)."""
-
-    def __init__(self, proc: subprocess.Popen):
-        super().__init__(daemon=True)
-        self.proc = proc
-        self.lines: list[tuple[float, str]] = []
-
-    def run(self):
-        for line in self.proc.stderr:
-            self.lines.append((time.monotonic(), line.rstrip("\n")))
-
-    def first(self, pattern: str) -> float | None:
-        r = re.compile(pattern)
-        return next((t for t, l in list(self.lines) if r.search(l)), None)
-
-    def text(self) -> str:
-        return "\n".join(l for _, l in self.lines)
-
-
 def start_fly(ns: Netns | None, tmp_path, text: str, *args: str):
     f = tmp_path / "flight.toml"
     f.write_text(text)
@@ -218,11 +198,15 @@ def start_fly(ns: Netns | None, tmp_path, text: str, *args: str):
 
 
 def finish_fly(proc, lines, timeout=90.0):
+    """Waits for `smqt fly` and returns its JSON report. Not `communicate()`: that would read
+    stderr too, racing `lines` for the transition lines whose arrival times the tests measure
+    (the report is small: stdout cannot fill meanwhile)."""
     try:
-        out, _ = proc.communicate(timeout=timeout)
+        proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
         proc.kill()
         pytest.fail(f"smqt fly still running after {timeout} s: {lines.text()[-2000:]}")
+    out = proc.stdout.read()
     lines.join(timeout=5)
     return json.loads(out) if out.strip() else None
 
@@ -240,9 +224,7 @@ def wait_for(cond, timeout_s: float, what: str, poll_s: float = 0.01):
 def sitl_in(ns: Netns, *args: str, duration: float = 120.0, scenario_file=None):
     proc, ports = start_sitl(*args, prefix=ns.prefix, duration=duration, scenario_file=scenario_file)
     ns.procs.append(proc)
-    err = StderrLines(proc)
-    err.start()
-    return proc, ports, err
+    return proc, ports, proc.stderr_lines
 
 
 def delay_tolerant_rectangle(tmp_path, latency_s: float = 0.005):
@@ -351,12 +333,12 @@ def test_cutting_one_vehicle_link_aborts_and_every_vehicle_lands(tmp_path):
         assert report is not None and report["outcome"] == "aborted", (report, lines.text()[-3000:])
         assert fly.returncode == 3
         assert "vehicle 1: link silent" in report["abort_reason"], report["abort_reason"]
-        t_abort = lines.first(r"→ abort")
+        t_abort = lines.first(r"→ abort:")
         delay = t_abort - t_cut
         # the telemetry stops between t1 and t2: the abort comes the link timeout (0.5 s) later,
         # less the last attitude's age at the cut (≤ 5 ms), plus one 5-ms tick and this test's
         # reading of stderr (≤ 0.1 s)
-        assert t1 + 0.49 <= t_abort <= t2 + 0.6, (t_abort - t1, t_abort - t2)
+        assert t1 + 0.49 <= t_abort <= t2 + 0.6, (t_abort - t1, t_abort - t2, report["transitions"])
         # every vehicle lands: vehicle 0 commanded, vehicle 1 by its failsafe, then touchdown
         wait_for(lambda: sitl_err.first(r"vehicle 0: armed AUTO\.LAND"), 10, "vehicle 0 in AUTO.LAND")
         wait_for(lambda: sitl_err.first(r"vehicle 1: offboard lost .* failsafe AUTO\.LAND"), 10,
@@ -385,7 +367,7 @@ def test_stopping_the_mocap_aborts(tmp_path):
         report = finish_fly(fly, lines)
         assert report is not None and report["outcome"] == "aborted", (report, lines.text()[-3000:])
         assert "mocap stale" in report["abort_reason"], report["abort_reason"]
-        t_abort = lines.first(r"→ abort")
+        t_abort = lines.first(r"→ abort:")
         delay = t_abort - t_cut
         # the mocap stops between t0 and t_cut: the abort comes the timeout (0.2 s) later, less
         # the last sample's age (≤ one 5-ms sensor period), plus a 5-ms tick and the stderr read

@@ -20,7 +20,6 @@ The CLI is `$SMQT_BIN` (or the newest target*/{release,debug}/smqt). Loopback on
 
 from __future__ import annotations
 
-import glob
 import json
 import math
 import os
@@ -32,27 +31,13 @@ from pathlib import Path
 
 import pytest
 
+from sitl_fleet import flight_toml, smqt_bin, start_sitl, stop
+
 os.environ.setdefault("MAVLINK20", "1")
 mavutil = pytest.importorskip("pymavlink.mavutil")
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[2]
 RATE_HZ = 100.0
-
-
-def smqt_bin() -> str:
-    env = os.environ.get("SMQT_BIN")
-    if env:
-        return env
-    candidates = [
-        p
-        for pattern in ("target*/release/smqt", "target*/debug/smqt")
-        for p in glob.glob(str(ROOT / pattern))
-        if os.access(p, os.X_OK)
-    ]
-    if not candidates:
-        pytest.skip("no smqt binary: set $SMQT_BIN")
-    return max(candidates, key=os.path.getmtime)
 
 
 class Peer:
@@ -339,9 +324,6 @@ def test_link_loss_aborts_and_lands_every_vehicle(tmp_path):
     print(f"abort {abort['t']:.3f} s: {abort['reason']}; land commands {[round(v.commands[-1][0] - cut['t'], 3) for v in vehicles]}")
 
 
-SITL_LINE = __import__("re").compile(r"^(vehicle \d+|mocap)\s+sysid (\d+)\s+comp (\d+)\s+udp ([\d.]+):(\d+)")
-
-
 def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
     """`smqt sitl` (real time) + `smqt fly` on loopback UDP: a 10-s mission of the built-in
     s2qt-rectangle at the scenario's control rate (200 Hz). Tip RMS over the mission < 1 cm and
@@ -350,52 +332,9 @@ def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
     in-process run's measured-tip RMS (`tip_error_measured_rms` of `smqt run --json`; the same
     sensors: 0.5 mm, 0.1 deg, 5 ms). The in-process true-state RMS is printed beside them."""
     exe = smqt_bin()
-    sitl = subprocess.Popen(
-        [exe, "sitl", "--builtin", "s2qt-rectangle", "--base-port", "0", "--duration", "120"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
+    sitl, ports = start_sitl()
     try:
-        ports = {}
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 60:
-            line = sitl.stdout.readline()
-            if not line:
-                break
-            m = SITL_LINE.match(line.strip())
-            if m:
-                ports[m[1]] = (int(m[2]), int(m[5]))
-            if line.strip() == "ready":
-                break
-        if "mocap" not in ports:
-            sitl.kill()
-            err = sitl.stderr.read()
-            if "not built yet" in err:
-                pytest.skip("smqt sitl is not built")
-            pytest.fail(f"smqt sitl did not start: {ports} {err}")
-        text = f"""
-[flight]
-rate_hz = 200
-ramp_s = 2.0
-mission_s = 10.0
-[scenario]
-builtin = "s2qt-rectangle"
-[mocap]
-url = "udp://127.0.0.1:{ports['mocap'][1]}"
-system_id = {ports['mocap'][0]}
-[safety]
-max_tip_error = 0.3
-max_tilt_deg = 45
-geofence_min = [-10, -10, -10]
-geofence_max = [10, 10, 5]
-"""
-        for k in range(2):
-            sysid, port = ports[f"vehicle {k}"]
-            text += f"""
-[[vehicles]]
-system_id = {sysid}
-url = "udp://127.0.0.1:{port}"
-thrust_curve = {{ kind = "scenario" }}
-"""
+        text = flight_toml(ports)  # 200 Hz, 2-s ramps, 10-s mission, the built-in s2qt-rectangle
         f = tmp_path / "flight.toml"
         f.write_text(text)
         fly = subprocess.run([exe, "fly", str(f), "--no-log", "--json"], capture_output=True, text=True, timeout=90)
@@ -416,9 +355,4 @@ thrust_curve = {{ kind = "scenario" }}
         assert rms < 0.01
         assert rms <= 2.0 * ref
     finally:
-        if sitl.poll() is None:
-            sitl.terminate()
-            try:
-                sitl.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                sitl.kill()
+        stop(sitl)

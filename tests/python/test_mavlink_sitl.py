@@ -12,7 +12,6 @@ on free ports; every wait is bounded.
 
 from __future__ import annotations
 
-import glob
 import math
 import os
 import re
@@ -20,31 +19,14 @@ import socket
 import subprocess
 import threading
 import time
-from pathlib import Path
 
 import pytest
+
+from sitl_fleet import smqt_bin
 
 os.environ.setdefault("MAVLINK20", "1")  # pymavlink: MAVLink 2 framing, as the SITL speaks
 mavsdk = pytest.importorskip("mavsdk")
 mavutil = pytest.importorskip("pymavlink.mavutil")
-
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def smqt_bin() -> str:
-    env = os.environ.get("SMQT_BIN")
-    if env:
-        return env
-    candidates = [
-        p
-        for pattern in ("target*/release/smqt", "target*/debug/smqt")
-        for p in glob.glob(str(ROOT / pattern))
-        if os.access(p, os.X_OK)
-    ]
-    if not candidates:
-        pytest.skip("no smqt binary: set $SMQT_BIN")
-    return max(candidates, key=os.path.getmtime)
-
 
 def free_base_port(count: int) -> int:
     """A base port with `count` consecutive free UDP ports on loopback (bounded search)."""

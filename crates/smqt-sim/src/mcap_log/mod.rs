@@ -22,6 +22,10 @@
 //! | `/telemetry/external` | `smqt.telemetry.External` | external tip force (true, measured), wind |
 //! | `/smqt/notes` | `foxglove.Log` | the runner's notes (stop reasons, warnings) |
 //!
+//! Beside these, a caller may add JSON channels ([`Recorder::json`](crate::record::Recorder::json):
+//! message encoding `json`, schema encoding `jsonschema`), e.g. a flight's `/flight/links`
+//! (smqt-mavlink); the reader counts them and otherwise leaves them alone.
+//!
 //! Every `/telemetry/*` message carries `t` and `tick`; together they hold every field of a
 //! [`Frame`], which is how [`read_log`] rebuilds the frames. Two fields are wall-clock, not
 //! simulation: `/telemetry/allocation.solve_time_ns` and `.solve_time_us` (everything else is

@@ -348,6 +348,10 @@ def test_unwritable_directory_fails_before_the_run(smqt, tmp_path):
 
 PY_RUN = """
 import signal, sys, smqt
+# Python's own SIGINT handler, as an interactive Python has: a process started as a background job
+# of a non-interactive shell inherits SIGINT ignored, and smqt.run rightly leaves an ignored
+# signal ignored (the run would then complete: "returned completed")
+signal.signal(signal.SIGINT, signal.default_int_handler)
 if sys.argv[3] == "handler":
     signal.signal(int(sys.argv[4]), lambda s, f: print("own handler", s, flush=True))
 try:

@@ -289,8 +289,11 @@ def test_loss_and_delay_on_the_setpoint_links_flight_completes(tmp_path):
         for p in vports:
             ns.drop(f"udp dport {p} numgen random mod 100 < 10")  # relay → vehicle: setpoints, commands
             ns.drop(f"udp sport {p} numgen random mod 100 < 10")  # vehicle → relay: telemetry, acks
+        # the 1-Hz heartbeats cross the lossy link too: the default heartbeat_timeout_s = 3.5 s
+        # trips when 3 in a row are lost, p = 0.1³ per heartbeat, ≈ 34 heartbeats in a flight:
+        # ≈ 3 % of flights (seen once in CI rehearsal); 5.5 s (5 in a row): ≈ 3e-4
         text = flight_toml(ports, vehicle_ports=dict(enumerate(relay.front_ports)),
-                           scenario_file=scenario)
+                           scenario_file=scenario, extra_safety="heartbeat_timeout_s = 5.5")
         fly, lines = start_fly(ns, tmp_path, text)
         report = finish_fly(fly, lines)
         relay.stop_event.set()

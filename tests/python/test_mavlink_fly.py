@@ -239,6 +239,12 @@ def test_fly_messages_decode_and_flight_completes(tmp_path):
         span = sps[-1][0] - sps[0][0]
         rate = (len(sps) - 1) / span
         assert rate >= 0.95 * RATE_HZ, (rate, len(sps), span)
+        # in preflight, before arming, the vehicle was asked for ATTITUDE_QUATERNION (id 31) at
+        # flight.attitude_rate_hz (default 100 Hz: an interval of 10,000 us), about once a second
+        streams = [(t, m) for t, m in v.commands if m.command == mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL]
+        arms = [t for t, m in v.commands if m.command == mavlink2.MAV_CMD_COMPONENT_ARM_DISARM]
+        assert streams and all((m.param1, m.param2) == (31, 10000) for _, m in streams), streams
+        assert streams[0][0] < arms[0] and all(t <= arms[0] for t, _ in streams)
         # offboard was asked only after >= 1 s of setpoints, and armed before
         modes = [(t, m) for t, m in v.commands if m.command == mavlink2.MAV_CMD_DO_SET_MODE and int(m.param2) == 6]
         assert modes and modes[0][0] - sps[0][0] >= 1.0

@@ -202,6 +202,30 @@ impl Command {
     }
 }
 
+/// `MAVLINK_MSG_ID_ATTITUDE_QUATERNION`.
+pub const ATTITUDE_QUATERNION_ID: u32 = 31;
+
+/// `MAV_CMD_SET_MESSAGE_INTERVAL` asking `target` (system, component) to stream
+/// `ATTITUDE_QUATERNION` at `rate_hz` (param2: the interval in µs). Neither autopilot streams it
+/// fast enough by default for `safety.link_timeout_s` (ArduPilot not at all: its `SRx_EXTRA1`
+/// rates cover `ATTITUDE`), so `smqt fly` asks during preflight; a vehicle that ignores it fails
+/// preflight on a stale attitude.
+pub fn attitude_stream_request(target: (u8, u8), rate_hz: f64) -> COMMAND_LONG_DATA {
+    COMMAND_LONG_DATA {
+        param1: ATTITUDE_QUATERNION_ID as f32,
+        param2: (1e6 / rate_hz) as f32,
+        param3: 0.0,
+        param4: 0.0,
+        param5: 0.0,
+        param6: 0.0,
+        param7: 0.0,
+        command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        target_system: target.0,
+        target_component: target.1,
+        confirmation: 0,
+    }
+}
+
 /// What a [`CommandTracker`] wants done now.
 #[derive(Clone, Debug, PartialEq)]
 pub enum CommandStep {
@@ -305,6 +329,22 @@ impl CommandTracker {
 
 #[cfg(test)]
 mod tests {
+
+    /// MAVLink's SET_MESSAGE_INTERVAL: param1 the message id (ATTITUDE_QUATERNION = 31 in
+    /// common.xml), param2 the interval in microseconds: 100 Hz → 10,000 µs (exact in f32).
+    #[test]
+    fn the_attitude_stream_request_is_message_31_at_the_interval() {
+        use mavlink::MessageData;
+        let c = attitude_stream_request((3, 1), 100.0);
+        assert_eq!(c.command, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL);
+        assert_eq!((c.param1, c.param2), (31.0, 10_000.0));
+        assert_eq!((c.target_system, c.target_component), (3, 1));
+        assert_eq!(
+            mavlink::dialects::common::ATTITUDE_QUATERNION_DATA::ID,
+            ATTITUDE_QUATERNION_ID
+        );
+    }
+
     use super::*;
     use mavlink::dialects::common::{MavAutopilot, MavState, MavType};
 

@@ -6,6 +6,7 @@
 //! rate_hz = 100            # control rate (≥ 100 Hz; PX4 leaves offboard under 2 Hz)
 //! ramp_s = 2.0             # ramp from the measured rest pose to the reference, and back
 //! mission_s = 10.0         # optional: default the scenario's duration
+//! attitude_rate_hz = 100   # ATTITUDE_QUATERNION rate asked of each vehicle in preflight (0: don't)
 //! system_id = 245          # ours (and component_id = 191, onboard computer)
 //! signing_key_file = "lab.key"   # optional: MAVLink 2 signing on every link (32 bytes / 64 hex)
 //!
@@ -85,6 +86,10 @@ pub struct FlightSection {
     pub command_attempts: u8,
     /// Longest wait for a phase's vehicle state (armed, in the mode) after the acks (s).
     pub state_timeout_s: f64,
+    /// `ATTITUDE_QUATERNION` rate asked of every vehicle in preflight (Hz,
+    /// `MAV_CMD_SET_MESSAGE_INTERVAL`, once a second); 0: ask nothing (the autopilot's stream
+    /// rates are configured).
+    pub attitude_rate_hz: f64,
     /// Our system id.
     pub system_id: u8,
     /// Our component id.
@@ -104,6 +109,7 @@ impl Default for FlightSection {
             command_timeout_s: 0.5,
             command_attempts: 3,
             state_timeout_s: 3.0,
+            attitude_rate_hz: 100.0,
             system_id: 245,
             component_id: 191,
             signing_key_file: None,
@@ -307,6 +313,15 @@ impl Flight {
                 format!("must be at least 1 s: PX4 wants a second of setpoints before offboard (got {})", f.warmup_s),
             ));
         }
+        if !(f.attitude_rate_hz == 0.0 || (10.0..=1000.0).contains(&f.attitude_rate_hz)) {
+            return Err(invalid(
+                "flight.attitude_rate_hz",
+                format!(
+                    "must be 0 (ask nothing) or in [10, 1000] Hz (got {})",
+                    f.attitude_rate_hz
+                ),
+            ));
+        }
         positive("flight.preflight_timeout_s", f.preflight_timeout_s)?;
         positive("flight.command_timeout_s", f.command_timeout_s)?;
         positive("flight.state_timeout_s", f.state_timeout_s)?;
@@ -504,5 +519,13 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9, expo 
         let bad = GOOD.replace("system_id = 2\n", "system_id = 1\n");
         let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
         assert!(d.message.contains("used twice"));
+        let bad = GOOD.replace("rate_hz = 100", "rate_hz = 100\nattitude_rate_hz = 5");
+        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
+        assert_eq!(
+            (d.line, d.key_path.as_deref()),
+            (Some(4), Some("flight.attitude_rate_hz"))
+        );
+        let off = GOOD.replace("rate_hz = 100", "rate_hz = 100\nattitude_rate_hz = 0");
+        assert!(Flight::from_toml_source("f.toml", &off, Path::new(".")).is_ok());
     }
 }

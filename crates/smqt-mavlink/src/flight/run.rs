@@ -37,7 +37,7 @@ use super::machine::{
     Limits, Machine, Observation, Output, Phase, ReferencePlan, VehicleObservation,
 };
 use super::reference::{at_rest, ramp};
-use crate::autopilot::VehicleStatus;
+use crate::autopilot::{attitude_stream_request, VehicleStatus};
 use crate::link::{Framer, Link, LinkCounters, SigningKey};
 use crate::mocap::{unit_quaternion, MavlinkMocap, MocapCounters, MocapSource};
 use crate::setpoint::{set_attitude_target, twist_yaw, SetpointEncoder, VehicleTarget};
@@ -216,6 +216,7 @@ fn fly_n<const N: usize>(
     let (mut sq, mut n_mission, mut max_mission) = (0.0, 0u64, 0.0f64);
     let mut logged_transitions = 0usize;
     let links_every = ((f.rate_hz / LINKS_RATE_HZ).round() as u64).max(1);
+    let mut next_stream_request = 0.0f64;
     let mut stop_text: Option<String> = None;
     let mut boot_ms = 0u32;
     // bounded: the machine always ends (every phase has a timeout); the cap is a backstop
@@ -267,6 +268,19 @@ fn fly_n<const N: usize>(
                 m.on_message(i, &a.message, now);
             });
             link.heartbeat_if_due(now);
+        }
+        // preflight: ask every vehicle for its attitude stream, once a second
+        if f.attitude_rate_hz > 0.0
+            && matches!(machine.phase(), Phase::Preflight)
+            && now >= next_stream_request
+        {
+            for (link, v) in links.iter_mut().zip(&file.vehicles) {
+                link.send(&attitude_stream_request(
+                    (v.system_id, v.component_id),
+                    f.attitude_rate_hz,
+                ));
+            }
+            next_stream_request = now + 1.0;
         }
         mocap.poll(now);
         mocap.link_mut().heartbeat_if_due(now);

@@ -500,31 +500,27 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9, expo 
         assert!(f.curves[0].max_thrust_n() > 0.0);
     }
 
+    /// The error of GOOD with `from` replaced by `to`.
+    fn refused(from: &str, to: &str) -> Diagnostic {
+        let bad = GOOD.replace(from, to);
+        *Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err()
+    }
+
     #[test]
     fn errors_are_located() {
-        let bad = GOOD.replace("rate_hz = 100", "rate_hz = 10");
-        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
-        assert_eq!(
-            (d.line, d.key_path.as_deref()),
-            (Some(3), Some("flight.rate_hz"))
-        );
-        let bad = GOOD.replace("system_id = 2\n", "system_id = 2\nspeed = 3\n");
-        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
+        let at = |d: &Diagnostic| (d.line, d.key_path.clone());
+        let key = |k: &str| Some(k.to_owned());
+        let d = refused("rate_hz = 100", "rate_hz = 10");
+        assert_eq!(at(&d), (Some(3), key("flight.rate_hz")));
+        let d = refused("system_id = 2\n", "system_id = 2\nspeed = 3\n");
         assert!(d.message.contains("unknown field `speed`"), "{}", d.message);
         assert_eq!(d.line, Some(15));
-        let bad = GOOD.replace("udp://127.0.0.1:14582", "udp://nowhere");
-        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
-        assert_eq!(d.key_path.as_deref(), Some("vehicles[1].url"));
-        assert_eq!(d.line, Some(15));
-        let bad = GOOD.replace("system_id = 2\n", "system_id = 1\n");
-        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
+        let d = refused("udp://127.0.0.1:14582", "udp://nowhere");
+        assert_eq!(at(&d), (Some(15), key("vehicles[1].url")));
+        let d = refused("system_id = 2\n", "system_id = 1\n");
         assert!(d.message.contains("used twice"));
-        let bad = GOOD.replace("rate_hz = 100", "rate_hz = 100\nattitude_rate_hz = 5");
-        let d = Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err();
-        assert_eq!(
-            (d.line, d.key_path.as_deref()),
-            (Some(4), Some("flight.attitude_rate_hz"))
-        );
+        let d = refused("rate_hz = 100", "rate_hz = 100\nattitude_rate_hz = 5");
+        assert_eq!(at(&d), (Some(4), key("flight.attitude_rate_hz")));
         let off = GOOD.replace("rate_hz = 100", "rate_hz = 100\nattitude_rate_hz = 0");
         assert!(Flight::from_toml_source("f.toml", &off, Path::new(".")).is_ok());
     }

@@ -47,13 +47,9 @@ pub struct FlyArgs {
 }
 
 fn report_json(r: &FlightReport) -> serde_json::Value {
+    // the counters serialise with their field names (LinkCounters, MocapCounters derive it)
     let counters = |c: &smqt_mavlink::link::LinkCounters| {
-        serde_json::json!({
-            "datagrams": c.datagrams, "accepted": c.accepted, "wrong_address": c.wrong_address,
-            "malformed": c.malformed, "crc_error": c.crc_error, "foreign_system": c.foreign_system,
-            "unsigned": c.unsigned, "bad_signature": c.bad_signature, "replayed": c.replayed,
-            "unknown_message": c.unknown_message, "sent": c.sent, "send_errors": c.send_errors,
-        })
+        serde_json::to_value(c).unwrap_or(serde_json::Value::Null)
     };
     serde_json::json!({
         "outcome": r.outcome,
@@ -69,10 +65,7 @@ fn report_json(r: &FlightReport) -> serde_json::Value {
         "mission_tip_max": r.mission_tip_max,
         "links": r.links.iter().map(counters).collect::<Vec<_>>(),
         "mocap_link": counters(&r.mocap_link),
-        "mocap": {
-            "samples": r.mocap.samples, "bad_frame": r.mocap.bad_frame,
-            "non_finite": r.mocap.non_finite, "out_of_order": r.mocap.out_of_order, "duplicates": r.mocap.duplicates,
-        },
+        "mocap": serde_json::to_value(r.mocap).unwrap_or(serde_json::Value::Null),
         "wall_s": r.wall_s,
     })
 }

@@ -59,7 +59,8 @@ pub struct SitlArgs {
     /// Also send every vehicle's and the mocap's stream to this address.
     #[arg(long, value_name = "HOST:PORT")]
     pub target: Option<SocketAddr>,
-    /// Thrust-curve exponent of the vehicles (PX4 THR_MDL_FAC), in [0, 1].
+    /// Exponent of the vehicles' command → thrust curve, in [0, 1] (a PX4 with THR_MDL_FAC = 0
+    /// and motors of this exponent).
     #[arg(long, value_name = "E", default_value_t = engine::plant::DEFAULT_THRUST_EXPO)]
     pub thrust_expo: f64,
     /// Depth of the ground plane below the initial tool tip (m).

@@ -30,17 +30,24 @@
 //! - `MAV_x_RATE` / `MAV_x_MODE` of the link's MAVLink instance (x = 0, 1, …): enough data rate
 //!   for `ATTITUDE_QUATERNION` at ≥ 100 Hz plus the setpoints (set the stream rate with
 //!   `MAV_CMD_SET_MESSAGE_INTERVAL` or the instance's mode, e.g. `Onboard`);
-//! - `THR_MDL_FAC` — the thrust model exponent $e$ of [`crate::thrust_curve`]; `MPC_THR_HOVER`
-//!   for a hover calibration.
+//! - `THR_MDL_FAC` — PX4's own thrust linearisation (in its output driver). Linearise once:
+//!   either `THR_MDL_FAC` = the motors' exponent and a linear curve on the ground (`expo` = 0),
+//!   or `THR_MDL_FAC` = 0 and the motors' exponent in the flight file; `MPC_THR_HOVER` for a
+//!   hover calibration.
 //!
 //! **ArduPilot Copter** (GUIDED_NOGPS):
 //! - `GUID_OPTIONS` bit 3 (value 8): "SetAttitudeTarget interprets Thrust As Thrust" — without
 //!   it `thrust` is a climb-rate command (0.5 = hold altitude) and the tool would fall;
 //! - `GUID_TIMEOUT` — seconds without an update before the vehicle levels (range 0.1–5);
-//! - `MOT_THST_EXPO` — the thrust curve exponent $e$; `MOT_THST_HOVER` — hover throttle;
-//!   `MOT_SPIN_MIN`, `MOT_SPIN_MAX` (absorbed by a calibrated curve);
-//! - `MOT_BAT_VOLT_MAX`, `MOT_BAT_VOLT_MIN` — on-board battery compensation (then leave the
-//!   bridge's voltage compensation off);
+//! - `MOT_THST_EXPO`, `MOT_SPIN_MIN`, `MOT_SPIN_MAX` — ArduPilot linearises its motors itself,
+//!   so with bit 3 `thrust` is the thrust fraction $T/T_{\max}$ and the flight file's curve
+//!   must be linear ([`Autopilot::thrust_is_linear`]; a non-zero `expo` or a table is refused);
+//!   `MOT_THST_HOVER` — the learnt hover thrust fraction: `thrust_curve = { kind = "hover",
+//!   hover_throttle = MOT_THST_HOVER, hover_thrust = the vehicle's weight }`;
+//! - `ATC_ANGLE_BOOST` = 0 — otherwise ArduPilot divides `thrust` by the cosine of the tilt
+//!   (`get_throttle_boosted`) on top of the thrust vector smqt already sized for that tilt;
+//! - `MOT_BAT_VOLT_MAX`, `MOT_BAT_VOLT_MIN` — on-board battery compensation (the bridge adds
+//!   none of its own);
 //! - `FS_GCS_ENABLE`, `FS_GCS_TIMEOUT` — GCS failsafe (land) when the bridge's heartbeats stop;
 //! - `SYSID_THISMAV` — each vehicle's own system id (must match the flight file); `SYSID_MYGCS`.
 
@@ -93,6 +100,23 @@ pub struct VehicleStatus {
 }
 
 impl Autopilot {
+    /// Whether `SET_ATTITUDE_TARGET.thrust` is *always* linear in thrust, $u = T/T_{\max}$, so
+    /// that the bridge's thrust curve must be linear (exponent 0, no table).
+    ///
+    /// ArduPilot Copter with `GUID_OPTIONS` bit 3 passes `thrust` to
+    /// `AC_AttitudeControl::set_throttle_out` as a thrust fraction; its motor library then applies
+    /// the inverse of its own `MOT_THST_EXPO` curve (`Thrust_Linearization::thrust_to_actuator`:
+    /// actuator = `MOT_SPIN_MIN` + (`MOT_SPIN_MAX` − `MOT_SPIN_MIN`)·curve⁻¹(u)) and its battery and
+    /// air-density gain. A second inverse curve on the ground applies the expo twice: at the
+    /// default `MOT_THST_EXPO` = 0.65 and 30 % thrust the ground would send 0.46, 54 % too much
+    /// thrust. PX4 linearises too when `THR_MDL_FAC` > 0 (its output's `FunctionMotors`), but
+    /// `THR_MDL_FAC` = 0 is its default and then the ground's curve is the only one: PX4 is
+    /// `false` here and the flight file's curve must match `THR_MDL_FAC` (crate doc of
+    /// [`crate::thrust_curve`]).
+    pub fn thrust_is_linear(self) -> bool {
+        matches!(self, Autopilot::Ardupilot)
+    }
+
     /// `(param2, param3)` of `MAV_CMD_DO_SET_MODE` for `mode`.
     pub fn mode_params(self, mode: Mode) -> (f32, f32) {
         match (self, mode) {

@@ -1,14 +1,17 @@
 //! Thrust (N) ⇄ an autopilot's normalised thrust $u \in [0, 1]$, per vehicle.
 //!
-//! `SET_ATTITUDE_TARGET.thrust` is not a force: PX4 and ArduPilot map it to the motors through
-//! their own thrust model. Both use the same one-parameter family for the total thrust of a
-//! vehicle,
+//! `SET_ATTITUDE_TARGET.thrust` is not a force: a vehicle's curve is its total thrust as a
+//! function of that field *as its autopilot takes it*, in the one-parameter family
 //!
-//! $$ T(u) = T_{\max}\,\big((1-e)\,u + e\,u^2\big), \qquad 0 \le e \le 1, $$
+//! $$ T(u) = T_{\max}\,\big((1-e)\,u + e\,u^2\big), \qquad 0 \le e \le 1. $$
 //!
-//! where $e$ is PX4's `THR_MDL_FAC` and ArduPilot's `MOT_THST_EXPO` (ArduPilot also rescales $u$
-//! between `MOT_SPIN_MIN` and `MOT_SPIN_MAX`, which a calibration in $u$ absorbs). Its inverse is
-//! taken in the form that has no cancellation at $e \to 0$ nor at $u \to 0$:
+//! Both autopilots can linearise their motors on board with this same family (PX4 `THR_MDL_FAC`
+//! in its output driver, ArduPilot `MOT_THST_EXPO` between `MOT_SPIN_MIN` and `MOT_SPIN_MAX`);
+//! then `thrust` is already the thrust fraction and the curve here must be linear ($e = 0$), or
+//! the exponent is applied twice. ArduPilot always linearises, so its vehicles' curves are
+//! linear ([`crate::autopilot::Autopilot::thrust_is_linear`]); a PX4 with `THR_MDL_FAC` = 0
+//! (its default) takes the motors' exponent here. The inverse is taken in the form that has no
+//! cancellation at $e \to 0$ nor at $u \to 0$:
 //!
 //! $$ u(T) = \frac{2\tau}{(1-e) + \sqrt{(1-e)^2 + 4e\tau}}, \qquad \tau = T / T_{\max}. $$
 //!
@@ -19,8 +22,8 @@
 //!
 //! Battery sag: at voltage $V$ the thrust at a given throttle scales about as $(V/V_0)^2$
 //! ([`ThrustCurve::throttle_at_voltage`]); ArduPilot compensates on board (`MOT_BAT_VOLT_MAX`,
-//! `MOT_BAT_VOLT_MIN`), PX4 only with `THR_MDL_FAC` plus its battery scale option, so the bridge
-//! applies it only where the flight file asks.
+//! `MOT_BAT_VOLT_MIN`), PX4 only with `THR_MDL_FAC` plus its battery scale option. No flight-file
+//! key enables it: `smqt fly` sends no voltage compensation of its own.
 //!
 //! Every conversion is allocation-free and total: non-finite input gives $u = 0$ (motors idle),
 //! and $u$ is clamped to $[0, 1]$.
@@ -40,7 +43,8 @@ pub enum ThrustCurve {
     Expo {
         /// $T_{\max}$: total thrust at $u = 1$ (N).
         max_thrust_n: f64,
-        /// $e \in [0, 1]$ (PX4 `THR_MDL_FAC`, ArduPilot `MOT_THST_EXPO`).
+        /// $e \in [0, 1]$: the motors' exponent where the autopilot does not linearise them
+        /// itself (module doc).
         expo: f64,
     },
     /// Measured points $(u_k, T_k)$, strictly increasing in both, linear between them; the first

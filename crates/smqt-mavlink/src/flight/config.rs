@@ -188,16 +188,18 @@ pub enum ThrustCurveSpec {
     Expo {
         /// $T_{\max}$ (N).
         max_thrust: f64,
-        /// $e$.
+        /// $e$ (default 0: linear).
+        #[serde(default)]
         expo: f64,
     },
     /// A hover calibration.
     Hover {
-        /// Throttle that hovers the vehicle alone.
+        /// Throttle that hovers the vehicle alone (ArduPilot: `MOT_THST_HOVER`).
         hover_throttle: f64,
         /// Its weight (N).
         hover_thrust: f64,
-        /// $e$.
+        /// $e$ (default 0: linear).
+        #[serde(default)]
         expo: f64,
     },
     /// Thrust-stand points `[throttle, thrust_N]`.
@@ -415,6 +417,11 @@ impl Flight {
                 ));
             }
             endpoints.push(Endpoint::parse(&v.url).map_err(|e| invalid(at("url"), e))?);
+            if v.autopilot.thrust_is_linear() {
+                linear_curve_only(&v.thrust_curve).map_err(|(key, why)| {
+                    invalid(at(&format!("thrust_curve.{key}")), why)
+                })?;
+            }
             let curve = match &v.thrust_curve {
                 ThrustCurveSpec::Scenario { expo } => {
                     let t = rotor_max.get(i).copied().unwrap_or(0.0) * 4.0;
@@ -464,6 +471,31 @@ impl Flight {
     }
 }
 
+/// A curve for an autopilot that takes linear thrust ([`Autopilot::thrust_is_linear`]): exponent
+/// 0 and no table, else the key (below `thrust_curve`) and why.
+fn linear_curve_only(spec: &ThrustCurveSpec) -> Result<(), (&'static str, String)> {
+    const WHY: &str = "ArduPilot linearises its motors itself (MOT_THST_EXPO): with GUID_OPTIONS \
+                       bit 3 its `thrust` is the thrust fraction T/T_max, so a curve here would \
+                       apply the expo twice";
+    match spec {
+        ThrustCurveSpec::Scenario { expo }
+        | ThrustCurveSpec::Expo { expo, .. }
+        | ThrustCurveSpec::Hover { expo, .. }
+            if *expo != 0.0 =>
+        {
+            Err((
+                "expo",
+                format!("must be 0 for ArduPilot (got {expo}): {WHY}; set MOT_THST_EXPO on the vehicle instead"),
+            ))
+        }
+        ThrustCurveSpec::Table { .. } => Err((
+            "kind",
+            format!("a table is refused for ArduPilot: {WHY}; give `hover` (hover_throttle = MOT_THST_HOVER) or `expo` with max_thrust"),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Each quadrotor's largest rotor thrust (N) in a compiled scenario.
 fn rotor_thrust_max(compiled: &smqt_sim::scenario::CompiledScenario) -> Vec<f64> {
     smqt_sim::with_run_config!(compiled, N, c => c.run_info().attachments.iter().map(|a| a.rotor_thrust_max).collect(), else Vec::new())
@@ -489,7 +521,7 @@ thrust_curve = { kind = "scenario" }
 system_id = 2
 url = "udp://127.0.0.1:14582"
 autopilot = "ardupilot"
-thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9, expo = 0.3 }
+thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
 "#;
 
     #[test]

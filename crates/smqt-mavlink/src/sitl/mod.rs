@@ -96,7 +96,8 @@ pub struct SitlOptions {
     pub signing_key: Option<[u8; 32]>,
     /// PX4's timing parameters.
     pub px4: Px4Params,
-    /// Thrust-curve exponent (`THR_MDL_FAC`).
+    /// Exponent of the command → thrust curve (a PX4 with `THR_MDL_FAC` = 0 and motors of this
+    /// exponent).
     pub thrust_expo: f64,
     /// Ground plane below the initial tip (m).
     pub ground_depth: f64,

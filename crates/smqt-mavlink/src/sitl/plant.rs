@@ -5,12 +5,13 @@
 //! [`super::frames`])
 //! $$ f_i = T_i(u)\,R(q)\,e_3, $$
 //! with $T_i$ the vehicle's thrust curve ([`vehicle_thrust_curve`]: the scenario's rotor model,
-//! four rotors' maximum thrust, exponent `THR_MDL_FAC`). The closed loop's onboard attitude stack
-//! (smqt-core's thrust-direction control and mixer — the vehicle's "onboard attitude loop") turns
-//! the quadrotor so that $R_i e_3 \parallel \hat R_0\Gamma_i$ with $\lambda_i = |\Gamma_i|$, where
-//! $\hat R_0$ is the **measured** tool attitude of the motion-capture sample that its attitude tick
-//! reads ([`ClosedLoop`]'s `attitude_tick(&measured.tool.attitude, …)`). So the thrusts given to
-//! the loop are
+//! four rotors' maximum thrust, the exponent of its motors: a PX4 with `THR_MDL_FAC` = 0). The
+//! closed loop's onboard attitude stack (smqt-core's thrust-direction control and mixer — the
+//! vehicle's "onboard attitude loop") turns the quadrotor so that
+//! $R_i e_3 \parallel \hat R_0\Gamma_i$ with $\lambda_i = |\Gamma_i|$, where $\hat R_0$ is the
+//! **measured** tool attitude of the motion-capture sample that its attitude tick reads
+//! ([`ClosedLoop`]'s `attitude_tick(&measured.tool.attitude, …)`). So the thrusts given to the
+//! loop are
 //! $$ \Gamma_i = \hat R_0^\top f_i, $$
 //! with $\hat R_0$ the sample [`ClosedLoop::measured`] holds before the period: the sample the
 //! period's first physics step (and its first attitude tick) reads, so $\hat R_0\Gamma_i = f_i$
@@ -54,15 +55,15 @@ pub const SITL_MAX_TIP_ERROR: f64 = 50.0;
 pub const SITL_MAX_TILT_DEG: f64 = 89.0;
 /// Default depth of the ground plane below the initial tool tip (m).
 pub const DEFAULT_GROUND_DEPTH: f64 = 1.0;
-/// Default thrust-curve exponent `THR_MDL_FAC` of a SITL vehicle (PX4's default, 0: linear).
+/// Default exponent of a SITL vehicle's command → thrust curve (0: linear).
 pub const DEFAULT_THRUST_EXPO: f64 = 0.0;
 /// Gain of the land descent's vertical-speed loop (1/s).
 pub const LAND_SPEED_GAIN: f64 = 3.0;
 
 /// The thrust curve of a SITL vehicle: $T(u) = T_{\max}((1-e)u + e u^2)$ with
 /// $T_{\max} = 4 f_{\max}$ (the scenario's `rotor_thrust_max` of four rotors) and $e$ = `expo`
-/// (PX4 `THR_MDL_FAC`). The ground side must build its curve with this same function (and the
-/// same `expo`) to fly a SITL vehicle.
+/// (the motors' exponent of a PX4 with `THR_MDL_FAC` = 0). The ground side must build its curve
+/// with this same function (and the same `expo`) to fly a SITL vehicle.
 pub fn vehicle_thrust_curve(quad: &QuadrotorParams, expo: f64) -> Result<ThrustCurve, CurveError> {
     ThrustCurve::expo(quad.thrust_max(), expo)
 }

@@ -1,4 +1,4 @@
-//! Scenario and model files: TOML in, located errors out (see [`crate::diag`]).
+//! Scenario and model files: TOML in, located errors out (see [`smqt_sim::scenario::diagnostic`]).
 //!
 //! Parsing keeps the `toml` crate's spans, so an unknown key or a wrong type points at the text;
 //! validation (`Scenario::validate`, which names the field) is mapped back to the text through a
@@ -11,8 +11,8 @@ use serde::Deserialize;
 use smqt_sim::scenario::{self, ModelSpec, Scenario, ScenarioError};
 use smqt_sim::sizes::AnyModel;
 
-use crate::diag::{self, locate_validation, toml_diagnostic};
-use crate::Failure;
+use crate::failure::Failure;
+use smqt_sim::scenario::diagnostic::{self as diag, locate_validation, toml_diagnostic};
 
 /// Reads a file, or fails with a clear message (exit code 2).
 pub fn read_text(path: &Path) -> Result<String, Failure> {

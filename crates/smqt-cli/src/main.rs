@@ -8,24 +8,22 @@
 //! a failure: the command finishes and exits with its own code above (no panic, no message, no
 //! 141 or death by SIGPIPE), so a run still writes its log and `set -o pipefail` sees the
 //! command's verdict. Any other error writing stdout (a full disk) is printed as `error: …` and
-//! turns an exit code of 0 into 2 (unwritable output). See [`out`].
+//! turns an exit code of 0 into 2 (unwritable output). See [`print`].
 #![forbid(unsafe_code)]
 
-mod design;
-mod diag;
-mod fly;
+mod commands;
+mod design_report;
+mod failure;
+mod figure;
 mod input;
-mod live_summary;
-mod out;
+mod log_summary;
 mod output;
-mod plot;
-mod recover;
-mod run;
+mod print;
 mod signals;
-mod sitl;
-mod summary;
-mod sweep;
-mod sweep_plot;
+
+use commands::{
+    check, design, fly, plot, recover, run, scenarios, sitl, summary, sweep, sweep_plot,
+};
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -257,52 +255,20 @@ fn tilt_deg(s: &str) -> Result<f64, String> {
     }
 }
 
-/// `--tilt-steps`: in 2..=`design::MAX_TILT_STEPS`.
+/// `--tilt-steps`: in 2..=`design_report::MAX_TILT_STEPS`.
 fn tilt_steps(s: &str) -> Result<usize, String> {
     let range = format!(
         "between 2 and {} (each grid point costs 12 SOCP solves; the search is exhaustive up to {} \
          and coarse to fine beyond)",
-        design::MAX_TILT_STEPS,
-        design::EXHAUSTIVE_STEPS
+        design_report::MAX_TILT_STEPS,
+        design_report::EXHAUSTIVE_STEPS
     );
     match s.trim().parse::<i128>() {
-        Ok(n) if (2..=design::MAX_TILT_STEPS as i128).contains(&n) => Ok(n as usize),
+        Ok(n) if (2..=design_report::MAX_TILT_STEPS as i128).contains(&n) => Ok(n as usize),
         Ok(_) => Err(format!(
             "the number of grid points per side must be {range}"
         )),
         Err(_) => Err(format!("expected an integer {range}")),
-    }
-}
-
-/// A failure with its exit code; the message is printed as `error: …`.
-#[derive(Debug)]
-pub struct Failure {
-    /// Exit code (see the crate doc).
-    pub code: u8,
-    /// What went wrong.
-    pub message: String,
-}
-
-impl Failure {
-    /// Bad input (exit code 2).
-    pub fn input(message: impl Into<String>) -> Self {
-        Self {
-            code: 2,
-            message: message.into(),
-        }
-    }
-    /// Run failure (exit code 3).
-    pub fn run(message: impl Into<String>) -> Self {
-        Self {
-            code: 3,
-            message: message.into(),
-        }
-    }
-}
-
-impl From<anyhow::Error> for Failure {
-    fn from(e: anyhow::Error) -> Self {
-        Failure::run(format!("{e:#}"))
     }
 }
 
@@ -326,24 +292,24 @@ fn main() -> ExitCode {
             json: false,
             toml: None,
         } if cli.quiet => Ok(0),
-        Command::Scenarios { json, toml } => run::list_scenarios(json, toml.as_deref()),
-        Command::Check { scenario } => run::check(&scenario, cli.quiet),
+        Command::Scenarios { json, toml } => scenarios::list_scenarios(json, toml.as_deref()),
+        Command::Check { scenario } => check::check(&scenario, cli.quiet),
         // quiet: the model is loaded and validated (exit 2 if bad), no analysis, nothing printed
         Command::Design(a) if cli.quiet && !a.json => {
-            design::load(a.model.as_deref(), a.preset.as_deref()).map(|_| 0)
+            design_report::load(a.model.as_deref(), a.preset.as_deref()).map(|_| 0)
         }
-        Command::Design(a) => run::design(
+        Command::Design(a) => design::design(
             a.model.as_deref(),
             a.preset.as_deref(),
             a.json,
-            &design::AnalysisOptions {
+            &design_report::AnalysisOptions {
                 max_tilt_deg: a.max_tilt_deg,
                 tilt_steps: a.tilt_steps,
                 progress: !cli.quiet,
             },
         ),
         Command::Summary { log, json } => summary::command(&log, json, cli.quiet),
-        Command::Plot { log, output } => run::plot(&log, &output, cli.quiet),
+        Command::Plot { log, output } => plot::plot(&log, &output, cli.quiet),
         Command::Recover { input, output } => recover::recover(&input, &output, cli.quiet),
         Command::Sweep(a) => sweep::sweep(
             &sweep::SweepOptions {
@@ -378,13 +344,13 @@ fn main() -> ExitCode {
     let code = match result {
         Ok(code) => code,
         Err(f) => {
-            out::eprintln(&format!("error: {}", f.message));
+            print::eprintln(&format!("error: {}", f.message));
             f.code
         }
     };
-    match out::stdout_error() {
+    match print::stdout_error() {
         Some(e) => {
-            out::eprintln(&format!("error: writing to stdout failed: {e}"));
+            print::eprintln(&format!("error: writing to stdout failed: {e}"));
             ExitCode::from(if code == 0 { 2 } else { code })
         }
         None => ExitCode::from(code),

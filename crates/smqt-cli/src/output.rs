@@ -38,7 +38,7 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use crate::Failure;
+use crate::failure::Failure;
 
 /// The cause of an I/O error as a short lower-case phrase with the OS code, e.g.
 /// `no space left on device (os error 28)`.
@@ -239,14 +239,14 @@ pub fn default_log_name(name: &str) -> PathBuf {
 
 /// Prints to stdout without panicking when stdout is gone (a closed pipe, a hung-up terminal
 /// after SIGHUP): the run's outcome and exit code matter more than its table
-/// ([`crate::out::write_stdout`]).
+/// ([`crate::print::write_stdout`]).
 pub fn print_stdout(text: &str) {
-    crate::out::write_stdout(text);
+    crate::print::write_stdout(text);
 }
 
-/// As [`print_stdout`], for stderr, with a newline ([`crate::out::eprintln`]).
+/// As [`print_stdout`], for stderr, with a newline ([`crate::print::eprintln`]).
 pub fn print_stderr(line: &str) {
-    crate::out::eprintln(line);
+    crate::print::eprintln(line);
 }
 
 #[cfg(test)]

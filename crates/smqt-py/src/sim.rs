@@ -249,45 +249,34 @@ pub fn metrics_to_py<'py>(
     json_to_py(py, &v)
 }
 
-/// Settling time excluded from `tip_error_rms_settled` when the scenario has no pass criteria (s);
-/// the CLI's default.
-pub const DEFAULT_SETTLE_TIME: f64 = 1.0;
-
-/// The end-of-run summary with the keys and formulas of `smqt run --json` / `smqt summary --json`
-/// (smqt-sim's `Metrics::from_frames` over every frame, and after the settling time).
+/// The end-of-run summary with the keys of `smqt run --json` / `smqt summary --json`
+/// (smqt-sim's one [`smqt_sim::summary::SummaryAccumulator`] over every frame), less the
+/// run-level keys (wall time, real-time factor, outcome, criteria) that the result gives apart.
 pub fn summary_to_py<'py>(
     py: Python<'py>,
     name: &str,
     frames: &[Frame],
     scenario: &Scenario,
 ) -> PyResult<Bound<'py, PyDict>> {
-    use smqt_sim::metrics::Metrics;
-    let settle = scenario.pass.map_or(DEFAULT_SETTLE_TIME, |p| p.after);
-    let m = Metrics::from_frames(frames, f64::NEG_INFINITY);
-    let settled = Metrics::from_frames(frames, settle);
-    let t0 = frames.first().map_or(0.0, |f| f.t);
-    let t1 = frames.last().map_or(0.0, |f| f.t);
+    let s = smqt_sim::summary::summary_of_frames(Some(scenario), name, frames);
     let d = PyDict::new(py);
-    d.set_item("scenario", name)?;
-    d.set_item("sim_time", t1 - t0)?;
-    d.set_item("frames", frames.len())?;
-    d.set_item("tip_error_rms", m.tip_rms)?;
-    d.set_item("tip_error_max", m.tip_max)?;
-    d.set_item(
-        "tip_error_rms_settled",
-        (settled.frames > 0).then_some(settled.tip_rms),
-    )?;
-    d.set_item("tip_error_measured_rms", m.tip_measured_rms)?;
-    d.set_item("settle_time", settle)?;
-    d.set_item("attitude_error_rms", m.attitude_rms)?;
-    d.set_item("attitude_error_max", m.attitude_max)?;
-    d.set_item("max_swing", m.swing_max)?;
-    d.set_item("min_cone_margin", m.cone_margin_min)?;
-    d.set_item("infeasible_ticks", m.infeasible_ticks)?;
-    d.set_item("ticks", frames.len())?;
-    d.set_item("solve_time_p50_us", m.solve_p50_ns as f64 * 1e-3)?;
-    d.set_item("solve_time_p99_us", m.solve_p99_ns as f64 * 1e-3)?;
-    d.set_item("max_residual", m.residual_max)?;
+    d.set_item("scenario", &s.scenario)?;
+    d.set_item("sim_time", s.sim_time)?;
+    d.set_item("frames", s.frames)?;
+    d.set_item("tip_error_rms", s.tip_error_rms)?;
+    d.set_item("tip_error_max", s.tip_error_max)?;
+    d.set_item("tip_error_rms_settled", s.tip_error_rms_settled)?;
+    d.set_item("tip_error_measured_rms", s.tip_error_measured_rms)?;
+    d.set_item("settle_time", s.settle_time)?;
+    d.set_item("attitude_error_rms", s.attitude_error_rms)?;
+    d.set_item("attitude_error_max", s.attitude_error_max)?;
+    d.set_item("max_swing", s.max_swing)?;
+    d.set_item("min_cone_margin", s.min_cone_margin)?;
+    d.set_item("infeasible_ticks", s.infeasible_ticks)?;
+    d.set_item("ticks", s.ticks)?;
+    d.set_item("solve_time_p50_us", s.solve_time_p50_us)?;
+    d.set_item("solve_time_p99_us", s.solve_time_p99_us)?;
+    d.set_item("max_residual", s.max_residual)?;
     Ok(d)
 }
 

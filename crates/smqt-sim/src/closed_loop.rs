@@ -10,27 +10,24 @@
 //! period of a run whose duration is not a whole number of periods). Per physics step $k$
 //! (time $t = k\,\Delta t$):
 //! 1. the motion-capture sample (latency, noise) is read; there must be one;
-//! 2. first step of the period only — **tool tick** on the measured tool state and the
-//!    reference $y_d(t)$, $R_d(t)$, by the [`ToolCommand`]:
-//!    - [`ToolCommand::Controller`]: the scenario's tool controller (Theorem 1 or 2) then its
-//!      allocator (timed, wall clock) → $\Gamma_1..\Gamma_N$; when the controller fails (a
-//!      non-finite input) the allocator's safe command with status `Error`, and the run goes on;
-//!    - [`ToolCommand::Wrench`]: the given $[F_d; M_d]$ (tool frame) through the same allocator;
-//!    - [`ToolCommand::Gammas`]: the given $\Gamma_i$ (tool frame) — no allocation (see below);
+//! 2. first step of the period only — the control half of the **tool tick**
+//!    ([`crate::tick::Tick::control`]) on the measured tool state and the reference $y_d(t)$,
+//!    $R_d(t)$, by the [`ToolCommand`]: the scenario's tool controller (Theorem 1 or 2) then its
+//!    allocator, a given wrench through the same allocator, or given thrusts $\Gamma_i$ (no
+//!    allocation); when the controller fails (a non-finite input) the allocator's safe command
+//!    with status `Error`, and the run goes on;
 //! 3. every `attitude_div` steps — **attitude tick**: per quadrotor, thrust-direction control on
 //!    the onboard (IMU) attitude and rate and the measured tool attitude → $\lambda_i, \tau_i$ →
 //!    mixer → 4 saturated rotor thrust commands → plant;
 //! 4. first step of the period only — the **divergence bounds** on the plant's true state (tip
 //!    error $|y - y_d|$ ≤ `max_tip_error`, tilt of $R_0 e_3$ from $R_d e_3$ ≤ `max_tilt`), then the
-//!    [`Frame`] of the tick; every `log_decimation`-th frame goes to the metrics and the recorder;
+//!    tick's [`Frame`] ([`crate::tick::Tick::close`]); every `log_decimation`-th frame goes to
+//!    the metrics and the recorder;
 //! 5. the disturbances at $t$ (tip-force pulses, wind) are set, the plant steps by $\Delta t$, and
 //!    the sensors sample the new state (with the prescribed tip force at $t + \Delta t$ plus the
 //!    plant's contact force).
 //!
-//! **No allocation** ([`ToolCommand::Gammas`]): the frame's `wrench_desired` is $B\Gamma$ of the
-//! given thrusts, `wrench_residual` is zero, `alloc_iterations` and `solve_time_ns` are 0 and
-//! `alloc_status` is [`AllocStatus::Error`] — the status that means "no allocator produced these
-//! thrusts" everywhere (it counts as an infeasible and an error tick in the metrics).
+//! What a frame holds and how the errors are defined (once, for every front end): [`crate::tick`].
 //!
 //! A failed period (divergence, plant or recorder error) returns the error; the loop is then
 //! halted and every later [`ClosedLoop::step`] returns [`RunError::Halted`] naming the first
@@ -40,149 +37,25 @@
 //! **Determinism.** Everything but the solve time is a function of the run configuration and its
 //! seed: one seeded ChaCha8 stream for the sensors, fixed iteration order, single-threaded physics.
 
-use std::time::Instant;
-
-use smqt_core::alloc::clarabel::ClarabelAllocator;
-use smqt_core::alloc::closed_form::ClosedFormAllocator;
-use smqt_core::alloc::realtime::RealtimeAllocator;
-use smqt_core::alloc::{Allocate, Allocation};
 use smqt_core::attitude::QuadAttitudeState;
-use smqt_core::control::{ControlError, Diagnostics, ToolReference};
-use smqt_core::stack::{AttitudeStack, QuadTick, ToolStack};
+use smqt_core::stack::{AttitudeStack, QuadTick};
 use smqt_core::trajectory::Trajectory;
-use smqt_core::{so3, Rot3, SmqtModel, Vec3, Wrench};
+use smqt_core::{so3, Rot3, SmqtModel, Vec3};
 
-use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::config::RunConfig;
+pub use crate::error::RunError;
+use crate::metrics::Metrics;
 use crate::plant::{self, JointLimitLog, Plant, PlantInit, PlantState, SimError};
-use crate::record::{
-    arr3, quat_wxyz, tool_frame, AllocStatus, Frame, QuadFrame, RecordError, Recorder,
-};
-use crate::scenario::{
-    same_type, AllocatorKind, ControllerKind, RunConfig, ScenarioError, ToolLaw,
-};
+use crate::record::{arr3, quat_wxyz, Frame, QuadFrame, Recorder};
 use crate::sensor::{MocapSample, Sensors};
-
-/// Why a run failed.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The scenario is invalid (names the field).
-    #[error("invalid scenario: {0}")]
-    Scenario(#[from] ScenarioError),
-    /// The control stack could not be built from valid-looking values.
-    #[error("cannot build the controller: {0}")]
-    Build(String),
-    /// The plant refused its configuration or an input.
-    #[error("plant: {0}")]
-    Plant(SimError),
-    /// The simulation diverged (NaN, runaway state, tip error or tilt past the bounds).
-    #[error("run diverged at t = {time:.4} s: {what}")]
-    Diverged {
-        /// simulated time (s)
-        time: f64,
-        /// what diverged
-        what: String,
-    },
-    /// A [`ClosedLoop`] was stepped after it stopped (a failed period, or the end of its
-    /// duration); `what` says why it stopped.
-    #[error("the closed loop stopped at t = {time:.4} s ({what}); build a new one to run again")]
-    Halted {
-        /// simulated time of the stop (s)
-        time: f64,
-        /// why it stopped (the first error's message)
-        what: String,
-    },
-    /// The recorder failed.
-    #[error(transparent)]
-    Record(#[from] RecordError),
-}
-
-/// The allocator of `config`, boxed. Its settings were validated by [`Scenario::compile`]
-/// (`AllocatorConfig::validate`); a refusal here is a build error.
-///
-/// [`Scenario::compile`]: crate::scenario::Scenario::compile
-pub fn build_allocator<const N: usize>(
-    config: &RunConfig<N>,
-) -> Result<Box<dyn Allocate<N>>, RunError> {
-    fn refused(e: impl core::fmt::Display) -> RunError {
-        RunError::Build(format!("allocator: {e}"))
-    }
-    let model = &config.model;
-    let alloc = config.allocator.config;
-    Ok(match config.allocator.kind {
-        AllocatorKind::Realtime => Box::new(RealtimeAllocator::new(model, alloc).map_err(refused)?),
-        AllocatorKind::Clarabel => {
-            Box::new(ClarabelAllocator::new(*model, alloc).map_err(refused)?)
-        }
-        AllocatorKind::ClosedForm => {
-            // compile admits closed-form with exactly two quadrotors only
-            let two = same_type::<_, (SmqtModel<2>, smqt_core::alloc::AllocatorConfig<2>)>((
-                *model, alloc,
-            ));
-            let built = two
-                .map(|(m, c)| ClosedFormAllocator::new(m, &c))
-                .transpose()
-                .map_err(refused)?;
-            let boxed: Option<Box<dyn Allocate<N>>> = built.and_then(|a| {
-                let b: Box<dyn Allocate<2>> = Box::new(a);
-                same_type(b)
-            });
-            boxed.ok_or_else(|| {
-                ScenarioError::new(
-                    "allocator.kind",
-                    format!("closed-form needs exactly two quadrotors (the model has {N})"),
-                )
-            })?
-        }
-    })
-}
-
-/// What drives the tool tick of one control period.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ToolCommand<const N: usize> {
-    /// The scenario's tool controller on the measured state, then the scenario's allocator.
-    Controller,
-    /// A desired wrench $[F_d; M_d]$ (tool frame; N, N·m), through the scenario's allocator.
-    Wrench(Wrench),
-    /// Thrusts $\Gamma_i$ (tool frame, N), used as given: no allocation.
-    Gammas([Vec3; N]),
-}
-
-/// What the tool tick of the last period produced.
-#[derive(Clone, Copy, Debug)]
-pub struct ToolOutput<const N: usize> {
-    /// The desired wrench (tool frame): the controller's (zero when it failed), the given one, or
-    /// $B\Gamma$ of given thrusts.
-    pub wrench: Wrench,
-    /// The controller's diagnostics (default unless the scenario's controller ran and succeeded).
-    pub diagnostics: Diagnostics,
-    /// The allocation, `None` for given thrusts.
-    pub allocation: Option<Allocation<N>>,
-    /// Wall-clock time of the allocation (ns; 0 without one). Not deterministic.
-    pub solve_time_ns: u64,
-    /// Why the scenario's controller failed, if it did.
-    pub error: Option<ControlError>,
-}
-
-/// The scenario's allocator, timing each solve (ns, wall clock).
-struct Timed<const N: usize> {
-    inner: Box<dyn Allocate<N>>,
-    last_ns: u64,
-}
-
-impl<const N: usize> Allocate<N> for Timed<N> {
-    fn allocate(&mut self, wrench: &Wrench) -> Allocation<N> {
-        let start = Instant::now();
-        let a = self.inner.allocate(wrench);
-        self.last_ns = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
-        a
-    }
-}
+pub use crate::tick::{build_allocator, ToolCommand, ToolOutput};
+use crate::tick::{Observed, Tick};
 
 /// What a tool tick saw, for its divergence check and frame.
 struct TickInputs<'a, const N: usize> {
     t: f64,
     measured: &'a MocapSample<N>,
-    reference: &'a ToolReference,
+    reference: &'a smqt_core::control::ToolReference,
     tip_force: Vec3,
     wind: Vec3,
 }
@@ -192,23 +65,16 @@ struct TickInputs<'a, const N: usize> {
 /// [`ClosedLoop::step`].
 pub struct ClosedLoop<const N: usize> {
     config: RunConfig<N>,
-    tool: ToolStack<N, ToolLaw<N>, Timed<N>>,
+    tick: Tick<N>,
     attitude: AttitudeStack<N>,
     plant: Box<dyn Plant<N>>,
     sensors: Sensors<N>,
-    metrics: MetricsAccumulator,
-    pointing_axis: Vec3,
     /// Physics steps taken.
     k: u64,
     /// No physics step at or past this one (`None`: unbounded).
     end: Option<u64>,
-    /// Tool ticks taken.
-    ticks: u64,
-    /// The thrusts in use (tool frame, N).
-    gammas: [Vec3; N],
     /// The plant's tip contact force after the last step (world, N).
     contact: Vec3,
-    last_tool: Option<ToolOutput<N>>,
     last_quads: Option<[QuadTick; N]>,
     /// The first error, once a period failed: (time, message).
     halted: Option<(f64, String)>,
@@ -219,8 +85,7 @@ impl<const N: usize> ClosedLoop<N> {
     /// hover in `config.initial_tool`, and the sensors with their first sample. The loop ends
     /// after `config.timing.total_steps` physics steps (see [`ClosedLoop::without_end`]).
     pub fn new(config: RunConfig<N>) -> Result<Self, RunError> {
-        let law = config.tool_law()?;
-        let allocator = build_allocator(&config)?;
+        let tick = Tick::new(&config)?;
         let attitude =
             AttitudeStack::new(&config.model, config.attitude.gains, config.attitude.yaw)
                 .map_err(|e| RunError::Build(e.to_string()))?;
@@ -237,26 +102,14 @@ impl<const N: usize> ClosedLoop<N> {
             &seen(&config, plant.state()),
             &config.disturbances.tip_force_at(0.0),
         );
-        let after = config.pass.map(|p| p.after).unwrap_or(0.0);
         Ok(Self {
-            tool: ToolStack::new(
-                law,
-                Timed {
-                    inner: allocator,
-                    last_ns: 0,
-                },
-            ),
+            tick,
             attitude,
             plant,
             sensors,
-            metrics: MetricsAccumulator::new(after),
-            pointing_axis: config.pointing_axis(),
             k: 0,
             end: Some(config.timing.total_steps),
-            ticks: 0,
-            gammas: [Vec3::zeros(); N],
             contact: Vec3::zeros(),
-            last_tool: None,
             last_quads: None,
             halted: None,
             config,
@@ -321,7 +174,8 @@ impl<const N: usize> ClosedLoop<N> {
             };
             let reference = if j == 0 {
                 let r = self.config.reference.sample(t);
-                self.tool_tick(command, &measured, &r);
+                self.tick
+                    .control(command, &measured.tool, measured.tip_force_world, &r);
                 Some(r)
             } else {
                 None
@@ -335,73 +189,22 @@ impl<const N: usize> ClosedLoop<N> {
             let tip_force = dist.tip_force_at(t);
             let wind = dist.wind_at(t);
             if let Some(r) = &reference {
-                let f = self.observe(&TickInputs {
-                    t,
-                    measured: &measured,
-                    reference: r,
-                    tip_force,
-                    wind,
-                })?;
-                #[allow(clippy::manual_is_multiple_of)]
-                if self.ticks % timing.log_decimation == 0 {
-                    self.metrics.push(&f);
-                    recorder.record(&f)?;
-                }
-                self.ticks += 1;
+                let f = self.observe(
+                    &TickInputs {
+                        t,
+                        measured: &measured,
+                        reference: r,
+                        tip_force,
+                        wind,
+                    },
+                    recorder,
+                )?;
                 frame = Some(f);
             }
             self.physics_step(t, tip_force, wind)?;
         }
         // `steps ≥ 1`, and the first step made the frame.
         frame.ok_or_else(|| RunError::Build("a control period without a tool tick".into()))
-    }
-
-    /// The tool tick: sets the thrusts in use and the last tool output.
-    fn tool_tick(
-        &mut self,
-        command: &ToolCommand<N>,
-        measured: &MocapSample<N>,
-        reference: &ToolReference,
-    ) {
-        let out = match command {
-            ToolCommand::Controller => {
-                let f = self
-                    .config
-                    .tip_force_feedforward
-                    .then_some(measured.tip_force_world);
-                let tick = self.tool.tick(&measured.tool, reference, f);
-                ToolOutput {
-                    wrench: tick.wrench,
-                    diagnostics: tick.diagnostics,
-                    allocation: Some(tick.allocation),
-                    solve_time_ns: self.tool.allocator().last_ns,
-                    error: tick.error,
-                }
-            }
-            ToolCommand::Wrench(w) => {
-                let a = self.tool.allocate(w);
-                ToolOutput {
-                    wrench: *w,
-                    diagnostics: Diagnostics::default(),
-                    allocation: Some(a),
-                    solve_time_ns: self.tool.allocator().last_ns,
-                    error: None,
-                }
-            }
-            ToolCommand::Gammas(g) => ToolOutput {
-                wrench: self.config.model.wrench_of(g),
-                diagnostics: Diagnostics::default(),
-                allocation: None,
-                solve_time_ns: 0,
-                error: None,
-            },
-        };
-        self.gammas = match (command, &out.allocation) {
-            (ToolCommand::Gammas(g), _) => *g,
-            (_, Some(a)) => a.gammas,
-            (_, None) => self.gammas,
-        };
-        self.last_tool = Some(out);
     }
 
     /// The attitude tick: thrust-direction control and mixing on the IMU, rotor commands to the
@@ -416,7 +219,9 @@ impl<const N: usize> ClosedLoop<N> {
             let (attitude, omega) = self.sensors.imu(s);
             *q = QuadAttitudeState { attitude, omega };
         }
-        let qt = self.attitude.tick(&self.gammas, tool_attitude, &quads);
+        let qt = self
+            .attitude
+            .tick(self.tick.gammas(), tool_attitude, &quads);
         let mut commands = [[0.0; 4]; N];
         for (c, q) in commands.iter_mut().zip(qt.iter()) {
             *c = q.mixer.rotor_thrusts;
@@ -455,8 +260,13 @@ impl<const N: usize> ClosedLoop<N> {
         Ok(())
     }
 
-    /// The divergence bounds on the true state, then the frame of the tick.
-    fn observe(&self, x: &TickInputs<'_, N>) -> Result<Frame, RunError> {
+    /// The divergence bounds on the true state, then the tick's frame ([`Tick::close`]: recorded
+    /// and pushed to the metrics every `log_decimation`-th tick).
+    fn observe(
+        &mut self,
+        x: &TickInputs<'_, N>,
+        recorder: &mut dyn Recorder,
+    ) -> Result<Frame, RunError> {
         let truth = seen(&self.config, self.plant.state());
         let r = x.reference;
         let model = &self.config.model;
@@ -492,12 +302,6 @@ impl<const N: usize> ClosedLoop<N> {
                 ),
             });
         }
-        let attitude_error_angle = match self.config.controller.kind() {
-            ControllerKind::S3qt => so3::angle_between(&truth.tool.attitude, &r.attitude),
-            ControllerKind::S2qt => {
-                so3::angle_between_vectors(&(truth.tool.attitude * self.pointing_axis), &r.pointing)
-            }
-        };
         let cones = model.cones();
         let true_cones = match &self.config.plant_model {
             Some(p) => p.model.cones(),
@@ -506,6 +310,7 @@ impl<const N: usize> ClosedLoop<N> {
         let thrusts = self.plant.rotor_thrusts();
         let r0t = truth.tool.attitude.inverse();
         let qts = self.last_quads.as_ref();
+        let gammas = self.tick.gammas();
         let quads = (0..N)
             .map(|i| {
                 let s = &truth.quadrotors[i];
@@ -516,65 +321,34 @@ impl<const N: usize> ClosedLoop<N> {
                     velocity_world: arr3(&s.velocity),
                     attitude: quat_wxyz(&s.attitude),
                     omega_body: arr3(&s.omega),
-                    gamma_tool: arr3(&self.gammas[i]),
+                    gamma_tool: arr3(&gammas[i]),
                     lambda_cmd: qt.map(|q| q.attitude.thrust).unwrap_or(0.0),
                     lambda: thrusts[i].iter().sum(),
                     thrust_axis_tool: arr3(&(r0t * (s.attitude * Vec3::z()))),
                     swing,
                     cone_margin: true_cones[i].half_angle - swing,
-                    gamma_cone_margin: cones[i].margin(&self.gammas[i]),
+                    gamma_cone_margin: cones[i].margin(&gammas[i]),
                     rotor_thrusts: thrusts[i],
                     rotor_commands: qt.map(|q| q.mixer.rotor_thrusts).unwrap_or([0.0; 4]),
                     torque_cmd_body: qt.map(|q| arr3(&q.attitude.torque)).unwrap_or([0.0; 3]),
                 }
             })
             .collect();
-        let tool = self.last_tool.as_ref();
-        let diag = tool.map(|o| o.diagnostics).unwrap_or_default();
-        let alloc = tool.and_then(|o| o.allocation);
-        let w = tool
-            .map(|o| o.wrench)
-            .unwrap_or_else(Wrench::zero)
-            .to_vector();
-        let res = alloc.map(|a| a.residual.to_vector()).unwrap_or_default();
-        let feedforward = self.config.tip_force_feedforward;
-        let frame = Frame {
-            t: x.t,
-            tick: self.ticks,
-            tool: tool_frame(&truth.tool),
-            tool_measured: tool_frame(&x.measured.tool),
-            tip_position_world: arr3(&y),
-            tip_velocity_world: arr3(&truth.tool.tip_velocity(&d)),
-            tip_ref_position_world: arr3(&r.tip_position),
-            tip_ref_velocity_world: arr3(&r.tip_velocity),
-            ref_attitude: quat_wxyz(&r.attitude),
-            tip_error_world: arr3(&e_y),
-            attitude_error_angle,
-            attitude_error_tool: arr3(&diag.attitude_error),
-            velocity_error_world: arr3(&diag.velocity_error),
-            wrench_desired: [w[0], w[1], w[2], w[3], w[4], w[5]],
-            wrench_residual: [res[0], res[1], res[2], res[3], res[4], res[5]],
-            alloc_status: alloc.map_or(AllocStatus::Error, |a| a.status.into()),
-            alloc_iterations: alloc.map_or(0, |a| a.iterations),
-            solve_time_ns: tool.map_or(0, |o| o.solve_time_ns),
-            lyapunov: diag.lyapunov,
-            tip_force_world: arr3(&(x.tip_force + self.contact)),
-            tip_force_measured_world: if feedforward {
-                arr3(&x.measured.tip_force_world)
-            } else {
-                [0.0; 3]
+        let feedforward = self.tick.feeds_tip_force_forward();
+        self.tick.close(
+            Observed {
+                t: x.t,
+                tool: &truth.tool,
+                tool_measured: &x.measured.tool,
+                tip_offset: d,
+                reference: r,
+                quads,
+                tip_force_world: x.tip_force + self.contact,
+                tip_force_measured_world: feedforward.then_some(x.measured.tip_force_world),
+                wind_world: x.wind,
             },
-            wind_world: arr3(&x.wind),
-            quads,
-        };
-        // non-finite numbers never reach the metrics or the log: the loop stops instead
-        match non_finite_output(&frame) {
-            Some(what) => Err(RunError::Diverged {
-                time: x.t,
-                what: format!("{what} is not finite"),
-            }),
-            None => Ok(frame),
-        }
+            recorder,
+        )
     }
 
     /// Simulated time (s): physics steps taken × $\Delta t$.
@@ -587,7 +361,7 @@ impl<const N: usize> ClosedLoop<N> {
     }
     /// Tool ticks taken (recorded or not).
     pub fn tool_ticks(&self) -> u64 {
-        self.ticks
+        self.tick.ticks()
     }
     /// True once the configured duration is simulated (never without an end).
     pub fn is_done(&self) -> bool {
@@ -615,15 +389,15 @@ impl<const N: usize> ClosedLoop<N> {
     }
     /// The thrusts in use (tool frame, N); zero before the first tool tick.
     pub fn gammas(&self) -> &[Vec3; N] {
-        &self.gammas
+        self.tick.gammas()
     }
     /// What the last tool tick produced, `None` before the first.
     pub fn last_tool(&self) -> Option<&ToolOutput<N>> {
-        self.last_tool.as_ref()
+        self.tick.last()
     }
     /// Metrics of the recorded frames with `t ≥ pass.after` (0 without pass criteria) so far.
     pub fn metrics(&self) -> Metrics {
-        self.metrics.finish()
+        self.tick.metrics()
     }
     /// Joint excursions and largest swings over every physics step so far.
     pub fn joint_limits(&self) -> &JointLimitLog<N> {
@@ -631,45 +405,9 @@ impl<const N: usize> ClosedLoop<N> {
     }
 }
 
-/// The first non-finite controller or actuator output of a frame, by name (the true state is
-/// the plant's business: its runaway limits stop a NaN or runaway state).
-pub(crate) fn non_finite_output(f: &Frame) -> Option<&'static str> {
-    let all = |v: &[f64]| v.iter().all(|x| x.is_finite());
-    if !all(&f.wrench_desired) {
-        return Some("the desired wrench");
-    }
-    if !all(&f.wrench_residual) {
-        return Some("the allocation residual");
-    }
-    if !f.lyapunov.is_finite() {
-        return Some("the Lyapunov value");
-    }
-    if !f.attitude_error_angle.is_finite()
-        || !all(&f.attitude_error_tool)
-        || !all(&f.velocity_error_world)
-    {
-        return Some("the controller's errors");
-    }
-    if !all(&f.tip_force_measured_world) {
-        return Some("the measured tip force");
-    }
-    for q in &f.quads {
-        if !all(&q.gamma_tool) {
-            return Some("a thrust vector Γ");
-        }
-        if !all(&q.rotor_commands) || !q.lambda_cmd.is_finite() || !all(&q.torque_cmd_body) {
-            return Some("a rotor command");
-        }
-        if !q.gamma_cone_margin.is_finite() {
-            return Some("a thrust cone margin");
-        }
-    }
-    None
-}
-
 /// The plant's state as the rest of the loop sees it: with `[mismatch]`, the tool at the
 /// controller's model centre of mass instead of the true one
-/// ([`crate::scenario::PlantModel::model_tool`]); unchanged otherwise.
+/// ([`crate::config::PlantModel::model_tool`]); unchanged otherwise.
 fn seen<const N: usize>(config: &RunConfig<N>, mut state: PlantState<N>) -> PlantState<N> {
     if let Some(p) = &config.plant_model {
         state.tool = p.model_tool(&state.tool);
@@ -689,7 +427,7 @@ mod tests {
     //! loop stepped by hand, bit for bit (the independent reference here is the runner's own
     //! recorder output; the hand-stepped loop shares no code with the runner's loop body).
     use super::*;
-    use crate::record::{MemoryRecorder, NullRecorder};
+    use crate::record::{AllocStatus, MemoryRecorder, NullRecorder};
     use crate::runner::{run_scenario, RunOptions};
     use crate::scenario::{builtin, builtin_names, QuadSpec, Scenario};
 

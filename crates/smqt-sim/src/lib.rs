@@ -7,9 +7,10 @@
 //!   spherical joints, cone limits enforced physically) and the reduced model (eqs. 4 + 5, RK4).
 //! - [`actuator`], [`disturbance`], [`sensor`]: rotors with motor dynamics, tip forces, contact,
 //!   wind and gusts, motion-capture-like sensing with noise and latency.
-//! - [`scenario`], [`runner`], [`closed_loop`], [`metrics`], [`record`]: scenario files (serde)
-//!   and their compilation, the runner, the one closed loop, metrics, and the recorder interface
-//!   (implemented by [`mcap_log`]).
+//! - [`scenario`], [`runner`], [`closed_loop`], [`tick`], [`metrics`], [`summary`], [`record`]:
+//!   scenario files (serde) and their compilation, the runner, the one closed loop, the one
+//!   control tick (shared with `smqt fly`), metrics and the end-of-run summary (one accumulator
+//!   each), and the recorder interface (implemented by [`mcap_log`]).
 //! - [`mcap_log`]: the Foxglove-ready MCAP log, one file per job — the recorder (channels,
 //!   rates, metadata), the 3D scene geometry (`/tf`, `/scene`, poses), the JSON telemetry and its
 //!   inferred schemas, and the reader that rebuilds the frames.
@@ -34,10 +35,13 @@
 
 pub mod actuator;
 pub mod closed_loop;
+pub mod config;
 pub mod disturbance;
+pub mod error;
 pub mod mcap_log;
 pub mod metrics;
 pub mod plant;
+pub mod preflight;
 pub mod presets;
 pub mod record;
 pub mod runner;
@@ -46,3 +50,5 @@ pub mod sensor;
 pub mod sizes;
 #[cfg(feature = "study")]
 pub mod study;
+pub mod summary;
+pub mod tick;

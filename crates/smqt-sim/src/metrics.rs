@@ -230,7 +230,84 @@ impl std::fmt::Display for Metrics {
     }
 }
 
-/// Streaming computation of [`Metrics`] (keeps the solve times for the percentiles).
+/// Solve times (ns) below this are counted in one bin each.
+const SMALL_NS: usize = 1 << 16;
+
+/// A multiset of solve times (ns) with exact nearest-rank percentiles in fixed memory while the
+/// solves are fast: one counter per value below 65.536 µs (256 KiB, allocated with the first
+/// time; the real-time allocators' solves), 8 bytes per slower solve. So a long run's metrics
+/// keep no per-frame list.
+#[derive(Clone, Debug, Default)]
+pub struct SolveTimes {
+    small: Vec<u32>,
+    /// The smallest and largest bin of `small` in use (a percentile scans only that range).
+    small_range: Option<(usize, usize)>,
+    large: Vec<u64>,
+    n: u64,
+    max: u64,
+}
+
+impl SolveTimes {
+    /// Adds one time (ns).
+    pub fn push(&mut self, ns: u64) {
+        self.n += 1;
+        self.max = self.max.max(ns);
+        match usize::try_from(ns) {
+            Ok(i) if i < SMALL_NS => {
+                if self.small.is_empty() {
+                    self.small = vec![0; SMALL_NS];
+                }
+                if let Some(c) = self.small.get_mut(i) {
+                    *c = c.saturating_add(1);
+                }
+                self.small_range = Some(match self.small_range {
+                    Some((lo, hi)) => (lo.min(i), hi.max(i)),
+                    None => (i, i),
+                });
+            }
+            _ => self.large.push(ns),
+        }
+    }
+
+    /// The `k`-th smallest time (1-based), 0 when empty.
+    fn kth(&self, k: u64) -> u64 {
+        let mut seen = 0u64;
+        if let Some((lo, hi)) = self.small_range {
+            for (v, &c) in self.small.iter().enumerate().take(hi + 1).skip(lo) {
+                seen += u64::from(c);
+                if seen >= k {
+                    return v as u64;
+                }
+            }
+        }
+        let mut large = self.large.clone();
+        large.sort_unstable();
+        let i = usize::try_from(k.saturating_sub(seen)).unwrap_or(usize::MAX);
+        large
+            .get(i.saturating_sub(1))
+            .or(large.last())
+            .copied()
+            .unwrap_or(0)
+    }
+
+    /// Nearest-rank percentile `p` in [0, 1] ($\lceil p n \rceil$-th smallest, at least the
+    /// first), 0 when empty.
+    pub fn percentile(&self, p: f64) -> u64 {
+        if self.n == 0 {
+            return 0;
+        }
+        let rank = (p * self.n as f64).ceil() as u64;
+        self.kth(rank.clamp(1, self.n))
+    }
+
+    /// The largest time (ns), 0 when empty.
+    pub fn max(&self) -> u64 {
+        self.max
+    }
+}
+
+/// Streaming computation of [`Metrics`]: the one implementation of the metrics, used by runs,
+/// live summaries and flights.
 #[derive(Clone, Debug)]
 pub struct MetricsAccumulator {
     after: f64,
@@ -239,7 +316,7 @@ pub struct MetricsAccumulator {
     tip_measured_sq: f64,
     att_sq: f64,
     iterations: u64,
-    solve: Vec<u64>,
+    solve: SolveTimes,
 }
 
 impl MetricsAccumulator {
@@ -255,7 +332,7 @@ impl MetricsAccumulator {
             tip_measured_sq: 0.0,
             att_sq: 0.0,
             iterations: 0,
-            solve: Vec::new(),
+            solve: SolveTimes::default(),
         }
     }
 
@@ -323,11 +400,9 @@ impl MetricsAccumulator {
             m.tip_measured_rms = (self.tip_measured_sq / n).sqrt();
             m.attitude_rms = (self.att_sq / n).sqrt();
             m.iterations_mean = self.iterations as f64 / n;
-            let mut s = self.solve.clone();
-            s.sort_unstable();
-            m.solve_p50_ns = percentile(&s, 0.50);
-            m.solve_p99_ns = percentile(&s, 0.99);
-            m.solve_max_ns = s.last().copied().unwrap_or(0);
+            m.solve_p50_ns = self.solve.percentile(0.50);
+            m.solve_p99_ns = self.solve.percentile(0.99);
+            m.solve_max_ns = self.solve.max();
         } else {
             m.cone_margin_min = 0.0;
         }
@@ -364,15 +439,6 @@ fn nan_max(a: f64, b: f64) -> f64 {
     } else {
         a.max(b)
     }
-}
-
-/// Nearest-rank percentile of sorted values.
-fn percentile(sorted: &[u64], p: f64) -> u64 {
-    if sorted.is_empty() {
-        return 0;
-    }
-    let rank = (p * sorted.len() as f64).ceil() as usize;
-    sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
 /// Rotates `v` by the unit quaternion `q = [w, x, y, z]`.
@@ -514,6 +580,38 @@ mod tests {
                 ..Criteria::default()
             })
             .is_empty());
+    }
+
+    /// Exact percentiles against sorting, across the small/large boundary.
+    #[test]
+    fn solve_time_percentiles_are_exact() {
+        let mut x: u64 = 12345;
+        let mut all = Vec::new();
+        let mut st = SolveTimes::default();
+        for k in 0..5000u64 {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let v = match k % 4 {
+                0 => (x >> 33) % 1000,
+                1 => (x >> 33) % 200_000,
+                2 => SMALL_NS as u64 - 1 + (x >> 60),
+                _ => (x >> 20) % 70_000,
+            };
+            all.push(v);
+            st.push(v);
+            if k % 997 == 0 || k == 4999 {
+                let mut s = all.clone();
+                s.sort_unstable();
+                for p in [0.0, 0.01, 0.5, 0.99, 1.0] {
+                    let rank = ((p * s.len() as f64).ceil() as usize).clamp(1, s.len());
+                    assert_eq!(st.percentile(p), s[rank - 1], "p = {p}, {} values", s.len());
+                }
+                assert_eq!(st.max(), *s.last().unwrap());
+            }
+        }
+        assert_eq!(SolveTimes::default().percentile(0.5), 0);
+        assert_eq!(SolveTimes::default().max(), 0);
     }
 
     #[test]

@@ -4,13 +4,35 @@
 //!
 //! The parameters themselves are `smqt_core::model::ModelParams`' constructors
 //! (`s2qt_prototype`, `s2qt_ideal`, `s3qt`); the scenario file names a preset with
-//! [`crate::scenario::Preset`], whose kebab-case name is [`PresetInfo::name`].
+//! [`Preset`] (re-exported as `crate::scenario::Preset`), whose kebab-case name is
+//! [`PresetInfo::name`].
 
 use smqt_core::model::{ModelError, ModelParams};
 use smqt_core::SmqtModel;
 
-use crate::scenario::Preset;
 use crate::sizes::AnyModel;
+use serde::{Deserialize, Serialize};
+
+/// A model preset of `smqt_core::model`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// `ModelParams::s2qt_prototype()`: the paper's prototype (joint line 5 cm above the centre of
+    /// mass, φ = 32°, tip 0.75 m ahead).
+    S2qtPrototype,
+    /// `ModelParams::s2qt_ideal()`: Theorem 1's assumptions (joint line and tip through the centre
+    /// of mass).
+    S2qtIdeal,
+    /// `ModelParams::s3qt()`: three quadrotors at 120°, cones tilted 30° outwards, φ = 65°.
+    S3qt,
+}
+
+impl Preset {
+    /// Number of quadrotors of the preset (from the one preset list, `crate::presets`).
+    pub fn quad_count(self) -> usize {
+        info(self).quad_count
+    }
+}
 
 /// One model preset.
 #[derive(Clone, Copy, Debug)]

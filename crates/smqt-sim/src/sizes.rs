@@ -9,8 +9,6 @@
 
 use smqt_core::SmqtModel;
 
-use crate::scenario::{ModelSpec, ScenarioError};
-
 /// The fewest quadrotors a tool can have (S2QT).
 pub const MIN_QUADS: usize = 2;
 /// The most quadrotors a tool can have.
@@ -166,19 +164,10 @@ pub type ModelBox<const N: usize> = Box<SmqtModel<N>>;
 sized_enum! {
     /// A validated model of any supported size (the one run-time model type of every front end:
     /// the CLI's `design`, the Python `Model`). Build one with
-    /// `AnyModel::from(Box::new(model))` or [`AnyModel::from_spec`]; use it with [`with_model!`].
+    /// `AnyModel::from(Box::new(model))` or `AnyModel::from_spec` (a scenario's `[model]`,
+    /// `crate::scenario`); use it with [`with_model!`].
     #[derive(Clone, Debug, PartialEq)]
     pub enum AnyModel(ModelBox)
-}
-
-impl AnyModel {
-    /// The model described by a scenario's model section, for its number of quadrotors; errors
-    /// name the field (`model.…`), an unsupported count names `model.attachments`.
-    pub fn from_spec(spec: &ModelSpec) -> Result<Self, ScenarioError> {
-        let n = spec.quad_count()?;
-        with_quad_count!(n, N => spec.build::<N>().map(|m| AnyModel::from(Box::new(m))),
-            else Err(ScenarioError::new("model.attachments", unsupported_message(n))))
-    }
 }
 
 /// Evaluates `$body` with `$m: &SmqtModel<N>` for the model inside an [`AnyModel`] (given by
@@ -228,8 +217,8 @@ mod tests {
 
     /// n quadrotors on a circle of radius 0.5 m in the tool's N-E plane, 0.1 m above its centre
     /// of mass, cones tilted 20° outwards with φ = 60°.
-    fn ring(n: usize) -> ModelSpec {
-        use crate::scenario::{AttachmentSpec, InertiaSpec, RigidBodySpec};
+    fn ring(n: usize) -> crate::scenario::ModelSpec {
+        use crate::scenario::{AttachmentSpec, InertiaSpec, ModelSpec, RigidBodySpec};
         let attachments = (0..n)
             .map(|i| {
                 let a = 2.0 * std::f64::consts::PI * i as f64 / n as f64;

@@ -3,10 +3,12 @@
 //!    `SYS_STATUS` → battery, `COMMAND_ACK` → the machine) and the mocap link;
 //! 2. step the [`Machine`] on what was observed (tip error and tilt of the previous tick's
 //!    reference: one period of lag in the checks);
-//! 3. the reference of the machine's plan (rest pose, ramps, the scenario's reference), the
-//!    scenario's tool controller and allocator on the mocap state → $\Gamma_i$;
+//! 3. the reference of the machine's plan (rest pose, ramps, the scenario's reference), and the
+//!    control half of smqt-sim's one [`Tick`] (the scenario's tool controller and allocator) on
+//!    the mocap state → $\Gamma_i$;
 //! 4. when the machine streams: each vehicle's `SET_ATTITUDE_TARGET` ([`crate::setpoint`]);
-//! 5. a heartbeat on every link at 1 Hz, and the tick's [`Frame`] to the recorder.
+//! 5. a heartbeat on every link at 1 Hz, and the tick's frame ([`Tick::close`], with the
+//!    simulation's definitions) to the recorder; the mission's frames to the report's metrics.
 //!
 //! The rest pose is the measured tool pose when preflight passes; each vehicle holds the yaw
 //! it had then ([`crate::setpoint::twist_yaw`] of its `ATTITUDE_QUATERNION`).
@@ -20,16 +22,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::MavMessage;
-use smqt_core::alloc::{Allocate, Allocation};
 use smqt_core::control::ToolReference;
-use smqt_core::stack::ToolStack;
 use smqt_core::trajectory::Trajectory;
-use smqt_core::{so3, Rot3, ToolState, Vec3, Wrench};
-use smqt_sim::closed_loop::build_allocator;
-use smqt_sim::record::{
-    arr3, quat_wxyz, tool_frame, AllocStatus, Frame, NoteLevel, QuadFrame, Recorder,
-};
+use smqt_core::{so3, Rot3, SmqtModel, ToolState, Vec3};
+use smqt_sim::closed_loop::RunError;
+use smqt_sim::metrics::{Metrics, MetricsAccumulator};
+use smqt_sim::record::{arr3, quat_wxyz, NoteLevel, QuadFrame, Recorder};
 use smqt_sim::scenario::RunConfig;
+use smqt_sim::tick::{Observed, Tick, ToolCommand};
 
 use super::config::Flight;
 use super::links_log::{LinksMessage, MocapLink, VehicleLink, LINKS_CHANNEL, LINKS_RATE_HZ};
@@ -74,6 +74,9 @@ pub struct FlightReport {
     pub mission_tip_rms: Option<f64>,
     /// Largest tip error over the mission (m).
     pub mission_tip_max: Option<f64>,
+    /// The metrics of the mission's frames, by smqt-sim's definitions (a simulation's, with the
+    /// motion capture as the true state; `frames` = 0 when no mission tick ran).
+    pub mission: Metrics,
     /// Per vehicle link counters.
     pub links: Vec<LinkCounters>,
     /// The mocap link's counters.
@@ -82,15 +85,6 @@ pub struct FlightReport {
     pub mocap: MocapCounters,
     /// Wall time (s).
     pub wall_s: f64,
-}
-
-/// A boxed allocator as a type (the stack is generic over its allocator).
-struct Boxed<const N: usize>(Box<dyn Allocate<N>>);
-
-impl<const N: usize> Allocate<N> for Boxed<N> {
-    fn allocate(&mut self, wrench: &Wrench) -> Allocation<N> {
-        self.0.allocate(wrench)
-    }
 }
 
 /// Per vehicle, what its link said.
@@ -132,9 +126,9 @@ fn fly_n<const N: usize>(
     let setup = |e: String| FlyError::Setup(e);
     let file = &flight.file;
     let f = &file.flight;
-    let law = config.tool_law().map_err(|e| setup(e.to_string()))?;
-    let alloc = build_allocator(config).map_err(|e| setup(e.to_string()))?;
-    let mut tool = ToolStack::new(law, Boxed(alloc));
+    let mut tick = Tick::new(config)
+        .map_err(|e| setup(e.to_string()))?
+        .every_frame();
     let key = match &flight.key_path {
         Some(p) => Some(SigningKey::from_file(p).map_err(setup)?),
         None => None,
@@ -213,7 +207,7 @@ fn fly_n<const N: usize>(
     let mut reference: ToolReference;
     let (mut tip_error, mut tilt_deg, mut finite) = (0.0, 0.0, true);
     let (mut ticks, mut setpoint_ticks, mut late) = (0u64, 0u64, 0u64);
-    let (mut sq, mut n_mission, mut max_mission) = (0.0, 0u64, 0.0f64);
+    let mut mission = MetricsAccumulator::new(f64::NEG_INFINITY);
     let mut logged_transitions = 0usize;
     let links_every = ((f.rate_hz / LINKS_RATE_HZ).round() as u64).max(1);
     let mut next_stream_request = 0.0f64;
@@ -378,23 +372,20 @@ fn fly_n<const N: usize>(
                 ReferencePlan::Mission(t) => config.reference.sample(t.min(mission_s)),
                 ReferencePlan::RampDown(t) => ramp(&end, r0, t, f.ramp_s),
             };
-            let tick = tool.tick(&s.tool, &reference, None);
-            let gammas = tick.allocation.gammas;
+            let controller_failed = tick
+                .control(&ToolCommand::Controller, &s.tool, Vec3::zeros(), &reference)
+                .error
+                .is_some();
+            let gammas = *tick.gammas();
             let sps = encoder.setpoints(&gammas, &s.tool.attitude);
-            finite = tick.error.is_none() && sps.iter().all(|p| !p.flags.non_finite_input);
+            finite = !controller_failed && sps.iter().all(|p| !p.flags.non_finite_input);
             let y = s.tool.tip_position(&d);
-            let e = y - reference.tip_position;
-            tip_error = e.norm();
+            tip_error = (y - reference.tip_position).norm();
             tilt_deg = so3::angle_between_vectors(
                 &(s.tool.attitude * Vec3::z()),
                 &(reference.attitude * Vec3::z()),
             )
             .to_degrees();
-            if matches!(out.reference, ReferencePlan::Mission(_)) {
-                sq += tip_error * tip_error;
-                n_mission += 1;
-                max_mission = max_mission.max(tip_error);
-            }
             // 4. setpoints
             if out.stream {
                 for (i, link) in links.iter_mut().enumerate() {
@@ -402,21 +393,21 @@ fn fly_n<const N: usize>(
                 }
                 setpoint_ticks += 1;
             }
-            // 5. the log
-            let frame = frame_of(&FrameInputs {
-                t: now,
-                tick: ticks,
-                model: &model,
-                tool: &s.tool,
-                reference: &reference,
-                d,
-                gammas: &gammas,
-                allocation: &tick.allocation,
-                wrench: &tick.wrench,
-                diagnostics: &tick.diagnostics,
-                vehicles: &vehicles,
-            });
-            recorder.record(&frame)?;
+            // 5. the log: the tick's frame (the motion capture is the flight's truth)
+            match tick.close(
+                observed(now, &model, &s.tool, &reference, &gammas, &vehicles),
+                recorder,
+            ) {
+                Ok(frame) => {
+                    if matches!(out.reference, ReferencePlan::Mission(_)) {
+                        mission.push(&frame);
+                    }
+                }
+                // a non-finite output: not logged, and the machine aborts on the next tick
+                Err(RunError::Diverged { .. }) => finite = false,
+                Err(RunError::Record(e)) => return Err(FlyError::Record(e)),
+                Err(e) => return Err(FlyError::Setup(e.to_string())),
+            }
         }
         ticks += 1;
     }
@@ -439,6 +430,7 @@ fn fly_n<const N: usize>(
         &format!("link mocap: {mocap_link:?}; mocap: {:?}", mocap.counters()),
     )?;
     recorder.finish()?;
+    let mission_metrics = mission.finish();
     let (outcome, abort_reason) = match machine.phase() {
         Phase::Aborted(r) | Phase::Abort(r) => ("aborted".to_string(), Some(r.to_string())),
         p => (p.name().to_string(), None),
@@ -455,8 +447,9 @@ fn fly_n<const N: usize>(
         setpoint_ticks,
         rate_hz: ticks as f64 / wall_s.max(1e-9),
         late_ticks: late,
-        mission_tip_rms: (n_mission > 0).then(|| (sq / n_mission as f64).sqrt()),
-        mission_tip_max: (n_mission > 0).then_some(max_mission),
+        mission_tip_rms: (mission_metrics.frames > 0).then_some(mission_metrics.tip_rms),
+        mission_tip_max: (mission_metrics.frames > 0).then_some(mission_metrics.tip_max),
+        mission: mission_metrics,
         links: links_c,
         mocap_link,
         mocap: mocap.counters(),
@@ -464,79 +457,103 @@ fn fly_n<const N: usize>(
     })
 }
 
-struct FrameInputs<'a, const N: usize> {
+/// What a flight tick observed, for the tick's frame (module doc: what stands for what): the
+/// motion capture is both the true and the measured tool state; a quadrotor's position is its
+/// joint point $x_0 + R_0 r_i$, its attitude and rates its `ATTITUDE_QUATERNION`, its thrust the
+/// commanded $|\Gamma_i|$ (no rotor telemetry).
+fn observed<'a, const N: usize>(
     t: f64,
-    tick: u64,
-    model: &'a smqt_core::SmqtModel<N>,
+    model: &SmqtModel<N>,
     tool: &'a ToolState,
     reference: &'a ToolReference,
-    d: Vec3,
-    gammas: &'a [Vec3; N],
-    allocation: &'a Allocation<N>,
-    wrench: &'a Wrench,
-    diagnostics: &'a smqt_core::control::Diagnostics,
-    vehicles: &'a [VehicleState; N],
-}
-
-/// The log frame of one flight tick (module doc: what stands for what).
-fn frame_of<const N: usize>(x: &FrameInputs<'_, N>) -> Frame {
-    let s = x.tool;
-    let y = s.tip_position(&x.d);
-    let e = y - x.reference.tip_position;
-    let cones = x.model.cones();
-    let r0t = s.attitude.inverse();
+    gammas: &[Vec3; N],
+    vehicles: &[VehicleState; N],
+) -> Observed<'a> {
+    let cones = model.cones();
+    let r0t = tool.attitude.inverse();
     let quads = (0..N)
         .map(|i| {
-            let r_i = x.model.r(i);
-            let (att, omega) = x.vehicles[i]
+            let r_i = model.r(i);
+            let (att, omega) = vehicles[i]
                 .attitude
                 .unwrap_or((Rot3::identity(), Vec3::zeros()));
             let axis = r0t * (att * Vec3::z());
             let swing = so3::angle_between_vectors(&axis, &cones[i].axis);
-            let lambda = x.gammas[i].norm();
+            let lambda = gammas[i].norm();
             QuadFrame {
-                position_world: arr3(&(s.position + s.attitude * r_i)),
-                velocity_world: arr3(&(s.velocity + s.attitude * s.omega.cross(&r_i))),
+                position_world: arr3(&(tool.position + tool.attitude * r_i)),
+                velocity_world: arr3(&(tool.velocity + tool.attitude * tool.omega.cross(&r_i))),
                 attitude: quat_wxyz(&att),
                 omega_body: arr3(&omega),
-                gamma_tool: arr3(&x.gammas[i]),
+                gamma_tool: arr3(&gammas[i]),
                 lambda_cmd: lambda,
                 lambda,
                 thrust_axis_tool: arr3(&axis),
                 swing,
                 cone_margin: cones[i].half_angle - swing,
-                gamma_cone_margin: cones[i].margin(&x.gammas[i]),
+                gamma_cone_margin: cones[i].margin(&gammas[i]),
                 rotor_thrusts: [0.0; 4],
                 rotor_commands: [0.0; 4],
                 torque_cmd_body: [0.0; 3],
             }
         })
         .collect();
-    let w = x.wrench.to_vector();
-    let res = x.allocation.residual.to_vector();
-    Frame {
-        t: x.t,
-        tick: x.tick,
-        tool: tool_frame(s),
-        tool_measured: tool_frame(s),
-        tip_position_world: arr3(&y),
-        tip_velocity_world: arr3(&s.tip_velocity(&x.d)),
-        tip_ref_position_world: arr3(&x.reference.tip_position),
-        tip_ref_velocity_world: arr3(&x.reference.tip_velocity),
-        ref_attitude: quat_wxyz(&x.reference.attitude),
-        tip_error_world: arr3(&e),
-        attitude_error_angle: so3::angle_between(&s.attitude, &x.reference.attitude),
-        attitude_error_tool: arr3(&x.diagnostics.attitude_error),
-        velocity_error_world: arr3(&x.diagnostics.velocity_error),
-        wrench_desired: [w[0], w[1], w[2], w[3], w[4], w[5]],
-        wrench_residual: [res[0], res[1], res[2], res[3], res[4], res[5]],
-        alloc_status: AllocStatus::from(x.allocation.status),
-        alloc_iterations: x.allocation.iterations,
-        solve_time_ns: 0,
-        lyapunov: x.diagnostics.lyapunov,
-        tip_force_world: [0.0; 3],
-        tip_force_measured_world: [0.0; 3],
-        wind_world: [0.0; 3],
+    Observed {
+        t,
+        tool,
+        tool_measured: tool,
+        tip_offset: model.tip(),
+        reference,
         quads,
+        tip_force_world: Vec3::zeros(),
+        tip_force_measured_world: None,
+        wind_world: Vec3::zeros(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use smqt_sim::record::NullRecorder;
+
+    /// A flight's frame measures an S2QT's attitude error as the simulation does: the pointing
+    /// error of the controlled axis, not the full rotation. Reference: a rotation of the tool
+    /// about its own pointing axis by 10° leaves the pointing error 0 (it is the unactuated
+    /// rotation about the joint line) while the full rotation from the reference is 10°; the
+    /// flight's frame before the one tick reported the 10°.
+    #[test]
+    fn an_s2qt_flight_frame_reports_the_pointing_error() {
+        let s = smqt_sim::scenario::builtin("s2qt-rectangle").unwrap();
+        let compiled = s.compile().unwrap();
+        let config = compiled.get::<2>().unwrap();
+        let mut tick = Tick::new(config).unwrap().every_frame();
+        let reference = config.reference.sample(0.0);
+        let axis = config.pointing_axis();
+        let roll = Rot3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(reference.attitude * axis),
+            10f64.to_radians(),
+        );
+        let mut tool = ToolState::at_rest(Vec3::zeros(), roll * reference.attitude);
+        tool.position = reference.tip_position - tool.attitude * config.model.tip();
+        tick.control(&ToolCommand::Controller, &tool, Vec3::zeros(), &reference);
+        let gammas = *tick.gammas();
+        let vehicles = [VehicleState::default(); 2];
+        let f = tick
+            .close(
+                observed(0.0, &config.model, &tool, &reference, &gammas, &vehicles),
+                &mut NullRecorder,
+            )
+            .unwrap();
+        let full = so3::angle_between(&tool.attitude, &reference.attitude);
+        assert!((full - 10f64.to_radians()).abs() < 1e-12, "{full}");
+        let pointing =
+            so3::angle_between_vectors(&(reference.attitude * axis), &reference.pointing);
+        assert!(
+            (f.attitude_error_angle - pointing).abs() < 1e-12,
+            "{} vs {pointing}",
+            f.attitude_error_angle
+        );
+        let e: f64 = f.tip_error_world.iter().map(|x| x * x).sum::<f64>().sqrt();
+        assert!(e < 1e-12, "{e}");
     }
 }

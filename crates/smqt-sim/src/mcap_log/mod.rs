@@ -94,6 +94,7 @@
 //! [`RunInfo`]: crate::record::RunInfo
 
 mod guard;
+mod options;
 mod reader;
 mod recorder;
 mod recover;
@@ -102,8 +103,9 @@ mod sink;
 mod telemetry;
 mod writer;
 
+pub use options::McapOptions;
 pub use reader::{read_log, read_log_bytes, LogContents, ReadError};
-pub use recorder::{McapOptions, McapRecorder};
+pub use recorder::McapRecorder;
 pub use recover::{recover, recover_with, RecoverError, RecoverReport, RECOVERED_METADATA};
 pub use scene::quad_frame_id;
 pub use telemetry::{pb, DESCRIPTOR_SET, TELEMETRY_SCHEMAS, TELEMETRY_TOPICS};

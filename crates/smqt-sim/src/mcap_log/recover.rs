@@ -10,8 +10,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use super::options::McapOptions;
 use super::reader::{read_log_bytes, read_options, LogContents, ReadError};
-use super::recorder::McapOptions;
 use super::sink::CommitFile;
 use super::writer::{mcap_err, write_options};
 use crate::metrics::MetricsAccumulator;

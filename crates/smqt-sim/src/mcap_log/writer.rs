@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use foxglove::messages::{self as fg, FrameTransforms, PoseInFrame, SceneUpdate};
 use foxglove::Encode;
 
-use super::recorder::McapOptions;
+use super::options::McapOptions;
 use super::scene::{self, Trails};
 use super::sink::CommitFile;
 use super::telemetry::{self, DESCRIPTOR_SET, TELEMETRY_SCHEMAS, TELEMETRY_TOPICS};

@@ -1,8 +1,9 @@
-//! The compile step: a parsed [`Scenario`] becomes, once, a typed and validated [`RunConfig`].
+//! The compile step: a parsed [`Scenario`] becomes, once, a typed and validated [`RunConfig`]
+//! (the run-configuration layer, [`crate::config`]).
 //!
-//! [`Scenario::compile`] checks every value (the error names the field, see [`ScenarioError`]),
-//! builds the model for the scenario's number of quadrotors (through
-//! [`crate::with_quad_count!`]) and returns a [`CompiledScenario`]: one `RunConfig<N>` per
+//! [`Scenario::compile`] (defined beside the preflight it ends with, [`crate::preflight`]) checks
+//! every value here (the error names the field, see [`ScenarioError`]), builds the model for the scenario's number of quadrotors (through
+//! [`crate::with_quad_count!`]) and returns a [`CompiledScenario`](crate::config::CompiledScenario): one `RunConfig<N>` per
 //! supported size. Everything at run time — the plant, sensors, disturbances, controllers,
 //! metrics and the recorder's run info — is built from the `RunConfig` alone, in SI units (angles
 //! in radians; degrees exist only in the file format).
@@ -16,461 +17,31 @@
 //! assert!((c.bounds.max_tilt - 75f64.to_radians()).abs() < 1e-15);
 //! ```
 
-use std::any::Any;
+use smqt_core::attitude::{AttitudeParamError, AttitudeParams};
+use smqt_core::control::S2qtController;
+use smqt_core::trajectory::Trajectory;
+use smqt_core::{SmqtModel, ToolState, Vec3};
 
-use smqt_core::alloc::AllocatorConfig;
-use smqt_core::attitude::{AttitudeGains, AttitudeParamError, AttitudeParams, YawPolicy};
-use smqt_core::control::{
-    ConfigError, ControlError, Diagnostics, Gains, S2qtController, S3qtController, ToolController,
-    ToolReference,
+use super::{attitude_from_deg, steps_per, Scenario, ScenarioError};
+use crate::config::{
+    check_sizes, controller_error, two_quadrotor_model, AllocatorChoice, AttitudeConfig,
+    ControllerConfig, ControllerKind, DivergenceBounds, RunConfig, Timing,
 };
-use smqt_core::trajectory::{self, MinJerk, Trajectory};
-use smqt_core::{ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
-
-use super::{attitude_from_deg, steps_per, AllocatorKind, ControllerKind, Scenario, ScenarioError};
 use crate::disturbance::{Disturbances, Gust, TipForcePulse, Wind};
-use crate::metrics::Criteria;
-use crate::plant::{PlantConfig, PlantKind};
-use crate::record::{arr3, AttachmentInfo, RunInfo, SurfaceInfo};
 use crate::sensor::{NoiseStd, SensorConfig};
 
-/// The tool controller of a run, with its parameters resolved (unset gains from the
-/// controller's defaults, the S2QT roll damping from the model when unset).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ControllerConfig {
-    /// Theorem 1 (`smqt_core::control::S2qtController`), two quadrotors.
-    S2qt {
-        /// The gains.
-        gains: Gains,
-        /// Roll damping $k_\phi$ (N·m·s/rad, ≥ 0).
-        roll_damping: Real,
-    },
-    /// Theorem 2 (`smqt_core::control::S3qtController`), N ≥ 3, fully actuated.
-    S3qt {
-        /// The gains.
-        gains: Gains,
-    },
-}
-
-impl ControllerConfig {
-    /// Which controller.
-    pub fn kind(&self) -> ControllerKind {
-        match self {
-            ControllerConfig::S2qt { .. } => ControllerKind::S2qt,
-            ControllerConfig::S3qt { .. } => ControllerKind::S3qt,
-        }
-    }
-    /// Its gains.
-    pub fn gains(&self) -> &Gains {
-        match self {
-            ControllerConfig::S2qt { gains, .. } | ControllerConfig::S3qt { gains } => gains,
-        }
-    }
-}
-
-/// The allocator of a run: which one, and its validated configuration.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AllocatorChoice<const N: usize> {
-    /// Which allocator.
-    pub kind: AllocatorKind,
-    /// Its settings.
-    pub config: AllocatorConfig<N>,
-}
-
-/// The per-quadrotor thrust-direction controller's parameters.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AttitudeConfig {
-    /// Inertia-normalised gains.
-    pub gains: AttitudeGains,
-    /// How each quadrotor's heading is chosen.
-    pub yaw: YawPolicy,
-}
-
-/// Where a run stops as diverged (besides the plant's runaway limits).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct DivergenceBounds {
-    /// Largest tip error $|y - y_d|$ (m).
-    pub max_tip_error: Real,
-    /// Largest angle between $R_0 e_3$ and $R_d e_3$ (rad).
-    pub max_tilt: Real,
-}
-
-/// Loop rates and their ratios in whole physics steps.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Timing {
-    /// Physics step rate (Hz).
-    pub physics_rate: Real,
-    /// Attitude (thrust-direction) control rate (Hz).
-    pub attitude_rate: Real,
-    /// Tool control (controller + allocator) rate (Hz).
-    pub control_rate: Real,
-    /// Physics step $\Delta t$ = 1 / `physics_rate` (s).
-    pub dt: Real,
-    /// Physics steps per tool tick.
-    pub control_div: u64,
-    /// Physics steps per attitude tick.
-    pub attitude_div: u64,
-    /// Physics steps of the whole run: round(duration · physics_rate).
-    pub total_steps: u64,
-    /// One frame is recorded every this many tool ticks (≥ 1).
-    pub log_decimation: u64,
-}
-
-/// The tool-tip reference of a run: a core trajectory or a sequence of minimum-jerk moves.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Reference {
-    /// A constant pose.
-    Hold(trajectory::Hold),
-    /// One minimum-jerk move.
-    MinJerk(MinJerk),
-    /// The rectangle of Fig. 5.
-    Rectangle(trajectory::Rectangle),
-    /// A circle.
-    Circle(trajectory::Circle),
-    /// Consecutive minimum-jerk moves, non-overlapping, in time order (the first one also holds
-    /// before its start, the last one after its end).
-    Sequence(Vec<MinJerk>),
-}
-
-impl Trajectory for Reference {
-    fn sample(&self, t: Real) -> ToolReference {
-        match self {
-            Reference::Hold(x) => x.sample(t),
-            Reference::MinJerk(x) => x.sample(t),
-            Reference::Rectangle(x) => x.sample(t),
-            Reference::Circle(x) => x.sample(t),
-            Reference::Sequence(moves) => {
-                // The last move that has started (or the first one before any starts).
-                let k = moves
-                    .iter()
-                    .rposition(|m| t >= m.t0)
-                    .unwrap_or(0)
-                    .min(moves.len().saturating_sub(1));
-                match moves.get(k) {
-                    Some(m) => m.sample(t),
-                    None => ToolReference::hold(Vec3::zeros(), Rot3::identity()),
-                }
-            }
-        }
-    }
-}
-
-/// Everything one closed-loop run of `N` quadrotors needs, validated and in SI units. Built by
-/// [`Scenario::compile`] / [`Scenario::compile_n`]; nothing at run time reads the scenario.
-#[derive(Clone, Debug)]
-pub struct RunConfig<const N: usize> {
-    /// Scenario name.
-    pub name: String,
-    /// Free text.
-    pub description: String,
-    /// The scenario as TOML (every default filled in), for the log's run info.
-    pub scenario_toml: String,
-    /// Seed of every random draw.
-    pub seed: u64,
-    /// Simulated duration (s).
-    pub duration: Real,
-    /// Physics engine.
-    pub engine: PlantKind,
-    /// The validated model.
-    pub model: SmqtModel<N>,
-    /// The tool controller.
-    pub controller: ControllerConfig,
-    /// Feed the measured tip force forward (the $f_e$ terms of Theorems 1/2).
-    pub tip_force_feedforward: bool,
-    /// The thrust allocator.
-    pub allocator: AllocatorChoice<N>,
-    /// The thrust-direction controller.
-    pub attitude: AttitudeConfig,
-    /// The tool-tip reference.
-    pub reference: Reference,
-    /// The tool's initial state (at rest, offset from the reference at t = 0).
-    pub initial_tool: ToolState,
-    /// Plant options (drag, contact, cone enforcement, runaway limits).
-    pub plant: PlantConfig,
-    /// Divergence bounds of the loop.
-    pub bounds: DivergenceBounds,
-    /// Rates and step counts.
-    pub timing: Timing,
-    /// Sensor noise, rate and latency.
-    pub sensors: SensorConfig,
-    /// Tip-force pulses and wind.
-    pub disturbances: Disturbances,
-    /// Pass criteria (radians), if any.
-    pub pass: Option<Criteria>,
-    /// The plant's true model when it differs from `model` (`[mismatch]`); `None`: the plant
-    /// is built from `model`.
-    pub plant_model: Option<super::PlantModel<N>>,
-}
-
-impl<const N: usize> PartialEq for RunConfig<N> {
-    /// Equal configurations give the same run; the scenario text (formatting) is not compared.
-    fn eq(&self, other: &Self) -> bool {
-        self.name == other.name
-            && self.description == other.description
-            && self.seed == other.seed
-            && self.duration == other.duration
-            && self.engine == other.engine
-            && self.model == other.model
-            && self.controller == other.controller
-            && self.tip_force_feedforward == other.tip_force_feedforward
-            && self.allocator == other.allocator
-            && self.attitude == other.attitude
-            && self.reference == other.reference
-            && self.initial_tool == other.initial_tool
-            && self.plant == other.plant
-            && self.bounds == other.bounds
-            && self.timing == other.timing
-            && self.sensors == other.sensors
-            && self.disturbances == other.disturbances
-            && self.pass == other.pass
-            && self.plant_model == other.plant_model
-    }
-}
-
-/// `value` as a `U` when `T` and `U` are the same type — how size-generic code reaches the
-/// two-quadrotor types (`SmqtModel<2>`, `ClosedFormAllocator`) when `N` = 2.
-pub fn same_type<T: 'static, U: 'static>(value: T) -> Option<U> {
-    let b: Box<dyn Any> = Box::new(value);
-    b.downcast::<U>().ok().map(|b| *b)
-}
-
-/// The tool controller of a run, for any `N` (static dispatch).
-#[derive(Clone, Copy, Debug)]
-// Built once per run and held by value: boxing the S2QT variant would cost an indirection per tick.
-#[allow(clippy::large_enum_variant)]
-pub enum ToolLaw<const N: usize> {
-    /// Theorem 1, with the model it was built for (the same model as `SmqtModel<N>`, N = 2).
-    S2qt(S2qtController, SmqtModel<N>),
-    /// Theorem 2.
-    S3qt(S3qtController<N>),
-}
-
-impl<const N: usize> ToolController<N> for ToolLaw<N> {
-    fn model(&self) -> &SmqtModel<N> {
-        match self {
-            ToolLaw::S2qt(_, m) => m,
-            ToolLaw::S3qt(c) => c.model(),
-        }
-    }
-    fn update(
-        &self,
-        state: &ToolState,
-        reference: &ToolReference,
-        tip_force_world: Option<Vec3>,
-    ) -> Result<(Wrench, Diagnostics), ControlError> {
-        match self {
-            ToolLaw::S2qt(c, _) => c.update(state, reference, tip_force_world),
-            ToolLaw::S3qt(c) => c.update(state, reference, tip_force_world),
-        }
-    }
-}
-
-/// A controller error at `controller.*` (the gains and the roll damping are checked once, by
-/// the controllers' constructors).
-fn controller_error(e: &ConfigError) -> ScenarioError {
-    match e {
-        ConfigError::Gain { name, .. } => {
-            ScenarioError::from_core(format!("controller.gains.{name}"), e)
-        }
-        ConfigError::RollDamping(_) => ScenarioError::from_core("controller.roll_damping", e),
-        // rank B from the actuation analysis (Prop. 1): the attachments are the cause
-        ConfigError::Model(ModelError::NotFullyActuated) => ScenarioError::new(
-            "model.attachments",
-            "the model is under-actuated (rank B = 5: the attachment points are collinear); \
-             the s3qt controller needs three non-collinear attachment points",
-        ),
-        ConfigError::Model(m) => ScenarioError::from_core("controller.kind", m),
-    }
-}
-
-impl ControllerConfig {
-    /// Builds the controller for `model`.
-    pub fn build<const N: usize>(&self, model: &SmqtModel<N>) -> Result<ToolLaw<N>, ScenarioError> {
-        match *self {
-            ControllerConfig::S2qt {
-                gains,
-                roll_damping,
-            } => {
-                let two = same_type::<SmqtModel<N>, SmqtModel<2>>(*model).ok_or_else(|| {
-                    ScenarioError::new(
-                        "controller.kind",
-                        format!("s2qt needs exactly two quadrotors (the model has {N})"),
-                    )
-                })?;
-                let c = S2qtController::new(two, gains)
-                    .and_then(|c| c.with_roll_damping(roll_damping))
-                    .map_err(|e| controller_error(&e))?;
-                Ok(ToolLaw::S2qt(c, *model))
-            }
-            ControllerConfig::S3qt { gains } => S3qtController::new(*model, gains)
-                .map(ToolLaw::S3qt)
-                .map_err(|e| controller_error(&e)),
-        }
-    }
-}
-
-impl<const N: usize> RunConfig<N> {
-    /// The tool controller.
-    pub fn tool_law(&self) -> Result<ToolLaw<N>, ScenarioError> {
-        self.controller.build(&self.model)
-    }
-
-    /// The joint-line direction (tool frame) for the S2QT pointing error; $e_1$ without a joint
-    /// line.
-    pub fn pointing_axis(&self) -> Vec3 {
-        self.model
-            .actuation()
-            .joint_line
-            .map(|(_, u)| u)
-            .unwrap_or_else(Vec3::x)
-    }
-
-    /// The run description for the recorder.
-    pub fn run_info(&self) -> RunInfo {
-        let model = &self.model;
-        let p = model.params();
-        let t = &self.timing;
-        RunInfo {
-            scenario_name: self.name.clone(),
-            scenario_toml: self.scenario_toml.clone(),
-            quad_count: N,
-            engine: match self.engine {
-                PlantKind::Rapier => "rapier".into(),
-                PlantKind::Reduced => "reduced".into(),
-            },
-            controller: self.controller.kind().as_str().to_owned(),
-            allocator: self.allocator.kind.as_str().into(),
-            seed: self.seed,
-            duration: self.duration,
-            physics_rate: t.physics_rate,
-            attitude_rate: t.attitude_rate,
-            control_rate: t.control_rate,
-            log_decimation: u32::try_from(t.log_decimation).unwrap_or(u32::MAX),
-            tip_tool: arr3(&p.tip),
-            tool_mass: p.tool.mass,
-            attachments: (0..N)
-                .map(|i| AttachmentInfo {
-                    r_tool: arr3(&p.attachments[i].r),
-                    cone_axis_tool: arr3(&model.cones()[i].axis),
-                    cone_half_angle: model.cones()[i].half_angle,
-                    arm_length: p.quadrotors[i].arm_length,
-                    quad_mass: p.quadrotors[i].mass,
-                    rotor_thrust_max: p.quadrotors[i].rotor_thrust_max,
-                })
-                .collect(),
-            gravity: p.gravity,
-            contact_surface: self.plant.contact.as_ref().map(|c| SurfaceInfo {
-                point_world: arr3(&c.point),
-                normal_world: arr3(&c.normal),
-            }),
-        }
-    }
-}
-
-macro_rules! compiled_scenario {
-    ($($n:literal $v:ident),*) => {
-        /// A compiled scenario: the [`RunConfig`] of its number of quadrotors.
-        #[derive(Clone, Debug, PartialEq)]
-        pub enum CompiledScenario {
-            $(
-                #[doc = concat!("N = ", stringify!($n))]
-                $v(Box<RunConfig<$n>>),
-            )*
-        }
-
-        $(
-            impl From<RunConfig<$n>> for CompiledScenario {
-                fn from(c: RunConfig<$n>) -> Self {
-                    CompiledScenario::$v(Box::new(c))
-                }
-            }
-        )*
-
-        impl CompiledScenario {
-            /// Number of quadrotors.
-            pub fn quad_count(&self) -> usize {
-                match self {
-                    $(CompiledScenario::$v(_) => $n,)*
-                }
-            }
-            /// The configuration as a `RunConfig<N>`, when the scenario has `N` quadrotors.
-            pub fn get<const N: usize>(&self) -> Option<&RunConfig<N>> {
-                match self {
-                    $(CompiledScenario::$v(c) => (c.as_ref() as &dyn Any).downcast_ref(),)*
-                }
-            }
-            /// The scenario's name.
-            pub fn name(&self) -> &str {
-                match self {
-                    $(CompiledScenario::$v(c) => &c.name,)*
-                }
-            }
-        }
-    };
-}
-
-crate::for_each_quad_count!(compiled_scenario);
-
-/// Runs `$body` with `$c` bound to the `&RunConfig<N>` of a [`CompiledScenario`] (and the const
-/// `N` in scope as `$N`):
-///
-/// ```
-/// use smqt_sim::scenario::{builtin, RunConfig};
-/// fn steps<const N: usize>(c: &RunConfig<N>) -> u64 { c.timing.total_steps }
-/// let compiled = builtin("s2qt-gust").unwrap().compile().unwrap();
-/// let n = smqt_sim::with_run_config!(&compiled, N, c => steps::<N>(c), else 0);
-/// assert_eq!(n, 10_000);
-/// ```
-#[macro_export]
-macro_rules! with_run_config {
-    ($compiled:expr, $N:ident, $c:ident => $body:expr, else $other:expr) => {{
-        let compiled: &$crate::scenario::CompiledScenario = $compiled;
-        $crate::with_quad_count!(compiled.quad_count(), $N => match compiled.get::<$N>() {
-            Some($c) => $body,
-            None => $other,
-        }, else $other)
-    }};
-}
-
 impl Scenario {
-    /// Validates the scenario once and compiles it for its number of quadrotors.
-    pub fn compile(&self) -> Result<CompiledScenario, ScenarioError> {
-        positive_duration(self.duration)?;
-        let n = self.quad_count()?;
-        if n < 2 {
-            return Err(ScenarioError::new(
-                "model.attachments",
-                format!("at least two quadrotors are needed (got {n})"),
-            ));
-        }
-        crate::with_quad_count!(n, N => self.compile_n::<N>().map(CompiledScenario::from), else Err(
-            ScenarioError::new("model.attachments", crate::sizes::unsupported_message(n)),
-        ))
-    }
-
-    /// Validates the scenario and compiles it for `N` quadrotors (an error when it has another
-    /// number).
-    pub fn compile_n<const N: usize>(&self) -> Result<RunConfig<N>, ScenarioError> {
+    /// The compile step into the run-configuration layer: every value validated and the
+    /// [`RunConfig`] built for `N` quadrotors (an error when the scenario has another number).
+    /// The public [`Scenario::compile_n`] (in [`crate::preflight`], next to the runner) adds the
+    /// dry run of the first control period.
+    pub(crate) fn config_n<const N: usize>(&self) -> Result<RunConfig<N>, ScenarioError> {
         positive_duration(self.duration)?;
         let n = self.quad_count()?;
         self.model.check(n)?;
         let model = self.model.build::<N>()?;
         let kind = self.controller_kind()?;
-        match kind {
-            ControllerKind::S2qt if n != 2 => {
-                return Err(ScenarioError::new(
-                    "controller.kind",
-                    format!("s2qt needs exactly two quadrotors (the model has {n})"),
-                ))
-            }
-            ControllerKind::S3qt if n < 3 => {
-                return Err(ScenarioError::new(
-                    "controller.kind",
-                    format!("s3qt needs at least three quadrotors (the model has {n})"),
-                ))
-            }
-            _ => {}
-        }
+        check_sizes(kind, self.allocator.kind, n)?;
         let controller = self.controller.resolve(kind, &model)?;
         self.allocator.check(n)?;
         let allocator = AllocatorChoice {
@@ -594,12 +165,11 @@ impl Scenario {
             pass,
             plant_model,
         };
-        super::preflight::check(self, &config)?;
         Ok(config)
     }
 }
 
-fn positive_duration(d: f64) -> Result<(), ScenarioError> {
+pub(crate) fn positive_duration(d: f64) -> Result<(), ScenarioError> {
     super::error::positive("duration", d)
 }
 
@@ -621,12 +191,7 @@ impl super::ControllerSpec {
         }
         let config = match kind {
             ControllerKind::S2qt => {
-                let two = same_type::<SmqtModel<N>, SmqtModel<2>>(*model).ok_or_else(|| {
-                    ScenarioError::new(
-                        "controller.kind",
-                        format!("s2qt needs exactly two quadrotors (the model has {N})"),
-                    )
-                })?;
+                let two = two_quadrotor_model(model)?;
                 let c = S2qtController::new(two, gains).map_err(|e| controller_error(&e))?;
                 let c = match self.roll_damping {
                     Some(k) => c.with_roll_damping(k).map_err(|e| controller_error(&e))?,

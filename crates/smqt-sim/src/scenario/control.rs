@@ -4,38 +4,12 @@
 use serde::{Deserialize, Serialize};
 use smqt_core::alloc::AllocatorConfig;
 use smqt_core::attitude::{AttitudeGains, YawPolicy};
-use smqt_core::control::{Gains, S2qtController, S3qtController};
+use smqt_core::control::Gains;
 use smqt_core::Vec6;
 
 use super::error::finite;
 use super::ScenarioError;
-
-/// Which tool controller.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ControllerKind {
-    /// Theorem 1 (two quadrotors, pointing objective).
-    S2qt,
-    /// Theorem 2 (fully actuated, full pose).
-    S3qt,
-}
-
-impl ControllerKind {
-    /// `s2qt` / `s3qt`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ControllerKind::S2qt => "s2qt",
-            ControllerKind::S3qt => "s3qt",
-        }
-    }
-    /// The controller's default gains (`S2qtController::default_gains`, `S3qtController::default_gains`).
-    pub fn default_gains(self) -> Gains {
-        match self {
-            ControllerKind::S2qt => S2qtController::default_gains(),
-            ControllerKind::S3qt => S3qtController::<3>::default_gains(),
-        }
-    }
-}
+use crate::config::{AllocatorKind, ControllerKind};
 
 /// Gains of the tool law; unset gains take the controller's default.
 #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize)]
@@ -93,30 +67,6 @@ pub struct ControllerSpec {
     pub roll_damping: Option<f64>,
 }
 
-/// Which allocator.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum AllocatorKind {
-    /// `smqt_core::alloc::realtime::RealtimeAllocator` (dual Newton, no heap). Default.
-    #[default]
-    Realtime,
-    /// `smqt_core::alloc::clarabel::ClarabelAllocator` (interior point, reference).
-    Clarabel,
-    /// `smqt_core::alloc::closed_form::ClosedFormAllocator` (eqs. 14–16; two quadrotors only).
-    ClosedForm,
-}
-
-impl AllocatorKind {
-    /// `realtime`, `clarabel`, `closed-form`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            AllocatorKind::Realtime => "realtime",
-            AllocatorKind::Clarabel => "clarabel",
-            AllocatorKind::ClosedForm => "closed-form",
-        }
-    }
-}
-
 /// The allocator and its settings (unset keys: `AllocatorConfig::default()`).
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -146,12 +96,7 @@ pub struct AllocatorSpec {
 
 impl AllocatorSpec {
     pub(super) fn check(&self, n: usize) -> Result<(), ScenarioError> {
-        if self.kind == AllocatorKind::ClosedForm && n != 2 {
-            return Err(ScenarioError::new(
-                "allocator.kind",
-                format!("closed-form needs exactly two quadrotors (the model has {n})"),
-            ));
-        }
+        // the sizes are checked once, by `crate::config::check_sizes` (in `compile`)
         if let Some(w) = &self.weights {
             if w.len() != n {
                 return Err(ScenarioError::new(

@@ -1,53 +1,11 @@
-//! The scenario layer's error ([`ScenarioError`], which names the field) and the value checks
-//! of the fields that only the file format has (rates, sensors, plant options, disturbances,
+//! The value checks of the fields that only the file format has (rates, sensors, plant options, disturbances,
 //! pass criteria). Model, gains and trajectory values are checked by `smqt-core`'s constructors
 //! and their errors mapped to the scenario key (see `model.rs`, `compile.rs`, `reference.rs`).
+//! The error, [`ScenarioError`], lives at the bottom of the crate ([`crate::error`]).
 
-/// A scenario value is invalid; `path` names the field (dotted, with `[i]` indices).
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("{path}: {message}")]
-pub struct ScenarioError {
-    /// The field, e.g. `rates.physics`.
-    pub path: String,
-    /// What is wrong, with the offending value.
-    pub message: String,
-}
+use crate::error::ScenarioError;
 
-impl ScenarioError {
-    /// An error at `path`.
-    pub fn new(path: impl Into<String>, message: impl Into<String>) -> Self {
-        Self {
-            path: path.into(),
-            message: message.into(),
-        }
-    }
-}
-
-impl ScenarioError {
-    /// An error at `path` from a `smqt-core` error, whose `Display` starts with its own field
-    /// name (`"{field}: …"`): that prefix is replaced by the scenario key `path`.
-    pub(crate) fn from_core(path: impl Into<String>, error: &impl core::fmt::Display) -> Self {
-        let text = error.to_string();
-        let message = match text.split_once(": ") {
-            Some((_, m)) => m.to_owned(),
-            None => text,
-        };
-        Self::new(path, message)
-    }
-}
-
-pub(crate) fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
-    if !v.is_finite() {
-        return Err(ScenarioError::new(
-            path,
-            format!("must be finite (got {v})"),
-        ));
-    }
-    if v <= 0.0 {
-        return Err(ScenarioError::new(path, format!("must be > 0 (got {v})")));
-    }
-    Ok(())
-}
+pub(crate) use crate::error::positive;
 
 pub(super) fn non_negative(path: &str, v: f64) -> Result<(), ScenarioError> {
     if !v.is_finite() {

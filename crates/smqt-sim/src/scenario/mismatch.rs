@@ -23,10 +23,11 @@
 //! quadrotors are where the model says ($x + R_0 r_i$).
 
 use serde::{Deserialize, Serialize};
-use smqt_core::{Real, SmqtModel, ToolState, Vec3};
+use smqt_core::{Real, SmqtModel, Vec3};
 
 use super::error::{finite, finite3, positive};
 use super::ScenarioError;
+use crate::config::PlantModel;
 
 fn one() -> f64 {
     1.0
@@ -69,39 +70,6 @@ impl Default for MismatchSpec {
             phi_deg_delta: 0.0,
             quad_mass_scale: 1.0,
             motor_time_constant_scale: 1.0,
-        }
-    }
-}
-
-/// The plant's true model and where its tool frame sits in the controller's.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlantModel<const N: usize> {
-    /// The true model (tool frame at the true centre of mass).
-    pub model: SmqtModel<N>,
-    /// $c$: the true centre of mass from the model's, tool frame (m).
-    pub com_offset: Vec3,
-    /// The true tip from the model's centre of mass, tool frame (m): $d + \delta$.
-    pub tip: Vec3,
-}
-
-impl<const N: usize> PlantModel<N> {
-    /// The plant's tool state (true centre of mass) of a tool state in the controller's frame.
-    pub fn plant_tool(&self, s: &ToolState) -> ToolState {
-        let c = self.com_offset;
-        ToolState {
-            position: s.position + s.attitude * c,
-            velocity: s.velocity + s.attitude * s.omega.cross(&c),
-            ..*s
-        }
-    }
-
-    /// The controller-frame tool state (the model's centre of mass) of the plant's.
-    pub fn model_tool(&self, s: &ToolState) -> ToolState {
-        let c = self.com_offset;
-        ToolState {
-            position: s.position - s.attitude * c,
-            velocity: s.velocity - s.attitude * s.omega.cross(&c),
-            ..*s
         }
     }
 }

@@ -34,26 +34,29 @@ mod mismatch;
 mod model;
 mod pass;
 mod plant;
-mod preflight;
 mod rates;
 mod reference;
 mod sensors;
 #[cfg(test)]
 mod tests;
 
-pub use builtins::*;
-pub use compile::{
-    same_type, AllocatorChoice, AttitudeConfig, CompiledScenario, ControllerConfig,
-    DivergenceBounds, Reference, RunConfig, Timing, ToolLaw,
+pub use crate::config::{
+    same_type, AllocatorChoice, AllocatorKind, AttitudeConfig, CompiledScenario, ControllerConfig,
+    ControllerKind, DivergenceBounds, PlantModel, Reference, RunConfig, Timing, ToolLaw,
 };
+pub use crate::error::ScenarioError;
+
+/// The longest run accepted without an explicit `max_duration` (s): one hour, i.e. 720 000
+/// frames at the default 200 Hz control rate, about 1.5 GB of MCAP log for three quadrotors.
+pub const DEFAULT_MAX_DURATION: f64 = 3600.0;
+
+pub use builtins::*;
 pub use control::*;
 pub use disturbances::*;
-pub use error::ScenarioError;
-pub use mismatch::{MismatchSpec, PlantModel};
+pub use mismatch::MismatchSpec;
 pub use model::*;
 pub use pass::*;
 pub use plant::*;
-pub use preflight::DEFAULT_MAX_DURATION;
 pub use rates::*;
 pub use reference::*;
 pub use sensors::*;
@@ -226,12 +229,6 @@ impl Scenario {
             None if self.quad_count()? == 2 => ControllerKind::S2qt,
             None => ControllerKind::S3qt,
         })
-    }
-
-    /// Checks every value (by compiling, [`Scenario::compile`]); the error names the first bad
-    /// field.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
-        self.compile().map(|_| ())
     }
 
     /// The plant configuration (drag, contact, cone enforcement, runaway limits).

@@ -6,27 +6,8 @@ use smqt_core::model::{Attachment, ModelParams, QuadrotorParams, RigidBody};
 use smqt_core::{Mat3, SmqtModel, Vec3};
 
 use super::{v3, ScenarioError};
-
-/// A model preset of `smqt_core::model`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Preset {
-    /// `ModelParams::s2qt_prototype()`: the paper's prototype (joint line 5 cm above the centre of
-    /// mass, φ = 32°, tip 0.75 m ahead).
-    S2qtPrototype,
-    /// `ModelParams::s2qt_ideal()`: Theorem 1's assumptions (joint line and tip through the centre
-    /// of mass).
-    S2qtIdeal,
-    /// `ModelParams::s3qt()`: three quadrotors at 120°, cones tilted 30° outwards, φ = 65°.
-    S3qt,
-}
-
-impl Preset {
-    /// Number of quadrotors of the preset (from the one preset list, `crate::presets`).
-    pub fn quad_count(self) -> usize {
-        crate::presets::info(self).quad_count
-    }
-}
+pub use crate::presets::Preset;
+use crate::sizes::{unsupported_message, AnyModel};
 
 /// An inertia: `[Ixx, Iyy, Izz]` (diagonal) or a full 3×3 row-major matrix (kg·m²).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -369,4 +350,14 @@ fn copy_params<const M: usize, const N: usize>(
         }
     }
     Ok(())
+}
+
+impl AnyModel {
+    /// The model described by a scenario's model section, for its number of quadrotors; errors
+    /// name the field (`model.…`), an unsupported count names `model.attachments`.
+    pub fn from_spec(spec: &ModelSpec) -> Result<Self, ScenarioError> {
+        let n = spec.quad_count()?;
+        crate::with_quad_count!(n, N => spec.build::<N>().map(|m| AnyModel::from(Box::new(m))),
+            else Err(ScenarioError::new("model.attachments", unsupported_message(n))))
+    }
 }

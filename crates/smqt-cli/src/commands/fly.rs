@@ -16,9 +16,9 @@ use smqt_mavlink::flight::run::{fly, FlightReport, FlyError};
 use smqt_sim::mcap_log::McapRecorder;
 use smqt_sim::record::{NullRecorder, Recorder};
 
+use crate::failure::Failure;
 use crate::output::{self, Output};
 use crate::signals::{self, StopSignals};
-use crate::Failure;
 
 /// Examples shown after `smqt fly --help`.
 pub const AFTER_HELP: &str = "\
@@ -63,6 +63,7 @@ fn report_json(r: &FlightReport) -> serde_json::Value {
         "late_ticks": r.late_ticks,
         "mission_tip_rms": r.mission_tip_rms,
         "mission_tip_max": r.mission_tip_max,
+        "mission": serde_json::to_value(&r.mission).unwrap_or(serde_json::Value::Null),
         "links": r.links.iter().map(counters).collect::<Vec<_>>(),
         "mocap_link": counters(&r.mocap_link),
         "mocap": serde_json::to_value(r.mocap).unwrap_or(serde_json::Value::Null),

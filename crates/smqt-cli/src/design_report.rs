@@ -38,7 +38,7 @@ pub use smqt_sim::sizes::AnyModel;
 pub fn preset(name: &str) -> Result<AnyModel, String> {
     let Some(p) = presets::by_name(name) else {
         let mut msg = presets::unknown_message(name);
-        if let Some(c) = crate::diag::closest(name, presets::names()) {
+        if let Some(c) = smqt_sim::scenario::diagnostic::closest(name, presets::names()) {
             let _ = write!(msg, " (did you mean `{c}`?)");
         }
         return Err(msg);
@@ -51,11 +51,16 @@ pub fn preset(name: &str) -> Result<AnyModel, String> {
 pub fn load(
     model: Option<&std::path::Path>,
     preset_name: Option<&str>,
-) -> Result<(AnyModel, String), crate::Failure> {
+) -> Result<(AnyModel, String), crate::failure::Failure> {
     match (model, preset_name) {
-        (_, Some(p)) => Ok((preset(p).map_err(crate::Failure::input)?, p.to_owned())),
+        (_, Some(p)) => Ok((
+            preset(p).map_err(crate::failure::Failure::input)?,
+            p.to_owned(),
+        )),
         (Some(path), None) => Ok((crate::input::load_model(path)?, path.display().to_string())),
-        (None, None) => Err(crate::Failure::input("give a model file or --preset NAME")),
+        (None, None) => Err(crate::failure::Failure::input(
+            "give a model file or --preset NAME",
+        )),
     }
 }
 

@@ -13,9 +13,9 @@ use std::path::Path;
 
 use smqt_sim::mcap_log::{recover_with, LogContents, RecoverError};
 
+use crate::failure::Failure;
+use crate::log_summary::{summary_of_log, SUMMARY_METADATA};
 use crate::output::{self, Output};
-use crate::run::{summary_of_log, SUMMARY_METADATA};
-use crate::Failure;
 
 /// What the recovered copy's summary says about how the run ended, when the input had none.
 fn recovered_outcome(c: &LogContents) -> String {

@@ -10,8 +10,8 @@ use std::time::Duration;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use smqt_sim::study::{KeepLogs, RunAllOptions, Study};
 
+use crate::failure::Failure;
 use crate::signals::{self, StopSignals};
-use crate::Failure;
 
 /// What `smqt sweep` was asked.
 #[derive(Debug)]
@@ -57,7 +57,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
             .check_all()
             .map_err(|e| Failure::input(e.to_string()))?;
         if !quiet {
-            crate::out::println(&format!(
+            crate::print::println(&format!(
                 "{}: valid, {} runs (axes: {}; {} sample(s) per grid point)",
                 o.study.display(),
                 study.len(),
@@ -97,7 +97,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         b
     };
     if !quiet {
-        crate::out::eprintln(&format!(
+        crate::print::eprintln(&format!(
             "{}: {} runs on {} worker(s) -> {}",
             study.name(),
             total,
@@ -116,7 +116,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
     bar.finish_and_clear();
     let secs = summary.elapsed.as_secs_f64().max(1e-9);
     if !quiet {
-        crate::out::println(&format!(
+        crate::print::println(&format!(
             "{} rows -> {} ({} passed, {} diverged or failed) in {:.1} s ({:.2} runs/s)",
             summary.rows,
             output.display(),
@@ -128,7 +128,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
     }
     if summary.stopped {
         let signal = signals.received();
-        crate::out::eprintln(&format!(
+        crate::print::eprintln(&format!(
             "stopped by {}: {} of {} runs in the table",
             signals::name(signal),
             summary.rows,

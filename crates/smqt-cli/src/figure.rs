@@ -14,7 +14,7 @@ use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use smqt_sim::record::{Frame, RunInfo};
 
-use crate::Failure;
+use crate::failure::Failure;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 

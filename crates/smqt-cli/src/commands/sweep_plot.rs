@@ -14,8 +14,8 @@ use smqt_sim::study::arrow_array::{
     Array, BooleanArray, Float64Array, Int64Array, RecordBatch, UInt64Array,
 };
 
-use crate::plot::{register_fonts, Format};
-use crate::Failure;
+use crate::failure::Failure;
+use crate::figure::{register_fonts, Format};
 
 /// What to plot.
 #[derive(Debug)]
@@ -156,7 +156,7 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
     };
     r.map_err(|e| Failure::run(format!("{}: {e:#}", o.output.display())))?;
     if !quiet {
-        crate::out::println(&format!("wrote {}", o.output.display()));
+        crate::print::println(&format!("wrote {}", o.output.display()));
     }
     Ok(0)
 }

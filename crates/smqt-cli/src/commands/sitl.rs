@@ -19,9 +19,10 @@ use smqt_mavlink::sitl::{self as engine, SitlOptions};
 use smqt_sim::mcap_log::McapRecorder;
 use smqt_sim::record::NullRecorder;
 
+use crate::failure::Failure;
+use crate::input;
 use crate::output::{self, Output};
 use crate::signals::{self, StopSignals};
-use crate::{input, Failure};
 
 /// Examples shown after `smqt sitl --help`.
 pub const AFTER_HELP: &str = "\

@@ -1,5 +1,5 @@
-//! The preflight of a compiled scenario: what can be known before the first step is checked
-//! here, once, by [`Scenario::compile`] — so that `smqt check`, `smqt run`, Python's `smqt.run`
+//! The preflight of a run configuration: what can be known before the first step is checked
+//! here, once, by [`Scenario::compile`] (its last step) — so that `smqt check`, `smqt run`, Python's `smqt.run`
 //! and `smqt.Simulation` refuse the same inputs with the same message (exit code 2 in the CLI),
 //! before any log is created.
 //!
@@ -20,32 +20,84 @@
 //!    tick's wrench, thrusts and residual and the rotor commands are finite, and the period does
 //!    not diverge. This is the backstop for what the field checks above do not name.
 //!
-//! [`Scenario::compile`]: super::Scenario::compile
+//! [`Scenario::compile`]: crate::scenario::Scenario::compile
 
 // `!(x <= limit)` is deliberate: a NaN must fail a bound.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use smqt_core::{so3, Real, Vec3};
 
-use super::{RunConfig, Scenario, ScenarioError};
 use crate::closed_loop::{ClosedLoop, RunError, ToolCommand};
+use crate::config::{CompiledScenario, RunConfig};
+use crate::error::ScenarioError;
 use crate::record::NullRecorder;
+use crate::scenario::{Scenario, DEFAULT_MAX_DURATION};
+
+/// The values a run configuration was compiled from, as the scenario wrote them: for the
+/// messages (which quote the file), and `max_duration`, which only the file has.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AsWritten {
+    /// `duration` (s).
+    pub duration: Real,
+    /// `max_duration` (s), if given.
+    pub max_duration: Option<Real>,
+    /// `sensors.latency` (s).
+    pub latency: Real,
+    /// `plant.max_tip_error` (m).
+    pub max_tip_error: Real,
+    /// `plant.max_tilt_deg` (degrees).
+    pub max_tilt_deg: Real,
+}
+
+impl Scenario {
+    /// Validates the scenario once and compiles it for its number of quadrotors.
+    pub fn compile(&self) -> Result<CompiledScenario, ScenarioError> {
+        crate::error::positive("duration", self.duration)?;
+        let n = self.quad_count()?;
+        if n < 2 {
+            return Err(ScenarioError::new(
+                "model.attachments",
+                format!("at least two quadrotors are needed (got {n})"),
+            ));
+        }
+        crate::with_quad_count!(n, N => self.compile_n::<N>().map(CompiledScenario::from), else Err(
+            ScenarioError::new("model.attachments", crate::sizes::unsupported_message(n)),
+        ))
+    }
+
+    /// Validates the scenario and compiles it for `N` quadrotors (an error when it has another
+    /// number): the compile step into the run-configuration layer (`scenario/compile.rs`), then
+    /// every preflight check ([`check`]) on the built configuration.
+    pub fn compile_n<const N: usize>(&self) -> Result<RunConfig<N>, ScenarioError> {
+        let config = self.config_n::<N>()?;
+        check(
+            &AsWritten {
+                duration: self.duration,
+                max_duration: self.max_duration,
+                latency: self.sensors.latency,
+                max_tip_error: self.plant.max_tip_error,
+                max_tilt_deg: self.plant.max_tilt_deg,
+            },
+            &config,
+        )?;
+        Ok(config)
+    }
+
+    /// Checks every value (by compiling, [`Scenario::compile`]); the error names the first bad
+    /// field.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        self.compile().map(|_| ())
+    }
+}
 
 /// Every preflight check of `config` (compiled from `s`), in the order of the module doc.
-pub(super) fn check<const N: usize>(
-    s: &Scenario,
-    config: &RunConfig<N>,
-) -> Result<(), ScenarioError> {
+pub fn check<const N: usize>(s: &AsWritten, config: &RunConfig<N>) -> Result<(), ScenarioError> {
     check_duration(s, config)?;
     check_latency(s, config)?;
     check_initial(s, config)?;
     check_gain_scale(config)?;
     first_period(config)
 }
-
-/// The longest run accepted without an explicit `max_duration` (s): one hour, i.e. 720 000
-/// frames at the default 200 Hz control rate, about 1.5 GB of MCAP log for three quadrotors.
-pub const DEFAULT_MAX_DURATION: Real = 3600.0;
 
 /// Bytes of MCAP log per recorded frame, roughly: measured on the built-ins (about 1.7 kB for
 /// two quadrotors, 2.1 kB for three: 900 B + 400 B per quadrotor). For the message only.
@@ -83,8 +135,8 @@ fn human_time(seconds: Real) -> String {
 }
 
 /// Item 1: at least one control period, at most `max_duration`.
-pub(super) fn check_duration<const N: usize>(
-    s: &Scenario,
+pub(crate) fn check_duration<const N: usize>(
+    s: &AsWritten,
     c: &RunConfig<N>,
 ) -> Result<(), ScenarioError> {
     let t = &c.timing;
@@ -101,7 +153,7 @@ pub(super) fn check_duration<const N: usize>(
     }
     let max = match s.max_duration {
         Some(m) => {
-            super::error::positive("max_duration", m)?;
+            crate::error::positive("max_duration", m)?;
             m
         }
         None => DEFAULT_MAX_DURATION,
@@ -127,8 +179,8 @@ pub(super) fn check_duration<const N: usize>(
 }
 
 /// Item 2: the controller must see a measurement taken during the run.
-pub(super) fn check_latency<const N: usize>(
-    s: &Scenario,
+pub(crate) fn check_latency<const N: usize>(
+    s: &AsWritten,
     c: &RunConfig<N>,
 ) -> Result<(), ScenarioError> {
     if c.sensors.latency_steps > c.timing.total_steps {
@@ -137,7 +189,7 @@ pub(super) fn check_latency<const N: usize>(
             format!(
                 "{} s is longer than the run (duration = {} s): the controller would never see \
                  a measurement taken during the run",
-                s.sensors.latency, s.duration
+                s.latency, s.duration
             ),
         ));
     }
@@ -145,8 +197,8 @@ pub(super) fn check_latency<const N: usize>(
 }
 
 /// Item 3: the initial state inside the divergence bounds and the runaway bound on position.
-pub(super) fn check_initial<const N: usize>(
-    s: &Scenario,
+pub(crate) fn check_initial<const N: usize>(
+    s: &AsWritten,
     c: &RunConfig<N>,
 ) -> Result<(), ScenarioError> {
     let ref0 = {
@@ -162,7 +214,7 @@ pub(super) fn check_initial<const N: usize>(
             format!(
                 "the tip starts {e:.3} m from the reference, beyond plant.max_tip_error = {} m: \
                  the run would stop as diverged at t = 0",
-                s.plant.max_tip_error
+                s.max_tip_error
             ),
         ));
     }
@@ -174,7 +226,7 @@ pub(super) fn check_initial<const N: usize>(
                 "the tool starts tilted {:.3} deg from the reference, beyond plant.max_tilt_deg \
                  = {} deg: the run would stop as diverged at t = 0",
                 tilt.to_degrees(),
-                s.plant.max_tilt_deg
+                s.max_tilt_deg
             ),
         ));
     }
@@ -203,7 +255,7 @@ pub(super) fn check_initial<const N: usize>(
 /// $\{k_e, k_x, k_x k_y, k_y^2, k_\omega, k_R\} \cdot W$; each must be finite, or the desired
 /// wrench and V overflow on some admitted state. The error names the gain (the larger of $k_x$,
 /// $k_y$ for their product).
-pub(super) fn check_gain_scale<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
+pub(crate) fn check_gain_scale<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
     let g = c.controller.gains();
     let l = &c.plant.limits;
     let e = c
@@ -241,7 +293,7 @@ pub(super) fn check_gain_scale<const N: usize>(c: &RunConfig<N>) -> Result<(), S
 }
 
 /// Item 5: the first control period, dry (a copy of the loop, no recorder).
-pub(super) fn first_period<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
+pub(crate) fn first_period<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
     let fails = |path: &str, what: String| {
         ScenarioError::new(
             path,

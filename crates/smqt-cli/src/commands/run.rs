@@ -1,4 +1,5 @@
-//! The subcommands' bodies.
+//! `smqt run`: a scenario run to an MCAP log (atomically, also after a signal), with a
+//! progress bar, the summary table or `--json`, and the exit code of its outcome.
 
 use std::path::{Path, PathBuf};
 
@@ -11,14 +12,14 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use smqt_sim::mcap_log::McapRecorder;
 use smqt_sim::record::{Frame, NoteLevel, RecordError, Recorder, RunInfo};
 use smqt_sim::runner;
-use smqt_sim::scenario::{self, Scenario};
+use smqt_sim::scenario::Scenario;
+use smqt_sim::summary::SummaryAccumulator;
 
+use crate::failure::Failure;
 use crate::input;
-use crate::live_summary::SummaryAccumulator;
+use crate::log_summary::{self as summary, Summary, SUMMARY_METADATA};
 use crate::output::{self, Output};
 use crate::signals::{self, StopSignals};
-use crate::summary::{self, Summary};
-use crate::{design as dz, Failure};
 
 /// What `smqt run` was asked to do.
 #[derive(Clone, Debug)]
@@ -387,181 +388,4 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
             Ok(code)
         }
     }
-}
-
-/// `smqt scenarios`: one line each, or JSON, or one built-in as TOML.
-pub fn list_scenarios(json: bool, toml_of: Option<&str>) -> Result<u8, Failure> {
-    if let Some(name) = toml_of {
-        let s = input::builtin(name)?;
-        let text = s
-            .to_commented_toml()
-            .map_err(|e| Failure::run(e.to_string()))?;
-        crate::out::write_stdout(&text);
-        return Ok(0);
-    }
-    let mut rows = Vec::new();
-    for name in scenario::builtin_names() {
-        let s = input::builtin(name)?;
-        let n = s.quad_count().map_err(|e| Failure::run(e.to_string()))?;
-        let kind = s
-            .controller_kind()
-            .map_err(|e| Failure::run(e.to_string()))?;
-        rows.push(serde_json::json!({
-            "name": s.name,
-            "description": s.description,
-            "quadrotors": n,
-            "controller": kind.as_str(),
-            "allocator": s.allocator.kind.as_str(),
-            "duration": s.duration,
-        }));
-    }
-    if json {
-        crate::out::println(
-            &serde_json::to_string_pretty(&rows).map_err(|e| Failure::run(e.to_string()))?,
-        );
-    } else {
-        let w = rows
-            .iter()
-            .map(|r| r["name"].as_str().unwrap_or("").len())
-            .max()
-            .unwrap_or(0);
-        for r in &rows {
-            crate::out::println(&format!(
-                "{:<w$}  {} quads, {}, {:>4} s  {}",
-                r["name"].as_str().unwrap_or(""),
-                r["quadrotors"],
-                r["controller"].as_str().unwrap_or(""),
-                r["duration"],
-                r["description"].as_str().unwrap_or("")
-            ));
-        }
-    }
-    Ok(0)
-}
-
-/// `smqt check`.
-pub fn check(path: &Path, quiet: bool) -> Result<u8, Failure> {
-    let (s, _) = input::load_scenario(path)?;
-    if !quiet {
-        let n = s.quad_count().map_err(|e| Failure::run(e.to_string()))?;
-        let kind = s
-            .controller_kind()
-            .map_err(|e| Failure::run(e.to_string()))?;
-        crate::out::println(&format!(
-            "ok: {}: scenario `{}` ({n} quadrotors, {} controller, {} allocator, {} engine, {} s{})",
-            path.display(),
-            s.name,
-            kind.as_str(),
-            s.allocator.kind.as_str(),
-            format!("{:?}", s.engine).to_lowercase(),
-            s.duration,
-            if s.pass.is_some() { ", with pass criteria" } else { "" }
-        ));
-    }
-    Ok(0)
-}
-
-/// `smqt design`.
-pub fn design(
-    model: Option<&Path>,
-    preset: Option<&str>,
-    json: bool,
-    opts: &dz::AnalysisOptions,
-) -> Result<u8, Failure> {
-    if !(opts.max_tilt_deg >= 0.0 && opts.max_tilt_deg < 90.0) || opts.tilt_steps < 2 {
-        return Err(Failure::input(
-            "--max-tilt-deg must be in [0, 90) and --tilt-steps at least 2",
-        ));
-    }
-    let (m, name) = match (model, preset) {
-        (_, Some(p)) => (dz::preset(p).map_err(Failure::input)?, p.to_owned()),
-        (Some(path), None) => (crate::input::load_model(path)?, path.display().to_string()),
-        (None, None) => return Err(Failure::input("give a model file or --preset NAME")),
-    };
-    let r = dz::report(&m, opts);
-    if json {
-        crate::out::println(
-            &serde_json::to_string_pretty(&r).map_err(|e| Failure::run(e.to_string()))?,
-        );
-    } else {
-        crate::out::write_stdout(&dz::render(&r, &name));
-    }
-    Ok(0)
-}
-
-/// Reads a log for `summary` and `plot`.
-fn read(log: &Path) -> Result<smqt_sim::mcap_log::LogContents, Failure> {
-    let c = smqt_sim::mcap_log::read_log(log).map_err(|e| Failure::input(e.to_string()))?;
-    if c.truncated {
-        crate::out::eprintln(&format!(
-            "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
-            log.display(),
-            c.frames.len()
-        ));
-    }
-    Ok(c)
-}
-
-/// The summary of `frames` of a run of `scenario` (its pass criteria evaluated). `smqt run` and
-/// `smqt summary` both call this, so they agree exactly.
-pub fn summary_for(
-    scenario: Option<&Scenario>,
-    name: &str,
-    frames: &[smqt_sim::record::Frame],
-) -> Summary {
-    let pass = scenario.and_then(|s| s.pass);
-    let settle = pass.map_or(DEFAULT_SETTLE_TIME, |p| p.after);
-    let mut s = summary::summarise(name, frames, settle);
-    if let Some(p) = &pass {
-        s.criteria = Some(summary::check_criteria(p, frames));
-    }
-    s
-}
-
-/// The summary of a log: recomputed from its frames and the scenario stored in it; wall time and
-/// outcome from the `smqt.summary` metadata the run wrote (they cannot be recomputed).
-pub fn summary_of_log(c: &smqt_sim::mcap_log::LogContents) -> Summary {
-    let stored: Option<Summary> = c
-        .metadata
-        .get(SUMMARY_METADATA)
-        .and_then(|m| m.get("json"))
-        .and_then(|j| serde_json::from_str(j).ok());
-    let name = c
-        .info
-        .as_ref()
-        .map(|i| i.scenario_name.clone())
-        .unwrap_or_else(|| "unknown".into());
-    let scenario: Option<Scenario> = c
-        .info
-        .as_ref()
-        .and_then(|i| toml::from_str(&i.scenario_toml).ok());
-    let mut s = summary_for(scenario.as_ref(), &name, &c.frames);
-    if let Some(st) = stored {
-        s.wall_time = st.wall_time;
-        s.real_time_factor = st.real_time_factor;
-        s.outcome = st.outcome;
-        if scenario.is_none() {
-            s.criteria = st.criteria;
-        }
-    }
-    s
-}
-
-/// Name of the metadata record holding the run's summary.
-pub const SUMMARY_METADATA: &str = "smqt.summary";
-/// Settling time excluded from the settled RMS when a scenario gives none (s).
-pub const DEFAULT_SETTLE_TIME: f64 = 1.0;
-
-/// `smqt plot`: the output is checked (extension, folder) before the log is read.
-pub fn plot(log: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
-    crate::plot::Format::from_path(out).map_err(|e| Failure::input(format!("{e:#}")))?;
-    // fail on an unwritable output before reading the log (the check's temporary file is
-    // removed at once)
-    drop(Output::prepare(out, "figure")?);
-    let c = read(log)?;
-    crate::plot::plot(&c.frames, c.info.as_ref(), out)?;
-    if !quiet {
-        output::print_stderr(&format!("wrote {}", out.display()));
-    }
-    Ok(0)
 }

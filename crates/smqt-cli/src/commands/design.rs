@@ -1,0 +1,33 @@
+//! `smqt design`: actuation rank, force closure and capability of a model ([`crate::design_report`]).
+
+use std::path::Path;
+
+use crate::design_report as dz;
+use crate::failure::Failure;
+use crate::{input, print};
+
+/// `smqt design`.
+pub fn design(
+    model: Option<&Path>,
+    preset: Option<&str>,
+    json: bool,
+    opts: &dz::AnalysisOptions,
+) -> Result<u8, Failure> {
+    if !(opts.max_tilt_deg >= 0.0 && opts.max_tilt_deg < 90.0) || opts.tilt_steps < 2 {
+        return Err(Failure::input(
+            "--max-tilt-deg must be in [0, 90) and --tilt-steps at least 2",
+        ));
+    }
+    let (m, name) = match (model, preset) {
+        (_, Some(p)) => (dz::preset(p).map_err(Failure::input)?, p.to_owned()),
+        (Some(path), None) => (input::load_model(path)?, path.display().to_string()),
+        (None, None) => return Err(Failure::input("give a model file or --preset NAME")),
+    };
+    let r = dz::report(&m, opts);
+    if json {
+        print::println(&serde_json::to_string_pretty(&r).map_err(|e| Failure::run(e.to_string()))?);
+    } else {
+        print::write_stdout(&dz::render(&r, &name));
+    }
+    Ok(0)
+}

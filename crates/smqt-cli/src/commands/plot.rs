@@ -1,0 +1,22 @@
+//! `smqt plot LOG -o FIG`: the figures of a run ([`crate::figure`]) from its log.
+
+use std::path::Path;
+
+use crate::failure::Failure;
+use crate::figure;
+use crate::log_summary;
+use crate::output::{self, Output};
+
+/// `smqt plot`: the output is checked (extension, folder) before the log is read.
+pub fn plot(log: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
+    figure::Format::from_path(out).map_err(|e| Failure::input(format!("{e:#}")))?;
+    // fail on an unwritable output before reading the log (the check's temporary file is
+    // removed at once)
+    drop(Output::prepare(out, "figure")?);
+    let c = log_summary::read(log)?;
+    figure::plot(&c.frames, c.info.as_ref(), out)?;
+    if !quiet {
+        output::print_stderr(&format!("wrote {}", out.display()));
+    }
+    Ok(0)
+}

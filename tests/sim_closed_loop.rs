@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use smqt::sim::metrics::Metrics;
 use smqt::sim::plant::PlantKind;
-use smqt::sim::record::{Frame, MemoryRecorder, NoteLevel, RecordError, Recorder};
+use smqt::sim::record::{AllocStatus, Frame, MemoryRecorder, NoteLevel, RecordError, Recorder};
 use smqt::sim::runner::{run_scenario, run_to_memory, Outcome, RunError, RunOptions};
 use smqt::sim::scenario::{self, Preset, QuadSpec, Scenario};
 
@@ -47,10 +47,85 @@ fn s2qt_rectangle_fig5() {
         m.attitude_rms.to_degrees()
     );
     assert!(m.attitude_max.to_degrees() < 3.0);
-    // the same metrics come back from the frames alone (what `summary LOG.mcap` does)
-    let again = Metrics::from_frames(&frames, s.pass.unwrap().after);
-    assert_eq!(again.tip_rms, m.tip_rms);
-    assert_eq!(again.cone_margin_min, m.cone_margin_min);
+    // the figures above are those of the recorded frames (what `summary LOG.mcap` reads)
+    assert_metrics_are_those_of_the_frames(&frames, s.pass.unwrap().after, m);
+}
+
+/// Checks `m` against the recorded frames with `t ≥ after`, recomputed here with plain
+/// arithmetic (not through `smqt::sim::metrics`): the frame count and time span, the tip error
+/// |y − y_d| from the recorded true tip and reference positions (RMS, max, final), the attitude
+/// error angle (RMS, max, final), the smallest cone margin, the largest swing, the frames with
+/// a joint outside its cone and the ticks whose allocation was not optimal.
+///
+/// Tolerances: the tip RMS is computed here from the squared distances s = dx² + dy² + dz²,
+/// while `Metrics` squares the distance √s, a term up to 3u off (u = ε/2): the two sums of n
+/// positive terms in frame order differ by at most (2n + 1)u relative (recursive summation:
+/// (n − 1)u each), their square roots by half that, so n·ε bounds it. Every other figure is
+/// compared exactly: a count, a max, a min, the last value, √(dx² + dy² + dz²) (the recorded
+/// `tip_error_world` is `y − y_d` of these positions) and Σa² in frame order are the same IEEE
+/// operations on the same f64 values as in `Metrics` (a hypot or a compensated sum there would
+/// need a tolerance here).
+fn assert_metrics_are_those_of_the_frames(frames: &[Frame], after: f64, m: &Metrics) {
+    let sel: Vec<&Frame> = frames.iter().filter(|f| f.t >= after).collect();
+    assert!(!sel.is_empty(), "no frame at t >= {after} s");
+    let (first, last) = (sel[0], sel[sel.len() - 1]);
+    assert_eq!(m.frames, sel.len() as u64, "frames");
+    assert_eq!(m.t_start, first.t, "t_start");
+    assert_eq!(m.t_end, last.t, "t_end");
+    let tip_sq = |f: &Frame| -> f64 {
+        let d: [f64; 3] =
+            std::array::from_fn(|k| f.tip_position_world[k] - f.tip_ref_position_world[k]);
+        d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    };
+    let n = sel.len() as f64;
+    let mut tip_sum = 0.0;
+    let mut tip_max: f64 = 0.0;
+    let mut att_sum = 0.0;
+    let mut att_max: f64 = 0.0;
+    let mut cone_min = f64::INFINITY;
+    let mut swing_max: f64 = 0.0;
+    let (mut outside, mut not_optimal) = (0u64, 0u64);
+    for f in &sel {
+        let s = tip_sq(f);
+        tip_sum += s;
+        tip_max = tip_max.max(s.sqrt());
+        let a = f.attitude_error_angle;
+        att_sum += a * a;
+        att_max = att_max.max(a);
+        for q in &f.quads {
+            cone_min = cone_min.min(q.cone_margin);
+            swing_max = swing_max.max(q.swing);
+        }
+        if f.quads.iter().any(|q| q.cone_margin < 0.0) {
+            outside += 1;
+        }
+        if f.alloc_status != AllocStatus::Optimal {
+            not_optimal += 1;
+        }
+    }
+    let tip_rms = (tip_sum / n).sqrt();
+    assert!(
+        (m.tip_rms - tip_rms).abs() <= n * f64::EPSILON * tip_rms,
+        "tip_rms {} vs {tip_rms} from the frames",
+        m.tip_rms
+    );
+    assert_eq!(m.tip_max, tip_max, "tip_max");
+    assert_eq!(m.tip_final, tip_sq(last).sqrt(), "tip_final");
+    assert_eq!(m.attitude_rms, (att_sum / n).sqrt(), "attitude_rms");
+    assert_eq!(m.attitude_max, att_max, "attitude_max");
+    assert_eq!(m.attitude_final, last.attitude_error_angle, "attitude_final");
+    assert_eq!(m.cone_margin_min, cone_min, "cone_margin_min");
+    assert_eq!(m.swing_max, swing_max, "swing_max");
+    assert_eq!(m.cone_excursion_frames, outside, "cone_excursion_frames");
+    assert_eq!(m.infeasible_ticks, not_optimal, "infeasible_ticks");
+    println!(
+        "metrics = the {} frames at t = {:.3}..{:.3} s, recomputed (tip RMS {:.4} mm, max {:.4} mm)",
+        sel.len(),
+        first.t,
+        last.t,
+        tip_rms * 1e3,
+        tip_max * 1e3
+    );
 }
 
 /// Fig. 5 on the paper's prototype geometry (centre of mass 5 cm below the joint line), rapier,
@@ -149,7 +224,7 @@ fn s2qt_impedance_fig6() {
 #[test]
 fn s3qt_pose_fig7() {
     let s = scenario::builtin("s3qt-pose").unwrap();
-    let (r, _) = run(&s);
+    let (r, frames) = run(&s);
     report("s3qt-pose (Fig. 7), t >= 22 s", &r);
     assert_eq!(r.outcome, Outcome::Completed);
     let m = &r.metrics;
@@ -164,8 +239,11 @@ fn s3qt_pose_fig7() {
         m.attitude_max.to_degrees()
     );
     assert!(r.passed(), "{:?}", r.pass_failures);
-    // the whole run, including the transients of the two pose changes
-    let (_, frames) = run(&s);
+    // README's "after convergence" figures are those of the frames from t = 22 s on
+    let after = s.pass.unwrap().after;
+    assert_eq!(after, 22.0);
+    assert_metrics_are_those_of_the_frames(&frames, after, m);
+    // the whole run, including the transients of the two pose changes (the same frames)
     let all = Metrics::from_frames(&frames, 0.0);
     println!(
         "whole run: tip max {:.1} mm, attitude max {:.2} deg, min cone margin {:.1} deg, swing max {:.1} deg",

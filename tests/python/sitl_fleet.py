@@ -13,8 +13,6 @@ SITL and reading its port lines, the flight file, stopping a process.
 
 from __future__ import annotations
 
-import glob
-import os
 import re
 import subprocess
 import threading
@@ -23,24 +21,10 @@ from pathlib import Path
 
 import pytest
 
+from conftest import smqt_bin  # noqa: F401  (re-exported: the MAVLink tests import it from here)
+
 ROOT = Path(__file__).resolve().parents[2]
 SITL_LINE = re.compile(r"^(vehicle \d+|mocap)\s+sysid (\d+)\s+comp (\d+)\s+udp ([\d.]+):(\d+)")
-
-
-def smqt_bin() -> str:
-    """`$SMQT_BIN`, or the newest target*/{release,debug}/smqt."""
-    env = os.environ.get("SMQT_BIN")
-    if env:
-        return env
-    candidates = [
-        p
-        for pattern in ("target*/release/smqt", "target*/debug/smqt")
-        for p in glob.glob(str(ROOT / pattern))
-        if os.access(p, os.X_OK)
-    ]
-    if not candidates:
-        pytest.skip("no smqt binary: set $SMQT_BIN")
-    return max(candidates, key=os.path.getmtime)
 
 
 class StderrLines(threading.Thread):

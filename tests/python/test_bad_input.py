@@ -5,18 +5,19 @@ source line and a hint (exit code 2), and a scenario file's ConfigError is that 
 Item 4: tests/data/bad/all-infeasible.toml is accepted and runs, and its outcome says that every
 allocation was infeasible, in Python as in the CLI.
 
-The CLI is `$SMQT_BIN` (or the newest target/*/smqt, as in test_py_run.py)."""
+The CLI is `$SMQT_BIN`, else the newest target*/{release,debug}/smqt (conftest.smqt_bin)."""
 
 from __future__ import annotations
 
 import json
-import os
 import re
 import subprocess
 import tomllib
 from pathlib import Path
 
 import pytest
+
+from conftest import smqt_bin
 
 smqt = pytest.importorskip("smqt")
 
@@ -56,21 +57,9 @@ LOCATED = re.compile(r"^error: (?P<file>[^:]+):(?P<line>\d+):(?P<col>\d+): (?P<f
 FROM_DEFAULT = " (the value comes from a default or the preset)"
 
 
-def smqt_bin():
-    env = os.environ.get("SMQT_BIN")
-    if env and os.access(env, os.X_OK):
-        return env
-    for p in (ROOT / "target" / "release" / "smqt", ROOT / "target" / "debug" / "smqt"):
-        if os.access(p, os.X_OK):
-            return str(p)
-    return None
-
-
 def cli_check(name):
     """(exit code, field, reason) of `smqt check` on tests/data/bad/NAME.toml."""
     exe = smqt_bin()
-    if exe is None:
-        pytest.skip("no smqt binary (set SMQT_BIN)")
     p = subprocess.run([exe, "check", str(BAD / f"{name}.toml")], capture_output=True, text=True)
     first = p.stderr.splitlines()[0] if p.stderr else ""
     m = LOCATED.match(first)
@@ -141,8 +130,6 @@ def test_parse_errors_name_the_key_and_the_same_reason(name):
 def cli_check_stderr(name):
     """The whole stderr of `smqt check` on tests/data/bad/NAME.toml, without `error: `."""
     exe = smqt_bin()
-    if exe is None:
-        pytest.skip("no smqt binary (set SMQT_BIN)")
     path = BAD / f"{name}.toml"
     p = subprocess.run([exe, "check", str(path)], capture_output=True, text=True)
     assert p.returncode == 2, p.stderr
@@ -186,8 +173,6 @@ def test_all_infeasible_run_says_so_as_the_cli_does():
     assert r.outcome == expected
     assert r.summary["infeasible_ticks"] == r.summary["ticks"] == 20
     exe = smqt_bin()
-    if exe is None:
-        pytest.skip("no smqt binary (set SMQT_BIN)")
     p = subprocess.run([exe, "run", str(path), "--no-log", "--json"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert json.loads(p.stdout)["outcome"] == r.outcome
@@ -195,16 +180,20 @@ def test_all_infeasible_run_says_so_as_the_cli_does():
 
 def test_typo_phi_is_offered_phi_deg():
     exe = smqt_bin()
-    if exe is None:
-        pytest.skip("no smqt binary (set SMQT_BIN)")
     p = subprocess.run([exe, "check", str(BAD / "typo-phi.toml")], capture_output=True, text=True)
     assert "did you mean `phi_deg`?" in p.stderr, p.stderr
 
 
 def test_long_run_override():
     """`max_duration` is the documented override of the one-hour bound (nothing is run here:
-    Simulation only builds the loop)."""
+    Simulation only builds the loop): the same dict without it is refused, with it the loop is
+    built for the whole 1e9 s and starts at t = 0."""
     d = tomllib.loads((BAD / "duration-huge.toml").read_text())
+    with pytest.raises(smqt.ConfigError, match="longer than max_duration = 3600 s"):
+        smqt.Simulation(d)
     d["max_duration"] = 1e9
     sim = smqt.Simulation(d)
-    assert sim is not None
+    assert sim.duration == 1e9
+    assert sim.t == 0.0
+    assert sim.n == 3  # preset s3qt
+    assert sim.dt > 0.0 and sim.duration / sim.dt > 1e9

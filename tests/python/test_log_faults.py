@@ -25,7 +25,6 @@ timeout and every wait loop a deadline.
 
 from __future__ import annotations
 
-import glob
 import json
 import os
 import random
@@ -37,28 +36,14 @@ from pathlib import Path
 
 import pytest
 
+from conftest import smqt_bin
+
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_stream = pytest.importorskip("mcap.stream_reader")
 mcap_records = pytest.importorskip("mcap.records")
 
-ROOT = Path(__file__).resolve().parents[2]
 SEED = 20261216
 TIMEOUT = 300
-
-
-def smqt_bin() -> str:
-    env = os.environ.get("SMQT_BIN")
-    if env:
-        return env
-    candidates = [
-        p
-        for pattern in ("target*/release/smqt", "target*/debug/smqt")
-        for p in glob.glob(str(ROOT / pattern))
-        if os.access(p, os.X_OK)
-    ]
-    if not candidates:
-        pytest.skip("no smqt binary: set $SMQT_BIN (scripts/test.sh builds it)")
-    return max(candidates, key=os.path.getmtime)
 
 
 @pytest.fixture(scope="module")
@@ -250,7 +235,7 @@ def test_disk_full_names_the_cause_and_leaves_no_file(smqt, tmp_path):
         # an existing log is not replaced by a failed one
         small = mnt / "small.mcap"
         ok = run(smqt, "run", "--builtin", "s2qt-gust", "--duration", "0.2", "-q", "-o", str(small))
-        assert ok.returncode in (0, 1), ok.stderr
+        assert ok.returncode == 0, ok.stderr  # s2qt-gust has no pass criteria
         before = small.read_bytes()
         p = run(smqt, "run", "--builtin", "s3qt-pose", "--duration", "60", "-q", "-o", str(small))
         assert p.returncode in (2, 3), p.stderr
@@ -279,7 +264,7 @@ def test_dev_full(smqt, tmp_path):
     assert "/dev/full" in p.stderr
     assert os.path.exists("/dev/full") and not os.path.isfile("/dev/full")
     log = tmp_path / "x.mcap"
-    assert run(smqt, "run", "--builtin", "s2qt-gust", "--duration", "0.2", "-q", "-o", str(log)).returncode in (0, 1)
+    assert run(smqt, "run", "--builtin", "s2qt-gust", "--duration", "0.2", "-q", "-o", str(log)).returncode == 0
     p = run(smqt, "plot", str(log), "-o", "/dev/full")
     assert p.returncode in (2, 3), p.stderr
 
@@ -300,13 +285,13 @@ def test_two_concurrent_writers_leave_one_whole_log(smqt, tmp_path):
     ]
     for p in procs:
         _out, err = p.communicate(timeout=TIMEOUT)
-        assert p.returncode in (0, 1), err
+        assert p.returncode == 0, err  # both runs complete (s2qt-gust has no pass criteria)
     assert partials(path) == []
     js = assert_complete_log(smqt, path)
     assert js["outcome"] == "completed"
     # one run's log, not a mix: every message of one seed (the frame count of a whole run)
     whole = tmp_path / "alone.mcap"
-    assert run(smqt, "run", "--builtin", "s2qt-gust", "--seed", "1", "-q", "-o", str(whole)).returncode in (0, 1)
+    assert run(smqt, "run", "--builtin", "s2qt-gust", "--seed", "1", "-q", "-o", str(whole)).returncode == 0
     assert read_all(path)["seeking"] == read_all(whole)["seeking"]
 
 
@@ -331,7 +316,7 @@ def test_unwritable_directory_fails_before_the_run(smqt, tmp_path):
             assert time.monotonic() - t0 < 10, "the 24-s scenario ran"
             log = tmp_path / "ok.mcap"
             if not log.exists():
-                assert run(smqt, "run", "--builtin", "s2qt-gust", "--duration", "0.2", "-q", "-o", str(log)).returncode in (0, 1)
+                assert run(smqt, "run", "--builtin", "s2qt-gust", "--duration", "0.2", "-q", "-o", str(log)).returncode == 0
             fig = path.with_suffix(".png")
             p = run(smqt, "plot", str(log), "-o", str(fig))
             assert p.returncode == 2, p.stderr
@@ -433,7 +418,8 @@ def peak_rss_kib(args: list[str]) -> int:
     child: the rusage of a child forked from this Python process would start at this process's
     RSS, which Linux keeps as the child's maxrss across exec)."""
     p = subprocess.run([TIME, "-f", "%M", *args], capture_output=True, text=True, timeout=TIMEOUT)
-    assert p.returncode in (0, 1), p.stderr
+    # the runs measured (s3qt-pose for 60 and 600 s) complete and pass their criteria
+    assert p.returncode == 0, p.stderr
     return int(p.stderr.strip().splitlines()[-1])
 
 

@@ -350,8 +350,10 @@ def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
         rms = report["mission_tip_rms"]
         run = subprocess.run([exe, "run", "--builtin", "s2qt-rectangle", "--duration", "10", "--json", "--no-log"],
                              capture_output=True, text=True, timeout=300)
-        assert run.returncode in (0, 1), run.stderr
+        # the seeded in-process run passes the rectangle's criteria (tip RMS 1.3 mm of 10, max 3.8 of 50)
+        assert run.returncode == 0, run.stderr
         doc = json.loads(run.stdout)
+        assert doc["criteria"] == [], doc["criteria"]
         ref = doc["tip_error_measured_rms"]
         print(
             f"flight: measured tip RMS {rms * 1e3:.2f} mm (max {report['mission_tip_max'] * 1e3:.2f} mm) over the "

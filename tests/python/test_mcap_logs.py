@@ -18,10 +18,8 @@ Install: pip install pytest mcap mcap-protobuf-support
 
 from __future__ import annotations
 
-import glob
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -29,6 +27,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from conftest import smqt_bin
 
 mcap_reader = pytest.importorskip("mcap.reader")
 mcap_protobuf = pytest.importorskip("mcap_protobuf.decoder")
@@ -58,31 +58,22 @@ TELEMETRY_TOPICS = {
 }
 
 
-def smqt_bin() -> str:
-    env = os.environ.get("SMQT_BIN")
-    if env:
-        return env
-    candidates = [
-        p
-        for pattern in ("target*/release/smqt", "target*/debug/smqt")
-        for p in glob.glob(str(ROOT / pattern))
-        if os.access(p, os.X_OK)
-    ]
-    if candidates:
-        return max(candidates, key=os.path.getmtime)
-    subprocess.run(["cargo", "build", "-p", "smqt-cli"], cwd=ROOT, check=True)
-    return str(ROOT / "target" / "debug" / "smqt")
-
-
 @pytest.fixture(scope="module")
 def smqt() -> str:
-    return smqt_bin()
+    return smqt_bin(build=True)
 
 
-def run(smqt: str, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+# The exit code of `smqt run` (and of `smqt summary` on its log) for a built-in's first seconds:
+# s3qt-pose's pass criteria apply from t = 22 s, so no frame is evaluated and they fail (1); the
+# others' pass (the rectangle's and the impedance's apply from t = 0) or they have none (0).
+RUN_CODE = {"s3qt-pose": 1}
+
+
+def run(smqt: str, *args: str, code: int | None = 0) -> subprocess.CompletedProcess:
+    """`smqt ARGS`; its exit code must be `code` (None: the caller checks it)."""
     p = subprocess.run([smqt, *args], capture_output=True, text=True, timeout=600)
-    if check and p.returncode not in (0, 1):
-        raise AssertionError(f"smqt {' '.join(args)} exited {p.returncode}:\n{p.stderr}")
+    if code is not None and p.returncode != code:
+        raise AssertionError(f"smqt {' '.join(args)} exited {p.returncode}, not {code}:\n{p.stderr}")
     return p
 
 
@@ -98,8 +89,9 @@ def logs(smqt, tmp_path_factory):
     out = {}
     for name in builtin_names(smqt):
         path = d / f"{name}.mcap"
-        run(smqt, "run", "--builtin", name, "--duration", "3", "-o", str(path), "--quiet")
-        summary = json.loads(run(smqt, "summary", str(path), "--json").stdout)
+        code = RUN_CODE.get(name, 0)
+        run(smqt, "run", "--builtin", name, "--duration", "3", "-o", str(path), "--quiet", code=code)
+        summary = json.loads(run(smqt, "summary", str(path), "--json", code=code).stdout)
         out[name] = (path, summary)
     return out
 
@@ -396,7 +388,7 @@ def read_until_error(make):
 @pytest.fixture(scope="module")
 def long_log(smqt, tmp_path_factory):
     path = tmp_path_factory.mktemp("long") / "pose.mcap"
-    run(smqt, "run", "--builtin", "s3qt-pose", "--duration", "8", "-o", str(path), "--quiet")
+    run(smqt, "run", "--builtin", "s3qt-pose", "--duration", "8", "-o", str(path), "--quiet", code=RUN_CODE["s3qt-pose"])
     return path
 
 
@@ -436,7 +428,7 @@ def test_truncated_log_reads_every_complete_chunk(smqt, long_log, tmp_path):
     cut_path = tmp_path / "cut.mcap"
     cut_path.write_bytes(data[:cut])
     out = tmp_path / "recovered.mcap"
-    p = run(smqt, "recover", str(cut_path), "-o", str(out), check=False)
+    p = run(smqt, "recover", str(cut_path), "-o", str(out), code=None)
     assert p.returncode == 0, p.stderr
     expected = sum(n for end, n in per_chunk if end <= cut)
     with open(out, "rb") as f:
@@ -479,9 +471,9 @@ def test_kill_9_leaves_a_log_every_reader_reads(smqt, tmp_path):
     # smqt recover restores a finished log and a summary of those frames
     out = tmp_path / "out" / "recovered.mcap"
     out.parent.mkdir()
-    r = run(smqt, "recover", str(files[0]), "-o", str(out), check=False)
+    r = run(smqt, "recover", str(files[0]), "-o", str(out), code=None)
     assert r.returncode == 0, r.stderr
-    summary = json.loads(run(smqt, "summary", str(out), "--json", check=False).stdout)
+    summary = json.loads(run(smqt, "summary", str(out), "--json", code=None).stdout)
     assert summary["frames"] == frames
     with open(out, "rb") as f:
         s = mcap_reader.make_reader(f).get_summary()
@@ -496,7 +488,7 @@ def test_kill_9_leaves_a_log_every_reader_reads(smqt, tmp_path):
 def test_summary_refuses_what_is_not_an_mcap_file(smqt, tmp_path, content):
     path = tmp_path / "x.mcap"
     path.write_bytes(content)
-    p = run(smqt, "summary", str(path), check=False)
+    p = run(smqt, "summary", str(path), code=None)
     assert p.returncode == 2, p
     assert "not an MCAP file" in p.stderr
 
@@ -511,16 +503,18 @@ def test_summary_refuses_a_foreign_mcap_file(smqt, tmp_path):
         cid = w.register_channel(topic="/chatter", message_encoding="json", schema_id=0)
         w.add_message(channel_id=cid, log_time=1, data=b"{}", publish_time=1)
         w.finish()
-    p = run(smqt, "summary", str(path), check=False)
+    p = run(smqt, "summary", str(path), code=None)
     assert p.returncode == 2, p
     assert "not an smqt log" in p.stderr
 
 
 def test_summary_quiet_prints_nothing(smqt, logs):
     path, _ = logs["s3qt-pose"]
-    p = run(smqt, "summary", str(path), "-q", check=False)
-    assert p.returncode in (0, 1)
+    p = run(smqt, "summary", str(path), "-q", code=None)
+    assert p.returncode == RUN_CODE["s3qt-pose"] == 1, p.stderr
     assert p.stdout == ""
+    # errors are still printed
+    assert p.stderr == "error: the run's pass criteria failed\n", p.stderr
 
 
 if __name__ == "__main__":

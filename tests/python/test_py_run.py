@@ -118,8 +118,10 @@ def test_same_metrics_as_the_cli(name):
         text=True,
         timeout=600,
     )
-    if proc.returncode not in (0, 1):
-        pytest.fail(f"smqt run failed ({proc.returncode}): {proc.stderr}")
+    # the seeded run's verdict on its first 2 s: the rectangle's criteria (from t = 0) pass;
+    # s3qt-pose's apply from t = 22 s, so no frame is evaluated and they fail (1)
+    want = {"s2qt-rectangle": 0, "s3qt-pose": 1}[name]
+    assert proc.returncode == want, f"smqt run exited {proc.returncode}: {proc.stderr}"
     cli = json.loads(proc.stdout)
     py = smqt.run(name, duration=SHORT)
     ours = dict(numeric_items(py.summary))

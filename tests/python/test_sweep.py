@@ -328,8 +328,13 @@ def test_parquet_from_the_cli_has_the_python_schema(study20_path, local20, tmp_p
             text=True,
             timeout=110,
         )
-    assert r.returncode in (0, 1), r.stderr  # 1: some runs failed their criteria
+    # a finished sweep exits 0, also when some of its runs fail their criteria (here the gusts
+    # of 6 m/s and more): those are rows of the table (`pass` false), not an error of the command
+    # (crates/smqt-cli/src/sweep.rs)
+    assert r.returncode == 0, r.stderr
     table = pq.read_table(out)
+    passed = table.column("pass").to_pylist()
+    assert any(passed) and not all(passed), passed
     assert pq.read_schema(out).equals(local20.schema, check_metadata=True)
     assert_same_rows(local20, table, "CLI parquet vs smqt.sweep")
 

@@ -132,25 +132,35 @@ fn quiet_silences_design_and_scenarios() {
     assert!(err.contains("s4qt"), "{err}");
 }
 
-/// A model with a 1e308-kg tool: refused by validation (exit 2) or, if accepted, its report has no
-/// number longer than scientific notation (never the 309 digits of `{:.3}`).
+/// A model with a 1e308-kg tool is refused by validation (exit 2): its weight overflows a 64-bit
+/// float (smqt-core's `ModelError::TooLarge`; tests/data/bad/tool-mass-1e308.toml in `check`).
+/// A 1e300-kg tool is accepted (exit 0), and its report prints the huge values in scientific
+/// notation, never the 301 digits of `{:.3}`.
 #[test]
 fn huge_mass_prints_no_300_digit_number() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("huge.toml");
     std::fs::write(&p, "preset = \"s3qt\"\n[tool]\nmass = 1e308\n").unwrap();
     let (code, stdout, err) = out(smqt().arg("design").arg(&p).args(["--tilt-steps", "3"]));
-    assert!(code == 0 || code == 2, "{code}: {err}");
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(":3:8: model.tool.mass: too large (got 1e308)"),
+        "{err}"
+    );
+    assert!(stdout.is_empty(), "{stdout}");
+    assert!(Path::new(&p).exists());
+
+    std::fs::write(&p, "preset = \"s3qt\"\n[tool]\nmass = 1e300\n").unwrap();
+    let (code, stdout, err) = out(smqt().arg("design").arg(&p).args(["--tilt-steps", "3"]));
+    assert_eq!(code, 0, "{err}");
     let longest = stdout
         .split(|c: char| !(c.is_ascii_digit() || c == '.'))
         .map(str::len)
         .max()
         .unwrap_or(0);
     assert!(longest < 20, "a {longest}-character number:\n{stdout}");
-    if code == 2 {
-        assert!(err.contains("tool.mass") || err.contains("mass"), "{err}");
-    } else {
-        assert!(stdout.contains("e308"), "{stdout}");
-    }
-    assert!(Path::new(&p).exists());
+    assert!(
+        stdout.contains("mass 1.000e300 kg, weight 9.810e300 N"),
+        "{stdout}"
+    );
 }

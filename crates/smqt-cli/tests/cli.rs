@@ -309,7 +309,8 @@ fn unwritable_output_fails_before_the_run() {
             ])
             .arg(&nested),
     );
-    assert!(code == 0 || code == 1, "{err}");
+    // s3qt-gust has no pass criteria: a completed run exits 0
+    assert_eq!(code, 0, "{err}");
     assert!(nested.exists());
 }
 
@@ -323,9 +324,20 @@ fn run_summary_and_plot_each_builtin() {
                 .args(["run", "--builtin", b, "--duration", "1.0", "--json", "-o"])
                 .arg(&log),
         );
-        assert!(code == 0 || code == 1, "{b}: exit {code}: {err}");
+        // the seeded run's verdict on its first second: the rectangle's and the impedance's
+        // criteria (from t = 0) pass with room (tip RMS 0.8 mm of 10, max 1.4 mm of 50, cone
+        // margin 31 deg of 0); s3qt-pose's apply from t = 22 s, so no frame is evaluated and
+        // they fail (1); the gust scenarios have none
+        let (want_code, want_criteria) = match *b {
+            "s3qt-pose" => (1, serde_json::json!(["no frames to evaluate"])),
+            "s2qt-gust" | "s3qt-gust" => (0, serde_json::Value::Null),
+            _ => (0, serde_json::json!([])),
+        };
+        assert_eq!(code, want_code, "{b}: {err}");
         let run: serde_json::Value =
             serde_json::from_str(&out).unwrap_or_else(|e| panic!("{b}: {e}: {out}"));
+        assert_eq!(run["criteria"], want_criteria, "{b}");
+        assert_eq!(run["outcome"], "completed", "{b}");
         assert!(run["frames"].as_u64().unwrap() > 10);
         // the summary recomputed from the log equals the run's
         let out = smqt()

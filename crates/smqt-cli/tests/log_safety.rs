@@ -50,12 +50,12 @@ fn scenario_named(name: &str) -> String {
 #[test]
 fn default_log_name_stays_in_the_current_directory() {
     let cases = [
-        ("../escaped", Some("escaped.mcap")),
-        ("/tmp/smqt-abs-name", Some("tmp_smqt-abs-name.mcap")),
-        ("", Some("smqt-run.mcap")),
-        ("a\nb", Some("a_b.mcap")),
-        (".hidden", Some("hidden.mcap")),
-        ("plain", Some("plain.mcap")),
+        ("../escaped", "escaped.mcap"),
+        ("/tmp/smqt-abs-name", "tmp_smqt-abs-name.mcap"),
+        ("", "smqt-run.mcap"),
+        ("a\nb", "a_b.mcap"),
+        (".hidden", "hidden.mcap"),
+        ("plain", "plain.mcap"),
     ];
     for (name, want) in cases {
         let root = tempfile::tempdir().unwrap();
@@ -74,13 +74,9 @@ fn default_log_name_stays_in_the_current_directory() {
             let base = f.file_name().unwrap().to_string_lossy();
             assert!(!base.starts_with('.'), "{name:?}: hidden file {base}");
         }
-        if code == 2 {
-            // a name the scenario validation refuses: refused before anything is written
-            assert_eq!(files, vec![PathBuf::from("s.toml")], "{name:?}: {err}");
-            continue;
-        }
-        assert!(code == 0 || code == 1, "{name:?}: exit {code}: {err}");
-        let want = want.unwrap();
+        // every name is accepted (the log is renamed, not the run refused), and the scenario
+        // has no pass criteria: a completed run exits 0
+        assert_eq!(code, 0, "{name:?}: {err}");
         assert_eq!(
             files,
             vec![PathBuf::from("cwd").join(want), PathBuf::from("s.toml")],
@@ -117,7 +113,8 @@ fn a_refused_or_failed_run_leaves_the_existing_log_alone() {
             ])
             .arg(&log),
     );
-    assert!(code == 0 || code == 1, "{err}");
+    // s2qt-gust has no pass criteria: a completed run exits 0
+    assert_eq!(code, 0, "{err}");
     let c = smqt_sim::mcap_log::read_log(&log).unwrap();
     assert!(!c.truncated);
     assert_eq!(tree(dir.path()).len(), 2, "{:?}", tree(dir.path()));
@@ -140,7 +137,7 @@ fn plot_output_errors_are_clear_and_early() {
             ])
             .arg(&log),
     );
-    assert!(code == 0 || code == 1, "{err}");
+    assert_eq!(code, 0, "{err}"); // s2qt-gust: no pass criteria
     let file = dir.path().join("f");
     std::fs::write(&file, b"").unwrap();
     let fig = file.join("x.png");
@@ -238,7 +235,7 @@ fn recover_errors_and_a_finished_copy() {
             ])
             .arg(&log),
     );
-    assert!(code == 0 || code == 1, "{err}");
+    assert_eq!(code, 0, "{err}"); // s2qt-gust: no pass criteria
     let (code, stdout, err) = out_of(smqt().arg("recover").arg(&log).arg("-o").arg(&out));
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("a finished log"), "{stdout}");

@@ -126,24 +126,18 @@ fn a_full_stdout_is_an_error() {
 #[test]
 fn summary_into_a_closed_pipe_exits_with_the_logs_code() {
     let dir = tempfile::tempdir().unwrap();
-    let log = dir.path().join("s.mcap");
-    let run = Command::new(env!("CARGO_BIN_EXE_smqt"))
-        .args([
-            "run",
-            "--builtin",
-            "s2qt-rectangle",
-            "--duration",
-            "0.5",
-            "-q",
-            "-o",
-        ])
-        .arg(&log)
-        .output()
-        .unwrap();
-    // the run's own code (a 0.5-s run may fail its settle-time criteria: 1)
-    let code = run.status.code().unwrap();
-    assert!(code == 0 || code == 1, "{run:?}");
-    let l = log.to_str().unwrap();
-    assert_quiet(&["summary", l], code);
-    assert_quiet(&["summary", l, "--json"], code);
+    // the runs' own codes, seeded: the rectangle's criteria (from t = 0) pass in 0.5 s (tip RMS
+    // < 1 mm of 10); s3qt-pose's apply from t = 22 s, so no frame is evaluated and they fail
+    for (builtin, code) in [("s2qt-rectangle", 0), ("s3qt-pose", 1)] {
+        let log = dir.path().join(format!("{builtin}.mcap"));
+        let run = Command::new(env!("CARGO_BIN_EXE_smqt"))
+            .args(["run", "--builtin", builtin, "--duration", "0.5", "-q", "-o"])
+            .arg(&log)
+            .output()
+            .unwrap();
+        assert_eq!(run.status.code(), Some(code), "{run:?}");
+        let l = log.to_str().unwrap();
+        assert_quiet(&["summary", l], code);
+        assert_quiet(&["summary", l, "--json"], code);
+    }
 }

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Runs the shipped studies with `smqt sweep` and draws the README's plots with `smqt sweep-plot`
+# Runs the shipped studies with `smqt sweep` and draws docs/STUDIES.md's plots with `smqt sweep-plot`
 # into docs/studies/; prints the cone-angle study's largest-held-load table.
 #
 #   studies/run_all.sh                 # all cores; results in out/studies/*.parquet

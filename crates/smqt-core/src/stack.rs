@@ -1,4 +1,4 @@
-//! One control tick, end to end (DESIGN.md "Data flow"):
+//! One control tick, end to end (docs/ARCHITECTURE.md, "Data flow"):
 //!
 //! reference + measured state → tool controller (Theorem 1 or 2) → $[F_d; M_d]$ → allocator →
 //! $\Gamma_1..\Gamma_N$ → per-quadrotor thrust-direction control ($\lambda_i$, $\tau_i$) → mixer →

@@ -3,7 +3,7 @@
 //! `SET_ATTITUDE_TARGET` (PX4 offboard, ArduPilot GUIDED_NOGPS).
 //!
 //! ## Frames
-//! smqt's world is North-East-Down and its bodies Forward-Right-Down (DESIGN.md), rotations
+//! smqt's world is North-East-Down, its bodies Forward-Right-Down (docs/ARCHITECTURE.md); rotations
 //! body → world. MAVLink's `SET_ATTITUDE_TARGET.q` is the rotation from `MAV_FRAME_BODY_FRD` to
 //! `MAV_FRAME_LOCAL_NED` as a Hamilton quaternion `[w, x, y, z]`, and the vehicle's thrust acts
 //! along its **−body z** axis. So the frame change from smqt to MAVLink is the identity,
@@ -16,7 +16,7 @@
 //! both $T$ and $F$ being their own inverses.
 //!
 //! ## The thrust vector
-//! With $\Gamma_i = \lambda_i R_0^\top R_i e_3$ (DESIGN.md), the world vector
+//! With $\Gamma_i = \lambda_i R_0^\top R_i e_3$ (docs/ARCHITECTURE.md), the world vector
 //! $f_i = R_0\Gamma_i = \lambda_i R_i e_3$ is the quadrotor's body z axis (down, FRD) scaled by its
 //! collective thrust; the rotors' force on the quadrotor is $-f_i$ (up when level), which is
 //! exactly PX4's "thrust along −body z". Hence

@@ -12,7 +12,7 @@
 //! that parameter): $T(a) = T_{\max}((1 - e)\,\bar a + e\,\bar a^2)$, $\bar a = (a - s_{\min}) /
 //! (s_{\max} - s_{\min})$. So $T(a(u)) = u\,T_{\max}$: whatever the ground sends is read as a
 //! thrust fraction. A flight file whose curve is not linear therefore delivers the wrong thrust
-//! (the defect: the README told a lab to put `MOT_THST_EXPO` in the flight file too, and at
+//! (the defect: the flight guide, now docs/FLYING.md, put `MOT_THST_EXPO` in the flight file too; at
 //! e = 0.65 and 30 % thrust the vehicle made 1.54 × the commanded thrust).
 //!
 //! Tolerance: the composed chain is the identity up to rounding of one square root and a few
@@ -101,7 +101,7 @@ fn a_hover_calibrated_ardupilot_vehicle_makes_the_commanded_thrust() {
     assert!(worst <= 1e-12 * max_n, "{worst} N");
 }
 
-/// Every curve a lab could have written for an ArduPilot vehicle (the old README's advice among
+/// Every curve a lab could have written for an ArduPilot vehicle (the flight guide's old advice among
 /// them) is either refused, naming the key, or delivers the commanded thrust.
 #[test]
 fn no_accepted_ardupilot_curve_applies_the_expo_twice() {

@@ -2,7 +2,7 @@
 //! shared word for word with the host comparison (`tests/firmware_compare.rs` includes this file
 //! with `#[path]`), so that both sides run the same calls on the same inputs.
 //!
-//! One tick, for `N` quadrotors (DESIGN.md "Data flow"; the same chain as
+//! One tick, for `N` quadrotors (docs/ARCHITECTURE.md, "Data flow"; the same chain as
 //! `smqt_core::stack::ControlStack::tick`):
 //! 1. tool controller `update` (Theorem 2 for the S3QT, Theorem 1 for the S2QT) → $[F_d; M_d]$;
 //! 2. allocator `allocate` (real-time SOCP for the S3QT, closed form eqs. 14–16 for the S2QT)

@@ -1,6 +1,6 @@
 //! Frames on the wire: smqt's conventions against MAVLink's, written out once.
 //!
-//! smqt (DESIGN.md) uses a **North-East-Down** world and **forward-right-down** bodies, with
+//! smqt (docs/ARCHITECTURE.md): a **North-East-Down** world and **forward-right-down** bodies, with
 //! rotations body → world. MAVLink's attitude messages (`ATTITUDE_QUATERNION`,
 //! `SET_ATTITUDE_TARGET.q`, `ODOMETRY.q`, `ATT_POS_MOCAP.q`) use exactly the same: a Hamilton
 //! quaternion $[w, x, y, z]$ rotating FRD body vectors into the NED (local) frame. So between smqt

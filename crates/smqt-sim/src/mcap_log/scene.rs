@@ -25,7 +25,7 @@ pub(super) fn stamp(t_ns: u64) -> Timestamp {
 /// Foxglove's schemas hold. Relative error ≤ 2⁻²⁴ (0.06 µm at 1 m, 1e-7 rad in a unit
 /// quaternion), the precision of the `/telemetry/*` channels, which hold the same positions
 /// and attitudes as `f32`. Such a double's 29 low mantissa bits are zero, which zstd compresses:
-/// the 10-s `s3qt-pose` log is ≈ 9 % smaller (README, "MCAP logs: what they cost").
+/// the 10-s `s3qt-pose` log is ≈ 9 % smaller (docs/BENCHMARKS.md, "MCAP logs: what they cost").
 /// Non-finite values stay as they are, and a finite value beyond `f32`'s range keeps its `f64`
 /// value (it is not turned into ±inf).
 pub(super) fn f32_precision(x: f64) -> f64 {

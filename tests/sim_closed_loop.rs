@@ -113,7 +113,10 @@ fn assert_metrics_are_those_of_the_frames(frames: &[Frame], after: f64, m: &Metr
     assert_eq!(m.tip_final, tip_sq(last).sqrt(), "tip_final");
     assert_eq!(m.attitude_rms, (att_sum / n).sqrt(), "attitude_rms");
     assert_eq!(m.attitude_max, att_max, "attitude_max");
-    assert_eq!(m.attitude_final, last.attitude_error_angle, "attitude_final");
+    assert_eq!(
+        m.attitude_final, last.attitude_error_angle,
+        "attitude_final"
+    );
     assert_eq!(m.cone_margin_min, cone_min, "cone_margin_min");
     assert_eq!(m.swing_max, swing_max, "swing_max");
     assert_eq!(m.cone_excursion_frames, outside, "cone_excursion_frames");

@@ -255,11 +255,13 @@ def test_fly_messages_decode_and_flight_completes(tmp_path):
     assert not any(v.armed for v in vehicles)
     print(f"setpoint rate: {rate:.2f} Hz, report rate {report['rate_hz']:.2f} Hz")
 
-    # the flight log reads back like a simulation's; the fakes do not move the tool, so the
-    # scenario's pass criteria fail (exit 3) and say so
+    # the flight log reads back like a simulation's: its summary is recomputed from the frames,
+    # and a flight stores no run outcome (no `smqt.summary` metadata), which `smqt summary` calls
+    # a run that did not complete: exit 3 (log_summary::exit_code), whatever the criteria say
     s = subprocess.run([exe, "summary", str(log), "--json"], capture_output=True, text=True, timeout=60)
-    assert s.returncode in (0, 3), s.stderr
+    assert s.returncode == 3, s.stderr
     summary = json.loads(s.stdout)
+    assert summary.get("outcome") is None, summary
     assert summary["scenario"] == "flight of s2qt-rectangle"
     assert 0 < summary["frames"] <= report["ticks"], (summary["frames"], report["ticks"])
 

@@ -44,6 +44,7 @@ use serde::{Deserialize, Serialize};
 use smqt_sim::scenario::diagnostic::{toml_diagnostic, Diagnostic, SpanIndex};
 use smqt_sim::scenario::Scenario;
 
+use super::machine::Limits;
 use crate::autopilot::Autopilot;
 use crate::link::Endpoint;
 use crate::thrust_curve::ThrustCurve;
@@ -171,6 +172,27 @@ impl Default for SafetySpec {
             heartbeat_timeout_s: 3.5,
             min_battery_v: 0.0,
         }
+    }
+}
+
+/// The state machine's limits and times: `[safety]` and `[flight]` as given, the mission
+/// `mission_s` long (s). The one place the file's sections become [`Limits`].
+pub fn limits(s: &SafetySpec, f: &FlightSection, mission_s: f64) -> Limits {
+    Limits {
+        max_tip_error: s.max_tip_error,
+        max_tilt_deg: s.max_tilt_deg,
+        geofence: (s.geofence_min, s.geofence_max),
+        mocap_timeout_s: s.mocap_timeout_s,
+        link_timeout_s: s.link_timeout_s,
+        heartbeat_timeout_s: s.heartbeat_timeout_s,
+        min_battery_v: s.min_battery_v,
+        warmup_s: f.warmup_s,
+        ramp_s: f.ramp_s,
+        mission_s,
+        preflight_timeout_s: f.preflight_timeout_s,
+        command_timeout_s: f.command_timeout_s,
+        command_attempts: f.command_attempts,
+        state_timeout_s: f.state_timeout_s,
     }
 }
 

@@ -615,22 +615,15 @@ mod tests {
     use super::*;
     use mavlink::dialects::common::{MavCmd, MavResult, COMMAND_ACK_DATA};
 
+    /// The default `[safety]` and `[flight]` (smqt-mavlink's flight file), a 5-s mission, and
+    /// shorter preflight and state waits than the defaults (10 s, 3 s) to keep the scripted
+    /// fleets short.
     fn limits() -> Limits {
+        use crate::flight::config::{limits, FlightSection, SafetySpec};
         Limits {
-            max_tip_error: 0.3,
-            max_tilt_deg: 30.0,
-            geofence: ([-5.0; 3], [5.0, 5.0, 0.5]),
-            mocap_timeout_s: 0.2,
-            link_timeout_s: 0.5,
-            heartbeat_timeout_s: 3.5,
-            min_battery_v: 0.0,
-            warmup_s: 1.2,
-            ramp_s: 2.0,
-            mission_s: 5.0,
             preflight_timeout_s: 3.0,
-            command_timeout_s: 0.5,
-            command_attempts: 3,
             state_timeout_s: 2.0,
+            ..limits(&SafetySpec::default(), &FlightSection::default(), 5.0)
         }
     }
 

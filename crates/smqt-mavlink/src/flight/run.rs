@@ -33,9 +33,7 @@ use smqt_sim::tick::{Observed, Tick, ToolCommand};
 
 use super::config::Flight;
 use super::links_log::{LinksMessage, MocapLink, VehicleLink, LINKS_CHANNEL, LINKS_RATE_HZ};
-use super::machine::{
-    Limits, Machine, Observation, Output, Phase, ReferencePlan, VehicleObservation,
-};
+use super::machine::{Machine, Observation, Output, Phase, ReferencePlan, VehicleObservation};
 use super::reference::{at_rest, ramp};
 use crate::autopilot::{attitude_stream_request, VehicleStatus};
 use crate::link::{Framer, Link, LinkCounters, SigningKey};
@@ -158,23 +156,7 @@ fn fly_n<const N: usize>(
         key.clone(),
     ));
     let mission_s = f.mission_s.unwrap_or(config.duration);
-    let s = &file.safety;
-    let limits = Limits {
-        max_tip_error: s.max_tip_error,
-        max_tilt_deg: s.max_tilt_deg,
-        geofence: (s.geofence_min, s.geofence_max),
-        mocap_timeout_s: s.mocap_timeout_s,
-        link_timeout_s: s.link_timeout_s,
-        heartbeat_timeout_s: s.heartbeat_timeout_s,
-        min_battery_v: s.min_battery_v,
-        warmup_s: f.warmup_s,
-        ramp_s: f.ramp_s,
-        mission_s,
-        preflight_timeout_s: f.preflight_timeout_s,
-        command_timeout_s: f.command_timeout_s,
-        command_attempts: f.command_attempts,
-        state_timeout_s: f.state_timeout_s,
-    };
+    let limits = super::config::limits(&file.safety, f, mission_s);
     let mut machine = Machine::new(
         limits,
         file.vehicles.iter().map(|v| v.autopilot).collect(),

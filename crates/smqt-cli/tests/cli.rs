@@ -328,7 +328,7 @@ fn run_summary_and_plot_each_builtin() {
         // criteria (from t = 0) pass with room (tip RMS 0.8 mm of 10, max 1.4 mm of 50, cone
         // margin 31 deg of 0); s3qt-pose's apply from t = 22 s, so no frame is evaluated and
         // they fail (1); the gust scenarios have none
-        let (want_code, want_criteria) = match *b {
+        let (want_code, want_criteria) = match b {
             "s3qt-pose" => (1, serde_json::json!(["no frames to evaluate"])),
             "s2qt-gust" | "s3qt-gust" => (0, serde_json::Value::Null),
             _ => (0, serde_json::json!([])),

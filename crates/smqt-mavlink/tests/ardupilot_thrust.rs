@@ -138,7 +138,10 @@ fn no_accepted_ardupilot_curve_applies_the_expo_twice() {
                 );
             }
             Err(msg) => {
-                assert!(msg.contains(key), "{curve_toml}: the error names {key}: {msg}");
+                assert!(
+                    msg.contains(key),
+                    "{curve_toml}: the error names {key}: {msg}"
+                );
                 assert!(msg.contains("MOT_THST_EXPO"), "{msg}");
             }
         }

@@ -418,9 +418,8 @@ impl Flight {
             }
             endpoints.push(Endpoint::parse(&v.url).map_err(|e| invalid(at("url"), e))?);
             if v.autopilot.thrust_is_linear() {
-                linear_curve_only(&v.thrust_curve).map_err(|(key, why)| {
-                    invalid(at(&format!("thrust_curve.{key}")), why)
-                })?;
+                linear_curve_only(&v.thrust_curve)
+                    .map_err(|(key, why)| invalid(at(&format!("thrust_curve.{key}")), why))?;
             }
             let curve = match &v.thrust_curve {
                 ThrustCurveSpec::Scenario { expo } => {

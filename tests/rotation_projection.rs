@@ -1,20 +1,17 @@
-//! The Python bindings' rotation projection (`crates/smqt-py/src/convert/projection.rs`, included
-//! here: the bindings' crate has no Rust test harness) on 10,000 seeded random rotations, and the
-//! eq. (4) reference values that `tests/python/test_rotations.py` compares the bindings with.
+//! The rotation projection the Python bindings apply to every rotation matrix they are given
+//! (`smqt_core::so3::nearest_rotation`) on 10,000 seeded random rotations, and the eq. (4)
+//! reference values that `tests/python/test_rotations.py` compares the bindings with.
 //!
 //! Reference for the projection: the input itself (a rotation built from a unit quaternion is
 //! orthonormal to round-off, so the rotation used must equal it), and nalgebra's SVD polar
 //! factor U Vᵀ for perturbed inputs (an independent algorithm).
-
-#[path = "../crates/smqt-py/src/convert/projection.rs"]
-#[allow(dead_code)]
-mod projection;
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use smqt_core::so3::{nearest_rotation, orthonormality_error, ORTHONORMAL_ROUND_OFF};
 use smqt_core::{ExternalWrench, Mat3, ModelParams, Rot3, SmqtModel, ToolState, Vec3};
 
 fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
@@ -70,11 +67,11 @@ fn orthonormal_inputs_are_used_unchanged() {
     for i in 0..10_000 {
         let r = rotation_case(&mut rng, i);
         let m = *r.matrix();
-        let p = projection::project(&m).expect("a rotation is accepted");
+        let p = nearest_rotation(&m).expect("a rotation is accepted");
         let d = (p.matrix() - m).abs().max();
         worst = worst.max(d);
         assert!(d <= 1e-15, "case {i}: moved by {d:e}\n{m}");
-        assert!(projection::orthonormality_error(p.matrix()) <= projection::ROUND_OFF);
+        assert!(orthonormality_error(p.matrix()) <= ORTHONORMAL_ROUND_OFF);
         // the projection this replaces (for the record: it is what the test would catch)
         let old = Rot3::from_matrix_eps(&m, 1e-12, 20, Rot3::identity());
         worst_old = worst_old.max((old.matrix() - m).abs().max());
@@ -100,9 +97,9 @@ fn perturbed_inputs_are_projected_to_the_polar_factor_or_refused() {
         let scale = [1e-12, 1e-9, 3e-7][i % 3];
         let noise = Mat3::from_fn(|_, _| scale * (2.0 * rng.random::<f64>() - 1.0));
         let m = r.matrix() + noise;
-        let p = projection::project(&m).expect("within the tolerance");
+        let p = nearest_rotation(&m).expect("within the tolerance");
         assert!(
-            projection::orthonormality_error(p.matrix()) <= projection::ROUND_OFF,
+            orthonormality_error(p.matrix()) <= ORTHONORMAL_ROUND_OFF,
             "case {i}"
         );
         // the SVD's own round-off is a few 1e-16 per entry
@@ -114,11 +111,11 @@ fn perturbed_inputs_are_projected_to_the_polar_factor_or_refused() {
     }
     // beyond the tolerance, and reflections, are refused
     let m = Mat3::identity() * (1.0 + 1e-5);
-    let e = projection::project(&m).unwrap_err();
+    let e = nearest_rotation(&m).unwrap_err();
     assert!((e.orthonormality_error - 2e-5).abs() < 1e-9, "{e:?}");
     let mut flip = Mat3::identity();
     flip[(2, 2)] = -1.0;
-    assert!(projection::project(&flip).unwrap_err().determinant < 0.0);
+    assert!(nearest_rotation(&flip).unwrap_err().determinant < 0.0);
 }
 
 /// Cases for the Python comparison: the S3QT preset, 64 seeded rotations (the first ones near and

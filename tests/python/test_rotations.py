@@ -57,7 +57,7 @@ def test_orthonormal_matrices_are_used_unchanged():
     an input orthonormal to round-off needs no projection (before the fix: up to ~1e-6)."""
     worst = 0.0
     for r in rotations(10_000):
-        # orthonormal to round-off (the bindings' threshold, projection::ROUND_OFF = 4e-15)
+        # orthonormal to round-off (the bindings' threshold, so3::ORTHONORMAL_ROUND_OFF = 4e-15)
         assert np.abs(r.T @ r - np.eye(3)).max() <= 4e-15
         used = smqt.ToolState(attitude=r).attitude
         worst = max(worst, np.abs(used - r).max())

@@ -1,5 +1,6 @@
 //! SO(3) helpers: the hat map $S(\cdot)$, its inverse $(\cdot)^\vee$, the exponential and logarithm,
-//! and the geometric attitude errors used by the controllers.
+//! the geometric attitude errors used by the controllers, and the projection of a caller's nearly
+//! orthonormal matrix onto SO(3) ([`nearest_rotation`]).
 //!
 //! Rotations are body→world; angular velocities are in the body frame, so the kinematics are
 //! $\dot R = R\,S(\omega)$ and one step of length `dt` is $R \exp(S(\omega)\,dt)$.
@@ -92,6 +93,69 @@ pub fn reorthonormalize(r: &Rot3) -> Rot3 {
     let m = r.matrix();
     let e = Mat3::identity() * 3.0 - m.transpose() * m;
     Rot3::from_matrix_unchecked(m * e * 0.5)
+}
+
+/// Largest entry of $|M^\top M - I|$ that [`nearest_rotation`] accepts as a rotation matrix. Loose
+/// enough for matrices printed with 7 significant digits or computed in single precision, tight
+/// enough that the projection moves an accepted matrix by at most about that much.
+pub const ORTHONORMAL_TOL: Real = 1e-6;
+
+/// Orthonormality reached by [`nearest_rotation`]: $|R^\top R - I| \le$ this (18 ulps of 1: the
+/// round-off of a rotation built in floating point, e.g. $2uu^\top - I$, reaches 1e-15), and a
+/// matrix already this orthonormal is returned unchanged.
+pub const ORTHONORMAL_ROUND_OFF: Real = 4e-15;
+
+/// Why [`nearest_rotation`] does not accept a matrix as a rotation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NotRotation {
+    /// $\max|M^\top M - I|$.
+    pub orthonormality_error: Real,
+    /// $\det M$.
+    pub determinant: Real,
+}
+
+/// $\max_{jk} |X^\top X - I|_{jk}$.
+pub fn orthonormality_error(x: &Mat3) -> Real {
+    (x.transpose() * x - Mat3::identity()).abs().max()
+}
+
+/// The rotation for a finite matrix $M$ given by a caller (e.g. through the Python bindings),
+/// checked against a tolerance, then projected onto SO(3) exactly to round-off; or why it is not
+/// one.
+///
+/// $M$ is accepted when $\max_{jk}|M^\top M - I|_{jk} \le$ [`ORTHONORMAL_TOL`] and $\det M > 0$;
+/// it is then replaced by its orthogonal polar factor $R = M (M^\top M)^{-1/2}$ (the rotation
+/// nearest to $M$ in the Frobenius norm), computed by the Newton–Schulz iteration
+/// $X \leftarrow \tfrac12 X (3I - X^\top X)$ started **from $M$** ([`reorthonormalize`] is one
+/// such step). With $\varepsilon_k = |X_k^\top X_k - I|$ the error becomes
+/// $\varepsilon_{k+1} \approx \tfrac34\varepsilon_k^2$, so from the tolerance $10^{-6}$ three steps
+/// reach round-off; the iteration does not depend on the rotation angle (180° included). A matrix
+/// already orthonormal to round-off ($\varepsilon \le$ [`ORTHONORMAL_ROUND_OFF`]) is used
+/// unchanged, bit for bit.
+///
+/// Not nalgebra's `Rotation3::from_matrix_eps(&m, 1e-12, 20, identity)`: it iterates towards $M$
+/// *from the identity* and stops after 20 steps, so for large rotations it has not converged, and
+/// it changes an exactly orthonormal input by up to 1e-6 (`tests/rotation_projection.rs`).
+///
+/// No allocation; at most 8 Newton–Schulz steps.
+pub fn nearest_rotation(m: &Mat3) -> Result<Rot3, NotRotation> {
+    let err = orthonormality_error(m);
+    let det = m.determinant();
+    if !(err <= ORTHONORMAL_TOL && det > 0.0) {
+        return Err(NotRotation {
+            orthonormality_error: err,
+            determinant: det,
+        });
+    }
+    let mut x = *m;
+    // quadratic convergence: 1e-6 → 1e-12 → round-off; 8 is a bound, not a tuning
+    for _ in 0..8 {
+        if orthonormality_error(&x) <= ORTHONORMAL_ROUND_OFF {
+            break;
+        }
+        x = *reorthonormalize(&Rot3::from_matrix_unchecked(x)).matrix();
+    }
+    Ok(Rot3::from_matrix_unchecked(x))
 }
 
 /// One step of the body-frame kinematics $\dot R = R S(\omega)$: $R\,\exp(S(\omega)\,dt)$,
@@ -219,6 +283,27 @@ mod tests {
             let analytic = attitude_error(&r, &rd).dot(&w);
             prop_assert!((numeric - analytic).abs() < 1e-7, "{numeric} vs {analytic}");
         }
+    }
+
+    /// [`nearest_rotation`]: an orthonormal input (here an exact 180° rotation) comes back bit
+    /// for bit, a perturbed one is pulled to round-off, a reflection or a matrix beyond the
+    /// tolerance is refused (the seeded 10,000-rotation check against an SVD is
+    /// `tests/rotation_projection.rs` at the workspace root).
+    #[test]
+    fn nearest_rotation_keeps_rotations_and_refuses_the_rest() {
+        let u = Vec3::new(1.0, 2.0, -0.5).normalize();
+        let half_turn = u * u.transpose() * 2.0 - Mat3::identity();
+        assert!(orthonormality_error(&half_turn) <= ORTHONORMAL_ROUND_OFF);
+        assert_eq!(*nearest_rotation(&half_turn).unwrap().matrix(), half_turn);
+        let perturbed = exp(&Vec3::new(0.3, -2.0, 1.0)).matrix() + Mat3::repeat(1e-7);
+        let r = nearest_rotation(&perturbed).unwrap();
+        assert!(orthonormality_error(r.matrix()) <= ORTHONORMAL_ROUND_OFF);
+        assert!((r.matrix() - perturbed).abs().max() < 1e-6);
+        let e = nearest_rotation(&(Mat3::identity() * (1.0 + 1e-5))).unwrap_err();
+        assert!((e.orthonormality_error - 2e-5).abs() < 1e-9, "{e:?}");
+        let mut flip = Mat3::identity();
+        flip[(2, 2)] = -1.0;
+        assert!(nearest_rotation(&flip).unwrap_err().determinant < 0.0);
     }
 
     #[test]

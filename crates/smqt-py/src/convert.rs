@@ -9,11 +9,9 @@ use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
-use smqt_core::{Mat3, Rot3, Vec3, Vec6};
+use smqt_core::{so3, Mat3, Rot3, Vec3, Vec6};
 
 use crate::errors;
-
-pub mod projection;
 
 static ASARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
 static FLOAT64: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
@@ -165,22 +163,23 @@ pub fn vec3s(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<Vec3>
 }
 
 /// A rotation (tool → world): a (3, 3) rotation matrix (orthonormal within
-/// [`projection::ORTHONORMAL_TOL`], det +1; projected onto SO(3) exactly to round-off, so an
-/// orthonormal matrix is used unchanged: [`projection`]) or a unit quaternion `[w, x, y, z]`
-/// (Hamilton; normalised here, must be non-zero). Anything else raises `InputError` naming `name`.
+/// [`so3::ORTHONORMAL_TOL`], det +1; projected onto SO(3) exactly to round-off, so an
+/// orthonormal matrix is used unchanged: [`so3::nearest_rotation`]) or a unit quaternion
+/// `[w, x, y, z]` (Hamilton; normalised here, must be non-zero). Anything else raises `InputError`
+/// naming `name`.
 pub fn rotation(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Rot3> {
     let a = to_array(obj, name)?;
     match a.shape.as_slice() {
         [3, 3] => {
             check_finite(&a, name)?;
             let m = Mat3::from_row_slice(&a.data);
-            projection::project(&m).map_err(|e| {
+            so3::nearest_rotation(&m).map_err(|e| {
                 errors::input(format!(
                     "{name}: not a rotation matrix: max |R^T R - I| = {:.2e} (at most {:.0e} \
                      accepted), det = {:.6} (must be > 0); give an orthonormal 3x3 matrix with \
                      det +1 or a quaternion [w, x, y, z]",
                     e.orthonormality_error,
-                    projection::ORTHONORMAL_TOL,
+                    so3::ORTHONORMAL_TOL,
                     e.determinant
                 ))
             })

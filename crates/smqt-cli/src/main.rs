@@ -10,6 +10,11 @@
 //! command's verdict. Any other error writing stdout (a full disk) is printed as `error: …` and
 //! turns an exit code of 0 into 2 (unwritable output). See [`print`].
 #![forbid(unsafe_code)]
+// No unwrap, expect or panic outside tests (issue #21): an error is a value the caller handles.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 mod commands;
 mod design_report;

@@ -56,6 +56,11 @@
 //! const generics (`N` quadrotors) and nothing on the control path allocates or panics.
 #![cfg_attr(not(any(feature = "std", test)), no_std)]
 #![forbid(unsafe_code)]
+// No unwrap, expect or panic outside tests (issue #21): an error is a value the caller handles.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 #![warn(missing_docs)]
 
 pub mod alloc;

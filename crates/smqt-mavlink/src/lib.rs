@@ -15,6 +15,11 @@
 //! - [`flight`]: `smqt fly` — a flight as a state machine with safety limits and aborts.
 //! - [`sitl`]: `smqt sitl` — the smqt-sim plant with each quadrotor a MAVLink vehicle.
 
+// No unwrap, expect or panic outside tests (issue #21): an error is a value the caller handles.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 pub mod autopilot;
 pub mod flight;
 pub mod link;

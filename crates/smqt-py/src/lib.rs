@@ -9,6 +9,11 @@
 //! or unit quaternions [w, x, y, z]; angular velocities in the body's own frame. Arrays in and out
 //! are float64 numpy arrays.
 #![forbid(unsafe_code)]
+// No unwrap, expect or panic outside tests (issue #21): an error is a value the caller handles.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod alloc;
 pub mod control;

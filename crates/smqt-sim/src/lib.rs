@@ -32,6 +32,11 @@
 //!    Python's `smqt.run` and the benchmarks call the runner; Python's `smqt.Simulation` calls
 //!    `ClosedLoop::step` itself.
 #![forbid(unsafe_code)]
+// No unwrap, expect or panic outside tests (issue #21): an error is a value the caller handles.
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod actuator;
 pub mod closed_loop;

@@ -8,7 +8,7 @@ use std::sync::Arc;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 use smqt_sim::mcap_log::McapRecorder;
-use smqt_sim::record::{Frame, MemoryRecorder, NoteLevel, RecordError, Recorder, RunInfo};
+use smqt_sim::record::{Frame, MemoryRecorder, RecordError, Tee};
 use smqt_sim::runner::{self, RunError, RunOptions, RunResult};
 use smqt_sim::scenario::{self, Scenario};
 
@@ -60,54 +60,6 @@ pub fn run_error(e: &RunError) -> PyErr {
     match e {
         RunError::Scenario(_) => errors::config(e.to_string()),
         _ => errors::simulation(e.to_string()),
-    }
-}
-
-/// Frames in memory, plus an optional MCAP log.
-struct Tee {
-    memory: MemoryRecorder,
-    mcap: Option<McapRecorder>,
-}
-
-impl Recorder for Tee {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
-        self.memory.begin(info)?;
-        if let Some(m) = &mut self.mcap {
-            m.begin(info)?;
-        }
-        Ok(())
-    }
-    fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
-        self.memory.record(frame)?;
-        if let Some(m) = &mut self.mcap {
-            m.record(frame)?;
-        }
-        Ok(())
-    }
-    fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
-        self.memory.note(t, level, message)?;
-        if let Some(m) = &mut self.mcap {
-            m.note(t, level, message)?;
-        }
-        Ok(())
-    }
-    fn json(
-        &mut self,
-        t: f64,
-        channel: &smqt_sim::record::JsonChannel,
-        json: &str,
-    ) -> Result<(), RecordError> {
-        if let Some(m) = &mut self.mcap {
-            m.json(t, channel, json)?;
-        }
-        Ok(())
-    }
-    fn finish(&mut self) -> Result<(), RecordError> {
-        self.memory.finish()?;
-        if let Some(m) = &mut self.mcap {
-            m.finish()?;
-        }
-        Ok(())
     }
 }
 
@@ -577,10 +529,8 @@ pub fn run_raw<'py>(
         }
         None => (None, None),
     };
-    let mut tee = Tee {
-        memory: MemoryRecorder::new(),
-        mcap,
-    };
+    // frames in memory, then the optional MCAP log (finished with the run)
+    let mut tee = Tee(MemoryRecorder::new(), mcap);
     let stop = Arc::new(AtomicBool::new(false));
     let options = RunOptions {
         stop: Some(stop.clone()),
@@ -602,8 +552,8 @@ pub fn run_raw<'py>(
         handle.join()
     });
     // the runner has finished the MCAP file; rename it into place (or remove it)
-    let frames = tee.memory.frames.len();
-    drop(tee.mcap.take());
+    let frames = tee.0.frames.len();
+    drop(tee.1.take());
     let log_outcome = match (py_log, &result) {
         (None, _) => Ok(()),
         (Some(l), Ok(Err(RunError::Record(e)))) => {
@@ -640,7 +590,7 @@ pub fn run_raw<'py>(
     }
     let r = result.map_err(|e| run_error(&e))?;
     let log_text = log.as_ref().map(|p| p.display().to_string());
-    result_to_py(py, &sc, &r, &tee.memory, log_text.as_deref())
+    result_to_py(py, &sc, &r, &tee.0, log_text.as_deref())
 }
 
 /// The names of the built-in scenarios.

@@ -375,6 +375,77 @@ impl<R: Recorder + ?Sized> Recorder for Box<R> {
     }
 }
 
+/// Two recorders as one: every call goes to `.0`, then to `.1`; the first error stops the call
+/// (the second recorder does not see a frame the first refused). The one fan-out of the
+/// front ends: the CLI's log and live summary, Python's frames in memory and its log.
+#[derive(Debug, Default)]
+pub struct Tee<A, B>(pub A, pub B);
+
+impl<A: Recorder, B: Recorder> Recorder for Tee<A, B> {
+    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+        self.0.begin(info)?;
+        self.1.begin(info)
+    }
+    fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
+        self.0.record(frame)?;
+        self.1.record(frame)
+    }
+    fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
+        self.0.note(t, level, message)?;
+        self.1.note(t, level, message)
+    }
+    fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
+        self.0.json(t, channel, json)?;
+        self.1.json(t, channel, json)
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        self.0.finish()?;
+        self.1.finish()
+    }
+}
+
+/// An optional recorder: `None` takes everything and does nothing (a run without a log).
+impl<R: Recorder> Recorder for Option<R> {
+    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |r| r.begin(info))
+    }
+    fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |r| r.record(frame))
+    }
+    fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |r| r.note(t, level, message))
+    }
+    fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |r| r.json(t, channel, json))
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        self.as_mut().map_or(Ok(()), |r| r.finish())
+    }
+}
+
+/// A recorder whose `finish` is left to its owner: the run's `finish` does nothing, so that the
+/// owner can still add to it (the CLI adds the run's summary to its log, then finishes it).
+#[derive(Debug)]
+pub struct Unfinished<R>(pub R);
+
+impl<R: Recorder> Recorder for Unfinished<R> {
+    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
+        self.0.begin(info)
+    }
+    fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
+        self.0.record(frame)
+    }
+    fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
+        self.0.note(t, level, message)
+    }
+    fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
+        self.0.json(t, channel, json)
+    }
+    fn finish(&mut self) -> Result<(), RecordError> {
+        Ok(())
+    }
+}
+
 /// Drops everything (benchmarks, metric-only runs).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NullRecorder;

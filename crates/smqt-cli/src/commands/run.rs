@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use smqt_sim::mcap_log::McapRecorder;
-use smqt_sim::record::{Frame, NoteLevel, RecordError, Recorder, RunInfo};
+use smqt_sim::record::{Frame, RecordError, Recorder, Tee, Unfinished};
 use smqt_sim::runner;
 use smqt_sim::scenario::Scenario;
 use smqt_sim::summary::SummaryAccumulator;
@@ -40,46 +40,18 @@ pub struct RunOptions {
     pub json: bool,
 }
 
-/// Where the runner's output goes: the MCAP log (if any), the streaming summary and the
-/// progress bar; no frame is kept. `finish` is deferred: the CLI adds the summary to the log,
-/// then finishes it (and `McapRecorder`'s `Drop` finishes it on any other path).
-struct CliRecorder<'a> {
-    log: Option<&'a mut McapRecorder>,
+/// The live half of the runner's output (beside the log): the streaming summary and the
+/// progress bar; no frame is kept.
+struct Live {
     summary: SummaryAccumulator,
     progress: Progress,
 }
 
-impl Recorder for CliRecorder<'_> {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), RecordError> {
-        match self.log.as_deref_mut() {
-            Some(l) => l.begin(info),
-            None => Ok(()),
-        }
-    }
+impl Recorder for Live {
     fn record(&mut self, frame: &Frame) -> Result<(), RecordError> {
-        if let Some(l) = self.log.as_deref_mut() {
-            l.record(frame)?;
-        }
         self.progress.update(frame.t);
         self.summary.push(frame);
         Ok(())
-    }
-    fn note(&mut self, t: f64, level: NoteLevel, message: &str) -> Result<(), RecordError> {
-        match self.log.as_deref_mut() {
-            Some(l) => l.note(t, level, message),
-            None => Ok(()),
-        }
-    }
-    fn json(
-        &mut self,
-        t: f64,
-        channel: &smqt_sim::record::JsonChannel,
-        json: &str,
-    ) -> Result<(), RecordError> {
-        match self.log.as_deref_mut() {
-            Some(l) => l.json(t, channel, json),
-            None => Ok(()),
-        }
     }
     fn finish(&mut self) -> Result<(), RecordError> {
         self.progress.done();
@@ -234,11 +206,15 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
         None => None,
     };
     let signals = StopSignals::install();
-    let mut rec = CliRecorder {
-        log: log.as_mut().map(|l| &mut l.recorder),
-        summary: SummaryAccumulator::new(Some(&scenario), &scenario.name),
-        progress: Progress::new(!quiet, scenario.duration),
-    };
+    // the log (if any) first, then the live summary; the log's `finish` is deferred: the
+    // summary is added to it first, and `McapRecorder`'s `Drop` finishes it on any other path
+    let mut rec = Tee(
+        Unfinished(log.as_mut().map(|l| &mut l.recorder)),
+        Live {
+            summary: SummaryAccumulator::new(Some(&scenario), &scenario.name),
+            progress: Progress::new(!quiet, scenario.duration),
+        },
+    );
     let started = Instant::now();
     let result = runner::run_scenario(
         &scenario,
@@ -247,9 +223,9 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
             stop: Some(Arc::clone(&signals.stop)),
         },
     );
-    rec.progress.done();
+    rec.1.progress.done();
     let wall = started.elapsed().as_secs_f64();
-    let acc = rec.summary;
+    let acc = rec.1.summary;
     let mut summary = acc.summary();
     let sim_t = acc.last_time();
     let frames = acc.frames();

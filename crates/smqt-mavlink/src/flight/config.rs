@@ -418,6 +418,16 @@ impl Flight {
         let compiled = scenario
             .compile()
             .map_err(|e| invalid("scenario", e.to_string()))?;
+        if scenario.controller.tip_force_feedforward {
+            // the flight's tick is given no tip force (no sensor on board): the law would feed
+            // forward zero, silently unlike the scenario it names
+            return Err(invalid(
+                "scenario",
+                "its controller feeds the measured tip force forward \
+                 (controller.tip_force_feedforward = true), but a flight measures no tip force: \
+                 set it to false in the scenario",
+            ));
+        }
         let rotor_max = rotor_thrust_max(&compiled);
         let mut endpoints = Vec::new();
         let mut curves = Vec::new();
@@ -557,6 +567,28 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
     fn refused(from: &str, to: &str) -> Diagnostic {
         let bad = GOOD.replace(from, to);
         *Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err()
+    }
+
+    /// A scenario whose law feeds the tip force forward is refused: a flight measures none.
+    #[test]
+    fn a_tip_force_feedforward_scenario_is_refused() {
+        let dir = std::env::temp_dir().join(format!("smqt-ff-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut sc = smqt_sim::scenario::builtin("s2qt-rectangle").unwrap();
+        sc.controller.tip_force_feedforward = true;
+        std::fs::write(dir.join("ff.toml"), sc.to_commented_toml().unwrap()).unwrap();
+        let text = GOOD.replace("builtin = \"s2qt-rectangle\"", "file = \"ff.toml\"");
+        let d = *Flight::from_toml_source("f.toml", &text, &dir).unwrap_err();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(d.key_path.as_deref(), Some("scenario"), "{}", d.message);
+        assert!(d.message.contains("tip_force_feedforward"), "{}", d.message);
+        // the same scenario without it is accepted
+        sc.controller.tip_force_feedforward = false;
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("ff.toml"), sc.to_commented_toml().unwrap()).unwrap();
+        let ok = Flight::from_toml_source("f.toml", &text, &dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(ok.is_ok(), "{:?}", ok.err());
     }
 
     #[test]

@@ -355,9 +355,12 @@ impl<const N: usize> PartialEq for RunConfig<N> {
 
 /// `value` as a `U` when `T` and `U` are the same type — how size-generic code reaches the
 /// two-quadrotor types (`SmqtModel<2>`, `ClosedFormAllocator`) when `N` = 2.
+/// Moved through an `Option` on the stack: no allocation.
 pub fn same_type<T: 'static, U: 'static>(value: T) -> Option<U> {
-    let b: Box<dyn Any> = Box::new(value);
-    b.downcast::<U>().ok().map(|b| *b)
+    let mut slot = Some(value);
+    (&mut slot as &mut dyn Any)
+        .downcast_mut::<Option<U>>()
+        .and_then(Option::take)
 }
 
 /// The tool controller of a run, for any `N` (static dispatch).

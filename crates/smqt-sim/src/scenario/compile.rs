@@ -169,7 +169,7 @@ impl Scenario {
     }
 }
 
-pub(crate) fn positive_duration(d: f64) -> Result<(), ScenarioError> {
+fn positive_duration(d: f64) -> Result<(), ScenarioError> {
     super::error::positive("duration", d)
 }
 

@@ -75,9 +75,9 @@ fn tilt_steps_are_bounded_with_a_reason() {
     );
 }
 
-/// 201 steps took 86 s (exhaustive grid: ≈ 380,000 SOCPs); coarse to fine it is ≈ 12 · 450.
-/// The bound (60 s) is loose for a loaded test machine and a debug build; the point is that it
-/// is not quadratic in the steps any more.
+/// Coarse to fine, 201 tilt steps cost ≈ 12 · 450 SOCPs (an exhaustive grid, quadratic in the
+/// steps, ≈ 380,000: 86 s in a debug build). The 60 s bound is not a speed figure (that is
+/// criterion's, docs/BENCHMARKS.md): it only catches a search that is quadratic in the steps.
 #[test]
 fn design_at_201_steps_is_fast() {
     let t = Instant::now();

@@ -74,6 +74,7 @@ pub mod effectiveness;
 pub mod math;
 pub mod mixer;
 pub mod model;
+pub mod robust;
 pub mod so3;
 pub mod stack;
 pub mod trajectory;

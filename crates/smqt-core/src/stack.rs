@@ -26,7 +26,8 @@ use crate::attitude::{
 };
 use crate::control::{ControlError, Diagnostics, ToolController, ToolReference};
 use crate::mixer::{Mixer, MixerError, MixerOutput, ThrustTorque};
-use crate::{Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
+use crate::robust::{Robust, RobustOutput};
+use crate::{ExternalWrench, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
 /// Why an [`AttitudeStack`] (or a [`ControlStack`]) could not be built.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,6 +73,19 @@ pub struct ToolTick<const N: usize> {
     pub allocation: Allocation<N>,
     /// Why the controller failed, if it did.
     pub error: Option<ControlError>,
+    /// What the robust layer predicted and estimated (`None` without it).
+    pub robust: Option<RobustOutput>,
+}
+
+/// A measurement of the tool for [`ToolStack::tick_measured`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Measurement {
+    /// The measured tool state.
+    pub state: ToolState,
+    /// When it was measured (s, the tick's clock).
+    pub time: Real,
+    /// The measured tip force (world, N); `None` without a force sensor.
+    pub tip_force_world: Option<Vec3>,
 }
 
 /// The attitude-rate half of a tick, per quadrotor.
@@ -88,6 +102,7 @@ pub struct QuadTick {
 pub struct ToolStack<const N: usize, C, A> {
     controller: C,
     allocator: A,
+    robust: Option<Robust>,
 }
 
 impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
@@ -96,7 +111,20 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         Self {
             controller,
             allocator,
+            robust: None,
         }
+    }
+
+    /// The same stack with latency compensation and disturbance estimation (`crate::robust`),
+    /// used by [`Self::tick_measured`].
+    pub fn with_robust(mut self, robust: Robust) -> Self {
+        self.robust = Some(robust);
+        self
+    }
+
+    /// The robust layer, if any.
+    pub fn robust(&self) -> Option<&Robust> {
+        self.robust.as_ref()
     }
 
     /// The tool controller.
@@ -116,12 +144,28 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         reference: &ToolReference,
         tip_force_world: Option<Vec3>,
     ) -> ToolTick<N> {
-        match self.controller.update(state, reference, tip_force_world) {
+        self.law_and_allocation(state, reference, tip_force_world, None)
+    }
+
+    /// The law (with `estimate` compensated, if any), then the allocation of its wrench, or of a
+    /// non-finite wrench when the law fails (the allocator's safe command, status `Error`).
+    fn law_and_allocation(
+        &mut self,
+        state: &ToolState,
+        reference: &ToolReference,
+        tip_force_world: Option<Vec3>,
+        estimate: Option<&ExternalWrench>,
+    ) -> ToolTick<N> {
+        match self
+            .controller
+            .update_compensated(state, reference, tip_force_world, estimate)
+        {
             Ok((wrench, diagnostics)) => ToolTick {
                 wrench,
                 diagnostics,
                 allocation: self.allocator.allocate(&wrench),
                 error: None,
+                robust: None,
             },
             Err(error) => {
                 let nan = Wrench::new(Vec3::repeat(Real::NAN), Vec3::repeat(Real::NAN));
@@ -132,9 +176,56 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
                     diagnostics: Diagnostics::default(),
                     allocation,
                     error: Some(error),
+                    robust: None,
                 }
             }
         }
+    }
+
+    /// The thrusts the quadrotors really produced at `t` (tool frame, N), for the robust layer's
+    /// history (`Robust::record_applied`); nothing without a robust layer.
+    pub fn record_applied(&mut self, t: Real, gammas: &[Vec3; N]) {
+        let wrench = self.controller.model().wrench_of(gammas);
+        if let Some(r) = self.robust.as_mut() {
+            r.record_applied(t, wrench);
+        }
+    }
+
+    /// The tick at time `now` (s) on a timed measurement: without a robust layer exactly
+    /// [`Self::tick`] (the measured tip force fed forward when `feed_forward`); with one, the law
+    /// runs on the state predicted at `now + τ_a` with the estimated external wrench compensated,
+    /// and the allocated thrusts' wrench is recorded (`crate::robust`, module doc).
+    pub fn tick_measured(
+        &mut self,
+        now: Real,
+        measurement: &Measurement,
+        reference: &ToolReference,
+        feed_forward: bool,
+    ) -> ToolTick<N> {
+        let fed = if feed_forward {
+            measurement.tip_force_world
+        } else {
+            None
+        };
+        let Some(robust) = self.robust.as_mut() else {
+            return self.tick(&measurement.state, reference, fed);
+        };
+        let model = self.controller.model();
+        let out = robust.prepare(
+            model,
+            now,
+            &measurement.state,
+            measurement.time,
+            measurement.tip_force_world,
+        );
+        let estimate = robust.estimates().then_some(out.compensated);
+        let mut tick = self.law_and_allocation(&out.predicted, reference, fed, estimate.as_ref());
+        let achieved = self.controller.model().wrench_of(&tick.allocation.gammas);
+        if let Some(r) = self.robust.as_mut() {
+            r.record(now, achieved);
+        }
+        tick.robust = Some(out);
+        tick
     }
 
     /// The allocator alone, for a wrench $[F_d; M_d]$ (tool frame) from another controller.
@@ -169,7 +260,10 @@ impl<const N: usize> AttitudeStack<N> {
         let mix0 = Mixer::new(q0).map_err(|error| StackError::Mixer { index: 0, error })?;
         let mut attitude = [att0; N];
         let mut mixers = [mix0; N];
-        for (i, q) in quads.iter().enumerate() {
+        // A range, not `enumerate`: its counter carries an overflow check, a panic path in the
+        // firmware's build (overflow checks on, panic-never link).
+        for i in 0..N {
+            let q = &quads[i];
             attitude[i] = AttitudeParams::for_quadrotor(q, gains)
                 .map_err(|error| StackError::Attitude { index: i, error })?;
             mixers[i] = Mixer::new(q).map_err(|error| StackError::Mixer { index: i, error })?;

@@ -38,7 +38,7 @@
 //! seed: one seeded ChaCha8 stream for the sensors, fixed iteration order, single-threaded physics.
 
 use smqt_core::attitude::QuadAttitudeState;
-use smqt_core::stack::{AttitudeStack, QuadTick};
+use smqt_core::stack::{AttitudeStack, Measurement, QuadTick};
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, SmqtModel, Vec3};
 
@@ -174,8 +174,18 @@ impl<const N: usize> ClosedLoop<N> {
             };
             let reference = if j == 0 {
                 let r = self.config.reference.sample(t);
-                self.tick
-                    .control(command, &measured.tool, measured.tip_force_world, &r);
+                let lead = self.tick.lead();
+                let r_law = if lead > 0.0 {
+                    self.config.reference.sample(t + lead)
+                } else {
+                    r
+                };
+                let m = Measurement {
+                    state: measured.tool,
+                    time: measured.time,
+                    tip_force_world: Some(measured.tip_force_world),
+                };
+                self.tick.control(command, t, &m, &r_law);
                 Some(r)
             } else {
                 None
@@ -183,7 +193,12 @@ impl<const N: usize> ClosedLoop<N> {
             // `k % n == 0` rather than `is_multiple_of` keeps the workspace MSRV (1.85).
             #[allow(clippy::manual_is_multiple_of)]
             if self.k % timing.attitude_div == 0 {
-                self.attitude_tick(&measured.tool.attitude, t)?;
+                // the thrusts were computed for the predicted attitude, when predicted
+                let tool_attitude = self
+                    .tick
+                    .predicted_attitude()
+                    .unwrap_or(measured.tool.attitude);
+                self.attitude_tick(&tool_attitude, t)?;
             }
             let dist = &self.config.disturbances;
             let tip_force = dist.tip_force_at(t);
@@ -225,6 +240,16 @@ impl<const N: usize> ClosedLoop<N> {
         let mut commands = [[0.0; 4]; N];
         for (c, q) in commands.iter_mut().zip(qt.iter()) {
             *c = q.mixer.rotor_thrusts;
+        }
+        if self.config.robust.is_some() {
+            // the thrusts as the quadrotors produce them, Γᵢ = λᵢ R₀ᵀ Rᵢ e₃ (their IMU attitudes,
+            // the mixer's achieved thrust), for the robust layer's history
+            let r0t = tool_attitude.inverse();
+            let mut applied = [Vec3::zeros(); N];
+            for ((g, q), s) in applied.iter_mut().zip(qt.iter()).zip(quads.iter()) {
+                *g = r0t * (s.attitude * Vec3::z()) * q.mixer.achieved.thrust;
+            }
+            self.tick.record_applied(t, &applied);
         }
         self.plant
             .set_rotor_commands(&commands)

@@ -19,8 +19,9 @@ use smqt_core::control::{
     ConfigError, ControlError, Diagnostics, Gains, S2qtController, S3qtController, ToolController,
     ToolReference,
 };
+use smqt_core::robust::RobustConfig;
 use smqt_core::trajectory::{self, MinJerk, Trajectory};
-use smqt_core::{ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
+use smqt_core::{ExternalWrench, ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
 use crate::disturbance::Disturbances;
 use crate::error::ScenarioError;
@@ -303,6 +304,8 @@ pub struct RunConfig<const N: usize> {
     pub controller: ControllerConfig,
     /// Feed the measured tip force forward (the $f_e$ terms of Theorems 1/2).
     pub tip_force_feedforward: bool,
+    /// Latency compensation and disturbance estimation (validated, on); `None`: the paper's law.
+    pub robust: Option<RobustConfig>,
     /// The thrust allocator.
     pub allocator: AllocatorChoice<N>,
     /// The thrust-direction controller.
@@ -339,6 +342,7 @@ impl<const N: usize> PartialEq for RunConfig<N> {
             && self.model == other.model
             && self.controller == other.controller
             && self.tip_force_feedforward == other.tip_force_feedforward
+            && self.robust == other.robust
             && self.allocator == other.allocator
             && self.attitude == other.attitude
             && self.reference == other.reference
@@ -381,15 +385,18 @@ impl<const N: usize> ToolController<N> for ToolLaw<N> {
             ToolLaw::S3qt(c) => c.model(),
         }
     }
-    fn update(
+    fn update_compensated(
         &self,
         state: &ToolState,
         reference: &ToolReference,
         tip_force_world: Option<Vec3>,
+        estimate: Option<&ExternalWrench>,
     ) -> Result<(Wrench, Diagnostics), ControlError> {
         match self {
-            ToolLaw::S2qt(c, _) => c.update(state, reference, tip_force_world),
-            ToolLaw::S3qt(c) => c.update(state, reference, tip_force_world),
+            ToolLaw::S2qt(c, _) => {
+                c.update_compensated(state, reference, tip_force_world, estimate)
+            }
+            ToolLaw::S3qt(c) => c.update_compensated(state, reference, tip_force_world, estimate),
         }
     }
 }

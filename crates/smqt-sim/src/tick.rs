@@ -37,7 +37,8 @@ use smqt_core::alloc::closed_form::ClosedFormAllocator;
 use smqt_core::alloc::realtime::RealtimeAllocator;
 use smqt_core::alloc::{Allocate, Allocation};
 use smqt_core::control::{ControlError, Diagnostics, ToolReference};
-use smqt_core::stack::ToolStack;
+use smqt_core::robust::{Robust, RobustOutput};
+use smqt_core::stack::{Measurement, ToolStack};
 use smqt_core::{so3, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
 use crate::config::{
@@ -115,6 +116,9 @@ pub struct ToolOutput<const N: usize> {
     pub solve_time_ns: u64,
     /// Why the scenario's controller failed, if it did.
     pub error: Option<ControlError>,
+    /// The robust layer's prediction and estimate (`None` without `[controller.robust]`, or
+    /// without the scenario's controller).
+    pub robust: Option<RobustOutput>,
 }
 
 /// The scenario's allocator, timing each solve (ns, wall clock).
@@ -176,14 +180,20 @@ impl<const N: usize> Tick<N> {
     pub fn new(config: &RunConfig<N>) -> Result<Self, RunError> {
         let law = config.tool_law()?;
         let allocator = build_allocator(config)?;
+        let mut tool = ToolStack::new(
+            law,
+            Timed {
+                inner: allocator,
+                last_ns: 0,
+            },
+        );
+        if let Some(r) = config.robust {
+            let robust =
+                Robust::new(r).map_err(|e| RunError::Build(format!("controller.robust: {e}")))?;
+            tool = tool.with_robust(robust);
+        }
         Ok(Self {
-            tool: ToolStack::new(
-                law,
-                Timed {
-                    inner: allocator,
-                    last_ns: 0,
-                },
-            ),
+            tool,
             model: config.model,
             controller: config.controller.kind(),
             pointing_axis: config.pointing_axis(),
@@ -202,28 +212,29 @@ impl<const N: usize> Tick<N> {
         self
     }
 
-    /// The control half: `command` on the measured tool state `measured` (and its measured tip
-    /// force `measured_tip_force_world`, fed forward when the scenario says so) and `reference`;
+    /// The control half at time `now` (s): `command` on the measurement `measured` (the tool
+    /// state, its time on the same clock, and the measured tip force, fed forward when the
+    /// scenario says so; `None` without a force sensor) and `reference` (of `now + lead()`);
     /// sets the thrusts in use.
     pub fn control(
         &mut self,
         command: &ToolCommand<N>,
-        measured: &ToolState,
-        measured_tip_force_world: Vec3,
+        now: f64,
+        measured: &Measurement,
         reference: &ToolReference,
     ) -> &ToolOutput<N> {
         let out = match command {
             ToolCommand::Controller => {
-                let f = self
-                    .tip_force_feedforward
-                    .then_some(measured_tip_force_world);
-                let tick = self.tool.tick(measured, reference, f);
+                let tick =
+                    self.tool
+                        .tick_measured(now, measured, reference, self.tip_force_feedforward);
                 ToolOutput {
                     wrench: tick.wrench,
                     diagnostics: tick.diagnostics,
                     allocation: Some(tick.allocation),
                     solve_time_ns: self.tool.allocator().last_ns,
                     error: tick.error,
+                    robust: tick.robust,
                 }
             }
             ToolCommand::Wrench(w) => {
@@ -234,6 +245,7 @@ impl<const N: usize> Tick<N> {
                     allocation: Some(a),
                     solve_time_ns: self.tool.allocator().last_ns,
                     error: None,
+                    robust: None,
                 }
             }
             ToolCommand::Gammas(g) => ToolOutput {
@@ -242,6 +254,7 @@ impl<const N: usize> Tick<N> {
                 allocation: None,
                 solve_time_ns: 0,
                 error: None,
+                robust: None,
             },
         };
         self.gammas = match (command, &out.allocation) {
@@ -326,6 +339,28 @@ impl<const N: usize> Tick<N> {
             wind_world: arr3(&x.wind_world),
             quads: x.quads,
         }
+    }
+
+    /// How far ahead of the tick's time the law's state is (s): the reference a front end gives
+    /// [`Self::control`] is of `now + lead` (`smqt_core::robust::Robust::lead`; 0 without it).
+    pub fn lead(&self) -> f64 {
+        self.tool.robust().map_or(0.0, |r| r.lead())
+    }
+
+    /// The tool attitude the thrusts of the last tick were computed for: the predicted one with
+    /// `[controller.robust] predict`, otherwise `None` (the front end uses its measurement).
+    pub fn predicted_attitude(&self) -> Option<Rot3> {
+        let r = self.last.as_ref()?.robust?;
+        self.tool
+            .robust()
+            .filter(|l| l.config().predict)
+            .map(|_| r.predicted.attitude)
+    }
+
+    /// The thrusts the quadrotors really produced at `t` (tool frame, N), for the robust layer
+    /// (`smqt_core::robust::Robust::record_applied`); nothing without it.
+    pub fn record_applied(&mut self, t: f64, gammas: &[Vec3; N]) {
+        self.tool.record_applied(t, gammas);
     }
 
     /// Whether the scenario feeds the measured tip force forward.

@@ -28,7 +28,7 @@
 //! Choosing
 //! $$U_1 = -k_e e_y - k_x\dot e_x - \hat f_e + \dot M_{12}\omega_r + G_1 + m\ddot x_d + M_{12}\dot\omega_r,$$
 //! $$U_2 = -k_e S(d)R_0^\top e_y - k_\omega e_\omega - k_R e_R - \hat\tau_e + \tilde C\omega_r + G_2 + M_{12}^\top\ddot x_d + \bar J\dot\omega_r$$
-//! gives, when the measured external wrench $\hat F_e$ equals $F_e$,
+//! gives, when the measured (or estimated, `crate::robust`) external wrench $\hat F_e$ equals $F_e$,
 //! $$\dot V = -k_e k_y|e_y|^2 - k_x|\dot e_x|^2 - k_\omega|e_\omega|^2 \le 0.$$
 //! The desired wrench is $[F_d; M_d] = \bar R^{-1}U = -[R_0^\top U_1;\ U_2]$. Explicitly, with
 //! $G_1 = -mge_3$, $G_2 = -g\,S(\sigma)R_0^\top e_3$:
@@ -46,7 +46,7 @@
 //! In Theorem 1, $\dot x^d$ in $F_d$ is the desired acceleration $\ddot x_d$.
 
 use super::{ControlError, Diagnostics, Gains, ToolReference};
-use crate::{Real, SmqtModel, ToolState, Vec3, Vec6, Wrench};
+use crate::{ExternalWrench, Real, SmqtModel, ToolState, Vec3, Vec6, Wrench};
 
 /// Which attitude objective the law serves.
 #[derive(Clone, Copy, Debug)]
@@ -66,6 +66,7 @@ pub(crate) fn desired_wrench<const N: usize>(
     state: &ToolState,
     reference: &ToolReference,
     tip_force_world: Option<Vec3>,
+    estimate: Option<&ExternalWrench>,
 ) -> Result<(Wrench, Diagnostics), ControlError> {
     if !state.is_finite() {
         return Err(ControlError::NonFiniteState);
@@ -76,6 +77,11 @@ pub(crate) fn desired_wrench<const N: usize>(
     let f_meas = tip_force_world.unwrap_or_else(Vec3::zeros);
     if !crate::math::all_finite(&f_meas) {
         return Err(ControlError::NonFiniteForce);
+    }
+    if let Some(e) = estimate {
+        if !crate::math::all_finite(&e.to_vector()) {
+            return Err(ControlError::NonFiniteForce);
+        }
     }
     let r0 = &state.attitude;
     let r0t = r0.inverse();
@@ -129,10 +135,14 @@ pub(crate) fn desired_wrench<const N: usize>(
     let tau_meas = d.cross(&f_tool);
 
     // F_d = R₀ᵀ(k_e e_y + k_x ė_x + f̂ + m g e₃ − m ẍ_d) + ω₀ × (σ × ω_r) + σ × ω̇_r
-    let force = r0t
-        * (e_y * gains.k_e + e_x_dot * gains.k_x + f_meas + e3 * (m * g) - x_d_ddot * m)
-        + omega0.cross(&sigma.cross(&omega_r))
-        + sigma.cross(&omega_r_dot);
+    // (the estimate, when given, is added last: without it the arithmetic is the paper law's)
+    let mut force_world =
+        e_y * gains.k_e + e_x_dot * gains.k_x + f_meas + e3 * (m * g) - x_d_ddot * m;
+    if let Some(e) = estimate {
+        force_world += e.force_world;
+    }
+    let force =
+        r0t * force_world + omega0.cross(&sigma.cross(&omega_r)) + sigma.cross(&omega_r_dot);
     // C̃(ω₀) ω_r = −Σ m_i r_i × (ω₀ × (r_i × ω_r)) − (J₀ω₀) × ω_r
     let mut c_tilde_omega_r = -(model.params().tool.inertia * omega0).cross(&omega_r);
     for i in 0..N {
@@ -148,6 +158,10 @@ pub(crate) fn desired_wrench<const N: usize>(
         - sigma.cross(&(r0t * x_d_ddot))
         - model.inertia_bar() * omega_r_dot
         - c_tilde_omega_r;
+    let moment = match estimate {
+        Some(e) => moment + e.torque_tool,
+        None => moment,
+    };
 
     // V = k_e/2 |e_y|² + ½ sᵀ M s + k_R Ψ
     let s = Vec6::new(

@@ -12,7 +12,7 @@ pub mod s3qt;
 pub use s2qt::S2qtController;
 pub use s3qt::S3qtController;
 
-use crate::{ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
+use crate::{ExternalWrench, ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
 /// Gains of the tool laws (Theorems 1 and 2). Immutable parameters; validated by the controllers.
 ///
@@ -101,6 +101,18 @@ pub trait ToolController<const N: usize> {
         state: &ToolState,
         reference: &ToolReference,
         tip_force_world: Option<Vec3>,
+    ) -> Result<(Wrench, Diagnostics), ControlError> {
+        self.update_compensated(state, reference, tip_force_world, None)
+    }
+    /// [`Self::update`] with an estimated external wrench at the centre of mass (force world,
+    /// torque tool frame; `crate::robust`) compensated as the law compensates a measured one:
+    /// $F_d \mathrel{+}= R_0^\top\hat f_e$, $M_d \mathrel{+}= \hat\tau_e$. `None` is exactly `update`.
+    fn update_compensated(
+        &self,
+        state: &ToolState,
+        reference: &ToolReference,
+        tip_force_world: Option<Vec3>,
+        estimate: Option<&ExternalWrench>,
     ) -> Result<(Wrench, Diagnostics), ControlError>;
 }
 

@@ -33,7 +33,7 @@
 
 use super::law::{desired_wrench, remove_joint_line_moment, AttitudeObjective};
 use super::{ConfigError, ControlError, Diagnostics, Gains, ToolController, ToolReference};
-use crate::{ModelError, Real, SmqtModel, ToolState, Vec3, Wrench};
+use crate::{ExternalWrench, ModelError, Real, SmqtModel, ToolState, Vec3, Wrench};
 
 /// Theorem 1's controller for two quadrotors.
 #[derive(Clone, Copy, Debug)]
@@ -130,11 +130,12 @@ impl ToolController<2> for S2qtController {
     fn model(&self) -> &SmqtModel<2> {
         &self.model
     }
-    fn update(
+    fn update_compensated(
         &self,
         state: &ToolState,
         reference: &ToolReference,
         tip_force_world: Option<Vec3>,
+        estimate: Option<&ExternalWrench>,
     ) -> Result<(Wrench, Diagnostics), ControlError> {
         let (w, mut diag) = desired_wrench(
             &self.model,
@@ -143,6 +144,7 @@ impl ToolController<2> for S2qtController {
             state,
             reference,
             tip_force_world,
+            estimate,
         )?;
         // roll damping through the lateral force (module documentation)
         let omega_u = self.line_dir.dot(&state.omega);

@@ -9,7 +9,7 @@
 
 use super::law::{desired_wrench, AttitudeObjective};
 use super::{ConfigError, ControlError, Diagnostics, Gains, ToolController, ToolReference};
-use crate::{ModelError, SmqtModel, ToolState, Vec3, Wrench};
+use crate::{ExternalWrench, ModelError, SmqtModel, ToolState, Vec3, Wrench};
 
 /// Theorem 2's controller. Build once with [`S3qtController::new`]; [`ToolController::update`] each tick.
 #[derive(Clone, Copy, Debug)]
@@ -50,11 +50,12 @@ impl<const N: usize> ToolController<N> for S3qtController<N> {
     fn model(&self) -> &SmqtModel<N> {
         &self.model
     }
-    fn update(
+    fn update_compensated(
         &self,
         state: &ToolState,
         reference: &ToolReference,
         tip_force_world: Option<Vec3>,
+        estimate: Option<&ExternalWrench>,
     ) -> Result<(Wrench, Diagnostics), ControlError> {
         desired_wrench(
             &self.model,
@@ -63,6 +64,7 @@ impl<const N: usize> ToolController<N> for S3qtController<N> {
             state,
             reference,
             tip_force_world,
+            estimate,
         )
     }
 }

@@ -23,6 +23,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::MavMessage;
 use smqt_core::control::ToolReference;
+use smqt_core::stack::Measurement;
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, SmqtModel, ToolState, Vec3};
 use smqt_sim::closed_loop::RunError;
@@ -354,8 +355,14 @@ fn fly_n<const N: usize>(
                 ReferencePlan::Mission(t) => config.reference.sample(t.min(mission_s)),
                 ReferencePlan::RampDown(t) => ramp(&end, r0, t, f.ramp_s),
             };
+            // no force sensor in flight; the mocap sample's age is not estimated yet (taken as 0)
+            let measured = Measurement {
+                state: s.tool,
+                time: now,
+                tip_force_world: None,
+            };
             let controller_failed = tick
-                .control(&ToolCommand::Controller, &s.tool, Vec3::zeros(), &reference)
+                .control(&ToolCommand::Controller, now, &measured, &reference)
                 .error
                 .is_some();
             let gammas = *tick.gammas();
@@ -517,7 +524,12 @@ mod tests {
         );
         let mut tool = ToolState::at_rest(Vec3::zeros(), roll * reference.attitude);
         tool.position = reference.tip_position - tool.attitude * config.model.tip();
-        tick.control(&ToolCommand::Controller, &tool, Vec3::zeros(), &reference);
+        let measured = Measurement {
+            state: tool,
+            time: 0.0,
+            tip_force_world: None,
+        };
+        tick.control(&ToolCommand::Controller, 0.0, &measured, &reference);
         let gammas = *tick.gammas();
         let vehicles = [VehicleState::default(); 2];
         let f = tick

@@ -96,6 +96,17 @@ impl Scenario {
             log_decimation: u64::from(rates.log_decimation),
         };
         let s = &self.sensors;
+        // the oldest sample the controller may get: the latency, plus one sample period
+        let oldest = s.latency + 1.0 / s.rate;
+        let robust = match self.controller.robust {
+            Some(r) if !r.is_off() => {
+                // the closed loop records the applied thrusts at the attitude rate
+                r.validate_horizon(oldest, 1.0 / rates.control, 1.0 / rates.attitude)
+                    .map_err(|e| super::control::robust_error(&e))?;
+                Some(r)
+            }
+            _ => None,
+        };
         let sensors = SensorConfig {
             noise: s.noise,
             steps_per_sample: steps_per(physics, s.rate, "sensors.rate")?,
@@ -150,6 +161,7 @@ impl Scenario {
             model,
             controller,
             tip_force_feedforward: self.controller.tip_force_feedforward,
+            robust,
             allocator,
             attitude,
             reference,

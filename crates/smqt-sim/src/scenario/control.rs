@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use smqt_core::alloc::AllocatorConfig;
 use smqt_core::attitude::{AttitudeGains, YawPolicy};
 use smqt_core::control::Gains;
+use smqt_core::robust::{RobustConfig, RobustError};
 use smqt_core::Vec6;
 
 use super::error::finite;
@@ -65,31 +66,36 @@ pub struct ControllerSpec {
     /// 0: exactly Theorem 1's law.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub roll_damping: Option<f64>,
+    /// Latency compensation and disturbance estimation around the law (docs/ROBUST.md, keys and
+    /// units there; `smqt_core::robust::RobustConfig`); absent: the paper's law alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust: Option<RobustConfig>,
 }
 
-/// The allocator and its settings (unset keys: `AllocatorConfig::default()`).
+/// The allocator and its settings; an unset key takes `AllocatorConfig::default()`'s value (the
+/// defaults are written there once, and in scenarios/README.md for the reader).
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AllocatorSpec {
     /// `realtime` (default), `clarabel` or `closed-form`.
     #[serde(default)]
     pub kind: AllocatorKind,
-    /// Enforce $|\Gamma_i| \le \lambda_{\max,i}$ (default true).
+    /// Enforce $|\Gamma_i| \le \lambda_{\max,i}$.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub thrust_limits: Option<bool>,
-    /// ρ of the soft problem (default 1e4).
+    /// ρ of the soft problem.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rho: Option<f64>,
-    /// Residual weights $[F_N, F_E, F_D, M_N, M_E, M_D]$ (default [1, 1, 10, 1, 1, 1]).
+    /// Residual weights $[F_N, F_E, F_D, M_N, M_E, M_D]$.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub residual_weights: Option<[f64; 6]>,
-    /// Residual tolerance (N, N·m; default 1e-10).
+    /// Residual tolerance (N, N·m).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tolerance: Option<f64>,
-    /// Iteration bound (default 200).
+    /// Iteration bound.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_iterations: Option<u32>,
-    /// Per-quadrotor objective weights (default 1 each).
+    /// Per-quadrotor objective weights.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights: Option<Vec<f64>>,
 }
@@ -191,4 +197,16 @@ impl AttitudeSpec {
             Some(d) => YawPolicy::WorldHeading(d.to_radians()),
         }
     }
+}
+
+/// A refused `[controller.robust]` setting, at its key.
+pub(crate) fn robust_error(e: &RobustError) -> ScenarioError {
+    let key = match e {
+        RobustError::ActuationDelay(_) => "actuation_delay",
+        RobustError::MaxStep(_) => "max_step",
+        RobustError::ObserverGain(_) | RobustError::ObserverTooFast { .. } => "observer_gain",
+        RobustError::Limit(key, _) => key,
+        RobustError::Horizon { .. } => "actuation_delay",
+    };
+    ScenarioError::from_core(format!("controller.robust.{key}"), e)
 }

@@ -1,0 +1,258 @@
+//! The robust layer's guarantee (docs/ROBUST.md, "Proof"): Theorem 2's law with the predictor and
+//! the momentum observer, on the reduced model (4) with ideal actuation, a constant measurement
+//! latency τ and a constant unknown external wrench F_e. Inside the assumptions (exact model,
+//! τ known, F_e constant) the composite function
+//!   W = V(x(t)) + (α/2)|F_e − F̂(t)|²,   α = 2 / (k K_o),  k = min(k_x, k_ω)
+//! never increases beyond the sampled-data tolerance, and the tip error goes to zero. Outside
+//! them (the latency not predicted) W grows: the guarantee ends there.
+//!
+//! Ideal actuation: the allocator is the unconstrained least-norm Γ = Bᵀ(BBᵀ)⁻¹[F_d; M_d] (no cones),
+//! held over each control period T; the plant is eq. (4) by RK4 at the same step.
+#![allow(clippy::needless_range_loop)]
+mod common;
+
+use std::collections::VecDeque;
+
+use common::*;
+use rand::Rng;
+use smqt_core::alloc::{Allocate, Allocation, AllocationStatus};
+use smqt_core::control::{S3qtController, ToolController, ToolReference};
+use smqt_core::dynamics::rk4_step;
+use smqt_core::robust::{Robust, RobustConfig};
+use smqt_core::stack::{Measurement, ToolStack};
+use smqt_core::{ExternalWrench, ModelParams, Real, SmqtModel, ToolState, Vec3, Wrench};
+
+/// Least-norm thrusts for a wrench: exact, unconstrained (the "ideal actuation" of the proof).
+struct LeastNorm<const N: usize> {
+    model: SmqtModel<N>,
+}
+
+impl<const N: usize> Allocate<N> for LeastNorm<N> {
+    fn allocate(&mut self, wrench: &Wrench) -> Allocation<N> {
+        let mut b = nalgebra::DMatrix::<Real>::zeros(6, 3 * N);
+        let e = self.model.effectiveness();
+        for r in 0..6 {
+            for c in 0..3 * N {
+                b[(r, c)] = e.entry(r, c);
+            }
+        }
+        let w = nalgebra::DVector::from_column_slice(&[
+            wrench.force.x,
+            wrench.force.y,
+            wrench.force.z,
+            wrench.moment.x,
+            wrench.moment.y,
+            wrench.moment.z,
+        ]);
+        let bbt = &b * b.transpose();
+        let g = b.transpose() * bbt.lu().solve(&w).unwrap_or_else(|| w.clone() * 0.0);
+        let gammas = core::array::from_fn(|i| Vec3::new(g[3 * i], g[3 * i + 1], g[3 * i + 2]));
+        Allocation {
+            gammas,
+            status: AllocationStatus::Optimal,
+            residual: Wrench::zero(),
+            iterations: 0,
+            objective: 0.0,
+            dual_bound: None,
+        }
+    }
+}
+
+struct Run {
+    /// largest rise of W over one control period (J)
+    worst_rise: Real,
+    w0: Real,
+    w_end: Real,
+    final_tip_error: Real,
+    final_estimate_error: Real,
+}
+
+/// One closed loop: latency `tau` (s, a whole number of periods), robust layer `config`
+/// (predicting over `predict_latency` measurement ages: the true one inside the assumptions).
+fn run(
+    ctrl: &S3qtController<3>,
+    config: RobustConfig,
+    start: ToolState,
+    reference: &ToolReference,
+    fe: ExternalWrench,
+    tau: Real,
+    t_end: Real,
+    period: Real,
+) -> Run {
+    let model = *ctrl.model();
+    let mut stack = ToolStack::new(*ctrl, LeastNorm { model })
+        .with_robust(Robust::new(config).expect("valid config"));
+    let gains = ctrl.gains();
+    let k = gains.k_x.min(gains.k_omega);
+    let alpha = 2.0 / (k * config.observer_gain);
+    let delay = (tau / period).round() as usize;
+    let mut past: VecDeque<(Real, ToolState)> = VecDeque::new();
+    let mut x = start;
+    let mut gammas = [Vec3::zeros(); 3];
+    let steps = (t_end / period).round() as usize;
+    let composite = |x: &ToolState, est: &ExternalWrench| {
+        let v = ctrl.update(x, reference, None).expect("finite").1.lyapunov;
+        let e = fe.to_vector() - est.to_vector();
+        v + 0.5 * alpha * e.norm_squared()
+    };
+    let mut estimate = ExternalWrench::zero();
+    let w0 = composite(&x, &estimate);
+    let mut w_prev = w0;
+    let mut worst_rise: Real = 0.0;
+    for k in 0..steps {
+        let t = k as Real * period;
+        past.push_back((t, x));
+        // the newest measurement at least τ old (the oldest held before τ has passed)
+        while past.len() > delay + 1 {
+            past.pop_front();
+        }
+        let (t_m, x_m) = past[0];
+        let m = Measurement {
+            state: x_m,
+            time: t_m,
+            tip_force_world: None,
+        };
+        let tick = stack.tick_measured(t, &m, reference, false);
+        gammas = tick.allocation.gammas;
+        estimate = tick.robust.expect("robust layer on").estimate;
+        // the composite is evaluated once the measurement is τ old (before that the observer
+        // has not started: the loop runs open on the initial state's prediction)
+        let w = composite(&x, &estimate);
+        if t >= tau + 2.0 * period {
+            worst_rise = worst_rise.max(w - w_prev);
+        }
+        w_prev = w;
+        let g = gammas;
+        x = rk4_step(
+            &model,
+            t,
+            &x,
+            |_, s: &ToolState| model.control_action(&s.attitude, &g),
+            &fe,
+            period,
+        );
+    }
+    let _ = gammas;
+    let tip = x.tip_position(&model.tip()) - reference.tip_position;
+    Run {
+        worst_rise,
+        w0,
+        w_end: w_prev,
+        final_tip_error: tip.norm(),
+        final_estimate_error: (fe.to_vector() - estimate.to_vector()).norm(),
+    }
+}
+
+fn s3qt() -> S3qtController<3> {
+    let model = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
+    S3qtController::new(model, S3qtController::<3>::default_gains()).unwrap()
+}
+
+fn robust(k_o: Real) -> RobustConfig {
+    RobustConfig {
+        predict: true,
+        observer_gain: k_o,
+        max_force: 1e3,
+        max_torque: 1e3,
+        ..RobustConfig::default()
+    }
+}
+
+fn random_case(
+    r: &mut impl Rng,
+    model: &SmqtModel<3>,
+) -> (ToolState, ToolReference, ExternalWrench) {
+    let reference = ToolReference::hold(Vec3::new(0.0, 0.0, -2.0), smqt_core::Rot3::identity());
+    let mut start = ToolState::at_rest(
+        reference.tip_position - model.tip(),
+        smqt_core::Rot3::identity(),
+    );
+    start.position += vec3(r, 0.3);
+    start.attitude = smqt_core::Rot3::from_scaled_axis(vec3(r, 0.35)); // up to ~35° about each axis
+    start.velocity = vec3(r, 0.3);
+    start.omega = vec3(r, 0.3);
+    let fe = ExternalWrench {
+        force_world: vec3(r, 3.0),
+        torque_tool: vec3(r, 0.3),
+    };
+    (start, reference, fe)
+}
+
+#[test]
+fn inside_the_assumptions_the_composite_function_never_rises_and_the_tip_converges() {
+    let ctrl = s3qt();
+    let model = *ctrl.model();
+    let mut r = rng(22);
+    let (period, tau, k_o) = (0.001, 0.030, 5.0);
+    let mut worst_rel: Real = 0.0;
+    let mut worst_tip: Real = 0.0;
+    for case in 0..50 {
+        let (start, reference, fe) = random_case(&mut r, &model);
+        let out = run(&ctrl, robust(k_o), start, &reference, fe, tau, 12.0, period);
+        worst_rel = worst_rel.max(out.worst_rise / out.w0);
+        worst_tip = worst_tip.max(out.final_tip_error);
+        assert!(
+            out.w_end < 1e-6 * out.w0,
+            "case {case}: W did not go to zero ({} → {})",
+            out.w0,
+            out.w_end
+        );
+        assert!(
+            out.final_estimate_error < 1e-6,
+            "case {case}: F̂ − F_e = {}",
+            out.final_estimate_error
+        );
+    }
+    println!("worst rise of W per period / W(0): {worst_rel:.3e}; worst final tip error {worst_tip:.3e} m");
+    assert!(
+        worst_rel < 1e-6,
+        "W rose by {worst_rel:e} of W(0) in one period"
+    );
+    assert!(worst_tip < 1e-6, "tip error {worst_tip} m after 12 s");
+}
+
+/// Outside assumption A: the same loop with the latency not predicted. At 100 ms (control period
+/// 2 ms: 50 commands in the horizon, inside the history's 62) the predicted loop still converges
+/// with W never rising; without the prediction W rises by 4.7 % of W(0) within one period (the
+/// loop still settles, slowly: W(12 s) is half of W(0) instead of 1e-18 of it).
+#[test]
+fn without_the_prediction_a_long_latency_breaks_the_guarantee() {
+    let ctrl = s3qt();
+    let model = *ctrl.model();
+    let mut r = rng(22);
+    let (start, reference, fe) = random_case(&mut r, &model);
+    let (period, tau, k_o) = (0.002, 0.1, 5.0);
+    let config = robust(k_o);
+    config
+        .validate_horizon(tau, period, period)
+        .expect("inside the history");
+    let inside = run(&ctrl, config, start, &reference, fe, tau, 12.0, period);
+    let outside = run(
+        &ctrl,
+        RobustConfig {
+            predict: false,
+            ..config
+        },
+        start,
+        &reference,
+        fe,
+        tau,
+        12.0,
+        period,
+    );
+    println!(
+        "tau {tau} s: predicted: worst rise/W(0) {:.3e}, W(12 s)/W(0) {:.3e}; not predicted: worst rise/W(0) {:.3e}, W(12 s)/W(0) {:.3e}",
+        inside.worst_rise / inside.w0,
+        inside.w_end / inside.w0,
+        outside.worst_rise / outside.w0,
+        outside.w_end / outside.w0
+    );
+    assert!(inside.worst_rise < 1e-6 * inside.w0);
+    assert!(inside.w_end < 1e-6 * inside.w0);
+    // the guarantee is W never rising: without the prediction it rises by percents of W(0)
+    assert!(
+        outside.worst_rise > 1e-2 * outside.w0,
+        "W rose by only {:e} of W(0) without the prediction",
+        outside.worst_rise / outside.w0
+    );
+}

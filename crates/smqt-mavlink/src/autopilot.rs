@@ -49,7 +49,20 @@
 //! - `MOT_BAT_VOLT_MAX`, `MOT_BAT_VOLT_MIN` — on-board battery compensation (the bridge adds
 //!   none of its own);
 //! - `FS_GCS_ENABLE`, `FS_GCS_TIMEOUT` — GCS failsafe (land) when the bridge's heartbeats stop;
-//! - `SYSID_THISMAV` — each vehicle's own system id (must match the flight file); `SYSID_MYGCS`.
+//! - each vehicle's own system id (must match the flight file) and the ground's: `MAV_SYSID`
+//!   and `MAV_GCS_SYSID` from ArduPilot 4.7 on (the MAVLink parameters moved under `MAV_`),
+//!   `SYSID_THISMAV` and `SYSID_MYGCS` up to 4.6; `MAV_GCS_SYSID` / `SYSID_MYGCS` =
+//!   `flight.system_id` (245 by default) when the vehicle should accept only this ground.
+//!
+//! ## Order of a flight
+//! ArduPilot ([`Autopilot::mode_before_arming`]): GUIDED_NOGPS asked for disarmed and seen in the
+//! heartbeat (custom mode 20), then armed, then the thrust ramped from idle to the controller's;
+//! PX4: armed, a second of setpoints, then OFFBOARD. At the end the thrust is ramped to zero on
+//! the rest pose (ArduCopter's land detector wants the throttle at its lower limit for 1 s,
+//! `land_detector.cpp`), then disarmed; a ground-station disarm in the air is refused by both
+//! (ArduCopter `AP_Arming_Copter::disarm`: "do not allow disarm via mavlink if we think we are
+//! flying", answered `MAV_RESULT_FAILED`), and then the vehicle is sent its land mode and watched
+//! until its heartbeat says disarmed.
 
 use mavlink::dialects::common::{
     MavCmd, MavModeFlag, MavResult, COMMAND_ACK_DATA, COMMAND_LONG_DATA, HEARTBEAT_DATA,
@@ -97,7 +110,52 @@ pub struct VehicleStatus {
     pub external: bool,
     /// In the land mode.
     pub landing: bool,
+    /// The heartbeat's `custom_mode` (for the log: [`Autopilot::mode_name`]).
+    pub custom_mode: u32,
 }
+
+/// ArduCopter's mode numbers and names (`ArduCopter/mode.h`, `enum class Number`; the
+/// heartbeat's `custom_mode`), for the log only.
+const ARDUCOPTER_MODES: &[(u32, &str)] = &[
+    (0, "STABILIZE"),
+    (1, "ACRO"),
+    (2, "ALT_HOLD"),
+    (3, "AUTO"),
+    (4, "GUIDED"),
+    (5, "LOITER"),
+    (6, "RTL"),
+    (7, "CIRCLE"),
+    (9, "LAND"),
+    (11, "DRIFT"),
+    (13, "SPORT"),
+    (14, "FLIP"),
+    (15, "AUTOTUNE"),
+    (16, "POSHOLD"),
+    (17, "BRAKE"),
+    (18, "THROW"),
+    (19, "AVOID_ADSB"),
+    (20, "GUIDED_NOGPS"),
+    (21, "SMART_RTL"),
+    (22, "FLOWHOLD"),
+    (23, "FOLLOW"),
+    (24, "ZIGZAG"),
+    (25, "SYSTEMID"),
+    (26, "AUTOROTATE"),
+    (27, "AUTO_RTL"),
+    (28, "TURTLE"),
+];
+
+/// PX4's main modes (`px4_custom_mode.h`), for the log only.
+const PX4_MAIN_MODES: &[(u32, &str)] = &[
+    (1, "MANUAL"),
+    (2, "ALTCTL"),
+    (3, "POSCTL"),
+    (4, "AUTO"),
+    (5, "ACRO"),
+    (6, "OFFBOARD"),
+    (7, "STABILIZED"),
+    (8, "RATTITUDE"),
+];
 
 impl Autopilot {
     /// Whether `SET_ATTITUDE_TARGET.thrust` is *always* linear in thrust, $u = T/T_{\max}$, so
@@ -115,6 +173,44 @@ impl Autopilot {
     /// [`crate::thrust_curve`]).
     pub fn thrust_is_linear(self) -> bool {
         matches!(self, Autopilot::Ardupilot)
+    }
+
+    /// Whether the vehicle must be in its external-attitude mode *before* it is armed, and the
+    /// setpoint stream can only start after that (ArduPilot); else (PX4) it is armed first and
+    /// the stream must run before the mode switch.
+    ///
+    /// ArduCopter: arming is refused in a mode whose `allows_arming` is false — LAND among them
+    /// ("Arm: LAND mode not armable", `AP_Arming_Copter::mandatory_checks`), which is where every
+    /// flight of this bridge ends; armed in STABILIZE the RC throttle applies; and a
+    /// `SET_ATTITUDE_TARGET` outside a guided mode is dropped (`GCS_MAVLINK_Copter::
+    /// handle_message_set_attitude_target`: "exit if vehicle is not in Guided mode"), so a
+    /// warm-up stream before the switch does nothing. GUIDED_NOGPS may be entered disarmed and
+    /// allows arming from a ground station. PX4: OFFBOARD is entered only after ≥ 1 s of
+    /// setpoints (PX4 user guide, "Offboard Mode"), armed or not.
+    pub fn mode_before_arming(self) -> bool {
+        matches!(self, Autopilot::Ardupilot)
+    }
+
+    /// The name of a heartbeat's `custom_mode` (`STABILIZE`, `LAND`, `OFFBOARD`, `AUTO.LAND`, or
+    /// the number), for preflight's report and the log.
+    pub fn mode_name(self, custom_mode: u32) -> String {
+        match self {
+            Autopilot::Ardupilot => ARDUCOPTER_MODES
+                .iter()
+                .find(|(n, _)| *n == custom_mode)
+                .map_or_else(|| format!("mode {custom_mode}"), |(_, s)| (*s).to_owned()),
+            Autopilot::Px4 => {
+                let main = (custom_mode >> 16) & 0xFF;
+                let sub = (custom_mode >> 24) & 0xFF;
+                let name = PX4_MAIN_MODES.iter().find(|(n, _)| *n == main);
+                match (name, main, sub) {
+                    (_, 4, 6) => "AUTO.LAND".to_owned(),
+                    (Some((_, s)), _, 0) => (*s).to_owned(),
+                    (Some((_, s)), _, sub) => format!("{s}.{sub}"),
+                    (None, ..) => format!("main mode {main} sub mode {sub}"),
+                }
+            }
+        }
     }
 
     /// `(param2, param3)` of `MAV_CMD_DO_SET_MODE` for `mode`.
@@ -170,6 +266,7 @@ impl Autopilot {
             armed,
             external: custom && external,
             landing: custom && landing,
+            custom_mode: hb.custom_mode,
         }
     }
 }

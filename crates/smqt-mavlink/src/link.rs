@@ -81,6 +81,9 @@ impl FrameBuf {
     }
 }
 
+/// The largest signing key file read (bytes): 64 hex digits and a little whitespace.
+pub const KEY_FILE_MAX: u64 = 4096;
+
 /// A MAVLink 2 signing key (32 bytes), read from a file.
 #[derive(Clone)]
 pub struct SigningKey([u8; 32]);
@@ -100,8 +103,24 @@ impl SigningKey {
     /// Reads a key file: exactly 32 bytes, or 64 hexadecimal digits (surrounding whitespace
     /// ignored). The error never contains key material.
     pub fn from_file(path: &Path) -> Result<Self, String> {
-        let data = std::fs::read(path)
-            .map_err(|e| format!("cannot read signing key file {}: {e}", path.display()))?;
+        use std::io::Read;
+        let cannot =
+            |e: std::io::Error| format!("cannot read signing key file {}: {e}", path.display());
+        // the one read of a key file, bounded: a key is 32 raw bytes or 64 hex digits with some
+        // whitespace, so KEY_FILE_MAX bytes are plenty; one byte more tells "too large" (a
+        // /dev/zero or a huge file ends here instead of reading forever)
+        let mut data = Vec::new();
+        std::fs::File::open(path)
+            .map_err(cannot)?
+            .take(KEY_FILE_MAX + 1)
+            .read_to_end(&mut data)
+            .map_err(cannot)?;
+        if data.len() as u64 > KEY_FILE_MAX {
+            return Err(format!(
+                "signing key file {}: too large (more than {KEY_FILE_MAX} bytes; a key is 32 raw bytes or 64 hex digits)",
+                path.display()
+            ));
+        }
         if let Ok(raw) = <[u8; 32]>::try_from(data.as_slice()) {
             return Ok(Self(raw));
         }
@@ -518,6 +537,37 @@ impl Transport for SerialTransport {
     }
 }
 
+/// The highest serial baud rate accepted (12 Mbaud: the fastest common USB-serial bridges, e.g.
+/// FTDI's high-speed parts; autopilots use 57,600 to 2,000,000).
+pub const MAX_BAUD: u32 = 12_000_000;
+
+/// A peer must be one host on a port that can be sent to: not port 0, not the unspecified
+/// address, not a broadcast or multicast address.
+fn unicast_peer(peer: &SocketAddr) -> Result<(), String> {
+    if peer.port() == 0 {
+        return Err("port 0 cannot be sent to: give the peer's port (1..=65535)".into());
+    }
+    let ip = peer.ip();
+    if ip.is_unspecified() {
+        return Err(format!(
+            "{ip} is the unspecified address, not a host: give the peer's address"
+        ));
+    }
+    if ip.is_multicast() {
+        return Err(format!(
+            "{ip} is a multicast address: give one host's address"
+        ));
+    }
+    if let std::net::IpAddr::V4(v4) = ip {
+        if v4.is_broadcast() {
+            return Err(format!(
+                "{ip} is the broadcast address (sends are refused without SO_BROADCAST): give one host's address"
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Where a link goes, parsed from a flight file's URL.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Endpoint {
@@ -539,12 +589,16 @@ pub enum Endpoint {
 }
 
 impl Endpoint {
-    /// Parses `udp://127.0.0.1:14580` or `serial:///dev/ttyUSB0:921600`.
+    /// Parses `udp://127.0.0.1:14580` or `serial:///dev/ttyUSB0:921600`. Refused: a UDP port 0
+    /// (nothing listens there: every send fails), a peer address that is not one host
+    /// (unspecified `0.0.0.0` / `::`, the broadcast `255.255.255.255`, multicast: sends fail or go
+    /// to no one vehicle), a serial baud rate of 0 or above [`MAX_BAUD`], an empty device path.
     pub fn parse(url: &str) -> Result<Self, String> {
         if let Some(rest) = url.strip_prefix("udp://") {
             let peer: SocketAddr = rest.parse().map_err(|_| {
                 format!("`{url}`: expected udp://IP:PORT (e.g. udp://127.0.0.1:14580)")
             })?;
+            unicast_peer(&peer).map_err(|why| format!("`{url}`: {why}"))?;
             let local = if peer.ip().is_loopback() {
                 SocketAddr::new(peer.ip(), 0)
             } else if peer.is_ipv4() {
@@ -558,9 +612,17 @@ impl Endpoint {
             let (path, baud) = rest
                 .rsplit_once(':')
                 .ok_or_else(|| format!("`{url}`: expected serial:///dev/ttyX:BAUD"))?;
-            let baud = baud
+            if path.is_empty() {
+                return Err(format!("`{url}`: no device path (serial:///dev/ttyX:BAUD)"));
+            }
+            let baud: u32 = baud
                 .parse()
                 .map_err(|_| format!("`{url}`: `{baud}` is not a baud rate"))?;
+            if baud == 0 || baud > MAX_BAUD {
+                return Err(format!(
+                    "`{url}`: baud rate {baud} must be in 1..={MAX_BAUD} (e.g. 57600, 115200, 921600)"
+                ));
+            }
             return Ok(Endpoint::Serial {
                 path: path.to_owned(),
                 baud,
@@ -604,6 +666,7 @@ pub struct Link {
     pub inbound: Inbound,
     next_heartbeat_s: f64,
     buf: Box<[u8; 2048]>,
+    last_send_error: Option<String>,
 }
 
 impl core::fmt::Debug for Link {
@@ -631,6 +694,7 @@ impl Link {
             inbound: Inbound::new(peer, peer_system_id, key),
             next_heartbeat_s: 0.0,
             buf: Box::new([0u8; 2048]),
+            last_send_error: None,
         }
     }
 
@@ -639,8 +703,17 @@ impl Link {
     pub fn send_frame(&mut self, frame: &FrameBuf) {
         match self.transport.send(frame.as_bytes()) {
             Ok(()) => self.inbound.counters.sent += 1,
-            Err(_) => self.inbound.counters.send_errors += 1,
+            Err(e) => {
+                self.inbound.counters.send_errors += 1;
+                self.last_send_error = Some(e.to_string());
+            }
         }
+    }
+
+    /// The OS's words for the latest failed send (e.g. "Permission denied" sending to a
+    /// broadcast address), if any failed.
+    pub fn last_send_error(&self) -> Option<&str> {
+        self.last_send_error.as_deref()
     }
 
     /// Frames and sends `data`.

@@ -46,7 +46,7 @@ use smqt_sim::scenario::Scenario;
 
 use super::machine::Limits;
 use crate::autopilot::Autopilot;
-use crate::link::Endpoint;
+use crate::link::{Endpoint, SigningKey};
 use crate::thrust_curve::ThrustCurve;
 
 /// The whole flight file.
@@ -87,6 +87,9 @@ pub struct FlightSection {
     pub command_attempts: u8,
     /// Longest wait for a phase's vehicle state (armed, in the mode) after the acks (s).
     pub state_timeout_s: f64,
+    /// Longest wait, after a refused disarm and the land mode, for every vehicle's heartbeat to
+    /// say disarmed (s); past it the flight ends non-zero ("landing timed out").
+    pub land_timeout_s: f64,
     /// `ATTITUDE_QUATERNION` rate asked of every vehicle in preflight (Hz,
     /// `MAV_CMD_SET_MESSAGE_INTERVAL`, once a second); 0: ask nothing (the autopilot's stream
     /// rates are configured).
@@ -110,6 +113,9 @@ impl Default for FlightSection {
             command_timeout_s: 0.5,
             command_attempts: 3,
             state_timeout_s: 3.0,
+            // ArduCopter's LAND descends at LAND_SPEED (0.5 m/s) below LAND_ALT_LOW and
+            // disarms about a second after touchdown: 30 s covers a descent from ~10 m
+            land_timeout_s: 30.0,
             attitude_rate_hz: 100.0,
             system_id: 245,
             component_id: 191,
@@ -193,6 +199,7 @@ pub fn limits(s: &SafetySpec, f: &FlightSection, mission_s: f64) -> Limits {
         command_timeout_s: f.command_timeout_s,
         command_attempts: f.command_attempts,
         state_timeout_s: f.state_timeout_s,
+        land_timeout_s: f.land_timeout_s,
     }
 }
 
@@ -271,7 +278,17 @@ pub struct Flight {
     pub curves: Vec<ThrustCurve>,
     /// The signing key file, resolved.
     pub key_path: Option<PathBuf>,
+    /// The signing key, read from `key_path` when the file was validated (the one read of it).
+    pub key: Option<SigningKey>,
 }
+
+/// The longest mission (s): a multirotor's battery lasts 10–30 min; an hour is never a flight,
+/// and a bigger number is a typo that would also stretch the flight loop's tick bound.
+pub const MAX_MISSION_S: f64 = 3600.0;
+/// The longest ramp, warm-up, wait or timeout of `[flight]` (s).
+pub const MAX_WAIT_S: f64 = 600.0;
+/// The longest staleness limit of `[safety]` (s): past it a vehicle flies blind that long.
+pub const MAX_STALE_S: f64 = 10.0;
 
 /// One validation error: the key path and the message.
 struct Invalid(String, String);
@@ -311,6 +328,17 @@ impl Flight {
 
     fn validate(file: FlightFile, base: &Path) -> Result<Self, Invalid> {
         let f = &file.flight;
+        // every duration: a finite, positive number of seconds, at most `max`
+        let seconds = |path: &str, v: f64, max: f64| {
+            if v.is_finite() && v > 0.0 && v <= max {
+                Ok(())
+            } else {
+                Err(invalid(
+                    path,
+                    format!("must be a positive number of seconds, at most {max} s (got {v})"),
+                ))
+            }
+        };
         let positive = |path: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
@@ -327,14 +355,14 @@ impl Flight {
                 format!("must be in [100, 1000] Hz (got {})", f.rate_hz),
             ));
         }
-        positive("flight.ramp_s", f.ramp_s)?;
+        seconds("flight.ramp_s", f.ramp_s, MAX_WAIT_S)?;
         if let Some(m) = f.mission_s {
-            positive("flight.mission_s", m)?;
+            seconds("flight.mission_s", m, MAX_MISSION_S)?;
         }
-        if !(f.warmup_s.is_finite() && f.warmup_s >= 1.0) {
+        if !(f.warmup_s.is_finite() && f.warmup_s >= 1.0 && f.warmup_s <= MAX_WAIT_S) {
             return Err(invalid(
                 "flight.warmup_s",
-                format!("must be at least 1 s: PX4 wants a second of setpoints before offboard (got {})", f.warmup_s),
+                format!("must be at least 1 s (PX4 wants a second of setpoints before offboard) and at most {MAX_WAIT_S} s (got {})", f.warmup_s),
             ));
         }
         if !(f.attitude_rate_hz == 0.0 || (10.0..=1000.0).contains(&f.attitude_rate_hz)) {
@@ -346,23 +374,46 @@ impl Flight {
                 ),
             ));
         }
-        positive("flight.preflight_timeout_s", f.preflight_timeout_s)?;
-        positive("flight.command_timeout_s", f.command_timeout_s)?;
-        positive("flight.state_timeout_s", f.state_timeout_s)?;
+        seconds(
+            "flight.preflight_timeout_s",
+            f.preflight_timeout_s,
+            MAX_WAIT_S,
+        )?;
+        seconds("flight.command_timeout_s", f.command_timeout_s, MAX_WAIT_S)?;
+        seconds("flight.state_timeout_s", f.state_timeout_s, MAX_WAIT_S)?;
+        seconds("flight.land_timeout_s", f.land_timeout_s, MAX_WAIT_S)?;
         if f.command_attempts == 0 {
             return Err(invalid("flight.command_attempts", "must be at least 1"));
+        }
+        if f.system_id == 0 {
+            return Err(invalid(
+                "flight.system_id",
+                "must be 1..=255 (0 addresses every system)",
+            ));
+        }
+        if f.component_id == 0 {
+            return Err(invalid(
+                "flight.component_id",
+                "must be 1..=255 (0 addresses every component)",
+            ));
         }
         let s = &file.safety;
         positive("safety.max_tip_error", s.max_tip_error)?;
         if !(s.max_tilt_deg.is_finite() && s.max_tilt_deg > 0.0 && s.max_tilt_deg <= 90.0) {
             return Err(invalid("safety.max_tilt_deg", "must be in (0, 90] degrees"));
         }
-        positive("safety.mocap_timeout_s", s.mocap_timeout_s)?;
-        positive("safety.link_timeout_s", s.link_timeout_s)?;
-        if !(s.heartbeat_timeout_s.is_finite() && s.heartbeat_timeout_s > 1.0) {
+        seconds("safety.mocap_timeout_s", s.mocap_timeout_s, MAX_STALE_S)?;
+        seconds("safety.link_timeout_s", s.link_timeout_s, MAX_STALE_S)?;
+        if !(s.heartbeat_timeout_s.is_finite()
+            && s.heartbeat_timeout_s > 1.0
+            && s.heartbeat_timeout_s <= MAX_WAIT_S)
+        {
             return Err(invalid(
                 "safety.heartbeat_timeout_s",
-                "must be more than 1 s (autopilots send HEARTBEAT at 1 Hz)",
+                format!(
+                    "must be more than 1 s (autopilots send HEARTBEAT at 1 Hz) and at most {MAX_WAIT_S} s (got {})",
+                    s.heartbeat_timeout_s
+                ),
             ));
         }
         if !(s.min_battery_v.is_finite() && s.min_battery_v >= 0.0) {
@@ -433,19 +484,37 @@ impl Flight {
         let mut curves = Vec::new();
         for (i, v) in file.vehicles.iter().enumerate() {
             let at = |k: &str| format!("vehicles[{i}].{k}");
-            if v.system_id == 0 || v.system_id == f.system_id {
+            if v.system_id == 0 {
                 return Err(invalid(
                     at("system_id"),
-                    "must be 1..=255 and not ours (flight.system_id)",
+                    "must be 1..=255 (0 addresses every system)",
                 ));
             }
-            if file.vehicles[..i]
+            if v.system_id == f.system_id {
+                return Err(invalid(
+                    at("system_id"),
+                    format!(
+                        "{} is ours (flight.system_id): every system id must be unique",
+                        v.system_id
+                    ),
+                ));
+            }
+            if v.system_id == file.mocap.system_id {
+                return Err(invalid(
+                    at("system_id"),
+                    format!(
+                        "{} is the mocap's (mocap.system_id): every system id must be unique",
+                        v.system_id
+                    ),
+                ));
+            }
+            if let Some(j) = file.vehicles[..i]
                 .iter()
-                .any(|w| w.system_id == v.system_id)
+                .position(|w| w.system_id == v.system_id)
             {
                 return Err(invalid(
                     at("system_id"),
-                    format!("{} is used twice", v.system_id),
+                    format!("{} is used twice (also vehicles[{j}].system_id): every system id must be unique", v.system_id),
                 ));
             }
             endpoints.push(Endpoint::parse(&v.url).map_err(|e| invalid(at("url"), e))?);
@@ -474,18 +543,28 @@ impl Flight {
         }
         let mocap_endpoint =
             Endpoint::parse(&file.mocap.url).map_err(|e| invalid("mocap.url", e))?;
-        if file.mocap.system_id == 0
-            || file
-                .vehicles
-                .iter()
-                .any(|v| v.system_id == file.mocap.system_id)
-        {
+        if file.mocap.system_id == 0 {
             return Err(invalid(
                 "mocap.system_id",
-                "must be 1..=255 and not a vehicle's",
+                "must be 1..=255 (0 addresses every system)",
+            ));
+        }
+        if file.mocap.system_id == f.system_id {
+            return Err(invalid(
+                "mocap.system_id",
+                format!(
+                    "{} is ours (flight.system_id): every system id must be unique",
+                    f.system_id
+                ),
             ));
         }
         let key_path = f.signing_key_file.as_ref().map(|p| base.join(p));
+        let key = match &key_path {
+            Some(p) => {
+                Some(SigningKey::from_file(p).map_err(|e| invalid("flight.signing_key_file", e))?)
+            }
+            None => None,
+        };
         Ok(Self {
             file,
             scenario,
@@ -493,6 +572,7 @@ impl Flight {
             mocap_endpoint,
             curves,
             key_path,
+            key,
         })
     }
 
@@ -608,5 +688,218 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
         assert_eq!(at(&d), (Some(4), key("flight.attitude_rate_hz")));
         let off = GOOD.replace("rate_hz = 100", "rate_hz = 100\nattitude_rate_hz = 0");
         assert!(Flight::from_toml_source("f.toml", &off, Path::new(".")).is_ok());
+    }
+
+    /// Every class of flight file that cannot fly is refused at its key, with the line: system
+    /// ids not unique across ours, the mocap's and the vehicles' (or 0); a UDP port 0, an
+    /// unspecified, broadcast or multicast peer; a serial baud of 0 or past MAX_BAUD, or no
+    /// device; durations not finite, not positive, or past their stated maximum.
+    #[test]
+    fn every_unflyable_class_is_refused_at_its_key() {
+        let cases: &[(&str, &str, &str, &str)] = &[
+            // (from, to, key, words in the message)
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nsystem_id = 200",
+                "mocap.system_id",
+                "unique",
+            ),
+            (
+                "system_id = 2\n",
+                "system_id = 200\n",
+                "vehicles[1].system_id",
+                "mocap",
+            ),
+            (
+                "system_id = 2\n",
+                "system_id = 245\n",
+                "vehicles[1].system_id",
+                "ours",
+            ),
+            (
+                "system_id = 2\n",
+                "system_id = 1\n",
+                "vehicles[1].system_id",
+                "vehicles[0]",
+            ),
+            (
+                "system_id = 2\n",
+                "system_id = 0\n",
+                "vehicles[1].system_id",
+                "0",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nsystem_id = 0",
+                "flight.system_id",
+                "0",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\ncomponent_id = 0",
+                "flight.component_id",
+                "0",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "udp://127.0.0.1:0",
+                "vehicles[1].url",
+                "port 0",
+            ),
+            (
+                "udp://127.0.0.1:14600",
+                "udp://127.0.0.1:0",
+                "mocap.url",
+                "port 0",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "udp://255.255.255.255:14582",
+                "vehicles[1].url",
+                "broadcast",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "udp://0.0.0.0:14582",
+                "vehicles[1].url",
+                "unspecified",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "udp://[::]:14582",
+                "vehicles[1].url",
+                "unspecified",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "udp://239.1.2.3:14582",
+                "vehicles[1].url",
+                "multicast",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "serial:///dev/ttyUSB0:0",
+                "vehicles[1].url",
+                "baud",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "serial:///dev/ttyUSB0:4294967295",
+                "vehicles[1].url",
+                "baud",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "serial://:57600",
+                "vehicles[1].url",
+                "device",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nmission_s = 1e308",
+                "flight.mission_s",
+                "3600",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nramp_s = 1e308",
+                "flight.ramp_s",
+                "600",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nwarmup_s = 1e308",
+                "flight.warmup_s",
+                "600",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\npreflight_timeout_s = 1e308",
+                "flight.preflight_timeout_s",
+                "600",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\ncommand_timeout_s = 1e308",
+                "flight.command_timeout_s",
+                "600",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nstate_timeout_s = inf",
+                "flight.state_timeout_s",
+                "600",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nland_timeout_s = nan",
+                "flight.land_timeout_s",
+                "600",
+            ),
+            (
+                "rate_hz = 100",
+                "rate_hz = 100\nland_timeout_s = -1",
+                "flight.land_timeout_s",
+                "positive",
+            ),
+            (
+                "[[vehicles]]\nsystem_id = 1",
+                "[safety]\nmocap_timeout_s = 1e308\n[[vehicles]]\nsystem_id = 1",
+                "safety.mocap_timeout_s",
+                "10",
+            ),
+            (
+                "[[vehicles]]\nsystem_id = 1",
+                "[safety]\nlink_timeout_s = 1e308\n[[vehicles]]\nsystem_id = 1",
+                "safety.link_timeout_s",
+                "10",
+            ),
+            (
+                "[[vehicles]]\nsystem_id = 1",
+                "[safety]\nheartbeat_timeout_s = 1e308\n[[vehicles]]\nsystem_id = 1",
+                "safety.heartbeat_timeout_s",
+                "600",
+            ),
+        ];
+        for (from, to, key, words) in cases {
+            assert!(GOOD.contains(from), "{from}");
+            let d = refused(from, to);
+            assert_eq!(d.key_path.as_deref(), Some(*key), "{to}: {}", d.message);
+            assert!(d.line.is_some() && d.column.is_some(), "{to}: no line:col");
+            assert!(
+                d.message.contains(words),
+                "{to}: `{words}` not in {}",
+                d.message
+            );
+        }
+        // the bounds themselves are accepted
+        let ok = GOOD.replace(
+            "rate_hz = 100",
+            "rate_hz = 100\nmission_s = 3600\nland_timeout_s = 600",
+        );
+        assert!(Flight::from_toml_source("f.toml", &ok, Path::new(".")).is_ok());
+    }
+
+    /// The signing key is read once, when the file is validated, bounded: a key file on
+    /// /dev/zero is refused "too large" at once (it used to be read forever).
+    #[test]
+    fn the_key_is_read_at_validation_and_bounded() {
+        let text = GOOD.replace(
+            "rate_hz = 100",
+            "rate_hz = 100\nsigning_key_file = \"/dev/zero\"",
+        );
+        let d = *Flight::from_toml_source("f.toml", &text, Path::new(".")).unwrap_err();
+        assert_eq!(d.key_path.as_deref(), Some("flight.signing_key_file"));
+        assert!(d.message.contains("too large"), "{}", d.message);
+        let dir = std::env::temp_dir().join(format!("smqt-key-cfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("lab.key"), "ab".repeat(32)).unwrap();
+        let text = GOOD.replace(
+            "rate_hz = 100",
+            "rate_hz = 100\nsigning_key_file = \"lab.key\"",
+        );
+        let f = Flight::from_toml_source("f.toml", &text, &dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(f.unwrap().key.is_some());
     }
 }

@@ -4,28 +4,40 @@
 //! ([`Machine::transitions`]).
 //!
 //! ```text
-//! Preflight ─(all heartbeats and attitudes fresh, mocap fresh, batteries ≥ min, tool in the geofence)→
+//! Preflight ─(all heartbeats and attitudes fresh, mocap fresh, batteries ≥ min, tool in the geofence;
+//!             every vehicle's mode reported)→
+//! Mode ─(ArduPilot vehicles only, disarmed: GUIDED_NOGPS acked and in every heartbeat)→
 //! Arm ─(every ARM acked and every heartbeat armed)→
-//! Stream ─(warmup_s of setpoints: PX4 wants ≥ 1 s before offboard)→
-//! Offboard ─(every SET_MODE acked and every heartbeat in the external mode)→
+//! Stream ─(warmup_s of setpoints, the thrust ramped from idle (0) to the controller's;
+//!          PX4 wants ≥ 1 s of them before offboard, ArduPilot takes them from here on)→
+//! Offboard ─(PX4 vehicles only: every SET_MODE acked and every heartbeat in the external mode)→
 //! RampUp ─(ramp_s, from the measured rest pose to the reference's start)→
 //! Mission ─(mission_s)→ RampDown ─(ramp_s, back to the rest pose)→
-//! Disarm ─(every DISARM acked, or the vehicle sent to its land mode)→ Done
+//! ThrustDown ─(warmup_s, the thrust ramped to zero on the rest pose: the land detector)→
+//! Disarm ─(every DISARM acked and every heartbeat disarmed)→ Done
+//! Disarm ─(a disarm refused or unconfirmed: the vehicle thinks it flies)→
+//! Landing ─(land mode sent to the armed ones; every heartbeat disarmed)→ Done
+//! Landing ─(land_timeout_s with a vehicle still armed)→ Aborted (Timeout "landing")
 //!
-//! any phase ─(abort cause)→ Abort(reason) ─(every vehicle's land mode acked or given up)→ Aborted
+//! any phase ─(abort cause)→ Abort(reason) ─(every armed vehicle's land mode acked or given up)→ Aborted
 //! ```
+//! Which autopilot wants which order: [`Autopilot::mode_before_arming`]. Phases with nothing to
+//! do for the fleet (Mode for PX4 only, Offboard for ArduPilot only) are skipped.
 //!
 //! **Abort causes** ([`AbortReason`]): tip error or tool tilt past its bound (from Stream on:
 //! earlier the tool rests and nothing commands it), the tool outside the geofence, mocap staler
 //! than its timeout, a vehicle's link staler than its timeout, a stop request (Ctrl-C), a
 //! command refused or unanswered, a vehicle leaving the external mode during the flight
 //! (its own failsafe), a non-finite setpoint, a phase that waited longer than its timeout.
-//! On abort every vehicle is sent its autopilot's land mode (PX4 AUTO.LAND, ArduPilot LAND) with
-//! retries, and the stream stops (a vehicle that misses its land command leaves offboard on the
-//! stream's loss: PX4's `COM_OBL_RC_ACT`, ArduPilot's `GUID_TIMEOUT`).
+//! On abort every vehicle that may be armed (one we sent an arm command to, or whose heartbeat
+//! said armed) is sent its autopilot's land mode (PX4 AUTO.LAND, ArduPilot LAND) with retries,
+//! and the stream stops (a vehicle that misses its land command leaves offboard on the
+//! stream's loss: PX4's `COM_OBL_RC_ACT`, ArduPilot's `GUID_TIMEOUT`); a vehicle never armed is
+//! sent nothing.
 //!
-//! Streaming: from Stream to RampDown the caller sends every vehicle its setpoint each tick;
-//! in Preflight, Arm, Disarm and after an abort it does not.
+//! Streaming: from Stream to ThrustDown the caller sends every vehicle its setpoint each tick,
+//! its thrust scaled by [`Output::thrust_scale`]; in Preflight, Mode, Arm, Disarm, Landing and
+//! after an abort it does not.
 
 use mavlink::dialects::common::{MavMessage, COMMAND_LONG_DATA};
 
@@ -36,6 +48,8 @@ use crate::autopilot::{Autopilot, Command, CommandStep, CommandTracker, Mode, Ve
 pub enum Phase {
     /// Waiting for every precondition.
     Preflight,
+    /// Asking the vehicles that arm in it (ArduPilot) for the external mode, disarmed.
+    Mode,
     /// Arming every vehicle.
     Arm,
     /// Streaming setpoints before offboard.
@@ -48,8 +62,13 @@ pub enum Phase {
     Mission,
     /// Ramping back to the rest pose.
     RampDown,
+    /// Ramping the thrust down to zero on the rest pose.
+    ThrustDown,
     /// Disarming.
     Disarm,
+    /// A disarm was refused: the armed vehicles were sent their land mode; waiting until every
+    /// heartbeat says disarmed.
+    Landing,
     /// Finished normally.
     Done,
     /// Sending every vehicle to its land mode.
@@ -63,13 +82,16 @@ impl Phase {
     pub fn name(&self) -> &'static str {
         match self {
             Phase::Preflight => "preflight",
+            Phase::Mode => "mode",
             Phase::Arm => "arm",
             Phase::Stream => "stream",
             Phase::Offboard => "offboard",
             Phase::RampUp => "ramp-up",
             Phase::Mission => "mission",
             Phase::RampDown => "ramp-down",
+            Phase::ThrustDown => "thrust-down",
             Phase::Disarm => "disarm",
+            Phase::Landing => "landing",
             Phase::Done => "done",
             Phase::Abort(_) => "abort",
             Phase::Aborted(_) => "aborted",
@@ -192,7 +214,8 @@ pub struct Limits {
     pub heartbeat_timeout_s: f64,
     /// Lowest battery (V; 0: unchecked).
     pub min_battery_v: f64,
-    /// Setpoints streamed before offboard (s).
+    /// Setpoints streamed before offboard (s), the thrust ramped from idle over it; the
+    /// thrust's ramp down at the end takes as long.
     pub warmup_s: f64,
     /// Ramp time (s).
     pub ramp_s: f64,
@@ -206,6 +229,8 @@ pub struct Limits {
     pub command_attempts: u8,
     /// Wait for vehicle state after the acks (s).
     pub state_timeout_s: f64,
+    /// Longest wait in Landing for every vehicle to disarm (s).
+    pub land_timeout_s: f64,
 }
 
 /// What the reference is this tick.
@@ -228,6 +253,9 @@ pub struct Output {
     pub stream: bool,
     /// The reference to use.
     pub reference: ReferencePlan,
+    /// The factor on every setpoint's thrust, in [0, 1]: the ramp from idle in Stream (0 → 1),
+    /// down in ThrustDown (1 → 0), else 1.
+    pub thrust_scale: f64,
 }
 
 /// The flight's state machine for `autopilots.len()` vehicles.
@@ -241,6 +269,8 @@ pub struct Machine {
     since: f64,
     trackers: Vec<Option<CommandTracker>>,
     acked: Vec<bool>,
+    /// Per vehicle: an arm command was sent, or a heartbeat said armed (then it may need to land).
+    may_be_armed: Vec<bool>,
     transitions: Vec<Transition>,
 }
 
@@ -263,6 +293,7 @@ impl Machine {
             since: 0.0,
             trackers: vec![None; n],
             acked: vec![false; n],
+            may_be_armed: vec![false; n],
             transitions: Vec::new(),
         }
     }
@@ -307,18 +338,45 @@ impl Machine {
         }
     }
 
+    /// Aborts: the land mode to every vehicle that may be armed; straight to Aborted if none.
     fn abort(&mut self, t: f64, reason: AbortReason) {
         let text = reason.to_string();
-        self.go(t, Phase::Abort(reason), text);
-        self.start_commands(Command::SetMode(Mode::Land));
+        self.go(t, Phase::Abort(reason.clone()), text);
+        let armed = self.may_be_armed.clone();
+        if self.start_commands_for(Command::SetMode(Mode::Land), |i, _| armed[i]) == 0 {
+            self.go(
+                t,
+                Phase::Aborted(reason),
+                "no vehicle was armed: no land command sent",
+            );
+        }
     }
 
     fn start_commands(&mut self, command: Command) {
+        self.start_commands_for(command, |_, _| true);
+    }
+
+    /// Starts `command` for the vehicles `which(index, autopilot)` selects; returns how many.
+    fn start_commands_for(
+        &mut self,
+        command: Command,
+        which: impl Fn(usize, Autopilot) -> bool,
+    ) -> usize {
         let l = self.limits;
+        let mut n = 0;
         for (i, tr) in self.trackers.iter_mut().enumerate() {
             let (Some(&ap), Some(&target)) = (self.autopilots.get(i), self.targets.get(i)) else {
                 continue;
             };
+            if !which(i, ap) {
+                continue;
+            }
+            if command == Command::Arm(true) {
+                if let Some(a) = self.may_be_armed.get_mut(i) {
+                    *a = true;
+                }
+            }
+            n += 1;
             *tr = Some(CommandTracker::new(
                 command,
                 ap,
@@ -327,6 +385,65 @@ impl Machine {
                 l.command_attempts,
             ));
         }
+        n
+    }
+
+    /// Whether any vehicle wants its external mode before arming (ArduPilot).
+    fn any_mode_first(&self) -> bool {
+        self.autopilots.iter().any(|a| a.mode_before_arming())
+    }
+
+    /// Preflight passed: the vehicles that arm in their external mode are asked for it
+    /// (Mode), or, with none, every vehicle is armed (Arm).
+    fn after_preflight(&mut self, t: f64, modes: String) {
+        let why = format!(
+            "every heartbeat, attitude and mocap fresh; batteries and geofence ok; modes: {modes}"
+        );
+        if self.any_mode_first() {
+            self.go(t, Phase::Mode, why);
+            self.start_commands_for(Command::SetMode(Mode::External), |_, a| {
+                a.mode_before_arming()
+            });
+        } else {
+            self.go(t, Phase::Arm, why);
+            self.start_commands(Command::Arm(true));
+        }
+    }
+
+    /// Warm-up over: the vehicles not yet in their external mode (PX4) are asked for it
+    /// (Offboard), or, with none, the ramp up starts.
+    fn after_stream(&mut self, t: f64, elapsed: f64) {
+        let why = format!("{elapsed:.2} s of setpoints streamed");
+        if self.autopilots.iter().all(|a| a.mode_before_arming()) {
+            self.go(
+                t,
+                Phase::RampUp,
+                format!("{why}; every vehicle in its external-attitude mode since before arming"),
+            );
+        } else {
+            self.go(t, Phase::Offboard, why);
+            self.start_commands_for(Command::SetMode(Mode::External), |_, a| {
+                !a.mode_before_arming()
+            });
+        }
+    }
+
+    /// A disarm was refused or not confirmed: the vehicles whose heartbeat still says armed are
+    /// sent their land mode, and Landing watches until every one is disarmed.
+    fn land_the_armed(&mut self, t: f64, o: &Observation<'_>, why: String) {
+        let armed: Vec<bool> = o
+            .vehicles
+            .iter()
+            .map(|v| v.status.is_none_or(|s| s.armed))
+            .collect();
+        self.go(
+            t,
+            Phase::Landing,
+            format!("{why}; sending the armed ones their land mode"),
+        );
+        self.start_commands_for(Command::SetMode(Mode::Land), |i, _| {
+            armed.get(i).copied().unwrap_or(true)
+        });
     }
 
     /// Runs the command trackers: sends through `send(index, command)`; returns `Err(index,
@@ -417,6 +534,9 @@ impl Machine {
     ) -> Output {
         let t = o.t;
         let l = self.limits;
+        for (m, v) in self.may_be_armed.iter_mut().zip(o.vehicles) {
+            *m |= v.status.is_some_and(|s| s.armed);
+        }
         let elapsed = t - self.since;
         match self.phase.clone() {
             Phase::Preflight => {
@@ -424,10 +544,7 @@ impl Machine {
                     self.abort(t, AbortReason::Stopped(s.to_owned()));
                 } else {
                     match self.preflight_missing(o) {
-                        None => {
-                            self.go(t, Phase::Arm, "every heartbeat, attitude and mocap fresh; batteries and geofence ok");
-                            self.start_commands(Command::Arm(true));
-                        }
+                        None => self.after_preflight(t, self.modes(o)),
                         Some(what) if elapsed > l.preflight_timeout_s => {
                             self.abort(t, AbortReason::Timeout("preflight", what));
                         }
@@ -435,17 +552,16 @@ impl Machine {
                     }
                 }
             }
-            Phase::Arm | Phase::Offboard | Phase::Disarm => {
-                let flying = !matches!(self.phase, Phase::Arm);
-                if let Some(r) = self.violation(o, flying && !matches!(self.phase, Phase::Disarm)) {
+            Phase::Mode | Phase::Arm | Phase::Offboard | Phase::Disarm => {
+                let flying = matches!(self.phase, Phase::Offboard);
+                if let Some(r) = self.violation(o, flying) {
                     self.abort(t, r);
                 } else {
                     match self.run_commands(t, send) {
                         Err((i, what)) => {
                             if matches!(self.phase, Phase::Disarm) {
-                                // a vehicle that will not disarm is sent to its land mode
-                                self.go(t, Phase::Done, format!("vehicle {i}: {what}; landing it"));
-                                self.start_commands(Command::SetMode(Mode::Land));
+                                // a vehicle that will not disarm thinks it flies: land it
+                                self.land_the_armed(t, o, format!("vehicle {i}: {what}"));
                                 let _ = self.run_commands(t, send);
                             } else {
                                 self.abort(t, AbortReason::CommandFailed(i, what));
@@ -458,23 +574,18 @@ impl Machine {
             Phase::Stream => {
                 if let Some(r) = self.violation(o, true) {
                     self.abort(t, r);
+                } else if let Some(i) = self.left_external(o, true) {
+                    self.abort(t, AbortReason::LeftMode(i));
                 } else if elapsed >= l.warmup_s {
-                    self.go(
-                        t,
-                        Phase::Offboard,
-                        format!("{elapsed:.2} s of setpoints streamed"),
-                    );
-                    self.start_commands(Command::SetMode(Mode::External));
+                    self.after_stream(t, elapsed);
                 }
             }
-            Phase::RampUp | Phase::Mission | Phase::RampDown => {
-                if let Some(r) = self.violation(o, true) {
+            Phase::RampUp | Phase::Mission | Phase::RampDown | Phase::ThrustDown => {
+                // on the way down the tool settles on its rest: tip and tilt are not flown
+                let flying = !matches!(self.phase, Phase::ThrustDown);
+                if let Some(r) = self.violation(o, flying) {
                     self.abort(t, r);
-                } else if let Some(i) = o
-                    .vehicles
-                    .iter()
-                    .position(|v| v.status.is_some_and(|s| !s.external || !s.armed))
-                {
+                } else if let Some(i) = self.left_external(o, false) {
                     self.abort(t, AbortReason::LeftMode(i));
                 } else {
                     let next = match self.phase {
@@ -484,8 +595,12 @@ impl Machine {
                         Phase::Mission if elapsed >= l.mission_s => {
                             Some((Phase::RampDown, "mission time over"))
                         }
-                        Phase::RampDown if elapsed >= l.ramp_s => {
-                            Some((Phase::Disarm, "back at the rest pose"))
+                        Phase::RampDown if elapsed >= l.ramp_s => Some((
+                            Phase::ThrustDown,
+                            "back at the rest pose; ramping the thrust down",
+                        )),
+                        Phase::ThrustDown if elapsed >= l.warmup_s => {
+                            Some((Phase::Disarm, "thrust at zero"))
                         }
                         _ => None,
                     };
@@ -496,6 +611,34 @@ impl Machine {
                             self.start_commands(Command::Arm(false));
                         }
                     }
+                }
+            }
+            Phase::Landing => {
+                let _ = self.run_commands(t, send);
+                let armed: Vec<usize> = o
+                    .vehicles
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, v)| v.status.is_none_or(|s| s.armed))
+                    .map(|(i, _)| i)
+                    .collect();
+                if armed.is_empty() {
+                    self.go(
+                        t,
+                        Phase::Done,
+                        "every vehicle disarmed (heartbeat) after landing",
+                    );
+                } else if elapsed > l.land_timeout_s {
+                    let which: Vec<String> = armed.iter().map(|i| format!("vehicle {i}")).collect();
+                    let reason = AbortReason::Timeout(
+                        "landing",
+                        format!(
+                            "{} still armed after {:.1} s (flight.land_timeout_s)",
+                            which.join(", "),
+                            l.land_timeout_s
+                        ),
+                    );
+                    self.go(t, Phase::Aborted(reason.clone()), reason.to_string());
                 }
             }
             Phase::Abort(reason) => match self.run_commands(t, send) {
@@ -526,14 +669,55 @@ impl Machine {
             }
         }
         let elapsed = t - self.since;
-        let (stream, reference) = match self.phase {
-            Phase::Stream | Phase::Offboard => (true, ReferencePlan::Rest),
-            Phase::RampUp => (true, ReferencePlan::RampUp(elapsed)),
-            Phase::Mission => (true, ReferencePlan::Mission(elapsed)),
-            Phase::RampDown => (true, ReferencePlan::RampDown(elapsed)),
-            _ => (false, ReferencePlan::Rest),
+        // the thrust ramps: linear in time over warmup_s (positive: validated)
+        let up = (elapsed / l.warmup_s).clamp(0.0, 1.0);
+        let (stream, reference, thrust_scale) = match self.phase {
+            Phase::Stream => (true, ReferencePlan::Rest, up),
+            Phase::Offboard => (true, ReferencePlan::Rest, 1.0),
+            Phase::RampUp => (true, ReferencePlan::RampUp(elapsed), 1.0),
+            Phase::Mission => (true, ReferencePlan::Mission(elapsed), 1.0),
+            Phase::RampDown => (true, ReferencePlan::RampDown(elapsed), 1.0),
+            Phase::ThrustDown => (true, ReferencePlan::Rest, 1.0 - up),
+            _ => (false, ReferencePlan::Rest, 1.0),
         };
-        Output { stream, reference }
+        Output {
+            stream,
+            reference,
+            thrust_scale,
+        }
+    }
+
+    /// The first vehicle whose heartbeat says it left its external mode or disarmed, among
+    /// those that should be in it: from Stream on the ArduPilot ones (in it since before arming;
+    /// `stream_only`), from RampUp on all.
+    fn left_external(&self, o: &Observation<'_>, stream_only: bool) -> Option<usize> {
+        o.vehicles.iter().enumerate().position(|(i, v)| {
+            let should = !stream_only
+                || self
+                    .autopilots
+                    .get(i)
+                    .is_some_and(|a| a.mode_before_arming());
+            should && v.status.is_some_and(|s| !s.external || !s.armed)
+        })
+    }
+
+    /// Every vehicle's mode as its heartbeat says (`vehicle 0: STABILIZE, disarmed; …`).
+    fn modes(&self, o: &Observation<'_>) -> String {
+        let each: Vec<String> = o
+            .vehicles
+            .iter()
+            .zip(&self.autopilots)
+            .enumerate()
+            .map(|(i, (v, ap))| match v.status {
+                Some(s) => format!(
+                    "vehicle {i}: {} {}",
+                    ap.mode_name(s.custom_mode),
+                    if s.armed { "armed" } else { "disarmed" }
+                ),
+                None => format!("vehicle {i}: no heartbeat"),
+            })
+            .collect();
+        each.join(", ")
     }
 
     /// After the phase's commands: move on when every vehicle's heartbeat agrees.
@@ -542,7 +726,25 @@ impl Machine {
         let all = |f: &dyn Fn(&VehicleStatus) -> bool| {
             o.vehicles.iter().all(|v| v.status.as_ref().is_some_and(f))
         };
+        let mode_first: Vec<bool> = self
+            .autopilots
+            .iter()
+            .map(|a| a.mode_before_arming())
+            .collect();
+        let in_mode = o
+            .vehicles
+            .iter()
+            .zip(&mode_first)
+            .all(|(v, first)| !first || v.status.is_some_and(|s| s.external));
         match self.phase {
+            Phase::Mode if acked && in_mode => {
+                self.go(
+                    t,
+                    Phase::Arm,
+                    "every ArduPilot vehicle in GUIDED_NOGPS (acked, heartbeat), disarmed",
+                );
+                self.start_commands(Command::Arm(true));
+            }
             Phase::Arm if acked && all(&|s| s.armed) => {
                 self.go(t, Phase::Stream, "every vehicle armed (acked, heartbeat)");
             }
@@ -554,7 +756,7 @@ impl Machine {
                 );
             }
             Phase::Disarm if acked && all(&|s| !s.armed) => {
-                self.go(t, Phase::Done, "every vehicle disarmed");
+                self.go(t, Phase::Done, "every vehicle disarmed (acked, heartbeat)");
             }
             _ if elapsed
                 > self.limits.state_timeout_s
@@ -562,12 +764,7 @@ impl Machine {
             {
                 let name = self.phase.name();
                 if matches!(self.phase, Phase::Disarm) {
-                    self.go(
-                        t,
-                        Phase::Done,
-                        "disarm not confirmed by every heartbeat; landing them",
-                    );
-                    self.start_commands(Command::SetMode(Mode::Land));
+                    self.land_the_armed(t, o, "disarm not confirmed by every heartbeat".into());
                 } else {
                     self.abort(
                         t,
@@ -582,37 +779,41 @@ impl Machine {
         }
     }
 
-    /// What preflight still misses, or `None`.
+    /// What preflight still misses (every missing item, `; `-separated), or `None`.
     fn preflight_missing(&self, o: &Observation<'_>) -> Option<String> {
         let l = &self.limits;
+        let mut missing = Vec::new();
         if !o.mocap_age_s.is_some_and(|a| a <= l.mocap_timeout_s) {
-            return Some("no fresh mocap".into());
+            missing.push("no fresh mocap".to_owned());
         }
         for (i, v) in o.vehicles.iter().enumerate() {
             if !v
                 .heartbeat_age_s
                 .is_some_and(|a| a <= l.heartbeat_timeout_s)
             {
-                return Some(format!("vehicle {i}: no heartbeat"));
+                missing.push(format!("vehicle {i}: no heartbeat"));
             }
             if !v.attitude_age_s.is_some_and(|a| a <= l.link_timeout_s) {
-                return Some(format!("vehicle {i}: no attitude"));
+                missing.push(format!("vehicle {i}: no attitude"));
             }
             if l.min_battery_v > 0.0 && !v.battery_v.is_some_and(|b| b >= l.min_battery_v) {
-                return Some(format!("vehicle {i}: battery below {} V", l.min_battery_v));
+                missing.push(format!("vehicle {i}: battery below {} V", l.min_battery_v));
             }
         }
         match o.tool_position {
-            Some(p) if (0..3).all(|k| p[k] >= l.geofence.0[k] && p[k] <= l.geofence.1[k]) => None,
-            Some(_) => Some("tool outside the geofence".into()),
-            None => Some("no tool position".into()),
+            Some(p) if (0..3).all(|k| p[k] >= l.geofence.0[k] && p[k] <= l.geofence.1[k]) => {}
+            Some(_) => missing.push("tool outside the geofence".into()),
+            None if o.mocap_age_s.is_some() => missing.push("no tool position".into()),
+            None => {}
         }
+        (!missing.is_empty()).then(|| missing.join("; "))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::autopilot::{ARDUPILOT_MODE_GUIDED_NOGPS, ARDUPILOT_MODE_LAND};
     use mavlink::dialects::common::{MavCmd, MavResult, COMMAND_ACK_DATA};
 
     /// The default `[safety]` and `[flight]` (smqt-mavlink's flight file), a 5-s mission, and
@@ -627,9 +828,16 @@ mod tests {
         }
     }
 
-    /// A scripted fleet of two PX4 vehicles that ack and obey every command (no sockets).
+    /// A scripted fleet of two vehicles (PX4 by default) that ack and obey every command (no
+    /// sockets). As ArduPilot ([`Fake::ardupilot`]) it follows ArduCopter's rules for arming in
+    /// LAND and disarming in the air (`airborne`), and lands `land_s` after a LAND command.
     struct Fake {
         m: Machine,
+        autopilot: Autopilot,
+        airborne: bool,
+        land_s: Option<f64>,
+        landing_since: [Option<f64>; 2],
+        outputs: Vec<(f64, Output, [VehicleStatus; 2])>,
         status: [VehicleStatus; 2],
         obs: [VehicleObservation; 2],
         mocap_age: Option<f64>,
@@ -648,6 +856,7 @@ mod tests {
                 armed: false,
                 external: false,
                 landing: false,
+                custom_mode: 0,
             };
             let v = VehicleObservation {
                 heartbeat_age_s: Some(0.05),
@@ -662,6 +871,11 @@ mod tests {
                     vec![(1, 1), (2, 1)],
                     (245, 191),
                 ),
+                autopilot: Autopilot::Px4,
+                airborne: false,
+                land_s: Some(1.0),
+                landing_since: [None; 2],
+                outputs: Vec::new(),
                 status: [s; 2],
                 obs: [v; 2],
                 mocap_age: Some(0.01),
@@ -675,7 +889,38 @@ mod tests {
             }
         }
 
+        /// Two ArduPilot vehicles booted in `mode` (ArduCopter's custom mode number).
+        fn ardupilot(mode: u32) -> Self {
+            let mut f = Self::new();
+            f.autopilot = Autopilot::Ardupilot;
+            f.m = Machine::new(
+                limits(),
+                vec![Autopilot::Ardupilot; 2],
+                vec![(1, 1), (2, 1)],
+                (245, 191),
+            );
+            for s in &mut f.status {
+                s.custom_mode = mode;
+                s.landing = mode == ARDUPILOT_MODE_LAND;
+            }
+            f
+        }
+
         fn tick(&mut self, t: f64) -> Output {
+            // a landing vehicle touches down land_s after its LAND and disarms (both autopilots)
+            let mut touched = false;
+            for (s, since) in self.status.iter_mut().zip(self.landing_since.iter_mut()) {
+                if let (Some(t0), Some(d)) = (*since, self.land_s) {
+                    if t - t0 >= d {
+                        s.armed = false;
+                        *since = None;
+                        touched = true;
+                    }
+                }
+            }
+            if touched && self.status.iter().all(|s| !s.armed) {
+                self.airborne = false;
+            }
             for (o, s) in self.obs.iter_mut().zip(self.status) {
                 o.status = Some(s);
             }
@@ -692,24 +937,53 @@ mod tests {
             };
             let mut out = Vec::new();
             let r = self.m.step(&o, &mut |i, c| out.push((i, c)));
+            self.outputs.push((t, r, self.status));
             for (i, c) in out {
                 self.sent.push((i, c.clone()));
                 if !self.obey {
                     continue;
                 }
                 // the vehicle obeys and acks
+                let ap = self.autopilot;
+                let airborne = self.airborne;
                 let s = &mut self.status[i];
+                let mut result = MavResult::MAV_RESULT_ACCEPTED;
                 match c.command {
-                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => s.armed = c.param1 == 1.0,
+                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                        let arm = c.param1 == 1.0;
+                        if ap == Autopilot::Ardupilot && arm && s.custom_mode == ARDUPILOT_MODE_LAND
+                        {
+                            // "Arm: LAND mode not armable"
+                            result = MavResult::MAV_RESULT_FAILED;
+                        } else if !arm && airborne {
+                            // a ground station's disarm in the air: refused
+                            result = if ap == Autopilot::Ardupilot {
+                                MavResult::MAV_RESULT_FAILED
+                            } else {
+                                MavResult::MAV_RESULT_DENIED
+                            };
+                        } else {
+                            s.armed = arm;
+                        }
+                    }
                     MavCmd::MAV_CMD_DO_SET_MODE => {
-                        s.external = c.param2 == 6.0;
-                        s.landing = c.param2 == 4.0 && c.param3 == 6.0;
+                        s.custom_mode =
+                            ap.custom_mode(if c.param2 == ap.mode_params(Mode::Land).0 {
+                                Mode::Land
+                            } else {
+                                Mode::External
+                            });
+                        s.external = c.param2 == ap.mode_params(Mode::External).0;
+                        s.landing = !s.external;
+                        if s.landing && s.armed {
+                            self.landing_since[i].get_or_insert(t);
+                        }
                     }
                     _ => {}
                 }
                 let ack = COMMAND_ACK_DATA {
                     command: c.command,
-                    result: MavResult::MAV_RESULT_ACCEPTED,
+                    result,
                     target_system: 245,
                     target_component: 191,
                     ..Default::default()
@@ -754,6 +1028,7 @@ mod tests {
                 "ramp-up",
                 "mission",
                 "ramp-down",
+                "thrust-down",
                 "disarm",
                 "done"
             ]
@@ -889,5 +1164,164 @@ mod tests {
             .sent
             .iter()
             .any(|(_, c)| c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.param2 == 6.0));
+    }
+
+    /// The first time vehicle `i` was sent `command` with `param2` (any when `None`).
+    fn first_sent(
+        f: &Fake,
+        i: usize,
+        command: MavCmd,
+        param1: Option<f32>,
+        param2: Option<f32>,
+    ) -> Option<usize> {
+        f.sent.iter().position(|(j, c)| {
+            *j == i
+                && c.command == command
+                && param1.is_none_or(|p| c.param1 == p)
+                && param2.is_none_or(|p| c.param2 == p)
+        })
+    }
+
+    /// ArduCopter refuses to arm in LAND, where every flight of this bridge ends ("Arm: LAND
+    /// mode not armable"): the vehicles are asked for GUIDED_NOGPS disarmed first, seen in it in
+    /// their heartbeat, and only then armed; preflight reports every vehicle's mode. Fails on
+    /// the order arm → stream → mode (the first arm is refused and the flight aborts).
+    #[test]
+    fn ardupilot_is_put_in_guided_nogps_before_it_is_armed() {
+        let mut f = Fake::ardupilot(ARDUPILOT_MODE_LAND);
+        f.run(0.0, 30.0);
+        assert_eq!(f.m.phase(), &Phase::Done, "{:#?}", f.m.transitions());
+        assert_eq!(
+            f.names(),
+            [
+                "mode",
+                "arm",
+                "stream",
+                "ramp-up",
+                "mission",
+                "ramp-down",
+                "thrust-down",
+                "disarm",
+                "done"
+            ]
+        );
+        let preflight = &f.m.transitions()[0].reason;
+        assert!(
+            preflight.contains("vehicle 0: LAND disarmed")
+                && preflight.contains("vehicle 1: LAND disarmed"),
+            "{preflight}"
+        );
+        for i in 0..2 {
+            let mode = first_sent(&f, i, MavCmd::MAV_CMD_DO_SET_MODE, None, Some(20.0)).unwrap();
+            let arm =
+                first_sent(&f, i, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, Some(1.0), None).unwrap();
+            assert!(
+                mode < arm,
+                "vehicle {i}: GUIDED_NOGPS at {mode}, arm at {arm}"
+            );
+        }
+        // the arm went out only once every heartbeat said GUIDED_NOGPS (custom mode 20), disarmed
+        let arm_t = f.m.transitions()[1].t;
+        let (_, _, st) = f.outputs.iter().find(|(t, _, _)| *t >= arm_t).unwrap();
+        assert!(st
+            .iter()
+            .all(|s| s.custom_mode == ARDUPILOT_MODE_GUIDED_NOGPS && !s.armed));
+    }
+
+    /// ArduPilot drops setpoints outside a guided mode: every streamed tick of an ArduPilot
+    /// fleet comes with both vehicles armed in GUIDED_NOGPS, and the thrust starts at idle (0)
+    /// and rises linearly to the controller's over warmup_s (no jump from idle to hover); at the
+    /// end it ramps back down to 0 before the disarm.
+    #[test]
+    fn ardupilot_thrust_ramps_from_idle_after_the_mode_switch() {
+        let mut f = Fake::ardupilot(0);
+        f.run(0.0, 30.0);
+        assert_eq!(f.m.phase(), &Phase::Done, "{:#?}", f.m.transitions());
+        let streamed: Vec<_> = f.outputs.iter().filter(|(_, o, _)| o.stream).collect();
+        assert!(!streamed.is_empty());
+        for (t, _, st) in &streamed {
+            assert!(st.iter().all(|s| s.external && s.armed), "t = {t}: {st:?}");
+        }
+        let scales: Vec<f64> = streamed.iter().map(|(_, o, _)| o.thrust_scale).collect();
+        // first setpoint at idle; at most one tick of ramp (0.01 s of 1.2 s) between setpoints
+        assert!(scales[0] < 1e-9, "{}", scales[0]);
+        assert!(scales
+            .windows(2)
+            .all(|w| (w[1] - w[0]).abs() <= 0.01 / 1.2 + 1e-9));
+        assert!(scales.iter().any(|s| *s == 1.0));
+        assert!(
+            *scales.last().unwrap() <= 0.01 / 1.2 + 1e-9,
+            "{:?}",
+            scales.last()
+        );
+    }
+
+    /// A ground station's disarm in the air is refused (ArduCopter MAV_RESULT_FAILED, PX4
+    /// DENIED): the flight sends the land mode and is done only once every heartbeat says
+    /// disarmed; a vehicle that never disarms ends it non-zero after land_timeout_s. Fails when
+    /// a refused disarm is reported "done".
+    #[test]
+    fn a_refused_disarm_lands_and_waits_for_the_heartbeats() {
+        for ap in [Autopilot::Ardupilot, Autopilot::Px4] {
+            let mut f = if ap == Autopilot::Px4 {
+                Fake::new()
+            } else {
+                Fake::ardupilot(0)
+            };
+            f.land_s = Some(2.0);
+            f.airborne = true;
+            f.run(0.0, 60.0);
+            assert_eq!(f.m.phase(), &Phase::Done, "{:#?}", f.m.transitions());
+            assert!(
+                f.names().ends_with(&["disarm", "landing", "done"]),
+                "{:?}",
+                f.names()
+            );
+            let done_t = f.m.transitions().last().unwrap().t;
+            // never done with a vehicle armed
+            for (t, _, st) in &f.outputs {
+                if *t > done_t {
+                    assert!(st.iter().all(|s| !s.armed));
+                }
+            }
+            assert!(f.status.iter().all(|s| !s.armed));
+            // and a vehicle that never comes down: the flight ends aborted, naming it
+            let mut f = if ap == Autopilot::Px4 {
+                Fake::new()
+            } else {
+                Fake::ardupilot(0)
+            };
+            f.land_s = None;
+            f.airborne = true;
+            f.run(0.0, 90.0);
+            assert!(
+                matches!(f.m.phase(), Phase::Aborted(AbortReason::Timeout("landing", w)) if w.contains("vehicle 0, vehicle 1")),
+                "{:?}",
+                f.m.phase()
+            );
+        }
+    }
+
+    /// Preflight against silent links names every one (the mocap and each vehicle), and an
+    /// abort before anything was armed sends no land command (it used to send LAND three times
+    /// to vehicles that never answered).
+    #[test]
+    fn preflight_names_every_silent_link_and_lands_no_unarmed_vehicle() {
+        let mut f = Fake::new();
+        f.mocap_age = None;
+        f.obs = [VehicleObservation::default(); 2];
+        f.run(0.0, 5.0);
+        let Phase::Aborted(AbortReason::Timeout("preflight", what)) = f.m.phase() else {
+            panic!("{:?}", f.m.phase());
+        };
+        for needle in [
+            "no fresh mocap",
+            "vehicle 0: no heartbeat",
+            "vehicle 1: no heartbeat",
+            "vehicle 1: no attitude",
+        ] {
+            assert!(what.contains(needle), "{needle} not in {what}");
+        }
+        assert!(f.sent.is_empty(), "{:?}", f.sent);
     }
 }

@@ -127,10 +127,8 @@ fn fly_n<const N: usize>(
     let mut tick = Tick::new(config)
         .map_err(|e| setup(e.to_string()))?
         .every_frame();
-    let key = match &flight.key_path {
-        Some(p) => Some(SigningKey::from_file(p).map_err(setup)?),
-        None => None,
-    };
+    // read once, when the flight file was validated (config.rs): the one key read
+    let key: Option<SigningKey> = flight.key.clone();
     let framer = || {
         let fr = Framer::new(f.system_id, f.component_id);
         match &key {
@@ -195,12 +193,17 @@ fn fly_n<const N: usize>(
     let mut next_stream_request = 0.0f64;
     let mut stop_text: Option<String> = None;
     let mut boot_ms = 0u32;
+    // per link (the vehicles, then the mocap): its first failed send was reported
+    let mut send_error_reported = vec![false; N + 1];
     // bounded: the machine always ends (every phase has a timeout); the cap is a backstop
+    // (every term finite and bounded: config.rs)
+    let command_s = f.command_timeout_s * f64::from(f.command_attempts);
     let max_ticks = ((f.preflight_timeout_s
-        + 4.0 * (f.state_timeout_s + 2.0)
-        + f.warmup_s
+        + 5.0 * (f.state_timeout_s + command_s + 2.0)
+        + 2.0 * f.warmup_s
         + 2.0 * f.ramp_s
         + mission_s
+        + f.land_timeout_s
         + 30.0)
         * f.rate_hz) as u64;
     while ticks < max_ticks {
@@ -261,6 +264,34 @@ fn fly_n<const N: usize>(
         mocap.poll(now);
         mocap.link_mut().heartbeat_if_due(now);
         let sample = mocap.latest().copied();
+        // a link whose sends fail says so once, with the OS's words (a preflight that then times
+        // out on "no heartbeat" has its cause in the log)
+        let urls = file.vehicles.iter().map(|v| (v.url.as_str(), "vehicle"));
+        let errors = links
+            .iter()
+            .map(|l| l.last_send_error().map(str::to_owned))
+            .chain(std::iter::once(
+                mocap.link_mut().last_send_error().map(str::to_owned),
+            ));
+        for (k, ((url, what), e)) in urls
+            .chain(std::iter::once((file.mocap.url.as_str(), "mocap")))
+            .zip(errors)
+            .enumerate()
+        {
+            if let (Some(e), Some(done)) = (e, send_error_reported.get_mut(k)) {
+                if !*done {
+                    *done = true;
+                    let who = if what == "mocap" {
+                        "mocap".to_owned()
+                    } else {
+                        format!("vehicle {k}")
+                    };
+                    let text = format!("{who}: sending to {url} fails: {e}");
+                    recorder.note(now, NoteLevel::Error, &text)?;
+                    progress(&text);
+                }
+            }
+        }
 
         // 2. the machine
         if stop_text.is_none() && stop.load(Ordering::Relaxed) {
@@ -359,7 +390,10 @@ fn fly_n<const N: usize>(
                 .error
                 .is_some();
             let gammas = *tick.gammas();
-            let sps = encoder.setpoints(&gammas, &s.tool.attitude);
+            // the thrust ramps (machine::Output::thrust_scale): every thrust vector scaled,
+            // its direction kept
+            let sent = gammas.map(|g| g * out.thrust_scale);
+            let sps = encoder.setpoints(&sent, &s.tool.attitude);
             finite = !controller_failed && sps.iter().all(|p| !p.flags.non_finite_input);
             let y = s.tool.tip_position(&d);
             tip_error = (y - reference.tip_position).norm();
@@ -377,7 +411,7 @@ fn fly_n<const N: usize>(
             }
             // 5. the log: the tick's frame (the motion capture is the flight's truth)
             match tick.close(
-                observed(now, &model, &s.tool, &reference, &gammas, &vehicles),
+                observed(now, &model, &s.tool, &reference, &sent, &vehicles),
                 recorder,
             ) {
                 Ok(frame) => {

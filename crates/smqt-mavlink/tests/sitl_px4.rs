@@ -255,8 +255,8 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
         gcs.send(addr, &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
     }
     drive(&mut s, |s, _| {
-        s.vehicle(1).unwrap().rules().mode() == Mode::Offboard
-            && s.vehicle(0).unwrap().rules().mode() == Mode::Offboard
+        s.vehicle(1).unwrap().rules().px4().unwrap().mode() == Mode::Offboard
+            && s.vehicle(0).unwrap().rules().px4().unwrap().mode() == Mode::Offboard
     });
     hover_round(&mut s, &mut gcs, &addrs, &sp);
     let a = acks(&gcs.receive());
@@ -294,7 +294,7 @@ fn arm_stream_engage_then_losing_the_stream_lands() {
     let mut land_heartbeat_at = None;
     for _ in 0..requested {
         s.advance(&mut NullRecorder);
-        if lost_at.is_none() && s.vehicle(0).unwrap().rules().mode() == Mode::Land {
+        if lost_at.is_none() && s.vehicle(0).unwrap().rules().px4().unwrap().mode() == Mode::Land {
             lost_at = Some(s.clock());
         }
         for (sys, m) in gcs.receive() {
@@ -475,7 +475,7 @@ fn hover_setpoints_hold_the_tool_like_the_in_process_hover() {
         gcs.send(addr, &set_mode(1 + i as u8, custom::MAIN_OFFBOARD, 0));
     }
     drive(&mut s, |s, _| {
-        (0..2).all(|i| s.vehicle(i).unwrap().rules().mode() == Mode::Offboard)
+        (0..2).all(|i| s.vehicle(i).unwrap().rules().px4().unwrap().mode() == Mode::Offboard)
     });
 
     // the reference: the same plant in-process with the hover thrusts

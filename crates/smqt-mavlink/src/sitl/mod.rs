@@ -34,6 +34,9 @@
 //!   [`smqt_sim::closed_loop::ClosedLoop`]; held / flying / landed / crashed; the land descent;
 //!   [`plant::vehicle_thrust_curve`] (the curve the ground must use too).
 //! - [`px4_rules`]: arming, modes, the 1-s offboard rule, `COM_OF_LOSS_T` failsafe.
+//! - [`ardupilot_rules`]: the same as ArduCopter in GUIDED_NOGPS (`SitlOptions::autopilot`):
+//!   LAND not armable, setpoints dropped outside a guided mode, disarm refused in the air, the
+//!   land detector, LAND's disarm.
 //! - [`vehicle`]: the messages a vehicle publishes and answers.
 //! - [`mocap_out`]: the tool's `ODOMETRY` / `ATT_POS_MOCAP`, and lock-step step requests.
 //! - [`endpoint`]: UDP, parsing, signing, counters of malformed / foreign / unsigned / bad-key /
@@ -54,6 +57,7 @@
 //!   inputs in the same order, a run is the same bit for bit. In-process tests drive
 //!   [`Sitl::poll`] and [`Sitl::advance`] themselves, single-threaded.
 
+pub mod ardupilot_rules;
 pub mod clock;
 pub mod endpoint;
 pub mod frames;
@@ -70,8 +74,10 @@ use smqt_sim::scenario::RunConfig;
 use endpoint::{Counters, Endpoint};
 use mocap_out::{MocapOut, DEFAULT_MOCAP_SYSID, MOCAP_COMPONENT};
 use plant::{Phase, SitlPlant, StepEvent};
-use px4_rules::{Demand, Px4Params};
-use vehicle::{Vehicle, VehicleCounters, VehicleNote, AUTOPILOT_COMPONENT};
+use crate::autopilot::Autopilot;
+use ardupilot_rules::{ArduCopterVehicle, ArduMode, ArduParams};
+use px4_rules::{Demand, Px4Params, Px4Vehicle};
+use vehicle::{Rules, Vehicle, VehicleCounters, VehicleNote, AUTOPILOT_COMPONENT};
 
 /// Default base UDP port.
 pub const DEFAULT_BASE_PORT: u16 = 14600;
@@ -94,8 +100,14 @@ pub struct SitlOptions {
     pub target: Option<SocketAddr>,
     /// Require MAVLink 2 signing with this key.
     pub signing_key: Option<[u8; 32]>,
+    /// Whose rules the vehicles follow (PX4 offboard, or ArduCopter GUIDED_NOGPS).
+    pub autopilot: Autopilot,
     /// PX4's timing parameters.
     pub px4: Px4Params,
+    /// ArduCopter's timing parameters.
+    pub ardupilot: ArduParams,
+    /// ArduCopter's boot mode (its `INITIAL_MODE`; LAND stands for "after a flight").
+    pub ardupilot_boot_mode: ArduMode,
     /// Exponent of the command → thrust curve (a PX4 with `THR_MDL_FAC` = 0 and motors of this
     /// exponent).
     pub thrust_expo: f64,
@@ -112,7 +124,10 @@ impl Default for SitlOptions {
             mocap_sysid: DEFAULT_MOCAP_SYSID,
             target: None,
             signing_key: None,
+            autopilot: Autopilot::Px4,
             px4: Px4Params::default(),
+            ardupilot: ArduParams::default(),
+            ardupilot_boot_mode: ArduMode::Stabilize,
             thrust_expo: plant::DEFAULT_THRUST_EXPO,
             ground_depth: plant::DEFAULT_GROUND_DEPTH,
         }
@@ -254,7 +269,14 @@ impl<const N: usize> Sitl<N> {
                     ))
                 })?;
             let ep = bind(opts, i, sysid, AUTOPILOT_COMPONENT)?;
-            vehicles.push(Vehicle::new(i, ep, opts.px4));
+            let rules = match opts.autopilot {
+                Autopilot::Px4 => Rules::Px4(Px4Vehicle::new(opts.px4)),
+                Autopilot::Ardupilot => Rules::ArduCopter(ArduCopterVehicle::new(
+                    opts.ardupilot,
+                    opts.ardupilot_boot_mode,
+                )),
+            };
+            vehicles.push(Vehicle::with_rules(i, ep, rules));
         }
         let mocap = MocapOut::new(bind(opts, N, opts.mocap_sysid, MOCAP_COMPONENT)?);
         let per_second = (1.0 / period).round().max(1.0) as u64;
@@ -375,7 +397,10 @@ impl<const N: usize> Sitl<N> {
             StepEvent::None => {}
             StepEvent::Released => {
                 self.release_clock = t;
-                self.plant_note(t, "released: every vehicle armed in offboard".into());
+                self.plant_note(
+                    t,
+                    "released: every vehicle armed in its external mode, lifting the tool".into(),
+                );
             }
             StepEvent::Touchdown => {
                 for v in &mut self.vehicles {
@@ -392,8 +417,9 @@ impl<const N: usize> Sitl<N> {
         }
         self.periods += 1;
         let t = self.clock();
+        let flying = self.plant.flying();
         for v in &mut self.vehicles {
-            v.tick(t, self.period, &mut self.notes);
+            v.tick(t, self.period, flying, &mut self.notes);
         }
         self.publish(t);
         // every note since the last period goes to the log too (at plant time)

@@ -25,7 +25,10 @@
 //!
 //! ## Phases
 //! - **Held** (start): the tool sits in the scenario's initial pose, as on a stand: the plant is
-//!   not stepped. It is released when every vehicle is armed and in offboard with a setpoint.
+//!   not stepped. It is released when every vehicle is armed and tracks a setpoint (PX4
+//!   offboard, ArduCopter GUIDED_NOGPS) *and* their thrusts lift the tool: the upward sum of
+//!   the demanded thrust vectors reaches [`LIFT_FRACTION`] of the weight (a vehicle that ramps
+//!   its thrust up from idle stays on the stand until then).
 //! - **Flying**: every control period the loop steps once with $\Gamma_i$ of each vehicle's
 //!   demand: tracking ($f_i$ above), landing ([`land_thrust`]: level attitude, a vertical-speed
 //!   loop), idle ($\Gamma_i = 0$: no thrust).
@@ -57,6 +60,10 @@ pub const SITL_MAX_TILT_DEG: f64 = 89.0;
 pub const DEFAULT_GROUND_DEPTH: f64 = 1.0;
 /// Default exponent of a SITL vehicle's command → thrust curve (0: linear).
 pub const DEFAULT_THRUST_EXPO: f64 = 0.0;
+/// The share of the weight the demanded thrusts must carry before the stand lets the tool go:
+/// 0.95 — at exactly 1 the controller's hover thrust could fall short by rounding and never
+/// lift; the 5 % it lacks makes a sink of at most 0.05 g until the tool's controller adds it.
+pub const LIFT_FRACTION: f64 = 0.95;
 /// Gain of the land descent's vertical-speed loop (1/s).
 pub const LAND_SPEED_GAIN: f64 = 3.0;
 
@@ -212,12 +219,30 @@ impl<const N: usize> SitlPlant<N> {
         gammas
     }
 
+    /// Whether the demanded thrusts carry [`LIFT_FRACTION`] of the weight:
+    /// $\sum_i (\hat R_0\Gamma_i)_z \ge$ `LIFT_FRACTION` $m g$ ($m$ the whole system's mass;
+    /// smqt's $\Gamma_i = \lambda_i R_0^\top R_i e_3$ points along body $+z$, the rotors' force on
+    /// the body is $-\Gamma_i$: a positive world $z$ component of $R_0\Gamma_i$ carries weight).
+    fn lifts(&self, demands: &[Demand; N]) -> bool {
+        let r0 = self
+            .lp
+            .measured()
+            .map_or_else(Rot3::identity, |m| m.tool.attitude);
+        let up: f64 = self
+            .gammas(demands)
+            .iter()
+            .map(|g| (r0 * g).z)
+            .sum();
+        let model = self.lp.model();
+        up >= LIFT_FRACTION * model.mass_total() * model.gravity()
+    }
+
     /// One control period with the vehicles' demands: releases the plant when every vehicle
     /// tracks, steps it while flying, detects touchdown and failure.
     pub fn step(&mut self, demands: &[Demand; N], recorder: &mut dyn Recorder) -> StepEvent {
         let mut event = StepEvent::None;
         if self.phase == Phase::Held {
-            if demands.iter().all(|d| matches!(d, Demand::Track(_))) {
+            if demands.iter().all(|d| matches!(d, Demand::Track(_))) && self.lifts(demands) {
                 self.phase = Phase::Flying;
                 event = StepEvent::Released;
             } else {

@@ -129,6 +129,8 @@ pub enum Verdict {
     Denied,
     /// `MAV_RESULT_UNSUPPORTED` (a mode this SITL does not fly)
     Unsupported,
+    /// `MAV_RESULT_FAILED` (ArduPilot's answer to a refused arm or disarm)
+    Failed,
 }
 
 /// A setpoint as received: attitude quaternion (FRD → NED, `[w, x, y, z]`) and normalised thrust.

@@ -35,7 +35,8 @@ use mavlink::dialects::common::{
 
 use super::endpoint::{Counters, Endpoint, Received};
 use super::frames::{q_ned_frd, rot_from_q_ned_frd};
-use super::px4_rules::{Event, Mode, Px4Params, Px4Vehicle, Setpoint, Verdict};
+use super::ardupilot_rules::{ArduCopterVehicle, ArduMode};
+use super::px4_rules::{Demand, Event, Mode, Px4Params, Px4Vehicle, Setpoint, Verdict};
 use smqt_sim::plant::QuadrotorState;
 
 /// `ATTITUDE` (Euler angles) goes out with every `EULER_EVERY`-th `ATTITUDE_QUATERNION`.
@@ -91,11 +92,78 @@ pub struct VehicleNote {
     pub text: String,
 }
 
+/// Whose rules a SITL vehicle follows.
+#[derive(Clone, Debug)]
+pub enum Rules {
+    /// PX4 in offboard ([`super::px4_rules`]).
+    Px4(Px4Vehicle),
+    /// ArduCopter in GUIDED_NOGPS ([`super::ardupilot_rules`]).
+    ArduCopter(ArduCopterVehicle),
+}
+
+impl Rules {
+    /// Armed?
+    pub fn armed(&self) -> bool {
+        match self {
+            Rules::Px4(r) => r.armed(),
+            Rules::ArduCopter(r) => r.armed(),
+        }
+    }
+    /// What the motors do now.
+    pub fn demand(&self) -> Demand {
+        match self {
+            Rules::Px4(r) => r.demand(),
+            Rules::ArduCopter(r) => r.demand(),
+        }
+    }
+    /// The PX4 rules, if these are.
+    pub fn px4(&self) -> Option<&Px4Vehicle> {
+        match self {
+            Rules::Px4(r) => Some(r),
+            Rules::ArduCopter(_) => None,
+        }
+    }
+    /// The ArduCopter rules, if these are.
+    pub fn ardupilot(&self) -> Option<&ArduCopterVehicle> {
+        match self {
+            Rules::ArduCopter(r) => Some(r),
+            Rules::Px4(_) => None,
+        }
+    }
+    /// In the land mode?
+    pub fn landing(&self) -> bool {
+        match self {
+            Rules::Px4(r) => r.mode() == Mode::Land,
+            Rules::ArduCopter(r) => r.mode() == ArduMode::Land,
+        }
+    }
+    /// The mode's name.
+    pub fn mode_name(&self) -> &'static str {
+        match self {
+            Rules::Px4(r) => r.mode().name(),
+            Rules::ArduCopter(r) => r.mode().name(),
+        }
+    }
+    /// Touchdown on the SITL's ground plane (PX4's land detector; ArduCopter's runs in its tick).
+    pub fn on_touchdown(&mut self) {
+        if let Rules::Px4(r) = self {
+            r.on_touchdown();
+        }
+    }
+    /// Forced disarm.
+    pub fn kill(&mut self) {
+        match self {
+            Rules::Px4(r) => r.kill(),
+            Rules::ArduCopter(r) => r.kill(),
+        }
+    }
+}
+
 /// One SITL vehicle.
 pub struct Vehicle {
     index: usize,
     endpoint: Endpoint,
-    rules: Px4Vehicle,
+    rules: Rules,
     counters: VehicleCounters,
     armed_time: f64,
     crashed: bool,
@@ -108,16 +176,22 @@ fn verdict_result(v: Verdict) -> MavResult {
         Verdict::TemporarilyRejected => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
         Verdict::Denied => MavResult::MAV_RESULT_DENIED,
         Verdict::Unsupported => MavResult::MAV_RESULT_UNSUPPORTED,
+        Verdict::Failed => MavResult::MAV_RESULT_FAILED,
     }
 }
 
 impl Vehicle {
     /// Vehicle `index` on `endpoint` with PX4 parameters `params`.
     pub fn new(index: usize, endpoint: Endpoint, params: Px4Params) -> Self {
+        Self::with_rules(index, endpoint, Rules::Px4(Px4Vehicle::new(params)))
+    }
+
+    /// Vehicle `index` on `endpoint` following `rules`.
+    pub fn with_rules(index: usize, endpoint: Endpoint, rules: Rules) -> Self {
         Self {
             index,
             endpoint,
-            rules: Px4Vehicle::new(params),
+            rules,
             counters: VehicleCounters::default(),
             armed_time: 0.0,
             crashed: false,
@@ -125,11 +199,11 @@ impl Vehicle {
         }
     }
     /// Its rules' state.
-    pub fn rules(&self) -> &Px4Vehicle {
+    pub fn rules(&self) -> &Rules {
         &self.rules
     }
     /// Mutable rules (touchdown, crash).
-    pub fn rules_mut(&mut self) -> &mut Px4Vehicle {
+    pub fn rules_mut(&mut self) -> &mut Rules {
         &mut self.rules
     }
     /// Marks the plant crashed: disarmed, EMERGENCY in the heartbeat.
@@ -248,14 +322,27 @@ impl Vehicle {
             self.counters.bad_setpoints += 1;
             return false;
         }
+        let sp = Setpoint {
+            q: sp.q,
+            thrust: sp.thrust.clamp(0.0, 1.0),
+        };
+        match &mut self.rules {
+            Rules::Px4(r) => r.on_setpoint(t, sp),
+            Rules::ArduCopter(r) => {
+                if !r.on_setpoint(sp) {
+                    if r.dropped_setpoints() == 1 {
+                        self.note(
+                            t,
+                            notes,
+                            "SET_ATTITUDE_TARGET dropped: not in a guided mode (first; all are counted)"
+                                .into(),
+                        );
+                    }
+                    return false;
+                }
+            }
+        }
         self.counters.setpoints += 1;
-        self.rules.on_setpoint(
-            t,
-            Setpoint {
-                q: sp.q,
-                thrust: sp.thrust.clamp(0.0, 1.0),
-            },
-        );
         true
     }
 
@@ -267,24 +354,38 @@ impl Vehicle {
         notes: &mut Vec<VehicleNote>,
     ) {
         self.counters.commands += 1;
-        let before = (self.rules.armed(), self.rules.mode());
+        let before = (self.rules.armed(), self.rules.mode_name());
         let result = match c.command {
             MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
                 let arm = c.param1 > 0.5;
-                verdict_result(self.rules.on_arm(t, arm, c.param2, flying))
+                verdict_result(match &mut self.rules {
+                    Rules::Px4(r) => r.on_arm(t, arm, c.param2, flying),
+                    Rules::ArduCopter(r) => r.on_arm(arm, c.param2),
+                })
             }
             MavCmd::MAV_CMD_DO_SET_MODE => {
                 let custom = (c.param1 as u32)
                     & MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits() as u32
                     != 0;
-                let mode = if custom {
-                    Mode::from_custom(c.param2 as u8, c.param3 as u8)
-                } else {
-                    None
-                };
-                verdict_result(self.rules.on_set_mode(t, mode))
+                verdict_result(match &mut self.rules {
+                    Rules::Px4(r) => {
+                        let mode = custom
+                            .then(|| Mode::from_custom(c.param2 as u8, c.param3 as u8))
+                            .flatten();
+                        r.on_set_mode(t, mode)
+                    }
+                    Rules::ArduCopter(r) => {
+                        let mode = custom
+                            .then(|| ArduMode::from_number(c.param2 as u32))
+                            .flatten();
+                        r.on_set_mode(mode)
+                    }
+                })
             }
-            MavCmd::MAV_CMD_NAV_LAND => verdict_result(self.rules.on_set_mode(t, Some(Mode::Land))),
+            MavCmd::MAV_CMD_NAV_LAND => verdict_result(match &mut self.rules {
+                Rules::Px4(r) => r.on_set_mode(t, Some(Mode::Land)),
+                Rules::ArduCopter(r) => r.on_set_mode(Some(ArduMode::Land)),
+            }),
             MavCmd::MAV_CMD_REQUEST_MESSAGE => match c.param1 as u32 {
                 148 => {
                     self.send_autopilot_version();
@@ -315,7 +416,7 @@ impl Vehicle {
             ..Default::default()
         };
         self.endpoint.send(&MavMessage::COMMAND_ACK(ack));
-        let after = (self.rules.armed(), self.rules.mode());
+        let after = (self.rules.armed(), self.rules.mode_name());
         if result != MavResult::MAV_RESULT_ACCEPTED {
             let what = if c.command == MavCmd::MAV_CMD_REQUEST_MESSAGE {
                 format!("{:?} (message id {})", c.command, c.param1)
@@ -330,44 +431,73 @@ impl Vehicle {
                 format!(
                     "{} {}",
                     if after.0 { "armed" } else { "disarmed" },
-                    after.1.name()
+                    after.1
                 ),
             );
         }
     }
 
-    /// The periodic rules check at `t` (failsafe) and the armed-time integral over `dt`.
-    pub fn tick(&mut self, t: f64, dt: f64, notes: &mut Vec<VehicleNote>) {
+    /// The periodic rules check at `t` (PX4's failsafe; ArduCopter's land detector, `flying`:
+    /// the plant is in the air) and the armed-time integral over `dt`.
+    pub fn tick(&mut self, t: f64, dt: f64, flying: bool, notes: &mut Vec<VehicleNote>) {
         if self.rules.armed() {
             self.armed_time += dt;
         }
-        if let Some(Event::OffboardLost(since)) = self.rules.tick(t) {
-            self.note(
-                t,
-                notes,
-                format!("offboard lost (no setpoint for {since:.2} s): failsafe AUTO.LAND"),
-            );
+        match &mut self.rules {
+            Rules::Px4(r) => {
+                if let Some(Event::OffboardLost(since)) = r.tick(t) {
+                    self.note(
+                        t,
+                        notes,
+                        format!("offboard lost (no setpoint for {since:.2} s): failsafe AUTO.LAND"),
+                    );
+                }
+            }
+            Rules::ArduCopter(r) => {
+                if r.tick(t, !flying) {
+                    self.note(t, notes, "LAND: landed, disarmed".into());
+                }
+            }
         }
     }
 
     /// `HEARTBEAT`.
     pub fn send_heartbeat(&mut self) {
-        let mode = self.rules.mode();
         let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
-        base |= match mode {
-            Mode::Manual => MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
-            Mode::Stabilized => {
-                MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-                    | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+        let (custom_mode, autopilot, failsafe) = match &self.rules {
+            Rules::Px4(r) => {
+                base |= match r.mode() {
+                    Mode::Manual => MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+                    Mode::Stabilized => {
+                        MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+                            | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                    }
+                    Mode::Offboard => {
+                        MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                            | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
+                    }
+                    Mode::Land => {
+                        MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+                            | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
+                            | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+                    }
+                };
+                (
+                    r.mode().custom_mode(),
+                    MavAutopilot::MAV_AUTOPILOT_PX4,
+                    r.failsafe(),
+                )
             }
-            Mode::Offboard => {
-                MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
-                    | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
-            }
-            Mode::Land => {
-                MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
-                    | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED
-                    | MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED
+            Rules::ArduCopter(r) => {
+                base |= MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
+                if r.mode() == ArduMode::GuidedNoGps {
+                    base |= MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+                }
+                (
+                    r.mode().number(),
+                    MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
+                    false,
+                )
             }
         };
         if self.rules.armed() {
@@ -375,7 +505,7 @@ impl Vehicle {
         }
         let status = if self.crashed {
             MavState::MAV_STATE_EMERGENCY
-        } else if self.rules.failsafe() {
+        } else if failsafe {
             MavState::MAV_STATE_CRITICAL
         } else if self.rules.armed() {
             MavState::MAV_STATE_ACTIVE
@@ -383,9 +513,9 @@ impl Vehicle {
             MavState::MAV_STATE_STANDBY
         };
         let hb = HEARTBEAT_DATA {
-            custom_mode: mode.custom_mode(),
+            custom_mode,
             mavtype: MavType::MAV_TYPE_QUADROTOR,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            autopilot,
             base_mode: base,
             system_status: status,
             mavlink_version: 3,
@@ -446,10 +576,10 @@ impl Vehicle {
 
     /// `EXTENDED_SYS_STATE`: landed state.
     pub fn send_extended_sys_state(&mut self, flying: bool) {
-        let landed = match (flying, self.rules.mode()) {
+        let landed = match (flying, self.rules.landing()) {
             (false, _) => MavLandedState::MAV_LANDED_STATE_ON_GROUND,
-            (true, Mode::Land) => MavLandedState::MAV_LANDED_STATE_LANDING,
-            (true, _) => MavLandedState::MAV_LANDED_STATE_IN_AIR,
+            (true, true) => MavLandedState::MAV_LANDED_STATE_LANDING,
+            (true, false) => MavLandedState::MAV_LANDED_STATE_IN_AIR,
         };
         let msg = EXTENDED_SYS_STATE_DATA {
             vtol_state: MavVtolState::MAV_VTOL_STATE_MC,

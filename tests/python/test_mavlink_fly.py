@@ -9,7 +9,7 @@ the `mavlink` crate smqt uses).
   sends; every SET_ATTITUDE_TARGET has a unit quaternion, thrust in [0, 1], type mask 7 (body
   rates ignored), the vehicle's target ids; the setpoint rate is >= 95 % of flight.rate_hz; the
   state machine goes preflight -> arm -> stream -> offboard -> ramp-up -> mission -> ramp-down ->
-  disarm -> done, and the MCAP log reads back with `smqt summary`.
+  thrust-down -> disarm -> done, and the MCAP log reads back with `smqt summary`.
 - `test_link_loss_aborts_and_lands_every_vehicle`: one vehicle goes silent in the mission;
   `smqt fly` aborts within the link timeout (+ one tick and the test's polling) and sends
   both vehicles PX4's land mode (AUTO.LAND: main 4, sub 6); exit code 3.
@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import select
 import socket
 import subprocess
@@ -224,7 +225,7 @@ def test_fly_messages_decode_and_flight_completes(tmp_path):
     report = json.loads(out)
     assert report["outcome"] == "done", report
     phases = [t["to"] for t in report["transitions"]]
-    assert phases == ["arm", "stream", "offboard", "ramp-up", "mission", "ramp-down", "disarm", "done"], phases
+    assert phases == ["arm", "stream", "offboard", "ramp-up", "mission", "ramp-down", "thrust-down", "disarm", "done"], phases
 
     for v in vehicles:
         assert v.bad == 0
@@ -366,3 +367,83 @@ def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
         assert rms <= 2.0 * ref
     finally:
         stop(sitl)
+
+
+def test_fly_check_validates_and_sends_nothing(tmp_path):
+    """`smqt fly --check` validates the flight file, its scenario, key and URLs, exits 0 and
+    sends nothing: the vehicles' and the mocap's sockets stay silent."""
+    exe = smqt_bin()
+    vehicles = [FakePx4(1), FakePx4(2)]
+    mocap = FakeMocap()
+    f = flight_file(tmp_path, vehicles, mocap)
+    r = subprocess.run([exe, "fly", "--check", str(f)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "ok (nothing sent)" in r.stdout and "vehicle 1: system 2" in r.stdout, r.stdout
+    time.sleep(0.3)
+    for p in vehicles + [mocap]:
+        try:
+            data = p.sock.recv(4096)
+        except BlockingIOError:
+            data = None
+        assert data is None, data
+
+
+# (what to change in a good flight file, the key the error must name, words in the message)
+HOSTILE_FLIGHTS = [
+    ("warmup_s = 1.2", "warmup_s = 1.2\nsystem_id = 200", "mocap.system_id", "unique"),
+    ("__VEHICLE1__", "system_id = 1", "vehicles[1].system_id", "used twice"),
+    ("__VEHICLE1__", "system_id = 200", "vehicles[1].system_id", "unique"),
+    ("__MOCAP_URL__", "udp://127.0.0.1:0", "mocap.url", "port 0"),
+    ("__MOCAP_URL__", "udp://255.255.255.255:14550", "mocap.url", "broadcast"),
+    ("__MOCAP_URL__", "udp://0.0.0.0:14550", "mocap.url", "unspecified"),
+    ("__MOCAP_URL__", "serial:///dev/ttyUSB0:0", "mocap.url", "baud"),
+    ("mission_s = 2.0", "mission_s = 1e308", "flight.mission_s", "3600"),
+    ("warmup_s = 1.2", "warmup_s = 1.2\npreflight_timeout_s = 1e308", "flight.preflight_timeout_s", "600"),
+    ("mocap_timeout_s = 0.3", "mocap_timeout_s = 1e308", "safety.mocap_timeout_s", "10"),
+]
+
+
+@pytest.mark.parametrize("old,new,key,words", HOSTILE_FLIGHTS)
+def test_fly_check_refuses_each_unflyable_class(tmp_path, old, new, key, words):
+    """Every class `smqt fly` used to accept and then fail on (ids that collide, a port 0 or
+    broadcast peer, baud 0, durations of 1e308 s): `--check` (and the flight itself) refuses it
+    with exit 2, `file:line:column` and the key."""
+    exe = smqt_bin()
+    vehicles = [FakePx4(1), FakePx4(2)]
+    mocap = FakeMocap()
+    text = flight_file(tmp_path, vehicles, mocap).read_text()
+    if old == "__VEHICLE1__":
+        text = text.replace("system_id = 2\n", new + "\n")
+    elif old == "__MOCAP_URL__":
+        text = text.replace(f"udp://127.0.0.1:{mocap.port}", new)
+    else:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    f = tmp_path / "bad.toml"
+    f.write_text(text)
+    for args in (["fly", "--check", str(f)], ["fly", str(f), "--no-log"]):
+        r = subprocess.run([exe, *args], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2, (args, r.returncode, r.stdout, r.stderr)
+        assert re.search(rf"bad\.toml:\d+:\d+", r.stderr), r.stderr
+        assert key in r.stderr and words in r.stderr, r.stderr
+    # nothing was sent to anyone
+    for p in vehicles + [mocap]:
+        with pytest.raises(BlockingIOError):
+            p.sock.recv(4096)
+
+
+def test_a_key_file_on_dev_zero_is_refused_at_once(tmp_path):
+    """A signing key file on /dev/zero used to be read forever (and ignored Ctrl-C): it is read
+    bounded, refused "too large", exit 2, within seconds."""
+    exe = smqt_bin()
+    vehicles = [FakePx4(1), FakePx4(2)]
+    mocap = FakeMocap()
+    text = flight_file(tmp_path, vehicles, mocap).read_text()
+    text = text.replace("warmup_s = 1.2", 'warmup_s = 1.2\nsigning_key_file = "/dev/zero"')
+    f = tmp_path / "zero.toml"
+    f.write_text(text)
+    t0 = time.monotonic()
+    r = subprocess.run([exe, "fly", "--check", str(f)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2, r.stderr
+    assert "too large" in r.stderr and "flight.signing_key_file" in r.stderr, r.stderr
+    assert time.monotonic() - t0 < 20

@@ -3,6 +3,11 @@
 //! simulation. Ctrl-C (SIGINT, SIGTERM, SIGHUP) aborts the flight: every vehicle is sent its
 //! land mode, the log is finished.
 //!
+//! `smqt fly --check FLIGHT.toml` validates everything a flight needs — the flight file, its
+//! scenario (compiled), its signing key file (read), every link URL (parsed) — and sends
+//! nothing, opens no socket: exit 0 when it would fly, 2 with `file:line:column` and the key
+//! when not.
+//!
 //! Exit codes: 0 the flight completed; 3 it aborted (the reason is printed) or its log failed; 2
 //! bad input (the flight file, with `file:line:column`, or what it names and cannot be used: the
 //! scenario, the signing key file, a URL that does not open); 128 + signal when a signal
@@ -26,6 +31,7 @@ Examples:
   smqt sitl --builtin s2qt-rectangle &          two PX4-like SITL vehicles on UDP 14600, 14601, mocap on 14602
   smqt fly flight.toml -o flight.mcap           fly them (see crates/smqt-mavlink/src/flight/config.rs)
   smqt fly flight.toml --no-log --json          the flight report as JSON
+  smqt fly --check flight.toml                  validate the flight file, its scenario, key and URLs; send nothing
   smqt summary flight.mcap                      the log, as for a simulation
 
 Ctrl-C aborts: every vehicle is sent its land mode (PX4 AUTO.LAND, ArduPilot LAND).";
@@ -44,6 +50,42 @@ pub struct FlyArgs {
     /// Print the flight report as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Validate the flight file (its scenario, signing key file, link URLs) and send nothing:
+    /// exit 0 when it would fly, 2 when not.
+    #[arg(long, conflicts_with_all = ["output", "no_log", "json"])]
+    pub check: bool,
+}
+
+/// `--check`: what was validated, one line each.
+fn check_summary(input: &std::path::Path, flight: &Flight) -> String {
+    let f = &flight.file;
+    let scenario = f
+        .scenario
+        .builtin
+        .clone()
+        .or_else(|| f.scenario.file.as_ref().map(|p| p.display().to_string()))
+        .unwrap_or_default();
+    let mut out = format!(
+        "{}: ok (nothing sent)\nscenario: {scenario}, mission {} s at {} Hz\nmocap: system {} at {}\n",
+        input.display(),
+        f.flight
+            .mission_s
+            .map_or_else(|| flight.scenario.duration.to_string(), |m| m.to_string()),
+        f.flight.rate_hz,
+        f.mocap.system_id,
+        f.mocap.url,
+    );
+    for (i, v) in f.vehicles.iter().enumerate() {
+        out += &format!(
+            "vehicle {i}: system {} ({:?}) at {}\n",
+            v.system_id, v.autopilot, v.url
+        );
+    }
+    out += &format!(
+        "signing: {}\n",
+        if flight.key.is_some() { "on" } else { "off" }
+    );
+    out
 }
 
 fn report_json(r: &FlightReport) -> serde_json::Value {
@@ -74,6 +116,12 @@ fn report_json(r: &FlightReport) -> serde_json::Value {
 /// Runs `smqt fly`.
 pub fn command(args: FlyArgs, quiet: bool) -> Result<u8, Failure> {
     let flight = Flight::from_path(&args.input).map_err(|d| Failure::input(d.to_string()))?;
+    if args.check {
+        if !quiet {
+            output::print_stdout(&check_summary(&args.input, &flight));
+        }
+        return Ok(0);
+    }
     let name = flight
         .file
         .scenario

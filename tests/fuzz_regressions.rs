@@ -69,6 +69,13 @@ fn allocator_inputs() {
     replay("allocator", &["regressions", "corpus"], checks::allocator);
 }
 
+// flight files (`smqt fly`, issue #24): fuzz/corpus/flight/ holds the flight files of the docs
+// and tests and hostile ones
+#[test]
+fn flight_inputs() {
+    replay("flight", &["regressions", "corpus"], checks::flight);
+}
+
 #[test]
 fn log_reader_inputs() {
     // the regressions abort the process (see below): they are replayed in child processes

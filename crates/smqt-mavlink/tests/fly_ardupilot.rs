@@ -26,10 +26,13 @@ use smqt_mavlink::sitl::{Sitl, SitlOptions};
 use smqt_sim::record::NullRecorder;
 use smqt_sim::scenario::builtin;
 
+/// The SITL thread: it returns every note as `(vehicle index or usize::MAX, SITL time, text)`.
+type SitlThread = std::thread::JoinHandle<Vec<(usize, f64, String)>>;
+
 /// Starts the SITL (ArduCopter rules, booted in `boot`) on free ports in a thread; returns the
 /// flight file's text for it, the stop flag and the thread (which returns every note as
 /// `(vehicle index or usize::MAX for the plant, SITL time, text)`).
-fn start(boot: ArduMode) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<Vec<(usize, f64, String)>>) {
+fn start(boot: ArduMode) -> (String, Arc<AtomicBool>, SitlThread) {
     let (tx, rx) = mpsc::channel();
     let stop = Arc::new(AtomicBool::new(false));
     let stop2 = stop.clone();
@@ -50,9 +53,13 @@ fn start(boot: ArduMode) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<Ve
             stop: Some(stop2),
             idle_timeout: None,
         };
-        serve(&mut sitl, ClockMode::RealTime, &limits, &mut NullRecorder, &mut |n| {
-            notes.push((n.index, n.t, n.text.clone()))
-        });
+        serve(
+            &mut sitl,
+            ClockMode::RealTime,
+            &limits,
+            &mut NullRecorder,
+            &mut |n| notes.push((n.index, n.t, n.text.clone())),
+        );
         notes
     });
     let eps = rx.recv_timeout(Duration::from_secs(60)).unwrap();
@@ -91,9 +98,13 @@ fn an_ardupilot_fleet_booted_in_land_flies_and_ends_disarmed() {
     let (text, stop, sitl) = start(ArduMode::Land);
     let flight = Flight::from_toml_source("flight.toml", &text, std::path::Path::new(".")).unwrap();
     let never = AtomicBool::new(false);
-    let report = fly(&flight, &mut NullRecorder, &never, &|| "none".into(), &mut |l| {
-        eprintln!("{l}")
-    });
+    let report = fly(
+        &flight,
+        &mut NullRecorder,
+        &never,
+        &|| "none".into(),
+        &mut |l| eprintln!("{l}"),
+    );
     stop.store(true, Ordering::Relaxed);
     let notes = sitl.join().unwrap();
     for n in &notes {
@@ -101,25 +112,42 @@ fn an_ardupilot_fleet_booted_in_land_flies_and_ends_disarmed() {
     }
     let report = report.unwrap();
     let phases: Vec<&str> = report.transitions.iter().map(|t| t.2.as_str()).collect();
-    assert_eq!(report.outcome, "done", "{:?} {phases:?}", report.abort_reason);
+    assert_eq!(
+        report.outcome, "done",
+        "{:?} {phases:?}",
+        report.abort_reason
+    );
     assert_eq!(phases[..3], ["mode", "arm", "stream"], "{phases:?}");
     // preflight saw and reported the boot mode
-    assert!(report.transitions[0].3.contains("vehicle 0: LAND disarmed"), "{}", report.transitions[0].3);
+    assert!(
+        report.transitions[0].3.contains("vehicle 0: LAND disarmed"),
+        "{}",
+        report.transitions[0].3
+    );
     // nothing refused, nothing dropped
     for (_, _, text) in &notes {
-        assert!(!text.contains("refused") || text.contains("DISARM"), "{text}");
+        assert!(
+            !text.contains("refused") || text.contains("DISARM"),
+            "{text}"
+        );
         assert!(!text.contains("dropped"), "{text}");
     }
     // released from the stand only once the ramped thrust carried the tool: after the warm-up
     // started (the thrust starts at idle) — not at the first setpoint
-    let released = notes.iter().find(|n| n.2.starts_with("released")).map(|n| n.1);
+    let released = notes
+        .iter()
+        .find(|n| n.2.starts_with("released"))
+        .map(|n| n.1);
     let armed = notes
         .iter()
         .filter(|n| n.2.starts_with("armed GUIDED_NOGPS"))
         .map(|n| n.1)
         .fold(f64::NEG_INFINITY, f64::max);
     let released = released.expect("the tool was never released");
-    assert!(released - armed > 0.5, "released {released:.3} s, armed {armed:.3} s");
+    assert!(
+        released - armed > 0.5,
+        "released {released:.3} s, armed {armed:.3} s"
+    );
     // every vehicle's last arming note says disarmed (by the ground's disarm or LAND's)
     for i in 0..2 {
         let last = notes

@@ -7,7 +7,10 @@
 //! ramp_s = 2.0             # ramp from the measured rest pose to the reference, and back
 //! mission_s = 10.0         # optional: default the scenario's duration
 //! attitude_rate_hz = 100   # ATTITUDE_QUATERNION rate asked of each vehicle in preflight (0: don't)
-//! system_id = 245          # ours (and component_id = 191, onboard computer)
+//! system_id = 245          # ours (and component_id = 191, onboard computer); every system id
+//!                          # (ours, the mocap's, each vehicle's) must be unique and not 0
+//! land_timeout_s = 30      # after a refused disarm: the wait for every heartbeat to say disarmed
+//! # durations: finite, positive; mission_s ≤ 3600 s, [flight] waits ≤ 600 s, [safety] ≤ 10 s
 //! signing_key_file = "lab.key"   # optional: MAVLink 2 signing on every link (32 bytes / 64 hex)
 //!
 //! [scenario]

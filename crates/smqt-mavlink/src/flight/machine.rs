@@ -1248,7 +1248,7 @@ mod tests {
         assert!(scales
             .windows(2)
             .all(|w| (w[1] - w[0]).abs() <= 0.01 / 1.2 + 1e-9));
-        assert!(scales.iter().any(|s| *s == 1.0));
+        assert!(scales.contains(&1.0));
         assert!(
             *scales.last().unwrap() <= 0.01 / 1.2 + 1e-9,
             "{:?}",

@@ -238,14 +238,20 @@ mod tests {
         let mut v = ArduCopterVehicle::new(ArduParams::default(), ArduMode::Land);
         assert_eq!(v.on_arm(true, 0.0), Verdict::Failed);
         assert!(!v.armed());
-        assert_eq!(v.on_set_mode(Some(ArduMode::GuidedNoGps)), Verdict::Accepted);
+        assert_eq!(
+            v.on_set_mode(Some(ArduMode::GuidedNoGps)),
+            Verdict::Accepted
+        );
         assert_eq!(v.on_arm(true, 0.0), Verdict::Accepted);
         assert_eq!(v.demand(), Demand::Idle);
         assert!(v.on_setpoint(SP));
         assert_eq!(v.demand(), Demand::Track(SP));
         let mut s = ArduCopterVehicle::new(ArduParams::default(), ArduMode::Stabilize);
         assert_eq!(s.on_arm(true, 0.0), Verdict::Accepted);
-        assert!(!s.on_setpoint(SP), "outside a guided mode a setpoint is dropped");
+        assert!(
+            !s.on_setpoint(SP),
+            "outside a guided mode a setpoint is dropped"
+        );
         assert_eq!((s.demand(), s.dropped_setpoints()), (Demand::Idle, 1));
         assert_eq!(ArduMode::from_number(20), Some(ArduMode::GuidedNoGps));
         assert_eq!(ArduMode::from_number(4), None);

@@ -71,11 +71,11 @@ use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use smqt_sim::record::{NoteLevel, Recorder};
 use smqt_sim::scenario::RunConfig;
 
+use crate::autopilot::Autopilot;
+use ardupilot_rules::{ArduCopterVehicle, ArduMode, ArduParams};
 use endpoint::{Counters, Endpoint};
 use mocap_out::{MocapOut, DEFAULT_MOCAP_SYSID, MOCAP_COMPONENT};
 use plant::{Phase, SitlPlant, StepEvent};
-use crate::autopilot::Autopilot;
-use ardupilot_rules::{ArduCopterVehicle, ArduMode, ArduParams};
 use px4_rules::{Demand, Px4Params, Px4Vehicle};
 use vehicle::{Rules, Vehicle, VehicleCounters, VehicleNote, AUTOPILOT_COMPONENT};
 

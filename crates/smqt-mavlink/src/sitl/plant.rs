@@ -228,11 +228,7 @@ impl<const N: usize> SitlPlant<N> {
             .lp
             .measured()
             .map_or_else(Rot3::identity, |m| m.tool.attitude);
-        let up: f64 = self
-            .gammas(demands)
-            .iter()
-            .map(|g| (r0 * g).z)
-            .sum();
+        let up: f64 = self.gammas(demands).iter().map(|g| (r0 * g).z).sum();
         let model = self.lp.model();
         up >= LIFT_FRACTION * model.mass_total() * model.gravity()
     }

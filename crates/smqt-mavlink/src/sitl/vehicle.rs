@@ -33,9 +33,9 @@ use mavlink::dialects::common::{
     SYS_STATUS_DATA, TIMESYNC_DATA,
 };
 
+use super::ardupilot_rules::{ArduCopterVehicle, ArduMode};
 use super::endpoint::{Counters, Endpoint, Received};
 use super::frames::{q_ned_frd, rot_from_q_ned_frd};
-use super::ardupilot_rules::{ArduCopterVehicle, ArduMode};
 use super::px4_rules::{Demand, Event, Mode, Px4Params, Px4Vehicle, Setpoint, Verdict};
 use smqt_sim::plant::QuadrotorState;
 
@@ -428,11 +428,7 @@ impl Vehicle {
             self.note(
                 t,
                 notes,
-                format!(
-                    "{} {}",
-                    if after.0 { "armed" } else { "disarmed" },
-                    after.1
-                ),
+                format!("{} {}", if after.0 { "armed" } else { "disarmed" }, after.1),
             );
         }
     }

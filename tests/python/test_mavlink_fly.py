@@ -447,3 +447,30 @@ def test_a_key_file_on_dev_zero_is_refused_at_once(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "too large" in r.stderr and "flight.signing_key_file" in r.stderr, r.stderr
     assert time.monotonic() - t0 < 20
+
+
+def test_sitl_ardupilot_booted_in_land_flies_and_ends_disarmed(tmp_path):
+    """`smqt sitl --autopilot ardupilot --ardupilot-boot-mode land` (ArduCopter's rules: LAND not
+    armable, setpoints dropped outside GUIDED_NOGPS, disarm refused in the air) + `smqt fly`
+    with `autopilot = "ardupilot"`: GUIDED_NOGPS is asked for disarmed before the arm, the flight
+    is done only once every vehicle is disarmed, and the SITL never dropped a setpoint."""
+    exe = smqt_bin()
+    sitl, ports = start_sitl("--autopilot", "ardupilot", "--ardupilot-boot-mode", "land")
+    try:
+        text = flight_toml(ports, mission_s=2.0, ramp_s=1.0).replace(
+            'thrust_curve = { kind = "scenario" }', 'autopilot = "ardupilot"\nthrust_curve = { kind = "scenario" }'
+        )
+        f = tmp_path / "flight.toml"
+        f.write_text(text)
+        fly = subprocess.run([exe, "fly", str(f), "--no-log", "--json"], capture_output=True, text=True, timeout=120)
+        assert fly.returncode == 0, (fly.stdout, fly.stderr)
+        report = json.loads(fly.stdout)
+        phases = [t["to"] for t in report["transitions"]]
+        assert report["outcome"] == "done" and phases[:3] == ["mode", "arm", "stream"], (report["abort_reason"], phases)
+        assert "vehicle 0: LAND disarmed" in report["transitions"][0]["reason"]
+    finally:
+        _, err = stop(sitl)
+    assert "dropped" not in err, err[-3000:]
+    for k in (0, 1):
+        notes = [l for l in err.splitlines() if f"vehicle {k}" in l and "armed" in l]
+        assert notes and "disarmed" in notes[-1], notes

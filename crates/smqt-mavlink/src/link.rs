@@ -100,6 +100,11 @@ impl SigningKey {
         Self(bytes)
     }
 
+    /// The raw bytes (for a signer that takes them, e.g. the SITL's endpoints).
+    pub fn to_bytes(&self) -> [u8; 32] {
+        self.0
+    }
+
     /// Reads a key file: exactly 32 bytes, or 64 hexadecimal digits (surrounding whitespace
     /// ignored). The error never contains key material.
     pub fn from_file(path: &Path) -> Result<Self, String> {

@@ -34,7 +34,8 @@ Examples:
   smqt sitl --builtin s2qt-rectangle                 # real time, ports 14600.. until Ctrl-C
   smqt sitl --builtin s3qt-pose --base-port 0        # free ports, printed
   smqt sitl scenarios/s2qt-rectangle.toml --lockstep --duration 20 -o sitl.mcap
-  smqt sitl --builtin s2qt-rectangle --signing-key key.bin   # require MAVLink 2 signing";
+  smqt sitl --builtin s2qt-rectangle --signing-key key.bin   # require MAVLink 2 signing
+  smqt sitl --builtin s2qt-rectangle --autopilot ardupilot --ardupilot-boot-mode land   # ArduCopter's rules";
 
 /// Arguments of `smqt sitl`.
 #[derive(Args, Debug)]
@@ -64,6 +65,14 @@ pub struct SitlArgs {
     /// and motors of this exponent).
     #[arg(long, value_name = "E", default_value_t = engine::plant::DEFAULT_THRUST_EXPO)]
     pub thrust_expo: f64,
+    /// Whose rules the vehicles follow: `px4` (offboard) or `ardupilot` (ArduCopter in
+    /// GUIDED_NOGPS: LAND not armable, setpoints dropped outside a guided mode, disarm refused
+    /// in the air; crates/smqt-mavlink/src/sitl/ardupilot_rules.rs).
+    #[arg(long, value_name = "AUTOPILOT", default_value = "px4", value_parser = ["px4", "ardupilot"])]
+    pub autopilot: String,
+    /// ArduPilot only: the mode the vehicles boot in (`land` stands for "after a flight").
+    #[arg(long, value_name = "MODE", default_value = "stabilize", value_parser = ["stabilize", "land", "guided_nogps"])]
+    pub ardupilot_boot_mode: String,
     /// Depth of the ground plane below the initial tool tip (m).
     #[arg(long, value_name = "M", default_value_t = engine::plant::DEFAULT_GROUND_DEPTH)]
     pub ground_depth: f64,
@@ -100,6 +109,16 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
         signing_key,
         thrust_expo: args.thrust_expo,
         ground_depth: args.ground_depth,
+        autopilot: if args.autopilot == "ardupilot" {
+            smqt_mavlink::autopilot::Autopilot::Ardupilot
+        } else {
+            smqt_mavlink::autopilot::Autopilot::Px4
+        },
+        ardupilot_boot_mode: match args.ardupilot_boot_mode.as_str() {
+            "land" => smqt_mavlink::sitl::ardupilot_rules::ArduMode::Land,
+            "guided_nogps" => smqt_mavlink::sitl::ardupilot_rules::ArduMode::GuidedNoGps,
+            _ => smqt_mavlink::sitl::ardupilot_rules::ArduMode::Stabilize,
+        },
         ..SitlOptions::default()
     };
     let mode = if args.lockstep {

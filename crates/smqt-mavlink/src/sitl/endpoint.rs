@@ -261,31 +261,8 @@ fn signature_matches(v2: &MAVLinkV2MessageRaw, key: &[u8; 32]) -> bool {
 }
 
 /// Reads a signing key file: exactly 32 raw bytes, or 64 hexadecimal digits (surrounding
-/// whitespace ignored). The message says which when neither.
+/// whitespace ignored) — the flight's own rule and its one bounded read
+/// ([`crate::link::SigningKey::from_file`]), so `smqt sitl` and `smqt fly` accept the same files.
 pub fn read_signing_key(path: &std::path::Path) -> Result<[u8; 32], String> {
-    let bytes =
-        std::fs::read(path).map_err(|e| format!("cannot read the key {}: {e}", path.display()))?;
-    if let Ok(k) = <[u8; 32]>::try_from(bytes.as_slice()) {
-        return Ok(k);
-    }
-    let text = String::from_utf8_lossy(&bytes);
-    let hex = text.trim();
-    let mut key = [0u8; 32];
-    if hex.len() == 64 && hex.is_ascii() {
-        for (k, pair) in key.iter_mut().zip(hex.as_bytes().chunks(2)) {
-            let s = std::str::from_utf8(pair).unwrap_or("");
-            match u8::from_str_radix(s, 16) {
-                Ok(b) => *k = b,
-                Err(_) => break,
-            }
-        }
-        if hex.bytes().all(|b| b.is_ascii_hexdigit()) {
-            return Ok(key);
-        }
-    }
-    Err(format!(
-        "the key {} must hold 32 raw bytes or 64 hexadecimal digits (got {} bytes)",
-        path.display(),
-        bytes.len()
-    ))
+    crate::link::SigningKey::from_file(path).map(|k| k.to_bytes())
 }

@@ -864,6 +864,30 @@ mod tests {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
+    /// A send that fails is counted and keeps the OS's words: a socket without SO_BROADCAST
+    /// sending to 255.255.255.255 (what a flight file could ask before the URL check) is refused
+    /// by the kernel ("Permission denied"); `smqt fly` prints that text once per link.
+    #[test]
+    fn a_failing_send_keeps_its_reason() {
+        let t = UdpTransport::open(
+            SocketAddr::from(([0, 0, 0, 0], 0)),
+            SocketAddr::from(([255, 255, 255, 255], 14550)),
+        )
+        .unwrap();
+        let mut l = Link::new(Box::new(t), Framer::new(245, 191), 1, None);
+        l.heartbeat_if_due(0.0);
+        assert_eq!(l.counters().send_errors, 1);
+        assert!(
+            l.last_send_error().is_some_and(|e| !e.is_empty()),
+            "{:?}",
+            l.last_send_error()
+        );
+        // and the URL itself is refused before any socket
+        assert!(Endpoint::parse("udp://255.255.255.255:14550")
+            .unwrap_err()
+            .contains("broadcast"));
+    }
+
     #[test]
     fn endpoints_parse() {
         assert!(matches!(

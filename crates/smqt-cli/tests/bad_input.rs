@@ -107,7 +107,7 @@ fn the_duration_option_is_bounded_too() {
 
 /// `smqt fly`: what the flight file names and cannot be used is bad input too (exit 2, the
 /// flight file and the cause), before any socket opens or any vehicle is commanded: a signing
-/// key file of the wrong length, and one that does not exist.
+/// key file of the wrong length, and one that does not exist (located at `signing_key_file`).
 #[test]
 fn fly_refuses_a_bad_signing_key_file_with_exit_2() {
     let dir = std::env::temp_dir().join(format!("smqt-fly-bad-key-{}", std::process::id()));
@@ -146,8 +146,11 @@ thrust_curve = {{ kind = "scenario" }}
         let (code, err) = output(smqt().arg("fly").arg(&flight).arg("--no-log"));
         assert_eq!(code, 2, "{key}: {err}");
         let first = err.lines().next().unwrap_or("");
+        // the key is read when the file is validated: located at the key (file:line:column)
         assert!(
-            first.starts_with(&format!("error: {}: ", flight.display())) && first.contains(cause),
+            first.starts_with(&format!("error: {}:2:", flight.display()))
+                && first.contains("flight.signing_key_file")
+                && first.contains(cause),
             "{key}: {first}"
         );
     }

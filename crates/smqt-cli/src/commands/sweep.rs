@@ -3,12 +3,18 @@
 //! batches and the file renamed into place when complete — also on Ctrl-C (SIGINT, SIGTERM,
 //! SIGHUP), when it holds the finished rows and the exit code is 128 + the signal.
 //! `--check` checks the study and compiles every run's scenario without running any.
+//!
+//! Every place a sweep writes is checked before the first run (exit 2, the path named): the
+//! results file (`-o`: not a folder, its folder present and writable; a device such as
+//! `/dev/null` is written in place, never replaced) and, when logs are kept, the log folder.
+//! `--check` checks them too when given, creating nothing. A write that fails during the runs
+//! (a full disk) exits 3, the temporary file removed and the target as it was.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use smqt_sim::study::{KeepLogs, RunAllOptions, Study};
+use smqt_sim::study::{self, KeepLogs, ParquetSink, RunAllOptions, Study, TableError};
 
 use crate::failure::Failure;
 use crate::signals::{self, StopSignals};
@@ -52,7 +58,16 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         return Err(Failure::input("--workers must be ≥ 1"));
     }
     let axes: Vec<&str> = study.axes().iter().map(|a| a.key.as_str()).collect();
+    let log_dir_ok = || {
+        study
+            .check_log_dir()
+            .map_err(|e| Failure::input(e.to_string()))
+    };
     if o.check {
+        if let Some(output) = &o.output {
+            study::check_target(output).map_err(|e| Failure::input(e.to_string()))?;
+        }
+        log_dir_ok()?;
         study
             .check_all()
             .map_err(|e| Failure::input(e.to_string()))?;
@@ -75,7 +90,26 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         .output
         .as_deref()
         .ok_or_else(|| Failure::input("give the results file: -o RESULTS.parquet"))?;
-    check_writable(output)?;
+    // every output place before the first run
+    let mut sink =
+        ParquetSink::create(output, study.schema()).map_err(|e| Failure::input(e.to_string()))?;
+    log_dir_ok()?;
+    let write_failed = |e: TableError, atomic: bool| {
+        let cause = match &e {
+            TableError::Io { source, .. } => source.to_string(),
+            other => other.to_string(),
+        };
+        Failure::run(format!(
+            "writing the results {} failed: {cause}{}",
+            output.display(),
+            if atomic {
+                " (its temporary file was removed; the file under that name is as it was)"
+            } else {
+                ""
+            }
+        ))
+    };
+    let atomic = sink.replaces_atomically();
 
     let signals = StopSignals::install();
     let options = RunAllOptions {
@@ -105,15 +139,15 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
             output.display()
         ));
     }
-    let summary = study
-        .run_to_parquet(output, &options, |p| {
-            bar.set_position(p.done as u64);
-            if p.failed > 0 {
-                bar.set_message(format!("({} not passed)", p.failed));
-            }
-        })
-        .map_err(|e| Failure::run(format!("writing {}: {e}", output.display())))?;
+    let ran = study.run_into(&mut sink, &options, |p| {
+        bar.set_position(p.done as u64);
+        if p.failed > 0 {
+            bar.set_message(format!("({} not passed)", p.failed));
+        }
+    });
     bar.finish_and_clear();
+    let summary = ran.map_err(|e| write_failed(e, atomic))?;
+    sink.finish().map_err(|e| write_failed(e, atomic))?;
     let secs = summary.elapsed.as_secs_f64().max(1e-9);
     if !quiet {
         crate::print::println(&format!(
@@ -137,20 +171,4 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         return Ok(signals::exit_code(signal));
     }
     Ok(0)
-}
-
-/// The output's folder must exist (the file is written beside it, then renamed).
-fn check_writable(path: &Path) -> Result<(), Failure> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if !dir.is_dir() {
-        return Err(Failure::input(format!(
-            "cannot write {}: no folder {}",
-            path.display(),
-            dir.display()
-        )));
-    }
-    Ok(())
 }

@@ -33,6 +33,17 @@
 //! difference along a grid axis is not a difference of draws), and the same whatever the
 //! number of workers or the batches a run falls in.
 //!
+//! **Run count.** The number of runs, grid points × samples, is computed from the axes'
+//! lengths (a `linspace` is never materialised) with checked arithmetic before anything else is
+//! done with the axes, and must be at most `max_runs` (default [`DEFAULT_MAX_RUNS`]; the error
+//! names the key that crosses it and how to raise it). Runs are enumerated by index, never as a
+//! list of all runs: memory is flat in the run count.
+//!
+//! **Where it writes.** A study's `name` is a plain file-name stem (no `/`, `\`, control
+//! character, `.` or `..`; at most [`MAX_NAME_BYTES`]), and its `log_dir` a relative path
+//! without `..`: kept logs stay inside the study file's folder. [`Study::check_log_dir`] finds an
+//! unwritable log folder before the first run (the CLI's `--log-dir` may point anywhere).
+//!
 //! **Values.** Each run's values are set in the base scenario's TOML tree (every default filled
 //! in) at the axis's key path (`[*]` sets every element) and the tree goes through the normal
 //! scenario deserialisation and compile: the scenario's own checks judge every value. Before
@@ -84,19 +95,30 @@ use serde::Deserialize;
 pub use arrow_array;
 pub use arrow_schema;
 pub use arrow_schema::ArrowError;
-pub use axis::{Axis, AxisKind, AxisValue, ColumnType, Dist};
-pub use error::StudyError;
+pub use axis::{Axis, AxisKind, AxisValue, ColumnType, Dist, Spacing};
+pub use error::{number, StudyError};
 pub use key::{KeyPath, Segment};
 pub use metric::{MetricValue, DEFAULT_METRICS, METRICS};
 pub use pool::{Progress, RunAllOptions, RunAllSummary};
 pub use run::{Row, RunOutcome};
 pub use spec::KeepLogs;
 pub use table::{
-    ipc_stream, read_ipc_stream, read_parquet, write_parquet, Layout, ParquetSink, TableError,
+    check_folder, check_target, ipc_stream, read_ipc_stream, read_parquet, write_parquet, Layout,
+    ParquetSink, TableError,
 };
 
 use crate::scenario::Scenario;
 use error::Source;
+
+/// Default bound on a study's runs (`[study] max_runs` raises it): at 20–40 ms of CPU per run of
+/// a 5-s scenario (docs/STUDIES.md, throughput) 100,000 runs are 35–70 CPU-minutes and a Parquet
+/// table of some tens of MB — beyond that a study is more likely a typo (`num = 1000000`) than
+/// a plan, and should say so with `max_runs`.
+pub const DEFAULT_MAX_RUNS: u64 = 100_000;
+
+/// Longest study `name` (bytes): kept logs are named `NAME-run000123.mcap` in `NAME-logs`, and a
+/// file name has at most 255 bytes.
+pub const MAX_NAME_BYTES: usize = 200;
 
 /// A checked study: its base scenario tree, axes and settings. Immutable and `Sync`: runs of
 /// one study may go on in many threads at once.
@@ -108,6 +130,7 @@ pub struct Study {
     axes: Vec<Axis>,
     samples: u64,
     grid_points: u64,
+    max_runs: u64,
     seed: u64,
     vary_noise: bool,
     base_seed: u64,
@@ -216,7 +239,8 @@ impl Study {
             }
         };
 
-        // Axes, each checked alone on the base.
+        // Axes: their own checks, then the run count, then each axis alone on the base (the
+        // probes compile scenarios, so they come after the count).
         let mut axes = Vec::with_capacity(spec.axis.len());
         for (i, a) in spec.axis.iter().enumerate() {
             let axis = Axis::from_spec(a, i, &src)?;
@@ -226,7 +250,6 @@ impl Study {
                     format!("`{}` is already an axis", axis.key),
                 ));
             }
-            probe(&base, &axis, &src)?;
             axes.push(axis);
         }
         let has_random = axes.iter().any(Axis::is_random);
@@ -241,12 +264,14 @@ impl Study {
                 "the study has random axes: say how many draws per grid point with `samples = K`",
             ));
         }
-        let mut grid_points: u64 = 1;
-        for a in &axes {
-            grid_points = grid_points
-                .checked_mul(a.grid_len() as u64)
-                .filter(|&g| g.saturating_mul(samples) <= 1 << 40)
-                .ok_or_else(|| src.at(&a.origin, "the study has more than 2^40 runs"))?;
+        let max_runs = match s.max_runs {
+            Some(0) => return Err(src.at("study.max_runs", "must be ≥ 1")),
+            Some(m) => m,
+            None => DEFAULT_MAX_RUNS,
+        };
+        let grid_points = run_count(&axes, samples, max_runs, &src)?;
+        for axis in &axes {
+            probe(&base, axis, &src)?;
         }
 
         let metrics = match &s.metrics {
@@ -281,13 +306,31 @@ impl Study {
                 list.clone()
             }
         };
-        let name = s.name.clone().unwrap_or_else(|| {
-            Path::new(file)
-                .file_stem()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_else(|| "study".into())
-        });
-        let log_dir = dir.join(s.log_dir.clone().unwrap_or_else(|| format!("{name}-logs")));
+        let name = match &s.name {
+            Some(n) => {
+                check_name(n).map_err(|m| src.at("study.name", m))?;
+                n.clone()
+            }
+            // the file's stem, made safe (`study` if nothing is left)
+            None => {
+                let stem = Path::new(file)
+                    .file_stem()
+                    .map(|f| f.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                if check_name(&stem).is_ok() {
+                    stem
+                } else {
+                    "study".into()
+                }
+            }
+        };
+        let log_dir = match &s.log_dir {
+            Some(d) => {
+                check_log_dir_key(d).map_err(|m| src.at("study.log_dir", m))?;
+                dir.join(d)
+            }
+            None => dir.join(format!("{name}-logs")),
+        };
         let batch_rows = match s.batch_rows {
             Some(0) => return Err(src.at("study.batch_rows", "must be ≥ 1")),
             Some(b) => b,
@@ -315,6 +358,7 @@ impl Study {
             axes,
             samples,
             grid_points,
+            max_runs,
             seed: s.seed,
             vary_noise: s.vary_noise,
             base_seed,
@@ -350,6 +394,10 @@ impl Study {
     /// Draws of the random axes per grid point.
     pub fn samples(&self) -> u64 {
         self.samples
+    }
+    /// The bound on the number of runs in force (`max_runs`, default [`DEFAULT_MAX_RUNS`]).
+    pub fn max_runs(&self) -> u64 {
+        self.max_runs
     }
     /// The kept metrics.
     pub fn metrics(&self) -> &[String] {
@@ -393,17 +441,20 @@ impl Study {
         rng.set_stream(k);
         // grid coordinates: mixed radix, the last grid axis fastest
         let mut rest = g;
-        let mut grid_idx = vec![0usize; self.axes.len()];
+        let mut grid_idx = vec![0u64; self.axes.len()];
         for (j, a) in self.axes.iter().enumerate().rev() {
-            let n = a.grid_len() as u64;
-            grid_idx[j] = (rest % n) as usize;
+            let n = a.grid_len().max(1);
+            grid_idx[j] = rest % n;
             rest /= n;
         }
         let mut values = Vec::with_capacity(self.axes.len());
         for (j, a) in self.axes.iter().enumerate() {
             values.push(match &a.kind {
-                AxisKind::Grid(v) => a.applied(&v[grid_idx[j]]),
                 AxisKind::Random(d) => toml::Value::Float(d.draw(&mut rng)),
+                // grid_idx[j] < grid_len() by construction; a random axis never gets here
+                _ => a
+                    .grid_value(grid_idx[j])
+                    .unwrap_or(toml::Value::Boolean(false)),
             });
         }
         let mut seed = if self.vary_noise {
@@ -449,7 +500,7 @@ impl Study {
                     .axes
                     .iter()
                     .zip(&values)
-                    .map(|(a, v)| format!("{} = {}", a.key, axis::inline_toml(v)))
+                    .map(|(a, v)| format!("{} = {}", a.key, axis::shown(v)))
                     .collect();
                 return Err(self.source.at(
                     "axis",
@@ -458,6 +509,24 @@ impl Study {
             }
         }
         Ok(())
+    }
+
+    /// Checks, before any run, that kept logs can be written: when any are kept, the log folder
+    /// (created by the first kept log) must be a folder or creatable, and writable. Nothing is
+    /// created: a temporary file is made and removed in the nearest existing folder on the way.
+    /// The error names the folder.
+    pub fn check_log_dir(&self) -> Result<(), StudyError> {
+        if self.keep_logs == KeepLogs::None {
+            return Ok(());
+        }
+        let dir = &self.log_dir;
+        let fail = |m: String| StudyError {
+            file: self.source.file.clone(),
+            location: None,
+            path: None,
+            message: format!("cannot write the kept logs in {}: {m}", dir.display()),
+        };
+        table::check_folder(dir).map_err(fail)
     }
 
     /// Where run `index`'s log goes when kept.
@@ -537,42 +606,101 @@ fn merge(base: &mut toml::Table, over: &toml::Table) {
     }
 }
 
+/// The number of grid points (the product of the axes' lengths), checked: grid points ×
+/// `samples` must be at most `max_runs` (the error names the axis or `study.samples` that
+/// crosses it, and the key that raises it).
+fn run_count(axes: &[Axis], samples: u64, max_runs: u64, src: &Source) -> Result<u64, StudyError> {
+    let too_many = |at: &str, runs: Option<u64>| {
+        let factors: Vec<String> = axes
+            .iter()
+            .filter(|a| !a.is_random())
+            .map(|a| a.grid_len().to_string())
+            .chain((samples > 1).then(|| format!("{samples} samples")))
+            .collect();
+        let runs = match runs {
+            Some(r) => format!("{r} runs"),
+            None => "more than 2^64 runs".to_owned(),
+        };
+        src.at(
+            at,
+            format!(
+                "the study has {runs} ({}), more than max_runs = {max_runs}; set `max_runs` in \
+                 [study] to allow more (each run is a closed-loop simulation)",
+                factors.join(" × ")
+            ),
+        )
+    };
+    let mut grid_points: u64 = 1;
+    for a in axes {
+        let at = a.len_path();
+        grid_points = grid_points
+            .checked_mul(a.grid_len())
+            .ok_or_else(|| too_many(&at, None))?;
+        let runs = grid_points.checked_mul(samples);
+        if runs.is_none_or(|r| r > max_runs) {
+            return Err(too_many(&at, runs));
+        }
+    }
+    match grid_points.checked_mul(samples) {
+        Some(r) if r <= max_runs && usize::try_from(r).is_ok() => Ok(grid_points),
+        r => Err(too_many("study.samples", r)),
+    }
+}
+
+/// A study name is a plain file-name stem: it names the kept logs (`NAME-logs/NAME-run….mcap`).
+fn check_name(name: &str) -> Result<(), String> {
+    let why = if name.is_empty() {
+        "is empty"
+    } else if name == "." || name == ".." {
+        "is `.` or `..`"
+    } else if name.contains(['/', '\\']) {
+        "has a path separator (`/` or `\\`)"
+    } else if name.chars().any(char::is_control) {
+        "has a control character"
+    } else if name.len() > MAX_NAME_BYTES {
+        "is too long"
+    } else {
+        return Ok(());
+    };
+    Err(format!(
+        "{why}: the name names the kept logs (NAME-logs/NAME-run000000.mcap), so it must be a plain \
+         file name of 1 to {MAX_NAME_BYTES} bytes, e.g. \"gust-latency\" (got {name:?})"
+    ))
+}
+
+/// A study's `log_dir` stays in the study file's folder: relative, no `..`.
+fn check_log_dir_key(dir: &str) -> Result<(), String> {
+    use std::path::Component;
+    let p = Path::new(dir);
+    let why = if dir.is_empty() {
+        "is empty"
+    } else if dir.chars().any(char::is_control) {
+        "has a control character"
+    } else if p.is_absolute() || p.components().any(|c| matches!(c, Component::Prefix(_))) {
+        "is an absolute path"
+    } else if p.components().any(|c| c == Component::ParentDir) {
+        "has a `..`"
+    } else {
+        return Ok(());
+    };
+    Err(format!(
+        "{why}: kept logs go inside the study file's folder, so `log_dir` is a relative path \
+         without `..` (e.g. \"logs\"); to write them elsewhere, give `smqt sweep --log-dir DIR` \
+         (got {dir:?})"
+    ))
+}
+
 /// Sets each of `axis`'s probe values alone in `base` and compiles; the first failure is an
 /// error at the value (or the key, when the path itself is wrong).
 fn probe(base: &toml::Table, axis: &Axis, src: &Source) -> Result<(), StudyError> {
-    let probes: Vec<(String, toml::Value)> = match &axis.kind {
-        AxisKind::Grid(v) => {
-            let mut seen: Vec<&toml::Value> = Vec::new();
-            v.iter()
-                .enumerate()
-                .filter(|(_, x)| {
-                    let new = !seen.contains(x);
-                    seen.push(x);
-                    new
-                })
-                .map(|(j, x)| {
-                    let at = if axis.values_path.ends_with(".values") {
-                        format!("{}[{j}]", axis.values_path)
-                    } else {
-                        axis.values_path.clone()
-                    };
-                    (at, axis.applied(x))
-                })
-                .collect()
-        }
-        AxisKind::Random(d) => d
-            .probes()
-            .into_iter()
-            .map(|x| (axis.values_path.clone(), toml::Value::Float(x)))
-            .collect(),
-    };
+    let probes = axis.probes();
     let key_at = format!("{}.key", axis.origin);
     for (at, value) in probes {
         let mut tree = base.clone();
         axis.key
             .set(&mut tree, &value)
             .map_err(|m| src.at(&key_at, m))?;
-        let shown = axis::inline_toml(&value);
+        let shown = axis::shown(&value);
         let scenario = to_scenario(&tree).map_err(|m| {
             // A key the scenario does not have is the key's fault; a wrong type the value's.
             if m.contains("unknown field") {

@@ -191,13 +191,18 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
                 RunError::Diverged { time, .. } => (RunOutcome::Diverged, *time),
                 _ => (RunOutcome::Error, 0.0),
             };
+            // a recorder error is about the log file: say which
+            let message = match &e {
+                RunError::Record(_) => format!("writing the log {}: {e}", setup.log_path.display()),
+                _ => e.to_string(),
+            };
             RunPart {
                 outcome,
                 pass: false,
                 metrics: vec![None; setup.metrics.len()],
                 simulated_time,
                 wall_time,
-                message: Some(e.to_string()),
+                message: Some(message),
                 log_path,
             }
         }

@@ -42,6 +42,8 @@ pub(crate) struct StudySection {
     pub seed: u64,
     /// Draws of the random axes per grid point.
     pub samples: Option<u64>,
+    /// The most runs the study may have (default [`super::DEFAULT_MAX_RUNS`]).
+    pub max_runs: Option<u64>,
     /// Give every sample its own sensor-noise seed (`seed` column), derived from `seed`.
     #[serde(default)]
     pub vary_noise: bool,

@@ -54,6 +54,14 @@ pub enum TableError {
         /// What failed.
         source: std::io::Error,
     },
+    /// A target refused before anything was written (a folder, a missing or unwritable folder).
+    #[error("cannot write {path}: {reason}")]
+    Target {
+        /// The target as given.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
 }
 
 /// The columns of a study's table (see the module doc).
@@ -235,48 +243,220 @@ pub fn read_ipc_stream(bytes: &[u8]) -> Result<(SchemaRef, Vec<RecordBatch>), Ta
 }
 
 /// A Parquet file written batch by batch (one row group each), atomically: the rows go to a
-/// temporary file beside the target, which [`ParquetSink::finish`] closes, syncs and renames
-/// onto the target. Dropped unfinished, the temporary file is removed and the target untouched.
+/// temporary file beside the target (`.NAME.PID.K.partial`, created exclusively), which
+/// [`ParquetSink::finish`] closes, syncs and renames onto the target. Dropped unfinished, or when
+/// a write or the finish fails (a full disk), the temporary file is removed and the target left
+/// as it was.
+///
+/// Decided before anything is written ([`check_target`], which `create` runs first):
+/// - a target that exists and is not a regular file (`/dev/null`, `/dev/full`, a FIFO) is
+///   written **in place** — renaming onto it would replace the device node;
+/// - a symbolic link is followed (the file it points to is replaced, the link stays);
+/// - a directory, a path ending in `/`, a missing folder, a folder under a regular file, or an
+///   unwritable folder (read-only file system, no permission) is refused with the path and why.
 pub struct ParquetSink {
     writer: Option<parquet::arrow::ArrowWriter<File>>,
-    tmp: PathBuf,
+    /// The temporary file, renamed onto `path` when finished; `None`: written in place.
+    tmp: Option<PathBuf>,
     path: PathBuf,
     rows: u64,
 }
 
+/// Where a table file is written.
+enum Target {
+    /// A device or FIFO, written in place.
+    InPlace(PathBuf),
+    /// A regular file (or none yet), replaced by a finished temporary file made in `dir`.
+    Replace { real: PathBuf, dir: PathBuf },
+}
+
+fn refuse(path: &Path, reason: impl Into<String>) -> TableError {
+    TableError::Target {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+/// Decides how `path` is written (see [`ParquetSink`]), without writing.
+fn target(path: &Path) -> Result<Target, TableError> {
+    use std::os::unix::ffi::OsStrExt;
+    let raw = path.as_os_str().as_bytes();
+    if raw.is_empty() {
+        return Err(refuse(path, "the path is empty"));
+    }
+    let mut real = path.to_path_buf();
+    if std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink()) {
+        if let Ok(p) = std::fs::canonicalize(path) {
+            real = p;
+        }
+    }
+    match std::fs::metadata(&real) {
+        Ok(m) if m.is_dir() => return Err(refuse(path, "it is a folder, not a file")),
+        Ok(m) if !m.is_file() => return Ok(Target::InPlace(real)),
+        _ => {}
+    }
+    if raw.ends_with(b"/") || real.file_name().is_none() {
+        return Err(refuse(path, "the path names a folder, not a file"));
+    }
+    let dir = match real.parent().filter(|d| !d.as_os_str().is_empty()) {
+        Some(d) => d.to_path_buf(),
+        None => PathBuf::from("."),
+    };
+    check_folder_exists(&dir).map_err(|m| refuse(path, m))?;
+    Ok(Target::Replace { real, dir })
+}
+
+fn check_folder_exists(dir: &Path) -> Result<(), String> {
+    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+        return Err(format!("{} is a file, not a folder", file.display()));
+    }
+    if !dir.is_dir() {
+        return Err(format!("no folder {}", dir.display()));
+    }
+    Ok(())
+}
+
+/// A new, exclusively created temporary file in `dir` named after `name`.
+fn temp_file(dir: &Path, name: &std::ffi::OsStr) -> std::io::Result<(PathBuf, File)> {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    loop {
+        let k = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let tmp = dir.join(format!(
+            ".{}.{}.{k}.partial",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        match File::options().write(true).create_new(true).open(&tmp) {
+            Ok(f) => return Ok((tmp, f)),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// Checks that a table can be written at `path` (see [`ParquetSink`]), before any run: nothing
+/// is left behind (a writable folder is shown so by a temporary file made and removed at once;
+/// a device is opened for writing).
+pub fn check_target(path: &Path) -> Result<(), TableError> {
+    match target(path)? {
+        Target::InPlace(real) => File::options()
+            .write(true)
+            .open(&real)
+            .map(drop)
+            .map_err(|e| refuse(path, e.to_string())),
+        Target::Replace { real, dir } => {
+            let name = real.file_name().unwrap_or_default();
+            let (tmp, _) = temp_file(&dir, name).map_err(|e| {
+                refuse(
+                    path,
+                    format!("cannot write in folder {}: {e}", dir.display()),
+                )
+            })?;
+            let _ = std::fs::remove_file(&tmp);
+            Ok(())
+        }
+    }
+}
+
+/// Checks that files can be written in folder `dir` (created by the writer if missing), before
+/// any run, creating nothing: the nearest existing folder on the way must be writable (shown
+/// by a temporary file made and removed at once), and nothing on the way a file.
+pub fn check_folder(dir: &Path) -> Result<(), String> {
+    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
+        return Err(format!("{} is a file, not a folder", file.display()));
+    }
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    let existing = dir
+        .ancestors()
+        .find(|a| a.is_dir())
+        .filter(|a| !a.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let (tmp, _) = temp_file(existing, std::ffi::OsStr::new("smqt-write-check"))
+        .map_err(|e| format!("cannot write in folder {}: {e}", existing.display()))?;
+    let _ = std::fs::remove_file(&tmp);
+    Ok(())
+}
+
 impl ParquetSink {
-    /// Starts `path` (Snappy-compressed columns).
+    /// Starts `path` (Snappy-compressed columns); refusals (see the type's doc) come before
+    /// anything is written.
     pub fn create(path: impl AsRef<Path>, schema: SchemaRef) -> Result<Self, TableError> {
-        let path = path.as_ref().to_path_buf();
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "results.parquet".into());
-        let tmp = path.with_file_name(format!(".{name}.{}.partial", std::process::id()));
-        let file = File::create(&tmp).map_err(|source| TableError::Io {
-            path: tmp.clone(),
-            source,
-        })?;
+        let given = path.as_ref();
+        let (file, tmp, real) = match target(given)? {
+            Target::InPlace(real) => {
+                let f = File::options()
+                    .write(true)
+                    .truncate(true)
+                    .open(&real)
+                    .map_err(|e| refuse(given, e.to_string()))?;
+                (f, None, real)
+            }
+            Target::Replace { real, dir } => {
+                let name = real.file_name().unwrap_or_default().to_owned();
+                let (tmp, f) = temp_file(&dir, &name).map_err(|e| {
+                    refuse(
+                        given,
+                        format!("cannot write in folder {}: {e}", dir.display()),
+                    )
+                })?;
+                (f, Some(tmp), real)
+            }
+        };
         let props = parquet::file::properties::WriterProperties::builder()
             .set_compression(parquet::basic::Compression::SNAPPY)
             .build();
-        let writer = parquet::arrow::ArrowWriter::try_new(file, schema, Some(props))?;
-        Ok(Self {
-            writer: Some(writer),
+        let mut sink = Self {
+            writer: None,
             tmp,
-            path,
+            path: real,
             rows: 0,
-        })
+        };
+        // on an error here, dropping `sink` removes the temporary file
+        sink.writer = Some(parquet::arrow::ArrowWriter::try_new(
+            file,
+            schema,
+            Some(props),
+        )?);
+        Ok(sink)
     }
 
-    /// Appends a batch (flushed as its own row group, so that memory stays flat).
+    /// Appends a batch (flushed as its own row group, so that memory stays flat). On an error
+    /// (a full disk) the sink is spent: its temporary file is removed when it is dropped.
     pub fn write(&mut self, batch: &RecordBatch) -> Result<(), TableError> {
         if let Some(w) = self.writer.as_mut() {
-            w.write(batch)?;
-            w.flush()?;
+            let r = w.write(batch).and_then(|_| w.flush());
+            if let Err(e) = r {
+                return Err(self.io_error(e));
+            }
             self.rows += batch.num_rows() as u64;
         }
         Ok(())
+    }
+
+    /// A Parquet error, as an I/O error with the path when it is one (ENOSPC, EIO).
+    fn io_error(&self, e: parquet::errors::ParquetError) -> TableError {
+        match e {
+            parquet::errors::ParquetError::External(inner) => match inner
+                .downcast::<std::io::Error>()
+            {
+                Ok(io) => TableError::Io {
+                    path: self.path.clone(),
+                    source: *io,
+                },
+                Err(other) => TableError::Parquet(parquet::errors::ParquetError::External(other)),
+            },
+            other => TableError::Parquet(other),
+        }
+    }
+
+    /// True when the rows go to a temporary file renamed onto the target when finished (false:
+    /// a device or FIFO written in place).
+    pub fn replaces_atomically(&self) -> bool {
+        self.tmp.is_some()
     }
 
     /// Rows written so far.
@@ -284,30 +464,43 @@ impl ParquetSink {
         self.rows
     }
 
-    /// Closes the file and renames it onto the target; returns the rows written.
+    /// Closes the file and renames it onto the target (a target written in place is only
+    /// flushed); returns the rows written. On an error the temporary file is removed.
     pub fn finish(mut self) -> Result<u64, TableError> {
-        if let Some(w) = self.writer.take() {
-            let file = w.into_inner()?;
-            let io = |source| TableError::Io {
-                path: self.tmp.clone(),
-                source,
-            };
-            let mut file = file;
-            file.flush().map_err(io)?;
-            file.sync_all().map_err(io)?;
-            std::fs::rename(&self.tmp, &self.path).map_err(|source| TableError::Io {
-                path: self.path.clone(),
-                source,
-            })?;
+        let Some(w) = self.writer.take() else {
+            return Ok(self.rows);
+        };
+        let r = self.close(w);
+        if r.is_err() {
+            if let Some(tmp) = &self.tmp {
+                let _ = std::fs::remove_file(tmp);
+            }
         }
-        Ok(self.rows)
+        r.map(|_| self.rows)
+    }
+
+    fn close(&self, w: parquet::arrow::ArrowWriter<File>) -> Result<(), TableError> {
+        let mut file = w.into_inner().map_err(|e| self.io_error(e))?;
+        let io = |source| TableError::Io {
+            path: self.path.clone(),
+            source,
+        };
+        file.flush().map_err(io)?;
+        let Some(tmp) = &self.tmp else {
+            // a device or FIFO: nothing to sync (fsync of /dev/null is EINVAL) or rename
+            return Ok(());
+        };
+        file.sync_all().map_err(io)?;
+        std::fs::rename(tmp, &self.path).map_err(io)
     }
 }
 
 impl Drop for ParquetSink {
     fn drop(&mut self) {
         if self.writer.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
+            if let Some(tmp) = &self.tmp {
+                let _ = std::fs::remove_file(tmp);
+            }
         }
     }
 }

@@ -6,6 +6,8 @@
 
 #[path = "../fuzz/src/checks.rs"]
 mod checks;
+#[path = "../fuzz/src/study_check.rs"]
+mod study_check;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
@@ -62,6 +64,11 @@ fn replay(target: &str, dirs: &[&str], check: fn(&[u8])) {
 #[test]
 fn scenario_inputs() {
     replay("scenario", &["regressions", "corpus"], checks::scenario);
+}
+
+#[test]
+fn study_inputs() {
+    replay("study", &["regressions", "corpus"], study_check::study);
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! The properties the fuzz targets check (see [`checks`]), and the allocation bound the targets
 //! run under ([`BoundedAllocator`]).
 pub mod checks;
+#[cfg(feature = "study")]
+pub mod study_check;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::io::Write;

@@ -38,7 +38,7 @@ fn astronomical_run_counts_are_refused_at_their_key() {
     }
     // overflow of the product: said so, not wrapped
     let text = format!("{BASE}[[axis]]\nkey = \"sensors.latency\"\nlinspace = {{ start = 0.0, stop = 0.01, num = 4294967296 }}\n[[axis]]\nkey = \"seed\"\nvalues = [1, 2]\n[[axis]]\nkey = \"duration\"\nlinspace = {{ start = 0.1, stop = 0.2, num = 4294967296 }}\n");
-    let m = err(&format!("{text}")).to_string();
+    let m = err(&text).to_string();
     assert!(m.contains("runs") && m.contains("max_runs"), "{m}");
 }
 

@@ -318,12 +318,10 @@ fn bad_studies_are_located_before_any_run() {
 #[test]
 fn a_failing_run_is_a_row_and_keeps_its_log() {
     let dir = std::env::temp_dir().join(format!("smqt-study-logs-{}", std::process::id()));
-    let text = format!(
-        r#"
+    let text = r#"
 [study]
 base = "builtin:s3qt-gust"
 metrics = ["tip_max"]
-log_dir = "{}"
 [study.set]
 duration = 0.6
 engine = "reduced"
@@ -332,10 +330,10 @@ max_tip_error = 0.5
 [[axis]]
 key = "plant.max_tip_error"
 values = [5.0, 0.0001]
-"#,
-        dir.display()
-    );
-    let st = Study::from_str(&text, "f.toml").unwrap();
+"#;
+    // a study file's log_dir stays in its folder (issue #24); elsewhere is the caller's choice
+    let mut st = Study::from_str(text, "f.toml").unwrap();
+    st.set_log_dir(&dir);
     let rows: Vec<_> = (0..2).map(|i| st.run(i)).collect();
     assert_eq!(rows[0].outcome, RunOutcome::Completed);
     assert!(rows[0].pass && rows[0].log_path.is_none() && rows[0].message.is_none());

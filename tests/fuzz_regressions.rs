@@ -6,6 +6,8 @@
 
 #[path = "../fuzz/src/checks.rs"]
 mod checks;
+#[path = "../fuzz/src/flight_check.rs"]
+mod flight_check;
 #[path = "../fuzz/src/study_check.rs"]
 mod study_check;
 
@@ -80,7 +82,7 @@ fn allocator_inputs() {
 // and tests and hostile ones
 #[test]
 fn flight_inputs() {
-    replay("flight", &["regressions", "corpus"], checks::flight);
+    replay("flight", &["regressions", "corpus"], flight_check::flight);
 }
 
 #[test]

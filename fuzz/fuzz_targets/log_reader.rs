@@ -5,4 +5,7 @@
 #[global_allocator]
 static ALLOCATOR: smqt_fuzz::BoundedAllocator = smqt_fuzz::BoundedAllocator;
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| smqt_fuzz::run_bounded(data, smqt_fuzz::checks::log_reader));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| smqt_fuzz::run_bounded(
+    data,
+    smqt_fuzz::checks::log_reader
+));

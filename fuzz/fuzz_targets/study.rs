@@ -6,4 +6,7 @@
 #[global_allocator]
 static ALLOCATOR: smqt_fuzz::BoundedAllocator = smqt_fuzz::BoundedAllocator;
 
-libfuzzer_sys::fuzz_target!(|data: &[u8]| smqt_fuzz::run_bounded(data, smqt_fuzz::study_check::study));
+libfuzzer_sys::fuzz_target!(|data: &[u8]| smqt_fuzz::run_bounded(
+    data,
+    smqt_fuzz::study_check::study
+));

@@ -1,6 +1,8 @@
 //! The properties the fuzz targets check (see [`checks`]), and the allocation bound the targets
 //! run under ([`BoundedAllocator`]).
 pub mod checks;
+#[cfg(feature = "flight")]
+pub mod flight_check;
 #[cfg(feature = "study")]
 pub mod study_check;
 

@@ -146,10 +146,10 @@ impl AllocatorSpec {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AttitudeSpec {
-    /// $k_R$, inertia-normalised (s⁻²); default 800 (natural frequency 20 rad/s).
+    /// $k_R$, inertia-normalised (s⁻²); default `AttitudeGains::default().k_r`.
     #[serde(default = "default_att_kr")]
     pub k_r: f64,
-    /// $k_\omega$, inertia-normalised (s⁻¹); default 36 (damping 0.9).
+    /// $k_\omega$, inertia-normalised (s⁻¹); default `AttitudeGains::default().k_omega`.
     #[serde(default = "default_att_kw")]
     pub k_omega: f64,
     /// Quadrotor heading: unset (default) = along the tool's N axis; else a world heading (degrees

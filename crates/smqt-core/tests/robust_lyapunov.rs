@@ -69,16 +69,28 @@ struct Run {
 
 /// One closed loop: latency `tau` (s, a whole number of periods), robust layer `config`
 /// (predicting over `predict_latency` measurement ages: the true one inside the assumptions).
+/// One random start: the initial state, the reference held, the constant unknown wrench.
+#[derive(Clone, Copy)]
+struct Case {
+    start: ToolState,
+    reference: ToolReference,
+    fe: ExternalWrench,
+}
+
 fn run(
     ctrl: &S3qtController<3>,
     config: RobustConfig,
-    start: ToolState,
-    reference: &ToolReference,
-    fe: ExternalWrench,
+    case: &Case,
     tau: Real,
     t_end: Real,
     period: Real,
 ) -> Run {
+    let Case {
+        start,
+        reference,
+        fe,
+    } = *case;
+    let reference = &reference;
     let model = *ctrl.model();
     let mut stack = ToolStack::new(*ctrl, LeastNorm { model })
         .with_robust(Robust::new(config).expect("valid config"));
@@ -158,10 +170,7 @@ fn robust(k_o: Real) -> RobustConfig {
     }
 }
 
-fn random_case(
-    r: &mut impl Rng,
-    model: &SmqtModel<3>,
-) -> (ToolState, ToolReference, ExternalWrench) {
+fn random_case(r: &mut impl Rng, model: &SmqtModel<3>) -> Case {
     let reference = ToolReference::hold(Vec3::new(0.0, 0.0, -2.0), smqt_core::Rot3::identity());
     let mut start = ToolState::at_rest(
         reference.tip_position - model.tip(),
@@ -175,7 +184,11 @@ fn random_case(
         force_world: vec3(r, 3.0),
         torque_tool: vec3(r, 0.3),
     };
-    (start, reference, fe)
+    Case {
+        start,
+        reference,
+        fe,
+    }
 }
 
 #[test]
@@ -186,20 +199,20 @@ fn inside_the_assumptions_the_composite_function_never_rises_and_the_tip_converg
     let (period, tau, k_o) = (0.001, 0.030, 5.0);
     let mut worst_rel: Real = 0.0;
     let mut worst_tip: Real = 0.0;
-    for case in 0..50 {
-        let (start, reference, fe) = random_case(&mut r, &model);
-        let out = run(&ctrl, robust(k_o), start, &reference, fe, tau, 12.0, period);
+    for k in 0..50 {
+        let case = random_case(&mut r, &model);
+        let out = run(&ctrl, robust(k_o), &case, tau, 12.0, period);
         worst_rel = worst_rel.max(out.worst_rise / out.w0);
         worst_tip = worst_tip.max(out.final_tip_error);
         assert!(
             out.w_end < 1e-6 * out.w0,
-            "case {case}: W did not go to zero ({} → {})",
+            "case {k}: W did not go to zero ({} → {})",
             out.w0,
             out.w_end
         );
         assert!(
             out.final_estimate_error < 1e-6,
-            "case {case}: F̂ − F_e = {}",
+            "case {k}: F̂ − F_e = {}",
             out.final_estimate_error
         );
     }
@@ -220,22 +233,20 @@ fn without_the_prediction_a_long_latency_breaks_the_guarantee() {
     let ctrl = s3qt();
     let model = *ctrl.model();
     let mut r = rng(22);
-    let (start, reference, fe) = random_case(&mut r, &model);
+    let case = random_case(&mut r, &model);
     let (period, tau, k_o) = (0.002, 0.1, 5.0);
     let config = robust(k_o);
     config
         .validate_horizon(tau, period, period)
         .expect("inside the history");
-    let inside = run(&ctrl, config, start, &reference, fe, tau, 12.0, period);
+    let inside = run(&ctrl, config, &case, tau, 12.0, period);
     let outside = run(
         &ctrl,
         RobustConfig {
             predict: false,
             ..config
         },
-        start,
-        &reference,
-        fe,
+        &case,
         tau,
         12.0,
         period,

@@ -11,5 +11,6 @@
 pub mod config;
 pub mod links_log;
 pub mod machine;
+pub mod phase;
 pub mod reference;
 pub mod run;

@@ -244,10 +244,9 @@ impl<const N: usize> ClosedLoop<N> {
         if self.config.robust.is_some() {
             // the thrusts as the quadrotors produce them, Γᵢ = λᵢ R₀ᵀ Rᵢ e₃ (their IMU attitudes,
             // the mixer's achieved thrust), for the robust layer's history
-            let r0t = tool_attitude.inverse();
             let mut applied = [Vec3::zeros(); N];
             for ((g, q), s) in applied.iter_mut().zip(qt.iter()).zip(quads.iter()) {
-                *g = r0t * (s.attitude * Vec3::z()) * q.mixer.achieved.thrust;
+                *g = plant::thrust_in_tool(tool_attitude, &s.attitude, q.mixer.achieved.thrust);
             }
             self.tick.record_applied(t, &applied);
         }

@@ -59,14 +59,6 @@ impl LatencyEstimator {
         self.least = Some((least, arrival));
         stamp + least - self.floor
     }
-
-    /// The age of that sample at `now` (s): `now − measured_at`.
-    pub fn latency_now(&self, now: Real, arrival: Real, stamp: Real) -> Real {
-        match self.least {
-            Some((c, _)) if stamp.is_finite() => now - (stamp + c - self.floor),
-            _ => now - (arrival - self.floor),
-        }
-    }
 }
 
 #[cfg(test)]

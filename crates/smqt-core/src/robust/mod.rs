@@ -242,7 +242,7 @@ impl Robust {
         };
         let d = model.tip();
         let tip = tip_force_world
-            .map(|f| observer::tip_wrench(&d, measured, &f))
+            .map(|f| ExternalWrench::at_tip(&d, &measured.attitude, &f))
             .unwrap_or_default();
         let estimate = if self.config.observer_gain > 0.0 {
             self.observer

@@ -20,7 +20,7 @@
 
 use super::history::WrenchHistory;
 use crate::dynamics::{vec6_from_halves, vec6_halves};
-use crate::{ExternalWrench, Real, SmqtModel, ToolState, Vec3, Vec6};
+use crate::{ExternalWrench, Real, SmqtModel, ToolState, Vec6};
 
 /// The observer's state (module doc). [`MomentumObserver::update`] once per new measurement.
 #[derive(Clone, Copy, Debug)]
@@ -131,10 +131,4 @@ fn command_impulse<const N: usize>(
         t = end;
     }
     sum
-}
-
-/// The tip force `force_world` (world, N) at the tip `d` of a tool of attitude `state`'s, as a
-/// wrench at the centre of mass.
-pub(crate) fn tip_wrench(d: &Vec3, state: &ToolState, force_world: &Vec3) -> ExternalWrench {
-    ExternalWrench::at_tip(d, &state.attitude, force_world)
 }

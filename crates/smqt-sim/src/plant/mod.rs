@@ -379,10 +379,16 @@ pub trait Plant<const N: usize> {
         let mut out = [Vec3::zeros(); N];
         for i in 0..N {
             let lambda: Real = f[i].iter().sum();
-            out[i] = s.tool.attitude.inverse() * (s.quadrotors[i].attitude * Vec3::z()) * lambda;
+            out[i] = thrust_in_tool(&s.tool.attitude, &s.quadrotors[i].attitude, lambda);
         }
         out
     }
+}
+
+/// A quadrotor's thrust vector in the tool frame, $\Gamma_i = \lambda_i R_0^\top R_i e_3$ (N), from
+/// the tool's and the quadrotor's attitudes and its collective thrust $\lambda_i$ (N).
+pub fn thrust_in_tool(tool_attitude: &Rot3, quad_attitude: &Rot3, lambda: Real) -> Vec3 {
+    tool_attitude.inverse() * (quad_attitude * Vec3::z()) * lambda
 }
 
 /// Builds a plant of the given kind.

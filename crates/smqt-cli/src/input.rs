@@ -14,10 +14,11 @@ use smqt_sim::sizes::AnyModel;
 use crate::failure::Failure;
 use smqt_sim::scenario::diagnostic::{self as diag, locate_validation, toml_diagnostic};
 
-/// Reads a file, or fails with a clear message (exit code 2).
+/// Reads a file (at most `SMQT_MAX_INPUT_BYTES`: [`smqt_sim::input_file`]), or fails with a
+/// clear message (exit code 2).
 pub fn read_text(path: &Path) -> Result<String, Failure> {
-    std::fs::read_to_string(path)
-        .map_err(|e| Failure::input(format!("cannot read {}: {e}", path.display())))
+    smqt_sim::input_file::read_text(path, smqt_sim::input_file::Kind::Text)
+        .map_err(|e| Failure::input(e.to_string()))
 }
 
 /// Parses and validates a scenario file. The error is the located diagnostic (exit code 2).

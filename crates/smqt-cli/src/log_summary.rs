@@ -179,10 +179,20 @@ pub fn of_log(c: &smqt_sim::mcap_log::LogContents) -> (Summary, Source) {
     }
 }
 
-/// Reads a log for `summary` and `plot`.
-pub fn read(log: &Path) -> Result<smqt_sim::mcap_log::LogContents, Failure> {
-    let c = smqt_sim::mcap_log::read_log(log).map_err(|e| Failure::input(e.to_string()))?;
-    if c.truncated {
+/// Reads a log for `summary` and `plot`: a log that is not whole (a chunk, data or summary
+/// CRC that does not match, a broken record: see smqt-sim's `mcap_log::verify`) is bad input,
+/// exit 2, with what is lost chunk by chunk and how to keep the rest (`smqt recover`); a log
+/// without its summary section (a killed run) is read up to its last complete chunk, with a
+/// warning unless `quiet`.
+pub fn read(log: &Path, quiet: bool) -> Result<smqt_sim::mcap_log::LogContents, Failure> {
+    let c = smqt_sim::mcap_log::read_log(log).map_err(|e| match e {
+        smqt_sim::mcap_log::ReadError::Damaged { .. } => Failure::input(format!(
+            "{e}\n  nothing of it is used; `smqt recover {} -o OUT.mcap` copies the chunks that are whole and says which were dropped",
+            log.display()
+        )),
+        e => Failure::input(e.to_string()),
+    })?;
+    if c.truncated && !quiet {
         crate::print::eprintln(&format!(
             "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
             log.display(),

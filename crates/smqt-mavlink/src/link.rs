@@ -100,8 +100,8 @@ impl SigningKey {
     /// Reads a key file: exactly 32 bytes, or 64 hexadecimal digits (surrounding whitespace
     /// ignored). The error never contains key material.
     pub fn from_file(path: &Path) -> Result<Self, String> {
-        let data = std::fs::read(path)
-            .map_err(|e| format!("cannot read signing key file {}: {e}", path.display()))?;
+        let data = smqt_sim::input_file::read_bytes(path, smqt_sim::input_file::Kind::Text)
+            .map_err(|e| format!("cannot read the signing key file: {e}"))?;
         if let Ok(raw) = <[u8; 32]>::try_from(data.as_slice()) {
             return Ok(Self(raw));
         }

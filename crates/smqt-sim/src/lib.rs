@@ -43,6 +43,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod disturbance;
 pub mod error;
+pub mod input_file;
 pub mod mcap_log;
 pub mod metrics;
 pub mod plant;
@@ -52,6 +53,7 @@ pub mod record;
 pub mod runner;
 pub mod scenario;
 pub mod sensor;
+pub mod show_path;
 pub mod sizes;
 #[cfg(feature = "study")]
 pub mod study;

@@ -13,7 +13,7 @@ pub fn plot(log: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
     // fail on an unwritable output before reading the log (the check's temporary file is
     // removed at once)
     drop(Output::prepare(out, "figure")?);
-    let c = log_summary::read(log)?;
+    let c = log_summary::read(log, quiet)?;
     figure::plot(&c.frames, c.info.as_ref(), out)?;
     if !quiet {
         output::print_stderr(&format!("wrote {}", out.display()));

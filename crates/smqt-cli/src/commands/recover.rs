@@ -3,7 +3,10 @@
 //! (see [`crate::output`]) — by smqt-sim's [`recover_with`]: every message of the complete
 //! chunks copied as it is, the run's metrics recomputed (`smqt.recovered`), and the CLI's
 //! end-of-run summary (`smqt.summary`, what `smqt summary` shows) recomputed from the frames
-//! when the input has none.
+//! when the input has none. A damaged input (a chunk whose CRC does not match, ...) is recovered
+//! too: only what passes every check is copied, the dropped chunks are listed on stderr and in
+//! the copy's `smqt.recovered` record, and the copy's run summary is recomputed (its outcome
+//! says "recovered from a damaged log", so `smqt summary` of the copy exits 3).
 //!
 //! `OUT` is written like every CLI output: to a temporary file beside it, renamed into place
 //! when finished, so `OUT` may even be `IN` (the input is read whole first).
@@ -17,10 +20,28 @@ use crate::failure::Failure;
 use crate::log_summary::{summary_of_log, SUMMARY_METADATA};
 use crate::output::{self, Output};
 
-/// What the recovered copy's summary says about how the run ended, when the input had none.
+/// What the recovered copy's summary says about how the run ended, when the input had none
+/// or was damaged (then the run's own summary describes frames the copy does not hold).
 fn recovered_outcome(c: &LogContents) -> String {
     let t = c.frames.last().map_or(0.0, |f| f.t);
-    format!("recovered: the run's log was cut short at t = {t:.2} s (killed, or its writer failed)")
+    let i = &c.integrity;
+    if i.is_whole() {
+        format!(
+            "recovered: the run's log was cut short at t = {t:.2} s (killed, or its writer failed)"
+        )
+    } else {
+        format!(
+            "recovered from a damaged log: {} messages in {} of {} chunks dropped{}",
+            i.messages_lost(),
+            i.damaged.len(),
+            i.chunks,
+            if c.truncated {
+                format!(", and cut short at t = {t:.2} s")
+            } else {
+                String::new()
+            }
+        )
+    }
 }
 
 /// `smqt recover`.
@@ -44,7 +65,7 @@ pub fn recover(input: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
             .first()
             .zip(c.frames.last())
             .map(|(a, b)| (a.t, b.t));
-        if c.metadata.contains_key(SUMMARY_METADATA) {
+        if c.metadata.contains_key(SUMMARY_METADATA) && c.integrity.is_whole() {
             return Vec::new();
         }
         recomputed = true;
@@ -65,6 +86,16 @@ pub fn recover(input: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
         other => Failure::input(other.to_string()),
     })?;
     target.commit()?;
+    let damage = report.integrity.describe();
+    if !damage.is_empty() {
+        // always said, even with --quiet: the copy is not the whole run
+        output::print_stderr(&format!(
+            "warning: {} is damaged; the copy holds only what passed every check ({} messages dropped):\n  {}",
+            input.display(),
+            report.integrity.messages_lost(),
+            damage.join("\n  ")
+        ));
+    }
     if !quiet {
         let span = match span {
             Some((a, b)) => format!("t = {a:.3} .. {b:.3} s"),
@@ -83,7 +114,9 @@ pub fn recover(input: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
             report.messages,
             report.frames,
             report.metadata_records,
-            if recomputed {
+            if recomputed && !report.integrity.is_whole() {
+                "recomputed from the frames that are whole (the input is damaged)"
+            } else if recomputed {
                 "recomputed from the frames (the input had none)"
             } else {
                 "the run's own, copied"

@@ -9,17 +9,11 @@ use crate::print;
 /// `smqt summary LOG`: the table (or `--json`) of the log's summary ([`of_log`]: the run's own
 /// when stored, else recomputed from the frames, and said so: a `summary` row in the table, a
 /// note on stderr), and [`exit_code`]. What is not an smqt log (empty, random bytes, TOML, an
-/// MCAP file of another tool, unreadable) is bad input: exit 2 with the reader's message.
+/// MCAP file of another tool, unreadable) or damaged (a CRC that does not match: what is lost,
+/// chunk by chunk) is bad input: exit 2 with the reader's message.
 /// `quiet` prints nothing but errors (`--json` is still printed: it was asked for).
 pub fn command(log: &Path, json: bool, quiet: bool) -> Result<u8, Failure> {
-    let c = smqt_sim::mcap_log::read_log(log).map_err(|e| Failure::input(e.to_string()))?;
-    if c.truncated && !quiet {
-        print::eprintln(&format!(
-            "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
-            log.display(),
-            c.frames.len()
-        ));
-    }
+    let c = log_summary::read(log, quiet)?;
     let (s, source) = log_summary::of_log(&c);
     if json {
         if source == Source::Recomputed && !quiet {

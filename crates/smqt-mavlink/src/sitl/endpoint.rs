@@ -263,8 +263,8 @@ fn signature_matches(v2: &MAVLinkV2MessageRaw, key: &[u8; 32]) -> bool {
 /// Reads a signing key file: exactly 32 raw bytes, or 64 hexadecimal digits (surrounding
 /// whitespace ignored). The message says which when neither.
 pub fn read_signing_key(path: &std::path::Path) -> Result<[u8; 32], String> {
-    let bytes =
-        std::fs::read(path).map_err(|e| format!("cannot read the key {}: {e}", path.display()))?;
+    let bytes = smqt_sim::input_file::read_bytes(path, smqt_sim::input_file::Kind::Text)
+        .map_err(|e| format!("cannot read the key: {e}"))?;
     if let Ok(k) = <[u8; 32]>::try_from(bytes.as_slice()) {
         return Ok(k);
     }

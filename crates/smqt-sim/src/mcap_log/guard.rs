@@ -1,41 +1,19 @@
-//! A bounds check of an MCAP file's records before the `mcap` crate parses them.
+//! Bounds of an MCAP record's length fields, checked before the `mcap` crate parses a body.
 //!
 //! The `mcap` crate (0.26) allocates what a record *claims* before it checks the claim against
 //! the input: a 64-byte file whose header says its profile string is 4 GB long makes it reserve
 //! 4 GB, and a chunk claiming 6.7e15 uncompressed bytes makes it reserve those and abort the
-//! process (both found by the `log_reader` fuzz target; `fuzz/regressions/log_reader/`). This
-//! module walks the records first — the data section and the summary section, and the records
-//! inside every chunk — and refuses a file in which any length field exceeds what holds it:
-//!
-//! - a record's length may run past the end of the file (a killed run's cut last record: the
-//!   walk stops there, as the reader does);
-//! - inside a record, every string, byte array and map length is ≤ the bytes left in the record;
-//! - a chunk's uncompressed size is ≤ [`MAX_CHUNK_BYTES`] (smqt writes chunks of ≤ 1 MiB:
-//!   `mcap_log/mod.rs`), its compression is `""` or `"zstd"`, and its records decompress to at
-//!   most that size.
+//! process (both found by the `log_reader` fuzz target; `fuzz/regressions/log_reader/`). So the
+//! reader ([`super::verify`]) never hands the crate a stream: it frames the records itself, and
+//! before each body is parsed [`fields_fit`] checks that every string, byte array and map length
+//! in it is ≤ the bytes left in the record; a chunk's uncompressed size is ≤
+//! [`MAX_CHUNK_BYTES`] (smqt writes chunks of ≤ 1 MiB: `mcap_log/mod.rs`).
 //!
 //! Record layouts are those of the MCAP specification (mcap.dev/spec): opcode `u8`, length `u64`
 //! little-endian, body; strings are `u32` length + UTF-8, maps `u32` byte length + entries.
-//! Cost: one pass over the file and one zstd decompression of each chunk (well under the
-//! protobuf decoding that follows).
 
 /// The largest uncompressed chunk accepted (bytes). smqt's writer closes a chunk at 1 MiB.
 pub const MAX_CHUNK_BYTES: u64 = 64 << 20;
-
-/// Why the bytes cannot be parsed safely: the offset in the file and what is wrong.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Unsafe {
-    /// Byte offset of the record (in the file, or in the chunk's decompressed records).
-    pub offset: u64,
-    /// What is wrong.
-    pub what: String,
-}
-
-impl std::fmt::Display for Unsafe {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "record at byte {}: {}", self.offset, self.what)
-    }
-}
 
 /// One field of a record body.
 #[derive(Clone, Copy)]
@@ -111,201 +89,44 @@ fn check_fields(body: &[u8], fields: &[Field]) -> Result<usize, String> {
     Ok(at)
 }
 
-/// Checks the records in `bytes` (a file after its magic, or a chunk's decompressed records);
-/// `base` is the offset of `bytes` in the file. `chunk_len` is, inside a chunk, the chunk's
-/// uncompressed size: no record may claim more than it leaves, and where `bytes` is only the
-/// decoded prefix of a cut chunk (shorter than `chunk_len`) the walk stops at the record the
-/// prefix ends in. Returns the number of records walked.
-fn walk(bytes: &[u8], base: u64, chunk_len: Option<u64>) -> Result<usize, Unsafe> {
-    let mut at = 0usize;
-    let mut n = 0usize;
-    while at + 9 <= bytes.len() {
-        let opcode = bytes[at];
-        let len = u64_at(bytes, at + 1).unwrap_or(u64::MAX);
-        let offset = base + at as u64;
-        let left = (bytes.len() - at - 9) as u64;
-        if let Some(chunk_len) = chunk_len {
-            let room = chunk_len.saturating_sub(at as u64 + 9);
-            if len > room {
-                return Err(Unsafe {
-                    offset,
-                    what: format!("claims {len} bytes inside a chunk with {room} left"),
-                });
-            }
-            if len > left {
-                break; // a cut chunk's decoded prefix ends inside this record
-            }
-        }
-        if len > left {
-            // A cut last record (a killed run): the reader stops here, but it has already begun
-            // on it — it adds the claimed length to its read position and starts decompressing
-            // a chunk from its header — so bound what is there (fuzz/regressions/log_reader/
-            // mcap-cut-chunk-*, mcap-capacity-overflow-*, mcap-linear-reader-543-*).
-            if len > MAX_CHUNK_BYTES + CHUNK_HEADER_SLACK {
-                return Err(Unsafe {
-                    offset,
-                    what: format!(
-                        "a cut last record claims {len} bytes (limit {})",
-                        MAX_CHUNK_BYTES + CHUNK_HEADER_SLACK
-                    ),
-                });
-            }
-            if opcode == 0x06 {
-                check_cut_chunk(&bytes[at + 9..], offset)?;
-            }
-            break;
-        }
-        let body = &bytes[at + 9..at + 9 + len as usize];
-        let bad = |what: String| Unsafe { offset, what };
-        if opcode == 0x06 {
-            if chunk_len.is_some() {
-                return Err(bad("a chunk inside a chunk".into()));
-            }
-            check_chunk(body, offset)?;
-        } else {
-            check_fields(body, layout(opcode)).map_err(bad)?;
-        }
-        at += 9 + len as usize;
-        n += 1;
-    }
-    Ok(n)
-}
-
-/// Room for a chunk's own fields around its records (bytes): a record longer than
-/// [`MAX_CHUNK_BYTES`] plus this holds nothing smqt writes.
-const CHUNK_HEADER_SLACK: u64 = 4096;
-
-/// The part of a cut chunk that is present: its uncompressed size and its compression, when
-/// their bytes are there, are held to the same bounds as a whole chunk's.
-fn check_cut_chunk(present: &[u8], offset: u64) -> Result<(), Unsafe> {
-    let bad = |what: String| Unsafe { offset, what };
-    if let Some(uncompressed) = u64_at(present, 16) {
-        if uncompressed > MAX_CHUNK_BYTES {
-            return Err(bad(format!(
-                "a cut chunk claims {uncompressed} uncompressed bytes (limit {MAX_CHUNK_BYTES})"
-            )));
-        }
-    }
-    if let Some(clen) = u32_at(present, 28) {
-        if let Some(compression) = present.get(32..32 + clen as usize) {
-            if compression != b"" && compression != b"zstd" {
-                return Err(bad(format!(
-                    "chunk compression `{}` is not supported (smqt writes zstd)",
-                    String::from_utf8_lossy(compression)
-                )));
-            }
-        } else if clen > 4 {
-            return Err(bad(format!(
-                "a cut chunk's compression name claims {clen} bytes"
-            )));
-        }
-    }
-    check_cut_chunk_records(present)
-}
-
-/// The records in the present part of a cut chunk: the reader decompresses what is there and
-/// reserves each record's claimed length as it goes (fuzz/regressions/log_reader/
-/// mcap-cut-chunk-uncompressed-size-2.6e13: a record in the prefix claimed 2.6e13 bytes), so
-/// the prefix is decompressed here too (at most the chunk's uncompressed size, ≤
-/// [`MAX_CHUNK_BYTES`]) and each record in it may claim at most what that size leaves.
-fn check_cut_chunk_records(present: &[u8]) -> Result<(), Unsafe> {
-    use std::io::Read;
-    let (Some(uncompressed), Some(clen)) = (u64_at(present, 16), u32_at(present, 28)) else {
-        return Ok(());
+/// Checks that the length fields of one complete record body (`opcode`, body after the opcode
+/// and length) fit in it: what [`super::verify`] runs before the `mcap` crate parses a body.
+pub(super) fn fields_fit(opcode: u8, body: &[u8]) -> Result<(), String> {
+    let fields: &[Field] = if opcode == 0x06 {
+        &[Fixed(16), Fixed(12), Len32, Len64]
+    } else {
+        layout(opcode)
     };
-    let start = 32 + clen as usize + 8; // after the compression name and the records' length
-    let Some(data) = present.get(start..) else {
-        return Ok(());
-    };
-    let prefix: std::borrow::Cow<[u8]> = match present.get(32..32 + clen as usize) {
-        Some(b"zstd") => {
-            let mut out = Vec::new();
-            if let Ok(decoder) = zstd::stream::read::Decoder::with_buffer(data) {
-                // a cut stream ends in an error: what was decoded before it is kept
-                let _ = decoder.take(uncompressed).read_to_end(&mut out);
-            }
-            std::borrow::Cow::Owned(out)
-        }
-        _ => std::borrow::Cow::Borrowed(data),
-    };
-    // offsets in the decoded records, as for a whole chunk
-    walk(&prefix, 0, Some(uncompressed)).map(|_| ())
-}
-
-/// A chunk: start/end times, uncompressed size and CRC, compression, records (`u64` + bytes).
-fn check_chunk(body: &[u8], offset: u64) -> Result<(), Unsafe> {
-    let bad = |what: String| Unsafe { offset, what };
-    let end = check_fields(body, &[Fixed(16), Fixed(12), Len32, Len64]).map_err(bad)?;
-    let uncompressed = u64_at(body, 16).unwrap_or(u64::MAX);
-    if uncompressed > MAX_CHUNK_BYTES {
-        return Err(bad(format!(
-            "a chunk claims {uncompressed} uncompressed bytes (limit {MAX_CHUNK_BYTES})"
-        )));
-    }
-    let clen = u32_at(body, 28).unwrap_or(0) as usize;
-    let compression = &body[32..32 + clen];
-    let records_len = u64_at(body, 32 + clen).unwrap_or(0) as usize;
-    let records = &body[end - records_len..end];
-    let inner = match compression {
-        b"" => {
-            if records.len() as u64 != uncompressed {
-                return Err(bad(format!(
-                    "an uncompressed chunk of {} bytes claims {uncompressed}",
-                    records.len()
-                )));
-            }
-            std::borrow::Cow::Borrowed(records)
-        }
-        b"zstd" => std::borrow::Cow::Owned(
-            zstd::bulk::decompress(records, uncompressed as usize)
-                .map_err(|e| bad(format!("a zstd chunk does not decompress: {e}")))?,
-        ),
-        other => {
-            return Err(bad(format!(
-                "chunk compression `{}` is not supported (smqt writes zstd)",
-                String::from_utf8_lossy(other)
-            )))
-        }
-    };
-    walk(&inner, 0, Some(inner.len() as u64)).map(|_| ())
-}
-
-/// Checks a whole MCAP file in memory (starting with the magic). `Ok` means every length the
-/// `mcap` crate will read is bounded by the input.
-pub fn check(bytes: &[u8]) -> Result<(), Unsafe> {
-    let magic = mcap::MAGIC.len();
-    if bytes.len() < magic {
-        return Ok(());
-    }
-    walk(&bytes[magic..], magic as u64, None).map(|_| ())
+    check_fields(body, fields).map(|_| ())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::mcap_log::read_log_bytes;
     use crate::mcap_log::recorder::tests::{recording, temp_dir};
     use crate::mcap_log::McapOptions;
     use crate::record::Recorder;
 
     #[test]
-    fn a_real_log_and_every_prefix_of_it_pass() {
+    fn a_real_log_and_every_prefix_of_it_read() {
         let path = temp_dir("guard").join("g.mcap");
         let (mut r, _) = recording(&path, McapOptions::default(), 300);
         r.finish().unwrap();
         let log = std::fs::read(&path).unwrap();
-        assert_eq!(check(&log), Ok(()));
-        // every cut of a valid log is safe (a killed run): the walk stops at the cut record
+        assert!(read_log_bytes(&log).is_ok());
+        // every cut of a valid log reads or is refused, without panicking (a killed run)
         for cut in (0..log.len()).step_by(97) {
-            assert!(check(&log[..cut]).is_ok(), "cut at {cut}");
+            let _ = read_log_bytes(&log[..cut]);
         }
     }
 
     /// A log written without message indexes (optional in the MCAP spec; 3000 frames, 31
-    /// chunks, a note and a summary record): the guard accepts it and the reader gets every
-    /// frame back (the Python `mcap` 1.6 `make_reader` and `NonSeekingReader` read all 30,001
-    /// messages of the same file).
+    /// chunks, a note and a summary record): the reader gets every frame back (the Python
+    /// `mcap` 1.6 `make_reader` and `NonSeekingReader` read all 30,001 messages of the same
+    /// file).
     #[test]
-    fn a_log_without_message_indexes_passes_and_reads_back() {
+    fn a_log_without_message_indexes_reads_back() {
         let path = temp_dir("guard-noidx").join("g.mcap");
         let options = McapOptions {
             message_indexes: false,
@@ -324,23 +145,26 @@ mod tests {
         .unwrap();
         r.finish().unwrap();
         let log = std::fs::read(&path).unwrap();
-        assert_eq!(check(&log), Ok(()));
-        let back = crate::mcap_log::read_log_bytes(&log).unwrap();
+        let back = read_log_bytes(&log).unwrap();
         assert!(!back.truncated);
+        assert!(back.integrity.is_whole(), "{:?}", back.integrity);
         assert_eq!(back.frames, frames);
     }
 
     #[test]
     fn claimed_lengths_beyond_the_input_are_refused() {
         // a header whose profile string claims 4 GB
-        let mut b = mcap::MAGIC.to_vec();
-        b.push(0x01);
-        b.extend_from_slice(&8u64.to_le_bytes());
+        let mut b = Vec::new();
         b.extend_from_slice(&0xFF00_0000u32.to_le_bytes());
         b.extend_from_slice(&0u32.to_le_bytes());
-        let e = check(&b).unwrap_err();
-        assert!(e.what.contains("4278190080"), "{e}");
-        // a chunk claiming 6.7e15 uncompressed bytes
+        let e = fields_fit(0x01, &b).unwrap_err();
+        assert!(e.contains("4278190080"), "{e}");
+        let mut file = mcap::MAGIC.to_vec();
+        file.push(0x01);
+        file.extend_from_slice(&8u64.to_le_bytes());
+        file.extend_from_slice(&b);
+        assert!(read_log_bytes(&file).is_err());
+        // a chunk claiming 6.7e15 uncompressed bytes: refused, not allocated
         let mut c = mcap::MAGIC.to_vec();
         let mut body = vec![0u8; 16];
         body.extend_from_slice(&6_700_000_000_000_000u64.to_le_bytes());
@@ -351,15 +175,14 @@ mod tests {
         c.push(0x06);
         c.extend_from_slice(&(body.len() as u64).to_le_bytes());
         c.extend_from_slice(&body);
-        let e = check(&c).unwrap_err();
-        assert!(e.what.contains("uncompressed"), "{e}");
+        c.extend_from_slice(mcap::MAGIC);
+        let e = read_log_bytes(&c).unwrap_err().to_string();
+        assert!(e.contains("uncompressed"), "{e}");
     }
 
     /// A cut last chunk whose present part decompresses to a record claiming 2.6e13 bytes
-    /// (`fuzz/regressions/log_reader/mcap-cut-chunk-uncompressed-size-2.6e13` found it: the
-    /// reader reserves what such a record claims as it decompresses): refused, compressed or
-    /// not. The records are 300 kB of noise after the bad header, so the zstd stream has
-    /// several blocks and its cut prefix decodes to the header.
+    /// (`fuzz/regressions/log_reader/mcap-cut-chunk-uncompressed-size-2.6e13`): refused without
+    /// reserving it, compressed or not.
     #[test]
     fn a_record_claiming_more_than_a_cut_chunk_holds_is_refused() {
         use rand::{RngCore, SeedableRng};
@@ -385,13 +208,14 @@ mod tests {
             file.extend_from_slice(&(body.len() as u64).to_le_bytes());
             // the file ends at 60 % of the chunk's records (a killed run's cut last chunk)
             file.extend_from_slice(&body[..body.len() - data.len() * 2 / 5]);
-            let e = check(&file).unwrap_err();
-            assert!(
-                e.what.contains("claims 25875030474752 bytes"),
-                "{compression:?}: {e}"
-            );
-            // the reader gets no further than the guard
-            assert!(crate::mcap_log::read_log_bytes(&file).is_err());
+            assert!(read_log_bytes(&file).is_err());
+            // whole, the chunk is refused as damaged: its one record runs past its end
+            let mut whole = mcap::MAGIC.to_vec();
+            whole.push(0x06);
+            whole.extend_from_slice(&(body.len() as u64).to_le_bytes());
+            whole.extend_from_slice(&body);
+            whole.extend_from_slice(mcap::MAGIC);
+            assert!(read_log_bytes(&whole).is_err());
         }
     }
 }

@@ -85,6 +85,8 @@
 //! - `telemetry`: the `/telemetry/*` protobuf messages ([`TELEMETRY_TOPICS`], [`pb`]) both ways.
 //! - `reader`: [`read_log`] / [`read_log_bytes`] into [`LogContents`], or a [`ReadError`] that
 //!   says why a file is not an smqt log.
+//! - `verify`: every record of a log with its CRCs and structure checked; what is damaged, chunk
+//!   by chunk ([`Integrity`]). `read_log` refuses a damaged log, `recover` copies what is whole.
 //! - `recover`: [`recover`] / [`recover_with`].
 //!
 //! [`Frame`]: crate::record::Frame
@@ -101,6 +103,7 @@ mod recover;
 mod scene;
 mod sink;
 mod telemetry;
+mod verify;
 mod writer;
 
 pub use options::McapOptions;
@@ -109,6 +112,7 @@ pub use recorder::McapRecorder;
 pub use recover::{recover, recover_with, RecoverError, RecoverReport, RECOVERED_METADATA};
 pub use scene::quad_frame_id;
 pub use telemetry::{pb, DESCRIPTOR_SET, TELEMETRY_SCHEMAS, TELEMETRY_TOPICS};
+pub use verify::{Crc, DamagedChunk, Integrity};
 
 /// The smqt version written into every log.
 pub const SMQT_VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -20,8 +20,10 @@ use foxglove::messages as fg;
 use serde_json::{Map, Value};
 
 use super::telemetry::{FrameParts, Precision, TELEMETRY_TOPICS};
+use super::verify::{self, Ending, Integrity, Item};
 use super::METADATA_NAME;
 use crate::record::{Frame, Note, NoteLevel, RunInfo};
+use crate::show_path::show;
 
 /// Everything [`read_log`] gets back out of a log.
 #[derive(Clone, Debug, Default)]
@@ -42,13 +44,17 @@ pub struct LogContents {
     /// True when the file has no summary section (the writer was killed): what was read is
     /// every complete chunk.
     pub truncated: bool,
+    /// What the checks found ([`super::verify`]): whole, or which chunks and records were left
+    /// out. [`read_log`] refuses a log that is not whole; [`recover`](super::recover) copies
+    /// the whole parts and records this.
+    pub integrity: Integrity,
 }
 
 /// Why a file could not be read as an smqt log. `path` is `<bytes>` for [`read_log_bytes`].
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
     /// The file could not be read.
-    #[error("cannot read {}: {source}", path.display())]
+    #[error("cannot read {}: {source}", show(path))]
     Io {
         /// the file
         path: PathBuf,
@@ -56,19 +62,36 @@ pub enum ReadError {
         source: std::io::Error,
     },
     /// The file does not start with the MCAP magic (empty, text, another format).
-    #[error("{} is not an MCAP file (it does not start with the MCAP magic bytes)", path.display())]
+    #[error(
+        "{} is not an MCAP file (it does not start with the MCAP magic bytes)",
+        show(path)
+    )]
     NotMcap {
         /// the file
         path: PathBuf,
     },
+    /// The file could not be read whole (missing, a directory, larger than its bound, ...).
+    #[error(transparent)]
+    Input(#[from] crate::input_file::InputError),
     /// An MCAP file without the `smqt` metadata record (written by another tool).
-    #[error("{} is an MCAP file but not an smqt log: no `smqt` metadata", path.display())]
+    #[error(
+        "{} is an MCAP file but not an smqt log: no `smqt` metadata",
+        show(path)
+    )]
     NotSmqt {
         /// the file
         path: PathBuf,
     },
+    /// A log that fails a CRC or structure check: what is lost, chunk by chunk.
+    #[error("{} is damaged: {}", show(path), damage_text(integrity))]
+    Damaged {
+        /// the file
+        path: PathBuf,
+        /// what the checks found
+        integrity: Box<Integrity>,
+    },
     /// An MCAP file whose structure is broken before its end.
-    #[error("{} is not a readable MCAP file: {message}", path.display())]
+    #[error("{} is not a readable MCAP file: {message}", show(path))]
     Format {
         /// the file
         path: PathBuf,
@@ -79,15 +102,36 @@ pub enum ReadError {
 
 impl ReadError {
     /// The same error about `path`.
-    fn at(self, p: &Path) -> Self {
+    pub(super) fn at(self, p: &Path) -> Self {
         let path = p.to_path_buf();
         match self {
             ReadError::Io { source, .. } => ReadError::Io { path, source },
             ReadError::NotMcap { .. } => ReadError::NotMcap { path },
             ReadError::NotSmqt { .. } => ReadError::NotSmqt { path },
             ReadError::Format { message, .. } => ReadError::Format { path, message },
+            ReadError::Damaged { integrity, .. } => ReadError::Damaged { path, integrity },
+            ReadError::Input(e) => ReadError::Input(e),
         }
     }
+}
+
+/// The damage of a log in one message: what is lost, then each finding.
+fn damage_text(i: &Integrity) -> String {
+    let lost = i.messages_lost();
+    let mut s = if lost > 0 {
+        format!(
+            "{lost} messages lost in {} damaged chunk(s) of {}",
+            i.damaged.len(),
+            i.chunks
+        )
+    } else {
+        format!("{} of {} chunks damaged", i.damaged.len(), i.chunks)
+    };
+    for line in i.describe() {
+        s.push_str("\n  ");
+        s.push_str(&line);
+    }
+    s
 }
 
 fn bytes_path() -> PathBuf {
@@ -98,142 +142,97 @@ fn bytes_path() -> PathBuf {
 /// metadata (see the module doc).
 pub fn read_log(path: impl AsRef<Path>) -> Result<LogContents, ReadError> {
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|source| ReadError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = crate::input_file::read_bytes(path, crate::input_file::Kind::Log)?;
     read_log_bytes(&bytes).map_err(|e| e.at(path))
 }
 
-/// Metadata records by name.
-pub(super) type Metadata = BTreeMap<String, BTreeMap<String, String>>;
+/// [`read_log`] on bytes in memory. Never panics; errors name the path `<bytes>`. A log that
+/// fails any check of [`super::verify`] (a chunk CRC, the data or summary section CRC, its
+/// structure) is refused as [`ReadError::Damaged`], which says what is lost.
+pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, ReadError> {
+    let c = read_whole_parts(bytes)?;
+    if c.integrity.is_whole() {
+        Ok(c)
+    } else {
+        Err(ReadError::Damaged {
+            path: bytes_path(),
+            integrity: Box::new(c.integrity),
+        })
+    }
+}
 
-/// The metadata records and whether the file is complete (has a summary section), or why the
-/// bytes are not an MCAP file.
-pub(super) fn scan(bytes: &[u8]) -> Result<(Metadata, bool), ReadError> {
+/// What [`read_log_bytes`] reads, damaged or not: the frames, notes and metadata of the parts
+/// that pass every check, and in `integrity` what was left out ([`recover`](super::recover)
+/// copies these parts).
+pub(super) fn read_whole_parts(bytes: &[u8]) -> Result<LogContents, ReadError> {
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(ReadError::NotMcap { path: bytes_path() });
     }
-    // every length the `mcap` crate will allocate for is bounded by the input (guard.rs)
-    super::guard::check(bytes).map_err(|e| ReadError::Format {
-        path: bytes_path(),
-        message: e.to_string(),
-    })?;
-    // complete = a footer pointing at a summary section (a killed run leaves a provisional
-    // footer with none, or no footer at all)
-    let complete = mcap::read::footer(bytes).is_ok_and(|f| f.summary_start != 0);
-    let opts = read_options(bytes);
-    let mut metadata = BTreeMap::new();
-    let linear =
-        mcap::read::LinearReader::new_with_options(bytes, opts).map_err(|e| ReadError::Format {
-            path: bytes_path(),
-            message: e.to_string(),
-        })?;
-    for rec in linear {
-        match rec {
-            Ok(mcap::records::Record::Metadata(m)) => {
-                metadata.insert(m.name.clone(), m.metadata);
-            }
-            Ok(_) => {}
-            Err(e) => {
-                if complete {
-                    return Err(ReadError::Format {
-                        path: bytes_path(),
-                        message: e.to_string(),
-                    });
-                }
-                break;
-            }
-        }
-    }
-    Ok((metadata, complete))
-}
-
-/// Reader options: a file without its closing magic (cut short) is read up to where it breaks.
-pub(super) fn read_options(bytes: &[u8]) -> enumset::EnumSet<mcap::read::Options> {
-    if bytes.ends_with(mcap::MAGIC) && bytes.len() >= 2 * mcap::MAGIC.len() {
-        enumset::EnumSet::empty()
-    } else {
-        mcap::read::Options::IgnoreEndMagic.into()
-    }
-}
-
-/// [`read_log`] on bytes in memory. Never panics; errors name the path `<bytes>`.
-pub fn read_log_bytes(bytes: &[u8]) -> Result<LogContents, ReadError> {
-    let (metadata, complete) = scan(bytes)?;
-    if !metadata.contains_key(METADATA_NAME) {
-        return Err(ReadError::NotSmqt { path: bytes_path() });
-    }
-    let mut out = LogContents {
-        info: metadata
-            .get(METADATA_NAME)
-            .and_then(|md| md.get("run_info"))
-            .and_then(|j| serde_json::from_str(j).ok()),
-        metadata,
-        truncated: !complete,
-        ..Default::default()
-    };
+    let mut out = LogContents::default();
     let mut parts: BTreeMap<u64, FrameParts> = BTreeMap::new();
     // per protobuf telemetry channel: f32 messages (this version) or f64 (earlier logs), from
     // its schema
     let mut precision: BTreeMap<u16, Precision> = BTreeMap::new();
     // telemetry of logs written before the protobuf channels (JSON, NaN/inf as null)
     let mut json: BTreeMap<u64, Map<String, Value>> = BTreeMap::new();
-    let stream =
-        mcap::MessageStream::new_with_options(bytes, read_options(bytes)).map_err(|e| {
-            ReadError::Format {
-                path: bytes_path(),
-                message: e.to_string(),
-            }
-        })?;
-    for msg in stream {
-        let msg = match msg {
-            Ok(m) => m,
-            Err(e) => {
-                if complete {
-                    return Err(ReadError::Format {
-                        path: bytes_path(),
-                        message: e.to_string(),
-                    });
-                }
-                break;
-            }
-        };
-        let topic = &msg.channel.topic;
-        *out.message_counts.entry(topic.clone()).or_insert(0) += 1;
-        if let Some(s) = &msg.channel.schema {
-            if !out.schemas.contains_key(topic) {
-                out.schemas.insert(topic.clone(), s.name.clone());
-            }
+    let mut visit = |item: Item<'_>| match item {
+        Item::Metadata(m) => {
+            out.metadata.insert(m.name, m.metadata);
         }
-        if let Some(k) = TELEMETRY_TOPICS.iter().position(|t| t == topic) {
-            match msg.channel.message_encoding.as_str() {
-                "protobuf" => {
-                    let p = *precision.entry(msg.channel.id).or_insert_with(|| {
-                        msg.channel
-                            .schema
-                            .as_ref()
-                            .map_or(Precision::F32, |s| Precision::of_schema(&s.data))
-                    });
-                    if let Some((_, tick)) = FrameParts::decode(k, p, &msg.data) {
-                        parts.entry(tick).or_default().merge(k, p, &msg.data);
-                    }
+        Item::Message {
+            channel,
+            header,
+            data,
+        } => {
+            let topic = &channel.topic;
+            *out.message_counts.entry(topic.clone()).or_insert(0) += 1;
+            if let Some(s) = &channel.schema {
+                if !out.schemas.contains_key(topic) {
+                    out.schemas.insert(topic.clone(), s.name.clone());
                 }
-                "json" => {
-                    if let Ok(Value::Object(m)) = serde_json::from_slice::<Value>(&msg.data) {
-                        if let Some(tick) = m.get("tick").and_then(Value::as_u64) {
-                            json.entry(tick).or_default().extend(m);
+            }
+            if let Some(k) = TELEMETRY_TOPICS.iter().position(|t| t == topic) {
+                match channel.message_encoding.as_str() {
+                    "protobuf" => {
+                        let p = *precision.entry(channel.id).or_insert_with(|| {
+                            channel
+                                .schema
+                                .as_ref()
+                                .map_or(Precision::F32, |s| Precision::of_schema(&s.data))
+                        });
+                        if let Some((_, tick)) = FrameParts::decode(k, p, data) {
+                            parts.entry(tick).or_default().merge(k, p, data);
                         }
                     }
+                    "json" => {
+                        if let Ok(Value::Object(m)) = serde_json::from_slice::<Value>(data) {
+                            if let Some(tick) = m.get("tick").and_then(Value::as_u64) {
+                                json.entry(tick).or_default().extend(m);
+                            }
+                        }
+                    }
+                    _ => {}
                 }
-                _ => {}
-            }
-        } else if topic == "/smqt/notes" {
-            if let Some(note) = note(msg.log_time, &msg.data) {
-                out.notes.push(note);
+            } else if topic == "/smqt/notes" {
+                if let Some(note) = note(header.log_time, data) {
+                    out.notes.push(note);
+                }
             }
         }
+    };
+    let (integrity, ending) = verify::walk(bytes, &mut visit);
+    out.integrity = integrity;
+    out.truncated = ending == Ending::Unfinished;
+    // without its `smqt` record an MCAP file is another tool's, unless that record may have
+    // been in a damaged part (then what is whole is still read, for `recover`)
+    if !out.metadata.contains_key(METADATA_NAME) && out.integrity.is_whole() {
+        return Err(ReadError::NotSmqt { path: bytes_path() });
     }
+    out.info = out
+        .metadata
+        .get(METADATA_NAME)
+        .and_then(|md| md.get("run_info"))
+        .and_then(|j| serde_json::from_str(j).ok());
     out.frames = parts
         .into_values()
         .filter_map(FrameParts::into_frame)

@@ -11,8 +11,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::options::McapOptions;
-use super::reader::{read_log_bytes, read_options, LogContents, ReadError};
+use super::reader::{read_whole_parts, LogContents, ReadError};
 use super::sink::CommitFile;
+use super::verify::{self, ChannelInfo, Integrity, Item};
 use super::writer::{mcap_err, write_options};
 use crate::metrics::MetricsAccumulator;
 use crate::record::RecordError;
@@ -37,6 +38,10 @@ pub struct RecoverReport {
     pub input_bytes: u64,
     /// Bytes of the output.
     pub output_bytes: u64,
+    /// What the checks of the input found: the chunks dropped (damaged: their messages are not
+    /// copied) and the other damage. Also in the copy's `smqt.recovered` record
+    /// (`input_was_whole`, `messages_lost`, `dropped_chunks` as JSON, `damage`).
+    pub integrity: Integrity,
 }
 
 /// Why [`recover`] failed.
@@ -46,7 +51,10 @@ pub enum RecoverError {
     #[error(transparent)]
     Read(#[from] ReadError),
     /// The output could not be written.
-    #[error("cannot write the recovered log {}: {source}", path.display())]
+    #[error(
+        "cannot write the recovered log {}: {source}",
+        crate::show_path::show(path)
+    )]
     Write {
         /// the output
         path: PathBuf,
@@ -54,7 +62,10 @@ pub enum RecoverError {
         source: RecordError,
     },
     /// The output path is the input.
-    #[error("the recovered log must go to another file than its input {}", path.display())]
+    #[error(
+        "the recovered log must go to another file than its input {}",
+        crate::show_path::show(path)
+    )]
     SamePath {
         /// the input
         path: PathBuf,
@@ -67,7 +78,13 @@ pub enum RecoverError {
 /// `last_frame_time`, `input_was_finished`.
 ///
 /// `extra` adds metadata records computed from what was read (the CLI adds its run summary,
-/// `smqt.summary`, when the input had none); records of the input with the same name win.
+/// `smqt.summary`, when the input had none or was damaged); they replace the input's records
+/// of the same name.
+///
+/// A damaged input (see [`super::verify`]) is recovered too: only what passes every check is
+/// copied — the messages of the whole chunks and the metadata records that parse — and the
+/// report and the `smqt.recovered` record say what was dropped. Nothing damaged is given a
+/// fresh CRC.
 pub fn recover_with(
     input: &Path,
     output: &Path,
@@ -80,29 +97,9 @@ pub fn recover_with(
             });
         }
     }
-    let bytes = std::fs::read(input).map_err(|source| ReadError::Io {
-        path: input.to_path_buf(),
-        source,
-    })?;
-    let contents = read_log_bytes(&bytes).map_err(|e| {
-        // name the input file
-        match e {
-            ReadError::Io { source, .. } => ReadError::Io {
-                path: input.to_path_buf(),
-                source,
-            },
-            ReadError::NotMcap { .. } => ReadError::NotMcap {
-                path: input.to_path_buf(),
-            },
-            ReadError::NotSmqt { .. } => ReadError::NotSmqt {
-                path: input.to_path_buf(),
-            },
-            ReadError::Format { message, .. } => ReadError::Format {
-                path: input.to_path_buf(),
-                message,
-            },
-        }
-    })?;
+    let bytes = crate::input_file::read_bytes(input, crate::input_file::Kind::Log)
+        .map_err(ReadError::from)?;
+    let contents = read_whole_parts(&bytes).map_err(|e| e.at(input))?;
     let werr = |source: RecordError| RecoverError::Write {
         path: output.to_path_buf(),
         source,
@@ -113,52 +110,66 @@ pub fn recover_with(
         .create(file)
         .map_err(|e| werr(mcap_err(output, e)))?;
 
-    // messages, in file order, on channels (and schemas) added as they first appear
+    // the messages of the whole chunks, in file order, on channels (and schemas) added as they
+    // first appear
     let mut channels: BTreeMap<u16, u16> = BTreeMap::new();
     let mut messages = 0u64;
     let mut chunk_bytes = 0u64;
-    let stream = mcap::MessageStream::new_with_options(&bytes, read_options(&bytes))
-        .map_err(|e| werr(mcap_err(output, e)))?;
-    for msg in stream {
-        let Ok(msg) = msg else {
-            // the end of what a killed run left
-            break;
-        };
-        let id = match channels.get(&msg.channel.id) {
+    let mut failed: Option<RecordError> = None;
+    let mut copy = |channel: &ChannelInfo,
+                    header: mcap::records::MessageHeader,
+                    data: &[u8]|
+     -> Result<(), RecordError> {
+        let id = match channels.get(&channel.id) {
             Some(id) => *id,
             None => {
-                let sid = match &msg.channel.schema {
+                let sid = match &channel.schema {
                     Some(s) => w
                         .add_schema(&s.name, &s.encoding, &s.data)
-                        .map_err(|e| werr(mcap_err(output, e)))?,
+                        .map_err(|e| mcap_err(output, e))?,
                     None => 0,
                 };
                 let id = w
                     .add_channel(
                         sid,
-                        &msg.channel.topic,
-                        &msg.channel.message_encoding,
-                        &msg.channel.metadata,
+                        &channel.topic,
+                        &channel.message_encoding,
+                        &channel.metadata,
                     )
-                    .map_err(|e| werr(mcap_err(output, e)))?;
-                channels.insert(msg.channel.id, id);
+                    .map_err(|e| mcap_err(output, e))?;
+                channels.insert(channel.id, id);
                 id
             }
         };
         let header = mcap::records::MessageHeader {
             channel_id: id,
-            sequence: msg.sequence,
-            log_time: msg.log_time,
-            publish_time: msg.publish_time,
+            ..header
         };
-        w.write_to_known_channel(&header, &msg.data)
-            .map_err(|e| werr(mcap_err(output, e)))?;
+        w.write_to_known_channel(&header, data)
+            .map_err(|e| mcap_err(output, e))?;
         messages += 1;
-        chunk_bytes += msg.data.len() as u64 + 31;
+        chunk_bytes += data.len() as u64 + 31;
         if chunk_bytes >= options.chunk_size {
             chunk_bytes = 0;
-            w.flush().map_err(|e| werr(mcap_err(output, e)))?;
+            w.flush().map_err(|e| mcap_err(output, e))?;
         }
+        Ok(())
+    };
+    verify::walk(&bytes, &mut |item| {
+        if let (
+            None,
+            Item::Message {
+                channel,
+                header,
+                data,
+            },
+        ) = (&failed, item)
+        {
+            failed = copy(&channel, header, data).err();
+        }
+    });
+    if let Some(e) = failed {
+        return Err(werr(e));
     }
 
     let mut acc = MetricsAccumulator::new(f64::NEG_INFINITY);
@@ -172,9 +183,24 @@ pub fn recover_with(
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
     let copied = records.len();
+    if !contents.metadata.contains_key(super::METADATA_NAME) {
+        // lost with a damaged part of the input: the copy says so (and stays an smqt log)
+        records.push((
+            super::METADATA_NAME.to_owned(),
+            BTreeMap::from([
+                ("version".to_owned(), super::SMQT_VERSION.to_owned()),
+                (
+                    "lost".to_owned(),
+                    "the input's `smqt` record (scenario, run info) was in a damaged part"
+                        .to_owned(),
+                ),
+            ]),
+        ));
+    }
     for (name, entries) in extra(&contents) {
-        if !contents.metadata.contains_key(&name) {
-            records.push((name, entries));
+        match records.iter_mut().find(|(n, _)| *n == name) {
+            Some(r) => r.1 = entries,
+            None => records.push((name, entries)),
         }
     }
     let last_frame_time = contents.frames.last().map(|f| f.t);
@@ -192,6 +218,36 @@ pub fn recover_with(
         "input_was_finished".to_owned(),
         (!contents.truncated).to_string(),
     );
+    let integrity = &contents.integrity;
+    rec.insert(
+        "input_was_whole".to_owned(),
+        integrity.is_whole().to_string(),
+    );
+    rec.insert(
+        "messages_lost".to_owned(),
+        integrity.messages_lost().to_string(),
+    );
+    rec.insert(
+        "dropped_chunks".to_owned(),
+        serde_json::Value::Array(
+            integrity
+                .damaged
+                .iter()
+                .map(|d| {
+                    serde_json::json!({
+                        "chunk": d.index,
+                        "offset": d.offset,
+                        "messages": d.messages,
+                        "t_start": d.time_ns.map(|t| t.0 as f64 * 1e-9),
+                        "t_end": d.time_ns.map(|t| t.1 as f64 * 1e-9),
+                        "why": d.why,
+                    })
+                })
+                .collect(),
+        )
+        .to_string(),
+    );
+    rec.insert("damage".to_owned(), integrity.describe().join("\n"));
     records.push((RECOVERED_METADATA.to_owned(), rec));
     for (name, metadata) in records {
         w.write_metadata(&mcap::records::Metadata { name, metadata })
@@ -207,6 +263,7 @@ pub fn recover_with(
         metadata_records: copied,
         input_bytes: bytes.len() as u64,
         output_bytes,
+        integrity: contents.integrity,
     })
 }
 

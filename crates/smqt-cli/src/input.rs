@@ -24,7 +24,7 @@ pub fn read_text(path: &Path) -> Result<String, Failure> {
 /// Parses and validates a scenario file. The error is the located diagnostic (exit code 2).
 pub fn load_scenario(path: &Path) -> Result<(Scenario, String), Failure> {
     let text = read_text(path)?;
-    let file = path.display().to_string();
+    let file = smqt_sim::show_path::show(path).to_string();
     let s = parse_scenario(&file, &text)?;
     Ok((s, text))
 }
@@ -78,7 +78,7 @@ struct WithModel {
 /// model keys at the top level (`preset`, `attachments`, `tool`, …).
 pub fn load_model(path: &Path) -> Result<AnyModel, Failure> {
     let text = read_text(path)?;
-    let file = path.display().to_string();
+    let file = smqt_sim::show_path::show(path).to_string();
     let has_model_table = toml::from_str::<toml::Table>(&text)
         .map_err(|e| Failure::input(diag::from_toml_error(&file, &text, &e).to_string()))?
         .get("model")

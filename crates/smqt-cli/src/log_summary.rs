@@ -188,14 +188,14 @@ pub fn read(log: &Path, quiet: bool) -> Result<smqt_sim::mcap_log::LogContents, 
     let c = smqt_sim::mcap_log::read_log(log).map_err(|e| match e {
         smqt_sim::mcap_log::ReadError::Damaged { .. } => Failure::input(format!(
             "{e}\n  nothing of it is used; `smqt recover {} -o OUT.mcap` copies the chunks that are whole and says which were dropped",
-            log.display()
+            smqt_sim::show_path::show(log)
         )),
         e => Failure::input(e.to_string()),
     })?;
     if c.truncated && !quiet {
         crate::print::eprintln(&format!(
             "warning: {} has no summary section (the writer was killed?); read {} frames up to its last complete chunk",
-            log.display(),
+            smqt_sim::show_path::show(log),
             c.frames.len()
         ));
     }

@@ -67,7 +67,7 @@ impl Output {
         let refuse = |why: String| {
             Failure::input(format!(
                 "cannot create the {what} {}: {why}",
-                target.display()
+                smqt_sim::show_path::show(&target)
             ))
         };
         if target.as_os_str().is_empty() {
@@ -108,13 +108,13 @@ impl Output {
                 if let Some(file) = d.ancestors().find(|a| a.is_file()) {
                     return Err(refuse(format!(
                         "{} is a file, not a folder",
-                        file.display()
+                        smqt_sim::show_path::show(&file)
                     )));
                 }
                 std::fs::create_dir_all(d).map_err(|e| {
                     refuse(format!(
                         "cannot create folder {}: {}",
-                        d.display(),
+                        smqt_sim::show_path::show(&d),
                         cause(&e)
                     ))
                 })?;
@@ -135,7 +135,7 @@ impl Output {
             .map_err(|e| {
                 refuse(format!(
                     "cannot write in folder {}: {}",
-                    dir.display(),
+                    smqt_sim::show_path::show(&dir),
                     cause(&e)
                 ))
             })?
@@ -169,7 +169,7 @@ impl Output {
             // `e.path` is dropped here, which removes the temporary file
             Failure::run(format!(
                 "cannot move the finished file into place as {}: {}",
-                self.target.display(),
+                smqt_sim::show_path::show(&self.target),
                 cause(&e.error)
             ))
         })
@@ -195,7 +195,7 @@ pub fn write_file(target: &Path, what: &str, bytes: &[u8]) -> Result<(), Failure
         };
         return Err(Failure::run(format!(
             "writing the {what} {} failed: {}{tail}",
-            target.display(),
+            smqt_sim::show_path::show(&target),
             cause(&e)
         )));
     }

@@ -183,7 +183,7 @@ impl PyModel {
 
 /// Reads a TOML file into JSON; a scenario file's `[model]` table is used when present.
 fn toml_file_json(path: &std::path::Path) -> PyResult<serde_json::Value> {
-    let text = smqt_sim::input_file::read_text(path, smqt_sim::input_file::Kind::Text)
+    let text = smqt_sim::input_file::text(path)
         .map_err(|e| errors::config(format!("{}: {e}", path.display())))?;
     let v: serde_json::Value =
         toml::from_str(&text).map_err(|e| errors::config(format!("{}: {e}", path.display())))?;

@@ -39,7 +39,7 @@ pub fn scenario_arg(obj: &Bound<'_, PyAny>) -> PyResult<Scenario> {
     };
     let path = Path::new(&text);
     if path.is_file() {
-        let toml = smqt_sim::input_file::read_text(path, smqt_sim::input_file::Kind::Text)
+        let toml = smqt_sim::input_file::text(path)
             .map_err(|e| errors::config(format!("{}: {e}", path.display())))?;
         // located as `smqt check` locates it: FILE:LINE:COL: KEY: REASON, excerpt, hint
         return Scenario::from_toml_source(&path.display().to_string(), &toml)

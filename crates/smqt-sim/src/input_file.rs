@@ -140,6 +140,13 @@ const FIFO_POLL: std::time::Duration = std::time::Duration::from_millis(10);
 
 /// Reads `path` whole, at most `kind`'s bound ([`Kind::bound`]).
 pub fn read_bytes(path: &Path, kind: Kind) -> Result<Vec<u8>, InputError> {
+    read_bytes_if(path, kind, b"")
+}
+
+/// [`read_bytes`], but a file that does not start with `magic` is read no further than its
+/// first `magic.len()` bytes (returned as they are: the caller says what is wrong), so that
+/// `/dev/zero` given as a log costs 8 bytes, not the log bound.
+pub fn read_bytes_if(path: &Path, kind: Kind, magic: &[u8]) -> Result<Vec<u8>, InputError> {
     let io = |source| InputError::Io {
         path: path.to_path_buf(),
         source,
@@ -166,27 +173,49 @@ pub fn read_bytes(path: &Path, kind: Kind) -> Result<Vec<u8>, InputError> {
     }
     let mut buf = Vec::new();
     let mut file = file;
-    // one byte past the bound tells a file of exactly `bound` bytes from a larger one
-    loop {
-        let left = bound.saturating_add(1).saturating_sub(buf.len() as u64);
-        match (&mut file).take(left).read_to_end(&mut buf) {
-            Ok(_) => break,
-            // a FIFO's writer has not written yet (what was read is kept in `buf`); a user's
-            // Ctrl-C ends the wait (no handler is installed while inputs are read)
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(FIFO_POLL),
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(io(e)),
-        }
-    }
-    if buf.len() as u64 > bound {
-        return Err(too_large());
-    }
+    read_upto(&mut file, &mut buf, magic.len().max(1) as u64).map_err(io)?;
     if fifo && buf.is_empty() {
         return Err(InputError::NoWriter {
             path: path.to_path_buf(),
         });
     }
+    if !buf.starts_with(magic) {
+        return Ok(buf);
+    }
+    // one byte past the bound tells a file of exactly `bound` bytes from a larger one
+    read_upto(&mut file, &mut buf, bound.saturating_add(1)).map_err(io)?;
+    if buf.len() as u64 > bound {
+        return Err(too_large());
+    }
     Ok(buf)
+}
+
+/// Reads from `file` into `buf` until `buf` holds `upto` bytes or the file ends.
+fn read_upto(file: &mut std::fs::File, buf: &mut Vec<u8>, upto: u64) -> std::io::Result<()> {
+    loop {
+        let left = upto.saturating_sub(buf.len() as u64);
+        if left == 0 {
+            return Ok(());
+        }
+        match Read::take(&mut *file, left).read_to_end(buf) {
+            Ok(_) => return Ok(()),
+            // a FIFO's writer has not written yet (what was read is kept in `buf`); a user's
+            // Ctrl-C ends the wait (no handler is installed while inputs are read)
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => std::thread::sleep(FIFO_POLL),
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+}
+
+/// [`read_text`] of a text input ([`Kind::Text`]): scenario, study, flight file, model.
+pub fn text(path: &Path) -> Result<String, InputError> {
+    read_text(path, Kind::Text)
+}
+
+/// [`read_bytes`] of a text input ([`Kind::Text`]): a signing key.
+pub fn bytes(path: &Path) -> Result<Vec<u8>, InputError> {
+    read_bytes(path, Kind::Text)
 }
 
 /// [`read_bytes`] as UTF-8 text.

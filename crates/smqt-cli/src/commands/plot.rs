@@ -16,7 +16,7 @@ pub fn plot(log: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
     let c = log_summary::read(log, quiet)?;
     figure::plot(&c.frames, c.info.as_ref(), out)?;
     if !quiet {
-        output::print_stderr(&format!("wrote {}", out.display()));
+        output::print_stderr(&format!("wrote {}", smqt_sim::show_path::show(out)));
     }
     Ok(0)
 }

@@ -49,7 +49,7 @@ pub fn recover(input: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
     if !input.is_file() {
         return Err(Failure::input(format!(
             "cannot recover {}: {}",
-            input.display(),
+            smqt_sim::show_path::show(input),
             match std::fs::metadata(input) {
                 Ok(_) => "not a regular file".to_owned(),
                 Err(e) => output::cause(&e),
@@ -81,7 +81,7 @@ pub fn recover(input: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
         RecoverError::Read(r) => Failure::input(format!("cannot recover: {r}")),
         RecoverError::Write { source, .. } => Failure::run(format!(
             "writing the recovered log {} failed: {source}; nothing was written under that name",
-            out.display()
+            smqt_sim::show_path::show(out)
         )),
         other => Failure::input(other.to_string()),
     })?;
@@ -91,7 +91,7 @@ pub fn recover(input: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
         // always said, even with --quiet: the copy is not the whole run
         output::print_stderr(&format!(
             "warning: {} is damaged; the copy holds only what passed every check ({} messages dropped):\n  {}",
-            input.display(),
+            smqt_sim::show_path::show(input),
             report.integrity.messages_lost(),
             damage.join("\n  ")
         ));
@@ -103,8 +103,8 @@ pub fn recover(input: &Path, out: &Path, quiet: bool) -> Result<u8, Failure> {
         };
         output::print_stdout(&format!(
             "recovered {} -> {}\n  input        {} ({} bytes)\n  messages     {}\n  frames       {} ({span})\n  metadata     {} records copied\n  run summary  {}\n  output       {} bytes, with summary section and indexes\n",
-            input.display(),
-            out.display(),
+            smqt_sim::show_path::show(input),
+            smqt_sim::show_path::show(out),
             if report.input_was_finished {
                 "a finished log"
             } else {

@@ -297,15 +297,14 @@ impl Flight {
     /// Reads and validates a flight file.
     pub fn from_path(path: &Path) -> Result<Self, Box<Diagnostic>> {
         let shown = path.display().to_string();
-        let text = smqt_sim::input_file::read_text(path, smqt_sim::input_file::Kind::Text)
-            .map_err(|e| {
-                Box::new(Diagnostic::at(
-                    &shown,
-                    "",
-                    None,
-                    format!("cannot read the flight file: {e}"),
-                ))
-            })?;
+        let text = smqt_sim::input_file::text(path).map_err(|e| {
+            Box::new(Diagnostic::at(
+                &shown,
+                "",
+                None,
+                format!("cannot read the flight file: {e}"),
+            ))
+        })?;
         let base = path.parent().unwrap_or(Path::new("."));
         Self::from_toml_source(&shown, &text, base)
     }
@@ -390,10 +389,9 @@ impl Flight {
             })?,
             (None, Some(path)) => {
                 let p = base.join(path);
-                let text = smqt_sim::input_file::read_text(&p, smqt_sim::input_file::Kind::Text)
-                    .map_err(|e| {
-                        invalid("scenario.file", format!("cannot read {}: {e}", p.display()))
-                    })?;
+                let text = smqt_sim::input_file::text(&p).map_err(|e| {
+                    invalid("scenario.file", format!("cannot read {}: {e}", p.display()))
+                })?;
                 Scenario::from_toml_source(&p.display().to_string(), &text).map_err(|d| {
                     invalid("scenario.file", format!("the scenario is invalid:\n{d}"))
                 })?

@@ -142,7 +142,7 @@ fn bytes_path() -> PathBuf {
 /// metadata (see the module doc).
 pub fn read_log(path: impl AsRef<Path>) -> Result<LogContents, ReadError> {
     let path = path.as_ref();
-    let bytes = crate::input_file::read_bytes(path, crate::input_file::Kind::Log)?;
+    let bytes = crate::input_file::read_bytes_if(path, crate::input_file::Kind::Log, mcap::MAGIC)?;
     read_log_bytes(&bytes).map_err(|e| e.at(path))
 }
 

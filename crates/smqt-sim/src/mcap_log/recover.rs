@@ -97,7 +97,7 @@ pub fn recover_with(
             });
         }
     }
-    let bytes = crate::input_file::read_bytes(input, crate::input_file::Kind::Log)
+    let bytes = crate::input_file::read_bytes_if(input, crate::input_file::Kind::Log, mcap::MAGIC)
         .map_err(ReadError::from)?;
     let contents = read_whole_parts(&bytes).map_err(|e| e.at(input))?;
     let werr = |source: RecordError| RecoverError::Write {

@@ -125,15 +125,12 @@ impl Study {
     pub fn from_path(path: impl AsRef<Path>) -> Result<Self, StudyError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let text =
-            crate::input_file::read_text(path, crate::input_file::Kind::Text).map_err(|e| {
-                StudyError {
-                    file: file.clone(),
-                    location: None,
-                    path: None,
-                    message: format!("cannot read the study: {e}"),
-                }
-            })?;
+        let text = crate::input_file::text(path).map_err(|e| StudyError {
+            file: file.clone(),
+            location: None,
+            path: None,
+            message: format!("cannot read the study: {e}"),
+        })?;
         let dir = path.parent().unwrap_or_else(|| Path::new("")).to_path_buf();
         Self::parse(&file, &text, &dir)
     }
@@ -169,17 +166,15 @@ impl Study {
             })?
         } else {
             let path = dir.join(&s.base);
-            let t = crate::input_file::read_text(&path, crate::input_file::Kind::Text).map_err(
-                |e| {
-                    src.at(
-                        "study.base",
-                        format!(
-                            "cannot read the base scenario {}: {e} (a built-in is `builtin:NAME`)",
-                            path.display()
-                        ),
-                    )
-                },
-            )?;
+            let t = crate::input_file::text(&path).map_err(|e| {
+                src.at(
+                    "study.base",
+                    format!(
+                        "cannot read the base scenario {}: {e} (a built-in is `builtin:NAME`)",
+                        path.display()
+                    ),
+                )
+            })?;
             Scenario::from_toml_str(&t).map_err(|e| {
                 src.at(
                     "study.base",

@@ -67,7 +67,7 @@ impl Output {
         let refuse = |why: String| {
             Failure::input(format!(
                 "cannot create the {what} {}: {why}",
-                smqt_sim::show_path::show(&target)
+                smqt_sim::show_path::show(target)
             ))
         };
         if target.as_os_str().is_empty() {
@@ -108,13 +108,13 @@ impl Output {
                 if let Some(file) = d.ancestors().find(|a| a.is_file()) {
                     return Err(refuse(format!(
                         "{} is a file, not a folder",
-                        smqt_sim::show_path::show(&file)
+                        smqt_sim::show_path::show(file)
                     )));
                 }
                 std::fs::create_dir_all(d).map_err(|e| {
                     refuse(format!(
                         "cannot create folder {}: {}",
-                        smqt_sim::show_path::show(&d),
+                        smqt_sim::show_path::show(d),
                         cause(&e)
                     ))
                 })?;
@@ -195,7 +195,7 @@ pub fn write_file(target: &Path, what: &str, bytes: &[u8]) -> Result<(), Failure
         };
         return Err(Failure::run(format!(
             "writing the {what} {} failed: {}{tail}",
-            smqt_sim::show_path::show(&target),
+            smqt_sim::show_path::show(target),
             cause(&e)
         )));
     }

@@ -257,9 +257,12 @@ fn parse(opcode: u8, body: &[u8]) -> Result<Record<'_>, String> {
     mcap::parse_record(opcode, body).map_err(|e| e.to_string())
 }
 
+/// A framed record: its offset, opcode and body.
+type Framed<'a> = (usize, u8, &'a [u8]);
+
 /// Frames `bytes` into `(offset, opcode, body)` records; `Err(offset)` where a record runs
 /// past the end.
-fn records(bytes: &[u8]) -> Result<Vec<(usize, u8, &[u8])>, usize> {
+fn records(bytes: &[u8]) -> Result<Vec<Framed<'_>>, usize> {
     let mut out = Vec::new();
     let mut at = 0usize;
     while at < bytes.len() {
@@ -819,7 +822,10 @@ mod tests {
     /// A finished log of 300 frames in 8-KiB chunks, and its chunk indexes (offset, length,
     /// messages) as the `mcap` crate's summary reader gives them: the reference the damage
     /// is located against.
-    fn log() -> (Vec<u8>, Vec<(u64, u64, u64)>, Vec<crate::record::Frame>) {
+    /// (offset, length, messages) of each chunk
+    type Chunks = Vec<(u64, u64, u64)>;
+
+    fn log() -> (Vec<u8>, Chunks, Vec<crate::record::Frame>) {
         let path = temp_dir("verify-").join("v.mcap");
         let options = McapOptions {
             chunk_size: 8 << 10,

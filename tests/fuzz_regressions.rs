@@ -6,6 +6,10 @@
 
 #[path = "../fuzz/src/checks.rs"]
 mod checks;
+#[path = "../fuzz/src/flight_check.rs"]
+mod flight_check;
+#[path = "../fuzz/src/study_check.rs"]
+mod study_check;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
@@ -65,8 +69,20 @@ fn scenario_inputs() {
 }
 
 #[test]
+fn study_inputs() {
+    replay("study", &["regressions", "corpus"], study_check::study);
+}
+
+#[test]
 fn allocator_inputs() {
     replay("allocator", &["regressions", "corpus"], checks::allocator);
+}
+
+// flight files (`smqt fly`, issue #24): fuzz/corpus/flight/ holds the flight files of the docs
+// and tests and hostile ones
+#[test]
+fn flight_inputs() {
+    replay("flight", &["regressions", "corpus"], flight_check::flight);
 }
 
 #[test]

@@ -111,7 +111,7 @@ impl SigningKey {
         // the one bounded read of every input file (smqt_sim::input_file); a key is 32 raw bytes
         // or 64 hex digits with some whitespace, so more than KEY_FILE_MAX bytes is not a key
         let data = smqt_sim::input_file::read_bytes(path, smqt_sim::input_file::Kind::Text)
-            .map_err(|e| format!("cannot read the signing key file: {e}"))?;
+            .map_err(|e| format!("cannot read signing key file: {e}"))?;
         if data.len() as u64 > KEY_FILE_MAX {
             return Err(format!(
                 "signing key file {}: too large (more than {KEY_FILE_MAX} bytes; a key is 32 raw bytes or 64 hex digits)",

@@ -14,16 +14,17 @@ use smqt_sim::sizes::AnyModel;
 use crate::failure::Failure;
 use smqt_sim::scenario::diagnostic::{self as diag, locate_validation, toml_diagnostic};
 
-/// Reads a file, or fails with a clear message (exit code 2).
+/// Reads a file (at most `SMQT_MAX_INPUT_BYTES`: [`smqt_sim::input_file`]), or fails with a
+/// clear message (exit code 2).
 pub fn read_text(path: &Path) -> Result<String, Failure> {
-    std::fs::read_to_string(path)
-        .map_err(|e| Failure::input(format!("cannot read {}: {e}", path.display())))
+    smqt_sim::input_file::read_text(path, smqt_sim::input_file::Kind::Text)
+        .map_err(|e| Failure::input(e.to_string()))
 }
 
 /// Parses and validates a scenario file. The error is the located diagnostic (exit code 2).
 pub fn load_scenario(path: &Path) -> Result<(Scenario, String), Failure> {
     let text = read_text(path)?;
-    let file = path.display().to_string();
+    let file = smqt_sim::show_path::show(path).to_string();
     let s = parse_scenario(&file, &text)?;
     Ok((s, text))
 }
@@ -77,7 +78,7 @@ struct WithModel {
 /// model keys at the top level (`preset`, `attachments`, `tool`, …).
 pub fn load_model(path: &Path) -> Result<AnyModel, Failure> {
     let text = read_text(path)?;
-    let file = path.display().to_string();
+    let file = smqt_sim::show_path::show(path).to_string();
     let has_model_table = toml::from_str::<toml::Table>(&text)
         .map_err(|e| Failure::input(diag::from_toml_error(&file, &text, &e).to_string()))?
         .get("model")

@@ -108,18 +108,10 @@ impl SigningKey {
     /// Reads a key file: exactly 32 bytes, or 64 hexadecimal digits (surrounding whitespace
     /// ignored). The error never contains key material.
     pub fn from_file(path: &Path) -> Result<Self, String> {
-        use std::io::Read;
-        let cannot =
-            |e: std::io::Error| format!("cannot read signing key file {}: {e}", path.display());
-        // the one read of a key file, bounded: a key is 32 raw bytes or 64 hex digits with some
-        // whitespace, so KEY_FILE_MAX bytes are plenty; one byte more tells "too large" (a
-        // /dev/zero or a huge file ends here instead of reading forever)
-        let mut data = Vec::new();
-        std::fs::File::open(path)
-            .map_err(cannot)?
-            .take(KEY_FILE_MAX + 1)
-            .read_to_end(&mut data)
-            .map_err(cannot)?;
+        // the one bounded read of every input file (smqt_sim::input_file); a key is 32 raw bytes
+        // or 64 hex digits with some whitespace, so more than KEY_FILE_MAX bytes is not a key
+        let data = smqt_sim::input_file::read_bytes(path, smqt_sim::input_file::Kind::Text)
+            .map_err(|e| format!("cannot read signing key file: {e}"))?;
         if data.len() as u64 > KEY_FILE_MAX {
             return Err(format!(
                 "signing key file {}: too large (more than {KEY_FILE_MAX} bytes; a key is 32 raw bytes or 64 hex digits)",

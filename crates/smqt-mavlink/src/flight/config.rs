@@ -317,7 +317,7 @@ impl Flight {
     /// Reads and validates a flight file.
     pub fn from_path(path: &Path) -> Result<Self, Box<Diagnostic>> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| {
+        let text = smqt_sim::input_file::text(path).map_err(|e| {
             Box::new(Diagnostic::at(
                 &shown,
                 "",
@@ -443,7 +443,7 @@ impl Flight {
             })?,
             (None, Some(path)) => {
                 let p = base.join(path);
-                let text = std::fs::read_to_string(&p).map_err(|e| {
+                let text = smqt_sim::input_file::text(&p).map_err(|e| {
                     invalid("scenario.file", format!("cannot read {}: {e}", p.display()))
                 })?;
                 Scenario::from_toml_source(&p.display().to_string(), &text).map_err(|d| {

@@ -148,7 +148,7 @@ impl Study {
     pub fn from_path(path: impl AsRef<Path>) -> Result<Self, StudyError> {
         let path = path.as_ref();
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| StudyError {
+        let text = crate::input_file::text(path).map_err(|e| StudyError {
             file: file.clone(),
             location: None,
             path: None,
@@ -189,7 +189,7 @@ impl Study {
             })?
         } else {
             let path = dir.join(&s.base);
-            let t = std::fs::read_to_string(&path).map_err(|e| {
+            let t = crate::input_file::text(&path).map_err(|e| {
                 src.at(
                     "study.base",
                     format!(

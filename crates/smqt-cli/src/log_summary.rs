@@ -113,16 +113,7 @@ pub fn table(s: &Summary, extra: &[(String, String)]) -> String {
 ///   run's log) and no outcome at all (a log cut short, without the run's summary): 3, the
 ///   run failed or did not finish.
 pub fn exit_code(s: &Summary) -> u8 {
-    match s.outcome.as_deref() {
-        Some(o) if o == "completed" || o.starts_with("interrupted") => {
-            if s.passed() {
-                0
-            } else {
-                1
-            }
-        }
-        _ => 3,
-    }
+    smqt_sim::metrics::outcome_exit_code(s.outcome.as_deref(), s.passed())
 }
 
 /// Where the summary `smqt summary` prints comes from.
@@ -236,6 +227,12 @@ mod tests {
             (Some("completed"), Some(vec!["tip".to_owned()]), 1),
             (Some("interrupted at t = 1.00 s of 10 s"), Some(vec![]), 0),
             (Some("the run diverged at t = 1.2 s: |x0| > 100 m"), None, 3),
+            // the outcome `smqt run` gives such a run: it failed, for `run` as for `summary`
+            (
+                Some("completed, but every allocation was infeasible (10 of 10 ticks)"),
+                None,
+                3,
+            ),
             (
                 Some("recovered: the run's log was cut short at t = 1.00 s"),
                 None,

@@ -174,6 +174,18 @@ pub fn completed_outcome(infeasible_ticks: u64, ticks: u64) -> String {
     }
 }
 
+/// The exit code of a run by its outcome (the one rule of `smqt run` and `smqt summary`): 0 when
+/// it `completed` (or was `interrupted` by a signal with its log finished) and every pass
+/// criterion holds, 1 when one failed; 3 for any other outcome — diverged, a recorder error,
+/// `completed, but every allocation was infeasible` (the wrench asked for was never produced),
+/// a recovered copy — and for no outcome at all (a log cut short).
+pub fn outcome_exit_code(outcome: Option<&str>, passed: bool) -> u8 {
+    match outcome {
+        Some(o) if o == "completed" || o.starts_with("interrupted") => u8::from(!passed),
+        _ => 3,
+    }
+}
+
 impl Metrics {
     /// [`completed_outcome`] of these metrics' frames.
     pub fn completed_outcome(&self) -> String {

@@ -6,7 +6,9 @@
 //! 1. **Run length** ([`check_duration`]): at least one control period is simulated
 //!    (`duration` ≥ 1 / `rates.control`, in whole physics steps), and at most `max_duration`
 //!    (default [`DEFAULT_MAX_DURATION`] = 1 h), with the expected log size in the message; a
-//!    longer run is an explicit choice (`max_duration` in the scenario).
+//!    longer run is an explicit choice (`max_duration` in the scenario). The physics step count
+//!    is bounded too ([`MAX_PHYSICS_STEPS`], [`MAX_STEPS_PER_CONTROL`]): the bound in seconds
+//!    does not bound the work when `rates.physics` is huge.
 //! 2. **Sensor latency** not longer than the run: otherwise the controller never sees a
 //!    measurement after the initial one.
 //! 3. **The initial state** inside the loop's divergence bounds (tip error, tilt) and the
@@ -15,7 +17,11 @@
 //!    (tip error ≤ `plant.max_tip_error`, speeds ≤ `plant.max_speed`, rates ≤
 //!    `plant.max_angular_rate`) stay finite: no gain so large that the desired wrench or the
 //!    Lyapunov value overflows.
-//! 5. **The first control period** ([`first_period`]), run dry on a copy of the loop with no
+//! 5. **Hover** ([`check_hover`]): the wrench of the tool at rest on its reference at t = 0 (the
+//!    law's, i.e. the weight and its moment) must be allocatable exactly under the cones and the
+//!    thrust limits; otherwise no allocation of the run can hold the tool (thrust/weight below 1,
+//!    a cone axis pointing up, a quadrotor too heavy to lift) and `smqt design` would say so.
+//! 6. **The first control period** ([`first_period`]), run dry on a copy of the loop with no
 //!    recorder: the loop builds (controller, allocator, attitude loop, plant), the first tool
 //!    tick's wrench, thrusts and residual and the rotor commands are finite, and the period does
 //!    not diverge. This is the backstop for what the field checks above do not name.
@@ -96,7 +102,65 @@ pub fn check<const N: usize>(s: &AsWritten, config: &RunConfig<N>) -> Result<(),
     check_latency(s, config)?;
     check_initial(s, config)?;
     check_gain_scale(config)?;
+    check_hover(config)?;
     first_period(config)
+}
+
+/// Most physics steps of one run: rapier steps an SmQT at about 1e5 per second, so 1e9 steps
+/// are hours of wall time (and `smqt check`'s dry control period must stay short too).
+pub const MAX_PHYSICS_STEPS: u64 = 1_000_000_000;
+/// Most physics steps per control period (the dry first period of [`first_period`] runs one).
+pub const MAX_STEPS_PER_CONTROL: u64 = 100_000;
+
+/// Item 5: the weight at rest on the reference is allocatable exactly (module doc).
+pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
+    use smqt_core::alloc::AllocationStatus;
+    use smqt_core::control::ToolController;
+    use smqt_core::trajectory::Trajectory;
+    let r = c.reference.sample(0.0);
+    let state =
+        smqt_core::ToolState::at_rest(r.tip_position - r.attitude * c.model.tip(), r.attitude);
+    let law = c.tool_law()?;
+    let Ok((wrench, _)) = law.update(&state, &r, None) else {
+        return Ok(()); // a law that fails here is item 6's to report
+    };
+    let mut allocator = match crate::tick::build_allocator(c) {
+        Ok(a) => a,
+        Err(_) => return Ok(()), // likewise
+    };
+    let a = allocator.allocate(&wrench);
+    if a.status == AllocationStatus::Optimal {
+        return Ok(());
+    }
+    let m = c.model.mass_total();
+    let weight = m * c.model.gravity();
+    let lift: Real = c
+        .model
+        .params()
+        .quadrotors
+        .iter()
+        .map(|q| q.thrust_max())
+        .sum();
+    let why = if lift < weight {
+        format!(
+            "the quadrotors' thrust limits sum to {lift:.3} N, below the weight of {weight:.3} N \
+             ({m:.3} kg): thrust/weight {:.2} < 1",
+            lift / weight
+        )
+    } else {
+        format!(
+            "the joint cones and thrust limits cannot hold the tool's weight ({weight:.3} N) at \
+             rest on its reference (the allocation leaves a residual of {:.3} N, {:.3} N·m): a cone \
+             axis pointing up, a cone too narrow, or a quadrotor too heavy for its own thrust; \
+             `smqt design` shows the capability",
+            a.residual.force.norm(),
+            a.residual.moment.norm()
+        )
+    };
+    Err(ScenarioError::new(
+        "model",
+        format!("the tool cannot hover: {why}"),
+    ))
 }
 
 /// Bytes of MCAP log per recorded frame, roughly: measured on the built-ins (about 1.7 kB for
@@ -172,6 +236,25 @@ pub(crate) fn check_duration<const N: usize>(
                 t.total_steps as Real,
                 human_bytes(log),
                 s.duration
+            ),
+        ));
+    }
+    // per control period always (the dry first period runs one); per run unless `max_duration`
+    // was set, the explicit choice of a long run
+    let too_many_per_run = s.max_duration.is_none() && t.total_steps > MAX_PHYSICS_STEPS;
+    if too_many_per_run || t.control_div > MAX_STEPS_PER_CONTROL {
+        return Err(ScenarioError::new(
+            "rates.physics",
+            format!(
+                "{:.6e} Hz over {:.6e} s is {:.3e} physics steps ({:.3e} per control period): at \
+                 most {:.0e} per control period, and {:.0e} per run unless `max_duration` is set \
+                 (rapier takes about 1e5 steps per second); lower rates.physics",
+                t.physics_rate,
+                s.duration,
+                t.total_steps as Real,
+                t.control_div as Real,
+                MAX_STEPS_PER_CONTROL as Real,
+                MAX_PHYSICS_STEPS as Real
             ),
         ));
     }

@@ -147,31 +147,60 @@ fn item4_a_gain_of_1e308_is_refused_at_the_gain() {
     }
 }
 
-/// Rotors too weak to carry the tool: every allocation is best effort, and the outcome says so.
+/// Rotors too weak to carry the tool (what `smqt design` reports as thrust/weight below 1): no
+/// allocation of the run could hold it, so `compile` (`smqt check`) refuses it at `model` —
+/// before, `smqt check` accepted it and `smqt run` "completed, but every allocation was
+/// infeasible".
 #[test]
-fn item4_a_run_whose_every_allocation_is_infeasible_says_so() {
+fn item4_a_tool_that_cannot_hover_is_refused_at_the_model() {
     let mut s = builtin("s2qt-rectangle").unwrap();
-    s.duration = 0.1;
     s.model.quadrotor = Some(QuadSpec {
         rotor_thrust_max: Some(1.0),
         ..QuadSpec::default()
     });
-    let (r, frames) = smqt_sim::runner::run_to_memory(&s).unwrap();
-    assert_eq!(frames.len(), 20);
-    let m = smqt_sim::metrics::Metrics::from_frames(&frames, 0.0);
-    assert_eq!(m.infeasible_ticks, 20);
+    assert_refused(
+        &s,
+        "model",
+        &["cannot hover", "thrust/weight", "below the weight"],
+    );
+    // cone axes pointing up (NED: −z), enough thrust: the cones cannot hold the weight
+    let mut s = pose();
+    let up = |r: [f64; 3]| AttachmentSpec {
+        r,
+        p: [0.0, 0.0, -1.0],
+        phi_deg: 30.0,
+    };
+    s.model.attachments = Some(vec![
+        up([0.3, 0.0, 0.0]),
+        up([-0.15, 0.26, 0.0]),
+        up([-0.15, -0.26, 0.0]),
+    ]);
+    assert_refused(&s, "model", &["cannot hover", "joint cones", "smqt design"]);
+    // the outcome's words, and a built-in's plain "completed"
     assert_eq!(
-        m.completed_outcome(),
+        completed_outcome(20, 20),
         "completed, but every allocation was infeasible (20 of 20 ticks)"
     );
-    assert_eq!(r.tool_ticks, 20);
-    // a built-in: plain "completed"
     let mut s = pose();
     s.duration = 0.1;
     let (_, frames) = smqt_sim::runner::run_to_memory(&s).unwrap();
     let m = smqt_sim::metrics::Metrics::from_frames(&frames, 0.0);
     assert_eq!(m.completed_outcome(), "completed");
     assert_eq!(completed_outcome(0, 0), "completed");
+}
+
+/// A physics rate whose step count is astronomical is refused at `rates.physics` (the duration
+/// bound is in seconds; `smqt check` ran its dry control period for ten minutes at 1e9 Hz).
+#[test]
+fn item2_an_astronomical_physics_step_count_is_refused_at_the_rate() {
+    let mut s = pose();
+    s.rates.physics = 1e9;
+    s.rates.attitude = 1e9;
+    assert_refused(
+        &s,
+        "rates.physics",
+        &["physics steps", "per control period"],
+    );
 }
 
 /// A non-finite wrench (given to the loop, as Python's `Simulation.step(wrench=…)` can) stops the

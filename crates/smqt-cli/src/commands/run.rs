@@ -236,14 +236,16 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
             summary.wall_time = Some(r.wall_time.as_secs_f64());
             summary.real_time_factor = Some(runner::real_time_factor(r));
             match r.outcome {
-                runner::Outcome::Completed => (
-                    if summary.passed() { 0 } else { 1 },
-                    smqt_sim::metrics::completed_outcome(
+                runner::Outcome::Completed => {
+                    let outcome = smqt_sim::metrics::completed_outcome(
                         summary.infeasible_ticks as u64,
                         summary.ticks as u64,
-                    ),
-                    None,
-                ),
+                    );
+                    // the rule `smqt summary` applies to the log (one function)
+                    let code =
+                        smqt_sim::metrics::outcome_exit_code(Some(&outcome), summary.passed());
+                    (code, outcome, None)
+                }
                 runner::Outcome::Cancelled => {
                     cancelled = true;
                     (

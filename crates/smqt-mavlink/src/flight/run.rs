@@ -23,6 +23,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::MavMessage;
 use smqt_core::control::ToolReference;
+use smqt_core::robust::latency::LatencyEstimator;
 use smqt_core::stack::Measurement;
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, SmqtModel, ToolState, Vec3};
@@ -128,6 +129,12 @@ fn fly_n<const N: usize>(
     let mut tick = Tick::new(config)
         .map_err(|e| setup(e.to_string()))?
         .every_frame();
+    // the mocap samples' measurement times: the scenario's motion-capture latency is the floor
+    // (docs/ROBUST.md, "Latency in flight"); 1e-4 s/s follows a crystal clock's drift
+    let mut latency = LatencyEstimator::new(
+        config.sensors.latency_steps as f64 * config.sensors.dt,
+        1e-4,
+    );
     // read once, when the flight file was validated (config.rs): the one key read
     let key: Option<SigningKey> = flight.key.clone();
     let framer = || {
@@ -386,14 +393,26 @@ fn fly_n<const N: usize>(
                 ReferencePlan::Mission(t) => config.reference.sample(t.min(mission_s)),
                 ReferencePlan::RampDown(t) => ramp(&end, r0, t, f.ramp_s),
             };
-            // no force sensor in flight; the mocap sample's age is not estimated yet (taken as 0)
+            // the law's reference leads by the actuation delay (robust layer; 0 without it)
+            let lead = tick.lead();
+            let reference_law = match out.reference {
+                ReferencePlan::Mission(t) if lead > 0.0 => {
+                    config.reference.sample((t + lead).min(mission_s))
+                }
+                _ => reference,
+            };
+            // the sample's measurement time from its stamp (robust/latency.rs); no force sensor
+            let stamp = match s.sender_time_us {
+                0 => f64::NAN,
+                us => us as f64 * 1e-6,
+            };
             let measured = Measurement {
                 state: s.tool,
-                time: now,
+                time: latency.measured_at(s.received_s, stamp),
                 tip_force_world: None,
             };
             let controller_failed = tick
-                .control(&ToolCommand::Controller, now, &measured, &reference)
+                .control(&ToolCommand::Controller, now, &measured, &reference_law)
                 .error
                 .is_some();
             let gammas = *tick.gammas();

@@ -391,11 +391,12 @@ fn bad_scenario_values_name_the_field() {
 
 #[test]
 fn diverging_run_stops_with_an_error() {
-    // Rotors too weak to carry the tool: the system falls and the runner stops it.
+    // The true tool 20 times the controller's model (7 kg against 40 N of thrust; preflight
+    // checks the model, which can hover): the system falls and the runner stops it.
     let mut s = short("s2qt-rectangle", 1, 10.0);
-    s.model.quadrotor = Some(QuadSpec {
-        rotor_thrust_max: Some(1.0),
-        ..QuadSpec::default()
+    s.mismatch = Some(scenario::MismatchSpec {
+        tool_mass_scale: 20.0,
+        ..Default::default()
     });
     let mut rec = MemoryRecorder::new();
     let r = run_scenario(&s, &mut rec, &RunOptions::default());

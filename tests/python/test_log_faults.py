@@ -269,6 +269,53 @@ def test_dev_full(smqt, tmp_path):
     assert p.returncode in (2, 3), p.stderr
 
 
+def test_devices_and_fifos_are_written_in_place_and_folders_refused(smqt, tmp_path):
+    """`-o` a device or a FIFO writes it in place as a stream (smqt_sim::output_file): /dev/null
+    takes the whole log (exit 0, still a device); a FIFO with a reader delivers a log that the
+    independent reader reads whole and equal to a file run's; a FIFO no process reads is refused
+    at once (exit 2, no wait); `-o new/` (a folder) is refused before the run, nothing created."""
+    args = ("--builtin", "s2qt-gust", "--duration", "0.5", "--seed", "3", "-q")
+    p = run(smqt, "run", *args, "-o", "/dev/null")
+    assert p.returncode == 0, p.stderr
+    assert os.path.exists("/dev/null") and not os.path.isfile("/dev/null")
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    t0 = time.monotonic()
+    p = run(smqt, "run", *args, "-o", str(fifo), timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert "no process reads" in p.stderr, p.stderr
+    assert time.monotonic() - t0 < 30
+
+    through = tmp_path / "through.mcap"
+    with open(through, "wb") as sink:
+        reader = subprocess.Popen(["cat", str(fifo)], stdout=sink)
+        try:
+            # the reader's open returns when the writer's does: retry while it is not there yet
+            deadline = time.monotonic() + 30
+            while True:
+                p = run(smqt, "run", *args, "-o", str(fifo), timeout=120)
+                if p.returncode != 2 or time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+            assert p.returncode == 0, p.stderr
+        finally:
+            reader.wait(timeout=60)
+    direct = tmp_path / "direct.mcap"
+    assert run(smqt, "run", *args, "-o", str(direct)).returncode == 0
+    a, b = read_all(through), read_all(direct)
+    assert a["seeking"] == b["seeking"] and a["seeking"].get("/tool/tip", 0) > 0
+    assert a["stream"] == b["stream"] and a["footer"]
+    p = run(smqt, "recover", str(direct), "-o", "/dev/null")
+    assert p.returncode == 0, p.stderr
+
+    for target in ("newdir/", "newdir/.", "newdir/.."):
+        p = run(smqt, "run", *args, "-o", f"{tmp_path}/x/{target}")  # Path drops the "/"
+        assert p.returncode == 2, p.stderr
+        assert "names a folder" in p.stderr, p.stderr
+    assert not (tmp_path / "x").exists()
+
+
 # ----------------------------------------------------------------------------- concurrency
 
 

@@ -255,7 +255,9 @@ def test_simulation_builtin_controller_matches_run(name):
 
 
 def weak_rotors(d):
-    d["model"]["quadrotor"] = {"rotor_thrust_max": 1.0}
+    # the true tool 20 times the controller's model: too heavy for the rotors (a model that
+    # cannot hover is refused before the run)
+    d["mismatch"] = {"tool_mass_scale": 20.0}
     return d
 
 

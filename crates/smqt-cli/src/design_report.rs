@@ -354,19 +354,15 @@ pub fn report(m: &AnyModel, opts: &AnalysisOptions) -> DesignReport {
     smqt_sim::with_model!(m, m => report_n(m, opts))
 }
 
-/// `x` with `decimals` decimals when that is readable (|x| in [1e-3, 1e6) or 0), else in
-/// scientific notation with 3 significant decimals (a 1e308-kg model prints `1.000e308`, not 309
-/// digits); `sign` forces a `+`.
+/// `x` with `decimals` decimals where readable, else in scientific notation (`smqt_core::shown`,
+/// the one number rule); `sign` forces a `+`.
 pub fn num(x: f64, decimals: usize, sign: bool) -> String {
-    let x = x + 0.0; // no "-0"
-    let readable = x == 0.0 || (1e-3..1e6).contains(&x.abs());
-    match (x.is_finite(), readable, sign) {
-        (false, _, _) => format!("{x}"),
-        (true, true, true) => format!("{x:+.decimals$}"),
-        (true, true, false) => format!("{x:.decimals$}"),
-        (true, false, true) => format!("{x:+.3e}"),
-        (true, false, false) => format!("{x:.3e}"),
+    smqt_core::shown::Fixed {
+        value: x,
+        decimals,
+        sign,
     }
+    .to_string()
 }
 
 fn v(a: &[f64]) -> String {

@@ -64,7 +64,8 @@ pub fn check_duration(d: f64) -> Result<f64, Failure> {
         Ok(d)
     } else {
         Err(Failure::input(format!(
-            "--duration must be a positive number of seconds (got {d})"
+            "--duration must be a positive number of seconds (got {})",
+            smqt_core::shown::Num(d)
         )))
     }
 }

@@ -14,8 +14,25 @@ pub use smqt_sim::summary::Summary;
 
 fn fmt_opt(v: Option<f64>, unit: &str, digits: usize) -> String {
     match v {
-        Some(x) => format!("{x:.digits$}{unit}"),
+        Some(x) => format!("{}{unit}", smqt_core::shown::fixed(x, digits)),
         None => "n/a".into(),
+    }
+}
+
+/// The frames a summary covers: "1201 over t = 0.00 .. 12.00 s", or "1 at t = 0.99 s" (a log
+/// decimated to one frame spans no time; its time is not the run's length, which the outcome row
+/// and `smqt run` give).
+fn frames_row(s: &Summary) -> String {
+    use smqt_core::shown::fixed;
+    match (s.frames, s.last_frame_time) {
+        (0, _) => "none".into(),
+        (1, Some(t)) => format!("1 at t = {} s", fixed(t, 2)),
+        (n, Some(t)) => format!(
+            "{n} over t = {} .. {} s",
+            fixed(t - s.sim_time, 2),
+            fixed(t, 2)
+        ),
+        (n, None) => format!("{n} over {} s", fixed(s.sim_time, 2)),
     }
 }
 
@@ -23,10 +40,7 @@ fn fmt_opt(v: Option<f64>, unit: &str, digits: usize) -> String {
 pub fn table(s: &Summary, extra: &[(String, String)]) -> String {
     let mut rows: Vec<(String, String)> = vec![
         ("scenario".into(), s.scenario.clone()),
-        (
-            "simulated time".into(),
-            format!("{:.2} s ({} frames)", s.sim_time, s.frames),
-        ),
+        ("logged frames".into(), frames_row(s)),
         (
             "tip error RMS / max".into(),
             format!(

@@ -40,6 +40,14 @@ use std::path::{Path, PathBuf};
 
 use crate::failure::Failure;
 
+/// The file extension of a `what` ("log" → "mcap"), for the example in a message.
+fn extension(what: &str) -> &'static str {
+    match what {
+        "figure" => "png",
+        _ => "mcap",
+    }
+}
+
 /// The cause of an I/O error as a short lower-case phrase with the OS code, e.g.
 /// `no space left on device (os error 28)`.
 pub fn cause(e: &std::io::Error) -> String {
@@ -58,6 +66,10 @@ pub struct Output {
     target: PathBuf,
     /// `None`: the target is written in place (a device or FIFO).
     temp: Option<tempfile::TempPath>,
+    /// A target written in place, held open from [`Output::prepare`] to [`Output::commit`]: a
+    /// FIFO's reader would see end-of-file if its last writer closed before the log's own
+    /// handle opened.
+    _held: Option<std::fs::File>,
 }
 
 impl Output {
@@ -73,6 +85,15 @@ impl Output {
         if target.as_os_str().is_empty() {
             return Err(refuse("the path is empty".into()));
         }
+        // `Path` drops a trailing `/` (`new/` has the file name `new`): a target written as a
+        // folder would be run into and then fail at the rename
+        let text = target.as_os_str().as_encoded_bytes();
+        if text.ends_with(b"/") || text.ends_with(b"/.") || text.ends_with(b"/..") {
+            return Err(refuse(format!(
+                "the path names a folder; give a file name in it, e.g. {}",
+                smqt_sim::show_path::show(&target.join(format!("run.{}", extension(what))))
+            )));
+        }
         let mut real = target.to_path_buf();
         if let Ok(meta) = std::fs::symlink_metadata(target) {
             if meta.file_type().is_symlink() {
@@ -85,15 +106,14 @@ impl Output {
         match std::fs::metadata(&real) {
             Ok(m) if m.is_dir() => return Err(refuse("it is a directory".into())),
             Ok(m) if !m.is_file() => {
-                // a device or a FIFO: written in place (opened here so that an unwritable one
-                // fails now)
-                std::fs::OpenOptions::new()
-                    .write(true)
-                    .open(&real)
+                // a device or a FIFO: written in place (opened here so that an unwritable one,
+                // or a FIFO nobody reads, fails now; smqt_sim::output_file)
+                let (held, _) = smqt_sim::output_file::open_for_writing(&real)
                     .map_err(|e| refuse(cause(&e)))?;
                 return Ok(Self {
                     target: target.to_path_buf(),
                     temp: None,
+                    _held: Some(held),
                 });
             }
             _ => {}
@@ -143,6 +163,7 @@ impl Output {
         Ok(Self {
             target: real,
             temp: Some(temp),
+            _held: None,
         })
     }
 

@@ -164,3 +164,56 @@ fn huge_mass_prints_no_300_digit_number() {
         "{stdout}"
     );
 }
+
+/// The longest run of digits and dots in `text`.
+fn longest_number(text: &str) -> usize {
+    text.split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .map(str::len)
+        .max()
+        .unwrap_or(0)
+}
+
+/// Every message quotes a huge value in scientific notation (`smqt_core::shown`, the one number
+/// rule): Rust's `{}` and `{:.3}` write 1e300 as 301 digits. One case per message family the
+/// rule reaches: the `--duration` bound, the hover check (weight, gravity), the rates, a
+/// scenario-level duration past `max_duration`.
+#[test]
+fn huge_values_in_messages_are_short() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = "name = \"huge\"\nduration = 1.0\n[model]\npreset = \"s3qt\"\n\
+                [reference]\nkind = \"hold\"\ntip = [0.0, 0.0, -1.5]\n";
+    let cases = [
+        (
+            base.replace("duration = 1.0", "duration = 1e300"),
+            "duration: 1e300 s",
+        ),
+        (
+            base.replace("preset = \"s3qt\"", "preset = \"s3qt\"\ntool.mass = 1e300"),
+            "(1.000e300 kg at gravity 9.81 m/s²)",
+        ),
+        (
+            base.replace("preset = \"s3qt\"", "preset = \"s3qt\"\ngravity = 1e300"),
+            "at gravity 1e300 m/s²",
+        ),
+        (format!("{base}[rates]\nphysics = 1e300\n"), "1e300"),
+    ];
+    for (text, want) in cases {
+        let p = dir.path().join("huge.toml");
+        std::fs::write(&p, &text).unwrap();
+        let (code, _, err) = out(smqt().arg("check").arg(&p));
+        assert_eq!(code, 2, "{text}\n{err}");
+        assert!(err.contains(want), "want {want:?} in\n{err}");
+        assert!(longest_number(&err) < 25, "a long number in\n{err}");
+    }
+    let (code, _, err) = out(smqt().args([
+        "run",
+        "--builtin",
+        "s3qt-pose",
+        "--no-log",
+        "--duration",
+        "1e300",
+    ]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("1e300 s"), "{err}");
+    assert!(longest_number(&err) < 25, "a long number in\n{err}");
+}

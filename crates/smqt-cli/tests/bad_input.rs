@@ -18,7 +18,7 @@ fn bad(name: &str) -> PathBuf {
 
 /// (file, the first line of `smqt check`'s error after the file name).
 const CASES: [(&str, &str); 19] = [
-    ("duration-tiny", ":2:12: duration: 0.000000001 s is shorter than one control period (0.005 s at rates.control = 200 Hz): nothing would be simulated"),
+    ("duration-tiny", ":2:12: duration: 1e-9 s is shorter than one control period (0.005 s at rates.control = 200 Hz): nothing would be simulated"),
     ("duration-huge", ":2:12: duration: 1000000000 s (31.7 years) is longer than max_duration = 3600 s"),
     ("collinear-s3qt", ":7:1: model.attachments: the model is under-actuated (rank B = 5: the attachment points are collinear)"),
     ("tool-mass-1e308", ":6:17: model.tool.mass: too large (got 1e308)"),

@@ -434,11 +434,11 @@ fn failed_pass_criteria_exit_1() {
 #[test]
 fn diverging_run_stops_cleanly_with_a_readable_log() {
     let dir = tempfile::tempdir().unwrap();
-    // rotors too weak to carry the tool (3 × 4 N for 22 N): it falls past a 5 cm bound
-    // (an initial error beyond the bound is refused before the run, exit code 2)
-    let text = format!(
-        "{MINIMAL}\n[model.quadrotor]\nrotor_thrust_max = 1.0\n\n[plant]\nmax_tip_error = 0.05\n"
-    );
+    // the true tool 20 times the controller's model, too heavy for the rotors: it falls past a
+    // 5 cm bound (a model that cannot hover, or an initial error beyond the bound, is refused
+    // before the run, exit code 2)
+    let text =
+        format!("{MINIMAL}\n[mismatch]\ntool_mass_scale = 20.0\n\n[plant]\nmax_tip_error = 0.05\n");
     let p = write(dir.path(), "diverge.toml", &text);
     let log = dir.path().join("diverge.mcap");
     let (code, _, err) = stderr_of(smqt().arg("run").arg(&p).arg("-o").arg(&log));

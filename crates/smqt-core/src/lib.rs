@@ -75,6 +75,7 @@ pub mod math;
 pub mod mixer;
 pub mod model;
 pub mod robust;
+pub mod shown;
 pub mod so3;
 pub mod stack;
 pub mod trajectory;

@@ -80,7 +80,11 @@ impl fmt::Display for MixerError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             MixerError::NonPositive { field, value } => {
-                write!(f, "{field}: must be positive and finite (got {value})")
+                write!(
+                    f,
+                    "{field}: must be positive and finite (got {})",
+                    crate::shown::Num(value)
+                )
             }
         }
     }

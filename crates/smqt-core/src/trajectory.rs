@@ -65,7 +65,11 @@ impl fmt::Display for TrajectoryError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             TrajectoryError::NonPositive { field, value } => {
-                write!(f, "{field}: must be positive and finite (got {value})")
+                write!(
+                    f,
+                    "{field}: must be positive and finite (got {})",
+                    crate::shown::Num(value)
+                )
             }
             TrajectoryError::NonFinite { field } => {
                 write!(f, "{field}: must be finite (got NaN or inf)")

@@ -29,6 +29,7 @@
 //! and $u$ is clamped to $[0, 1]$.
 
 use core::fmt;
+use smqt_core::shown::Num;
 
 /// The most points of a [`ThrustCurve::table`].
 pub const MAX_TABLE_POINTS: usize = 32;
@@ -82,7 +83,7 @@ impl fmt::Display for CurveError {
                 name,
                 must_be,
                 value,
-            } => write!(f, "`{name}` must be {must_be} (got {value})"),
+            } => write!(f, "`{name}` must be {must_be} (got {})", Num(*value)),
             CurveError::Table(why) => write!(f, "thrust table: {why}"),
         }
     }

@@ -38,6 +38,7 @@
 //! seed: one seeded ChaCha8 stream for the sensors, fixed iteration order, single-threaded physics.
 
 use smqt_core::attitude::QuadAttitudeState;
+use smqt_core::shown::{fixed, Num};
 use smqt_core::stack::{AttitudeStack, Measurement, QuadTick};
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{so3, Rot3, SmqtModel, Vec3};
@@ -160,7 +161,10 @@ impl<const N: usize> ClosedLoop<N> {
         if steps == 0 {
             return Err(RunError::Halted {
                 time: self.time(),
-                what: format!("the run's duration ({} s) is over", self.config.duration),
+                what: format!(
+                    "the run's duration ({} s) is over",
+                    Num(self.config.duration)
+                ),
             });
         }
         let mut frame = None;
@@ -306,9 +310,9 @@ impl<const N: usize> ClosedLoop<N> {
             return Err(RunError::Diverged {
                 time: x.t,
                 what: format!(
-                    "tip error {:.3} m exceeds plant.max_tip_error = {} m",
-                    e_y.norm(),
-                    bounds.max_tip_error
+                    "tip error {} m exceeds plant.max_tip_error = {} m",
+                    fixed(e_y.norm(), 3),
+                    Num(bounds.max_tip_error)
                 ),
             });
         }
@@ -320,9 +324,9 @@ impl<const N: usize> ClosedLoop<N> {
             return Err(RunError::Diverged {
                 time: x.t,
                 what: format!(
-                    "tool tilt {:.1} deg exceeds plant.max_tilt_deg = {} deg",
-                    tilt.to_degrees(),
-                    as_given_deg(bounds.max_tilt)
+                    "tool tilt {} deg exceeds plant.max_tilt_deg = {} deg",
+                    fixed(tilt.to_degrees(), 1),
+                    Num(as_given_deg(bounds.max_tilt))
                 ),
             });
         }
@@ -453,7 +457,7 @@ mod tests {
     use super::*;
     use crate::record::{AllocStatus, MemoryRecorder, NullRecorder};
     use crate::runner::{run_scenario, RunOptions};
-    use crate::scenario::{builtin, builtin_names, QuadSpec, Scenario};
+    use crate::scenario::{builtin, builtin_names, Scenario};
 
     fn short(name: &str, duration: f64) -> Scenario {
         let mut s = builtin(name).unwrap();
@@ -536,11 +540,12 @@ mod tests {
 
     #[test]
     fn a_diverging_loop_stops_where_the_runner_stops_and_stays_stopped() {
-        // Rotors too weak to carry the tool: it falls until the tip error passes its bound.
+        // The true tool 20 times the controller's model (7 kg against 40 N of thrust): it falls
+        // until the tip error passes its bound.
         let mut s = short("s2qt-rectangle", 5.0);
-        s.model.quadrotor = Some(QuadSpec {
-            rotor_thrust_max: Some(1.0),
-            ..QuadSpec::default()
+        s.mismatch = Some(crate::scenario::MismatchSpec {
+            tool_mass_scale: 20.0,
+            ..Default::default()
         });
         let (ours, _, end) = by_hand(&s);
         let (theirs, their_end) = runner(&s);

@@ -51,7 +51,7 @@ pub enum RunError {
     #[error("plant: {0}")]
     Plant(SimError),
     /// The simulation diverged (NaN, runaway state, tip error or tilt past the bounds).
-    #[error("run diverged at t = {time:.4} s: {what}")]
+    #[error("run diverged at t = {} s: {what}", smqt_core::shown::fixed(*.time, 4))]
     Diverged {
         /// simulated time (s)
         time: f64,
@@ -60,7 +60,7 @@ pub enum RunError {
     },
     /// A [`ClosedLoop`] was stepped after it stopped (a failed period, or the end of its
     /// duration); `what` says why it stopped.
-    #[error("the closed loop stopped at t = {time:.4} s ({what}); build a new one to run again")]
+    #[error("the closed loop stopped at t = {} s ({what}); build a new one to run again", smqt_core::shown::fixed(*.time, 4))]
     Halted {
         /// simulated time of the stop (s)
         time: f64,
@@ -77,11 +77,14 @@ pub(crate) fn positive(path: &str, v: f64) -> Result<(), ScenarioError> {
     if !v.is_finite() {
         return Err(ScenarioError::new(
             path,
-            format!("must be finite (got {v})"),
+            format!("must be finite (got {})", smqt_core::shown::Num(v)),
         ));
     }
     if v <= 0.0 {
-        return Err(ScenarioError::new(path, format!("must be > 0 (got {v})")));
+        return Err(ScenarioError::new(
+            path,
+            format!("must be > 0 (got {})", smqt_core::shown::Num(v)),
+        ));
     }
     Ok(())
 }

@@ -46,6 +46,7 @@ pub mod error;
 pub mod input_file;
 pub mod mcap_log;
 pub mod metrics;
+pub mod output_file;
 pub mod plant;
 pub mod preflight;
 pub mod presets;

@@ -31,6 +31,7 @@
 // `!(x <= limit)` is deliberate: a NaN must fail a bound.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use smqt_core::shown::{fixed, Num};
 use smqt_core::{so3, Real, Vec3};
 
 use crate::closed_loop::{ClosedLoop, RunError, ToolCommand};
@@ -143,18 +144,23 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
         .sum();
     let why = if lift < weight {
         format!(
-            "the quadrotors' thrust limits sum to {lift:.3} N, below the weight of {weight:.3} N \
-             ({m:.3} kg): thrust/weight {:.2} < 1",
-            lift / weight
+            "the quadrotors' thrust limits sum to {} N, below the weight of {} N ({} kg at \
+             gravity {} m/s²): thrust/weight {} < 1",
+            fixed(lift, 3),
+            fixed(weight, 3),
+            fixed(m, 3),
+            Num(c.model.gravity()),
+            fixed(lift / weight, 2)
         )
     } else {
         format!(
-            "the joint cones and thrust limits cannot hold the tool's weight ({weight:.3} N) at \
-             rest on its reference (the allocation leaves a residual of {:.3} N, {:.3} N·m): a cone \
+            "the joint cones and thrust limits cannot hold the tool's weight ({} N) at \
+             rest on its reference (the allocation leaves a residual of {} N, {} N·m): a cone \
              axis pointing up, a cone too narrow, or a quadrotor too heavy for its own thrust; \
              `smqt design` shows the capability",
-            a.residual.force.norm(),
-            a.residual.moment.norm()
+            fixed(weight, 3),
+            fixed(a.residual.force.norm(), 3),
+            fixed(a.residual.moment.norm(), 3)
         )
     };
     Err(ScenarioError::new(
@@ -192,10 +198,10 @@ fn human_time(seconds: Real) -> String {
         ("h", 3600.0),
     ] {
         if seconds >= s {
-            return format!("{:.1} {unit}", seconds / s);
+            return format!("{} {unit}", fixed(seconds / s, 1));
         }
     }
-    format!("{seconds} s")
+    format!("{} s", Num(seconds))
 }
 
 /// Item 1: at least one control period, at most `max_duration`.
@@ -209,9 +215,11 @@ pub(crate) fn check_duration<const N: usize>(
         return Err(ScenarioError::new(
             "duration",
             format!(
-                "{} s is shorter than one control period ({period} s at rates.control = {} Hz): \
+                "{} s is shorter than one control period ({} s at rates.control = {} Hz): \
                  nothing would be simulated",
-                s.duration, t.control_rate
+                Num(s.duration),
+                Num(period),
+                Num(t.control_rate)
             ),
         ));
     }
@@ -228,14 +236,15 @@ pub(crate) fn check_duration<const N: usize>(
         return Err(ScenarioError::new(
             "duration",
             format!(
-                "{} s ({}) is longer than max_duration = {max} s: {:.3e} physics steps and \
+                "{} s ({}) is longer than max_duration = {} s: {:.3e} physics steps and \
                  {frames:.3e} frames, about {} of log; set `max_duration = {}` in the scenario \
                  to run it anyway",
-                s.duration,
+                Num(s.duration),
                 human_time(s.duration),
-                t.total_steps as Real,
+                Num(max),
+                s.duration * t.physics_rate,
                 human_bytes(log),
-                s.duration
+                Num(s.duration)
             ),
         ));
     }
@@ -246,13 +255,14 @@ pub(crate) fn check_duration<const N: usize>(
         return Err(ScenarioError::new(
             "rates.physics",
             format!(
-                "{:.6e} Hz over {:.6e} s is {:.3e} physics steps ({:.3e} per control period): at \
+                "{} Hz over {} s is {:.3e} physics steps ({:.3e} per control period): at \
                  most {:.0e} per control period, and {:.0e} per run unless `max_duration` is set \
                  (rapier takes about 1e5 steps per second); lower rates.physics",
-                t.physics_rate,
-                s.duration,
-                t.total_steps as Real,
-                t.control_div as Real,
+                Num(t.physics_rate),
+                Num(s.duration),
+                // from the rates, not the step counts (which saturate at u64::MAX)
+                s.duration * t.physics_rate,
+                t.physics_rate / t.control_rate,
                 MAX_STEPS_PER_CONTROL as Real,
                 MAX_PHYSICS_STEPS as Real
             ),
@@ -272,7 +282,8 @@ pub(crate) fn check_latency<const N: usize>(
             format!(
                 "{} s is longer than the run (duration = {} s): the controller would never see \
                  a measurement taken during the run",
-                s.latency, s.duration
+                Num(s.latency),
+                Num(s.duration)
             ),
         ));
     }
@@ -295,9 +306,10 @@ pub(crate) fn check_initial<const N: usize>(
         return Err(ScenarioError::new(
             "initial.tip_offset",
             format!(
-                "the tip starts {e:.3} m from the reference, beyond plant.max_tip_error = {} m: \
+                "the tip starts {} m from the reference, beyond plant.max_tip_error = {} m: \
                  the run would stop as diverged at t = 0",
-                s.max_tip_error
+                fixed(e, 3),
+                Num(s.max_tip_error)
             ),
         ));
     }
@@ -306,10 +318,10 @@ pub(crate) fn check_initial<const N: usize>(
         return Err(ScenarioError::new(
             "initial.attitude_offset_deg",
             format!(
-                "the tool starts tilted {:.3} deg from the reference, beyond plant.max_tilt_deg \
+                "the tool starts tilted {} deg from the reference, beyond plant.max_tilt_deg \
                  = {} deg: the run would stop as diverged at t = 0",
-                tilt.to_degrees(),
-                s.max_tilt_deg
+                fixed(tilt.to_degrees(), 3),
+                Num(s.max_tilt_deg)
             ),
         ));
     }
@@ -321,9 +333,10 @@ pub(crate) fn check_initial<const N: usize>(
         return Err(ScenarioError::new(
             "plant.max_position",
             format!(
-                "a body starts {farthest} m from the origin, beyond plant.max_position = \
-                 {max_position} m (the reference at t = 0 minus the tip offset model.tip): the \
-                 run would stop at t = 0"
+                "a body starts {} m from the origin, beyond plant.max_position = {} m (the \
+                 reference at t = 0 minus the tip offset model.tip): the run would stop at t = 0",
+                Num(farthest),
+                Num(max_position)
             ),
         ));
     }

@@ -31,6 +31,10 @@ pub struct Summary {
     pub sim_time: f64,
     /// Frames summarised.
     pub frames: usize,
+    /// Time of the last frame summarised (s); `None` without frames, and in a summary stored by
+    /// an earlier version. With `sim_time` it gives the frames' span `t = last − sim_time .. last`.
+    #[serde(with = "nonfinite::option", default)]
+    pub last_frame_time: Option<f64>,
     /// RMS of |y − y_d| (m).
     #[serde(with = "nonfinite")]
     pub tip_error_rms: f64,
@@ -152,6 +156,7 @@ impl SummaryAccumulator {
             scenario: self.name.clone(),
             sim_time: self.t_last - self.t_first.unwrap_or(0.0),
             frames: self.frames,
+            last_frame_time: self.t_first.map(|_| self.t_last),
             tip_error_rms: m.tip_rms,
             tip_error_max: m.tip_max,
             tip_error_rms_settled: (settled.frames > 0).then_some(settled.tip_rms),

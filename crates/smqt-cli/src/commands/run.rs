@@ -1,6 +1,7 @@
 //! `smqt run`: a scenario run to an MCAP log (atomically, also after a signal), with a
 //! progress bar, the summary table or `--json`, and the exit code of its outcome.
 
+use smqt_core::shown::{fixed, Num};
 use std::path::{Path, PathBuf};
 
 use std::collections::BTreeMap;
@@ -96,7 +97,11 @@ impl Progress {
         }
         if let Some(b) = &self.bar {
             b.set_position((t * 1000.0).round() as u64);
-            b.set_message(format!("{t:.1} / {:.1} s simulated", self.duration));
+            b.set_message(format!(
+                "{} / {} s simulated",
+                fixed(t, 1),
+                fixed(self.duration, 1)
+            ));
         }
     }
     fn done(&mut self) {
@@ -251,14 +256,15 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
                     (
                         signals::exit_code(signal),
                         format!(
-                            "interrupted at t = {:.2} s of {} s",
-                            r.simulated_time, scenario.duration
+                            "interrupted at t = {} s of {} s",
+                            fixed(r.simulated_time, 2),
+                            Num(scenario.duration)
                         ),
                         Some(format!(
-                            "interrupted by {} at t = {:.2} s of {} s",
+                            "interrupted by {} at t = {} s of {} s",
                             signals::name(signal),
-                            r.simulated_time,
-                            scenario.duration
+                            fixed(r.simulated_time, 2),
+                            Num(scenario.duration)
                         )),
                     )
                 }

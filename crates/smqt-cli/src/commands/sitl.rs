@@ -90,13 +90,13 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
     if !(args.thrust_expo.is_finite() && (0.0..=1.0).contains(&args.thrust_expo)) {
         return Err(Failure::input(format!(
             "--thrust-expo must be in [0, 1] (got {})",
-            args.thrust_expo
+            smqt_core::shown::Num(args.thrust_expo)
         )));
     }
     if !(args.ground_depth.is_finite() && args.ground_depth > 0.0) {
         return Err(Failure::input(format!(
             "--ground-depth must be a positive number of metres (got {})",
-            args.ground_depth
+            smqt_core::shown::Num(args.ground_depth)
         )));
     }
     let signing_key = match &args.signing_key {

@@ -131,7 +131,7 @@ impl fmt::Display for ModelError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
             ModelError::NonPositive { field, value } => {
-                write!(f, "{field}: must be positive and finite (got {value})")
+                write!(f, "{field}: must be positive and finite (got {})", crate::shown::Num(value))
             }
             ModelError::NonFinite { field } => write!(f, "{field}: must be finite (got NaN or inf)"),
             ModelError::InertiaNotSpd { field } => {
@@ -143,11 +143,13 @@ impl fmt::Display for ModelError {
             ),
             ModelError::TooLarge { field, value } => write!(
                 f,
-                "{field}: too large (got {value:e}): the model's weight, inertia products or moments overflow a 64-bit float"
+                "{field}: too large (got {}): the model's weight, inertia products or moments overflow a 64-bit float",
+                crate::shown::Num(value)
             ),
             ModelError::ConeAngleOutOfRange { field, value } => write!(
                 f,
-                "{field}: cone half-angle must be in (0, pi/2] rad, i.e. (0, 90] deg (got {value} rad)"
+                "{field}: cone half-angle must be in (0, pi/2] rad, i.e. (0, 90] deg (got {} rad)",
+                crate::shown::Num(value)
             ),
             ModelError::ZeroConeAxis { field } => write!(f, "{field}: cone axis must be non-zero"),
             ModelError::CoincidentAttachments { i, j } => write!(

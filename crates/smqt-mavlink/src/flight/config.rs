@@ -41,6 +41,7 @@
 //! thrust_curve = { kind = "scenario" }
 //! ```
 
+use smqt_core::shown::Num;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -338,7 +339,11 @@ impl Flight {
             } else {
                 Err(invalid(
                     path,
-                    format!("must be a positive number of seconds, at most {max} s (got {v})"),
+                    format!(
+                        "must be a positive number of seconds, at most {} s (got {})",
+                        Num(max),
+                        Num(v)
+                    ),
                 ))
             }
         };
@@ -348,14 +353,14 @@ impl Flight {
             } else {
                 Err(invalid(
                     path,
-                    format!("must be a positive number (got {v})"),
+                    format!("must be a positive number (got {})", Num(v)),
                 ))
             }
         };
         if !(f.rate_hz.is_finite() && (100.0..=1000.0).contains(&f.rate_hz)) {
             return Err(invalid(
                 "flight.rate_hz",
-                format!("must be in [100, 1000] Hz (got {})", f.rate_hz),
+                format!("must be in [100, 1000] Hz (got {})", Num(f.rate_hz)),
             ));
         }
         seconds("flight.ramp_s", f.ramp_s, MAX_WAIT_S)?;
@@ -365,7 +370,7 @@ impl Flight {
         if !(f.warmup_s.is_finite() && f.warmup_s >= 1.0 && f.warmup_s <= MAX_WAIT_S) {
             return Err(invalid(
                 "flight.warmup_s",
-                format!("must be at least 1 s (PX4 wants a second of setpoints before offboard) and at most {MAX_WAIT_S} s (got {})", f.warmup_s),
+                format!("must be at least 1 s (PX4 wants a second of setpoints before offboard) and at most {MAX_WAIT_S} s (got {})", Num(f.warmup_s)),
             ));
         }
         if !(f.attitude_rate_hz == 0.0 || (10.0..=1000.0).contains(&f.attitude_rate_hz)) {
@@ -373,7 +378,7 @@ impl Flight {
                 "flight.attitude_rate_hz",
                 format!(
                     "must be 0 (ask nothing) or in [10, 1000] Hz (got {})",
-                    f.attitude_rate_hz
+                    Num(f.attitude_rate_hz)
                 ),
             ));
         }
@@ -415,7 +420,7 @@ impl Flight {
                 "safety.heartbeat_timeout_s",
                 format!(
                     "must be more than 1 s (autopilots send HEARTBEAT at 1 Hz) and at most {MAX_WAIT_S} s (got {})",
-                    s.heartbeat_timeout_s
+                    Num(s.heartbeat_timeout_s)
                 ),
             ));
         }
@@ -599,7 +604,7 @@ fn linear_curve_only(spec: &ThrustCurveSpec) -> Result<(), (&'static str, String
         {
             Err((
                 "expo",
-                format!("must be 0 for ArduPilot (got {expo}): {WHY}; set MOT_THST_EXPO on the vehicle instead"),
+                format!("must be 0 for ArduPilot (got {}): {WHY}; set MOT_THST_EXPO on the vehicle instead", Num(*expo)),
             ))
         }
         ThrustCurveSpec::Table { .. } => Err((

@@ -22,6 +22,13 @@
 //!
 //! [`CommitFile::finish`] commits the final bytes (data end, summary section, real footer)
 //! without the provisional footer and trims the file to its length.
+//!
+//! A target that is not a regular file (`/dev/null`, a character device, a FIFO a reader
+//! waits on) cannot be positioned or trimmed: it is written as a **stream**, each commit's bytes
+//! appended in order and no provisional footer (a reader of a stream sees the file grow and the
+//! real footer at the end). A FIFO is opened only when a process reads it (probed with
+//! `O_NONBLOCK`, which fails at once with `ENXIO` otherwise): a run never waits for a reader
+//! that may never come.
 
 use std::fs::File;
 use std::io::{self, Seek, SeekFrom, Write};
@@ -53,26 +60,35 @@ pub(super) struct CommitFile {
     committed: u64,
     /// Bytes on disk (committed data + provisional footer).
     on_disk: u64,
+    /// Not a regular file: written in order, no provisional footer, never trimmed.
+    stream: bool,
 }
 
 impl CommitFile {
     /// Creates (truncates) the file at `path`.
     pub(super) fn create(path: &Path) -> io::Result<Self> {
-        let file = File::create(path).map_err(|e| with_path(e, "cannot create", path))?;
+        let (file, stream) = crate::output_file::open_for_writing(path)
+            .map_err(|e| with_path(e, "cannot create", path))?;
         Ok(Self {
             file,
             path: path.to_path_buf(),
             pending: Vec::with_capacity(1 << 16),
             committed: 0,
             on_disk: 0,
+            stream,
         })
     }
 
     fn write_at(&mut self, offset: u64, bytes: &[u8]) -> io::Result<()> {
-        self.file
-            .seek(SeekFrom::Start(offset))
-            .and_then(|_| self.file.write_all(bytes))
-            .map_err(|e| with_path(e, "cannot write", &self.path))
+        let written = if self.stream {
+            // a stream is only ever appended to: `offset` is where it stands
+            self.file.write_all(bytes)
+        } else {
+            self.file
+                .seek(SeekFrom::Start(offset))
+                .and_then(|_| self.file.write_all(bytes))
+        };
+        written.map_err(|e| with_path(e, "cannot write", &self.path))
     }
 
     /// Writes the pending bytes and a provisional footer over the previous provisional footer.
@@ -81,6 +97,16 @@ impl CommitFile {
             return Ok(());
         }
         let data = self.pending.len() as u64;
+        if self.stream {
+            let pending = std::mem::take(&mut self.pending);
+            let written = self.write_at(self.committed, &pending);
+            self.pending = pending;
+            self.pending.clear();
+            written?;
+            self.committed += data;
+            self.on_disk = self.committed;
+            return Ok(());
+        }
         self.pending.extend_from_slice(&PROVISIONAL_FOOTER);
         let pending = std::mem::take(&mut self.pending);
         let written = self.write_at(self.committed, &pending);
@@ -192,5 +218,39 @@ mod tests {
         let msg = e.to_string();
         assert!(msg.contains("/dev/full"), "{msg}");
         assert!(msg.to_lowercase().contains("no space"), "{msg}");
+    }
+
+    /// A FIFO is written as a stream: the reader gets the bytes in order and no provisional
+    /// footer; without a reader the open fails at once (no wait) and says why.
+    #[test]
+    fn a_fifo_is_written_as_a_stream_and_only_with_a_reader() {
+        let dir = std::env::temp_dir().join(format!("smqt-fifo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let fifo = dir.join("f");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            return; // no mkfifo on this system
+        }
+        let e = CommitFile::create(&fifo).err().unwrap();
+        assert!(e.to_string().contains("no process reads"), "{e}");
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(&fifo).unwrap())
+        };
+        // the reader's open returns once a writer opens; retry until it is waiting
+        let mut f = loop {
+            match CommitFile::create(&fifo) {
+                Ok(f) => break f,
+                Err(_) => std::thread::sleep(std::time::Duration::from_millis(5)),
+            }
+        };
+        f.write_all(b"abc").unwrap();
+        f.flush().unwrap();
+        f.write_all(b"defg").unwrap();
+        f.flush().unwrap();
+        f.write_all(b"h").unwrap();
+        assert_eq!(f.finish().unwrap(), 8);
+        assert_eq!(reader.join().unwrap(), b"abcdefgh");
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

@@ -69,10 +69,10 @@ pub enum SimError {
         field: &'static str,
     },
     /// `dt` must be finite and > 0.
-    #[error("step size dt must be finite and > 0 s (got {0})")]
+    #[error("step size dt must be finite and > 0 s (got {})", smqt_core::shown::Num(*.0))]
     InvalidStep(Real),
     /// The state became NaN/infinite or left the runaway bounds ([`RunawayLimits`]).
-    #[error("simulation diverged at t = {time} s: {what}")]
+    #[error("simulation diverged at t = {} s: {what}", smqt_core::shown::Num(*.time))]
     Diverged {
         /// simulated time of the failed step (s)
         time: Real,

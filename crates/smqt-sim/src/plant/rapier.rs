@@ -62,6 +62,7 @@ use rp::{
     NarrowPhase, PhysicsPipeline, RigidBodyBuilder, RigidBodyHandle, RigidBodySet, SharedShape,
     SphericalJointBuilder,
 };
+use smqt_core::shown::Num;
 use smqt_core::Mat3;
 
 type DVec3 = rp::Vector;
@@ -163,13 +164,13 @@ impl<const N: usize> RapierPlant<N> {
         if !(cl.frequency_hz.is_finite() && cl.frequency_hz > 0.0) {
             return Err(SimError::InvalidConfig {
                 field: "cone_limit.frequency_hz",
-                reason: format!("must be finite and > 0 (got {})", cl.frequency_hz),
+                reason: format!("must be finite and > 0 (got {})", Num(cl.frequency_hz)),
             });
         }
         if !(cl.damping_ratio.is_finite() && cl.damping_ratio >= 0.0) {
             return Err(SimError::InvalidConfig {
                 field: "cone_limit.damping_ratio",
-                reason: format!("must be finite and >= 0 (got {})", cl.damping_ratio),
+                reason: format!("must be finite and >= 0 (got {})", Num(cl.damping_ratio)),
             });
         }
         let p = *model.params();
@@ -273,13 +274,13 @@ impl<const N: usize> RapierPlant<N> {
             if !(c.friction.is_finite() && c.friction >= 0.0) {
                 return Err(SimError::InvalidConfig {
                     field: "contact.friction",
-                    reason: format!("must be finite and >= 0 (got {})", c.friction),
+                    reason: format!("must be finite and >= 0 (got {})", Num(c.friction)),
                 });
             }
             if !(c.tip_radius.is_finite() && c.tip_radius > 0.0) {
                 return Err(SimError::InvalidConfig {
                     field: "contact.tip_radius",
-                    reason: format!("must be finite and > 0 (got {})", c.tip_radius),
+                    reason: format!("must be finite and > 0 (got {})", Num(c.tip_radius)),
                 });
             }
             let tip = ColliderBuilder::ball(c.tip_radius)

@@ -11,11 +11,14 @@ pub(super) fn non_negative(path: &str, v: f64) -> Result<(), ScenarioError> {
     if !v.is_finite() {
         return Err(ScenarioError::new(
             path,
-            format!("must be finite (got {v})"),
+            format!("must be finite (got {})", smqt_core::shown::Num(v)),
         ));
     }
     if v < 0.0 {
-        return Err(ScenarioError::new(path, format!("must be ≥ 0 (got {v})")));
+        return Err(ScenarioError::new(
+            path,
+            format!("must be ≥ 0 (got {})", smqt_core::shown::Num(v)),
+        ));
     }
     Ok(())
 }
@@ -26,7 +29,7 @@ pub(super) fn finite(path: &str, v: f64) -> Result<(), ScenarioError> {
     } else {
         Err(ScenarioError::new(
             path,
-            format!("must be finite (got {v})"),
+            format!("must be finite (got {})", smqt_core::shown::Num(v)),
         ))
     }
 }
@@ -36,7 +39,7 @@ pub(super) fn finite3(path: &str, v: &[f64; 3]) -> Result<(), ScenarioError> {
         if !x.is_finite() {
             return Err(ScenarioError::new(
                 format!("{path}[{k}]"),
-                format!("must be finite (got {x})"),
+                format!("must be finite (got {})", smqt_core::shown::Num(*x)),
             ));
         }
     }

@@ -106,8 +106,8 @@ impl MismatchSpec {
                 return Err(ScenarioError::new(
                     "mismatch.phi_deg_delta",
                     format!(
-                        "a true cone half-angle of {:.6} deg is outside (0, 90]",
-                        a.phi.to_degrees()
+                        "a true cone half-angle of {} deg is outside (0, 90]",
+                        smqt_core::shown::fixed(a.phi.to_degrees(), 6)
                     ),
                 ));
             }

@@ -322,7 +322,7 @@ fn model_error(e: &smqt_core::ModelError) -> ScenarioError {
             path,
             format!(
                 "must be in (0, 90] degrees (got {})",
-                (value.to_degrees() * 1e9).round() / 1e9
+                smqt_core::shown::Num((value.to_degrees() * 1e9).round() / 1e9)
             ),
         ),
         _ => ScenarioError::from_core(path, e),

@@ -1,6 +1,7 @@
 //! `[rates]`: the loop rates and the log decimation.
 
 use serde::{Deserialize, Serialize};
+use smqt_core::shown::Num;
 
 use super::error::positive;
 use super::{ScenarioError, SensorSpec};
@@ -55,8 +56,11 @@ pub fn steps_per(physics: f64, rate: f64, path: &str) -> Result<u64, ScenarioErr
         return Err(ScenarioError::new(
             path,
             format!(
-                "{rate} Hz must divide the physics rate {physics} Hz (physics / rate = {ratio}; \
-                 the physics rate must be at least this rate and an integer multiple of it)"
+                "{} Hz must divide the physics rate {} Hz (physics / rate = {}; \
+                 the physics rate must be at least this rate and an integer multiple of it)",
+                Num(rate),
+                Num(physics),
+                Num(ratio)
             ),
         ));
     }
@@ -79,7 +83,8 @@ impl Rates {
                 "rates.physics",
                 format!(
                     "must be ≥ the attitude rate ({} Hz) (got {} Hz)",
-                    self.attitude, self.physics
+                    Num(self.attitude),
+                    Num(self.physics)
                 ),
             ));
         }
@@ -88,7 +93,8 @@ impl Rates {
                 "rates.physics",
                 format!(
                     "must be ≥ the control rate ({} Hz) (got {} Hz)",
-                    self.control, self.physics
+                    Num(self.control),
+                    Num(self.physics)
                 ),
             ));
         }
@@ -99,7 +105,8 @@ impl Rates {
                 "sensors.rate",
                 format!(
                     "must be ≤ the physics rate ({} Hz) (got {} Hz)",
-                    self.physics, sensors.rate
+                    Num(self.physics),
+                    Num(sensors.rate)
                 ),
             ));
         }

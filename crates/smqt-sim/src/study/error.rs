@@ -135,16 +135,10 @@ fn line_col(text: &str, pos: usize) -> (usize, usize) {
     (line, text[start..pos].chars().count() + 1)
 }
 
-/// `x` for a message: the shortest text that reads back as `x` (Rust's `{}`), in scientific
-/// notation when |x| is outside [1e-4, 1e15) — Rust's `{}` writes 1e300 as 301 digits, so
-/// `1e300` prints as `1e300` and `1.5e-7` as `1.5e-7`; `inf`, `-inf`, `NaN` as they are. The
-/// one number rule of study and sweep messages (the CLI's `print::number` is this function).
+/// `x` for a message: the shortest text that reads back as `x`, in scientific notation outside
+/// [1e-4, 1e15) (`smqt_core::shown::Num`, the one number rule of every message).
 pub fn number(x: f64) -> String {
-    if x == 0.0 || !x.is_finite() || (1e-4..1e15).contains(&x.abs()) {
-        format!("{x}")
-    } else {
-        format!("{x:e}")
-    }
+    smqt_core::shown::Num(x).to_string()
 }
 
 /// Levenshtein distance, for "did you mean" hints.
@@ -188,27 +182,5 @@ mod tests {
         let e = s.at("axis[0].linspace", "bad");
         assert_eq!(e.location, Some((3, 1)));
         assert_eq!(closest("tip_rsm", ["tip_rms", "tip_max"]), Some("tip_rms"));
-    }
-
-    #[test]
-    fn numbers_are_short_and_read_back() {
-        let cases = [
-            (1e300, "1e300"),
-            (-1e308, "-1e308"),
-            (f64::MAX, "1.7976931348623157e308"),
-            (5e-324, "5e-324"),
-            (1.5e-7, "1.5e-7"),
-            (0.0001, "0.0001"),
-            (0.025, "0.025"),
-            (123456.5, "123456.5"),
-            (1e15, "1e15"),
-            (0.0, "0"),
-            (f64::INFINITY, "inf"),
-        ];
-        for (x, want) in cases {
-            assert_eq!(number(x), want);
-            assert_eq!(number(x).parse::<f64>().unwrap(), x);
-        }
-        assert_eq!(number(f64::NAN), "NaN");
     }
 }

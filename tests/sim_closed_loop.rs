@@ -181,6 +181,41 @@ fn mean_error(frames: &[Frame], a: f64, b: f64) -> [f64; 3] {
     out
 }
 
+/// The Fig. 6 compliance of each tip-force pulse of `s` (mean displacement along the force over
+/// the last 2 s of its hold, per newton), printed, with the law's at-rest figure
+/// 1/(k_e + k_x k_y) (the reference: the impedance of eq. (R1) at equilibrium).
+fn compliances(s: &Scenario, frames: &[Frame]) -> (f64, Vec<f64>) {
+    let gains = s
+        .controller
+        .gains
+        .resolve(scenario::ControllerKind::S2qt.default_gains());
+    let law = 1.0 / (gains.k_e + gains.k_x * gains.k_y);
+    println!("impedance law at rest predicts 1/(k_e + k_x k_y) = {law:.4} m/N");
+    let mut out = Vec::new();
+    for (axis, pulse) in ["N", "E", "D"].iter().zip(&s.disturbances.tip_force) {
+        let k = pulse.force.iter().position(|f| *f != 0.0).unwrap();
+        let f = pulse.force[k];
+        // the last 2 s of the hold: steady state
+        let hold_end = pulse.start + pulse.ramp + pulse.hold;
+        let e = mean_error(frames, hold_end - 2.0, hold_end);
+        let c = e[k] / f;
+        println!(
+            "tip force {f} N along {axis}: steady displacement {:+.2} mm along {axis} (cross {:+.2}/{:+.2}/{:+.2} mm) -> compliance {:.4} m/N",
+            e[k] * 1e3,
+            e[0] * 1e3,
+            e[1] * 1e3,
+            e[2] * 1e3,
+            c
+        );
+        out.push(c);
+    }
+    (law, out)
+}
+
+/// Issue #22's bound on the Fig. 6 compliance: the law's figure ± 5 % (measured 0.0435–0.0438
+/// against 0.0435, i.e. within 0.7 %, with the paper's law).
+const COMPLIANCE_TOLERANCE: f64 = 0.05;
+
 #[test]
 fn s2qt_impedance_fig6() {
     let s = scenario::builtin("s2qt-impedance").unwrap();
@@ -194,34 +229,34 @@ fn s2qt_impedance_fig6() {
         m.cone_margin_min.to_degrees()
     );
     assert!(r.excursions.is_empty(), "{:?}", r.excursions);
-    let gains = s
-        .controller
-        .gains
-        .resolve(scenario::ControllerKind::S2qt.default_gains());
-    println!(
-        "impedance law at rest predicts 1/(k_e + k_x k_y) = {:.4} m/N",
-        1.0 / (gains.k_e + gains.k_x * gains.k_y)
-    );
-    for (axis, pulse) in ["N", "E", "D"].iter().zip(&s.disturbances.tip_force) {
-        let k = pulse.force.iter().position(|f| *f != 0.0).unwrap();
-        let f = pulse.force[k];
-        // the last 2 s of the hold: steady state
-        let hold_end = pulse.start + pulse.ramp + pulse.hold;
-        let e = mean_error(&frames, hold_end - 2.0, hold_end);
-        let c = e[k] / f;
-        println!(
-            "tip force {f} N along {axis}: steady displacement {:+.2} mm along {axis} (cross {:+.2}/{:+.2}/{:+.2} mm) -> compliance {:.4} m/N",
-            e[k] * 1e3,
-            e[0] * 1e3,
-            e[1] * 1e3,
-            e[2] * 1e3,
-            c
-        );
-        assert!(c > 0.0 && c < 0.2, "compliance along {axis}: {c} m/N");
+    let (law, cs) = compliances(&s, &frames);
+    for c in cs {
+        assert!((c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE, "compliance {c} m/N vs {law}");
     }
     // back at the reference after the last pulse
     let last = frames.last().unwrap();
     assert!(last.tip_error_norm() < 0.02, "{}", last.tip_error_norm());
+}
+
+/// The robust layer keeps the wanted compliance (docs/ROBUST.md, "The impedance scenario"): with
+/// the prediction and the observer (K_o = 5 1/s), the measured tip force is the observer's known
+/// input, so the law still yields to it with 1/(k_e + k_x k_y) ± 5 %. The observer's estimate of
+/// everything else (none here) is what it cancels.
+#[test]
+fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
+    let mut s = scenario::builtin("s2qt-impedance").unwrap();
+    s.controller.robust = Some(smqt::core::robust::RobustConfig {
+        predict: true,
+        observer_gain: 5.0,
+        ..Default::default()
+    });
+    let (r, frames) = run(&s);
+    report("s2qt-impedance (Fig. 6), robust layer", &r);
+    assert_eq!(r.outcome, Outcome::Completed);
+    let (law, cs) = compliances(&s, &frames);
+    for c in cs {
+        assert!((c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE, "compliance {c} m/N vs {law}");
+    }
 }
 
 #[test]

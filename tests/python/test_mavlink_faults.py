@@ -316,6 +316,50 @@ def test_loss_and_delay_on_the_setpoint_links_flight_completes(tmp_path):
         assert rms < 0.01
 
 
+def robust_rectangle(tmp_path, latency_s: float, actuation_delay_s: float):
+    """The built-in rectangle with the paper's gains and the robust layer's prediction
+    (docs/ROBUST.md): the law acts on the state predicted over the mocap sample's age (from its
+    stamp in flight) and `actuation_delay` (the setpoint link's delay)."""
+    path = rectangle_with(tmp_path, f"rectangle-robust-{latency_s}-{actuation_delay_s}", latency_s, False)
+    path.write_text(path.read_text() + "\n[controller.robust]\npredict = true\n"
+                    f"actuation_delay = {actuation_delay_s}\n")
+    return path
+
+
+def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes(tmp_path):
+    """Issue #22's flight goal: the faulted flight of the test above (10 % loss and 20 ms delay
+    each way on both vehicle links) with the **paper's gains** and the robust layer's prediction
+    (`actuation_delay` = the relay's 20 ms): the flight completes with mission tip RMS ≤ 3 mm.
+    Without the prediction the paper's gains lose the tip at 15 ms of latency
+    (`test_delay_margin_of_the_paper_gains_in_process`). The reference printed beside it: the
+    in-process run with the 20 ms added to its sensor latency, predicted."""
+    scenario = robust_rectangle(tmp_path, 0.005, 0.020)
+    ref = in_process(robust_rectangle(tmp_path, 0.025, 0.0))
+    assert ref["tip_error_rms"] < 0.003, ref
+    with Netns() as ns:
+        sitl, ports, sitl_err = sitl_in(ns, scenario_file=scenario)
+        vports = [ports["vehicle 0"][1], ports["vehicle 1"][1]]
+        relay = DelayRelay(ns, vports, delay_s=0.020)
+        relay.start()
+        for p in vports:
+            ns.drop(f"udp dport {p} numgen random mod 100 < 10")
+            ns.drop(f"udp sport {p} numgen random mod 100 < 10")
+        text = flight_toml(ports, vehicle_ports=dict(enumerate(relay.front_ports)),
+                           scenario_file=scenario, extra_safety="heartbeat_timeout_s = 5.5")
+        fly, lines = start_fly(ns, tmp_path, text)
+        report = finish_fly(fly, lines)
+        relay.stop_event.set()
+        assert report is not None, lines.text()[-3000:]
+        assert report["outcome"] == "done", (report, lines.text()[-3000:])
+        rms, mx = report["mission_tip_rms"], report["mission_tip_max"]
+        print(f"\n10 % loss + 20 ms delay each way, paper gains + prediction: outcome "
+              f"{report['outcome']}, mission tip RMS {rms * 1e3:.2f} mm (measured), max "
+              f"{mx * 1e3:.2f} mm, {report['rate_hz']:.1f} Hz, late {report['late_ticks']}; "
+              f"in-process, 25 ms latency, predicted: measured "
+              f"{ref['tip_error_measured_rms'] * 1e3:.2f} mm, true {ref['tip_error_rms'] * 1e3:.2f} mm")
+        assert rms <= 0.003
+
+
 def test_cutting_one_vehicle_link_aborts_and_every_vehicle_lands(tmp_path):
     """In the mission, vehicle 1's link is cut both ways: `smqt fly` aborts within the link
     timeout (0.5 s) and sends every vehicle it can reach PX4's land mode; vehicle 1, cut off,

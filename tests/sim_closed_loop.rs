@@ -231,7 +231,10 @@ fn s2qt_impedance_fig6() {
     assert!(r.excursions.is_empty(), "{:?}", r.excursions);
     let (law, cs) = compliances(&s, &frames);
     for c in cs {
-        assert!((c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE, "compliance {c} m/N vs {law}");
+        assert!(
+            (c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE,
+            "compliance {c} m/N vs {law}"
+        );
     }
     // back at the reference after the last pulse
     let last = frames.last().unwrap();
@@ -255,7 +258,10 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
     assert_eq!(r.outcome, Outcome::Completed);
     let (law, cs) = compliances(&s, &frames);
     for c in cs {
-        assert!((c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE, "compliance {c} m/N vs {law}");
+        assert!(
+            (c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE,
+            "compliance {c} m/N vs {law}"
+        );
     }
 }
 

@@ -134,7 +134,7 @@ fn quiet_silences_design_and_scenarios() {
 
 /// A model with a 1e308-kg tool is refused by validation (exit 2): its weight overflows a 64-bit
 /// float (smqt-core's `ModelError::TooLarge`; tests/data/bad/tool-mass-1e308.toml in `check`).
-/// A 1e300-kg tool is accepted (exit 0), and its report prints the huge values in scientific
+/// A 1e300-kg tool is analysed (exit 3: the capability SOCP fails), and its report prints the huge values in scientific
 /// notation, never the 301 digits of `{:.3}`.
 #[test]
 fn huge_mass_prints_no_300_digit_number() {
@@ -152,7 +152,9 @@ fn huge_mass_prints_no_300_digit_number() {
 
     std::fs::write(&p, "preset = \"s3qt\"\n[tool]\nmass = 1e300\n").unwrap();
     let (code, stdout, err) = out(smqt().arg("design").arg(&p).args(["--tilt-steps", "3"]));
-    assert_eq!(code, 0, "{err}");
+    // the report is printed; the capability SOCP cannot be solved at that scale: exit 3
+    assert_eq!(code, 3, "{err}");
+    assert!(err.contains("the analysis of"), "{err}");
     let longest = stdout
         .split(|c: char| !(c.is_ascii_digit() || c == '.'))
         .map(str::len)

@@ -113,26 +113,27 @@ pub const MAX_PHYSICS_STEPS: u64 = 1_000_000_000;
 /// Most physics steps per control period (the dry first period of [`first_period`] runs one).
 pub const MAX_STEPS_PER_CONTROL: u64 = 100_000;
 
-/// Item 5: the weight at rest on the reference is allocatable exactly (module doc).
+/// Item 5: the weight at rest on the reference is allocatable exactly (module doc). The wrench
+/// is gravity's at the reference attitude $R_0$ (eq. 4 at rest: $U = G$), $[m g R_0^\top e_3;\
+/// g\, s \times R_0^\top e_3]$ with $s = \sum m_i r_i$ — not the law's output, so that a huge
+/// gain is refused at its key (item 4) and never blamed on the model here.
 pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
     use smqt_core::alloc::AllocationStatus;
-    use smqt_core::control::ToolController;
     use smqt_core::trajectory::Trajectory;
     let r = c.reference.sample(0.0);
-    let state =
-        smqt_core::ToolState::at_rest(r.tip_position - r.attitude * c.model.tip(), r.attitude);
-    let law = c.tool_law()?;
-    let Ok((wrench, _)) = law.update(&state, &r, None) else {
-        return Ok(()); // a law that fails here is item 6's to report
-    };
+    let g = c.model.gravity();
+    let e3 = r.attitude.inverse() * Vec3::z();
+    let wrench = smqt_core::Wrench::new(
+        e3 * (c.model.mass_total() * g),
+        c.model.first_moment().cross(&e3) * g,
+    );
+    if !(wrench.force.iter().chain(wrench.moment.iter()).all(|x| x.is_finite())) {
+        return Ok(()); // an overflowing model is item 6's (and validation's) to report
+    }
     let mut allocator = match crate::tick::build_allocator(c) {
         Ok(a) => a,
         Err(_) => return Ok(()), // likewise
     };
-    let a = allocator.allocate(&wrench);
-    if a.status == AllocationStatus::Optimal {
-        return Ok(());
-    }
     let m = c.model.mass_total();
     let weight = m * c.model.gravity();
     let lift: Real = c
@@ -142,6 +143,12 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
         .iter()
         .map(|q| q.thrust_max())
         .sum();
+    // thrust/weight first: an allocator's tolerance is relative to the wrench, so a weight of
+    // 1e301 N against 40 N of thrust must not be left to it
+    let a = allocator.allocate(&wrench);
+    if lift >= weight && a.status == AllocationStatus::Optimal {
+        return check_first_wrench(c, allocator.as_mut());
+    }
     let why = if lift < weight {
         format!(
             "the quadrotors' thrust limits sum to {} N, below the weight of {} N ({} kg at \
@@ -169,6 +176,58 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
     ))
 }
 
+/// |v| for a message, without overflow: the scaled norm max|vᵢ| · |v / max|vᵢ|| stays finite for
+/// every finite `v` whose norm is (a tip 1e300 m away prints `1e300`, not `inf`).
+fn shown_norm(v: &Vec3) -> Real {
+    let m = v.amax();
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * (v / m).norm()
+}
+
+/// A count for a message: `{:.3e}`, or "more than 1.8e308" when the product overflowed.
+fn shown_count(x: Real) -> String {
+    if x.is_finite() {
+        format!("{x:.3e}")
+    } else {
+        "more than 1.8e308".into()
+    }
+}
+
+/// After item 5: the law's first wrench, the tool at rest on its reference, must be allocatable
+/// too when the weight is. What differs from the weight is the gains times the reference's
+/// motion at t = 0, so a failure here is the gains' (a gain of 1e300 passes item 4, whose bound
+/// is finiteness): refused at `controller.gains`.
+fn check_first_wrench<const N: usize>(
+    c: &RunConfig<N>,
+    allocator: &mut dyn smqt_core::alloc::Allocate<N>,
+) -> Result<(), ScenarioError> {
+    use smqt_core::alloc::AllocationStatus;
+    use smqt_core::control::ToolController;
+    use smqt_core::trajectory::Trajectory;
+    let r = c.reference.sample(0.0);
+    let state =
+        smqt_core::ToolState::at_rest(r.tip_position - r.attitude * c.model.tip(), r.attitude);
+    let law = c.tool_law()?;
+    let Ok((wrench, _)) = law.update(&state, &r, None) else {
+        return Ok(()); // a law that fails here is item 6's to report
+    };
+    if allocator.allocate(&wrench).status == AllocationStatus::Optimal {
+        return Ok(());
+    }
+    Err(ScenarioError::new(
+        "controller.gains",
+        format!(
+            "the law's first wrench ({} N, {} N·m, the tool at rest on the reference at t = 0) \
+             is beyond what the cones and thrust limits can produce, although they hold the \
+             weight: gains too large for the reference's motion",
+            fixed(shown_norm(&wrench.force), 3),
+            fixed(shown_norm(&wrench.moment), 3)
+        ),
+    ))
+}
+
 /// Bytes of MCAP log per recorded frame, roughly: measured on the built-ins (about 1.7 kB for
 /// two quadrotors, 2.1 kB for three: 900 B + 400 B per quadrotor). For the message only.
 fn bytes_per_frame(n: usize) -> Real {
@@ -177,6 +236,9 @@ fn bytes_per_frame(n: usize) -> Real {
 
 /// `bytes` as "12.3 GB" (decimal units).
 fn human_bytes(bytes: Real) -> String {
+    if !bytes.is_finite() {
+        return format!("{} B", shown_count(bytes));
+    }
     let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
     let mut v = bytes;
     let mut k = 0;
@@ -192,6 +254,9 @@ fn human_bytes(bytes: Real) -> String {
 
 /// `seconds` as the largest sensible unit ("80.0 days").
 fn human_time(seconds: Real) -> String {
+    if !seconds.is_finite() {
+        return format!("{} s", shown_count(seconds));
+    }
     for (unit, s) in [
         ("years", 365.25 * 86400.0),
         ("days", 86400.0),
@@ -236,13 +301,14 @@ pub(crate) fn check_duration<const N: usize>(
         return Err(ScenarioError::new(
             "duration",
             format!(
-                "{} s ({}) is longer than max_duration = {} s: {:.3e} physics steps and \
-                 {frames:.3e} frames, about {} of log; set `max_duration = {}` in the scenario \
+                "{} s ({}) is longer than max_duration = {} s: {} physics steps and \
+                 {} frames, about {} of log; set `max_duration = {}` in the scenario \
                  to run it anyway",
                 Num(s.duration),
                 human_time(s.duration),
                 Num(max),
-                s.duration * t.physics_rate,
+                shown_count(s.duration * t.physics_rate),
+                shown_count(frames),
                 human_bytes(log),
                 Num(s.duration)
             ),
@@ -255,14 +321,14 @@ pub(crate) fn check_duration<const N: usize>(
         return Err(ScenarioError::new(
             "rates.physics",
             format!(
-                "{} Hz over {} s is {:.3e} physics steps ({:.3e} per control period): at \
+                "{} Hz over {} s is {} physics steps ({} per control period): at \
                  most {:.0e} per control period, and {:.0e} per run unless `max_duration` is set \
                  (rapier takes about 1e5 steps per second); lower rates.physics",
                 Num(t.physics_rate),
                 Num(s.duration),
                 // from the rates, not the step counts (which saturate at u64::MAX)
-                s.duration * t.physics_rate,
-                t.physics_rate / t.control_rate,
+                shown_count(s.duration * t.physics_rate),
+                shown_count(t.physics_rate / t.control_rate),
                 MAX_STEPS_PER_CONTROL as Real,
                 MAX_PHYSICS_STEPS as Real
             ),
@@ -308,7 +374,10 @@ pub(crate) fn check_initial<const N: usize>(
             format!(
                 "the tip starts {} m from the reference, beyond plant.max_tip_error = {} m: \
                  the run would stop as diverged at t = 0",
-                fixed(e, 3),
+                fixed(
+                    shown_norm(&(x0.position + x0.attitude * d - ref0.tip_position)),
+                    3
+                ),
                 Num(s.max_tip_error)
             ),
         ));
@@ -330,12 +399,15 @@ pub(crate) fn check_initial<const N: usize>(
         .map(|i| (x0.position + x0.attitude * c.model.r(i)).norm())
         .fold(x0.position.norm(), Real::max);
     if !(farthest <= max_position) {
+        let shown_farthest = (0..N)
+            .map(|i| shown_norm(&(x0.position + x0.attitude * c.model.r(i))))
+            .fold(shown_norm(&x0.position), Real::max);
         return Err(ScenarioError::new(
             "plant.max_position",
             format!(
                 "a body starts {} m from the origin, beyond plant.max_position = {} m (the \
                  reference at t = 0 minus the tip offset model.tip): the run would stop at t = 0",
-                Num(farthest),
+                Num(shown_farthest),
                 Num(max_position)
             ),
         ));

@@ -20,7 +20,10 @@ pub fn design(
     }
     let (m, name) = match (model, preset) {
         (_, Some(p)) => (dz::preset(p).map_err(Failure::input)?, p.to_owned()),
-        (Some(path), None) => (input::load_model(path)?, path.display().to_string()),
+        (Some(path), None) => (
+            input::load_model(path)?,
+            smqt_sim::show_path::show(path).to_string(),
+        ),
         (None, None) => return Err(Failure::input("give a model file or --preset NAME")),
     };
     let r = dz::report(&m, opts);
@@ -28,6 +31,12 @@ pub fn design(
         print::println(&serde_json::to_string_pretty(&r).map_err(|e| Failure::run(e.to_string()))?);
     } else {
         print::write_stdout(&dz::render(&r, &name));
+    }
+    // an analysis the solver could not finish is a failed run (exit 3), after its report
+    if let Some(why) = &r.analysis_error {
+        return Err(Failure::run(format!(
+            "the analysis of {name} failed: {why}"
+        )));
     }
     Ok(0)
 }

@@ -145,11 +145,20 @@ struct Log {
 fn create_log(path: &Path) -> Result<Log, Failure> {
     let output = Output::prepare(path, "log")?;
     let recorder = McapRecorder::create(output.write_path()).map_err(|e| {
-        Failure::input(format!(
+        let message = format!(
             "cannot create the log {}: {}",
-            path.display(),
+            smqt_sim::show_path::show(path),
             record_cause(&e)
-        ))
+        );
+        // a full disk is a failure of the run's output (exit 3, as when it fills later and as
+        // `recover`, `plot` and `sweep` say), not bad input
+        let full = matches!(&e, RecordError::Io(io) if io.kind() == std::io::ErrorKind::StorageFull
+            || io.kind() == std::io::ErrorKind::QuotaExceeded);
+        if full {
+            Failure::run(message)
+        } else {
+            Failure::input(message)
+        }
     })?;
     Ok(Log { output, recorder })
 }

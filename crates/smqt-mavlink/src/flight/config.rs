@@ -317,7 +317,7 @@ impl Flight {
 
     /// Reads and validates a flight file.
     pub fn from_path(path: &Path) -> Result<Self, Box<Diagnostic>> {
-        let shown = path.display().to_string();
+        let shown = smqt_sim::show_path::show(path).to_string();
         let text = smqt_sim::input_file::text(path).map_err(|e| {
             Box::new(Diagnostic::at(
                 &shown,
@@ -449,11 +449,15 @@ impl Flight {
             (None, Some(path)) => {
                 let p = base.join(path);
                 let text = smqt_sim::input_file::text(&p).map_err(|e| {
-                    invalid("scenario.file", format!("cannot read {}: {e}", p.display()))
+                    invalid(
+                        "scenario.file",
+                        format!("cannot read {}: {e}", smqt_sim::show_path::show(&p)),
+                    )
                 })?;
-                Scenario::from_toml_source(&p.display().to_string(), &text).map_err(|d| {
-                    invalid("scenario.file", format!("the scenario is invalid:\n{d}"))
-                })?
+                Scenario::from_toml_source(&smqt_sim::show_path::show(&p).to_string(), &text)
+                    .map_err(|d| {
+                        invalid("scenario.file", format!("the scenario is invalid:\n{d}"))
+                    })?
             }
             _ => {
                 return Err(invalid(

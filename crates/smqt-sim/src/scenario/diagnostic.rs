@@ -335,11 +335,34 @@ pub fn hint_for_message(message: &str) -> Option<String> {
 }
 
 /// Turns a `toml` error into a located [`Diagnostic`] (key path, line, column, hint).
+/// `text` with every run of more than 20 digits (a float serde quotes in full: ``invalid type:
+/// floating point `1000…0`, expected u64`` for `1e300`) rewritten by the one number rule
+/// (`smqt_core::shown::Num`: `1e300`). Shorter numbers are left as written.
+pub fn shorten_numbers(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(start) = rest.find(|c: char| c.is_ascii_digit()) {
+        let tail = &rest[start..];
+        let end = tail
+            .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+            .unwrap_or(tail.len());
+        let digits = &tail[..end];
+        out.push_str(&rest[..start]);
+        match digits.parse::<f64>() {
+            Ok(x) if digits.len() > 20 => out.push_str(&smqt_core::shown::Num(x).to_string()),
+            _ => out.push_str(digits),
+        }
+        rest = &tail[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
 pub fn from_toml_error(file: &str, text: &str, err: &toml::de::Error) -> Diagnostic {
     let span = err.span();
     let index = SpanIndex::new(text);
     let path = span.as_ref().and_then(|s| index.path_at(s));
-    let message = err.message().trim().to_owned();
+    let message = shorten_numbers(err.message().trim());
     let hint = hint_for_message(&message);
     Diagnostic::at(file, text, span, message)
         .with_path(path)

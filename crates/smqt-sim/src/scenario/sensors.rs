@@ -116,4 +116,70 @@ impl SensorSpec {
         non_negative("sensors.gyro_std", self.gyro_std)?;
         non_negative("sensors.force_std", self.force_std)
     }
+
+    /// Noise no larger than the bounds the run stops at (`[plant]`): a position noise σ above
+    /// `plant.max_tip_error` (or a rate, speed or angle noise above its bound) makes every
+    /// measurement look diverged and every allocation infeasible, which `check` must say before
+    /// `run` finds it. Raising the bound in `[plant]` admits the noise.
+    pub(super) fn check_against(&self, plant: &super::PlantSpec) -> Result<(), ScenarioError> {
+        use smqt_core::shown::Num;
+        let pairs = [
+            (
+                "sensors.position_std",
+                self.position_std,
+                "plant.max_tip_error",
+                plant.max_tip_error,
+                "m",
+            ),
+            (
+                "sensors.velocity_std",
+                self.velocity_std,
+                "plant.max_speed",
+                plant.max_speed,
+                "m/s",
+            ),
+            (
+                "sensors.omega_std",
+                self.omega_std,
+                "plant.max_angular_rate",
+                plant.max_angular_rate,
+                "rad/s",
+            ),
+            (
+                "sensors.gyro_std",
+                self.gyro_std,
+                "plant.max_angular_rate",
+                plant.max_angular_rate,
+                "rad/s",
+            ),
+            (
+                "sensors.attitude_std_deg",
+                self.attitude_std_deg,
+                "plant.max_tilt_deg",
+                plant.max_tilt_deg,
+                "deg",
+            ),
+            (
+                "sensors.imu_attitude_std_deg",
+                self.imu_attitude_std_deg,
+                "plant.max_tilt_deg",
+                plant.max_tilt_deg,
+                "deg",
+            ),
+        ];
+        for (key, std, bound_key, bound, unit) in pairs {
+            if std > bound {
+                return Err(ScenarioError::new(
+                    key,
+                    format!(
+                        "must be at most {bound_key} = {} {unit} (got {}): noise beyond the bound \
+                         the run stops at; raise {bound_key} to admit it",
+                        Num(bound),
+                        Num(std)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }

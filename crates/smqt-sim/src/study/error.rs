@@ -95,7 +95,7 @@ impl Source {
             file: self.file.clone(),
             location: span.map(|s| line_col(&self.text, s.start)),
             path,
-            message: e.message().trim().to_owned(),
+            message: crate::scenario::diagnostic::shorten_numbers(e.message().trim()),
         }
     }
 }

@@ -591,7 +591,8 @@ impl Study {
 
 /// Deserialises a scenario tree (the scenario's own checks follow in `compile`).
 fn to_scenario(tree: &toml::Table) -> Result<Scenario, String> {
-    Scenario::deserialize(toml::Value::Table(tree.clone())).map_err(|e| e.message().to_owned())
+    Scenario::deserialize(toml::Value::Table(tree.clone()))
+        .map_err(|e| crate::scenario::diagnostic::shorten_numbers(e.message()))
 }
 
 /// Merges `over` into `base`: tables merge key by key, other values replace.

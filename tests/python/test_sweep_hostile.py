@@ -123,3 +123,106 @@ def test_sweep_plot_output_errors_name_the_path(tmp_path):
     r, _ = sweep("sweep-plot", str(tmp_path / "r.parquet"), "-o", str(out), "--x", "x", "--metric", "m")
     assert r.returncode == 2 and str(out) in r.stderr, r.stderr
     assert "ImageError" not in r.stderr and "IoError" not in r.stderr
+
+
+ODD = "ctl\x1b[31m\nname\u202e"
+
+
+def raw_control(text):
+    """True when `text` holds a path's control characters printed raw (an escape, a
+    right-to-left override, or the name's newline splitting a line)."""
+    return "\x1b" in text or "\u202e" in text or "\nname" in text
+
+
+def test_paths_in_messages_escape_control_characters(tmp_path):
+    # the study, the results and the table target, each named with an escape sequence, a
+    # newline and a right-to-left override (class: paths echoed raw)
+    q = study(tmp_path, "q.toml", BASE + SET)
+    cases = [
+        (str(tmp_path / (ODD + ".toml")), "--check"),
+        ("sweep-plot", str(tmp_path / (ODD + ".parquet")), "-o", str(tmp_path / "q.png"),
+         "--x", "seed", "--metric", "pass"),
+        (q, "-o", str(tmp_path / "nofolder" / (ODD + ".parquet"))),
+        (q, "-o", str(tmp_path / ("nofolder" + ODD) / "r.parquet")),
+    ]
+    for args in cases:
+        r, _ = sweep(*args)
+        assert r.returncode == 2, (args, r.stderr)
+        assert "\\u{1b}" in r.stderr and "\\u{202e}" in r.stderr, (args, r.stderr)
+        assert not raw_control(r.stderr + r.stdout), (args, r.stderr)
+
+
+def fifo(tmp_path, name):
+    p = tmp_path / name
+    os.mkfifo(p)
+    return p
+
+
+def test_a_fifo_without_its_other_end_is_refused_at_once(tmp_path):
+    q = study(tmp_path, "q.toml", BASE + SET)
+    f = fifo(tmp_path, "out.parquet")
+    (tmp_path / "link.parquet").symlink_to(f)
+    for target in (f, tmp_path / "link.parquet"):
+        for extra in ([], ["--check"]):
+            r, secs = sweep(q, "-o", str(target), *extra, timeout=20)
+            assert r.returncode == 2 and "no process reads" in r.stderr, r.stderr
+            assert secs < 10
+    # reading: a Parquet table is read from its end, so a FIFO is refused, never waited on
+    r, secs = sweep("sweep-plot", str(fifo(tmp_path, "in.parquet")), "-o", str(tmp_path / "p.png"),
+                    "--x", "seed", "--metric", "pass", timeout=20)
+    assert r.returncode == 2 and "in.parquet" in r.stderr and "not a regular file" in r.stderr, r.stderr
+    assert secs < 10
+
+
+def read_fifo_in_background(path):
+    """A reader on FIFO `path` (started first, as a user would); returns it."""
+    return subprocess.Popen(["cat", str(path)], stdout=subprocess.PIPE)
+
+
+def test_a_fifo_with_a_reader_gets_the_whole_table_and_figure(tmp_path):
+    q = study(tmp_path, "q.toml", BASE + SET + '[[axis]]\nkey = "seed"\nvalues = [1, 2]\n')
+    f = fifo(tmp_path, "out.parquet")
+    reader = read_fifo_in_background(f)
+    r, _ = sweep(q, "-o", str(f), "-q")
+    got, _ = reader.communicate(timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert got[:4] == b"PAR1" and got[-4:] == b"PAR1", got[:16]
+    table = tmp_path / "got.parquet"
+    table.write_bytes(got)
+    for name, magic in (("fig.png", b"\x89PNG"), ("fig.svg", b"<svg")):
+        out = fifo(tmp_path, name)
+        reader = read_fifo_in_background(out)
+        r, _ = sweep("sweep-plot", str(table), "-o", str(out), "--x", "seed", "--metric", "pass", "-q")
+        got, _ = reader.communicate(timeout=30)
+        assert r.returncode == 0, r.stderr
+        assert magic in got[:200], (name, len(got))
+
+
+@pytest.mark.parametrize("where", ["/dev/null", "fifo", "fifo/sub"])
+def test_a_log_folder_that_is_a_device_or_fifo_is_refused_before_the_first_run(tmp_path, where):
+    fifo(tmp_path, "fifo")
+    log_dir = where if where.startswith("/") else str(tmp_path / where)
+    q = study(tmp_path, "q.toml", BASE.replace('"none"', '"all"') + SET)
+    for extra in ([], ["--check"]):
+        r, _ = sweep(q, "-o", str(tmp_path / "r.parquet"), "--log-dir", log_dir, *extra)
+        assert r.returncode == 2, r.stderr
+        named = "/dev/null" if where == "/dev/null" else str(tmp_path / "fifo")
+        assert f"{named} is a " in r.stderr and "not a folder" in r.stderr, r.stderr
+    assert not (tmp_path / "r.parquet").exists()
+
+
+def test_plot_to_a_fifo_with_a_reader_gets_the_whole_figure(tmp_path):
+    # `smqt plot` prepared its output, dropped it (closing the FIFO: the reader saw end-of-file
+    # and 0 bytes) and prepared it again
+    scenario = os.path.join(os.path.dirname(__file__), "..", "..", "scenarios", "s2qt-gust.toml")
+    log = tmp_path / "l.mcap"
+    r = subprocess.run([smqt_bin(), "run", scenario, "--duration", "0.2", "-o", str(log), "-q"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = fifo(tmp_path, "fig.png")
+    reader = read_fifo_in_background(out)
+    r = subprocess.run([smqt_bin(), "plot", str(log), "-o", str(out), "-q"],
+                       capture_output=True, text=True, timeout=120)
+    got, _ = reader.communicate(timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert got[:4] == b"\x89PNG" and got[-8:-4] == b"IEND", len(got)

@@ -376,12 +376,18 @@ where
 /// Figure size in pixels (width, height).
 pub const SIZE: (u32, u32) = (1500, 1200);
 
-/// Draws `frames` to `out` (format from its extension). The figure is drawn in memory and
-/// written atomically ([`crate::output::write_file`]): a failed write (full disk, unwritable
-/// folder) names the cause and the path and leaves no partial file under `out`.
-pub fn plot(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<(), Failure> {
-    let bytes = render(frames, info, out)?;
-    crate::output::write_file(out, "figure", &bytes)
+/// Draws `frames` to `out`, prepared by the caller (format from `path`'s extension). The figure
+/// is drawn in memory and written through `out` ([`crate::output::Output::write_all`]): a
+/// failed write (full disk, unwritable folder) names the cause and the path and leaves no
+/// partial file under `path`.
+pub fn plot(
+    frames: &[Frame],
+    info: Option<&RunInfo>,
+    path: &Path,
+    out: crate::output::Output,
+) -> Result<(), Failure> {
+    let bytes = render(frames, info, path)?;
+    out.write_all("figure", &bytes)
 }
 
 /// The figure's bytes, PNG or SVG as `out`'s extension says.

@@ -198,29 +198,44 @@ impl Output {
 }
 
 /// Writes `bytes` to `target` atomically (see the module doc); errors name the path and cause.
+/// (The commands prepare their output before their work and write it with
+/// [`Output::write_all`]; this one-step form serves the tests.)
+#[cfg(test)]
 pub fn write_file(target: &Path, what: &str, bytes: &[u8]) -> Result<(), Failure> {
-    let out = Output::prepare(target, what)?;
-    let written = std::fs::OpenOptions::new()
-        .write(true)
-        .truncate(true)
-        .open(out.write_path())
-        .and_then(|mut f| {
-            f.write_all(bytes)?;
-            f.flush()
-        });
-    if let Err(e) = written {
-        let tail = if out.is_replaced_atomically() {
-            "; nothing was written under that name"
-        } else {
-            ""
+    Output::prepare(target, what)?.write_all(what, bytes)
+}
+
+impl Output {
+    /// Writes `bytes` as the whole content of this prepared output and finishes it
+    /// ([`Output::commit`]); a target written in place is written through the handle held
+    /// since [`Output::prepare`], so a FIFO's reader gets every byte and then end-of-file.
+    /// Errors name the path and cause (exit 3).
+    pub fn write_all(mut self, what: &str, bytes: &[u8]) -> Result<(), Failure> {
+        let written = match self._held.take() {
+            Some(mut held) => held.write_all(bytes).and_then(|()| held.flush()),
+            None => std::fs::OpenOptions::new()
+                .write(true)
+                .truncate(true)
+                .open(self.write_path())
+                .and_then(|mut f| {
+                    f.write_all(bytes)?;
+                    f.flush()
+                }),
         };
-        return Err(Failure::run(format!(
-            "writing the {what} {} failed: {}{tail}",
-            smqt_sim::show_path::show(target),
-            cause(&e)
-        )));
+        if let Err(e) = written {
+            let tail = if self.is_replaced_atomically() {
+                "; nothing was written under that name"
+            } else {
+                ""
+            };
+            return Err(Failure::run(format!(
+                "writing the {what} {} failed: {}{tail}",
+                smqt_sim::show_path::show(&self.target),
+                cause(&e)
+            )));
+        }
+        self.commit()
     }
-    out.commit()
 }
 
 /// Longest default file stem (bytes).

@@ -74,7 +74,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         if !quiet {
             crate::print::println(&format!(
                 "{}: valid, {} runs (axes: {}; {} sample(s) per grid point)",
-                o.study.display(),
+                smqt_sim::show_path::show(&o.study),
                 study.len(),
                 if axes.is_empty() {
                     "none".to_owned()
@@ -101,7 +101,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         };
         Failure::run(format!(
             "writing the results {} failed: {cause}{}",
-            output.display(),
+            smqt_sim::show_path::show(output),
             if atomic {
                 " (its temporary file was removed; the file under that name is as it was)"
             } else {
@@ -136,7 +136,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
             study.name(),
             total,
             options.worker_count(),
-            output.display()
+            smqt_sim::show_path::show(output)
         ));
     }
     let ran = study.run_into(&mut sink, &options, |p| {
@@ -153,7 +153,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         crate::print::println(&format!(
             "{} rows -> {} ({} passed, {} diverged or failed) in {:.1} s ({:.2} runs/s)",
             summary.rows,
-            output.display(),
+            smqt_sim::show_path::show(output),
             summary.passed,
             summary.not_completed,
             secs,

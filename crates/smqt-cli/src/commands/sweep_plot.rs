@@ -14,7 +14,7 @@
 //!
 //! **Output.** The figure is checked before the results are read (its folder present or
 //! creatable and writable, not a folder itself), drawn in memory and written atomically by
-//! [`crate::output::write_file`] (a device written in place): every error names the path.
+//! [`crate::output::Output::write_all`] (a device written in place): every error names the path.
 
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -257,11 +257,11 @@ fn key(v: f64) -> i64 {
 /// Runs `smqt sweep-plot`.
 pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> {
     let format = Format::from_path(o.output).map_err(|e| Failure::input(format!("{e:#}")))?;
-    // an unwritable figure fails before the results are read (the check's temporary file is
-    // removed at once)
-    drop(Output::prepare(o.output, "figure")?);
+    // an unwritable figure fails before the results are read; the prepared output is kept and
+    // written (a FIFO's held handle stays open, so its reader sees no early end-of-file)
+    let prepared = Output::prepare(o.output, "figure")?;
     let (_, batches) = smqt_sim::study::read_parquet(o.results)
-        .map_err(|e| Failure::input(format!("cannot read {}: {e}", o.results.display())))?;
+        .map_err(|e| Failure::input(format!("cannot read {}: {e}", smqt_sim::show_path::show(o.results))))?;
     let xs = column(&batches, o.x).map_err(|e| Failure::input(format!("--x: {e:#}")))?;
     let ys = match o.y {
         Some(y) => Some(column(&batches, y).map_err(|e| Failure::input(format!("--y: {e:#}")))?),
@@ -269,7 +269,7 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
     };
     let ms = column(&batches, o.metric).map_err(|e| Failure::input(format!("--metric: {e:#}")))?;
     if xs.is_empty() {
-        return Err(Failure::input(format!("{}: no rows", o.results.display())));
+        return Err(Failure::input(format!("{}: no rows", smqt_sim::show_path::show(o.results))));
     }
     let (points, left_out) = finite_points(&xs, ys.as_deref(), &ms);
     let axes = match o.y {
@@ -279,7 +279,7 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
     if points.is_empty() {
         return Err(Failure::input(format!(
             "{}: no row has a finite value of {axes} (NaN or infinite in all {} rows)",
-            o.results.display(),
+            smqt_sim::show_path::show(o.results),
             xs.len()
         )));
     }
@@ -300,7 +300,7 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
         label: &label,
     };
     let size = (1000u32, 700u32);
-    let drawn = |e: anyhow::Error| Failure::input(format!("{}: {e:#}", o.output.display()));
+    let drawn = |e: anyhow::Error| Failure::input(format!("{}: {e:#}", smqt_sim::show_path::show(o.output)));
     let bytes = match format {
         Format::Png => {
             let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
@@ -313,7 +313,7 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
             let mut png = Vec::new();
             image::codecs::png::PngEncoder::new(&mut png)
                 .write_image(&rgb, size.0, size.1, image::ColorType::Rgb8)
-                .map_err(|e| Failure::run(format!("encoding {}: {e}", o.output.display())))?;
+                .map_err(|e| Failure::run(format!("encoding {}: {e}", smqt_sim::show_path::show(o.output))))?;
             png
         }
         Format::Svg => {
@@ -327,9 +327,9 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
             svg.into_bytes()
         }
     };
-    crate::output::write_file(o.output, "figure", &bytes)?;
+    prepared.write_all("figure", &bytes)?;
     if !quiet {
-        crate::print::println(&format!("wrote {}", o.output.display()));
+        crate::print::println(&format!("wrote {}", smqt_sim::show_path::show(o.output)));
     }
     Ok(0)
 }

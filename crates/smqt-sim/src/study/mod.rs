@@ -147,7 +147,7 @@ impl Study {
     /// folder).
     pub fn from_path(path: impl AsRef<Path>) -> Result<Self, StudyError> {
         let path = path.as_ref();
-        let file = path.display().to_string();
+        let file = crate::show_path::show(path).to_string();
         let text = crate::input_file::text(path).map_err(|e| StudyError {
             file: file.clone(),
             location: None,
@@ -194,14 +194,17 @@ impl Study {
                     "study.base",
                     format!(
                         "cannot read the base scenario {}: {e} (a built-in is `builtin:NAME`)",
-                        path.display()
+                        crate::show_path::show(&path)
                     ),
                 )
             })?;
             Scenario::from_toml_str(&t).map_err(|e| {
                 src.at(
                     "study.base",
-                    format!("the base scenario {} is invalid: {e}", path.display()),
+                    format!(
+                        "the base scenario {} is invalid: {e}",
+                        crate::show_path::show(&path)
+                    ),
                 )
             })?
         };
@@ -524,7 +527,10 @@ impl Study {
             file: self.source.file.clone(),
             location: None,
             path: None,
-            message: format!("cannot write the kept logs in {}: {m}", dir.display()),
+            message: format!(
+                "cannot write the kept logs in {}: {m}",
+                crate::show_path::show(dir)
+            ),
         };
         table::check_folder(dir).map_err(fail)
     }

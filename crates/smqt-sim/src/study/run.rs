@@ -193,7 +193,10 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
             };
             // a recorder error is about the log file: say which
             let message = match &e {
-                RunError::Record(_) => format!("writing the log {}: {e}", setup.log_path.display()),
+                RunError::Record(_) => format!(
+                    "writing the log {}: {e}",
+                    crate::show_path::show(&setup.log_path)
+                ),
                 _ => e.to_string(),
             };
             RunPart {

@@ -33,6 +33,8 @@ use arrow_array::builder::{
 use arrow_array::{ArrayRef, RecordBatch};
 use arrow_schema::{ArrowError, DataType, Field, Schema, SchemaRef};
 
+use crate::show_path::show;
+
 use super::axis::{AxisValue, ColumnType};
 use super::metric::{self, MetricValue};
 use super::run::Row;
@@ -47,7 +49,7 @@ pub enum TableError {
     #[error("parquet: {0}")]
     Parquet(#[from] parquet::errors::ParquetError),
     /// A file could not be written, renamed or read.
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", show(.path))]
     Io {
         /// The file.
         path: PathBuf,
@@ -55,7 +57,7 @@ pub enum TableError {
         source: std::io::Error,
     },
     /// A target refused before anything was written (a folder, a missing or unwritable folder).
-    #[error("cannot write {path}: {reason}")]
+    #[error("cannot write {}: {reason}", show(.path))]
     Target {
         /// The target as given.
         path: PathBuf,
@@ -307,13 +309,39 @@ fn target(path: &Path) -> Result<Target, TableError> {
 }
 
 fn check_folder_exists(dir: &Path) -> Result<(), String> {
-    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
-        return Err(format!("{} is a file, not a folder", file.display()));
+    if let Some(thing) = not_a_folder_on_the_way(dir) {
+        return Err(not_a_folder(thing));
     }
     if !dir.is_dir() {
-        return Err(format!("no folder {}", dir.display()));
+        return Err(format!("no folder {}", show(dir)));
     }
     Ok(())
+}
+
+/// The first existing path among `dir` and its ancestors that is not a folder (a file, a
+/// device, a FIFO, a socket; a symbolic link counts as what it points to): nothing can be
+/// made inside it, so it is refused before any run rather than failing every run.
+fn not_a_folder_on_the_way(dir: &Path) -> Option<&Path> {
+    dir.ancestors()
+        .filter(|a| !a.as_os_str().is_empty())
+        .find(|a| std::fs::metadata(a).is_ok_and(|m| !m.is_dir()))
+}
+
+/// The refusal of a path that is on the way to a folder but not one.
+fn not_a_folder(thing: &Path) -> String {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = match std::fs::metadata(thing).map(|m| m.file_type()) {
+        Ok(t) if t.is_file() => "a file",
+        Ok(t) if t.is_fifo() => "a FIFO",
+        Ok(t) if t.is_socket() => "a socket",
+        Ok(t) if t.is_char_device() || t.is_block_device() => "a device",
+        _ => "not a folder",
+    };
+    if kind == "not a folder" {
+        format!("{} is not a folder", show(thing))
+    } else {
+        format!("{} is {kind}, not a folder", show(thing))
+    }
 }
 
 /// A new, exclusively created temporary file in `dir` named after `name`.
@@ -339,9 +367,7 @@ fn temp_file(dir: &Path, name: &std::ffi::OsStr) -> std::io::Result<(PathBuf, Fi
 /// a device is opened for writing).
 pub fn check_target(path: &Path) -> Result<(), TableError> {
     match target(path)? {
-        Target::InPlace(real) => File::options()
-            .write(true)
-            .open(&real)
+        Target::InPlace(real) => crate::output_file::open_for_writing(&real)
             .map(drop)
             .map_err(|e| refuse(path, e.to_string())),
         Target::Replace { real, dir } => {
@@ -349,7 +375,7 @@ pub fn check_target(path: &Path) -> Result<(), TableError> {
             let (tmp, _) = temp_file(&dir, name).map_err(|e| {
                 refuse(
                     path,
-                    format!("cannot write in folder {}: {e}", dir.display()),
+                    format!("cannot write in folder {}: {e}", show(&dir)),
                 )
             })?;
             let _ = std::fs::remove_file(&tmp);
@@ -362,8 +388,8 @@ pub fn check_target(path: &Path) -> Result<(), TableError> {
 /// any run, creating nothing: the nearest existing folder on the way must be writable (shown
 /// by a temporary file made and removed at once), and nothing on the way a file.
 pub fn check_folder(dir: &Path) -> Result<(), String> {
-    if let Some(file) = dir.ancestors().find(|a| a.is_file()) {
-        return Err(format!("{} is a file, not a folder", file.display()));
+    if let Some(thing) = not_a_folder_on_the_way(dir) {
+        return Err(not_a_folder(thing));
     }
     let dir = if dir.as_os_str().is_empty() {
         Path::new(".")
@@ -376,7 +402,7 @@ pub fn check_folder(dir: &Path) -> Result<(), String> {
         .filter(|a| !a.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     let (tmp, _) = temp_file(existing, std::ffi::OsStr::new("smqt-write-check"))
-        .map_err(|e| format!("cannot write in folder {}: {e}", existing.display()))?;
+        .map_err(|e| format!("cannot write in folder {}: {e}", show(existing)))?;
     let _ = std::fs::remove_file(&tmp);
     Ok(())
 }
@@ -388,10 +414,9 @@ impl ParquetSink {
         let given = path.as_ref();
         let (file, tmp, real) = match target(given)? {
             Target::InPlace(real) => {
-                let f = File::options()
-                    .write(true)
-                    .truncate(true)
-                    .open(&real)
+                // a FIFO only when a process reads it (else refused at once, never a blocking
+                // open); the Parquet writer needs only `Write`, so a stream works
+                let (f, _) = crate::output_file::open_for_writing(&real)
                     .map_err(|e| refuse(given, e.to_string()))?;
                 (f, None, real)
             }
@@ -400,7 +425,7 @@ impl ParquetSink {
                 let (tmp, f) = temp_file(&dir, &name).map_err(|e| {
                     refuse(
                         given,
-                        format!("cannot write in folder {}: {e}", dir.display()),
+                        format!("cannot write in folder {}: {e}", show(&dir)),
                     )
                 })?;
                 (f, Some(tmp), real)
@@ -505,6 +530,37 @@ impl Drop for ParquetSink {
     }
 }
 
+/// Opens `path` for reading if it is a regular file. A Parquet table is read by position from
+/// its end (the footer first), so a FIFO, device or socket is refused at once rather than read
+/// into memory: a FIFO with no writer would block the open forever, one with a writer could
+/// stream without end. The open is non-blocking (which changes nothing for a regular file) and
+/// the kind is checked on the opened handle, so nothing can be swapped in between.
+fn open_regular(path: &Path) -> std::io::Result<File> {
+    let mut options = File::options();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    let file = options.open(path)?;
+    let meta = file.metadata()?;
+    if meta.is_dir() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "it is a folder, not a Parquet file",
+        ));
+    }
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "it is not a regular file (a FIFO, device or socket): a Parquet table is read by \
+             position from its end, so give a file (save a stream to one first)",
+        ));
+    }
+    Ok(file)
+}
+
 /// Writes `batches` to a Parquet file (atomically, see [`ParquetSink`]).
 pub fn write_parquet(
     path: impl AsRef<Path>,
@@ -521,10 +577,11 @@ pub fn write_parquet(
 /// Reads a Parquet file: its Arrow schema (with the metadata) and batches.
 pub fn read_parquet(path: impl AsRef<Path>) -> Result<(SchemaRef, Vec<RecordBatch>), TableError> {
     let path = path.as_ref();
-    let file = File::open(path).map_err(|source| TableError::Io {
+    let io = |source| TableError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let file = open_regular(path).map_err(io)?;
     let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)?;
     let schema = builder.schema().clone();
     let batches = builder.build()?.collect::<Result<Vec<_>, _>>()?;

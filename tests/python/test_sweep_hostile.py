@@ -174,26 +174,43 @@ def test_a_fifo_without_its_other_end_is_refused_at_once(tmp_path):
     assert secs < 10
 
 
-def read_fifo_in_background(path):
-    """A reader on FIFO `path` (started first, as a user would); returns it."""
-    return subprocess.Popen(["cat", str(path)], stdout=subprocess.PIPE)
+def write_to_read_fifo(fifo_path, args, timeout=120):
+    """Runs `smqt ARGS` writing FIFO `fifo_path` while this test reads it (opened before smqt
+    starts, so the reader is certainly there); returns (completed process, bytes read)."""
+    fd = os.open(fifo_path, os.O_RDONLY | os.O_NONBLOCK)
+    got = bytearray()
+    try:
+        proc = subprocess.Popen([smqt_bin(), *args], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + timeout
+        while True:
+            done = proc.poll() is not None
+            try:
+                while chunk := os.read(fd, 65536):
+                    got += chunk
+            except BlockingIOError:
+                pass
+            if done or time.time() > deadline:
+                break
+            time.sleep(0.01)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        os.close(fd)
+    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), bytes(got)
 
 
 def test_a_fifo_with_a_reader_gets_the_whole_table_and_figure(tmp_path):
     q = study(tmp_path, "q.toml", BASE + SET + '[[axis]]\nkey = "seed"\nvalues = [1, 2]\n')
     f = fifo(tmp_path, "out.parquet")
-    reader = read_fifo_in_background(f)
-    r, _ = sweep(q, "-o", str(f), "-q")
-    got, _ = reader.communicate(timeout=30)
+    r, got = write_to_read_fifo(f, ["sweep", q, "-o", str(f), "-q"])
     assert r.returncode == 0, r.stderr
     assert got[:4] == b"PAR1" and got[-4:] == b"PAR1", got[:16]
     table = tmp_path / "got.parquet"
     table.write_bytes(got)
     for name, magic in (("fig.png", b"\x89PNG"), ("fig.svg", b"<svg")):
         out = fifo(tmp_path, name)
-        reader = read_fifo_in_background(out)
-        r, _ = sweep("sweep-plot", str(table), "-o", str(out), "--x", "seed", "--metric", "pass", "-q")
-        got, _ = reader.communicate(timeout=30)
+        r, got = write_to_read_fifo(out, ["sweep-plot", str(table), "-o", str(out), "--x", "seed",
+                                          "--metric", "pass", "-q"])
         assert r.returncode == 0, r.stderr
         assert magic in got[:200], (name, len(got))
 
@@ -220,9 +237,6 @@ def test_plot_to_a_fifo_with_a_reader_gets_the_whole_figure(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     out = fifo(tmp_path, "fig.png")
-    reader = read_fifo_in_background(out)
-    r = subprocess.run([smqt_bin(), "plot", str(log), "-o", str(out), "-q"],
-                       capture_output=True, text=True, timeout=120)
-    got, _ = reader.communicate(timeout=30)
+    r, got = write_to_read_fifo(out, ["plot", str(log), "-o", str(out), "-q"])
     assert r.returncode == 0, r.stderr
     assert got[:4] == b"\x89PNG" and got[-8:-4] == b"IEND", len(got)

@@ -260,8 +260,12 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
     // an unwritable figure fails before the results are read; the prepared output is kept and
     // written (a FIFO's held handle stays open, so its reader sees no early end-of-file)
     let prepared = Output::prepare(o.output, "figure")?;
-    let (_, batches) = smqt_sim::study::read_parquet(o.results)
-        .map_err(|e| Failure::input(format!("cannot read {}: {e}", smqt_sim::show_path::show(o.results))))?;
+    let (_, batches) = smqt_sim::study::read_parquet(o.results).map_err(|e| {
+        Failure::input(format!(
+            "cannot read {}: {e}",
+            smqt_sim::show_path::show(o.results)
+        ))
+    })?;
     let xs = column(&batches, o.x).map_err(|e| Failure::input(format!("--x: {e:#}")))?;
     let ys = match o.y {
         Some(y) => Some(column(&batches, y).map_err(|e| Failure::input(format!("--y: {e:#}")))?),
@@ -269,7 +273,10 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
     };
     let ms = column(&batches, o.metric).map_err(|e| Failure::input(format!("--metric: {e:#}")))?;
     if xs.is_empty() {
-        return Err(Failure::input(format!("{}: no rows", smqt_sim::show_path::show(o.results))));
+        return Err(Failure::input(format!(
+            "{}: no rows",
+            smqt_sim::show_path::show(o.results)
+        )));
     }
     let (points, left_out) = finite_points(&xs, ys.as_deref(), &ms);
     let axes = match o.y {
@@ -300,7 +307,9 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
         label: &label,
     };
     let size = (1000u32, 700u32);
-    let drawn = |e: anyhow::Error| Failure::input(format!("{}: {e:#}", smqt_sim::show_path::show(o.output)));
+    let drawn = |e: anyhow::Error| {
+        Failure::input(format!("{}: {e:#}", smqt_sim::show_path::show(o.output)))
+    };
     let bytes = match format {
         Format::Png => {
             let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
@@ -313,7 +322,12 @@ pub fn sweep_plot(o: &SweepPlotOptions<'_>, quiet: bool) -> Result<u8, Failure> 
             let mut png = Vec::new();
             image::codecs::png::PngEncoder::new(&mut png)
                 .write_image(&rgb, size.0, size.1, image::ColorType::Rgb8)
-                .map_err(|e| Failure::run(format!("encoding {}: {e}", smqt_sim::show_path::show(o.output))))?;
+                .map_err(|e| {
+                    Failure::run(format!(
+                        "encoding {}: {e}",
+                        smqt_sim::show_path::show(o.output)
+                    ))
+                })?;
             png
         }
         Format::Svg => {

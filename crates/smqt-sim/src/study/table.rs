@@ -372,12 +372,8 @@ pub fn check_target(path: &Path) -> Result<(), TableError> {
             .map_err(|e| refuse(path, e.to_string())),
         Target::Replace { real, dir } => {
             let name = real.file_name().unwrap_or_default();
-            let (tmp, _) = temp_file(&dir, name).map_err(|e| {
-                refuse(
-                    path,
-                    format!("cannot write in folder {}: {e}", show(&dir)),
-                )
-            })?;
+            let (tmp, _) = temp_file(&dir, name)
+                .map_err(|e| refuse(path, format!("cannot write in folder {}: {e}", show(&dir))))?;
             let _ = std::fs::remove_file(&tmp);
             Ok(())
         }
@@ -423,10 +419,7 @@ impl ParquetSink {
             Target::Replace { real, dir } => {
                 let name = real.file_name().unwrap_or_default().to_owned();
                 let (tmp, f) = temp_file(&dir, &name).map_err(|e| {
-                    refuse(
-                        given,
-                        format!("cannot write in folder {}: {e}", show(&dir)),
-                    )
+                    refuse(given, format!("cannot write in folder {}: {e}", show(&dir)))
                 })?;
                 (f, Some(tmp), real)
             }

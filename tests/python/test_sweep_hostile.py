@@ -175,27 +175,30 @@ def test_a_fifo_without_its_other_end_is_refused_at_once(tmp_path):
 
 
 def write_to_read_fifo(fifo_path, args, timeout=120):
-    """Runs `smqt ARGS` writing FIFO `fifo_path` while this test reads it (opened before smqt
-    starts, so the reader is certainly there); returns (completed process, bytes read)."""
-    fd = os.open(fifo_path, os.O_RDONLY | os.O_NONBLOCK)
+    """Runs `smqt ARGS` writing FIFO `fifo_path` while a reader reads it as `cat` does, until
+    the first end-of-file (a writer that opens, closes and opens again loses it); returns
+    (completed process, bytes read). A second, idle read end is opened before smqt starts so
+    that the reader is certainly there when smqt looks for one."""
+    import threading
+
+    idle = os.open(fifo_path, os.O_RDONLY | os.O_NONBLOCK)
     got = bytearray()
+
+    def read_like_cat():
+        with open(fifo_path, "rb") as f:
+            while chunk := f.read(65536):
+                got.extend(chunk)
+
+    reader = threading.Thread(target=read_like_cat, daemon=True)
+    reader.start()
     try:
         proc = subprocess.Popen([smqt_bin(), *args], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
-        deadline = time.time() + timeout
-        while True:
-            done = proc.poll() is not None
-            try:
-                while chunk := os.read(fd, 65536):
-                    got += chunk
-            except BlockingIOError:
-                pass
-            if done or time.time() > deadline:
-                break
-            time.sleep(0.01)
-        out, err = proc.communicate(timeout=10)
+        reader.join(timeout)
     finally:
-        os.close(fd)
+        # a writer still going now writes to nobody: EPIPE, not a hang
+        os.close(idle)
+    out, err = proc.communicate(timeout=timeout)
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), bytes(got)
 
 

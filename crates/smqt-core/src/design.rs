@@ -54,6 +54,22 @@
 //! load. The paper gives no measurement protocol; the likely explanations are such a tilt (the tool
 //! was not attitude-held in that test), or joint play beyond the nominal 32°. The tilted figures of
 //! the report show the growth with the tilt bound.
+//!
+//! ## Guaranteed tip force over a direction set (the design objective)
+//! For a set of world directions $e_k$ (unit, NED) with weights $w_k > 0$, the tool held level
+//! ($R_0 = I$, the attitude a design is judged at) and $\alpha_k$ the optimum of the capability
+//! SOCP above with $w_{\text{dir}} = [e_k;\ d\times e_k]$ (a force at the tip),
+//! $$F_{\text{guar}} = \min_k \frac{\alpha_k}{w_k}
+//! = \max\{s\ge 0:\ \text{a tip force } s\,w_k e_k \text{ is held, for every } k\},$$
+//! the largest scale $s$ of the demanded forces $w_k e_k$ that the design holds in every
+//! direction of the set (each one alone, hovering, every cone (1) and thrust ball respected).
+//! With unit weights it is the guaranteed tip force: the force the tool holds whichever
+//! direction of the set the load comes from (N). [`guaranteed_tip_force`] returns it, every
+//! $\alpha_k$ and the binding direction $\arg\min_k \alpha_k/w_k$; a tool that cannot hover
+//! gives `None`. Direction sets: [`directions::fibonacci_sphere`], [`directions::fibonacci_hemisphere`]
+//! or any explicit list.
+
+pub mod directions;
 
 use crate::alloc::clarabel::{SocpOutcome, ThrustSocp};
 use crate::{math, ModelError, Real, Rot3, SmqtModel, Vec3, Vec6};
@@ -361,13 +377,83 @@ pub fn load_direction<const N: usize>(
     axis: LoadAxis,
     sign: i8,
 ) -> Vec6 {
-    let e = r0.inverse() * (axis.unit() * Real::from(sign));
+    let e_world = axis.unit() * Real::from(sign);
     if axis.is_force() {
-        let m = model.tip().cross(&e);
-        Vec6::new(e.x, e.y, e.z, m.x, m.y, m.z)
+        tip_force_direction(model, r0, &e_world)
     } else {
+        let e = r0.inverse() * e_world;
         Vec6::new(0.0, 0.0, 0.0, e.x, e.y, e.z)
     }
+}
+
+/// $w_{\text{dir}} = [R_0^\top e;\ d\times R_0^\top e]$ (tool frame) of a force along the world
+/// direction `e_world` (unit) acting at the tool tip $d$, the tool at attitude `r0`.
+pub fn tip_force_direction<const N: usize>(
+    model: &SmqtModel<N>,
+    r0: &Rot3,
+    e_world: &Vec3,
+) -> Vec6 {
+    let e = r0.inverse() * e_world;
+    let m = model.tip().cross(&e);
+    Vec6::new(e.x, e.y, e.z, m.x, m.y, m.z)
+}
+
+/// One direction of the guaranteed-force objective: a world direction (unit, NED) and the
+/// relative force demanded along it (dimensionless, > 0; 1 for the sphere and hemisphere).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WeightedDirection {
+    /// World direction $e_k$ of the tip force on the tool (unit).
+    pub direction: Vec3,
+    /// Weight $w_k > 0$: the force demanded along $e_k$ relative to the others.
+    pub weight: Real,
+}
+
+/// The guaranteed tip force of a design over a direction set (module doc).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GuaranteedForce {
+    /// $F_{\text{guar}} = \min_k \alpha_k / w_k$ (N).
+    pub value: Real,
+    /// $\alpha_k$, the largest tip force held along each direction (N), in the set's order.
+    pub per_direction: Vec<Real>,
+    /// Index of the binding direction ($\arg\min_k \alpha_k/w_k$, the first on ties).
+    pub binding: usize,
+}
+
+/// $F_{\text{guar}}$ of the module doc at attitude `r0` (level in the design objective): one
+/// [`max_load`] SOCP per direction. `Ok(None)` when the tool cannot hover at `r0` (every SOCP is
+/// then infeasible); an empty set or a weight that is not finite and positive is an option error.
+pub fn guaranteed_tip_force<const N: usize>(
+    model: &SmqtModel<N>,
+    r0: &Rot3,
+    directions: &[WeightedDirection],
+) -> Result<Option<GuaranteedForce>, DesignError> {
+    if directions.is_empty() {
+        return Err(DesignError::Option("directions"));
+    }
+    if directions
+        .iter()
+        .any(|d| !(d.weight.is_finite() && d.weight > 0.0))
+    {
+        return Err(DesignError::Option("weight"));
+    }
+    let mut per_direction = Vec::with_capacity(directions.len());
+    let (mut value, mut binding) = (Real::INFINITY, 0);
+    for (k, d) in directions.iter().enumerate() {
+        let Some(alpha) = max_load(model, r0, &tip_force_direction(model, r0, &d.direction))?
+        else {
+            return Ok(None);
+        };
+        if alpha / d.weight < value {
+            value = alpha / d.weight;
+            binding = k;
+        }
+        per_direction.push(alpha);
+    }
+    Ok(Some(GuaranteedForce {
+        value,
+        per_direction,
+        binding,
+    }))
 }
 
 /// The capability report: for ±N, ±E, ±D force at the tip and ±N, ±E, ±D pure moment, the largest
@@ -452,6 +538,59 @@ mod tests {
         .unwrap();
         let expect = 32f64.to_radians().tan() * w;
         assert!((v - expect).abs() < 1e-6 * expect, "{v} vs {expect}");
+    }
+
+    /// The objective's inner problem at the S2QT prototype against the capability table (the
+    /// `smqt design` figures): the same SOCP, so the same bits, level, for ±N, ±E, ±D.
+    #[test]
+    fn guaranteed_force_reproduces_the_capability_table() {
+        let m = SmqtModel::new(ModelParams::<2>::s2qt_prototype()).unwrap();
+        let report = capability(
+            &m,
+            &CapabilityOptions {
+                max_tilt: 0.0,
+                tilt_steps: 2,
+            },
+        )
+        .unwrap();
+        let axes = [LoadAxis::ForceN, LoadAxis::ForceE, LoadAxis::ForceD];
+        let mut dirs = Vec::new();
+        let mut expect = Vec::new();
+        for axis in axes {
+            for sign in [1i8, -1] {
+                dirs.push(WeightedDirection {
+                    direction: axis.unit() * Real::from(sign),
+                    weight: 1.0,
+                });
+                expect.push(report.get(axis, sign).unwrap().level.unwrap());
+            }
+        }
+        let g = guaranteed_tip_force(&m, &Rot3::identity(), &dirs)
+            .unwrap()
+            .unwrap();
+        assert_eq!(g.per_direction, expect);
+        // +N: tan 32° · m g = 9.44 N (module doc); E cannot be held level (moment about the
+        // joint line), so the guaranteed force over the six axes is 0, bound by ±E
+        assert!(
+            (g.per_direction[0] - 9.44).abs() < 5e-3,
+            "{}",
+            g.per_direction[0]
+        );
+        assert_eq!(g.value, 0.0);
+        assert_eq!(g.binding, 2);
+        // weights scale the demand: along +N alone with weight 2, half the force
+        let half = guaranteed_tip_force(
+            &m,
+            &Rot3::identity(),
+            &[WeightedDirection {
+                direction: Vec3::x(),
+                weight: 2.0,
+            }],
+        )
+        .unwrap()
+        .unwrap();
+        assert_eq!(half.value, 0.5 * expect[0]);
+        assert!(guaranteed_tip_force(&m, &Rot3::identity(), &[]).is_err());
     }
 
     #[test]

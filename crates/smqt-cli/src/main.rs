@@ -22,6 +22,7 @@ mod failure;
 mod figure;
 mod input;
 mod log_summary;
+mod optimize_report;
 mod output;
 mod print;
 mod signals;
@@ -43,6 +44,7 @@ Examples:
   smqt run --builtin s3qt-gust --no-log --json     metrics only, as JSON
   smqt check my-scenario.toml                      validate a file without running it
   smqt design --preset s3qt                        actuation rank, force closure, capability
+  smqt design --optimize designs/s3qt-optimize.toml -o best.toml   optimise the attachments
   smqt summary rect.mcap                           the end-of-run summary, from a log
   smqt plot rect.mcap -o rect.png                  tracking errors, attitude, thrusts, cone margins
 
@@ -215,8 +217,14 @@ struct RunArgs {
 #[derive(Args, Debug)]
 struct DesignArgs {
     /// A model or scenario file (TOML).
-    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    #[arg(required_unless_present_any = ["preset", "optimize"], conflicts_with = "preset")]
     model: Option<PathBuf>,
+    /// Optimise the attachment geometry of a design file instead (docs/DESIGN_OPTIMISATION.md).
+    #[arg(long, value_name = "DESIGN.toml", conflicts_with_all = ["model", "preset"])]
+    optimize: Option<PathBuf>,
+    /// With --optimize: write the best design here, as a scenario file.
+    #[arg(short, long, value_name = "FILE", requires = "optimize")]
+    output: Option<PathBuf>,
     /// A model preset instead: s2qt-prototype, s2qt-ideal, s3qt.
     #[arg(long, value_name = "NAME")]
     preset: Option<String>,
@@ -299,6 +307,10 @@ fn main() -> ExitCode {
         } if cli.quiet => Ok(0),
         Command::Scenarios { json, toml } => scenarios::list_scenarios(json, toml.as_deref()),
         Command::Check { scenario } => check::check(&scenario, cli.quiet),
+        Command::Design(a) if a.optimize.is_some() => match a.optimize.as_deref() {
+            Some(f) => design::optimize(f, a.output.as_deref(), a.json, cli.quiet),
+            None => Ok(0),
+        },
         // quiet: the model is loaded and validated (exit 2 if bad), no analysis, nothing printed
         Command::Design(a) if cli.quiet && !a.json => {
             design_report::load(a.model.as_deref(), a.preset.as_deref()).map(|_| 0)

@@ -168,6 +168,7 @@ fn closes<const N: usize>(model: &SmqtModel<N>, delta: Real) -> Result<bool, Des
 pub fn force_closure<const N: usize>(model: &SmqtModel<N>) -> Result<ForceClosure, DesignError> {
     let rank = model.actuation().rank;
     let (margin, internal_force) = internal_force_margin(model)?;
+    // the rule of `force_closure_holds`
     let holds = rank == 6 && margin > CLOSURE_THRESHOLD;
     let angle_margin = if rank < 6 {
         None
@@ -341,6 +342,16 @@ pub fn max_load<const N: usize>(
     r0: &Rot3,
     w_dir: &Vec6,
 ) -> Result<Option<Real>, DesignError> {
+    Ok(max_load_thrusts(model, r0, w_dir)?.map(|(a, _)| a))
+}
+
+/// [`max_load`] and the thrusts $\Gamma_i$ attaining it (tool frame, N): what binds at the
+/// optimum (a thrust on its cone (1) or at $\lambda_{\max,i}$) is read from them.
+pub fn max_load_thrusts<const N: usize>(
+    model: &SmqtModel<N>,
+    r0: &Rot3,
+    w_dir: &Vec6,
+) -> Result<Option<(Real, [Vec3; N])>, DesignError> {
     let g = model.gravity();
     let e3 = r0.inverse() * Vec3::z();
     let f = e3 * (model.mass_total() * g);
@@ -363,11 +374,24 @@ pub fn max_load<const N: usize>(
             // values at the solver's noise level (1e-9 of the weight) are zero loads
             let a = x[col_a];
             let noise = 1e-9 * (1.0 + model.mass_total() * g);
-            Ok(Some(if a < noise { 0.0 } else { a }))
+            let gammas = core::array::from_fn(|i| {
+                let c = ThrustSocp::<N>::gamma_column(i);
+                Vec3::new(x[c], x[c + 1], x[c + 2])
+            });
+            Ok(Some((if a < noise { 0.0 } else { a }, gammas)))
         }
         SocpOutcome::Infeasible => Ok(None),
         SocpOutcome::Failed => Err(DesignError::Solver),
     }
+}
+
+/// Force closure without its angular margin (one SOCP instead of a bisection): rank B = 6 and
+/// $s^\star >$ [`CLOSURE_THRESHOLD`] (module doc); returns that verdict and $s^\star$.
+pub fn force_closure_holds<const N: usize>(
+    model: &SmqtModel<N>,
+) -> Result<(bool, Real), DesignError> {
+    let (margin, _) = internal_force_margin(model)?;
+    Ok((model.actuation().rank == 6 && margin > CLOSURE_THRESHOLD, margin))
 }
 
 /// $w_{\text{dir}}$ of the module doc for a load `sign · axis` at attitude `r0`.

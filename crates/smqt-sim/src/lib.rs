@@ -41,6 +41,7 @@
 pub mod actuator;
 pub mod closed_loop;
 pub mod config;
+pub mod design_opt;
 pub mod disturbance;
 pub mod error;
 pub mod input_file;

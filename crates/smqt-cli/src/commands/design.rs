@@ -1,10 +1,13 @@
-//! `smqt design`: actuation rank, force closure and capability of a model ([`crate::design_report`]).
+//! `smqt design`: actuation rank, force closure and capability of a model ([`crate::design_report`]);
+//! `smqt design --optimize DESIGN.toml`: the design optimisation ([`smqt_sim::design_opt`],
+//! report [`crate::optimize_report`]).
 
 use std::path::Path;
 
 use crate::design_report as dz;
 use crate::failure::Failure;
-use crate::{input, print};
+use crate::output::Output;
+use crate::{input, optimize_report, print};
 
 /// `smqt design`.
 pub fn design(
@@ -28,6 +31,38 @@ pub fn design(
         print::println(&serde_json::to_string_pretty(&r).map_err(|e| Failure::run(e.to_string()))?);
     } else {
         print::write_stdout(&dz::render(&r, &name));
+    }
+    Ok(0)
+}
+
+/// `smqt design --optimize FILE [-o best.toml] [--json]`: exit 2 for a bad design file or an
+/// unwritable output (checked before the search), 3 if the search fails.
+pub fn optimize(path: &Path, output: Option<&Path>, json: bool, quiet: bool) -> Result<u8, Failure> {
+    let text = input::read_text(path)?;
+    let file = smqt_sim::show_path::show(path).to_string();
+    let (spec, n) = smqt_sim::design_opt::parse(&file, &text)
+        .map_err(|d| Failure::input(d.to_string()))?;
+    let out = output
+        .map(|p| Output::prepare(p, "design scenario"))
+        .transpose()?;
+    let outcome = smqt_sim::design_opt::optimize(&spec, n).map_err(Failure::run)?;
+    if let (Some(out), Some(target)) = (out, output) {
+        let text = smqt_sim::design_opt::scenario_toml(&spec, &outcome).map_err(Failure::run)?;
+        std::fs::write(out.write_path(), text).map_err(|e| {
+            Failure::run(format!(
+                "writing the design scenario {} failed: {}",
+                smqt_sim::show_path::show(target),
+                crate::output::cause(&e)
+            ))
+        })?;
+        out.commit()?;
+    }
+    if json {
+        print::println(
+            &serde_json::to_string_pretty(&outcome).map_err(|e| Failure::run(e.to_string()))?,
+        );
+    } else if !quiet {
+        print::write_stdout(&optimize_report::render(&outcome, &spec.name));
     }
     Ok(0)
 }

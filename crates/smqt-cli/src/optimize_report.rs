@@ -1,0 +1,117 @@
+//! The text report of `smqt design --optimize` (docs/DESIGN_OPTIMISATION.md): the search, the
+//! guaranteed tip force and the force per direction before and after, what binds, separation
+//! margins and the bounds the best design sits on.
+
+use std::fmt::Write as _;
+
+use smqt_sim::design_opt::{DesignSummary, Outcome};
+
+use crate::design_report::num;
+
+fn force(v: Option<f64>) -> String {
+    v.map_or("none".into(), |x| format!("{} N", num(x, 3, false)))
+}
+
+fn summary_lines(s: &mut String, label: &str, d: &DesignSummary, o: &Outcome) {
+    let _ = writeln!(s, "  {label}: guaranteed tip force {}", force(d.guaranteed));
+    if let Some(why) = &d.infeasible {
+        let _ = writeln!(s, "    infeasible: {why}");
+    }
+    if let Some(k) = d.binding {
+        let dir = o.directions[k];
+        let _ = writeln!(
+            s,
+            "    binding direction {} ({}, {}, {}){}",
+            k + 1,
+            num(dir[0], 3, true),
+            num(dir[1], 3, true),
+            num(dir[2], 3, true),
+            if d.binds.is_empty() {
+                String::new()
+            } else {
+                format!(": {} at their limit", d.binds.join(", "))
+            }
+        );
+    }
+    let margin = d.separation - o.min_separation;
+    let _ = writeln!(
+        s,
+        "    joint points at least {} m apart (margin {} m over constraints.min_separation)",
+        num(d.separation, 3, false),
+        num(margin, 3, true)
+    );
+    if let Some((holds, m)) = d.closure {
+        let _ = writeln!(
+            s,
+            "    force closure: {} (s* = {})",
+            if holds { "holds" } else { "does not hold" },
+            num(m, 4, false)
+        );
+    }
+    let _ = writeln!(
+        s,
+        "    {:<3} {:<26} {:<26} {:>9}",
+        "i", "r_i (m)", "p_i", "phi (deg)"
+    );
+    for (i, a) in d.attachments.iter().enumerate() {
+        let v = |x: &[f64; 3]| {
+            format!(
+                "({}, {}, {})",
+                num(x[0], 3, true),
+                num(x[1], 3, true),
+                num(x[2], 3, true)
+            )
+        };
+        let _ = writeln!(
+            s,
+            "    {:<3} {:<26} {:<26} {:>9}",
+            i + 1,
+            v(&a.r),
+            v(&a.p),
+            num(a.phi_deg, 2, false)
+        );
+    }
+}
+
+/// The report.
+pub fn render(o: &Outcome, name: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "design optimisation: {name} ({} quadrotors, {} variables, {} directions)",
+        o.quadrotors,
+        o.variables,
+        o.directions.len()
+    );
+    let _ = writeln!(
+        s,
+        "  search: {} seed {}, {} evaluations in {} generations",
+        o.algorithm, o.seed, o.evaluations, o.generations
+    );
+    summary_lines(&mut s, "before (start design)", &o.before, o);
+    summary_lines(&mut s, "after (best found)", &o.after, o);
+    if o.active_bounds.is_empty() {
+        let _ = writeln!(s, "  no variable of the best design sits on a bound");
+    } else {
+        let _ = writeln!(s, "  on a bound: {}", o.active_bounds.join("; "));
+    }
+    let _ = writeln!(
+        s,
+        "  tip force held per direction (N; weight; before -> after):"
+    );
+    for (k, d) in o.directions.iter().enumerate() {
+        let at = |x: &DesignSummary| x.per_direction.get(k).map_or("-".into(), |v| num(*v, 3, false));
+        let _ = writeln!(
+            s,
+            "    {:>4} ({}, {}, {})  w {}  {:>9} -> {:>9}",
+            k + 1,
+            num(d[0], 3, true),
+            num(d[1], 3, true),
+            num(d[2], 3, true),
+            num(o.weights[k], 2, false),
+            at(&o.before),
+            at(&o.after)
+        );
+    }
+    s
+}

@@ -1,0 +1,126 @@
+//! `smqt design --optimize` end to end (docs/DESIGN_OPTIMISATION.md): the best design written
+//! as a scenario that `smqt check` and `smqt design` accept, bad design files refused with
+//! file:line:column and exit 2, an unwritable output refused before the search.
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+
+fn smqt() -> Command {
+    Command::cargo_bin("smqt").unwrap()
+}
+
+/// A small problem: S3QT, rotational symmetry, radius and half-angle free, six task directions,
+/// 40 evaluations (under a second).
+const SMALL: &str = r#"name = "small"
+symmetry = "rotational"
+[model]
+preset = "s3qt"
+[attachment]
+r_min = [0.15, 0.0, -0.05]
+r_max = [0.6, 0.0, -0.05]
+tilt_deg = [30.0, 30.0]
+azimuth_deg = [0.0, 0.0]
+phi_deg = [30.0, 65.0]
+[constraints]
+min_separation = 0.5
+[objective]
+directions = "tasks"
+task = [
+  { direction = [1.0, 0.0, 0.0] }, { direction = [-1.0, 0.0, 0.0] },
+  { direction = [0.0, 1.0, 0.0] }, { direction = [0.0, -1.0, 0.0] },
+  { direction = [0.0, 0.0, 1.0] }, { direction = [0.0, 0.0, -1.0] },
+]
+[optimizer]
+seed = 3
+budget = 40
+"#;
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run(cmd: &mut Command) -> (i32, String, String) {
+    let out = cmd.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_best_design_passes_check_and_design() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "small.toml", SMALL);
+    let best = dir.path().join("best.toml");
+    let (code, out, err) = run(smqt()
+        .args(["design", "--optimize"])
+        .arg(&f)
+        .arg("-o")
+        .arg(&best));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("after (best found): guaranteed tip force"), "{out}");
+    assert!(out.contains("before (start design): guaranteed tip force"), "{out}");
+    assert!(out.contains("binding direction"), "{out}");
+    let (code, out, err) = run(smqt().arg("check").arg(&best));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.starts_with("ok: "), "{out}");
+    let (code, out, err) = run(smqt().args(["design", "--tilt-steps", "2", "--max-tilt-deg", "0"]).arg(&best));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("3 quadrotors"), "{out}");
+    // --json: the same run as JSON, reproducible (same seed, same numbers)
+    let (code, a, _) = run(smqt().args(["design", "--json", "--optimize"]).arg(&f));
+    let (_, b, _) = run(smqt().args(["design", "--json", "--optimize"]).arg(&f));
+    assert_eq!(code, 0);
+    assert_eq!(a, b);
+    let v: serde_json::Value = serde_json::from_str(&a).unwrap();
+    assert!(v["after"]["guaranteed"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn bad_design_files_exit_2_with_their_location() {
+    let dir = tempfile::tempdir().unwrap();
+    for (bad, at) in [
+        (SMALL.replace("budget = 40", "budjet = 40"), "bad.toml:23:1: optimizer.budjet: unknown field `budjet`"),
+        (
+            SMALL.replace("phi_deg = [30.0, 65.0]", "phi_deg = [30.0, 95.0]"),
+            "bad.toml:10:18: attachment.phi_deg[1]: must be in (0, 90]",
+        ),
+        (SMALL.replace("seed = 3", "seed = \"three\""), "bad.toml:22:8: optimizer.seed: invalid type"),
+    ] {
+        let f = write(dir.path(), "bad.toml", &bad);
+        let out = dir.path().join("never.toml");
+        let (code, _, err) = run(smqt()
+            .current_dir(dir.path())
+            .args(["design", "--optimize", "bad.toml", "-o"])
+            .arg(&out));
+        assert_eq!(code, 2, "{err}");
+        assert!(err.starts_with(&format!("error: {at}")), "{err}");
+        assert!(!out.exists());
+        let _ = f;
+    }
+    // a missing file, a directory
+    let (code, _, err) = run(smqt().args(["design", "--optimize"]).arg(dir.path().join("nope.toml")));
+    assert_eq!(code, 2, "{err}");
+    let (code, _, err) = run(smqt().args(["design", "--optimize"]).arg(dir.path()));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("directory"), "{err}");
+}
+
+#[test]
+fn an_unwritable_output_is_refused_before_the_search() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = write(dir.path(), "small.toml", &SMALL.replace("budget = 40", "budget = 100000"));
+    let t0 = std::time::Instant::now();
+    let (code, _, err) = run(smqt()
+        .args(["design", "--optimize"])
+        .arg(&f)
+        .args(["-o", "/proc/smqt-no-such-dir/best.toml"]));
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("/proc/smqt-no-such-dir/best.toml"), "{err}");
+    // the 100 000-evaluation search did not run
+    assert!(t0.elapsed() < std::time::Duration::from_secs(10));
+}

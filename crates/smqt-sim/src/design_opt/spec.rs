@@ -1,0 +1,412 @@
+//! The design file (`DESIGN.toml`, docs/DESIGN_OPTIMISATION.md): serde structs, every table
+//! `deny_unknown_fields`, every default beside its field with its unit, and the value checks
+//! ([`DesignFile::validate`]), whose errors name the key (`attachment.phi_deg[1]`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ScenarioError;
+use crate::scenario::ModelSpec;
+
+/// Default largest `optimizer.budget` (objective evaluations): 100 000 evaluations of 50
+/// directions are ≈ 5·10⁶ SOCPs, about 20 minutes on one core; a longer search is an explicit
+/// choice (`optimizer.max_budget`).
+pub const DEFAULT_MAX_BUDGET: u64 = 100_000;
+/// Default largest `objective.points`: a 2 000-point sphere has ≈ 4.5° between neighbours, far
+/// finer than the joints' play; more is an explicit choice (`objective.max_points`).
+pub const DEFAULT_MAX_POINTS: u64 = 2_000;
+
+/// A design file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignFile {
+    /// Name of the design problem (default `design`); names the scenario written.
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// Free text (default empty).
+    #[serde(default)]
+    pub description: String,
+    /// The base model, as a scenario's `[model]` table: the tool, quadrotors (thrust limits),
+    /// tip and gravity, and the attachments the search starts from. Required.
+    pub model: ModelSpec,
+    /// Number of quadrotors N (2..=8); default the base model's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quadrotors: Option<u64>,
+    /// `none` (default), `rotational` (attachment i is attachment 1 turned by 360°·i/N about the
+    /// tool's D axis) or `mirror` (N even: attachment i + N/2 is attachment i mirrored in the
+    /// tool's N–D plane).
+    #[serde(default)]
+    pub symmetry: Symmetry,
+    /// The bounds of the decision variables of every attachment. Required.
+    pub attachment: AttachmentBounds,
+    /// Constraints (default: none beyond the bounds and the model's thrust limits).
+    #[serde(default)]
+    pub constraints: Constraints,
+    /// The objective (default: the guaranteed tip force over a 50-point sphere).
+    #[serde(default)]
+    pub objective: ObjectiveSpec,
+    /// The outer search (default: CMA-ES, seed 0, 2 000 evaluations).
+    #[serde(default)]
+    pub optimizer: OptimizerSpec,
+}
+
+fn default_name() -> String {
+    "design".into()
+}
+
+/// Symmetry imposed on the attachments.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Symmetry {
+    /// Every attachment free.
+    #[default]
+    None,
+    /// Rotational about the tool's D axis (through the centre of mass): one attachment free.
+    Rotational,
+    /// Mirror in the tool's N–D plane (y → −y), N even: N/2 attachments free.
+    Mirror,
+}
+
+/// Bounds of one attachment's decision variables (shared by every free attachment). A range
+/// `[lo, hi]` with `lo = hi` fixes the variable.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttachmentBounds {
+    /// Lower corner of the box holding the joint point $r_i$ (tool frame, m). Required.
+    pub r_min: [f64; 3],
+    /// Upper corner of that box (tool frame, m), ≥ `r_min`. Required.
+    pub r_max: [f64; 3],
+    /// Range of the cone axis' angle from the tool's D axis (deg, within [0, 180]); default
+    /// `[0, 45]`. $p_i = (\sin t\cos a,\ \sin t\sin a,\ \cos t)$.
+    #[serde(default = "default_tilt")]
+    pub tilt_deg: [f64; 2],
+    /// Range of the cone axis' azimuth $a$ from N towards E (deg, within [−360, 360], width at
+    /// most 360); default `[0, 360]`.
+    #[serde(default = "default_azimuth")]
+    pub azimuth_deg: [f64; 2],
+    /// Range of the cone half-angle $\phi_i$ (deg, within (0, 90]); the upper end is the joint's
+    /// mechanical bound. Required.
+    pub phi_deg: [f64; 2],
+}
+
+fn default_tilt() -> [f64; 2] {
+    [0.0, 45.0]
+}
+
+fn default_azimuth() -> [f64; 2] {
+    [0.0, 360.0]
+}
+
+/// Constraints beyond the bounds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Constraints {
+    /// Least distance between two joint points (m, ≥ 0); default 0 (only coincident points,
+    /// which no model accepts, are refused).
+    #[serde(default)]
+    pub min_separation: f64,
+    /// Require force closure under the cones (Prop. 2); default false.
+    #[serde(default)]
+    pub force_closure: bool,
+}
+
+/// The direction set of the guaranteed tip force.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DirectionKind {
+    /// `points` directions of the Fibonacci sphere (default).
+    #[default]
+    Sphere,
+    /// `points` directions of the Fibonacci hemisphere about `axis`.
+    Hemisphere,
+    /// The `[[objective.task]]` directions and weights.
+    Tasks,
+}
+
+/// One task direction.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskDirection {
+    /// Direction of the tip force on the tool (world NED, any non-zero length). Required.
+    pub direction: [f64; 3],
+    /// Force demanded along it relative to the other tasks (> 0); default 1.
+    #[serde(default = "one")]
+    pub weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The objective: maximise the guaranteed tip force $\min_k \alpha_k / w_k$, tool level.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectiveSpec {
+    /// `sphere` (default), `hemisphere` or `tasks`.
+    #[serde(default)]
+    pub directions: DirectionKind,
+    /// Number of directions of the sphere or hemisphere (1..=`max_points`); default 50.
+    #[serde(default = "default_points")]
+    pub points: u64,
+    /// Largest `points` accepted; default [`DEFAULT_MAX_POINTS`].
+    #[serde(default = "default_max_points")]
+    pub max_points: u64,
+    /// Axis of the hemisphere (world NED, any non-zero length); default `[0, 0, 1]` (loads with
+    /// a downward component).
+    #[serde(default = "down")]
+    pub axis: [f64; 3],
+    /// The task directions (`directions = "tasks"`: at least one; otherwise none).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub task: Vec<TaskDirection>,
+}
+
+fn default_points() -> u64 {
+    50
+}
+
+fn default_max_points() -> u64 {
+    DEFAULT_MAX_POINTS
+}
+
+fn down() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
+}
+
+impl Default for ObjectiveSpec {
+    fn default() -> Self {
+        Self {
+            directions: DirectionKind::Sphere,
+            points: default_points(),
+            max_points: DEFAULT_MAX_POINTS,
+            axis: down(),
+            task: Vec::new(),
+        }
+    }
+}
+
+/// The outer search algorithm.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// CMA-ES (the `cmaes` crate), from the start design (default).
+    #[default]
+    Cmaes,
+    /// Particle swarm (the `argmin` crate's SPSO-2011 variant), uniform start in the bounds.
+    Pso,
+}
+
+/// The outer search.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptimizerSpec {
+    /// `cmaes` (default) or `pso`.
+    #[serde(default)]
+    pub algorithm: Algorithm,
+    /// Seed of every random draw; default 0. The same file and seed give the same design, on
+    /// any number of cores.
+    #[serde(default)]
+    pub seed: u64,
+    /// Objective evaluations at most (1..=`max_budget`); default 2 000.
+    #[serde(default = "default_budget")]
+    pub budget: u64,
+    /// Largest `budget` accepted; default [`DEFAULT_MAX_BUDGET`].
+    #[serde(default = "default_max_budget")]
+    pub max_budget: u64,
+    /// Candidates per generation (CMA-ES λ, PSO particles), 2..=`budget`; default CMA-ES's
+    /// 4 + ⌊3 ln d⌋ for d variables, 20 particles for PSO.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub population: Option<u64>,
+    /// CMA-ES initial step size, as a fraction of each variable's range (in (0, 1]); default 0.3.
+    #[serde(default = "default_sigma")]
+    pub initial_step: f64,
+}
+
+fn default_budget() -> u64 {
+    2_000
+}
+
+fn default_max_budget() -> u64 {
+    DEFAULT_MAX_BUDGET
+}
+
+fn default_sigma() -> f64 {
+    0.3
+}
+
+impl Default for OptimizerSpec {
+    fn default() -> Self {
+        Self {
+            algorithm: Algorithm::Cmaes,
+            seed: 0,
+            budget: default_budget(),
+            max_budget: DEFAULT_MAX_BUDGET,
+            population: None,
+            initial_step: default_sigma(),
+        }
+    }
+}
+
+fn err(path: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+    ScenarioError::new(path, message)
+}
+
+/// `[lo, hi]` finite, ordered and within `[min, max]` (`min_open`: lo > min).
+fn range(path: &str, r: &[f64; 2], min: f64, max: f64, min_open: bool) -> Result<(), ScenarioError> {
+    for (k, x) in r.iter().enumerate() {
+        let below = if min_open { *x <= min } else { *x < min };
+        if !x.is_finite() || below || *x > max {
+            let lo = if min_open { "(" } else { "[" };
+            return Err(err(
+                format!("{path}[{k}]"),
+                format!("must be in {lo}{min}, {max}] (got {x})"),
+            ));
+        }
+    }
+    if r[0] > r[1] {
+        return Err(err(
+            format!("{path}[1]"),
+            format!("the upper end must be ≥ the lower end {} (got {})", r[0], r[1]),
+        ));
+    }
+    Ok(())
+}
+
+impl DesignFile {
+    /// Checks every value the file format has (the model is checked when it is built); the
+    /// error names the key.
+    pub fn validate(&self, n: usize) -> Result<(), ScenarioError> {
+        let b = &self.attachment;
+        for k in 0..3 {
+            for (name, v) in [("r_min", b.r_min[k]), ("r_max", b.r_max[k])] {
+                if !v.is_finite() {
+                    return Err(err(
+                        format!("attachment.{name}[{k}]"),
+                        format!("must be finite (got {v})"),
+                    ));
+                }
+            }
+            if b.r_min[k] > b.r_max[k] {
+                return Err(err(
+                    format!("attachment.r_max[{k}]"),
+                    format!(
+                        "must be ≥ attachment.r_min[{k}] = {} (got {})",
+                        b.r_min[k], b.r_max[k]
+                    ),
+                ));
+            }
+        }
+        range("attachment.tilt_deg", &b.tilt_deg, 0.0, 180.0, false)?;
+        range("attachment.azimuth_deg", &b.azimuth_deg, -360.0, 360.0, false)?;
+        if b.azimuth_deg[1] - b.azimuth_deg[0] > 360.0 {
+            return Err(err(
+                "attachment.azimuth_deg",
+                "the range may span at most 360 degrees",
+            ));
+        }
+        range("attachment.phi_deg", &b.phi_deg, 0.0, 90.0, true)?;
+        if self.symmetry == Symmetry::Mirror && n % 2 != 0 {
+            return Err(err(
+                "symmetry",
+                format!("`mirror` pairs the attachments: it needs an even number of quadrotors, not {n}"),
+            ));
+        }
+        let c = &self.constraints;
+        if !(c.min_separation.is_finite() && c.min_separation >= 0.0) {
+            return Err(err(
+                "constraints.min_separation",
+                format!("must be a finite distance ≥ 0 m (got {})", c.min_separation),
+            ));
+        }
+        self.validate_objective()?;
+        let o = &self.optimizer;
+        if o.budget < 1 || o.budget > o.max_budget {
+            return Err(err(
+                "optimizer.budget",
+                format!(
+                    "must be in 1..={} evaluations (got {}); raise optimizer.max_budget for a longer search",
+                    o.max_budget, o.budget
+                ),
+            ));
+        }
+        if let Some(p) = o.population {
+            if p < 2 || p > o.budget {
+                return Err(err(
+                    "optimizer.population",
+                    format!("must be in 2..=budget ({}) (got {p})", o.budget),
+                ));
+            }
+        }
+        if !(o.initial_step.is_finite() && o.initial_step > 0.0 && o.initial_step <= 1.0) {
+            return Err(err(
+                "optimizer.initial_step",
+                format!("must be in (0, 1] (got {})", o.initial_step),
+            ));
+        }
+        Ok(())
+    }
+
+    fn validate_objective(&self) -> Result<(), ScenarioError> {
+        let o = &self.objective;
+        let nonzero = |path: &str, v: &[f64; 3]| -> Result<(), ScenarioError> {
+            for (k, x) in v.iter().enumerate() {
+                if !x.is_finite() {
+                    return Err(err(format!("{path}[{k}]"), format!("must be finite (got {x})")));
+                }
+            }
+            // a direction is normalised: 1e-9 of a unit is below any meaningful input
+            if v.iter().map(|x| x * x).sum::<f64>().sqrt() < 1e-9 {
+                return Err(err(path, "must be a non-zero vector"));
+            }
+            Ok(())
+        };
+        match o.directions {
+            DirectionKind::Sphere | DirectionKind::Hemisphere => {
+                if o.points < 1 || o.points > o.max_points {
+                    return Err(err(
+                        "objective.points",
+                        format!(
+                            "must be in 1..={} (got {}); raise objective.max_points for a finer set",
+                            o.max_points, o.points
+                        ),
+                    ));
+                }
+                if !o.task.is_empty() {
+                    return Err(err(
+                        "objective.task",
+                        "task directions are used with `directions = \"tasks\"` only",
+                    ));
+                }
+                if o.directions == DirectionKind::Hemisphere {
+                    nonzero("objective.axis", &o.axis)?;
+                }
+            }
+            DirectionKind::Tasks => {
+                if o.task.is_empty() {
+                    return Err(err(
+                        "objective.task",
+                        "`directions = \"tasks\"` needs at least one [[objective.task]]",
+                    ));
+                }
+                if o.task.len() as u64 > o.max_points {
+                    return Err(err(
+                        "objective.task",
+                        format!(
+                            "at most objective.max_points = {} tasks (got {})",
+                            o.max_points,
+                            o.task.len()
+                        ),
+                    ));
+                }
+                for (k, t) in o.task.iter().enumerate() {
+                    nonzero(&format!("objective.task[{k}].direction"), &t.direction)?;
+                    if !(t.weight.is_finite() && t.weight > 0.0) {
+                        return Err(err(
+                            format!("objective.task[{k}].weight"),
+                            format!("must be a finite number > 0 (got {})", t.weight),
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -100,7 +100,11 @@ pub fn render(o: &Outcome, name: &str) -> String {
         "  tip force held per direction (N; weight; before -> after):"
     );
     for (k, d) in o.directions.iter().enumerate() {
-        let at = |x: &DesignSummary| x.per_direction.get(k).map_or("-".into(), |v| num(*v, 3, false));
+        let at = |x: &DesignSummary| {
+            x.per_direction
+                .get(k)
+                .map_or("-".into(), |v| num(*v, 3, false))
+        };
         let _ = writeln!(
             s,
             "    {:>4} ({}, {}, {})  w {}  {:>9} -> {:>9}",

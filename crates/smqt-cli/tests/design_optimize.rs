@@ -62,13 +62,21 @@ fn the_best_design_passes_check_and_design() {
         .arg("-o")
         .arg(&best));
     assert_eq!(code, 0, "{err}");
-    assert!(out.contains("after (best found): guaranteed tip force"), "{out}");
-    assert!(out.contains("before (start design): guaranteed tip force"), "{out}");
+    assert!(
+        out.contains("after (best found): guaranteed tip force"),
+        "{out}"
+    );
+    assert!(
+        out.contains("before (start design): guaranteed tip force"),
+        "{out}"
+    );
     assert!(out.contains("binding direction"), "{out}");
     let (code, out, err) = run(smqt().arg("check").arg(&best));
     assert_eq!(code, 0, "{err}");
     assert!(out.starts_with("ok: "), "{out}");
-    let (code, out, err) = run(smqt().args(["design", "--tilt-steps", "2", "--max-tilt-deg", "0"]).arg(&best));
+    let (code, out, err) = run(smqt()
+        .args(["design", "--tilt-steps", "2", "--max-tilt-deg", "0"])
+        .arg(&best));
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("3 quadrotors"), "{out}");
     // --json: the same run as JSON, reproducible (same seed, same numbers)
@@ -84,12 +92,18 @@ fn the_best_design_passes_check_and_design() {
 fn bad_design_files_exit_2_with_their_location() {
     let dir = tempfile::tempdir().unwrap();
     for (bad, at) in [
-        (SMALL.replace("budget = 40", "budjet = 40"), "bad.toml:23:1: optimizer.budjet: unknown field `budjet`"),
+        (
+            SMALL.replace("budget = 40", "budjet = 40"),
+            "bad.toml:22:1: optimizer.budjet: unknown field `budjet`",
+        ),
         (
             SMALL.replace("phi_deg = [30.0, 65.0]", "phi_deg = [30.0, 95.0]"),
             "bad.toml:10:18: attachment.phi_deg[1]: must be in (0, 90]",
         ),
-        (SMALL.replace("seed = 3", "seed = \"three\""), "bad.toml:22:8: optimizer.seed: invalid type"),
+        (
+            SMALL.replace("seed = 3", "seed = \"three\""),
+            "bad.toml:21:8: optimizer.seed: invalid type",
+        ),
     ] {
         let f = write(dir.path(), "bad.toml", &bad);
         let out = dir.path().join("never.toml");
@@ -103,7 +117,9 @@ fn bad_design_files_exit_2_with_their_location() {
         let _ = f;
     }
     // a missing file, a directory
-    let (code, _, err) = run(smqt().args(["design", "--optimize"]).arg(dir.path().join("nope.toml")));
+    let (code, _, err) = run(smqt()
+        .args(["design", "--optimize"])
+        .arg(dir.path().join("nope.toml")));
     assert_eq!(code, 2, "{err}");
     let (code, _, err) = run(smqt().args(["design", "--optimize"]).arg(dir.path()));
     assert_eq!(code, 2, "{err}");
@@ -113,7 +129,11 @@ fn bad_design_files_exit_2_with_their_location() {
 #[test]
 fn an_unwritable_output_is_refused_before_the_search() {
     let dir = tempfile::tempdir().unwrap();
-    let f = write(dir.path(), "small.toml", &SMALL.replace("budget = 40", "budget = 100000"));
+    let f = write(
+        dir.path(),
+        "small.toml",
+        &SMALL.replace("budget = 40", "budget = 100000"),
+    );
     let t0 = std::time::Instant::now();
     let (code, _, err) = run(smqt()
         .args(["design", "--optimize"])

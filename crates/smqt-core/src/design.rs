@@ -391,7 +391,10 @@ pub fn force_closure_holds<const N: usize>(
     model: &SmqtModel<N>,
 ) -> Result<(bool, Real), DesignError> {
     let (margin, _) = internal_force_margin(model)?;
-    Ok((model.actuation().rank == 6 && margin > CLOSURE_THRESHOLD, margin))
+    Ok((
+        model.actuation().rank == 6 && margin > CLOSURE_THRESHOLD,
+        margin,
+    ))
 }
 
 /// $w_{\text{dir}}$ of the module doc for a load `sign · axis` at attitude `r0`.

@@ -37,11 +37,16 @@ pub fn design(
 
 /// `smqt design --optimize FILE [-o best.toml] [--json]`: exit 2 for a bad design file or an
 /// unwritable output (checked before the search), 3 if the search fails.
-pub fn optimize(path: &Path, output: Option<&Path>, json: bool, quiet: bool) -> Result<u8, Failure> {
+pub fn optimize(
+    path: &Path,
+    output: Option<&Path>,
+    json: bool,
+    quiet: bool,
+) -> Result<u8, Failure> {
     let text = input::read_text(path)?;
     let file = smqt_sim::show_path::show(path).to_string();
-    let (spec, n) = smqt_sim::design_opt::parse(&file, &text)
-        .map_err(|d| Failure::input(d.to_string()))?;
+    let (spec, n) =
+        smqt_sim::design_opt::parse(&file, &text).map_err(|d| Failure::input(d.to_string()))?;
     let out = output
         .map(|p| Output::prepare(p, "design scenario"))
         .transpose()?;

@@ -48,8 +48,8 @@ fn with_doc_hint(mut d: Diagnostic) -> Diagnostic {
 /// Parses and checks a design file's text: the file, its number of quadrotors N, or the located
 /// error (`file:line:column: key: message`, source line, hint), as for scenario files.
 pub fn parse(file: &str, text: &str) -> Result<(DesignFile, usize), Box<Diagnostic>> {
-    let f: DesignFile =
-        toml::from_str(text).map_err(|e| Box::new(with_doc_hint(toml_diagnostic(file, text, &e))))?;
+    let f: DesignFile = toml::from_str(text)
+        .map_err(|e| Box::new(with_doc_hint(toml_diagnostic(file, text, &e))))?;
     let located = |e: &ScenarioError| Box::new(with_doc_hint(locate_validation(file, text, e, "")));
     let n = match f.quadrotors {
         Some(q) => usize::try_from(q).unwrap_or(usize::MAX),
@@ -71,8 +71,10 @@ pub fn parse(file: &str, text: &str) -> Result<(DesignFile, usize), Box<Diagnost
 }
 
 /// The start design's model: the base model when it has N quadrotors, else the base with N
-/// attachments evenly spaced on the largest circle about the box's vertical centre line (at
-/// the box's mid height, axes radial at mid tilt, mid half-angle): the evenly spaced layout.
+/// attachments evenly spaced on a circle about the tool's D axis (the axis of `rotational`
+/// symmetry) at the box's mid height: of the radius of the box centre's distance from the axis,
+/// or half the box's smaller horizontal side when the box is centred on the axis; axes radial
+/// at mid tilt, mid half-angle. This is the evenly spaced layout.
 pub fn start_spec(f: &DesignFile, n: usize) -> ModelSpec {
     if f.model.quad_count().ok() == Some(n) {
         return f.model.clone();
@@ -80,13 +82,22 @@ pub fn start_spec(f: &DesignFile, n: usize) -> ModelSpec {
     let b = &f.attachment;
     let mid = |r: [f64; 2]| 0.5 * (r[0] + r[1]);
     let c = [0, 1, 2].map(|k| 0.5 * (b.r_min[k] + b.r_max[k]));
-    let radius = 0.5 * (b.r_max[0] - b.r_min[0]).min(b.r_max[1] - b.r_min[1]);
+    let off_axis = c[0].hypot(c[1]);
+    // a centre closer to the axis than 1 µm counts as on it (the model's coincidence bound)
+    let (radius, th0) = if off_axis > 1e-6 {
+        (off_axis, c[1].atan2(c[0]))
+    } else {
+        (
+            0.5 * (b.r_max[0] - b.r_min[0]).min(b.r_max[1] - b.r_min[1]),
+            0.0,
+        )
+    };
     let (tilt, phi) = (mid(b.tilt_deg).to_radians(), mid(b.phi_deg));
     let attachments = (0..n)
         .map(|i| {
-            let th = 2.0 * core::f64::consts::PI * (i as f64) / (n as f64);
+            let th = th0 + 2.0 * core::f64::consts::PI * (i as f64) / (n as f64);
             AttachmentSpec {
-                r: [c[0] + radius * th.cos(), c[1] + radius * th.sin(), c[2]],
+                r: [radius * th.cos(), radius * th.sin(), c[2]],
                 p: [tilt.sin() * th.cos(), tilt.sin() * th.sin(), tilt.cos()],
                 phi_deg: phi,
             }
@@ -272,8 +283,12 @@ pub fn scenario_toml(f: &DesignFile, outcome: &Outcome) -> Result<String, String
         outcome.directions.len()
     );
     s.model = outcome.model.clone();
-    s.validate()
-        .map_err(|e| format!("the optimised design is not a valid scenario: {}: {}", e.path, e.message))?;
+    s.validate().map_err(|e| {
+        format!(
+            "the optimised design is not a valid scenario: {}: {}",
+            e.path, e.message
+        )
+    })?;
     let body = s.to_toml_string().map_err(|e| e.to_string())?;
     Ok(format!(
         "# {}: the best design of `smqt design --optimize`, as a scenario (hover at 1.5 m).\n# \

@@ -106,7 +106,11 @@ fn pso_search<const N: usize>(
     opt: &OptimizerSpec,
 ) -> Result<SearchResult, String> {
     let d = problem.dimension();
-    let particles = opt.population.unwrap_or(PSO_PARTICLES).min(opt.budget).max(2);
+    let particles = opt
+        .population
+        .unwrap_or(PSO_PARTICLES)
+        .min(opt.budget)
+        .max(2);
     // the initial swarm is one evaluation per particle, then one per particle per iteration
     let iterations = (opt.budget / particles).saturating_sub(1);
     let solver = ParticleSwarm::new((vec![0.0; d], vec![1.0; d]), particles as usize)

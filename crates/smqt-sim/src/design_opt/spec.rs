@@ -187,7 +187,8 @@ impl Default for ObjectiveSpec {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algorithm {
-    /// CMA-ES (the `cmaes` crate), from the start design (default).
+    /// CMA-ES (the `cmaes` crate), from the start design (default: the one of the two that
+    /// passes the dense-grid check on the two-parameter slice, docs/DESIGN_OPTIMISATION.md).
     #[default]
     Cmaes,
     /// Particle swarm (the `argmin` crate's SPSO-2011 variant), uniform start in the bounds.
@@ -205,7 +206,8 @@ pub struct OptimizerSpec {
     /// any number of cores.
     #[serde(default)]
     pub seed: u64,
-    /// Objective evaluations at most (1..=`max_budget`); default 2 000.
+    /// Objective evaluations (1..=`max_budget`); CMA-ES checks it after each generation, so it
+    /// may spend up to one generation more. Default 2 000.
     #[serde(default = "default_budget")]
     pub budget: u64,
     /// Largest `budget` accepted; default [`DEFAULT_MAX_BUDGET`].
@@ -250,7 +252,13 @@ fn err(path: impl Into<String>, message: impl Into<String>) -> ScenarioError {
 }
 
 /// `[lo, hi]` finite, ordered and within `[min, max]` (`min_open`: lo > min).
-fn range(path: &str, r: &[f64; 2], min: f64, max: f64, min_open: bool) -> Result<(), ScenarioError> {
+fn range(
+    path: &str,
+    r: &[f64; 2],
+    min: f64,
+    max: f64,
+    min_open: bool,
+) -> Result<(), ScenarioError> {
     for (k, x) in r.iter().enumerate() {
         let below = if min_open { *x <= min } else { *x < min };
         if !x.is_finite() || below || *x > max {
@@ -264,7 +272,10 @@ fn range(path: &str, r: &[f64; 2], min: f64, max: f64, min_open: bool) -> Result
     if r[0] > r[1] {
         return Err(err(
             format!("{path}[1]"),
-            format!("the upper end must be ≥ the lower end {} (got {})", r[0], r[1]),
+            format!(
+                "the upper end must be ≥ the lower end {} (got {})",
+                r[0], r[1]
+            ),
         ));
     }
     Ok(())
@@ -295,7 +306,13 @@ impl DesignFile {
             }
         }
         range("attachment.tilt_deg", &b.tilt_deg, 0.0, 180.0, false)?;
-        range("attachment.azimuth_deg", &b.azimuth_deg, -360.0, 360.0, false)?;
+        range(
+            "attachment.azimuth_deg",
+            &b.azimuth_deg,
+            -360.0,
+            360.0,
+            false,
+        )?;
         if b.azimuth_deg[1] - b.azimuth_deg[0] > 360.0 {
             return Err(err(
                 "attachment.azimuth_deg",
@@ -303,7 +320,7 @@ impl DesignFile {
             ));
         }
         range("attachment.phi_deg", &b.phi_deg, 0.0, 90.0, true)?;
-        if self.symmetry == Symmetry::Mirror && n % 2 != 0 {
+        if self.symmetry == Symmetry::Mirror && n % 2 == 1 {
             return Err(err(
                 "symmetry",
                 format!("`mirror` pairs the attachments: it needs an even number of quadrotors, not {n}"),
@@ -349,7 +366,10 @@ impl DesignFile {
         let nonzero = |path: &str, v: &[f64; 3]| -> Result<(), ScenarioError> {
             for (k, x) in v.iter().enumerate() {
                 if !x.is_finite() {
-                    return Err(err(format!("{path}[{k}]"), format!("must be finite (got {x})")));
+                    return Err(err(
+                        format!("{path}[{k}]"),
+                        format!("must be finite (got {x})"),
+                    ));
                 }
             }
             // a direction is normalised: 1e-9 of a unit is below any meaningful input

@@ -50,7 +50,10 @@ fn the_slice_has_two_variables() {
     assert_eq!(p.dimension(), 2);
     // the preset is the start: radius 0.45 m and φ = 65° sit at x = (0.667, 1)
     let x0 = p.start();
-    assert!((x0[0] - (0.45 - 0.15) / 0.45).abs() < 1e-12 && x0[1] == 1.0, "{x0:?}");
+    assert!(
+        (x0[0] - (0.45 - 0.15) / 0.45).abs() < 1e-12 && x0[1] == 1.0,
+        "{x0:?}"
+    );
 }
 
 /// (b) No point of a dense grid beats the optimiser's design by more than the stated tolerance.
@@ -60,9 +63,7 @@ fn the_slice_has_two_variables() {
 /// of the wrong side would miss by percents, not 0.2 %.
 #[test]
 fn a_dense_grid_finds_nothing_better_than_the_optimiser() {
-    let (f, n) = slice("");
-    let out = optimize(&f, n).unwrap();
-    let best = out.after.guaranteed.unwrap();
+    let (f, _) = slice("");
     let p = problem::<3>(&f).unwrap();
     let steps = 13;
     let mut grid_best = (f64::NEG_INFINITY, 0.0, 0.0);
@@ -76,12 +77,19 @@ fn a_dense_grid_finds_nothing_better_than_the_optimiser() {
             }
         }
     }
+    // CMA-ES at 150 evaluations. (PSO, 20 particles, fails this check even at 1 000
+    // evaluations: it stays on the plateau φ < 60° where the upward load is thrust-bound; see
+    // docs/DESIGN_OPTIMISATION.md, why CMA-ES is the default.)
+    let (f, n) = slice("");
+    assert_eq!(f.optimizer.algorithm, spec::Algorithm::Cmaes);
+    let out = optimize(&f, n).unwrap();
+    let best = out.after.guaranteed.unwrap();
     assert!(
         grid_best.0 <= best * (1.0 + 2e-3),
         "grid {grid_best:?} beats the optimiser's {best} N ({:?})",
         out.after.attachments[0]
     );
-    // and the search improved on the start (the preset at its bounds is not optimal here)
+    // and the search did not end below its start
     assert!(best >= out.before.guaranteed.unwrap());
 }
 
@@ -126,37 +134,67 @@ fn the_best_design_is_a_valid_scenario() {
 #[test]
 fn bad_files_are_located() {
     let e = parse_err(&SLICE.replace("budget = 150", "budjet = 150"));
-    assert!(e.starts_with("d.toml:24:1: optimizer.budjet: unknown field `budjet`"), "{e}");
+    assert!(
+        e.starts_with("d.toml:24:1: optimizer.budjet: unknown field `budjet`"),
+        "{e}"
+    );
     assert!(e.contains("did you mean `budget`?"), "{e}");
 
     let e = parse_err(&SLICE.replace("phi_deg = [30.0, 65.0]", "phi_deg = [30.0, 95.0]"));
-    assert!(e.starts_with("d.toml:11:18: attachment.phi_deg[1]: must be in (0, 90]"), "{e}");
+    assert!(
+        e.starts_with("d.toml:11:18: attachment.phi_deg[1]: must be in (0, 90]"),
+        "{e}"
+    );
     assert!(e.contains(DOC), "{e}");
 
     let e = parse_err(&SLICE.replace("r_max = [0.6, 0.0, -0.05]", "r_max = [0.1, 0.0, -0.05]"));
-    assert!(e.starts_with("d.toml:8:10: attachment.r_max[0]: must be ≥"), "{e}");
+    assert!(
+        e.starts_with("d.toml:8:10: attachment.r_max[0]: must be ≥"),
+        "{e}"
+    );
 
     let e = parse_err(&SLICE.replace("\"rotational\"", "\"mirror\""));
-    assert!(e.starts_with("d.toml:3:12: symmetry: `mirror` pairs"), "{e}");
+    assert!(
+        e.starts_with("d.toml:3:12: symmetry: `mirror` pairs"),
+        "{e}"
+    );
 
     let e = parse_err(&SLICE.replace("\"rotational\"", "\"spiral\""));
-    assert!(e.starts_with("d.toml:3:12: symmetry: unknown variant `spiral`"), "{e}");
+    assert!(
+        e.starts_with("d.toml:3:12: symmetry: unknown variant `spiral`"),
+        "{e}"
+    );
 
     let e = parse_err(&SLICE.replace("budget = 150", "budget = 1000000"));
-    assert!(e.starts_with("d.toml:24:10: optimizer.budget: must be in 1..=100000"), "{e}");
+    assert!(
+        e.starts_with("d.toml:24:10: optimizer.budget: must be in 1..=100000"),
+        "{e}"
+    );
     assert!(e.contains("optimizer.max_budget"), "{e}");
 
     let e = parse_err(&SLICE.replace("budget = 150", "budget = -1"));
     assert!(e.starts_with("d.toml:24:10: optimizer.budget: "), "{e}");
 
-    let e = parse_err(&SLICE.replace("{ direction = [0.0, 0.0, 1.0] }", "{ direction = [0.0, 0.0, 0.0] }"));
-    assert!(e.starts_with("d.toml:19:17: objective.task[4].direction: must be a non-zero vector"), "{e}");
+    let e = parse_err(&SLICE.replace(
+        "{ direction = [0.0, 0.0, 1.0] }",
+        "{ direction = [0.0, 0.0, 0.0] }",
+    ));
+    assert!(
+        e.starts_with("d.toml:19:17: objective.task[4].direction: must be a non-zero vector"),
+        "{e}"
+    );
 
-    let e = parse_err(&SLICE.replace("{ direction = [1.0, 0.0, 0.0] }", "{ direction = [1.0, 0.0] }"));
+    let e = parse_err(&SLICE.replace(
+        "{ direction = [1.0, 0.0, 0.0] }",
+        "{ direction = [1.0, 0.0] }",
+    ));
     assert!(e.contains("d.toml:17:"), "{e}");
     assert!(e.contains("invalid length 2"), "{e}");
 
-    let e = parse_err(&SLICE.replace("preset = \"s3qt\"", "preset = \"s3qt\"\ntip = [0.9, 0.0, nan]"));
+    let e = parse_err(&SLICE.replace(
+        "preset = \"s3qt\"",
+        "preset = \"s3qt\"\ntip = [0.9, 0.0, nan]",
+    ));
     assert!(e.starts_with("d.toml:6:") && e.contains("model.tip"), "{e}");
 
     let e = parse_err(&SLICE.replace("name = \"slice\"", "name = \"slice\"\nquadrotors = 9"));
@@ -179,6 +217,14 @@ fn another_quadrotor_count_starts_evenly_spaced() {
     // r on the circle of radius 0.5 about the centre: neighbours 0.5·√2 apart
     assert!((problem::min_separation(&a) - 0.5 * 2f64.sqrt()).abs() < 1e-12);
     assert!(smqt_core::SmqtModel::new(*p.base()).is_ok());
+    // a box off the axis (the slice's, a segment from 0.15 to 0.6 m on N): the circle through
+    // its centre, 0.375 m
+    let (mut f, _) = slice("");
+    f.quadrotors = Some(6);
+    let p = problem::<6>(&f).unwrap();
+    let a = p.base().attachments;
+    assert!((a[0].r - smqt_core::Vec3::new(0.375, 0.0, -0.05)).norm() < 1e-12);
+    assert!((problem::min_separation(&a) - 0.375).abs() < 1e-12);
 }
 
 /// The shipped example parses and checks.

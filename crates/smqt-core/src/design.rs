@@ -618,6 +618,25 @@ mod tests {
         .unwrap();
         assert_eq!(half.value, 0.5 * expect[0]);
         assert!(guaranteed_tip_force(&m, &Rot3::identity(), &[]).is_err());
+
+        // the tip's moment, written out by hand: S3QT, tip d = (0.9, 0, 0) m, a force along +D
+        // at the tip is w = [e₃; d × e₃] = [0, 0, 1; 0, −0.9, 0]
+        let m = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
+        let by_hand = max_load(
+            &m,
+            &Rot3::identity(),
+            &Vec6::new(0.0, 0.0, 1.0, 0.0, -0.9, 0.0),
+        )
+        .unwrap()
+        .unwrap();
+        let down = [WeightedDirection {
+            direction: Vec3::z(),
+            weight: 1.0,
+        }];
+        let g = guaranteed_tip_force(&m, &Rot3::identity(), &down)
+            .unwrap()
+            .unwrap();
+        assert_eq!(g.value, by_hand);
     }
 
     #[test]

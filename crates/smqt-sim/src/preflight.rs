@@ -127,7 +127,12 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
         e3 * (c.model.mass_total() * g),
         c.model.first_moment().cross(&e3) * g,
     );
-    if !(wrench.force.iter().chain(wrench.moment.iter()).all(|x| x.is_finite())) {
+    if !(wrench
+        .force
+        .iter()
+        .chain(wrench.moment.iter())
+        .all(|x| x.is_finite()))
+    {
         return Ok(()); // an overflowing model is item 6's (and validation's) to report
     }
     let mut allocator = match crate::tick::build_allocator(c) {

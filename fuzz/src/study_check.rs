@@ -37,8 +37,11 @@ pub fn study(data: &[u8]) {
                 .unwrap_or(0);
             // the study's own part (the scenario's messages after "out of range" are not)
             let own = m.split(" is out of range").next().unwrap_or_default();
+            // a run of digits the input itself holds (a key name `pa444…4ss`) is an echo of what
+            // the user wrote, not a number printed in full
             let own_longest = own
                 .split(|c: char| !c.is_ascii_digit())
+                .filter(|run| !text.contains(run))
                 .map(str::len)
                 .max()
                 .unwrap_or(0);

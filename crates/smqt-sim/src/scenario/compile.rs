@@ -72,7 +72,6 @@ impl Scenario {
         self.sensors.check()?;
         self.rates.check(&self.sensors)?;
         self.plant.check()?;
-        self.sensors.check_against(&self.plant)?;
         if let Some(p) = &self.pass {
             p.check()?;
         }

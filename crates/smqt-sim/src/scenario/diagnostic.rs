@@ -335,9 +335,10 @@ pub fn hint_for_message(message: &str) -> Option<String> {
 }
 
 /// Turns a `toml` error into a located [`Diagnostic`] (key path, line, column, hint).
-/// `text` with every run of more than 20 digits (a float serde quotes in full: ``invalid type:
-/// floating point `1000…0`, expected u64`` for `1e300`) rewritten by the one number rule
-/// (`smqt_core::shown::Num`: `1e300`). Shorter numbers are left as written.
+/// `text` with every number of more than 20 digits (a float serde quotes in full: ``invalid
+/// type: floating point `1000…0`, expected u64`` for `1e300`) rewritten by the one number rule
+/// (`smqt_core::shown::Num`: `1e300`). Shorter numbers, and digits inside a word (a key named
+/// `pa444…4ss` is quoted as written), are left alone.
 pub fn shorten_numbers(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
@@ -347,9 +348,13 @@ pub fn shorten_numbers(text: &str) -> String {
             .find(|c: char| !(c.is_ascii_digit() || c == '.'))
             .unwrap_or(tail.len());
         let digits = &tail[..end];
+        let word = |c: Option<char>| c.is_some_and(|c| c.is_alphanumeric() || c == '_');
+        let in_word = word(rest[..start].chars().next_back()) || word(tail[end..].chars().next());
         out.push_str(&rest[..start]);
         match digits.parse::<f64>() {
-            Ok(x) if digits.len() > 20 => out.push_str(&smqt_core::shown::Num(x).to_string()),
+            Ok(x) if digits.len() > 20 && !in_word => {
+                out.push_str(&smqt_core::shown::Num(x).to_string())
+            }
             _ => out.push_str(digits),
         }
         rest = &tail[end..];
@@ -484,6 +489,24 @@ mod tests {
 
     const DOC: &str =
         "name = \"x\"\n[model]\nmass = 1.0\n[[model.quad]]\nk = [1, 2]\n[[model.quad]]\nk = 3\n";
+
+    /// serde's full-length float is shortened; a digit run inside a word (a key the user named)
+    /// and short numbers are quoted as written (the fuzz target `study` found the word case).
+    #[test]
+    fn long_numbers_are_shortened_but_words_are_not() {
+        let big = format!("{}", 1e300);
+        let m = format!("invalid type: floating point `{big}`, expected u32");
+        assert_eq!(
+            shorten_numbers(&m),
+            "invalid type: floating point `1e300`, expected u32"
+        );
+        let key = format!("unknown field `pa{}ss`, expected `pass`", "4".repeat(46));
+        assert_eq!(shorten_numbers(&key), key);
+        assert_eq!(
+            shorten_numbers("got 0.025 at line 12"),
+            "got 0.025 at line 12"
+        );
+    }
 
     #[test]
     fn line_col_counts_from_one() {

@@ -2,8 +2,10 @@
 `smqt.run`, `smqt.Simulation` and (for a model section) `smqt.Model.from_dict` with a ConfigError
 whose message is the CLI's: `smqt check FILE` prints `error: FILE:LINE:COL: FIELD: REASON`, the
 source line and a hint (exit code 2), and a scenario file's ConfigError is that text exactly.
-Item 4: tests/data/bad/all-infeasible.toml is accepted and runs, and its outcome says that every
-allocation was infeasible, in Python as in the CLI.
+Item 4: tests/data/bad/all-infeasible.toml (rotors of 1 N) used to run with the outcome "every
+allocation was infeasible"; since issue #24's `check = run` it is refused before the run, at
+`model`, with the tool's thrust/weight, by the CLI and by Python alike (the outcome's words are
+tested in Rust, `scenario_bad_input.rs`, and on a log in `log_summary.rs`).
 
 The CLI is `$SMQT_BIN`, else the newest target*/{release,debug}/smqt (conftest.smqt_bin)."""
 
@@ -43,6 +45,7 @@ CASES = {
     "quadrotor-inertia-inf": ("model.quadrotor.inertia", "must be finite"),
     "quadrotor-motor-time-constant-zero": ("model.quadrotor.motor_time_constant", "got 0"),
     "quadrotor-thrust-coefficient-zero": ("model.quadrotor.rotor_thrust_coefficient", "got 0"),
+    "all-infeasible": ("model", "the tool cannot hover"),
 }
 # TOML-level errors (the toml crate's message; the CLI adds the key path and a hint)
 PARSE_CASES = {
@@ -164,18 +167,15 @@ def test_python_offers_phi_deg_for_phi():
     assert "did you mean `phi_deg`?" in str(e.value), str(e.value)
 
 
-def test_all_infeasible_run_says_so_as_the_cli_does():
-    """Issue #11 item 4: rotors of at most 1 N cannot carry the tool; the run completes, every
-    allocation is infeasible, and Python's outcome is the CLI's (`smqt run --json`)."""
-    path = BAD / "all-infeasible.toml"
-    r = smqt.run(str(path))
-    expected = "completed, but every allocation was infeasible (20 of 20 ticks)"
-    assert r.outcome == expected
-    assert r.summary["infeasible_ticks"] == r.summary["ticks"] == 20
-    exe = smqt_bin()
-    p = subprocess.run([exe, "run", str(path), "--no-log", "--json"], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    assert json.loads(p.stdout)["outcome"] == r.outcome
+def test_all_infeasible_is_refused_with_its_thrust_to_weight():
+    """Issue #11 item 4 under issue #24's `check = run`: rotors of at most 1 N cannot carry the
+    tool, so the run is refused before it starts, with the figures: 2 x 4 x 1 N = 8 N of thrust
+    against the weight of the preset's 1.54 kg at 9.81 m/s² (15.107 N), thrust/weight 0.53."""
+    with pytest.raises(smqt.ConfigError) as e:
+        smqt.run(str(BAD / "all-infeasible.toml"))
+    text = str(e.value)
+    assert "sum to 8 N" in text or "sum to 8.000 N" in text, text
+    assert "thrust/weight 0.53 < 1" in text, text
 
 
 def test_typo_phi_is_offered_phi_deg():

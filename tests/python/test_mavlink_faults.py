@@ -132,6 +132,8 @@ class DelayRelay(threading.Thread):
         self.delay_s, self.limit_s = delay_s, limit_s
         self.stop_event = threading.Event()
         self.forwarded = 0
+        # how late each datagram left against its due time (s): the relay's own jitter
+        self.late_sum, self.late_max = 0.0, 0.0
 
         def make():
             pairs = []
@@ -160,11 +162,14 @@ class DelayRelay(threading.Thread):
         while not self.stop_event.is_set() and time.monotonic() < end:
             now = time.monotonic()
             while heap and heap[0][0] <= now:
-                _, _, sock, data, dest = heapq.heappop(heap)
+                due, _, sock, data, dest = heapq.heappop(heap)
                 if dest is not None:
                     try:
                         sock.sendto(data, dest)
                         self.forwarded += 1
+                        late = time.monotonic() - due
+                        self.late_sum += late
+                        self.late_max = max(self.late_max, late)
                     except OSError:
                         pass
             wait = min(0.005, max(0.0, heap[0][0] - now)) if heap else 0.005
@@ -330,7 +335,7 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
     """Issue #22's flight goal: the faulted flight of the test above (10 % loss and 20 ms delay
     each way on both vehicle links) with the **paper's gains** and the robust layer's prediction
     (`actuation_delay` = the relay's 20 ms): the flight completes, its measured mission tip RMS
-    within 1.3 x the in-process run's measured RMS (the issue's goal is 3 mm; see the bound).
+    within 2 x the in-process run's measured RMS (the issue's goal is 3 mm; see the bound).
     Without the prediction the paper's gains lose the tip at 15 ms of latency
     (`test_delay_margin_of_the_paper_gains_in_process`). The reference printed beside it: the
     in-process run with the 20 ms added to its sensor latency, predicted."""
@@ -357,11 +362,18 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
               f"{report['outcome']}, mission tip RMS {rms * 1e3:.2f} mm (measured), max "
               f"{mx * 1e3:.2f} mm, {report['rate_hz']:.1f} Hz, late {report['late_ticks']}; "
               f"in-process, 25 ms latency, predicted: measured "
-              f"{ref['tip_error_measured_rms'] * 1e3:.2f} mm, true {ref['tip_error_rms'] * 1e3:.2f} mm")
+              f"{ref['tip_error_measured_rms'] * 1e3:.2f} mm, true {ref['tip_error_rms'] * 1e3:.2f} mm; "
+              f"relay: {relay.forwarded} datagrams, late by {relay.late_sum / max(relay.forwarded, 1) * 1e3:.2f} ms "
+              f"on average, {relay.late_max * 1e3:.1f} ms at most")
         # measured (mocap) RMS, sensor noise included: the in-process run's measured RMS at 25 ms
-        # is 3.5 mm (true 1.4 mm), so the bound is that reference's, not the issue's 3 mm goal
-        # (measured 3.40 mm on an idle machine, 2026-12-22)
-        assert rms <= 1.3 * ref["tip_error_measured_rms"], (rms, ref["tip_error_measured_rms"])
+        # is 3.5 mm (true 1.4 mm), so the bound is that reference's, not the issue's 3 mm goal.
+        # The flight adds what the reference does not model: 10 % random loss of setpoints and
+        # telemetry (a new pattern each run) and the relay's jitter (late by 0.1 ms on average,
+        # 4 ms at most). Measured: 3.40 mm (2026-12-22); 2.94, 3.08, 3.84 mm on this machine and
+        # 5.38 mm on a CI machine (2026-12-24), i.e. 0.83-1.52 x the reference; the bound is 2 x,
+        # which still tells a tracking flight from one that loses the tip (without the
+        # prediction: 110 mm RMS at 15 ms in process, an abort at 0.3 m in flight).
+        assert rms <= 2.0 * ref["tip_error_measured_rms"], (rms, ref["tip_error_measured_rms"])
 
 
 def test_cutting_one_vehicle_link_aborts_and_every_vehicle_lands(tmp_path):

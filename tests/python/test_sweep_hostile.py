@@ -243,3 +243,36 @@ def test_plot_to_a_fifo_with_a_reader_gets_the_whole_figure(tmp_path):
     r, got = write_to_read_fifo(out, ["plot", str(log), "-o", str(out), "-q"])
     assert r.returncode == 0, r.stderr
     assert got[:4] == b"\x89PNG" and got[-8:-4] == b"IEND", len(got)
+
+
+def test_a_disk_that_fills_while_logs_are_kept_fails_the_sweep(tmp_path):
+    """A sweep keeping every log on a disk that fills: it exited 0 with the logs cut short under
+    their final names. Now the table is written whole, each row whose log could not be written
+    says why (the OS's words) and what is left of the file, and the sweep exits 3 naming the
+    count. The full disk is a file-size limit (RLIMIT_FSIZE, 64 KiB: a 0.5-s log is larger, the
+    3-row table is not); writes past it fail with EFBIG as ENOSPC would (SIGXFSZ ignored)."""
+    import resource
+    import signal
+
+    q = study(tmp_path, "q.toml", BASE.replace('"none"', '"all"') + '[study.set]\nduration = 0.5\n'
+              + '[[axis]]\nkey = "seed"\nvalues = [1, 2, 3]\n')
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (64 << 10, 64 << 10))
+
+    out = tmp_path / "r.parquet"
+    r = subprocess.run([smqt_bin(), "sweep", q, "-o", str(out), "-q"], capture_output=True,
+                       text=True, timeout=120, preexec_fn=limit)
+    assert r.returncode == 3, r.stderr
+    assert "3 of 3 runs could not write their logs" in r.stderr, r.stderr
+    rows = pq.read_table(out).to_pylist()
+    assert len(rows) == 3
+    for row in rows:
+        assert row["outcome"] == "error", row
+        assert "File too large" in row["message"] and "smqt recover" in row["message"], row
+    # without the limit the same sweep keeps its logs and exits 0
+    r = subprocess.run([smqt_bin(), "sweep", q, "-o", str(out), "-q"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert all(row["outcome"] == "completed" for row in pq.read_table(out).to_pylist())

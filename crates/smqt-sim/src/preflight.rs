@@ -122,6 +122,18 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
     use smqt_core::trajectory::Trajectory;
     let r = c.reference.sample(0.0);
     let g = c.model.gravity();
+    if g == 0.0 {
+        // the cones push only along their axes (within ±φ): the weight is what the tool is
+        // driven down against, so at g = 0 every wrench with a downward force is infeasible
+        // (a run of s2qt-rectangle: 400 of 400 allocations); a negative g is the hover
+        // check's (the weight would point up, out of every cone)
+        return Err(ScenarioError::new(
+            "model.gravity",
+            "must not be 0: the joint cones push the tool only along their axes, and its \
+             weight is what it is driven down against; without it no wrench with a downward \
+             force can be allocated",
+        ));
+    }
     let e3 = r.attitude.inverse() * Vec3::z();
     let wrench = smqt_core::Wrench::new(
         e3 * (c.model.mass_total() * g),

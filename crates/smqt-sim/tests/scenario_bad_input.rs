@@ -176,6 +176,13 @@ fn item4_a_tool_that_cannot_hover_is_refused_at_the_model() {
         up([-0.15, -0.26, 0.0]),
     ]);
     assert_refused(&s, "model", &["cannot hover", "joint cones", "smqt design"]);
+    // no gravity: nothing to drive the tool down against (issue #24: check 0, every allocation
+    // of the run infeasible; smqt-core's model admits g = 0 for its conservation tests)
+    let mut s = pose();
+    s.model.gravity = Some(0.0);
+    assert_refused(&s, "model.gravity", &["must not be 0", "downward"]);
+    s.model.gravity = Some(-9.81);
+    assert_refused(&s, "model.gravity", &["must be positive"]);
     // the outcome's words, and a built-in's plain "completed"
     assert_eq!(
         completed_outcome(20, 20),
@@ -220,6 +227,71 @@ fn item4_non_finite_values_never_reach_the_recorder() {
         other => panic!("{other:?}"),
     }
     assert_eq!(rec.frames.len(), 1);
+}
+
+/// Issue #24: noise, wind and drag the run cannot survive were accepted by `check` and failed
+/// the run (noise 1e300: exit 3), or were refused later at `[plant]` where the dry control
+/// period overflowed (drag 1.7e308, wind 1e300). Each is refused at its own key, by the plant's
+/// stop bounds and by the explicit step's stability ((c_lin + c_quad s) dt / m ≤ 1).
+#[test]
+fn item5_noise_wind_and_drag_beyond_what_the_run_can_take_are_refused_at_their_keys() {
+    type Case = (fn(&mut Scenario), &'static str, &'static [&'static str]);
+    let cases: [Case; 8] = [
+        (
+            |s| s.sensors.position_std = 1e300,
+            "sensors.position_std",
+            &["plant.max_position = 10000 m", "got 1e300"],
+        ),
+        (
+            |s| s.sensors.velocity_std = 1e300,
+            "sensors.velocity_std",
+            &["plant.max_speed"],
+        ),
+        (
+            |s| s.sensors.gyro_std = 1e300,
+            "sensors.gyro_std",
+            &["plant.max_angular_rate"],
+        ),
+        (
+            |s| s.sensors.attitude_std_deg = 1e300,
+            "sensors.attitude_std_deg",
+            &["at most 180 deg"],
+        ),
+        (
+            |s| s.disturbances.wind.steady = [1e300, 0.0, 0.0],
+            "disturbances.wind.steady",
+            &["faster than plant.max_speed"],
+        ),
+        (
+            |s| s.disturbances.drag.quad_linear = 1.7e308,
+            "disturbances.drag.quad_linear",
+            &["within one physics step", "the lightest quadrotor"],
+        ),
+        (
+            |s| s.disturbances.drag.tool_quadratic = 1e3,
+            "disturbances.drag.tool_quadratic",
+            &["within one physics step", "the tool"],
+        ),
+        (
+            |s| s.disturbances.drag.quad_quadratic = f64::MAX,
+            "disturbances.drag.quad_quadratic",
+            &["within one physics step"],
+        ),
+    ];
+    for (set, key, words) in cases {
+        let mut s = pose();
+        set(&mut s);
+        assert_refused(&s, key, words);
+    }
+    // a noise above the tip-error bound is a legitimate (study) way to fail a run: accepted
+    let mut s = pose();
+    s.plant.max_tip_error = 0.2; // the pose starts 0.15 m off
+    s.sensors.position_std = 0.5;
+    s.compile().unwrap();
+    // every built-in is inside the bounds
+    for name in builtin_names() {
+        builtin(name).unwrap().compile().unwrap();
+    }
 }
 
 #[test]

@@ -170,5 +170,14 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
         ));
         return Ok(signals::exit_code(signal));
     }
+    if summary.log_failed > 0 {
+        // the table is whole, but logs asked for are not: a run failure (exit 3), not a result
+        crate::print::eprintln(&format!(
+            "error: {} of {} runs could not write their logs (a full disk, an unwritable folder); \
+             each such row's message says why",
+            summary.log_failed, summary.rows
+        ));
+        return Ok(3);
+    }
     Ok(0)
 }

@@ -72,6 +72,19 @@ impl Scenario {
         self.sensors.check()?;
         self.rates.check(&self.sensors)?;
         self.plant.check()?;
+        self.sensors.check_against(&self.plant)?;
+        let params = model.params();
+        let quad_mass_min = params
+            .quadrotors
+            .iter()
+            .map(|q| q.mass)
+            .fold(f64::INFINITY, f64::min);
+        self.disturbances.check_against(
+            self.plant.max_speed,
+            self.rates.dt(),
+            quad_mass_min,
+            params.tool.mass,
+        )?;
         if let Some(p) = &self.pass {
             p.check()?;
         }

@@ -195,4 +195,90 @@ impl DisturbanceSpec {
         }
         Ok(())
     }
+
+    /// The wind and the drag against the bounds the run can integrate, each refused at its own
+    /// key (not later at `[plant]`, where the dry control period found the overflow):
+    /// - a wind (steady, or steady plus a gust's peak) faster than `plant.max_speed` would push
+    ///   the bodies past the speed bound the run stops at;
+    /// - drag $F = -(c_{lin} + c_{quad} s)\,v_{rel}$ on a body of mass $m$ decays its relative
+    ///   speed at the rate $\lambda = (c_{lin} + c_{quad} s)/m$; the physics step $\Delta t$
+    ///   applies it as an explicit force, which is stable only for $\lambda \Delta t < 2$ and
+    ///   faithful for $\lambda \Delta t \le 1$. Checked at the largest relative speed the run
+    ///   admits, $s = $ `plant.max_speed` + the fastest wind, for the lightest quadrotor and for
+    ///   the tool. The defaults give $\lambda \Delta t \approx 10^{-1}$.
+    pub(super) fn check_against(
+        &self,
+        max_speed: f64,
+        physics_dt: f64,
+        quad_mass_min: f64,
+        tool_mass: f64,
+    ) -> Result<(), ScenarioError> {
+        use smqt_core::shown::Num;
+        let norm = |a: &[f64; 3]| v3(a).norm();
+        let steady = norm(&self.wind.steady);
+        let mut winds = vec![("disturbances.wind.steady".to_string(), steady)];
+        for (i, g) in self.wind.gusts.iter().enumerate() {
+            let w = v3(&self.wind.steady) + v3(&g.peak);
+            winds.push((format!("disturbances.wind.gusts[{i}].peak"), w.norm()));
+        }
+        let mut fastest = 0.0_f64;
+        for (key, w) in &winds {
+            if *w > max_speed {
+                return Err(ScenarioError::new(
+                    key,
+                    format!(
+                        "a wind of {} m/s is faster than plant.max_speed = {} m/s, the speed the \
+                         run stops at; raise plant.max_speed to admit it",
+                        Num(*w),
+                        Num(max_speed)
+                    ),
+                ));
+            }
+            fastest = fastest.max(*w);
+        }
+        let s = max_speed + fastest;
+        let d = &self.drag;
+        for (lin_key, quad_key, lin, quad, body, m) in [
+            (
+                "disturbances.drag.quad_linear",
+                "disturbances.drag.quad_quadratic",
+                d.quad_linear,
+                d.quad_quadratic,
+                "the lightest quadrotor",
+                quad_mass_min,
+            ),
+            (
+                "disturbances.drag.tool_linear",
+                "disturbances.drag.tool_quadratic",
+                d.tool_linear,
+                d.tool_quadratic,
+                "the tool",
+                tool_mass,
+            ),
+        ] {
+            // the two parts of λ Δt; the key named is the larger one's
+            let (lin_part, quad_part) = (lin / m * physics_dt, quad * s / m * physics_dt);
+            let key = if lin_part >= quad_part {
+                lin_key
+            } else {
+                quad_key
+            };
+            let total = lin_part + quad_part;
+            if total > 1.0 {
+                return Err(ScenarioError::new(
+                    key,
+                    format!(
+                        "drag this strong stops {body} ({} kg) within one physics step: \
+                         (c_lin + c_quad s) dt / m = {} > 1 at s = {} m/s (plant.max_speed plus \
+                         the fastest wind), which the explicit step cannot integrate; lower it, \
+                         or raise rates.physics",
+                        Num(m),
+                        Num(total),
+                        Num(s)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }

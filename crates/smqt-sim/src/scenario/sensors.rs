@@ -116,4 +116,74 @@ impl SensorSpec {
         non_negative("sensors.gyro_std", self.gyro_std)?;
         non_negative("sensors.force_std", self.force_std)
     }
+
+    /// Noise no larger than the bounds the run stops at (`[plant]`): a position noise σ above
+    /// `plant.max_position` (or a speed or rate noise above its bound) puts a typical
+    /// measurement beyond the bound, and the run cannot but fail, which `check` must say before
+    /// `run` finds it; raising the bound in `[plant]` admits the noise. An angle noise above
+    /// 180° is no longer a noise on an angle. (The bounds are the plant's own, not the tip-error
+    /// bound: a noise above `plant.max_tip_error` is a legitimate way to make a run fail, which a
+    /// study may ask for.)
+    pub(super) fn check_against(&self, plant: &super::PlantSpec) -> Result<(), ScenarioError> {
+        use smqt_core::shown::Num;
+        let pairs = [
+            (
+                "sensors.position_std",
+                self.position_std,
+                "plant.max_position",
+                plant.max_position,
+                "m",
+            ),
+            (
+                "sensors.velocity_std",
+                self.velocity_std,
+                "plant.max_speed",
+                plant.max_speed,
+                "m/s",
+            ),
+            (
+                "sensors.omega_std",
+                self.omega_std,
+                "plant.max_angular_rate",
+                plant.max_angular_rate,
+                "rad/s",
+            ),
+            (
+                "sensors.gyro_std",
+                self.gyro_std,
+                "plant.max_angular_rate",
+                plant.max_angular_rate,
+                "rad/s",
+            ),
+        ];
+        for (key, std, bound_key, bound, unit) in pairs {
+            if std > bound {
+                return Err(ScenarioError::new(
+                    key,
+                    format!(
+                        "must be at most {bound_key} = {} {unit} (got {}): noise beyond the bound \
+                         the run stops at; raise {bound_key} to admit it",
+                        Num(bound),
+                        Num(std)
+                    ),
+                ));
+            }
+        }
+        for (key, std) in [
+            ("sensors.attitude_std_deg", self.attitude_std_deg),
+            ("sensors.imu_attitude_std_deg", self.imu_attitude_std_deg),
+        ] {
+            if std > 180.0 {
+                return Err(ScenarioError::new(
+                    key,
+                    format!(
+                        "must be at most 180 deg (got {}): an angle noise beyond half a turn is \
+                         not a noise on an angle",
+                        Num(std)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
 }

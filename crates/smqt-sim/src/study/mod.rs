@@ -580,6 +580,7 @@ impl Study {
             wall_time: part.wall_time,
             message: part.message,
             log_path: part.log_path,
+            log_failed: part.log_failed,
         }
     }
 

@@ -66,6 +66,8 @@ pub struct RunAllSummary {
     pub passed: usize,
     /// Rows whose run did not complete (diverged or error).
     pub not_completed: usize,
+    /// Rows whose log could not be written whole ([`Row::log_failed`]).
+    pub log_failed: usize,
     /// True when the stop flag ended it early.
     pub stopped: bool,
     /// Wall-clock time.
@@ -208,6 +210,7 @@ impl Study {
             rows: 0,
             passed: 0,
             not_completed: 0,
+            log_failed: 0,
             stopped: false,
             elapsed: Duration::ZERO,
         };
@@ -215,6 +218,7 @@ impl Study {
             s.rows += 1;
             s.passed += usize::from(row.pass);
             s.not_completed += usize::from(row.outcome != RunOutcome::Completed);
+            s.log_failed += usize::from(row.log_failed);
             rows.push(row);
             progress(&Progress {
                 done: s.rows,
@@ -291,6 +295,7 @@ mod tests {
             wall_time: 0.0,
             message: None,
             log_path: None,
+            log_failed: false,
         }
     }
 

@@ -70,6 +70,9 @@ pub struct Row {
     pub message: Option<String>,
     /// The kept log.
     pub log_path: Option<String>,
+    /// The run's log could not be written whole (an I/O error: a full disk, a folder made
+    /// read-only); `message` says why. Not a column: `smqt sweep` exits 3 when any row has it.
+    pub log_failed: bool,
 }
 
 impl Row {
@@ -98,6 +101,7 @@ pub(crate) struct RunPart {
     pub wall_time: f64,
     pub message: Option<String>,
     pub log_path: Option<String>,
+    pub log_failed: bool,
 }
 
 /// Runs `scenario` (compiled here); `scenario` is `Err` when the study's values did not make a
@@ -112,6 +116,7 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
         wall_time: start.elapsed().as_secs_f64(),
         message: Some(message),
         log_path: None,
+        log_failed: false,
     };
     let scenario = match scenario {
         Ok(s) => s,
@@ -184,6 +189,7 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
                 wall_time,
                 message: (!failures.is_empty()).then(|| failures.join("; ")),
                 log_path,
+                log_failed: false,
             }
         }
         Err(e) => {
@@ -191,8 +197,14 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
                 RunError::Diverged { time, .. } => (RunOutcome::Diverged, *time),
                 _ => (RunOutcome::Error, 0.0),
             };
-            // a recorder error is about the log file: say which
+            // a recorder error is about the log file: say which, and what is left of it
+            let log_failed = matches!(e, RunError::Record(_));
             let message = match &e {
+                RunError::Record(_) if kept => format!(
+                    "writing the log {}: {e} (the file holds what was written before the \
+                     failure, without its summary; `smqt recover` finishes it)",
+                    crate::show_path::show(&setup.log_path)
+                ),
                 RunError::Record(_) => format!(
                     "writing the log {}: {e}",
                     crate::show_path::show(&setup.log_path)
@@ -207,6 +219,7 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
                 wall_time,
                 message: Some(message),
                 log_path,
+                log_failed,
             }
         }
     }

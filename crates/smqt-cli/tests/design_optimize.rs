@@ -10,31 +10,13 @@ fn smqt() -> Command {
     Command::cargo_bin("smqt").unwrap()
 }
 
-/// A small problem: S3QT, rotational symmetry, radius and half-angle free, six task directions,
-/// 40 evaluations (under a second).
-const SMALL: &str = r#"name = "small"
-symmetry = "rotational"
-[model]
-preset = "s3qt"
-[attachment]
-r_min = [0.15, 0.0, -0.05]
-r_max = [0.6, 0.0, -0.05]
-tilt_deg = [30.0, 30.0]
-azimuth_deg = [0.0, 0.0]
-phi_deg = [30.0, 65.0]
-[constraints]
-min_separation = 0.5
-[objective]
-directions = "tasks"
-task = [
-  { direction = [1.0, 0.0, 0.0] }, { direction = [-1.0, 0.0, 0.0] },
-  { direction = [0.0, 1.0, 0.0] }, { direction = [0.0, -1.0, 0.0] },
-  { direction = [0.0, 0.0, 1.0] }, { direction = [0.0, 0.0, -1.0] },
-]
-[optimizer]
-seed = 3
-budget = 40
-"#;
+/// A small problem: the design-optimisation tests' slice (S3QT, rotational symmetry, radius and
+/// half-angle free, six task directions) with 40 evaluations (under a second).
+fn small() -> String {
+    include_str!("../../../tests/data/designs/s3qt-slice.toml")
+        .replace("seed = 7", "seed = 3")
+        .replace("budget = 150", "budget = 40")
+}
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
@@ -54,7 +36,7 @@ fn run(cmd: &mut Command) -> (i32, String, String) {
 #[test]
 fn the_best_design_passes_check_and_design() {
     let dir = tempfile::tempdir().unwrap();
-    let f = write(dir.path(), "small.toml", SMALL);
+    let f = write(dir.path(), "small.toml", &small());
     let best = dir.path().join("best.toml");
     let (code, out, err) = run(smqt()
         .args(["design", "--optimize"])
@@ -93,16 +75,16 @@ fn bad_design_files_exit_2_with_their_location() {
     let dir = tempfile::tempdir().unwrap();
     for (bad, at) in [
         (
-            SMALL.replace("budget = 40", "budjet = 40"),
-            "bad.toml:22:1: optimizer.budjet: unknown field `budjet`",
+            small().replace("budget = 40", "budjet = 40"),
+            "bad.toml:24:1: optimizer.budjet: unknown field `budjet`",
         ),
         (
-            SMALL.replace("phi_deg = [30.0, 65.0]", "phi_deg = [30.0, 95.0]"),
-            "bad.toml:10:18: attachment.phi_deg[1]: must be in (0, 90]",
+            small().replace("phi_deg = [30.0, 65.0]", "phi_deg = [30.0, 95.0]"),
+            "bad.toml:11:18: attachment.phi_deg[1]: must be in (0, 90]",
         ),
         (
-            SMALL.replace("seed = 3", "seed = \"three\""),
-            "bad.toml:21:8: optimizer.seed: invalid type",
+            small().replace("seed = 3", "seed = \"three\""),
+            "bad.toml:23:8: optimizer.seed: invalid type",
         ),
     ] {
         let f = write(dir.path(), "bad.toml", &bad);
@@ -132,7 +114,7 @@ fn an_unwritable_output_is_refused_before_the_search() {
     let f = write(
         dir.path(),
         "small.toml",
-        &SMALL.replace("budget = 40", "budget = 100000"),
+        &small().replace("budget = 40", "budget = 100000"),
     );
     let t0 = std::time::Instant::now();
     let (code, _, err) = run(smqt()

@@ -7,31 +7,7 @@ use super::*;
 /// A two-parameter slice of the S3QT design: rotational symmetry, the attachment radius
 /// r_x ∈ [0.15, 0.6] m and the common half-angle φ ∈ [30°, 65°] free, everything else fixed at
 /// the preset's (height −0.05 m, tilt 30° outward). Six task directions (±N, ±E, ±D at the tip).
-const SLICE: &str = r#"
-name = "slice"
-symmetry = "rotational"
-[model]
-preset = "s3qt"
-[attachment]
-r_min = [0.15, 0.0, -0.05]
-r_max = [0.6, 0.0, -0.05]
-tilt_deg = [30.0, 30.0]
-azimuth_deg = [0.0, 0.0]
-phi_deg = [30.0, 65.0]
-[constraints]
-min_separation = 0.5
-[objective]
-directions = "tasks"
-task = [
-  { direction = [1.0, 0.0, 0.0] }, { direction = [-1.0, 0.0, 0.0] },
-  { direction = [0.0, 1.0, 0.0] }, { direction = [0.0, -1.0, 0.0] },
-  { direction = [0.0, 0.0, 1.0] }, { direction = [0.0, 0.0, -1.0] },
-]
-[optimizer]
-algorithm = "cmaes"
-seed = 7
-budget = 150
-"#;
+const SLICE: &str = include_str!("../../../../tests/data/designs/s3qt-slice.toml");
 
 fn slice(extra: &str) -> (DesignFile, usize) {
     let text = SLICE.replace("[optimizer]", &format!("{extra}\n[optimizer]"));

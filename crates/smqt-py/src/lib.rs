@@ -18,6 +18,7 @@
 pub mod alloc;
 pub mod control;
 pub mod convert;
+pub mod design;
 pub mod errors;
 pub mod model;
 pub mod sim;
@@ -48,5 +49,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::scenario_toml, m)?)?;
     m.add_class::<stepper::PySimulation>()?;
     m.add_class::<study::PyStudy>()?;
+    m.add_function(wrap_pyfunction!(design::design_optimize, m)?)?;
     Ok(())
 }

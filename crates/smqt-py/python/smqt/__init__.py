@@ -54,6 +54,7 @@ from ._native import (
     scenario_toml,
     scenarios,
 )
+from . import design
 from ._results import RunResult
 from .sweep import sweep
 
@@ -77,6 +78,7 @@ __all__ = [
     "SmqtError",
     "ToolState",
     "allocate",
+    "design",
     "run",
     "scenario_dict",
     "scenario_toml",

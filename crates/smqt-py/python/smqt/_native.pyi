@@ -278,3 +278,7 @@ class Study:
     def write_parquet(self, ipc: Sequence[bytes], path: Union[str, PathLike[str]]) -> int: ...
     @staticmethod
     def read_parquet(path: Union[str, PathLike[str]]) -> bytes: ...
+
+def design_optimize(source: Union[str, PathLike[str]], text: Optional[str] = None) -> Tuple[str, str]:
+    """`smqt design --optimize` of a design file (or of `text`, named `source` in messages):
+    (the outcome as JSON, the best design as a scenario file)."""

@@ -151,6 +151,8 @@ class Crate:
             attr = re.search(r'#\[path\s*=\s*"([^"]+)"\]\s*(?:pub\s+)?mod\s+' + name, open(path).read())
             if attr:
                 continue  # a #[path] include: outside the crate's tree
+            if re.search(r"#\[cfg\(test\)\]\s*(?:#\[[^\]]*\]\s*)*mod\s+" + name + r"\s*;", text):
+                continue  # a test module in its own file: tests may use anything, as inline
             for cand in (os.path.join(base, name + ".rs"), os.path.join(base, name, "mod.rs")):
                 if os.path.exists(cand):
                     self.collect(cand, modpath + (name,))

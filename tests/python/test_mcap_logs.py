@@ -519,3 +519,39 @@ def test_summary_quiet_prints_nothing(smqt, logs):
 
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__, "-v"]))
+
+
+def test_the_robust_layer_is_logged_and_read_back_independently(tmp_path):
+    """Issue #22: a run with `[controller.robust]` logs the layer on `/telemetry/robust`
+    (`proto/smqt/robust.proto`): read with the `mcap` package and its protobuf decoder, every
+    tick's estimate and predicted tip equal the run's own arrays (`smqt.run`) rounded to float32,
+    the log's precision. The paper's law logs no such channel."""
+    np = pytest.importorskip("numpy")
+    smqt_py = pytest.importorskip("smqt")
+    d = smqt_py.scenario_dict("s2qt-gust")
+    d["duration"] = 4.0  # into the gust (3 s to 5 s, 6 m/s peak)
+    d["controller"]["robust"] = {"predict": True, "observer_gain": 5.0}
+    log = tmp_path / "robust.mcap"
+    r = smqt_py.run(d, log=str(log))
+    got = {"estimate_force_world": [], "predicted_tip_world": [], "horizon": []}
+    with open(log, "rb") as f:
+        reader = mcap_reader.make_reader(f, decoder_factories=decoders())
+        for schema, channel, message, proto in reader.iter_decoded_messages(topics=["/telemetry/robust"]):
+            assert schema.name == "smqt.telemetry.Robust"
+            got["estimate_force_world"].append(list(proto.estimate_force_world))
+            got["predicted_tip_world"].append(list(proto.predicted_tip_world))
+            got["horizon"].append(proto.horizon)
+    assert len(got["horizon"]) == len(r.t) > 500
+    f32 = lambda a: np.asarray(a, dtype=np.float32).astype(np.float64)  # noqa: E731
+    assert np.array_equal(np.asarray(got["estimate_force_world"]), f32(r.robust_force_estimate))
+    assert np.array_equal(np.asarray(got["predicted_tip_world"]), f32(r.robust_predicted_tip))
+    assert np.array_equal(np.asarray(got["horizon"]), f32(r.robust_horizon))
+    # the gust is estimated: a force of at least 1 N at some tick
+    assert np.linalg.norm(r.robust_force_estimate, axis=1).max() > 1.0
+    paper = tmp_path / "paper.mcap"
+    d["controller"].pop("robust")
+    plain = smqt_py.run(d, log=str(paper))
+    assert "robust_force_estimate" not in plain
+    with open(paper, "rb") as f:
+        topics = {c.topic for c in mcap_reader.make_reader(f).get_summary().channels.values()}
+    assert "/telemetry/robust" not in topics and "/telemetry/tool" in topics

@@ -204,6 +204,30 @@ pub struct QuadFrame {
     pub torque_cmd_body: [f64; 3],
 }
 
+/// The robust layer at one tick (`[controller.robust]`, docs/ROBUST.md): what the law was given
+/// and what the observer estimates. Logged on `/telemetry/robust` only by runs that have the
+/// layer.
+#[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
+pub struct RobustFrame {
+    /// The prediction horizon $h = t + \tau_a - t_m$ (s; 0 without prediction).
+    pub horizon: f64,
+    /// The state the law was given: the measurement predicted over $h$ (or the measurement).
+    pub predicted: ToolFrame,
+    /// Its tip position $\hat x_0 + \hat R_0 d$, world (m).
+    pub predicted_tip_world: [f64; 3],
+    /// The observer's estimate of the external force beyond the measured tip force, world (N).
+    pub estimate_force_world: [f64; 3],
+    /// Its estimate of the external torque about the centre of mass, tool frame (N·m).
+    pub estimate_torque_tool: [f64; 3],
+    /// The part of the force estimate the law compensates (clipped), world (N).
+    pub compensated_force_world: [f64; 3],
+    /// The part of the torque estimate the law compensates, tool frame (N·m).
+    pub compensated_torque_tool: [f64; 3],
+    /// S2QT: the estimated moment about the joint line (N·m), reported, not fed back; 0 for a
+    /// fully actuated tool.
+    pub unactuated_moment: f64,
+}
+
 /// Every signal of one tool-control tick.
 #[derive(Clone, Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct Frame {
@@ -255,6 +279,9 @@ pub struct Frame {
     pub wind_world: [f64; 3],
     /// The quadrotors, index `i` = attachment `i`.
     pub quads: Vec<QuadFrame>,
+    /// The robust layer's prediction and estimate (`None` without `[controller.robust]`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust: Option<RobustFrame>,
 }
 
 impl Frame {

@@ -46,7 +46,9 @@ use crate::config::{
 };
 use crate::error::RunError;
 use crate::metrics::{Metrics, MetricsAccumulator};
-use crate::record::{arr3, quat_wxyz, tool_frame, AllocStatus, Frame, QuadFrame, Recorder};
+use crate::record::{
+    arr3, quat_wxyz, tool_frame, AllocStatus, Frame, QuadFrame, Recorder, RobustFrame,
+};
 
 /// The allocator of `config`, boxed. Its settings were validated by [`Scenario::compile`]
 /// (`AllocatorConfig::validate`); a refusal here is a build error.
@@ -338,6 +340,16 @@ impl<const N: usize> Tick<N> {
             tip_force_measured_world: x.tip_force_measured_world.map_or([0.0; 3], |f| arr3(&f)),
             wind_world: arr3(&x.wind_world),
             quads: x.quads,
+            robust: tool.and_then(|o| o.robust).map(|r| RobustFrame {
+                horizon: r.horizon,
+                predicted: tool_frame(&r.predicted),
+                predicted_tip_world: arr3(&r.predicted.tip_position(&x.tip_offset)),
+                estimate_force_world: arr3(&r.estimate.force_world),
+                estimate_torque_tool: arr3(&r.estimate.torque_tool),
+                compensated_force_world: arr3(&r.compensated.force_world),
+                compensated_torque_tool: arr3(&r.compensated.torque_tool),
+                unactuated_moment: r.unactuated_estimate,
+            }),
         }
     }
 

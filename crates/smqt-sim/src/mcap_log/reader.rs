@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use foxglove::messages as fg;
 use serde_json::{Map, Value};
 
-use super::telemetry::{FrameParts, Precision, TELEMETRY_TOPICS};
+use super::telemetry::{decode_robust, FrameParts, Precision, ROBUST_TOPIC, TELEMETRY_TOPICS};
 use super::verify::{self, Ending, Integrity, Item};
 use super::METADATA_NAME;
 use crate::record::{Frame, Note, NoteLevel, RunInfo};
@@ -212,6 +212,10 @@ pub(super) fn read_whole_parts(bytes: &[u8]) -> Result<LogContents, ReadError> {
                         }
                     }
                     _ => {}
+                }
+            } else if topic == ROBUST_TOPIC && channel.message_encoding == "protobuf" {
+                if let Some((tick, r)) = decode_robust(data) {
+                    parts.entry(tick).or_default().set_robust(r);
                 }
             } else if topic == "/smqt/notes" {
                 if let Some(note) = note(header.log_time, data) {

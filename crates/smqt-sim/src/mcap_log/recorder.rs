@@ -340,6 +340,56 @@ pub(super) mod tests {
         std::fs::remove_dir_all(&dir).ok();
     }
 
+    /// Issue #22: the robust layer's frame goes on `/telemetry/robust` and comes back with the
+    /// frame; a run without the layer has no such channel, and its log holds no trace of the
+    /// robust schema (its bytes are those of a log written before the channel existed).
+    #[test]
+    fn the_robust_layer_has_its_own_channel_and_only_when_present() {
+        let dir = temp_dir("robust-");
+        let r = |x: f64| f64::from(x as f32);
+        let robust = |k: u64| crate::record::RobustFrame {
+            horizon: r(0.025),
+            predicted: crate::record::ToolFrame {
+                position_world: [r(0.1 * k as f64), 0.0, -1.5],
+                attitude: [1.0, 0.0, 0.0, 0.0],
+                ..Default::default()
+            },
+            predicted_tip_world: [r(0.1 * k as f64), 0.0, r(-1.2)],
+            estimate_force_world: [r(0.3), r(-1.0 / (1.0 + k as f64)), 4.5],
+            estimate_torque_tool: [0.0, r(0.01), 0.0],
+            compensated_force_world: [r(0.3), 0.0, 4.5],
+            compensated_torque_tool: [0.0, r(0.01), 0.0],
+            unactuated_moment: r(-0.02),
+        };
+        let with = dir.join("with.mcap");
+        let mut rec = McapRecorder::with_options(&with, McapOptions::default()).unwrap();
+        rec.begin(&info()).unwrap();
+        let frames: Vec<Frame> = (0..50)
+            .map(|k| Frame {
+                robust: Some(robust(k)),
+                ..frame(k)
+            })
+            .collect();
+        for f in &frames {
+            rec.record(f).unwrap();
+        }
+        rec.finish().unwrap();
+        let log = read_log(&with).unwrap();
+        assert_eq!(log.frames, frames);
+        assert_eq!(log.message_counts["/telemetry/robust"], 50);
+        assert_eq!(log.schemas["/telemetry/robust"], "smqt.telemetry.Robust");
+
+        let without = dir.join("without.mcap");
+        let (mut rec, frames) = recording(&without, McapOptions::default(), 50);
+        rec.finish().unwrap();
+        let log = read_log(&without).unwrap();
+        assert_eq!(log.frames, frames);
+        assert!(!log.message_counts.contains_key("/telemetry/robust"));
+        let bytes = std::fs::read(&without).unwrap();
+        assert!(!bytes.windows(6).any(|w| w == b"Robust"));
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
     #[test]
     fn drop_finishes_the_file() {
         let dir = temp_dir("drop-");

@@ -21,7 +21,7 @@
 //! tells the two apart by the field types in the channel's schema data, and [`FrameParts`]
 //! decodes either. (The JSON channels of still earlier versions are read by the reader.)
 
-use crate::record::{AllocStatus, Frame, QuadFrame, ToolFrame};
+use crate::record::{AllocStatus, Frame, QuadFrame, RobustFrame, ToolFrame};
 
 /// The types generated from `proto/smqt/telemetry.proto` (package `smqt.telemetry`).
 #[allow(missing_docs, clippy::all)]
@@ -49,6 +49,16 @@ pub const TELEMETRY_TOPICS: [&str; 6] = [
     "/telemetry/quads",
     "/telemetry/external",
 ];
+
+/// The robust layer's topic, written only by runs that have `[controller.robust]`
+/// (`proto/smqt/robust.proto`), its message and its schema data (a FileDescriptorSet of
+/// `robust.proto` and the `telemetry.proto` it imports).
+pub const ROBUST_TOPIC: &str = "/telemetry/robust";
+/// See [`ROBUST_TOPIC`].
+pub const ROBUST_SCHEMA: &str = "smqt.telemetry.Robust";
+/// See [`ROBUST_TOPIC`].
+pub const ROBUST_DESCRIPTOR_SET: &[u8] =
+    include_bytes!(concat!(env!("OUT_DIR"), "/robust_descriptor.bin"));
 
 /// The protobuf message (full name) of each of [`TELEMETRY_TOPICS`].
 pub const TELEMETRY_SCHEMAS: [&str; 6] = [
@@ -179,6 +189,46 @@ impl Messages {
             },
         }
     }
+}
+
+/// The `/telemetry/robust` message of frame `f`, when it has the robust layer.
+pub(super) fn robust_message(f: &Frame) -> Option<pb::Robust> {
+    let r = f.robust.as_ref()?;
+    Some(pb::Robust {
+        t: f.t,
+        tick: f.tick,
+        horizon: to_f32(r.horizon),
+        predicted: Some(tool_state(&r.predicted)),
+        predicted_tip_world: v(&r.predicted_tip_world),
+        estimate_force_world: v(&r.estimate_force_world),
+        estimate_torque_tool: v(&r.estimate_torque_tool),
+        compensated_force_world: v(&r.compensated_force_world),
+        compensated_torque_tool: v(&r.compensated_torque_tool),
+        unactuated_moment: to_f32(r.unactuated_moment),
+    })
+}
+
+/// A `/telemetry/robust` message read back: its tick and the robust frame, or `None` when it
+/// does not decode or a vector has the wrong length.
+pub(super) fn decode_robust(data: &[u8]) -> Option<(u64, RobustFrame)> {
+    use prost::Message as _;
+    let m = pb::Robust::decode(data).ok()?;
+    let mut r = RobustFrame {
+        horizon: m.horizon.into(),
+        unactuated_moment: m.unactuated_moment.into(),
+        ..Default::default()
+    };
+    let p = m.predicted.unwrap_or_default();
+    let ok = arr(&mut r.predicted.position_world, &p.position_world)
+        & arr(&mut r.predicted.velocity_world, &p.velocity_world)
+        & arr(&mut r.predicted.attitude, &p.attitude)
+        & arr(&mut r.predicted.omega_tool, &p.omega_tool)
+        & arr(&mut r.predicted_tip_world, &m.predicted_tip_world)
+        & arr(&mut r.estimate_force_world, &m.estimate_force_world)
+        & arr(&mut r.estimate_torque_tool, &m.estimate_torque_tool)
+        & arr(&mut r.compensated_force_world, &m.compensated_force_world)
+        & arr(&mut r.compensated_torque_tool, &m.compensated_torque_tool);
+    ok.then_some((m.tick, r))
 }
 
 /// Copies `src` into a fixed-size array, widened to f64 (exact); false (and the array untouched
@@ -440,6 +490,12 @@ impl FrameParts {
             self.seen |= 1 << k;
         }
         ok
+    }
+
+    /// The robust layer's part of the frame (`/telemetry/robust`; optional: a run without the
+    /// layer has none).
+    pub(super) fn set_robust(&mut self, r: RobustFrame) {
+        self.frame.robust = Some(r);
     }
 
     /// The frame, once all six messages arrived well-formed.

@@ -27,6 +27,8 @@ struct Channels {
     tip_reference: u16,
     notes: u16,
     telemetry: [u16; 6],
+    /// `/telemetry/robust`, added at the first frame that has the robust layer.
+    robust: Option<u16>,
 }
 
 /// Uncompressed bytes and first log time of the chunk being filled.
@@ -168,8 +170,33 @@ impl LogWriter {
             tip_reference,
             notes,
             telemetry: ids,
+            robust: None,
         });
         Ok(())
+    }
+
+    /// The `/telemetry/robust` channel, added on first use (a run without the robust layer has
+    /// none: its log is what it was before the channel existed).
+    fn robust_channel(&mut self) -> Result<u16, RecordError> {
+        if let Some(id) = self.channels.as_ref().and_then(|c| c.robust) {
+            return Ok(id);
+        }
+        let sid = self
+            .mcap
+            .add_schema(
+                telemetry::ROBUST_SCHEMA,
+                "protobuf",
+                telemetry::ROBUST_DESCRIPTOR_SET,
+            )
+            .map_err(|e| mcap_err(&self.path, e))?;
+        let id = self
+            .mcap
+            .add_channel(sid, telemetry::ROBUST_TOPIC, "protobuf", &BTreeMap::new())
+            .map_err(|e| mcap_err(&self.path, e))?;
+        if let Some(c) = self.channels.as_mut() {
+            c.robust = Some(id);
+        }
+        Ok(id)
     }
 
     fn channels(&mut self) -> Result<&Channels, RecordError> {
@@ -250,7 +277,8 @@ impl LogWriter {
         self.metadata(METADATA_NAME, md)
     }
 
-    /// Every frame: the three `/tool/*` poses and the six telemetry messages. At most
+    /// Every frame: the three `/tool/*` poses and the six telemetry messages (and the robust
+    /// layer's, when the frame has it). At most
     /// `viz_rate`: `/tf` and a `/scene` update with the dynamic entities; at most every
     /// `scene_period`, that update also holds the static geometry and the paths. Then, at this
     /// frame boundary, the chunk ends if it is full or long enough (see the module doc).
@@ -312,6 +340,10 @@ impl LogWriter {
         self.write_prost(tele[3], t_ns, &msgs.allocation)?;
         self.write_prost(tele[4], t_ns, &msgs.quads)?;
         self.write_prost(tele[5], t_ns, &msgs.external)?;
+        if let Some(robust) = telemetry::robust_message(frame) {
+            let id = self.robust_channel()?;
+            self.write_prost(id, t_ns, &robust)?;
+        }
 
         let long = self.chunk.start_ns.is_some_and(|t0| {
             (t_ns.saturating_sub(t0) as f64) * 1e-9 >= self.options.chunk_duration

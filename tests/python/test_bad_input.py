@@ -197,3 +197,32 @@ def test_long_run_override():
     assert sim.t == 0.0
     assert sim.n == 3  # preset s3qt
     assert sim.dt > 0.0 and sim.duration / sim.dt > 1e9
+
+
+def test_paths_names_and_values_are_shown_escaped(tmp_path):
+    """Issue #24's trial: `check`'s "ok:" line, `run`'s log row, an unknown built-in and a
+    scenario `name` printed an escape sequence, a newline or U+202E raw (able to recolour,
+    clear or forge the terminal's lines); each is escaped as every path already was."""
+    odd = "x\x1b[31m\ny\u202e"
+    src = (ROOT / "scenarios" / "s2qt-rectangle.toml").read_text()
+    scen = tmp_path / f"{odd}.toml"
+    scen.write_text(src.replace('name = "s2qt-rectangle"', 'name = "n\\u001b[2J\\u202e"', 1))
+    exe = smqt_bin()
+    runs = [
+        [exe, "check", str(scen)],
+        [exe, "run", str(scen), "--duration", "0.05", "-o", str(tmp_path / f"{odd}.mcap")],
+        [exe, "run", "--builtin", odd, "--no-log"],
+    ]
+    for argv in runs:
+        p = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+        out = p.stdout + p.stderr
+        assert "\x1b" not in out and "\u202e" not in out and "\ny" not in out, (argv, out)
+        assert "\\u{1b}" in out, (argv, out)
+
+
+def test_design_output_needs_optimize():
+    """`smqt design MODEL -o FILE` ignored `-o` and exited 0 (clap's `requires` is not enforced
+    beside the other options' conflicts): refused, exit 2, naming the model."""
+    p = subprocess.run([smqt_bin(), "design", "--preset", "s3qt", "-o", "x.toml"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "--optimize" in p.stderr and "s3qt" in p.stderr, p.stderr

@@ -70,8 +70,8 @@ def test_every_output_place_is_checked_before_the_first_run(tmp_path):
         assert r.returncode == 2 and "afile" in r.stderr and "not a folder" in r.stderr, r.stderr
     q = study(tmp_path, "q.toml", BASE + SET + '[[axis]]\nkey = "seed"\nvalues = [1, 2, 3]\n')
     (tmp_path / "adir").mkdir()
-    for out in ["adir", "newdir/", "afile/x.parquet", "nofolder/x.parquet"]:
-        r, secs = sweep(q, "-o", str(tmp_path / out) if out != "newdir/" else "newdir/")
+    for out in ["adir", "newdir/", "newdir/.", "afile/x.parquet", "nofolder/x.parquet"]:
+        r, secs = sweep(q, "-o", str(tmp_path / out) if not out.startswith("newdir/") else out)
         assert r.returncode == 2, (out, r.stderr)
         assert out.split("/")[0] in r.stderr and "rows ->" not in r.stdout, (out, r.stderr)
     assert not (tmp_path / "nofolder").exists()

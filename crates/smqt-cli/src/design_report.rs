@@ -57,7 +57,10 @@ pub fn load(
             preset(p).map_err(crate::failure::Failure::input)?,
             p.to_owned(),
         )),
-        (Some(path), None) => Ok((crate::input::load_model(path)?, path.display().to_string())),
+        (Some(path), None) => Ok((
+            crate::input::load_model(path)?,
+            smqt_sim::show_path::show(path).to_string(),
+        )),
         (None, None) => Err(crate::failure::Failure::input(
             "give a model file or --preset NAME",
         )),

@@ -40,7 +40,7 @@ impl Format {
             Some("svg") => Ok(Format::Svg),
             _ => bail!(
                 "{}: unknown image format; the output name must end in .png or .svg",
-                path.display()
+                smqt_sim::show_path::show(path)
             ),
         }
     }
@@ -396,7 +396,7 @@ fn render(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<Vec<u8
     if frames.is_empty() {
         return Err(Failure::input(format!(
             "cannot plot {}: the log has no frames to plot",
-            out.display()
+            smqt_sim::show_path::show(out)
         )));
     }
     register_fonts();
@@ -418,7 +418,9 @@ fn render(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<Vec<u8
             let mut png = Vec::new();
             image::codecs::png::PngEncoder::new(&mut png)
                 .write_image(&rgb, w, h, image::ColorType::Rgb8)
-                .map_err(|e| Failure::run(format!("encoding {}: {e}", out.display())))?;
+                .map_err(|e| {
+                    Failure::run(format!("encoding {}: {e}", smqt_sim::show_path::show(out)))
+                })?;
             Ok(png)
         }
         Format::Svg => {

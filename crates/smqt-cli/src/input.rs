@@ -39,7 +39,8 @@ pub fn builtin(name: &str) -> Result<Scenario, Failure> {
     scenario::builtin(name).ok_or_else(|| {
         let names = scenario::builtin_names();
         let mut msg = format!(
-            "unknown built-in scenario `{name}`; valid names: {}",
+            "unknown built-in scenario `{}`; valid names: {}",
+            smqt_sim::show_path::text(name),
             names.join(", ")
         );
         if let Some(c) = diag::closest(name, names.iter().copied()) {

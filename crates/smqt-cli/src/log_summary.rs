@@ -39,7 +39,10 @@ fn frames_row(s: &Summary) -> String {
 /// The human-readable table, with `extra` rows at the end.
 pub fn table(s: &Summary, extra: &[(String, String)]) -> String {
     let mut rows: Vec<(String, String)> = vec![
-        ("scenario".into(), s.scenario.clone()),
+        (
+            "scenario".into(),
+            smqt_sim::show_path::text(&s.scenario).to_string(),
+        ),
         ("logged frames".into(), frames_row(s)),
         (
             "tip error RMS / max".into(),

@@ -307,6 +307,17 @@ fn main() -> ExitCode {
         } if cli.quiet => Ok(0),
         Command::Scenarios { json, toml } => scenarios::list_scenarios(json, toml.as_deref()),
         Command::Check { scenario } => check::check(&scenario, cli.quiet),
+        // clap's `requires` on `-o` is not enforced beside the `conflicts_with` of the others
+        Command::Design(a) if a.output.is_some() && a.optimize.is_none() => {
+            Err(crate::failure::Failure::input(format!(
+                "-o/--output writes the best design of --optimize; `smqt design {}` analyses a \
+                 design and prints it: there is nothing to write",
+                a.model.as_deref().map_or_else(
+                    || format!("--preset {}", a.preset.as_deref().unwrap_or("")),
+                    |p| smqt_sim::show_path::show(p).to_string()
+                )
+            )))
+        }
         Command::Design(a) if a.optimize.is_some() => match a.optimize.as_deref() {
             Some(f) => design::optimize(f, a.output.as_deref(), a.json, cli.quiet),
             None => Ok(0),

@@ -78,7 +78,8 @@ pub fn render(o: &Outcome, name: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "design optimisation: {name} ({} quadrotors, {} variables, {} directions)",
+        "design optimisation: {} ({} quadrotors, {} variables, {} directions)",
+        smqt_sim::show_path::text(name),
         o.quadrotors,
         o.variables,
         o.directions.len()

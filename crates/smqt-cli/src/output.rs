@@ -85,10 +85,7 @@ impl Output {
         if target.as_os_str().is_empty() {
             return Err(refuse("the path is empty".into()));
         }
-        // `Path` drops a trailing `/` (`new/` has the file name `new`): a target written as a
-        // folder would be run into and then fail at the rename
-        let text = target.as_os_str().as_encoded_bytes();
-        if text.ends_with(b"/") || text.ends_with(b"/.") || text.ends_with(b"/..") {
+        if smqt_sim::output_file::names_a_folder(target) {
             return Err(refuse(format!(
                 "the path names a folder; give a file name in it, e.g. {}",
                 smqt_sim::show_path::show(&target.join(format!("run.{}", extension(what))))

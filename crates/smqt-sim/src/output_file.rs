@@ -12,6 +12,18 @@ use std::fs::File;
 use std::io;
 use std::path::Path;
 
+/// True when `path` is written as a folder: it ends in `/`, `/.` or `/..`, or is `.` or `..`.
+/// `Path` drops such endings (`new/.` has the file name `new`), so a target written as a folder
+/// would be run into and then fail at the rename; every output refuses it before any work.
+pub fn names_a_folder(path: &Path) -> bool {
+    let text = path.as_os_str().as_encoded_bytes();
+    text.ends_with(b"/")
+        || text.ends_with(b"/.")
+        || text.ends_with(b"/..")
+        || text == b"."
+        || text == b".."
+}
+
 /// Opens `path` for writing: a regular file created or truncated; an existing device or FIFO
 /// written in place (a FIFO only when a process reads it; module doc). Returns the file and
 /// whether it is a stream.

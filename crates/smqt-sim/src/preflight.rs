@@ -122,18 +122,16 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
     use smqt_core::trajectory::Trajectory;
     let r = c.reference.sample(0.0);
     let g = c.model.gravity();
-    if g == 0.0 {
-        // the cones push only along their axes (within ±φ): the weight is what the tool is
-        // driven down against, so at g = 0 every wrench with a downward force is infeasible
-        // (a run of s2qt-rectangle: 400 of 400 allocations); a negative g is the hover
-        // check's (the weight would point up, out of every cone)
-        return Err(ScenarioError::new(
-            "model.gravity",
-            "must not be 0: the joint cones push the tool only along their axes, and its \
-             weight is what it is driven down against; without it no wrench with a downward \
-             force can be allocated",
-        ));
-    }
+    let m = c.model.mass_total();
+    let lift: Real = c
+        .model
+        .params()
+        .quadrotors
+        .iter()
+        .map(|q| q.thrust_max())
+        .sum();
+    check_weight(g, m, lift)?;
+    check_reference_path(c)?;
     let e3 = r.attitude.inverse() * Vec3::z();
     let wrench = smqt_core::Wrench::new(
         e3 * (c.model.mass_total() * g),
@@ -151,46 +149,125 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
         Ok(a) => a,
         Err(_) => return Ok(()), // likewise
     };
-    let m = c.model.mass_total();
-    let weight = m * c.model.gravity();
-    let lift: Real = c
-        .model
-        .params()
-        .quadrotors
-        .iter()
-        .map(|q| q.thrust_max())
-        .sum();
-    // thrust/weight first: an allocator's tolerance is relative to the wrench, so a weight of
-    // 1e301 N against 40 N of thrust must not be left to it
+    let weight = m * g;
     let a = allocator.allocate(&wrench);
-    if lift >= weight && a.status == AllocationStatus::Optimal {
+    if a.status == AllocationStatus::Optimal {
         return check_first_wrench(c, allocator.as_mut());
     }
-    let why = if lift < weight {
+    Err(ScenarioError::new(
+        "model",
         format!(
-            "the quadrotors' thrust limits sum to {} N, below the weight of {} N ({} kg at \
-             gravity {} m/s²): thrust/weight {} < 1",
-            fixed(lift, 3),
-            fixed(weight, 3),
-            fixed(m, 3),
-            Num(c.model.gravity()),
-            fixed(lift / weight, 2)
-        )
-    } else {
-        format!(
-            "the joint cones and thrust limits cannot hold the tool's weight ({} N) at \
-             rest on its reference (the allocation leaves a residual of {} N, {} N·m): a cone \
-             axis pointing up, a cone too narrow, or a quadrotor too heavy for its own thrust; \
-             `smqt design` shows the capability",
+            "the tool cannot hover: the joint cones and thrust limits cannot hold the tool's \
+             weight ({} N) at rest on its reference (the allocation leaves a residual of {} N, \
+             {} N·m): a cone axis pointing up, a cone too narrow, or a quadrotor too heavy for \
+             its own thrust; `smqt design` shows the capability",
             fixed(weight, 3),
             fixed(a.residual.force.norm(), 3),
             fixed(a.residual.moment.norm(), 3)
-        )
-    };
-    Err(ScenarioError::new(
-        "model",
-        format!("the tool cannot hover: {why}"),
+        ),
     ))
+}
+
+/// The least gravity a run admits (m/s²): a hundredth of the Earth's (the Moon's is 1.62).
+pub const MIN_GRAVITY: Real = 0.1;
+
+/// The weight rule, before any allocation (`smqt design --optimize` applies it to its base
+/// model too): gravity of at least [`MIN_GRAVITY`] — the joint cones push the tool only along their axes, and its
+/// weight is what it is driven down against (at g = 0 every allocation of an s2qt-rectangle
+/// run was infeasible; a negative g is the model's error) — and the quadrotors' thrust limits
+/// sum to at least the weight. Thrust/weight comes before the hover allocation: an allocator's
+/// tolerance is relative to the wrench, so a weight of 1e301 N against 40 N of thrust must not
+/// be left to it.
+pub fn check_weight(gravity: Real, mass_total: Real, lift: Real) -> Result<(), ScenarioError> {
+    if gravity < MIN_GRAVITY {
+        return Err(ScenarioError::new(
+            "model.gravity",
+            format!(
+                "must be at least {MIN_GRAVITY} m/s² (got {}): the joint cones push the tool only \
+                 along their axes, and its weight is what it is driven down against; with less, \
+                 the feedback's downward corrections exceed the weight and are not allocatable \
+                 (at 1e-3 m/s² every allocation of an s2qt-rectangle run was infeasible)",
+                Num(gravity)
+            ),
+        ));
+    }
+    let weight = mass_total * gravity;
+    if lift < weight {
+        return Err(ScenarioError::new(
+            "model",
+            format!(
+                "the tool cannot hover: the quadrotors' thrust limits sum to {} N, below the \
+                 weight of {} N ({} kg at gravity {} m/s²): thrust/weight {} < 1",
+                fixed(lift, 3),
+                fixed(weight, 3),
+                fixed(mass_total, 3),
+                Num(gravity),
+                fixed(lift / weight, 2)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The longest stretch of the reference [`check_fall`] samples (s): references repeat (a
+/// rectangle's period is seconds), and a run made long with `max_duration` must not be sampled
+/// for hours.
+const FALL_SAMPLED_S: Real = 600.0;
+
+/// The reference, sampled at the control rate, against what the run can follow:
+/// - its tip stays within `plant.max_position` of the origin (a waypoint at 1e300 m made the
+///   run diverge at its first tick);
+/// - when every joint cone lies within 90° of straight down (the reaction Γᵢ; the thrust
+///   within 90° of up) at the reference attitude, the thrusts can only lift: the tool's
+///   downward acceleration is at most g, and a reference whose tip accelerates down faster
+///   cannot be followed.
+fn check_reference_path<const N: usize>(c: &RunConfig<N>) -> Result<(), ScenarioError> {
+    use smqt_core::trajectory::Trajectory;
+    let g = c.model.gravity();
+    let dt = 1.0 / c.timing.control_rate;
+    let steps = (c.duration.min(FALL_SAMPLED_S) / dt).ceil().min(1e6) as usize;
+    for k in 0..=steps {
+        let t = k as Real * dt;
+        let r = c.reference.sample(t);
+        let reach = shown_norm(&r.tip_position);
+        if !(reach <= c.plant.limits.max_position) {
+            return Err(ScenarioError::new(
+                "reference",
+                format!(
+                    "the reference takes the tip {} m from the origin at t = {} s, beyond \
+                     plant.max_position = {} m, where the run stops",
+                    Num(reach),
+                    fixed(t, 3),
+                    Num(c.plant.limits.max_position)
+                ),
+            ));
+        }
+        let down = r.tip_acceleration.z;
+        if down < g {
+            continue;
+        }
+        // Γᵢ is the thrust's reaction on the joint (a hovering Γᵢ ∥ +e₃, down): a thrust can
+        // only lift when its whole cone is within 90° of straight down, world
+        let lifts_only = c.model.cones().iter().all(|cone| {
+            let down_component = (r.attitude * cone.axis).z;
+            down_component.clamp(-1.0, 1.0).acos() + cone.half_angle <= core::f64::consts::FRAC_PI_2
+        });
+        if lifts_only {
+            return Err(ScenarioError::new(
+                "reference",
+                format!(
+                    "the tip is to accelerate down at {} m/s² at t = {} s, faster than \
+                     gravity ({} m/s²): every joint cone is within 90° of up, so the thrusts \
+                     can only lift and the tool falls at most at g; slow the reference down, \
+                     or check model.gravity",
+                    fixed(down, 3),
+                    fixed(t, 3),
+                    Num(g)
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// |v| for a message, without overflow: the scaled norm max|vᵢ| · |v / max|vᵢ|| stays finite for

@@ -15,6 +15,29 @@ pub fn show(path: &Path) -> Shown<'_> {
     Shown(path)
 }
 
+/// `text` (a name, a value, a line of a file: anything from the user that a message quotes),
+/// displayable with control characters escaped as [`show`] escapes them in paths.
+pub fn text(text: &str) -> ShownText<'_> {
+    ShownText(text)
+}
+
+/// A text shown with [`text`].
+#[derive(Clone, Copy, Debug)]
+pub struct ShownText<'a>(&'a str);
+
+impl fmt::Display for ShownText<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for c in self.0.chars() {
+            if needs_escape(c) {
+                write!(f, "{}", c.escape_debug())?;
+            } else {
+                write!(f, "{c}")?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A path shown with [`show`].
 #[derive(Clone, Copy, Debug)]
 pub struct Shown<'a>(&'a Path);
@@ -30,13 +53,7 @@ impl fmt::Display for Shown<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let bytes = self.0.as_os_str().as_encoded_bytes();
         for chunk in bytes.utf8_chunks() {
-            for c in chunk.valid().chars() {
-                if needs_escape(c) {
-                    write!(f, "{}", c.escape_debug())?;
-                } else {
-                    write!(f, "{c}")?;
-                }
-            }
+            write!(f, "{}", text(chunk.valid()))?;
             for b in chunk.invalid() {
                 write!(f, "\\x{b:02x}")?;
             }

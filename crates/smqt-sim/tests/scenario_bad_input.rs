@@ -179,8 +179,16 @@ fn item4_a_tool_that_cannot_hover_is_refused_at_the_model() {
     // no gravity: nothing to drive the tool down against (issue #24: check 0, every allocation
     // of the run infeasible; smqt-core's model admits g = 0 for its conservation tests)
     let mut s = pose();
-    s.model.gravity = Some(0.0);
-    assert_refused(&s, "model.gravity", &["must not be 0", "downward"]);
+    for g in [0.0, 1e-300, 1e-3] {
+        s.model.gravity = Some(g);
+        assert_refused(
+            &s,
+            "model.gravity",
+            &["must be at least 0.1 m/s²", "downward"],
+        );
+    }
+    s.model.gravity = Some(1.62); // the Moon's
+    s.compile().unwrap();
     s.model.gravity = Some(-9.81);
     assert_refused(&s, "model.gravity", &["must be positive"]);
     // the outcome's words, and a built-in's plain "completed"
@@ -283,6 +291,34 @@ fn item5_noise_wind_and_drag_beyond_what_the_run_can_take_are_refused_at_their_k
         set(&mut s);
         assert_refused(&s, key, words);
     }
+    // a tip-force pulse that would push the tool past plant.max_speed in one physics step; a
+    // reference that takes the tip beyond plant.max_position (issue #24's trial: both ran to a
+    // divergence at once)
+    let mut s = pose();
+    s.disturbances.tip_force = vec![smqt_sim::scenario::TipForceSpec {
+        start: 0.1,
+        ramp: 0.0,
+        hold: 0.1,
+        force: [1e300, 0.0, 0.0],
+    }];
+    assert_refused(
+        &s,
+        "disturbances.tip_force[0].force",
+        &["past plant.max_speed", "one physics step"],
+    );
+    s.disturbances.tip_force[0].force = [1e6, 0.0, 0.0]; // 1e6 N: a run, however short
+    s.compile().unwrap();
+    let mut s = builtin("s2qt-rectangle").unwrap();
+    s.reference = toml::from_str(
+        "kind = \"waypoints\"\nstart = [0.0, 0.0, -1.5]\n\
+         moves = [{ t0 = 1.0, duration = 2.0, tip = [1e300, 0.0, -1.5] }]",
+    )
+    .unwrap();
+    assert_refused(
+        &s,
+        "reference",
+        &["beyond plant.max_position = 10000 m", "at t = 1.0"],
+    );
     // a noise above the tip-error bound is a legitimate (study) way to fail a run: accepted
     let mut s = pose();
     s.plant.max_tip_error = 0.2; // the pose starts 0.15 m off

@@ -15,12 +15,12 @@ pub fn check(path: &Path, quiet: bool) -> Result<u8, Failure> {
             .map_err(|e| Failure::run(e.to_string()))?;
         print::println(&format!(
             "ok: {}: scenario `{}` ({n} quadrotors, {} controller, {} allocator, {} engine, {} s{})",
-            path.display(),
-            s.name,
+            smqt_sim::show_path::show(path),
+            smqt_sim::show_path::text(&s.name),
             kind.as_str(),
             s.allocator.kind.as_str(),
             format!("{:?}", s.engine).to_lowercase(),
-            s.duration,
+            smqt_core::shown::Num(s.duration),
             if s.pass.is_some() { ", with pass criteria" } else { "" }
         ));
     }

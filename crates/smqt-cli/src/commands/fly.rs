@@ -63,11 +63,16 @@ fn check_summary(input: &std::path::Path, flight: &Flight) -> String {
         .scenario
         .builtin
         .clone()
-        .or_else(|| f.scenario.file.as_ref().map(|p| p.display().to_string()))
+        .or_else(|| {
+            f.scenario
+                .file
+                .as_ref()
+                .map(|p| smqt_sim::show_path::show(p).to_string())
+        })
         .unwrap_or_default();
     let mut out = format!(
         "{}: ok (nothing sent)\nscenario: {scenario}, mission {} s at {} Hz\nmocap: system {} at {}\n",
-        input.display(),
+        smqt_sim::show_path::show(input),
         f.flight
             .mission_s
             .map_or_else(|| flight.scenario.duration.to_string(), |m| m.to_string()),
@@ -137,7 +142,10 @@ pub fn command(args: FlyArgs, quiet: bool) -> Result<u8, Failure> {
             .unwrap_or_else(|| output::default_log_name(&format!("flight-{name}")));
         let out = Output::prepare(&path, "log")?;
         let rec = McapRecorder::create(out.write_path()).map_err(|e| {
-            Failure::input(format!("cannot create the log {}: {e}", path.display()))
+            Failure::input(format!(
+                "cannot create the log {}: {e}",
+                smqt_sim::show_path::show(&path)
+            ))
         })?;
         Some((out, rec, path))
     };
@@ -173,13 +181,15 @@ pub fn command(args: FlyArgs, quiet: bool) -> Result<u8, Failure> {
     // what the flight file names and cannot be used (its scenario, signing key file, a URL that
     // does not open) is bad input, exit 2, with the file; a failing log is a run failure, 3
     let report = report.map_err(|e| match e {
-        FlyError::Setup(m) => Failure::input(format!("{}: {m}", args.input.display())),
+        FlyError::Setup(m) => {
+            Failure::input(format!("{}: {m}", smqt_sim::show_path::show(&args.input)))
+        }
         other => Failure::run(other.to_string()),
     })?;
     if let Some((out, path)) = log {
         out.commit()?;
         if !quiet && !args.json {
-            output::print_stderr(&format!("log: {}", path.display()));
+            output::print_stderr(&format!("log: {}", smqt_sim::show_path::show(&path)));
         }
     }
     if args.json {

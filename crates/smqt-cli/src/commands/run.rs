@@ -198,7 +198,7 @@ fn log_path(opts: &RunOptions, scenario: &Scenario, quiet: bool) -> Option<PathB
     if !quiet && p.as_os_str() != std::ffi::OsString::from(format!("{}.mcap", scenario.name)) {
         output::print_stderr(&format!(
             "note: the log is named {} (the scenario name {:?} is not a plain file name)",
-            p.display(),
+            smqt_sim::show_path::show(&p),
             scenario.name
         ));
     }
@@ -318,7 +318,7 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
             drop(l); // removes the temporary file
             log_failure = Some(format!(
                 "writing the log {} failed: {cause}{kept_note}",
-                p.display()
+                smqt_sim::show_path::show(p)
             ));
         } else if refused_at_start {
             drop(l);
@@ -329,14 +329,14 @@ pub fn run(opts: &RunOptions, quiet: bool) -> Result<u8, Failure> {
                     let size = std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
                     log_note = format!(
                         "{} ({:.2} MiB, {frames} frames)",
-                        p.display(),
+                        smqt_sim::show_path::show(p),
                         size as f64 / 1048576.0,
                     );
                 }
                 Err(cause) => {
                     log_failure = Some(format!(
                         "writing the log {} failed: {cause}{kept_note}",
-                        p.display()
+                        smqt_sim::show_path::show(p)
                     ));
                 }
             }

@@ -136,7 +136,10 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
         Some(p) => {
             let out = Output::prepare(p, "log")?;
             let rec = McapRecorder::create(out.write_path()).map_err(|e| {
-                Failure::input(format!("cannot create the log {}: {e}", p.display()))
+                Failure::input(format!(
+                    "cannot create the log {}: {e}",
+                    smqt_sim::show_path::show(p)
+                ))
             })?;
             Some((out, rec))
         }

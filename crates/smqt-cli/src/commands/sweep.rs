@@ -133,7 +133,7 @@ pub fn sweep(o: &SweepOptions, quiet: bool) -> Result<u8, Failure> {
     if !quiet {
         crate::print::eprintln(&format!(
             "{}: {} runs on {} worker(s) -> {}",
-            study.name(),
+            smqt_sim::show_path::text(study.name()),
             total,
             options.worker_count(),
             smqt_sim::show_path::show(output)

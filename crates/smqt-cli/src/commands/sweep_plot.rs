@@ -56,10 +56,11 @@ fn column(batches: &[RecordBatch], name: &str) -> Result<Vec<Option<f64>>> {
                 .schema()
                 .fields()
                 .iter()
-                .map(|f| f.name().clone())
+                .map(|f| smqt_sim::show_path::text(f.name()).to_string())
                 .collect();
             bail!(
-                "no column `{name}` in the table; columns: {}",
+                "no column `{}` in the table; columns: {}",
+                smqt_sim::show_path::text(name),
                 names.join(", ")
             );
         };

@@ -293,6 +293,8 @@ pub const MAX_MISSION_S: f64 = 3600.0;
 pub const MAX_WAIT_S: f64 = 600.0;
 /// The longest staleness limit of `[safety]` (s): past it a vehicle flies blind that long.
 pub const MAX_STALE_S: f64 = 10.0;
+/// The highest `safety.min_battery_v` (V): above a 14S pack's 58.8 V, with room.
+pub const MAX_BATTERY_V: f64 = 100.0;
 
 /// One validation error: the key path and the message.
 struct Invalid(String, String);
@@ -414,18 +416,26 @@ impl Flight {
         seconds("safety.link_timeout_s", s.link_timeout_s, MAX_STALE_S)?;
         if !(s.heartbeat_timeout_s.is_finite()
             && s.heartbeat_timeout_s > 1.0
-            && s.heartbeat_timeout_s <= MAX_WAIT_S)
+            && s.heartbeat_timeout_s <= MAX_STALE_S)
         {
             return Err(invalid(
                 "safety.heartbeat_timeout_s",
                 format!(
-                    "must be more than 1 s (autopilots send HEARTBEAT at 1 Hz) and at most {MAX_WAIT_S} s (got {})",
+                    "must be more than 1 s (autopilots send HEARTBEAT at 1 Hz) and at most {MAX_STALE_S} s, the longest staleness of [safety] (got {})",
                     Num(s.heartbeat_timeout_s)
                 ),
             ));
         }
-        if !(s.min_battery_v.is_finite() && s.min_battery_v >= 0.0) {
-            return Err(invalid("safety.min_battery_v", "must be ≥ 0 V"));
+        // a battery level above any pack's (a 14S pack is 58.8 V full; 100 V leaves room for
+        // any multirotor's) can never be met: preflight could never pass
+        if !(s.min_battery_v.is_finite() && (0.0..=MAX_BATTERY_V).contains(&s.min_battery_v)) {
+            return Err(invalid(
+                "safety.min_battery_v",
+                format!(
+                    "must be from 0 to {MAX_BATTERY_V} V (got {}): above any multirotor pack, preflight could never pass",
+                    Num(s.min_battery_v)
+                ),
+            ));
         }
         for k in 0..3 {
             let (lo, hi) = (s.geofence_min[k], s.geofence_max[k]);
@@ -870,7 +880,21 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
                 "[[vehicles]]\nsystem_id = 1",
                 "[safety]\nheartbeat_timeout_s = 1e308\n[[vehicles]]\nsystem_id = 1",
                 "safety.heartbeat_timeout_s",
-                "600",
+                "at most 10 s",
+            ),
+            // issue #24's trial: 11 s passed (the bound was the waits' 600 s, not [safety]'s 10),
+            // and a battery level no pack reaches passed, so preflight could never pass
+            (
+                "[[vehicles]]\nsystem_id = 1",
+                "[safety]\nheartbeat_timeout_s = 11\n[[vehicles]]\nsystem_id = 1",
+                "safety.heartbeat_timeout_s",
+                "at most 10 s",
+            ),
+            (
+                "[[vehicles]]\nsystem_id = 1",
+                "[safety]\nmin_battery_v = 1e308\n[[vehicles]]\nsystem_id = 1",
+                "safety.min_battery_v",
+                "from 0 to 100 V (got 1e308)",
             ),
         ];
         for (from, to, key, words) in cases {

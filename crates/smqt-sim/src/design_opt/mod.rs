@@ -66,7 +66,15 @@ pub fn parse(file: &str, text: &str) -> Result<(DesignFile, usize), Box<Diagnost
         )));
     }
     f.validate(n).map_err(|e| located(&e))?;
-    AnyModel::from_spec(&start_spec(&f, n)).map_err(|e| located(&e))?;
+    let model = AnyModel::from_spec(&start_spec(&f, n)).map_err(|e| located(&e))?;
+    // the quadrotors, the tool and gravity are not searched: a base model that cannot lift its
+    // weight is refused here, before the search, by the scenarios' rule
+    crate::with_model!(&model, m => crate::preflight::check_weight(
+        m.gravity(),
+        m.mass_total(),
+        m.thrust_max().iter().sum(),
+    ))
+    .map_err(|e| located(&e))?;
     Ok((f, n))
 }
 
@@ -293,6 +301,6 @@ pub fn scenario_toml(f: &DesignFile, outcome: &Outcome) -> Result<String, String
     Ok(format!(
         "# {}: the best design of `smqt design --optimize`, as a scenario (hover at 1.5 m).\n# \
          Every key is documented in scenarios/README.md; the design file's in {DOC}.\n\n{body}",
-        s.name
+        crate::show_path::text(&s.name)
     ))
 }

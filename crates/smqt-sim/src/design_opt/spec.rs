@@ -281,6 +281,11 @@ fn range(
     Ok(())
 }
 
+/// The farthest an attachment box reaches from the tool's centre of mass (m): a tool carried by
+/// quadrotors is metres across, and beyond this the model's moments lose their meaning (a box
+/// corner of 1e308 m overflowed only after the search).
+pub const MAX_EXTENT_M: f64 = 100.0;
+
 impl DesignFile {
     /// Checks every value the file format has (the model is checked when it is built); the
     /// error names the key.
@@ -288,10 +293,13 @@ impl DesignFile {
         let b = &self.attachment;
         for k in 0..3 {
             for (name, v) in [("r_min", b.r_min[k]), ("r_max", b.r_max[k])] {
-                if !v.is_finite() {
+                if !(v.is_finite() && v.abs() <= MAX_EXTENT_M) {
                     return Err(err(
                         format!("attachment.{name}[{k}]"),
-                        format!("must be finite (got {v})"),
+                        format!(
+                            "must be within ±{MAX_EXTENT_M} m of the tool's centre of mass (got {})",
+                            smqt_core::shown::Num(v)
+                        ),
                     ));
                 }
             }
@@ -327,10 +335,15 @@ impl DesignFile {
             ));
         }
         let c = &self.constraints;
-        if !(c.min_separation.is_finite() && c.min_separation >= 0.0) {
+        if !(c.min_separation.is_finite() && (0.0..=2.0 * MAX_EXTENT_M).contains(&c.min_separation))
+        {
             return Err(err(
                 "constraints.min_separation",
-                format!("must be a finite distance ≥ 0 m (got {})", c.min_separation),
+                format!(
+                    "must be a distance from 0 to {} m, the widest the attachment box can be (got {})",
+                    2.0 * MAX_EXTENT_M,
+                    smqt_core::shown::Num(c.min_separation)
+                ),
             ));
         }
         self.validate_objective()?;

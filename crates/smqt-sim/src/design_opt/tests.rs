@@ -203,6 +203,37 @@ fn another_quadrotor_count_starts_evenly_spaced() {
     assert!((problem::min_separation(&a) - 0.375).abs() < 1e-12);
 }
 
+/// Issue #24's trial: what the search cannot change and cannot work with is refused before it,
+/// at its key, by the scenarios' own rules (gravity, thrust/weight), and the box and the
+/// separation are bounded (a corner of 1e308 m overflowed the model only after the search).
+#[test]
+fn what_no_search_can_fix_is_refused_before_it() {
+    let e = parse_err(&SLICE.replace("preset = \"s3qt\"", "preset = \"s3qt\"\ngravity = 0.0"));
+    assert!(
+        e.contains("model.gravity: must be at least 0.1 m/s²"),
+        "{e}"
+    );
+    let e = parse_err(&SLICE.replace(
+        "preset = \"s3qt\"",
+        "preset = \"s3qt\"\n[model.tool]\nmass = 100.0",
+    ));
+    assert!(
+        e.contains("model: the tool cannot hover") && e.contains("thrust/weight"),
+        "{e}"
+    );
+    let e = parse_err(&SLICE.replace("r_min = [0.15, 0.0, -0.05]", "r_min = [-1e308, 0.0, -0.05]"));
+    assert!(
+        e.contains("attachment.r_min[0]: must be within ±100 m"),
+        "{e}"
+    );
+    assert!(e.contains("got -1e308"), "{e}");
+    let e = parse_err(&SLICE.replace("min_separation = 0.5", "min_separation = 1e308"));
+    assert!(
+        e.contains("constraints.min_separation: must be a distance from 0 to 200 m"),
+        "{e}"
+    );
+}
+
 /// The shipped example parses and checks.
 #[test]
 fn the_shipped_example_parses() {

@@ -84,6 +84,7 @@ impl Scenario {
             self.rates.dt(),
             quad_mass_min,
             params.tool.mass,
+            model.mass_total(),
         )?;
         if let Some(p) = &self.pass {
             p.check()?;

@@ -94,19 +94,28 @@ impl fmt::Display for Diagnostic {
             write!(f, ":{l}:{c}")?;
         }
         write!(f, ": ")?;
+        // what the file holds is shown with its control characters escaped (a raw escape
+        // sequence or newline in a key, a value or the excerpt would forge the terminal's output)
+        let shown = |t: &str| crate::show_path::text(t).to_string();
         if let Some(p) = &self.key_path {
-            write!(f, "{p}: ")?;
+            write!(f, "{}: ", shown(p))?;
         }
-        write!(f, "{}", self.message)?;
+        write!(f, "{}", shown(&self.message))?;
         if let (Some((src, col, width)), Some(line)) = (&self.excerpt, self.line) {
             let gutter = line.to_string().len();
+            // the caret under the escaped text: columns counted in shown characters
+            let before: String = src.chars().take(col - 1).collect();
+            let span: String = src.chars().skip(col - 1).take(*width).collect();
+            let pad = shown(&before).chars().count();
+            let under = shown(&span).chars().count().max(1);
             write!(
                 f,
-                "\n{:gutter$} |\n{line} | {src}\n{:gutter$} | {}{}",
+                "\n{:gutter$} |\n{line} | {}\n{:gutter$} | {}{}",
                 "",
+                shown(src),
                 "",
-                " ".repeat(col - 1),
-                "^".repeat(*width)
+                " ".repeat(pad),
+                "^".repeat(under)
             )?;
         }
         if let Some(h) = &self.hint {
@@ -492,6 +501,35 @@ mod tests {
 
     /// serde's full-length float is shortened; a digit run inside a word (a key the user named)
     /// and short numbers are quoted as written (the fuzz target `study` found the word case).
+    /// Issue #24's trial: a raw escape sequence in a scenario string came back raw in the
+    /// excerpt (and would recolour or clear the terminal); it is escaped, and the caret still
+    /// sits under the span.
+    #[test]
+    fn control_characters_in_the_excerpt_are_escaped_under_the_caret() {
+        let text = "name = \"a\u{1b}[2J\"\nbad = 1\n";
+        let at = text.find("bad").unwrap();
+        let d = Diagnostic::at("f.toml", text, Some(at..at + 3), "unknown field `bad`");
+        assert!(!d.to_string().contains('\u{1b}'));
+        let text = "name = \"a\u{1b}[2J\" x = \u{202e}1\n";
+        let at = text.find('x').unwrap();
+        let d = Diagnostic::at("f.toml", text, Some(at..at + 1), "`x\u{1b}`: no such key");
+        let shown = d.to_string();
+        assert!(
+            !shown.contains('\u{1b}') && !shown.contains('\u{202e}'),
+            "{shown}"
+        );
+        let lines: Vec<&str> = shown.lines().collect();
+        assert!(lines[0].ends_with("`x\\u{1b}`: no such key"), "{shown}");
+        // the caret under `x` in the escaped line
+        let src = lines[2];
+        let caret = lines[3];
+        assert_eq!(
+            src.find(" x ").unwrap() + 1,
+            caret.find('^').unwrap(),
+            "{shown}"
+        );
+    }
+
     #[test]
     fn long_numbers_are_shortened_but_words_are_not() {
         let big = format!("{}", 1e300);

@@ -198,6 +198,8 @@ impl DisturbanceSpec {
 
     /// The wind and the drag against the bounds the run can integrate, each refused at its own
     /// key (not later at `[plant]`, where the dry control period found the overflow):
+    /// - a tip-force pulse with $|F|\,\Delta t / m > $ `plant.max_speed` would do so within one
+    ///   physics step;
     /// - a wind (steady, or steady plus a gust's peak) faster than `plant.max_speed` would push
     ///   the bodies past the speed bound the run stops at;
     /// - drag $F = -(c_{lin} + c_{quad} s)\,v_{rel}$ on a body of mass $m$ decays its relative
@@ -212,8 +214,27 @@ impl DisturbanceSpec {
         physics_dt: f64,
         quad_mass_min: f64,
         tool_mass: f64,
+        mass_total: f64,
     ) -> Result<(), ScenarioError> {
         use smqt_core::shown::Num;
+        // a tip-force pulse that alone would push the whole system past plant.max_speed within
+        // one physics step (|F| dt / m): the run could only stop as diverged at its onset
+        for (i, p) in self.tip_force.iter().enumerate() {
+            let f = v3(&p.force).norm();
+            if f * physics_dt / mass_total > max_speed {
+                return Err(ScenarioError::new(
+                    format!("disturbances.tip_force[{i}].force"),
+                    format!(
+                        "a force of {} N would push the tool ({} kg with its quadrotors) past \
+                         plant.max_speed = {} m/s within one physics step; the run could only \
+                         stop as diverged",
+                        Num(f),
+                        Num(mass_total),
+                        Num(max_speed)
+                    ),
+                ));
+            }
+        }
         let norm = |a: &[f64; 3]| v3(a).norm();
         let steady = norm(&self.wind.steady);
         let mut winds = vec![("disturbances.wind.steady".to_string(), steady)];

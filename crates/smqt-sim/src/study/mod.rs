@@ -179,7 +179,8 @@ impl Study {
             crate::scenario::builtin(name).ok_or_else(|| {
                 let names = crate::scenario::builtin_names();
                 let mut m = format!(
-                    "unknown built-in scenario `{name}`; valid names: {}",
+                    "unknown built-in scenario `{}`; valid names: {}",
+                    crate::show_path::text(name),
                     names.join(", ")
                 );
                 if let Some(c) = error::closest(name, names.iter().copied()) {

@@ -297,7 +297,7 @@ fn target(path: &Path) -> Result<Target, TableError> {
         Ok(m) if !m.is_file() => return Ok(Target::InPlace(real)),
         _ => {}
     }
-    if raw.ends_with(b"/") || real.file_name().is_none() {
+    if crate::output_file::names_a_folder(path) || real.file_name().is_none() {
         return Err(refuse(path, "the path names a folder, not a file"));
     }
     let dir = match real.parent().filter(|d| !d.as_os_str().is_empty()) {

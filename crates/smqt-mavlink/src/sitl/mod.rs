@@ -34,6 +34,9 @@
 //!   [`smqt_sim::closed_loop::ClosedLoop`]; held / flying / landed / crashed; the land descent;
 //!   [`plant::vehicle_thrust_curve`] (the curve the ground must use too).
 //! - [`px4_rules`]: arming, modes, the 1-s offboard rule, `COM_OF_LOSS_T` failsafe.
+//! - [`ardupilot_json`]: ArduPilot SITL's JSON physics interface, smqt's side (issue #25, the
+//!   groundwork of N ArduCopter SITL instances on smqt's physics): servo packets in, one JSON
+//!   state per step out, the lock-step frame counter.
 //! - [`ardupilot_rules`]: the same as ArduCopter in GUIDED_NOGPS (`SitlOptions::autopilot`):
 //!   LAND not armable, setpoints dropped outside a guided mode, disarm refused in the air, the
 //!   land detector, LAND's disarm.
@@ -57,6 +60,7 @@
 //!   inputs in the same order, a run is the same bit for bit. In-process tests drive
 //!   [`Sitl::poll`] and [`Sitl::advance`] themselves, single-threaded.
 
+pub mod ardupilot_json;
 pub mod ardupilot_rules;
 pub mod clock;
 pub mod endpoint;

@@ -29,6 +29,9 @@
 //! (m, m/s) from the origin, `quaternion` body → NED `[w, x, y, z]`. SITL's parser finds each
 //! key with a substring search and reads its value right after `"key":` — **no space after a
 //! colon** — and a vector with `sscanf("[%f, %f, %f]")`, so the numbers are plain decimals.
+//!
+//! [`QuadXMotors`] turns a packet's PWM into the rotor thrusts and body wrench of ArduCopter's
+//! quad-X frame (`MOT_PWM_MIN`/`MAX`, `MOT_SPIN_MIN`/`MAX`, `MOT_THST_EXPO`).
 
 use core::fmt::Write as _;
 
@@ -241,9 +244,127 @@ impl PhysicsState {
     }
 }
 
+/// ArduCopter's motor output, inverted: the rotor thrusts a PWM command gives on a quad-X frame
+/// (`FRAME_CLASS` 1, `FRAME_TYPE` 1), from the parameters that shape it. ArduPilot writes
+/// $pwm = pwm_{min} + (pwm_{max} - pwm_{min})\,a$ with the actuator
+/// $a = s_{min} + (s_{max} - s_{min})\,x$, where $x$ inverts the motors' curve
+/// $f = (1 - e)x + e x^2$ for the thrust fraction $f$ (`MOT_THST_EXPO` $= e$, no battery
+/// scaling in SITL): the physics reads $a$ from the PWM, $x = (a - s_{min})/(s_{max} - s_{min})$
+/// clamped to [0, 1] (below `MOT_SPIN_MIN` the motors idle: no thrust), and
+/// $T = T_{max}\,((1 - e)x + e x^2)$.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QuadXMotors {
+    /// `MOT_PWM_MIN`, `MOT_PWM_MAX` (µs); ArduPilot's 1000 and 2000 when 0.
+    pub pwm_range: [f64; 2],
+    /// `MOT_SPIN_MIN`, `MOT_SPIN_MAX` (defaults 0.15, 0.95).
+    pub spin: [f64; 2],
+    /// `MOT_THST_EXPO` $e$ (default 0.65).
+    pub expo: f64,
+    /// Largest thrust of one rotor (N).
+    pub rotor_thrust_max: f64,
+    /// Arm length: rotor centre to the body's centre (m).
+    pub arm_length: f64,
+    /// Rotor drag torque per newton of thrust (N·m/N).
+    pub yaw_per_thrust: f64,
+}
+
+/// ArduCopter's quad-X motors, motor k on servo output k: the angle of its arm from the nose
+/// (deg, clockwise seen from above, i.e. about body +z of FRD) and its yaw factor (+1: CCW
+/// propeller, whose drag turns the body clockwise; AP_MotorsMatrix's `MOTOR_FRAME_TYPE_X`).
+pub const QUAD_X: [(f64, f64); 4] = [(45.0, 1.0), (-135.0, 1.0), (-45.0, -1.0), (135.0, -1.0)];
+
+impl QuadXMotors {
+    /// ArduCopter's defaults for the motors' curve and spin range, with this vehicle's rotors.
+    pub fn ardupilot_defaults(rotor_thrust_max: f64, arm_length: f64, yaw_per_thrust: f64) -> Self {
+        Self {
+            pwm_range: [1000.0, 2000.0],
+            spin: [0.15, 0.95],
+            expo: 0.65,
+            rotor_thrust_max,
+            arm_length,
+            yaw_per_thrust,
+        }
+    }
+
+    /// The thrust (N) of motor `k`'s PWM (µs).
+    pub fn rotor_thrust(&self, pwm_us: u16) -> f64 {
+        let [lo, hi] = self.pwm_range;
+        let a = (f64::from(pwm_us) - lo) / (hi - lo);
+        let [s0, s1] = self.spin;
+        let x = ((a - s0) / (s1 - s0)).clamp(0.0, 1.0);
+        self.rotor_thrust_max * ((1.0 - self.expo) * x + self.expo * x * x)
+    }
+
+    /// The four rotor thrusts (N) of servo outputs 1–4.
+    pub fn rotor_thrusts(&self, packet: &ServoPacket) -> [f64; 4] {
+        core::array::from_fn(|k| self.rotor_thrust(packet.pwm[k]))
+    }
+
+    /// The body wrench of rotor thrusts `t` (motor order): total thrust (N, along body −z) and
+    /// the torque, FRD (N·m): rotor k at $r_k = L(\cos\theta_k, \sin\theta_k, 0)$ pushing
+    /// $-T_k e_3$ gives $r_k \times (-T_k e_3) = (-L\sin\theta_k T_k,\ L\cos\theta_k T_k,\ 0)$,
+    /// and its drag $\pm c\,T_k$ about $e_3$.
+    pub fn body_wrench(&self, t: &[f64; 4]) -> (f64, [f64; 3]) {
+        let mut torque = [0.0; 3];
+        for (k, &(deg, yaw)) in QUAD_X.iter().enumerate() {
+            let th = deg.to_radians();
+            torque[0] -= self.arm_length * th.sin() * t[k];
+            torque[1] += self.arm_length * th.cos() * t[k];
+            torque[2] += yaw * self.yaw_per_thrust * t[k];
+        }
+        (t.iter().sum(), torque)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// ArduPilot's forward path for a thrust fraction f, written from its published formulas
+    /// (AP_Motors_Thrust_Linearization `thrust_to_actuator`, AP_MotorsMulticopter
+    /// `output_to_pwm`; lift_max 1, no battery scaling): what a vehicle sends for f.
+    fn ardupilot_pwm(m: &QuadXMotors, f: f64) -> f64 {
+        let e = m.expo;
+        let x = ((e - 1.0) + ((1.0 - e) * (1.0 - e) + 4.0 * e * f).sqrt()) / (2.0 * e);
+        let a = m.spin[0] + (m.spin[1] - m.spin[0]) * x;
+        m.pwm_range[0] + (m.pwm_range[1] - m.pwm_range[0]) * a
+    }
+
+    /// The inverse of ArduPilot's output: the thrust fraction it commands comes back, to the
+    /// 1-µs PWM quantisation (the slope of T in PWM is at most T_max (1 + e) / (800 µs), so
+    /// half a µs is at most 0.10 % of T_max at the defaults); idle below MOT_SPIN_MIN; the
+    /// frame's torques have the signs of its geometry.
+    #[test]
+    fn pwm_gives_the_thrust_ardupilot_asked_for() {
+        let m = QuadXMotors::ardupilot_defaults(5.0, 0.17, 0.016);
+        let tol = 0.5 * m.rotor_thrust_max * (1.0 + m.expo) / 800.0;
+        for f in [0.0, 0.05, 0.3, 0.5, 0.8, 1.0] {
+            let pwm = ardupilot_pwm(&m, f).round() as u16;
+            let t = m.rotor_thrust(pwm);
+            assert!(
+                (t - f * m.rotor_thrust_max).abs() <= tol,
+                "f {f}: pwm {pwm}, {t} N"
+            );
+        }
+        assert_eq!(m.rotor_thrust(1000), 0.0);
+        assert_eq!(m.rotor_thrust(1149), 0.0); // below spin_min: 1150 µs
+        assert_eq!(m.rotor_thrust(2000), m.rotor_thrust_max);
+        // equal thrusts: no torque; more on motor 1 (front right, CCW): roll left, pitch up,
+        // yaw clockwise
+        let (total, tau) = m.body_wrench(&[2.0; 4]);
+        assert!(
+            (total - 8.0).abs() < 1e-12 && tau.iter().all(|x| x.abs() < 1e-12),
+            "{tau:?}"
+        );
+        let (_, tau) = m.body_wrench(&[3.0, 2.0, 2.0, 2.0]);
+        assert!(tau[0] < 0.0 && tau[1] > 0.0 && tau[2] > 0.0, "{tau:?}");
+        let l = 0.17 * (45f64.to_radians()).sin();
+        assert!(
+            (tau[0] + l).abs() < 1e-12
+                && (tau[1] - l).abs() < 1e-12
+                && (tau[2] - 0.016).abs() < 1e-12
+        );
+    }
 
     /// A servo packet laid out by hand from the readme's table parses to its fields; the wrong
     /// length or magic is refused with both expected values named.

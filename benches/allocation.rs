@@ -6,6 +6,8 @@
 //!
 //! Run: `cargo bench --bench allocation` (set `SMQT_BENCH_P99=0` to skip the p99 pass).
 
+mod common;
+
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -14,7 +16,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use smqt::core::alloc::{
     Allocate, AllocatorConfig, ClarabelAllocator, ClosedFormAllocator, RealtimeAllocator,
 };
-use smqt::core::model::{hummingbird, Attachment};
+use smqt::core::model::hummingbird;
 use smqt::core::{ModelParams, Real, SmqtModel, Vec3, Wrench};
 
 /// A symmetric model: N joints at 120°/90°/60° spacing on a 0.45 m circle (N = 2: the S2QT
@@ -31,23 +33,7 @@ fn model<const N: usize>() -> SmqtModel<N> {
         };
         return SmqtModel::new(params).expect("valid");
     }
-    let s3 = ModelParams::<3>::s3qt();
-    let tilt: Real = 20f64.to_radians();
-    let params = ModelParams::<N> {
-        tool: s3.tool,
-        quadrotors: [hummingbird(); N],
-        attachments: core::array::from_fn(|k| {
-            let th = k as Real * 2.0 * std::f64::consts::PI / N as Real;
-            Attachment {
-                r: Vec3::new(0.45 * th.cos(), 0.45 * th.sin(), -0.05),
-                p: Vec3::new(tilt.sin() * th.cos(), tilt.sin() * th.sin(), tilt.cos()),
-                phi: 40f64.to_radians(),
-            }
-        }),
-        gravity: s3.gravity,
-        tip: s3.tip,
-    };
-    SmqtModel::new(params).expect("valid")
+    common::ring::<N>(0.45, 20.0, 40.0)
 }
 
 /// A slowly varying sequence of wrenches around hover. `hard`: a large sideways force and moments

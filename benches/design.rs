@@ -7,35 +7,20 @@
 //!
 //! Run: `cargo bench --bench design`.
 
+mod common;
+
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
 use smqt::core::alloc::{Allocate, AllocatorConfig, ClarabelAllocator};
 use smqt::core::design::{self, directions, WeightedDirection};
-use smqt::core::model::{hummingbird, Attachment};
-use smqt::core::{ModelParams, Real, Rot3, SmqtModel, Vec3};
+use smqt::core::{Rot3, SmqtModel, Vec3};
 
 /// The S3QT preset's tool and quadrotors with N attachments evenly spaced on its 0.45 m circle
 /// (axes 30° outward, φ = 65°: the preset's geometry for N = 3).
 fn model<const N: usize>() -> SmqtModel<N> {
-    let s3 = ModelParams::<3>::s3qt();
-    let tilt: Real = 30f64.to_radians();
-    let params = ModelParams::<N> {
-        tool: s3.tool,
-        quadrotors: [hummingbird(); N],
-        attachments: core::array::from_fn(|k| {
-            let th = k as Real * 2.0 * std::f64::consts::PI / N as Real;
-            Attachment {
-                r: Vec3::new(0.45 * th.cos(), 0.45 * th.sin(), -0.05),
-                p: Vec3::new(tilt.sin() * th.cos(), tilt.sin() * th.sin(), tilt.cos()),
-                phi: 65f64.to_radians(),
-            }
-        }),
-        gravity: s3.gravity,
-        tip: s3.tip,
-    };
-    SmqtModel::new(params).expect("valid")
+    common::ring::<N>(0.45, 30.0, 65.0)
 }
 
 fn inner<const N: usize>(c: &mut Criterion) {

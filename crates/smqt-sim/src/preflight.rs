@@ -172,9 +172,10 @@ pub(crate) fn check_hover<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenar
 pub const MIN_GRAVITY: Real = 0.1;
 
 /// The weight rule, before any allocation (`smqt design --optimize` applies it to its base
-/// model too): gravity of at least [`MIN_GRAVITY`] — the joint cones push the tool only along their axes, and its
-/// weight is what it is driven down against (at g = 0 every allocation of an s2qt-rectangle
-/// run was infeasible; a negative g is the model's error) — and the quadrotors' thrust limits
+/// model too): gravity of at least [`MIN_GRAVITY`] — the joint cones push the tool only along
+/// their axes, and its weight is what it is driven down against (at g = 0 or 1e-3 m/s² every
+/// allocation of an s2qt-rectangle run was infeasible; a negative g is the model's error) — and
+/// the quadrotors' thrust limits
 /// sum to at least the weight. Thrust/weight comes before the hover allocation: an allocator's
 /// tolerance is relative to the wrench, so a weight of 1e301 N against 40 N of thrust must not
 /// be left to it.
@@ -209,10 +210,10 @@ pub fn check_weight(gravity: Real, mass_total: Real, lift: Real) -> Result<(), S
     Ok(())
 }
 
-/// The longest stretch of the reference [`check_fall`] samples (s): references repeat (a
-/// rectangle's period is seconds), and a run made long with `max_duration` must not be sampled
-/// for hours.
-const FALL_SAMPLED_S: Real = 600.0;
+/// The longest stretch of the reference [`check_reference_path`] samples (s): references
+/// repeat (a rectangle's period is seconds), and a run made long with `max_duration` must not
+/// be sampled for hours.
+const REFERENCE_SAMPLED_S: Real = 600.0;
 
 /// The reference, sampled at the control rate, against what the run can follow:
 /// - its tip stays within `plant.max_position` of the origin (a waypoint at 1e300 m made the
@@ -225,7 +226,7 @@ fn check_reference_path<const N: usize>(c: &RunConfig<N>) -> Result<(), Scenario
     use smqt_core::trajectory::Trajectory;
     let g = c.model.gravity();
     let dt = 1.0 / c.timing.control_rate;
-    let steps = (c.duration.min(FALL_SAMPLED_S) / dt).ceil().min(1e6) as usize;
+    let steps = (c.duration.min(REFERENCE_SAMPLED_S) / dt).ceil().min(1e6) as usize;
     for k in 0..=steps {
         let t = k as Real * dt;
         let r = c.reference.sample(t);

@@ -407,9 +407,7 @@ impl<const N: usize> Sitl<N> {
                 );
             }
             StepEvent::Touchdown => {
-                for v in &mut self.vehicles {
-                    v.rules_mut().on_touchdown();
-                }
+                // each vehicle's land detector disarms it in its tick below
                 self.plant_note(t, format!("touchdown at plant t = {plant_t:.3} s"));
             }
             StepEvent::Crashed(why) => {

@@ -158,6 +158,8 @@ pub enum Demand {
 pub enum Event {
     /// The offboard-loss failsafe switched to Land (s since the last setpoint).
     OffboardLost(f64),
+    /// The land detector disarmed a vehicle in Land on the ground.
+    Landed,
 }
 
 /// One vehicle's arming, mode and setpoint state.
@@ -258,20 +260,22 @@ impl Px4Vehicle {
         Verdict::Accepted
     }
 
-    /// The land detector: touchdown disarms a landing vehicle.
-    pub fn on_touchdown(&mut self) {
-        if self.mode == Mode::Land {
-            self.armed = false;
-        }
-    }
-
     /// Forced disarm (the plant crashed).
     pub fn kill(&mut self) {
         self.armed = false;
     }
 
-    /// The periodic check at `t`: the offboard-loss failsafe.
-    pub fn tick(&mut self, t: f64) -> Option<Event> {
+    /// The periodic check at `t`, `on_ground`: the plant is not in the air. The land detector
+    /// runs at every check, as PX4's does: a vehicle in Land on the ground disarms — also one
+    /// that reached Land after the touchdown (its LAND command lost and its offboard-loss
+    /// failsafe a second later, while the other vehicle had already set the tool down: with a
+    /// one-shot touchdown rule it stayed armed, and `smqt fly` timed out waiting; seen once in a
+    /// faulted-flight test with 10 % loss). Then the offboard-loss failsafe.
+    pub fn tick(&mut self, t: f64, on_ground: bool) -> Option<Event> {
+        if on_ground && self.armed && self.mode == Mode::Land {
+            self.armed = false;
+            return Some(Event::Landed);
+        }
         if self.mode != Mode::Offboard {
             return None;
         }
@@ -362,17 +366,38 @@ mod tests {
         assert_eq!(v.on_set_mode(1.2, Some(Mode::Offboard)), Verdict::Accepted);
         // COM_OF_LOSS_T = 1 s after the last setpoint, within 1 ns ((last + 1) − last is not
         // exactly 1 in floating point)
-        assert_eq!(v.tick(last + 1.0 - 1e-9), None);
+        assert_eq!(v.tick(last + 1.0 - 1e-9, false), None);
         assert!(matches!(
-            v.tick(last + 1.0 + 1e-9),
+            v.tick(last + 1.0 + 1e-9, false),
             Some(Event::OffboardLost(_))
         ));
         assert_eq!((v.mode(), v.demand()), (Mode::Land, Demand::Land));
         assert!(v.failsafe());
         assert_eq!(v.on_arm(3.0, false, 0.0, true), Verdict::Denied);
-        v.on_touchdown();
+        assert_eq!(v.tick(3.0, false), None); // in the air: still armed
+        assert!(v.armed());
+        assert_eq!(v.tick(3.01, true), Some(Event::Landed));
         assert!(!v.armed());
         assert_eq!(v.demand(), Demand::Idle);
+    }
+
+    /// A vehicle that reaches Land after the tool is down (its failsafe a second late, the
+    /// other vehicle having set the tool down) still disarms: the detector runs at every check.
+    #[test]
+    fn land_after_touchdown_still_disarms() {
+        let mut v = Px4Vehicle::new(Px4Params::default());
+        let last = stream(&mut v, 0.0, 1.2, 0.01);
+        v.on_arm(1.2, true, 0.0, false);
+        assert_eq!(v.on_set_mode(1.2, Some(Mode::Offboard)), Verdict::Accepted);
+        // on the ground in offboard (the tool already down): armed until its failsafe
+        assert_eq!(v.tick(last + 0.5, true), None);
+        assert!(v.armed());
+        assert!(matches!(
+            v.tick(last + 1.1, true),
+            Some(Event::OffboardLost(_))
+        ));
+        assert_eq!(v.tick(last + 1.11, true), Some(Event::Landed));
+        assert!(!v.armed());
     }
 
     /// A forced disarm works in flight; unsupported modes are refused and change nothing.

@@ -144,12 +144,6 @@ impl Rules {
             Rules::ArduCopter(r) => r.mode().name(),
         }
     }
-    /// Touchdown on the SITL's ground plane (PX4's land detector; ArduCopter's runs in its tick).
-    pub fn on_touchdown(&mut self) {
-        if let Rules::Px4(r) = self {
-            r.on_touchdown();
-        }
-    }
     /// Forced disarm.
     pub fn kill(&mut self) {
         match self {
@@ -433,22 +427,22 @@ impl Vehicle {
         }
     }
 
-    /// The periodic rules check at `t` (PX4's failsafe; ArduCopter's land detector, `flying`:
-    /// the plant is in the air) and the armed-time integral over `dt`.
+    /// The periodic rules check at `t` (the land detectors, `flying`: the plant is in the air;
+    /// PX4's offboard-loss failsafe) and the armed-time integral over `dt`.
     pub fn tick(&mut self, t: f64, dt: f64, flying: bool, notes: &mut Vec<VehicleNote>) {
         if self.rules.armed() {
             self.armed_time += dt;
         }
         match &mut self.rules {
-            Rules::Px4(r) => {
-                if let Some(Event::OffboardLost(since)) = r.tick(t) {
-                    self.note(
-                        t,
-                        notes,
-                        format!("offboard lost (no setpoint for {since:.2} s): failsafe AUTO.LAND"),
-                    );
-                }
-            }
+            Rules::Px4(r) => match r.tick(t, !flying) {
+                Some(Event::OffboardLost(since)) => self.note(
+                    t,
+                    notes,
+                    format!("offboard lost (no setpoint for {since:.2} s): failsafe AUTO.LAND"),
+                ),
+                Some(Event::Landed) => self.note(t, notes, "AUTO.LAND: landed, disarmed".into()),
+                None => {}
+            },
             Rules::ArduCopter(r) => {
                 if r.tick(t, !flying) {
                     self.note(t, notes, "LAND: landed, disarmed".into());

@@ -173,30 +173,36 @@ pub fn frames_to_dict(
     // the robust layer's signals, for runs that have it (every frame has it then)
     if !frames.is_empty() && frames.iter().all(|f| f.robust.is_some()) {
         let none = smqt_sim::record::RobustFrame::default();
-        let r = |f: &Frame| f.robust.as_ref().unwrap_or(&none).clone();
-        series!("robust_horizon", 1, |f, v| v.push(r(f).horizon));
+        // every frame has it (checked above); `none` only satisfies the type
+        fn r<'a>(
+            f: &'a Frame,
+            none: &'a smqt_sim::record::RobustFrame,
+        ) -> &'a smqt_sim::record::RobustFrame {
+            f.robust.as_ref().unwrap_or(none)
+        }
+        series!("robust_horizon", 1, |f, v| v.push(r(f, &none).horizon));
         series!("robust_predicted_tip", 3, |f, v| put3(
             &mut v,
-            &r(f).predicted_tip_world
+            &r(f, &none).predicted_tip_world
         ));
         series!("robust_force_estimate", 3, |f, v| put3(
             &mut v,
-            &r(f).estimate_force_world
+            &r(f, &none).estimate_force_world
         ));
         series!("robust_torque_estimate", 3, |f, v| put3(
             &mut v,
-            &r(f).estimate_torque_tool
+            &r(f, &none).estimate_torque_tool
         ));
         series!("robust_force_compensated", 3, |f, v| put3(
             &mut v,
-            &r(f).compensated_force_world
+            &r(f, &none).compensated_force_world
         ));
         series!("robust_torque_compensated", 3, |f, v| put3(
             &mut v,
-            &r(f).compensated_torque_tool
+            &r(f, &none).compensated_torque_tool
         ));
         series!("robust_unactuated_moment", 1, |f, v| v
-            .push(r(f).unactuated_moment));
+            .push(r(f, &none).unactuated_moment));
     }
     let status: Vec<&str> = frames.iter().map(|f| f.alloc_status.as_str()).collect();
     d.set_item("alloc_status", PyList::new(py, status)?)?;

@@ -219,11 +219,11 @@ pub(super) fn decode_robust(data: &[u8]) -> Option<(u64, RobustFrame)> {
         ..Default::default()
     };
     let p = m.predicted.unwrap_or_default();
-    let ok = arr(&mut r.predicted.position_world, &p.position_world)
-        & arr(&mut r.predicted.velocity_world, &p.velocity_world)
-        & arr(&mut r.predicted.attitude, &p.attitude)
-        & arr(&mut r.predicted.omega_tool, &p.omega_tool)
-        & arr(&mut r.predicted_tip_world, &m.predicted_tip_world)
+    let ok = tool_state_into(
+        &mut r.predicted,
+        [&p.position_world, &p.velocity_world, &p.omega_tool],
+        &p.attitude,
+    ) & arr(&mut r.predicted_tip_world, &m.predicted_tip_world)
         & arr(&mut r.estimate_force_world, &m.estimate_force_world)
         & arr(&mut r.estimate_torque_tool, &m.estimate_torque_tool)
         & arr(&mut r.compensated_force_world, &m.compensated_force_world)
@@ -238,6 +238,19 @@ fn arr<T: Copy + Into<f64>, const K: usize>(dst: &mut [f64; K], src: &[T]) -> bo
         *d = (*s).into();
     }
     src.len() == K
+}
+
+/// A `ToolState` message's vectors (position, velocity, ω; attitude) into `dst`; false when a
+/// length is wrong.
+fn tool_state_into<T: Copy + Into<f64>>(
+    dst: &mut ToolFrame,
+    [position, velocity, omega]: [&[T]; 3],
+    attitude: &[T],
+) -> bool {
+    arr(&mut dst.position_world, position)
+        & arr(&mut dst.velocity_world, velocity)
+        & arr(&mut dst.attitude, attitude)
+        & arr(&mut dst.omega_tool, omega)
 }
 
 /// Which message types a telemetry channel holds, from its schema.
@@ -376,10 +389,11 @@ macro_rules! frame_parts_impl {
         fn $merge(f: &mut Frame, k: usize, data: &[u8]) -> bool {
             use prost::Message as _;
             fn tool_frame(dst: &mut ToolFrame, s: &$pb::ToolState) -> bool {
-                arr(&mut dst.position_world, &s.position_world)
-                    & arr(&mut dst.velocity_world, &s.velocity_world)
-                    & arr(&mut dst.attitude, &s.attitude)
-                    & arr(&mut dst.omega_tool, &s.omega_tool)
+                tool_state_into(
+                    dst,
+                    [&s.position_world, &s.velocity_world, &s.omega_tool],
+                    &s.attitude,
+                )
             }
             fn quad_frame(q: &$pb::Quad) -> (QuadFrame, bool) {
                 let mut f = QuadFrame {

@@ -199,17 +199,19 @@ pub(crate) fn run_one(scenario: Result<Scenario, String>, setup: &RunSetup<'_>) 
             };
             // a recorder error is about the log file: say which, and what is left of it
             let log_failed = matches!(e, RunError::Record(_));
-            let message = match &e {
-                RunError::Record(_) if kept => format!(
-                    "writing the log {}: {e} (the file holds what was written before the \
-                     failure, without its summary; `smqt recover` finishes it)",
+            let message = if log_failed {
+                let left = if kept {
+                    " (the file holds what was written before the failure, without its \
+                     summary; `smqt recover` finishes it)"
+                } else {
+                    ""
+                };
+                format!(
+                    "writing the log {}: {e}{left}",
                     crate::show_path::show(&setup.log_path)
-                ),
-                RunError::Record(_) => format!(
-                    "writing the log {}: {e}",
-                    crate::show_path::show(&setup.log_path)
-                ),
-                _ => e.to_string(),
+                )
+            } else {
+                e.to_string()
             };
             RunPart {
                 outcome,

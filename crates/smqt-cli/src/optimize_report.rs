@@ -40,6 +40,13 @@ fn summary_lines(s: &mut String, label: &str, d: &DesignSummary, o: &Outcome) {
         num(d.separation, 3, false),
         num(margin, 3, true)
     );
+    if let (Some(r), None) = (o.rotor_radius, &d.infeasible) {
+        let _ = writeln!(
+            s,
+            "    rotor disks (arm + {} m) clear of each other at every tilt inside the cones",
+            num(r, 3, false)
+        );
+    }
     if let Some((holds, m)) = d.closure {
         let _ = writeln!(
             s,
@@ -89,6 +96,23 @@ pub fn render(o: &Outcome, name: &str) -> String {
         "  search: {} seed {}, {} evaluations in {} generations",
         o.algorithm, o.seed, o.evaluations, o.generations
     );
+    if o.by_quadrotors.len() > 1 {
+        let _ = writeln!(s, "  counts searched (the best kept):");
+        for c in &o.by_quadrotors {
+            let what = match (&c.skipped, c.total_mass) {
+                (Some(why), _) => format!("not searched: {why}"),
+                (None, Some(m)) => format!(
+                    "{} kg in all, guaranteed {} ({} evaluations)",
+                    num(m, 3, false),
+                    force(c.guaranteed),
+                    c.evaluations
+                ),
+                (None, None) => force(c.guaranteed),
+            };
+            let mark = if c.quadrotors == o.quadrotors { "*" } else { " " };
+            let _ = writeln!(s, "   {mark} N = {}: {what}", c.quadrotors);
+        }
+    }
     summary_lines(&mut s, "before (start design)", &o.before, o);
     summary_lines(&mut s, "after (best found)", &o.after, o);
     if o.active_bounds.is_empty() {

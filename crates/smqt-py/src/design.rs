@@ -28,10 +28,10 @@ pub fn design_optimize(
             (smqt_sim::show_path::show(path).to_string(), t)
         }
     };
-    let (spec, n) =
+    let (spec, plan) =
         smqt_sim::design_opt::parse(&name, &text).map_err(|d| errors::config(d.to_string()))?;
     let outcome = py
-        .detach(|| smqt_sim::design_opt::optimize(&spec, n))
+        .detach(|| smqt_sim::design_opt::optimize(&spec, &plan))
         .map_err(errors::simulation)?;
     let scenario =
         smqt_sim::design_opt::scenario_toml(&spec, &outcome).map_err(errors::simulation)?;

@@ -54,12 +54,12 @@ pub fn optimize(
 ) -> Result<u8, Failure> {
     let text = input::read_text(path)?;
     let file = smqt_sim::show_path::show(path).to_string();
-    let (spec, n) =
+    let (spec, plan) =
         smqt_sim::design_opt::parse(&file, &text).map_err(|d| Failure::input(d.to_string()))?;
     let out = output
         .map(|p| Output::prepare(p, "design scenario"))
         .transpose()?;
-    let outcome = smqt_sim::design_opt::optimize(&spec, n).map_err(Failure::run)?;
+    let outcome = smqt_sim::design_opt::optimize(&spec, &plan).map_err(Failure::run)?;
     if let (Some(out), Some(target)) = (out, output) {
         let text = smqt_sim::design_opt::scenario_toml(&spec, &outcome).map_err(Failure::run)?;
         std::fs::write(out.write_path(), text).map_err(|e| {

@@ -10,6 +10,7 @@
 //! - [`optimize`]: the whole run, its before/after [`Outcome`], and [`scenario_toml`], the best
 //!   design as a scenario that `smqt check` and `smqt run` accept.
 
+pub mod clearance;
 pub mod problem;
 #[cfg(feature = "optimize")]
 pub mod search;
@@ -45,37 +46,110 @@ fn with_doc_hint(mut d: Diagnostic) -> Diagnostic {
     d
 }
 
-/// Parses and checks a design file's text: the file, its number of quadrotors N, or the located
-/// error (`file:line:column: key: message`, source line, hint), as for scenario files.
-pub fn parse(file: &str, text: &str) -> Result<(DesignFile, usize), Box<Diagnostic>> {
+/// The numbers of quadrotors a design file searches, and those of its range left out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// The counts N searched, lowest first (at least one).
+    pub counts: Vec<usize>,
+    /// Counts of the range not searched, with the reason (odd with `mirror`, over
+    /// `constraints.max_total_mass`, cannot lift its weight).
+    pub skipped: Vec<(usize, String)>,
+}
+
+/// Parses and checks a design file's text: the file and the counts N it searches ([`Plan`]), or
+/// the located error (`file:line:column: key: message`, source line, hint), as for scenario
+/// files. With one count (`quadrotors = N` or the base model's), a count the constraints refuse is
+/// an error; with a range, such counts are skipped with their reason, and a range that leaves none
+/// is an error.
+pub fn parse(file: &str, text: &str) -> Result<(DesignFile, Plan), Box<Diagnostic>> {
     let f: DesignFile = toml::from_str(text)
         .map_err(|e| Box::new(with_doc_hint(toml_diagnostic(file, text, &e))))?;
     let located = |e: &ScenarioError| Box::new(with_doc_hint(locate_validation(file, text, e, "")));
-    let n = match f.quadrotors {
-        Some(q) => usize::try_from(q).unwrap_or(usize::MAX),
-        None => f.model.quad_count().map_err(|e| located(&e))?,
+    let (lo, hi, ranged) = match f.quadrotors {
+        Some(q) => {
+            let r = q.counts();
+            (*r.start(), *r.end(), matches!(q, spec::QuadrotorCount::Range(_)))
+        }
+        None => {
+            let n = f.model.quad_count().map_err(|e| located(&e))? as u64;
+            (n, n, false)
+        }
     };
-    if !crate::sizes::is_supported(n) {
+    let key = |k: usize| {
+        if !ranged && f.quadrotors.is_none() {
+            "model.attachments".to_string()
+        } else if ranged {
+            format!("quadrotors[{k}]")
+        } else {
+            "quadrotors".to_string()
+        }
+    };
+    for (k, n) in [(0, lo), (1, hi)] {
+        let n = usize::try_from(n).unwrap_or(usize::MAX);
+        if !crate::sizes::is_supported(n) {
+            return Err(located(&ScenarioError::new(key(k), unsupported_message(n))));
+        }
+    }
+    if lo > hi {
         return Err(located(&ScenarioError::new(
-            if f.quadrotors.is_some() {
-                "quadrotors"
-            } else {
-                "model.attachments"
-            },
-            unsupported_message(n),
+            key(1),
+            format!("the range's upper end must be ≥ its lower end {lo} (got {hi})"),
         )));
     }
-    f.validate(n).map_err(|e| located(&e))?;
-    let model = AnyModel::from_spec(&start_spec(&f, n)).map_err(|e| located(&e))?;
-    // the quadrotors, the tool and gravity are not searched: a base model that cannot lift its
-    // weight is refused here, before the search, by the scenarios' rule
-    crate::with_model!(&model, m => crate::preflight::check_weight(
-        m.gravity(),
-        m.mass_total(),
-        m.thrust_max().iter().sum(),
-    ))
-    .map_err(|e| located(&e))?;
-    Ok((f, n))
+    let mut plan = Plan {
+        counts: Vec::new(),
+        skipped: Vec::new(),
+    };
+    for n in lo as usize..=hi as usize {
+        if ranged && f.symmetry == spec::Symmetry::Mirror && n % 2 == 1 {
+            plan.skipped
+                .push((n, "odd: `mirror` symmetry pairs the attachments".into()));
+            continue;
+        }
+        f.validate(n).map_err(|e| located(&e))?;
+        match count_refusal(&f, n) {
+            Ok(()) => plan.counts.push(n),
+            Err(e) if ranged => plan.skipped.push((n, e.message.clone())),
+            Err(e) => return Err(located(&e)),
+        }
+    }
+    if plan.counts.is_empty() {
+        return Err(located(&ScenarioError::new(
+            "quadrotors",
+            format!(
+                "no count of the range can be searched: {}",
+                plan.skipped
+                    .iter()
+                    .map(|(n, why)| format!("N = {n}: {why}"))
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            ),
+        )));
+    }
+    Ok((f, plan))
+}
+
+/// Why N quadrotors cannot be searched, if they cannot: the base model with N of them
+/// (the start design) is invalid, cannot lift its weight (the scenarios' rule: the quadrotors,
+/// the tool and gravity are not searched), or is over `constraints.max_total_mass`.
+fn count_refusal(f: &DesignFile, n: usize) -> Result<(), ScenarioError> {
+    let model = AnyModel::from_spec(&start_spec(f, n))?;
+    crate::with_model!(&model, m => {
+        crate::preflight::check_weight(m.gravity(), m.mass_total(), m.thrust_max().iter().sum())?;
+        if let Some(limit) = f.constraints.max_total_mass {
+            if m.mass_total() > limit {
+                return Err(ScenarioError::new(
+                    "constraints.max_total_mass",
+                    format!(
+                        "the tool and {n} quadrotors weigh {} kg, more than {} kg",
+                        smqt_core::shown::Num(m.mass_total()),
+                        smqt_core::shown::Num(limit)
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    })
 }
 
 /// The start design's model: the base model when it has N quadrotors, else the base with N
@@ -145,6 +219,8 @@ pub struct DesignSummary {
 pub struct Outcome {
     /// Number of quadrotors.
     pub quadrotors: usize,
+    /// The tool and the N quadrotors (kg).
+    pub total_mass: f64,
     /// `cmaes` or `pso`.
     pub algorithm: String,
     /// The seed.
@@ -161,6 +237,8 @@ pub struct Outcome {
     pub weights: Vec<f64>,
     /// `constraints.min_separation` (m).
     pub min_separation: f64,
+    /// `constraints.rotor_radius` (m), when the rotor disks' clearance is checked.
+    pub rotor_radius: Option<f64>,
     /// The start design.
     pub before: DesignSummary,
     /// The best design found.
@@ -169,6 +247,24 @@ pub struct Outcome {
     pub active_bounds: Vec<String>,
     /// The best design as a scenario `[model]` table.
     pub model: ModelSpec,
+    /// Every count of the file's range (one for a single N): its best design's guaranteed force,
+    /// or why it was not searched. The outcome above is the count with the largest force.
+    pub by_quadrotors: Vec<CountResult>,
+}
+
+/// One count N of a design file's range.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CountResult {
+    /// N.
+    pub quadrotors: usize,
+    /// The tool and N quadrotors (kg).
+    pub total_mass: Option<f64>,
+    /// The guaranteed tip force of the best design with N (N); `None` if none was feasible.
+    pub guaranteed: Option<f64>,
+    /// Objective evaluations spent on N.
+    pub evaluations: u64,
+    /// Why N was not searched (then the other fields are empty).
+    pub skipped: Option<String>,
 }
 
 fn attachment_specs<const N: usize>(p: &ModelParams<N>) -> Vec<AttachmentSpec> {
@@ -223,10 +319,43 @@ fn summary<const N: usize>(problem: &Problem<N>, params: &ModelParams<N>) -> Des
     }
 }
 
-/// Runs the optimisation of a parsed file ([`parse`]) for its N quadrotors.
+/// Runs the optimisation of a parsed file ([`parse`]) for each of its counts N, one after the
+/// other (each search uses every core), and returns the outcome of the N with the largest
+/// guaranteed force (the lowest N of equals), with every count's result.
 #[cfg(feature = "optimize")]
-pub fn optimize(f: &DesignFile, n: usize) -> Result<Outcome, String> {
-    crate::with_quad_count!(n, N => optimize_n::<N>(f), else Err(unsupported_message(n)))
+pub fn optimize(f: &DesignFile, plan: &Plan) -> Result<Outcome, String> {
+    let mut best: Option<Outcome> = None;
+    let mut results = Vec::new();
+    for &n in &plan.counts {
+        let o = crate::with_quad_count!(n, N => optimize_n::<N>(f), else Err(unsupported_message(n)))?;
+        results.push(CountResult {
+            quadrotors: n,
+            total_mass: Some(o.total_mass),
+            guaranteed: o.after.guaranteed,
+            evaluations: o.evaluations,
+            skipped: None,
+        });
+        let better = match &best {
+            None => true,
+            Some(b) => o.after.guaranteed.unwrap_or(-1.0) > b.after.guaranteed.unwrap_or(-1.0),
+        };
+        if better {
+            best = Some(o);
+        }
+    }
+    for (n, why) in &plan.skipped {
+        results.push(CountResult {
+            quadrotors: *n,
+            total_mass: None,
+            guaranteed: None,
+            evaluations: 0,
+            skipped: Some(why.clone()),
+        });
+    }
+    results.sort_by_key(|r| r.quadrotors);
+    let mut best = best.ok_or("the design file searches no count of quadrotors")?;
+    best.by_quadrotors = results;
+    Ok(best)
 }
 
 /// The problem of a parsed file for N quadrotors (the start design is its base).
@@ -249,8 +378,10 @@ fn optimize_n<const N: usize>(f: &DesignFile) -> Result<Outcome, String> {
         attachments: Some(attachment_specs(&best)),
         ..f.model.clone()
     };
+    let total_mass = best.tool.mass + best.quadrotors.iter().map(|q| q.mass).sum::<f64>();
     Ok(Outcome {
         quadrotors: N,
+        total_mass,
         algorithm: match f.optimizer.algorithm {
             spec::Algorithm::Cmaes => "cmaes".into(),
             spec::Algorithm::Pso => "pso".into(),
@@ -266,10 +397,12 @@ fn optimize_n<const N: usize>(f: &DesignFile) -> Result<Outcome, String> {
             .collect(),
         weights: problem.directions.iter().map(|d| d.weight).collect(),
         min_separation: f.constraints.min_separation,
+        rotor_radius: f.constraints.rotor_radius,
         before,
         after,
         active_bounds: problem.active_bounds(&result.x),
         model,
+        by_quadrotors: Vec::new(),
     })
 }
 

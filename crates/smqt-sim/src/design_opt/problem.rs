@@ -19,15 +19,21 @@
 //! $$c(x) = \begin{cases} -F_{\text{guar}}(x) \le 0 & \text{feasible, hovers (N)}\\
 //! 0 & \text{feasible, cannot hover level}\\
 //! 1 + v(x) & \text{otherwise,}\end{cases}\qquad
-//! v = \frac{\max(0,\ s_{\min} - \min_{i<j}|r_i - r_j|)}{s_{\min}} + [\text{closure required and
-//! missing}] + 2\,[\text{model invalid or solver failure}].$$
-//! The separation term is graded (it leads the search back), the others are steps. A design
-//! violating the separation is not solved at all (its SOCPs are skipped).
+//! v = \frac{\max(0,\ s_{\min} - \min_{i<j}|r_i - r_j|)}{s_{\min}} +
+//!   \frac{(\rho_i + \rho_j - |r_i - r_j|)^+}{\rho_i + \rho_j}\Big|_{\text{disks }i,j\text{ can touch}} +
+//!   \frac{\delta_{\text{closure}}}{\pi/2} + 2\,[\text{model invalid or solver failure}],$$
+//! every term graded so that the search is led back to feasibility: the separation deficit; for
+//! the first pair whose rotor disks can touch inside their cones ([`super::clearance`], with
+//! `constraints.rotor_radius`), the overlap of their enclosing balls (≥ 10⁻³); without force
+//! closure (when required), the widening $\delta$ of every cone that would give it, over π/2
+//! (1 when none does). A design violating a geometric constraint is not solved at all (its SOCPs
+//! are skipped).
 
 use smqt_core::design::{self, WeightedDirection};
 use smqt_core::model::{Attachment, ModelParams};
 use smqt_core::{Real, Rot3, SmqtModel, Vec3};
 
+use super::clearance::{footprints_touch, Footprint};
 use super::spec::{DesignFile, DirectionKind, Symmetry};
 
 /// Variables per free attachment: r_x, r_y, r_z, tilt, azimuth, φ.
@@ -58,6 +64,7 @@ pub struct Problem<const N: usize> {
     pub directions: Vec<WeightedDirection>,
     min_separation: Real,
     force_closure: bool,
+    rotor_radius: Option<Real>,
 }
 
 /// One scored design.
@@ -162,6 +169,7 @@ impl<const N: usize> Problem<N> {
             directions,
             min_separation: file.constraints.min_separation,
             force_closure: file.constraints.force_closure,
+            rotor_radius: file.constraints.rotor_radius,
         }
     }
 
@@ -270,13 +278,31 @@ impl<const N: usize> Problem<N> {
             closure: None,
             infeasible: None,
         };
+        // the geometric constraints first: graded, and a design violating one is not solved
+        let mut v = 0.0;
+        let mut why = Vec::new();
         let deficit = (self.min_separation - separation).max(0.0);
         if deficit > 0.0 {
-            e.cost = 1.0 + deficit / self.min_separation;
-            e.infeasible = Some(format!(
+            v += deficit / self.min_separation;
+            why.push(format!(
                 "joint points {separation:.4} m apart, less than constraints.min_separation = {} m",
                 self.min_separation
             ));
+        }
+        if let Some(rotor) = self.rotor_radius {
+            if let Some((i, j, overlap)) = disk_contact(params, rotor) {
+                v += overlap;
+                why.push(format!(
+                    "the rotor disks of quadrotors {} and {} can touch inside their cones \
+                     (constraints.rotor_radius = {rotor} m)",
+                    i + 1,
+                    j + 1
+                ));
+            }
+        }
+        if v > 0.0 {
+            e.cost = 1.0 + v;
+            e.infeasible = Some(why.join("; "));
             return e;
         }
         let model = match SmqtModel::new(*params) {
@@ -291,7 +317,7 @@ impl<const N: usize> Problem<N> {
                 Ok((holds, margin)) => {
                     e.closure = Some((holds, margin));
                     if !holds {
-                        e.cost = 2.0;
+                        e.cost = 1.0 + closure_deficit(&model);
                         e.infeasible = Some("no force closure (constraints.force_closure)".into());
                         return e;
                     }
@@ -335,6 +361,55 @@ impl<const N: usize> Problem<N> {
             })
             .collect()
     }
+}
+
+/// How far a design without force closure is from it, in (0, 1]: the widening $\delta$ of
+/// every cone that would give closure (`design::force_closure`'s angular margin, bisected to
+/// 1e-7 rad) over π/2; 1 when no widening does (rank B < 6, or not even half-space cones) or the
+/// analysis fails. It falls to 0 as the design approaches closure: the penalty's gradient.
+fn closure_deficit<const N: usize>(model: &SmqtModel<N>) -> Real {
+    match design::force_closure(model) {
+        Ok(design::ForceClosure {
+            angle_margin: Some(m),
+            ..
+        }) if m < 0.0 => (-m / core::f64::consts::FRAC_PI_2).clamp(1e-9, 1.0),
+        // closure at δ = 0 within the bisection's tolerance: the least deficit
+        Ok(design::ForceClosure {
+            angle_margin: Some(_),
+            ..
+        }) => 1e-9,
+        _ => 1.0,
+    }
+}
+
+/// The first pair of quadrotors whose rotor disks can touch at some tilt inside their cones
+/// ([`super::clearance`]; disk radius = arm length + `rotor_radius`), with the overlap of their
+/// disks' enclosing balls relative to the sum of radii (> 0 whenever they touch: it grades the
+/// penalty towards spreading them).
+pub fn disk_contact<const N: usize>(
+    params: &ModelParams<N>,
+    rotor_radius: Real,
+) -> Option<(usize, usize, Real)> {
+    let footprint = |i: usize| {
+        let a = &params.attachments[i];
+        Footprint {
+            centre: a.r,
+            axis: a.p.normalize(),
+            half_angle: a.phi,
+            radius: params.quadrotors[i].arm_length + rotor_radius,
+        }
+    };
+    for i in 0..N {
+        for j in i + 1..N {
+            let (a, b) = (footprint(i), footprint(j));
+            if footprints_touch(&a, &b) {
+                let reach = a.radius + b.radius;
+                let overlap = (reach - (a.centre - b.centre).norm()) / reach;
+                return Some((i, j, overlap.max(1e-3)));
+            }
+        }
+    }
+    None
 }
 
 /// The smallest distance between two joint points (m); infinite for one attachment.

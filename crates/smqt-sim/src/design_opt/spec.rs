@@ -28,9 +28,10 @@ pub struct DesignFile {
     /// The base model, as a scenario's `[model]` table: the tool, quadrotors (thrust limits),
     /// tip and gravity, and the attachments the search starts from. Required.
     pub model: ModelSpec,
-    /// Number of quadrotors N (2..=8); default the base model's.
+    /// Number of quadrotors N (2..=8), or a range `[lo, hi]` of them (each N searched, the best
+    /// design kept); default the base model's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub quadrotors: Option<u64>,
+    pub quadrotors: Option<QuadrotorCount>,
     /// `none` (default), `rotational` (attachment i is attachment 1 turned by 360°·i/N about the
     /// tool's D axis) or `mirror` (N even: attachment i + N/2 is attachment i mirrored in the
     /// tool's N–D plane).
@@ -51,6 +52,59 @@ pub struct DesignFile {
 
 fn default_name() -> String {
     "design".into()
+}
+
+/// `quadrotors = N` or `quadrotors = [lo, hi]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(untagged)]
+pub enum QuadrotorCount {
+    /// One count.
+    One(u64),
+    /// Every count from `[0]` to `[1]` (inclusive).
+    Range([u64; 2]),
+}
+
+impl QuadrotorCount {
+    /// The counts, lowest first (empty if the range is reversed).
+    pub fn counts(&self) -> core::ops::RangeInclusive<u64> {
+        match *self {
+            Self::One(n) => n..=n,
+            Self::Range([lo, hi]) => lo..=hi,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for QuadrotorCount {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = QuadrotorCount;
+            fn expecting(&self, f: &mut core::fmt::Formatter) -> core::fmt::Result {
+                f.write_str("a number of quadrotors (e.g. 4) or a range [lo, hi] (e.g. [3, 6])")
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<Self::Value, E> {
+                u64::try_from(v)
+                    .map(QuadrotorCount::One)
+                    .map_err(|_| E::custom(format!("a number of quadrotors cannot be {v}")))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Self::Value, E> {
+                Ok(QuadrotorCount::One(v))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Self::Value, A::Error> {
+                use serde::de::Error;
+                let mut next = |k: usize| -> Result<u64, A::Error> {
+                    a.next_element::<u64>()?
+                        .ok_or_else(|| A::Error::invalid_length(k, &"a range [lo, hi]"))
+                };
+                let (lo, hi) = (next(0)?, next(1)?);
+                if a.next_element::<u64>()?.is_some() {
+                    return Err(A::Error::invalid_length(3, &"a range [lo, hi]"));
+                }
+                Ok(QuadrotorCount::Range([lo, hi]))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// Symmetry imposed on the attachments.
@@ -107,6 +161,15 @@ pub struct Constraints {
     /// Require force closure under the cones (Prop. 2); default false.
     #[serde(default)]
     pub force_closure: bool,
+    /// Propeller radius (m, > 0): with it, the rotor disks of two quadrotors (the arm length
+    /// plus this, about the joint point) must not touch at any tilt inside the cones
+    /// ([`super::clearance`]); default none (not checked).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rotor_radius: Option<f64>,
+    /// The largest total mass, tool and quadrotors (kg, > 0); a count N above it is not
+    /// searched; default none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_total_mass: Option<f64>,
 }
 
 /// The direction set of the guaranteed tip force.
@@ -345,6 +408,28 @@ impl DesignFile {
                     smqt_core::shown::Num(c.min_separation)
                 ),
             ));
+        }
+        if let Some(r) = c.rotor_radius {
+            if !(r.is_finite() && r > 0.0 && r <= MAX_EXTENT_M) {
+                return Err(err(
+                    "constraints.rotor_radius",
+                    format!(
+                        "must be a propeller radius in (0, {MAX_EXTENT_M}] m (got {})",
+                        smqt_core::shown::Num(r)
+                    ),
+                ));
+            }
+        }
+        if let Some(m) = c.max_total_mass {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(err(
+                    "constraints.max_total_mass",
+                    format!(
+                        "must be a mass > 0 kg (got {})",
+                        smqt_core::shown::Num(m)
+                    ),
+                ));
+            }
         }
         self.validate_objective()?;
         let o = &self.optimizer;

@@ -9,7 +9,7 @@ use super::*;
 /// the preset's (height −0.05 m, tilt 30° outward). Six task directions (±N, ±E, ±D at the tip).
 const SLICE: &str = include_str!("../../../../tests/data/designs/s3qt-slice.toml");
 
-fn slice(extra: &str) -> (DesignFile, usize) {
+fn slice(extra: &str) -> (DesignFile, Plan) {
     let text = SLICE.replace("[optimizer]", &format!("{extra}\n[optimizer]"));
     parse("slice.toml", &text).unwrap()
 }
@@ -21,7 +21,7 @@ fn parse_err(text: &str) -> String {
 #[test]
 fn the_slice_has_two_variables() {
     let (f, n) = slice("");
-    assert_eq!(n, 3);
+    assert_eq!(n.counts, [3]);
     let p = problem::<3>(&f).unwrap();
     assert_eq!(p.dimension(), 2);
     // the preset is the start: radius 0.45 m and φ = 65° sit at x = (0.667, 1)
@@ -58,7 +58,7 @@ fn a_dense_grid_finds_nothing_better_than_the_optimiser() {
     // docs/DESIGN_OPTIMISATION.md, why CMA-ES is the default.)
     let (f, n) = slice("");
     assert_eq!(f.optimizer.algorithm, spec::Algorithm::Cmaes);
-    let out = optimize(&f, n).unwrap();
+    let out = optimize(&f, &n).unwrap();
     let best = out.after.guaranteed.unwrap();
     assert!(
         grid_best.0 <= best * (1.0 + 2e-3),
@@ -84,7 +84,7 @@ fn same_seed_same_design_on_one_and_two_threads() {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| optimize(&f, n).unwrap())
+                .install(|| optimize(&f, &n).unwrap())
         };
         let (one, two) = (run(1), run(2));
         assert_eq!(one, two, "{algorithm}");
@@ -98,7 +98,7 @@ fn same_seed_same_design_on_one_and_two_threads() {
 fn the_best_design_is_a_valid_scenario() {
     let (mut f, n) = slice("");
     f.optimizer.budget = 20;
-    let out = optimize(&f, n).unwrap();
+    let out = optimize(&f, &n).unwrap();
     let text = scenario_toml(&f, &out).unwrap();
     let s = Scenario::from_toml_source("best.toml", &text).unwrap();
     assert_eq!(s.model, out.model);
@@ -184,8 +184,8 @@ fn bad_files_are_located() {
 #[test]
 fn another_quadrotor_count_starts_evenly_spaced() {
     let (mut f, n) = slice("");
-    assert_eq!(n, 3);
-    f.quadrotors = Some(4);
+    assert_eq!(n.counts, [3]);
+    f.quadrotors = Some(spec::QuadrotorCount::One(4));
     f.attachment.r_min = [-0.5, -0.5, -0.05];
     f.attachment.r_max = [0.5, 0.5, -0.05];
     let p = problem::<4>(&f).unwrap();
@@ -196,7 +196,7 @@ fn another_quadrotor_count_starts_evenly_spaced() {
     // a box off the axis (the slice's, a segment from 0.15 to 0.6 m on N): the circle through
     // its centre, 0.375 m
     let (mut f, _) = slice("");
-    f.quadrotors = Some(6);
+    f.quadrotors = Some(spec::QuadrotorCount::One(6));
     let p = problem::<6>(&f).unwrap();
     let a = p.base().attachments;
     assert!((a[0].r - smqt_core::Vec3::new(0.375, 0.0, -0.05)).norm() < 1e-12);
@@ -239,6 +239,125 @@ fn what_no_search_can_fix_is_refused_before_it() {
 fn the_shipped_example_parses() {
     let text = include_str!("../../../../designs/s3qt-optimize.toml");
     let (f, n) = parse("designs/s3qt-optimize.toml", text).unwrap();
-    assert_eq!(n, 3);
+    assert_eq!(n.counts, [3]);
     assert_eq!(problem::<3>(&f).unwrap().dimension(), 6);
+}
+
+/// The rotor disks (Hummingbirds: arm 0.17 m + 0.1 m propellers, ρ = 0.27 m) on the slice:
+/// joint points r√3 apart. Below 2ρ = 0.54 m, with cones of 30°-outward axes and φ ≥ 30°, the
+/// bands meet (the analytic coplanar case of `clearance` bounds it: disks touch already at
+/// φ = 0 when r√3 < 2ρ), so the design is refused with the pair named and a penalty that falls
+/// as the joints spread; above 0.54 m the balls are apart and nothing is refused.
+#[test]
+fn rotor_disks_that_can_touch_are_refused_with_a_graded_penalty() {
+    let text = SLICE.replace("min_separation = 0.5", "min_separation = 0.0\nrotor_radius = 0.1");
+    let (f, _) = parse("r.toml", &text).unwrap();
+    let (mut f0, _) = slice("");
+    f0.constraints.min_separation = 0.0;
+    let p = problem::<3>(&f).unwrap();
+    let p0 = problem::<3>(&f0).unwrap();
+    // x[0] = radius in [0.15, 0.6], x[1] = φ in [30°, 65°]
+    let at = |r: f64| [(r - 0.15) / 0.45, 0.5];
+    let mut last = f64::INFINITY;
+    for r in [0.16, 0.2, 0.25, 0.3] {
+        let e = p.evaluate(&at(r));
+        let why = e.infeasible.clone().unwrap_or_default();
+        assert!(why.contains("rotor disks of quadrotors 1 and 2"), "r {r}: {why}");
+        assert!(e.cost > 1.0 && e.cost < last, "r {r}: cost {} after {last}", e.cost);
+        last = e.cost;
+    }
+    for r in [0.32, 0.45, 0.6] {
+        let (e, e0) = (p.evaluate(&at(r)), p0.evaluate(&at(r)));
+        assert!(e.infeasible.is_none(), "r {r}: {:?}", e.infeasible);
+        // the constraint changes nothing where it holds
+        assert_eq!(e.cost, e0.cost, "r {r}");
+    }
+}
+
+/// Force closure as a graded penalty: a design without closure costs 1 + δ/(π/2), δ the
+/// widening of every cone that closes it. Checked against the closure test itself
+/// (`force_closure_holds`, an independent SOCP per model): φ + δ(1 + 10⁻³) closes, φ + δ(1 − 10⁻²)
+/// does not; and δ shrinks as the cones widen towards closure (the S3QT's 30°-outward axes
+/// need φ > 60° for a thrust to point above the horizontal).
+#[test]
+fn missing_force_closure_is_penalised_by_the_widening_it_needs() {
+    let (mut f, _) = slice("");
+    f.constraints.force_closure = true;
+    let p = problem::<3>(&f).unwrap();
+    let phi_x = |deg: f64| (deg - 30.0) / 35.0;
+    let mut last = f64::INFINITY;
+    for phi in [35.0, 45.0, 55.0] {
+        let x = [(0.45 - 0.15) / 0.45, phi_x(phi)];
+        let e = p.evaluate(&x);
+        assert_eq!(e.infeasible.as_deref(), Some("no force closure (constraints.force_closure)"));
+        assert!(e.cost > 1.0 && e.cost < 2.0 && e.cost < last, "φ {phi}: {}", e.cost);
+        last = e.cost;
+        let delta = (e.cost - 1.0) * core::f64::consts::FRAC_PI_2;
+        let widened = |k: f64| {
+            let mut params = p.params(p.attachments(&x));
+            for a in params.attachments.iter_mut() {
+                a.phi += k * delta;
+            }
+            let m = smqt_core::SmqtModel::new(params).unwrap();
+            design::force_closure_holds(&m).unwrap().0
+        };
+        assert!(widened(1.0 + 1e-3), "φ {phi}: widening by δ = {delta} does not close");
+        assert!(!widened(1.0 - 1e-2), "φ {phi}: closes before δ = {delta}");
+    }
+}
+
+/// A range of counts: each N searched with the file's budget, the best kept, every count
+/// reported; `constraints.max_total_mass` leaves the counts over it out (with the masses), and
+/// a range it leaves empty is refused at its key. Each count's result equals a search of that
+/// count alone (the same seed and file).
+#[test]
+fn a_range_of_counts_searches_each_and_keeps_the_best() {
+    let (f3, plan3) = slice("");
+    let mut f4 = f3.clone();
+    f4.quadrotors = Some(spec::QuadrotorCount::One(4));
+    let plan4 = Plan {
+        counts: vec![4],
+        skipped: vec![],
+    };
+    let (g3, g4) = (
+        optimize(&f3, &plan3).unwrap().after.guaranteed.unwrap(),
+        optimize(&f4, &plan4).unwrap().after.guaranteed.unwrap(),
+    );
+    let (f, plan) = slice("");
+    let mut f = f;
+    f.quadrotors = Some(spec::QuadrotorCount::Range([3, 4]));
+    let plan = Plan {
+        counts: vec![3, 4],
+        ..plan
+    };
+    let out = optimize(&f, &plan).unwrap();
+    let by: Vec<_> = out.by_quadrotors.iter().map(|c| (c.quadrotors, c.guaranteed)).collect();
+    assert_eq!(by, [(3, Some(g3)), (4, Some(g4))]);
+    assert_eq!(out.quadrotors, if g4 > g3 { 4 } else { 3 });
+
+    // the mass limit between the 3- and the 4-quadrotor system
+    let text = SLICE.replace("name = \"slice\"", "name = \"slice\"\nquadrotors = [3, 5]");
+    let (_, plan) = parse("r.toml", &text).unwrap();
+    assert_eq!(plan.counts, [3, 4, 5]);
+    let m3 = out.by_quadrotors[0].total_mass.unwrap();
+    let m4 = out.by_quadrotors[1].total_mass.unwrap();
+    let limit = 0.5 * (m3 + m4);
+    let text = text.replace(
+        "min_separation = 0.5",
+        &format!("min_separation = 0.5\nmax_total_mass = {limit}"),
+    );
+    let (_, plan) = parse("r.toml", &text).unwrap();
+    assert_eq!(plan.counts, [3]);
+    assert_eq!(plan.skipped.len(), 2, "{:?}", plan.skipped);
+    assert!(plan.skipped[0].1.contains("the tool and 4 quadrotors weigh"), "{:?}", plan.skipped);
+    let e = parse_err(&text.replace("[3, 5]", "[4, 5]"));
+    assert!(e.contains("quadrotors: no count of the range can be searched"), "{e}");
+    let e = parse_err(&text.replace("[3, 5]", "[5, 3]"));
+    assert!(e.contains("quadrotors[1]: the range's upper end"), "{e}");
+    let e = parse_err(&text.replace("[3, 5]", "[3, 9]"));
+    assert!(e.contains("quadrotors[1]: 9 quadrotors are not supported"), "{e}");
+    let e = parse_err(&text.replace("[3, 5]", "\"four\""));
+    assert!(e.contains("a number of quadrotors (e.g. 4) or a range"), "{e}");
+    let e = parse_err(&SLICE.replace("min_separation = 0.5", "min_separation = 0.5\nrotor_radius = -0.1"));
+    assert!(e.contains("constraints.rotor_radius: must be a propeller radius"), "{e}");
 }

@@ -120,6 +120,30 @@ pub fn render(o: &Outcome, name: &str) -> String {
     } else {
         let _ = writeln!(s, "  on a bound: {}", o.active_bounds.join("; "));
     }
+    if !o.front.is_empty() {
+        let _ = writeln!(
+            s,
+            "  Pareto front, guaranteed force against force-closure margin ({} more evaluations):",
+            o.front_evaluations
+        );
+        for (k, p) in o.front.iter().enumerate() {
+            let floor = p
+                .floor_deg
+                .map_or(String::new(), |f| format!(" (floor {} deg)", num(f, 3, false)));
+            let margin = p
+                .closure_margin_deg
+                .map_or("no closure".into(), |m| format!("margin {} deg", num(m, 3, false)));
+            let _ = writeln!(
+                s,
+                "    {:>2} {}, {}{}{}",
+                k + 1,
+                force(p.guaranteed),
+                margin,
+                floor,
+                if p.dominated { ", dominated" } else { "" }
+            );
+        }
+    }
     let _ = writeln!(
         s,
         "  tip force held per direction (N; weight; before -> after):"

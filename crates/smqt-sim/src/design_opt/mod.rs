@@ -11,6 +11,7 @@
 //!   design as a scenario that `smqt check` and `smqt run` accept.
 
 pub mod clearance;
+pub mod front;
 pub mod problem;
 #[cfg(feature = "optimize")]
 pub mod search;
@@ -250,6 +251,11 @@ pub struct Outcome {
     /// Every count of the file's range (one for a single N): its best design's guaranteed force,
     /// or why it was not searched. The outcome above is the count with the largest force.
     pub by_quadrotors: Vec<CountResult>,
+    /// With `[pareto]`: the front of the guaranteed force against the closure margin for the
+    /// best count, in the order of its searches (`front`); empty without.
+    pub front: Vec<front::FrontPoint>,
+    /// Evaluations the front's searches spent (beyond `evaluations`).
+    pub front_evaluations: u64,
 }
 
 /// One count N of a design file's range.
@@ -324,10 +330,11 @@ fn summary<const N: usize>(problem: &Problem<N>, params: &ModelParams<N>) -> Des
 /// guaranteed force (the lowest N of equals), with every count's result.
 #[cfg(feature = "optimize")]
 pub fn optimize(f: &DesignFile, plan: &Plan) -> Result<Outcome, String> {
-    let mut best: Option<Outcome> = None;
+    let mut best: Option<(Outcome, Vec<f64>)> = None;
     let mut results = Vec::new();
     for &n in &plan.counts {
-        let o = crate::with_quad_count!(n, N => optimize_n::<N>(f), else Err(unsupported_message(n)))?;
+        let (o, x) =
+            crate::with_quad_count!(n, N => optimize_n::<N>(f), else Err(unsupported_message(n)))?;
         results.push(CountResult {
             quadrotors: n,
             total_mass: Some(o.total_mass),
@@ -337,10 +344,10 @@ pub fn optimize(f: &DesignFile, plan: &Plan) -> Result<Outcome, String> {
         });
         let better = match &best {
             None => true,
-            Some(b) => o.after.guaranteed.unwrap_or(-1.0) > b.after.guaranteed.unwrap_or(-1.0),
+            Some((b, _)) => o.after.guaranteed.unwrap_or(-1.0) > b.after.guaranteed.unwrap_or(-1.0),
         };
         if better {
-            best = Some(o);
+            best = Some((o, x));
         }
     }
     for (n, why) in &plan.skipped {
@@ -353,9 +360,29 @@ pub fn optimize(f: &DesignFile, plan: &Plan) -> Result<Outcome, String> {
         });
     }
     results.sort_by_key(|r| r.quadrotors);
-    let mut best = best.ok_or("the design file searches no count of quadrotors")?;
+    let (mut best, x) = best.ok_or("the design file searches no count of quadrotors")?;
     best.by_quadrotors = results;
+    if let Some(p) = &f.pareto {
+        let n = best.quadrotors;
+        let points = usize::try_from(p.points).unwrap_or(2);
+        let (front, spent) = crate::with_quad_count!(n, N => front_n::<N>(f, &x, points),
+            else Err(unsupported_message(n)))?;
+        best.front = front;
+        best.front_evaluations = spent;
+    }
     Ok(best)
+}
+
+#[cfg(feature = "optimize")]
+fn front_n<const N: usize>(
+    f: &DesignFile,
+    best: &[f64],
+    points: usize,
+) -> Result<(Vec<front::FrontPoint>, u64), String> {
+    let problem = problem::<N>(f)?;
+    front::front(&problem, &f.optimizer, best, points, |x| {
+        attachment_specs(&problem.params(problem.attachments(x)))
+    })
 }
 
 /// The problem of a parsed file for N quadrotors (the start design is its base).
@@ -367,7 +394,7 @@ pub fn problem<const N: usize>(f: &DesignFile) -> Result<Problem<N>, String> {
 }
 
 #[cfg(feature = "optimize")]
-fn optimize_n<const N: usize>(f: &DesignFile) -> Result<Outcome, String> {
+fn optimize_n<const N: usize>(f: &DesignFile) -> Result<(Outcome, Vec<f64>), String> {
     let problem = problem::<N>(f)?;
     let start = problem.start();
     let result = search::search(&problem, &f.optimizer, &start)?;
@@ -379,7 +406,7 @@ fn optimize_n<const N: usize>(f: &DesignFile) -> Result<Outcome, String> {
         ..f.model.clone()
     };
     let total_mass = best.tool.mass + best.quadrotors.iter().map(|q| q.mass).sum::<f64>();
-    Ok(Outcome {
+    let outcome = Outcome {
         quadrotors: N,
         total_mass,
         algorithm: match f.optimizer.algorithm {
@@ -403,7 +430,10 @@ fn optimize_n<const N: usize>(f: &DesignFile) -> Result<Outcome, String> {
         active_bounds: problem.active_bounds(&result.x),
         model,
         by_quadrotors: Vec::new(),
-    })
+        front: Vec::new(),
+        front_evaluations: 0,
+    };
+    Ok((outcome, result.x))
 }
 
 /// The best design as a scenario file (a 5-s hover at 1.5 m, every other key at its default)

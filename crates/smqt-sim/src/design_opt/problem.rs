@@ -50,6 +50,22 @@ pub struct Variable {
     pub slot: usize,
 }
 
+/// What a search maximises (the Pareto front's ε-constraint searches, [`super::front`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Goal {
+    /// The guaranteed tip force (the design file's objective).
+    Force,
+    /// The guaranteed tip force with the force-closure margin at least `floor` (rad): a design
+    /// below it costs $1 + (\text{floor} - m)/(\pi/2)$ (graded, ranked below every feasible one).
+    ForceWithMargin {
+        /// The least closure margin (rad).
+        floor: Real,
+    },
+    /// The force-closure margin $m$ alone (cost $-m$ in radians; a design without closure is
+    /// penalised by the widening it needs, as with `force_closure = true`).
+    Margin,
+}
+
 /// The decoded and scored design problem for N quadrotors.
 #[derive(Clone, Debug)]
 pub struct Problem<const N: usize> {
@@ -65,6 +81,8 @@ pub struct Problem<const N: usize> {
     min_separation: Real,
     force_closure: bool,
     rotor_radius: Option<Real>,
+    /// What the search maximises (default [`Goal::Force`]).
+    pub goal: Goal,
 }
 
 /// One scored design.
@@ -78,6 +96,9 @@ pub struct Evaluation {
     pub separation: Real,
     /// Force closure (verdict, $s^\star$) when it was checked (required by the file).
     pub closure: Option<(bool, Real)>,
+    /// The force-closure angular margin (rad: every cone may narrow by it and closure holds),
+    /// when the goal needs it and closure holds.
+    pub margin: Option<Real>,
     /// Why the design is infeasible, if it is.
     pub infeasible: Option<String>,
 }
@@ -170,6 +191,7 @@ impl<const N: usize> Problem<N> {
             min_separation: file.constraints.min_separation,
             force_closure: file.constraints.force_closure,
             rotor_radius: file.constraints.rotor_radius,
+            goal: Goal::Force,
         }
     }
 
@@ -276,6 +298,7 @@ impl<const N: usize> Problem<N> {
             guaranteed: None,
             separation,
             closure: None,
+            margin: None,
             infeasible: None,
         };
         // the geometric constraints first: graded, and a design violating one is not solved
@@ -312,7 +335,42 @@ impl<const N: usize> Problem<N> {
                 return e;
             }
         };
-        if self.force_closure {
+        if self.goal != Goal::Force {
+            // the margin goals need closure and its margin
+            match design::force_closure(&model) {
+                Ok(c) if c.holds => {
+                    let m = c.angle_margin.unwrap_or(0.0);
+                    e.closure = Some((true, c.internal_force_margin));
+                    e.margin = Some(m);
+                    match self.goal {
+                        Goal::Margin => {
+                            e.cost = -m;
+                            return e;
+                        }
+                        Goal::ForceWithMargin { floor } if m < floor => {
+                            e.cost = 1.0 + (floor - m) / core::f64::consts::FRAC_PI_2;
+                            e.infeasible = Some(format!(
+                                "force-closure margin {:.3} deg below the front's floor {:.3} deg",
+                                m.to_degrees(),
+                                floor.to_degrees()
+                            ));
+                            return e;
+                        }
+                        _ => {}
+                    }
+                }
+                Ok(c) => {
+                    e.closure = Some((false, c.internal_force_margin));
+                    e.cost = 1.0 + deficit_of(Some(&c));
+                    e.infeasible = Some("no force closure (the front's margin needs it)".into());
+                    return e;
+                }
+                Err(err) => {
+                    e.infeasible = Some(format!("force closure: {err}"));
+                    return e;
+                }
+            }
+        } else if self.force_closure {
             match design::force_closure_holds(&model) {
                 Ok((holds, margin)) => {
                     e.closure = Some((holds, margin));
@@ -368,17 +426,16 @@ impl<const N: usize> Problem<N> {
 /// 1e-7 rad) over π/2; 1 when no widening does (rank B < 6, or not even half-space cones) or the
 /// analysis fails. It falls to 0 as the design approaches closure: the penalty's gradient.
 fn closure_deficit<const N: usize>(model: &SmqtModel<N>) -> Real {
-    match design::force_closure(model) {
-        Ok(design::ForceClosure {
-            angle_margin: Some(m),
-            ..
-        }) if m < 0.0 => (-m / core::f64::consts::FRAC_PI_2).clamp(1e-9, 1.0),
+    deficit_of(design::force_closure(model).ok().as_ref())
+}
+
+/// [`closure_deficit`] of an analysis already made (`None`: it failed).
+fn deficit_of(c: Option<&design::ForceClosure>) -> Real {
+    match c.and_then(|c| c.angle_margin) {
+        Some(m) if m < 0.0 => (-m / core::f64::consts::FRAC_PI_2).clamp(1e-9, 1.0),
         // closure at δ = 0 within the bisection's tolerance: the least deficit
-        Ok(design::ForceClosure {
-            angle_margin: Some(_),
-            ..
-        }) => 1e-9,
-        _ => 1.0,
+        Some(_) => 1e-9,
+        None => 1.0,
     }
 }
 

@@ -48,6 +48,38 @@ pub struct DesignFile {
     /// The outer search (default: CMA-ES, seed 0, 2 000 evaluations).
     #[serde(default)]
     pub optimizer: OptimizerSpec,
+    /// A Pareto front of the guaranteed force against a second objective (default: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pareto: Option<ParetoSpec>,
+}
+
+/// The second objective of a Pareto front.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SecondObjective {
+    /// The force-closure angular margin: how much every cone may narrow (the joints' play,
+    /// a worn stop) with force closure kept (`smqt_core::design::force_closure`).
+    #[default]
+    ClosureMargin,
+}
+
+/// `[pareto]`: the front of the guaranteed force against a second objective, by ε-constraint
+/// searches ([`super::front`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParetoSpec {
+    /// The second objective; default `closure-margin`.
+    #[serde(default)]
+    pub objective: SecondObjective,
+    /// Designs on the front, both ends included (2..=20; fewer when a search finds no design
+    /// on or above its floor); each is one search of
+    /// `optimizer.budget` evaluations. Default 6.
+    #[serde(default = "default_front_points")]
+    pub points: u64,
+}
+
+fn default_front_points() -> u64 {
+    6
 }
 
 fn default_name() -> String {
@@ -428,6 +460,14 @@ impl DesignFile {
                         "must be a mass > 0 kg (got {})",
                         smqt_core::shown::Num(m)
                     ),
+                ));
+            }
+        }
+        if let Some(p) = &self.pareto {
+            if !(2..=20).contains(&p.points) {
+                return Err(err(
+                    "pareto.points",
+                    format!("must be in 2..=20 designs, both ends included (got {})", p.points),
                 ));
             }
         }

@@ -361,3 +361,56 @@ fn a_range_of_counts_searches_each_and_keeps_the_best() {
     let e = parse_err(&SLICE.replace("min_separation = 0.5", "min_separation = 0.5\nrotor_radius = -0.1"));
     assert!(e.contains("constraints.rotor_radius: must be a propeller radius"), "{e}");
 }
+
+/// The Pareto front of the guaranteed force against the closure margin, on the slice with
+/// force closure: its ends are the file's own search (the largest force) and the largest margin;
+/// every point has closure and holds its floor; the dominated flags are those of a pairwise
+/// comparison written here; and the ends are checked against independent figures: the force end
+/// equals the plain search's design, and the margin end against a dense grid of the two
+/// variables (no grid point has a larger margin beyond the search's own convergence, 2 % of the
+/// margin at this budget). (On this slice the margin depends on φ alone, so the front is nearly
+/// one point: the trade-off itself is shown on the shipped problem, docs/DESIGN_OPTIMISATION.md.)
+#[test]
+fn the_front_trades_force_for_closure_margin() {
+    let (mut f, plan) = slice("");
+    f.constraints.force_closure = true;
+    let plain = optimize(&f, &plan).unwrap();
+    f.pareto = Some(spec::ParetoSpec {
+        objective: spec::SecondObjective::ClosureMargin,
+        points: 4,
+    });
+    let out = optimize(&f, &plan).unwrap();
+    assert_eq!(out.after, plain.after, "the front does not change the main search");
+    assert!((2..=4).contains(&out.front.len()), "{:?}", out.front);
+    let ends = (&out.front[0], &out.front[out.front.len() - 1]);
+    assert_eq!(ends.0.guaranteed, plain.after.guaranteed);
+    for p in &out.front {
+        let m = p.closure_margin_deg.expect("every point of the front has closure");
+        if let Some(floor) = p.floor_deg {
+            assert!(m >= floor - 1e-9, "{p:?}");
+        }
+        let beaten = out.front.iter().any(|q| {
+            let (f, m) = (q.guaranteed.unwrap(), q.closure_margin_deg.unwrap());
+            let (f0, m0) = (p.guaranteed.unwrap(), p.closure_margin_deg.unwrap());
+            f >= f0 && m >= m0 && (f > f0 || m > m0)
+        });
+        assert_eq!(p.dominated, beaten, "{p:?}");
+    }
+    // the margin end against a 13 × 13 grid
+    let p = problem::<3>(&f).unwrap();
+    let mut grid_best = 0.0f64;
+    for i in 0..13 {
+        for j in 0..13 {
+            let params = p.params(p.attachments(&[i as f64 / 12.0, j as f64 / 12.0]));
+            let m = smqt_core::SmqtModel::new(params).unwrap();
+            if let Ok(c) = design::force_closure(&m) {
+                if c.holds {
+                    grid_best = grid_best.max(c.angle_margin.unwrap_or(0.0).to_degrees());
+                }
+            }
+        }
+    }
+    let top = ends.1.closure_margin_deg.unwrap();
+    assert!(top >= grid_best * 0.98, "front's margin {top} deg, grid {grid_best} deg");
+    assert!(out.front_evaluations > 0);
+}

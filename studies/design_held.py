@@ -2,27 +2,29 @@
 along 12 directions, beside the static capability along each and the guaranteed force.
 
 The designs are the S3QT preset and the optimised three- and four-quadrotor designs of
-`smqt design --optimize` (their base scenarios ``scenarios/design-s3qt-{preset,opt3,opt4}-load.toml``
-say which command and seed produced them). Each hovers while a tip force ramps up over 2 s and
-holds for 3 s, fed forward from the force sensor; a run is **held** when the allocation never
-saturated and the tip stayed within 5 cm.
+`smqt design --optimize` (their base scenarios, ``scenarios/design-s3qt-*-load.toml``, say which
+command and seed produced them). Each hovers while a tip force ramps up over 8 s and holds for
+2 s, fed forward from the force sensor (four times slower than the cone-angle study's ramp, whose
+rate-proportional tip transient leaves 5 cm before the capability is reached); a run is **held**
+when the allocation never saturated and the tip stayed within 5 cm.
 
 **Directions**: the 12 vertices of the regular icosahedron (0, ±1, ±φ), (±1, ±φ, 0), (±φ, 0, ±1)
 normalised, φ = (1 + √5)/2, in the world NED frame (the tool hovers level and unyawed, so they
-are the tool's axes too): evenly spread (every vertex has five nearest neighbours at 63.4°), no
-two the same up to sign, four of them horizontal. They are not points of the 50-point Fibonacci
-sphere the optimiser maximises over, so they test it between its points.
+are the tool's axes too): evenly spread (every vertex has its five nearest neighbours at
+arccos(1/√5) = 63.4°), six antipodal pairs (a load and its opposite), four of them
+horizontal. They are not points of the 50-point Fibonacci sphere the optimiser maximises over, so
+they test it between its points.
 
 **Loads along direction eₖ**: magnitudes F = j·h (integer j) with h the design's step (≤ 2 % of
 its guaranteed force), fine (every step) from 0.7 sₖ to 1.1 sₖ, coarse below (≈ 0.2, 0.4, 0.6 sₖ)
 and above (≈ 1.2, 1.3 sₖ), where sₖ is the static capability along eₖ: smqt-core's
-``max_load`` with the tool level (``smqt.Model.max_load``; the SOCP of ``smqt design``: the largest
-tip force α eₖ held on top of the hover wrench under the cones and the thrust limits). The study
-format has vector-valued axes (``values = [[x, y, z], …]``) but no product of a magnitude and a
-direction, and a product grid would give every direction the same magnitudes (sₖ varies
-1.05–4 × the guaranteed force); so each study has one axis on ``disturbances.tip_force[0].force``
-listing the force vectors, which this script writes (``generate``). The direction and the
-magnitude of a row are its vector's.
+``max_load`` with the tool level (``smqt.Model.max_load``; the SOCP of ``smqt design``: the
+largest tip force α eₖ held on top of the hover wrench under the cones and the thrust limits).
+The study format has vector-valued axes (``values = [[x, y, z], …]``) but no product of a
+magnitude and a direction, and a product grid would give every direction the same magnitudes
+(sₖ varies 1.05–4 × the guaranteed force: a common grid fine enough would triple the runs); so
+each study has one axis on ``disturbances.tip_force[0].force`` listing the force vectors, which
+this script writes (``generate``). The direction and the magnitude of a row are its vector's.
 
 **Held load** Hₖ: the largest grid magnitude such that it and every smaller one passed.
 
@@ -33,9 +35,9 @@ magnitude of a row are its vector's.
 2. 0.9 sₖ ≤ Hₖ and the first failing load ≤ 1.1 sₖ + h for every k: along each direction the
    closed loop holds the static capability within 10 %, and no more than 10 % above it.
 
-    python studies/design_held.py generate                  # writes studies/design-s3qt-*-load.toml
+    python studies/design_held.py generate [DIR]   # writes DIR/design-s3qt-*-load.toml (studies/)
     smqt sweep studies/design-s3qt-opt4-load.toml -o out/studies/design-s3qt-opt4-load.parquet
-    python studies/design_held.py out/studies               # the tables and the check
+    python studies/design_held.py out/studies      # the tables and the check; exit 1 if it fails
 """
 
 from __future__ import annotations
@@ -131,8 +133,8 @@ def check_guaranteed(d: Design, m: smqt.Model) -> None:
         raise SystemExit(f"{d.name}: guaranteed force {g} N, recorded {d.guaranteed} N")
 
 
-def generate() -> int:
-    """Writes studies/DESIGN.toml for every design."""
+def generate(out: Path = HERE) -> int:
+    """Writes OUT/DESIGN.toml (studies/ by default) for every design."""
     verts = icosahedron()
     total = 0
     for d in DESIGNS:
@@ -152,12 +154,13 @@ def generate() -> int:
                 v = ", ".join(f"{x:.9f}" for x in f * e)
                 lines.append(f"  [{v}],")
         total += n
-        text = f"""# Closed-loop check of the design optimiser (issue #23): {d.label}, guaranteed tip force
-# {d.guaranteed:.3f} N (min over the 50-point sphere, tool level). Tip loads along the 12 icosahedron
-# vertices (world NED), magnitudes in steps of {d.step:g} N from 0.7 to 1.1 x the static capability
-# along each (coarser below and up to 1.3 x): {n} runs. Held = the allocation never saturated and
-# the tip stayed within 5 cm. GENERATED by `python studies/design_held.py generate` (the directions,
-# the grid and the check are documented there); do not edit by hand.
+        text = f"""# Closed-loop check of the design optimiser (issue #23): {d.label},
+# guaranteed tip force {d.guaranteed:.3f} N (min over the 50-point sphere, tool level). Tip loads
+# along the 12 icosahedron vertices (world NED), magnitudes in steps of {d.step:g} N from 0.7 to
+# 1.1 x the static capability along each (coarser below and up to 1.3 x): {n} runs. Held = the
+# allocation never saturated and the tip stayed within 5 cm. GENERATED by
+# `python studies/design_held.py generate` (the directions, the grid and the check are documented
+# there); do not edit by hand.
 #
 #   smqt sweep studies/{d.name}.toml -o out/studies/{d.name}.parquet
 #   python studies/design_held.py out/studies
@@ -178,7 +181,7 @@ max_infeasible_ticks = 0
 key = "{FORCE}"
 values = [
 """ + "\n".join(lines) + "\n]\n"
-        (HERE / f"{d.name}.toml").write_text(text)
+        (out / f"{d.name}.toml").write_text(text)
         print(f"{d.name}: {n} runs")
     print(f"total: {total} runs")
     return 0
@@ -193,32 +196,36 @@ class Direction:
     held: float
     first_fail: float | None
     why: str
+    tilt_deg: float  # the tool's largest tilt in the first run not held (nan: it diverged)
 
 
 def held(d: Design, rows: list[dict]) -> list[Direction]:
     """Per icosahedron vertex: the held load, the first failing load and why it failed."""
     verts = icosahedron()
     m = model(d)
-    by: dict[int, list[tuple[float, bool, str]]] = {k: [] for k in range(len(verts))}
+    by: dict[int, list[tuple[float, bool, str, float]]] = {k: [] for k in range(len(verts))}
     for r in rows:
         v = np.array(tomllib.loads(f"v = {r[FORCE]}")["v"], dtype=float)
         f = float(np.linalg.norm(v))
         k = int(np.argmax(verts @ (v / f)))
-        by[k].append((f, bool(r["pass"]), r["message"] or ""))
+        tilt = np.degrees(r["tool_tilt_max"]) if r["tool_tilt_max"] is not None else np.nan
+        by[k].append((f, bool(r["pass"]), r["message"] or "", tilt))
     out = []
     for k, e in enumerate(verts):
-        best, fail, why = 0.0, None, ""
-        for f, ok, msg in sorted(by[k]):
+        best, fail, why, tilt = 0.0, None, "", np.nan
+        for f, ok, msg, tl in sorted(by[k]):
             if not ok:
-                fail, why = f, msg
+                fail, why, tilt = f, msg, tl
                 break
             best = f
-        out.append(Direction(e, static_load(m, e), best, fail, why))
+        out.append(Direction(e, static_load(m, e), best, fail, why, tilt))
     return out
 
 
 def reason(msg: str) -> str:
     """The failed criteria of a run's message, short."""
+    if "diverged" in msg:
+        return "diverged (tool tilt > 75°)" if "tool tilt" in msg else "diverged"
     parts = []
     if "infeasible" in msg:
         parts.append("saturated")
@@ -238,16 +245,27 @@ def report(out_dir: Path) -> int:
             continue
         m = model(d)
         check_guaranteed(d, m)
-        rows = pq.read_table(path, columns=[FORCE, "pass", "message"]).to_pylist()
+        cols = [FORCE, "pass", "message", "tool_tilt_max"]
+        rows = pq.read_table(path, columns=cols).to_pylist()
         res = held(d, rows)
         fg = d.guaranteed
-        print(f"\n**{d.label}** (`{d.name}`, {len(rows)} runs): F_guar = {fg:.2f} N, grid step {d.step:g} N")
-        print("\n| direction (N, E, D) | static sₖ (N) | held Hₖ (N) | first not held (N), why | Hₖ/sₖ | Hₖ/F_guar |")
+        print(
+            f"\n**{d.label}** (`{d.name}`, {len(rows)} runs): F_guar = {fg:.2f} N, "
+            f"grid step {d.step:g} N"
+        )
+        print(
+            "\n| direction (N, E, D) | static sₖ (N) | held Hₖ (N) | first not held (N): why, "
+            "tool tilt | Hₖ/sₖ | Hₖ/F_guar |"
+        )
         print("|---|---|---|---|---|---|")
         ok1 = ok2 = True
         for r in res:
             e = ", ".join(f"{x:+.3f}" for x in r.e)
-            ff = "none" if r.first_fail is None else f"{r.first_fail:.1f}, {reason(r.why)}"
+            if r.first_fail is None:
+                ff = "none"
+            else:
+                tilt = "" if np.isnan(r.tilt_deg) else f", {r.tilt_deg:.1f}°"
+                ff = f"{r.first_fail:.1f}: {reason(r.why)}{tilt}"
             print(
                 f"| ({e}) | {r.static:.2f} | {r.held:.1f} | {ff} | {r.held / r.static:.3f} | "
                 f"{r.held / fg:.2f} |"
@@ -270,7 +288,7 @@ def report(out_dir: Path) -> int:
 
 def main(argv: list[str]) -> int:
     if argv[:1] == ["generate"]:
-        return generate()
+        return generate(Path(argv[1]) if len(argv) > 1 else HERE)
     return report(Path(argv[0] if argv else "out/studies"))
 
 

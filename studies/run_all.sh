@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs the shipped studies with `smqt sweep` and draws docs/STUDIES.md's plots with `smqt sweep-plot`
-# into docs/studies/; prints the cone-angle study's largest-held-load table.
+# into docs/studies/; prints the cone-angle study's largest-held-load table and the design
+# optimiser's closed-loop check (studies/design_held.py).
 #
 #   studies/run_all.sh                 # all cores; results in out/studies/*.parquet
 #   WORKERS=1 SMQT_BIN=path/to/smqt studies/run_all.sh
@@ -58,3 +59,8 @@ PY
 plot "$OUT/cone-angle-load-along.parquet" -o "$FIG/cone-angle-load-along.png" --x "$PHI" --y "$LOAD" --metric pass
 plot "$OUT/cone-angle-load.parquet" -o "$FIG/cone-angle-load.png" --x "$PHI" --y "$LOAD" --metric pass
 "$PY" studies/held_load.py "$OUT/cone-angle-load.parquet"
+
+# issue #23: the closed-loop check of the design optimiser (the S3QT preset, the optimised N = 3 and
+# N = 4 designs; 12 load directions each). design_held.py exits 1 when a design fails the check.
+for d in design-s3qt-preset-load design-s3qt-opt3-load design-s3qt-opt4-load; do sweep "$d"; done
+"$PY" studies/design_held.py "$OUT" || echo "design_held.py: the closed loop does not confirm every design within 10 % (docs/STUDIES.md)"

@@ -197,12 +197,22 @@ class Direction:
     first_fail: float | None
     why: str
     tilt_deg: float  # the tool's largest tilt in the first run not held (nan: it diverged)
+    on_cone: float | None  # the smallest load whose run had a quadrotor on its cone (N)
+
+
+# a quadrotor is on its cone when its swing (the angle of its thrust axis from its cone axis)
+# is within this of the smallest half-angle φ (rad; 0.06°, the allocation's cone margin at a
+# binding cone is ≈ -1e-4 rad in the runs)
+ON_CONE = 1e-3
 
 
 def held(d: Design, rows: list[dict]) -> list[Direction]:
-    """Per icosahedron vertex: the held load, the first failing load and why it failed."""
+    """Per icosahedron vertex: the held load, the first failing load and why it failed, and
+    the smallest load at which a quadrotor reached its cone."""
     verts = icosahedron()
     m = model(d)
+    phi = float(np.min(np.asarray(m.cone_half_angles)))
+    cone: dict[int, list[float]] = {k: [] for k in range(len(verts))}
     by: dict[int, list[tuple[float, bool, str, float]]] = {k: [] for k in range(len(verts))}
     for r in rows:
         v = np.array(tomllib.loads(f"v = {r[FORCE]}")["v"], dtype=float)
@@ -210,6 +220,8 @@ def held(d: Design, rows: list[dict]) -> list[Direction]:
         k = int(np.argmax(verts @ (v / f)))
         tilt = np.degrees(r["tool_tilt_max"]) if r["tool_tilt_max"] is not None else np.nan
         by[k].append((f, bool(r["pass"]), r["message"] or "", tilt))
+        if r["swing_max"] is not None and r["swing_max"] >= phi - ON_CONE:
+            cone[k].append(f)
     out = []
     for k, e in enumerate(verts):
         best, fail, why, tilt = 0.0, None, "", np.nan
@@ -218,7 +230,8 @@ def held(d: Design, rows: list[dict]) -> list[Direction]:
                 fail, why, tilt = f, msg, tl
                 break
             best = f
-        out.append(Direction(e, static_load(m, e), best, fail, why, tilt))
+        on = min(cone[k]) if cone[k] else None
+        out.append(Direction(e, static_load(m, e), best, fail, why, tilt, on))
     return out
 
 
@@ -245,7 +258,7 @@ def report(out_dir: Path) -> int:
             continue
         m = model(d)
         check_guaranteed(d, m)
-        cols = [FORCE, "pass", "message", "tool_tilt_max"]
+        cols = [FORCE, "pass", "message", "tool_tilt_max", "swing_max"]
         rows = pq.read_table(path, columns=cols).to_pylist()
         res = held(d, rows)
         fg = d.guaranteed
@@ -255,9 +268,9 @@ def report(out_dir: Path) -> int:
         )
         print(
             "\n| direction (N, E, D) | static sₖ (N) | held Hₖ (N) | first not held (N): why, "
-            "tool tilt | Hₖ/sₖ | Hₖ/F_guar |"
+            "tool tilt | Hₖ/sₖ | Hₖ/F_guar | first load with a quadrotor on its cone (/sₖ) |"
         )
-        print("|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|")
         ok1 = ok2 = True
         for r in res:
             e = ", ".join(f"{x:+.3f}" for x in r.e)
@@ -266,9 +279,10 @@ def report(out_dir: Path) -> int:
             else:
                 tilt = "" if np.isnan(r.tilt_deg) else f", {r.tilt_deg:.1f}°"
                 ff = f"{r.first_fail:.1f}: {reason(r.why)}{tilt}"
+            on = "never" if r.on_cone is None else f"{r.on_cone / r.static:.2f}"
             print(
                 f"| ({e}) | {r.static:.2f} | {r.held:.1f} | {ff} | {r.held / r.static:.3f} | "
-                f"{r.held / fg:.2f} |"
+                f"{r.held / fg:.2f} | {on} |"
             )
             ok1 &= r.held >= 0.9 * fg
             ok2 &= r.held >= 0.9 * r.static and (

@@ -7,10 +7,10 @@ independent cvxpy formulation in test_py_design.py): along a direction where the
 thrust limits or cones are what stops the closed loop (docs/STUDIES.md, "Design optimiser, closed
 loop": the first load not held there is 0.98-0.99 × the static capability sₖ, the allocation
 saturated), 0.9 sₖ and 0.95 sₖ must be held (no saturated allocation, tip within 5 cm) and 1.03 sₖ
-must saturate the allocation or diverge. The margins (10 % and 5 % below, 3 % above) are wider than
-the closed loop's measured 1-2 % shortfall and narrower than any other failure mode of the study
-(the worst direction holds 0.73 sₖ). Six runs of the CLI (``$SMQT_BIN``), two workers: a few
-seconds.
+must saturate the allocation or diverge. The margins (10 % and 5 % below, 3 % above) are wider
+than the closed loop's measured 1-2 % shortfall along these two directions (held 0.974 and
+0.983 sₖ, first not held 0.984 and 0.995 sₖ in the shipped study). Six runs of the CLI
+(``$SMQT_BIN``), two workers: about 5 s.
 """
 
 from __future__ import annotations

@@ -14,8 +14,10 @@
 //!    when $A$ has no closure);
 //! 2. $B$: $\max m$ from $A$; margin $m_B$;
 //! 3. for $k = 1..K-2$: $\max F$ s.t. $m \ge \varepsilon_k$,
-//!    $\varepsilon_k = m_A + (m_B - m_A)\,k/(K-1)$, each started from the previous design (a
-//!    design below the floor costs $1 + (\varepsilon_k - m)/(\pi/2)$, graded: [`Goal`]).
+//!    $\varepsilon_k = m_A + (m_B - m_A)\,k/(K-1)$, each started from $B$ (feasible for every
+//!    floor: a search started below its floor ranks its samples by $m$ alone, as $B$'s does,
+//!    until one crosses it) and kept no worse than the previous point (a design below the floor costs $1 + (\varepsilon_k - m)/(\pi/2)$,
+//!    graded: [`Goal`]).
 //!
 //! Each search has the file's algorithm, seed and budget, so the front costs $K - 1$ searches
 //! beyond the main one. An ε-search that finds no design on or above its floor adds no point
@@ -69,8 +71,8 @@ fn score<const N: usize>(problem: &Problem<N>, x: &[Real]) -> (Option<Real>, Opt
     (e.guaranteed.map(|g| g.value), e.margin)
 }
 
-/// The front ([`FrontPoint`]s in the order of the searches: $A$, the floors rising, $B$) from
-/// the main search's best point `best` (module doc). Returns the points and the evaluations spent.
+/// The front ([`FrontPoint`]s by the margin, lowest first: $A$ first; a design found by two
+/// searches once) from the main search's best point `best` (module doc). Returns the points and the evaluations spent.
 #[cfg(feature = "optimize")]
 pub fn front<const N: usize>(
     problem: &Problem<N>,
@@ -92,7 +94,10 @@ pub fn front<const N: usize>(
         let floor = m_a + (m_b - m_a) * (k as Real) / ((points - 1) as Real);
         let mut p = problem.clone();
         p.goal = Goal::ForceWithMargin { floor };
-        let r = keep_start_if_better(&p, search(&p, opt, &from)?, &from);
+        // from B, which meets every floor (a search started below its floor ranks its samples
+        // by the margin alone until one crosses it: it repeats B's ascent), and no worse than
+        // the previous point when that one meets this floor too
+        let r = keep_start_if_better(&p, search(&p, opt, &b.x)?, &from);
         spent += r.evaluations;
         if r.cost > 0.0 {
             // no design of the search reached the floor: no point of the front (a floor close
@@ -103,7 +108,14 @@ pub fn front<const N: usize>(
         found.push((Some(floor), r.x));
     }
     found.push((None, b.x));
-    let scored: Vec<_> = found
+    // a later search may end on an earlier point's design: once each
+    let mut unique: Vec<(Option<Real>, Vec<Real>)> = Vec::new();
+    for p in found {
+        if !unique.iter().any(|q| q.1 == p.1) {
+            unique.push(p);
+        }
+    }
+    let scored: Vec<_> = unique
         .into_iter()
         .map(|(floor, x)| {
             let (f, m) = score(problem, &x);
@@ -128,6 +140,13 @@ pub fn front<const N: usize>(
             }
         })
         .collect();
+    let mut out = out;
+    // by the margin, A first (every other point's margin is at least A's: its floor, or B's
+    // search kept no worse than A)
+    out.sort_by(|a, b| {
+        let m = |p: &FrontPoint| p.closure_margin_deg.unwrap_or(-1.0);
+        m(a).total_cmp(&m(b))
+    });
     Ok((out, spent))
 }
 

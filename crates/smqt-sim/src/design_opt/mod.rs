@@ -252,7 +252,7 @@ pub struct Outcome {
     /// or why it was not searched. The outcome above is the count with the largest force.
     pub by_quadrotors: Vec<CountResult>,
     /// With `[pareto]`: the front of the guaranteed force against the closure margin for the
-    /// best count, in the order of its searches (`front`); empty without.
+    /// best count, by the margin, lowest first (`front`); empty without.
     pub front: Vec<front::FrontPoint>,
     /// Evaluations the front's searches spent (beyond `evaluations`).
     pub front_evaluations: u64,

@@ -15,19 +15,22 @@
 //! Box bounds are kept by **repair** (the point is mapped into $[0,1]^d$ before decoding: PSO
 //! clamps, CMA-ES reflects, [`reflect`]), because a box is cheap to repair exactly and a repaired
 //! point is a real design. The other constraints are not boxes and have no cheap repair, so they
-//! are **penalties**, graded so that every violating design ranks below every feasible one:
+//! are **penalties** in tiers, each graded inside its tier, so that every violating design ranks
+//! below every feasible one and a worse kind of violation below a lesser one (a search drifting
+//! out of a geometric constraint to ease a closure deficit would otherwise gain):
 //! $$c(x) = \begin{cases} -F_{\text{guar}}(x) \le 0 & \text{feasible, hovers (N)}\\
 //! 0 & \text{feasible, cannot hover level}\\
-//! 1 + v(x) & \text{otherwise,}\end{cases}\qquad
-//! v = \frac{\max(0,\ s_{\min} - \min_{i<j}|r_i - r_j|)}{s_{\min}} +
-//!   \frac{(\rho_i + \rho_j - |r_i - r_j|)^+}{\rho_i + \rho_j}\Big|_{\text{disks }i,j\text{ can touch}} +
-//!   \frac{\delta_{\text{closure}}}{\pi/2} + 2\,[\text{model invalid or solver failure}],$$
-//! every term graded so that the search is led back to feasibility: the separation deficit; for
-//! the first pair whose rotor disks can touch inside their cones ([`super::clearance`], with
-//! `constraints.rotor_radius`), the overlap of their enclosing balls (≥ 10⁻³); without force
-//! closure (when required), the widening $\delta$ of every cone that would give it, over π/2
-//! (1 when none does). A design violating a geometric constraint is not solved at all (its SOCPs
-//! are skipped).
+//! 1 + (\varepsilon - m)/(\pi/2) & \text{only a front's margin floor } \varepsilon \text{ missed}\\
+//! 2 + \delta_{\text{closure}}/(\pi/2) & \text{geometry kept, no force closure (required)}\\
+//! 3 + v(x) & \text{a geometric constraint violated}\\
+//! 6 & \text{model invalid or solver failure,}\end{cases}$$
+//! $$v = \frac{\max(0,\ s_{\min} - \min_{i<j}|r_i - r_j|)}{s_{\min}} +
+//!   \frac{(\rho_i + \rho_j - |r_i - r_j|)^+}{\rho_i + \rho_j}\Big|_{\text{disks }i,j\text{ can touch}}:$$
+//! the separation deficit and, for the first pair whose rotor disks can touch inside their cones
+//! ([`super::clearance`], with `constraints.rotor_radius`), the overlap of their enclosing balls
+//! (≥ 10⁻³); $\delta_{\text{closure}}$ is the widening of every cone that would give closure
+//! (π/2 when none does); $m$ the closure margin ([`Goal`]). A design violating a geometric
+//! constraint is not solved at all (its SOCPs are skipped).
 
 use smqt_core::design::{self, WeightedDirection};
 use smqt_core::model::{Attachment, ModelParams};
@@ -35,6 +38,13 @@ use smqt_core::{Real, Rot3, SmqtModel, Vec3};
 
 use super::clearance::{footprints_touch, Footprint};
 use super::spec::{DesignFile, DirectionKind, Symmetry};
+
+/// The penalty tiers of the module doc: each graded term is in [0, 1] (the geometric sum up to
+/// 2 for two terms), so a tier's worst stays below the next tier's best.
+const BELOW_FLOOR: Real = 1.0;
+const NO_CLOSURE: Real = 2.0;
+const GEOMETRY: Real = 3.0;
+const INVALID: Real = 6.0;
 
 /// Variables per free attachment: r_x, r_y, r_z, tilt, azimuth, φ.
 pub const SLOTS: usize = 6;
@@ -294,7 +304,7 @@ impl<const N: usize> Problem<N> {
     pub fn evaluate_params(&self, params: &ModelParams<N>) -> Evaluation {
         let separation = min_separation(&params.attachments);
         let mut e = Evaluation {
-            cost: 3.0,
+            cost: INVALID,
             guaranteed: None,
             separation,
             closure: None,
@@ -324,7 +334,7 @@ impl<const N: usize> Problem<N> {
             }
         }
         if v > 0.0 {
-            e.cost = 1.0 + v;
+            e.cost = GEOMETRY + v;
             e.infeasible = Some(why.join("; "));
             return e;
         }
@@ -348,7 +358,7 @@ impl<const N: usize> Problem<N> {
                             return e;
                         }
                         Goal::ForceWithMargin { floor } if m < floor => {
-                            e.cost = 1.0 + (floor - m) / core::f64::consts::FRAC_PI_2;
+                            e.cost = BELOW_FLOOR + (floor - m) / core::f64::consts::FRAC_PI_2;
                             e.infeasible = Some(format!(
                                 "force-closure margin {:.3} deg below the front's floor {:.3} deg",
                                 m.to_degrees(),
@@ -361,7 +371,7 @@ impl<const N: usize> Problem<N> {
                 }
                 Ok(c) => {
                     e.closure = Some((false, c.internal_force_margin));
-                    e.cost = 1.0 + deficit_of(Some(&c));
+                    e.cost = NO_CLOSURE + deficit_of(Some(&c));
                     e.infeasible = Some("no force closure (the front's margin needs it)".into());
                     return e;
                 }
@@ -375,7 +385,7 @@ impl<const N: usize> Problem<N> {
                 Ok((holds, margin)) => {
                     e.closure = Some((holds, margin));
                     if !holds {
-                        e.cost = 1.0 + closure_deficit(&model);
+                        e.cost = NO_CLOSURE + closure_deficit(&model);
                         e.infeasible = Some("no force closure (constraints.force_closure)".into());
                         return e;
                     }

@@ -263,7 +263,8 @@ fn rotor_disks_that_can_touch_are_refused_with_a_graded_penalty() {
         let e = p.evaluate(&at(r));
         let why = e.infeasible.clone().unwrap_or_default();
         assert!(why.contains("rotor disks of quadrotors 1 and 2"), "r {r}: {why}");
-        assert!(e.cost > 1.0 && e.cost < last, "r {r}: cost {} after {last}", e.cost);
+        // the geometric tier, 3 + v
+        assert!(e.cost > 3.0 && e.cost < last, "r {r}: cost {} after {last}", e.cost);
         last = e.cost;
     }
     for r in [0.32, 0.45, 0.6] {
@@ -274,7 +275,7 @@ fn rotor_disks_that_can_touch_are_refused_with_a_graded_penalty() {
     }
 }
 
-/// Force closure as a graded penalty: a design without closure costs 1 + δ/(π/2), δ the
+/// Force closure as a graded penalty: a design without closure costs 2 + δ/(π/2), δ the
 /// widening of every cone that closes it. Checked against the closure test itself
 /// (`force_closure_holds`, an independent SOCP per model): φ + δ(1 + 10⁻³) closes, φ + δ(1 − 10⁻²)
 /// does not; and δ shrinks as the cones widen towards closure (the S3QT's 30°-outward axes
@@ -290,9 +291,10 @@ fn missing_force_closure_is_penalised_by_the_widening_it_needs() {
         let x = [(0.45 - 0.15) / 0.45, phi_x(phi)];
         let e = p.evaluate(&x);
         assert_eq!(e.infeasible.as_deref(), Some("no force closure (constraints.force_closure)"));
-        assert!(e.cost > 1.0 && e.cost < 2.0 && e.cost < last, "φ {phi}: {}", e.cost);
+        // the closure tier, 2 + δ/(π/2)
+        assert!(e.cost > 2.0 && e.cost < 3.0 && e.cost < last, "φ {phi}: {}", e.cost);
         last = e.cost;
-        let delta = (e.cost - 1.0) * core::f64::consts::FRAC_PI_2;
+        let delta = (e.cost - 2.0) * core::f64::consts::FRAC_PI_2;
         let widened = |k: f64| {
             let mut params = p.params(p.attachments(&x));
             for a in params.attachments.iter_mut() {
@@ -414,3 +416,4 @@ fn the_front_trades_force_for_closure_margin() {
     assert!(top >= grid_best * 0.98, "front's margin {top} deg, grid {grid_best} deg");
     assert!(out.front_evaluations > 0);
 }
+

@@ -9,7 +9,8 @@
 //! - [`thrust_curve`]: thrust (N) ⇄ the autopilot's normalised thrust, per vehicle.
 //! - [`setpoint`]: allocated $\Gamma_i$ (tool frame) → desired attitude (thrust axis along
 //!   $R_0\Gamma_i$, yaw held) and normalised thrust → `SET_ATTITUDE_TARGET`; allocation-free.
-//! - [`link`]: one MAVLink 2 link per vehicle (UDP, serial), signing, who may talk to it.
+//! - [`link`]: one MAVLink 2 link per vehicle (udpin, udpout, tcp, serial), signing, who may
+//!   talk to it.
 //! - [`autopilot`]: PX4 and ArduPilot specifics (modes, arming, parameters).
 //! - [`mocap`]: the tool's pose and twist from motion capture ([`mocap::MocapSource`]).
 //! - [`flight`]: `smqt fly` — a flight as a state machine with safety limits and aborts.

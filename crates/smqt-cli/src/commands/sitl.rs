@@ -2,7 +2,8 @@
 //! offboard (crates/smqt-mavlink, module `sitl`: ports, ids, clock and rules are documented
 //! there).
 //!
-//! Prints one line per endpoint (`vehicle i  sysid …  comp …  udp ADDR`, then `mocap …`), then
+//! Prints one line per endpoint (`vehicle i  sysid …  comp …  udp ADDR`, with ` tcp ADDR` when
+//! listening on TCP, then `mocap …`), then
 //! `ready`, on stdout; every vehicle event (arming, mode changes, refusals, failsafes, release,
 //! touchdown) on stderr unless `--quiet`; at the end one `counters` line per endpoint on stderr.
 //! Exit code: 0 at the duration or on a stop signal's own code (130 for Ctrl-C), 3 when the
@@ -35,6 +36,8 @@ Examples:
   smqt sitl --builtin s3qt-pose --base-port 0        # free ports, printed
   smqt sitl scenarios/s2qt-rectangle.toml --lockstep --duration 20 -o sitl.mcap
   smqt sitl --builtin s2qt-rectangle --signing-key key.bin   # require MAVLink 2 signing
+  smqt sitl --builtin s2qt-rectangle --tcp-base-port 5760    # also TCP 5760, 5770 (+ mocap 5780)
+  smqt sitl --builtin s2qt-rectangle --target-base 127.0.0.1:14540   # to a ground on udpin://
   smqt sitl --builtin s2qt-rectangle --autopilot ardupilot --ardupilot-boot-mode land   # ArduCopter's rules";
 
 /// Arguments of `smqt sitl`.
@@ -61,6 +64,14 @@ pub struct SitlArgs {
     /// Also send every vehicle's and the mocap's stream to this address.
     #[arg(long, value_name = "HOST:PORT")]
     pub target: Option<SocketAddr>,
+    /// Vehicle i also sends its stream to PORT+i, the mocap to PORT+N (PX4 SITL instance i's
+    /// remote port 14540+i): for a ground listening with udpin://HOST:PORT+i.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub target_base: Option<SocketAddr>,
+    /// Vehicle i also listens on TCP port P+10i, the mocap on P+10N (ArduPilot SITL instance
+    /// i's SERIAL0 on 5760+10i): for a ground connecting with tcp://; 0: free ports, printed.
+    #[arg(long, value_name = "P")]
+    pub tcp_base_port: Option<u16>,
     /// Exponent of the vehicles' command → thrust curve, in [0, 1] (a PX4 with THR_MDL_FAC = 0
     /// and motors of this exponent).
     #[arg(long, value_name = "E", default_value_t = engine::plant::DEFAULT_THRUST_EXPO)]
@@ -106,6 +117,8 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
     let opts = SitlOptions {
         base_port: args.base_port,
         target: args.target,
+        target_base: args.target_base,
+        tcp_base_port: args.tcp_base_port,
         signing_key,
         thrust_expo: args.thrust_expo,
         ground_depth: args.ground_depth,

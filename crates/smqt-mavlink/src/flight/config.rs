@@ -17,8 +17,8 @@
 //! builtin = "s2qt-rectangle"     # or file = "scenarios/x.toml" (relative to this file)
 //!
 //! [mocap]
-//! url = "udp://127.0.0.1:14600"  # the mocap bridge's address
-//! system_id = 200
+//! url = "udpout://127.0.0.1:14600"  # the mocap bridge's link (crate::link::url: udpin://,
+//! system_id = 200                   # udpout:// (or udp://), tcp://, serial://)
 //!
 //! [safety]
 //! max_tip_error = 0.3            # m, against the active reference
@@ -31,13 +31,13 @@
 //!
 //! [[vehicles]]                   # one per quadrotor, in the scenario's order (two here)
 //! system_id = 1
-//! url = "udp://127.0.0.1:14581"
+//! url = "udpin://0.0.0.0:14540"  # listen (PX4 SITL sends to 14540 + i); or tcp://IP:5760 ...
 //! autopilot = "px4"              # or "ardupilot"
 //! thrust_curve = { kind = "scenario" }   # or expo / hover / table, see ThrustCurveSpec
 //!
 //! [[vehicles]]
 //! system_id = 2
-//! url = "udp://127.0.0.1:14582"
+//! url = "udpin://0.0.0.0:14541"
 //! thrust_curve = { kind = "scenario" }
 //! ```
 
@@ -142,7 +142,7 @@ pub struct ScenarioSource {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MocapSpec {
-    /// The bridge's link (`udp://IP:PORT`).
+    /// The bridge's link ([`crate::link::url`]: `udpin://`, `udpout://`, `tcp://`, `serial://`).
     pub url: String,
     /// The bridge's system id.
     pub system_id: u8,
@@ -251,7 +251,7 @@ pub struct VehicleSpec {
     /// Its autopilot component id.
     #[serde(default = "one")]
     pub component_id: u8,
-    /// Its link.
+    /// Its link ([`crate::link::url`]: `udpin://`, `udpout://`, `tcp://`, `serial://`).
     pub url: String,
     /// PX4 or ArduPilot.
     #[serde(default = "px4")]
@@ -565,6 +565,23 @@ impl Flight {
         }
         let mocap_endpoint =
             Endpoint::parse(&file.mocap.url).map_err(|e| invalid("mocap.url", e))?;
+        // two listening links cannot bind one address: refused here, not at the flight's start
+        let listening = endpoints.iter().chain(std::iter::once(&mocap_endpoint));
+        let keys = (0..file.vehicles.len())
+            .map(|i| format!("vehicles[{i}].url"))
+            .chain(std::iter::once("mocap.url".to_owned()));
+        let mut bound: Vec<(std::net::SocketAddr, String)> = Vec::new();
+        for (ep, key) in listening.zip(keys) {
+            if let Some(a) = ep.listen_addr() {
+                if let Some((_, first)) = bound.iter().find(|(b, _)| b.port() == a.port()) {
+                    return Err(invalid(
+                        key,
+                        format!("listens on port {} as {first} does: every udpin:// link needs its own port", a.port()),
+                    ));
+                }
+                bound.push((a, key));
+            }
+        }
         if file.mocap.system_id == 0 {
             return Err(invalid(
                 "mocap.system_id",
@@ -806,6 +823,24 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
             ),
             (
                 "udp://127.0.0.1:14582",
+                "tcp://localhost:5760",
+                "vehicles[1].url",
+                "no host names) and a port, e.g. tcp://127.0.0.1:5760",
+            ),
+            (
+                "udp://127.0.0.1:14582",
+                "udpin://127.0.0.1:0",
+                "vehicles[1].url",
+                "port 0",
+            ),
+            (
+                "udp://127.0.0.1:14600",
+                "mavlink://127.0.0.1:14600",
+                "mocap.url",
+                "accepted: udpin://IP:PORT (listen), udpout://IP:PORT",
+            ),
+            (
+                "udp://127.0.0.1:14582",
                 "serial:///dev/ttyUSB0:4294967295",
                 "vehicles[1].url",
                 "baud",
@@ -914,6 +949,25 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
             "rate_hz = 100\nmission_s = 3600\nland_timeout_s = 600",
         );
         assert!(Flight::from_toml_source("f.toml", &ok, Path::new(".")).is_ok());
+    }
+
+    /// Every link form is accepted in a flight file; two `udpin://` links on one port are
+    /// refused at the second, naming the first.
+    #[test]
+    fn every_link_form_is_accepted_and_a_shared_udpin_port_is_refused() {
+        let text = GOOD
+            .replace("udp://127.0.0.1:14600", "udpin://0.0.0.0:14550")
+            .replace("udp://127.0.0.1:14581", "tcp://127.0.0.1:5760")
+            .replace("udp://127.0.0.1:14582", "udpin://127.0.0.1:14541");
+        let f = Flight::from_toml_source("f.toml", &text, Path::new(".")).unwrap();
+        assert!(matches!(f.endpoints[0], Endpoint::Tcp { .. }));
+        assert!(matches!(f.endpoints[1], Endpoint::UdpIn { .. }));
+        assert!(matches!(f.mocap_endpoint, Endpoint::UdpIn { .. }));
+        let shared = text.replace("udpin://0.0.0.0:14550", "udpin://0.0.0.0:14541");
+        let d = *Flight::from_toml_source("f.toml", &shared, Path::new(".")).unwrap_err();
+        assert_eq!(d.key_path.as_deref(), Some("mocap.url"), "{}", d.message);
+        assert!(d.line.is_some() && d.column.is_some());
+        assert!(d.message.contains("vehicles[1].url"), "{}", d.message);
     }
 
     /// The signing key is read once, when the file is validated, bounded: a key file on

@@ -5,7 +5,9 @@
 //! says (armed, in the external mode, landing), its battery voltage, and its link's counters
 //! ([`LinkCounters`]: accepted, dropped by cause, sent); then the mocap's sample age and its
 //! link's and decoder's counters. The counters are totals since the link opened, so a plot of
-//! `links[i].counters.wrong_address` shows when spoofed traffic arrived.
+//! `vehicles[i].counters.wrong_address` shows when traffic from another address arrived (a
+//! spoofer, or a second sender on a `udpin://` port after its first peer was locked in), and
+//! `no_peer` how many frames a `udpin://` link held back before its peer spoke.
 
 use serde::Serialize;
 use smqt_sim::record::JsonChannel;
@@ -36,7 +38,8 @@ const LINKS_SCHEMA: &str = r##"{
         "crc_error": {"type": "integer"}, "foreign_system": {"type": "integer"},
         "unsigned": {"type": "integer"}, "bad_signature": {"type": "integer"},
         "replayed": {"type": "integer"}, "unknown_message": {"type": "integer"},
-        "sent": {"type": "integer"}, "send_errors": {"type": "integer"}
+        "sent": {"type": "integer"}, "send_errors": {"type": "integer"},
+        "no_peer": {"type": "integer"}
       }
     }
   },
@@ -165,6 +168,13 @@ mod tests {
             assert!(
                 schema["properties"].get(key).is_some(),
                 "{key} not in the schema"
+            );
+        }
+        // every counter (no_peer included) is in the schema's counters
+        for key in back["vehicles"][0]["counters"].as_object().unwrap().keys() {
+            assert!(
+                schema["$defs"]["counters"]["properties"].get(key).is_some(),
+                "counter {key} not in the schema"
             );
         }
         for key in back["vehicles"][0].as_object().unwrap().keys() {

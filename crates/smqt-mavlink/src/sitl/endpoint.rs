@@ -1,5 +1,6 @@
-//! One MAVLink 2 endpoint of the SITL on a UDP socket: parsing every datagram defensively,
-//! optional signing, who to answer, and counters of everything refused.
+//! One MAVLink 2 endpoint of the SITL on a UDP socket, and optionally a TCP server: parsing
+//! every datagram and stream defensively, optional signing, who to answer, and counters of
+//! everything refused.
 //!
 //! - **Receiving.** Each datagram is scanned for CRC-valid MAVLink frames (the `mavlink` crate's
 //!   reader, dialect common). A datagram with no valid frame is counted `malformed`; a valid frame
@@ -10,18 +11,29 @@
 //!   (else `unsigned`), whose signature matches the key (else `bad_signature`) and whose timestamp
 //!   is newer than the last accepted one of its stream (link id, system, component; else
 //!   `replayed`).
-//! - **Peers.** Telemetry goes to the fixed target (if configured) and to the last
-//!   [`MAX_PEERS`] addresses that sent an accepted frame (a ground station that talks first is
-//!   answered, as PX4 answers on its UDP ports).
+//! - **Peers.** Telemetry goes to the fixed targets (if configured: `--target`, and PX4's
+//!   per-instance remote port, `--target-base`) and to the last [`MAX_PEERS`] addresses that
+//!   sent an accepted frame (a ground station that talks first is answered, as PX4 answers on
+//!   its UDP ports).
+//! - **TCP** ([`Endpoint::listen_tcp`]): a listening socket, as ArduPilot SITL instance $i$'s
+//!   SERIAL0 on 5760 + 10 i. Up to [`MAX_TCP_CLIENTS`] clients at once (one more is refused:
+//!   accepted and closed, counted `tcp_refused`); each is a byte stream, reassembled by the
+//!   flight link's one framing rule ([`crate::link::split_stream`]: frames split across reads,
+//!   garbage skipped, a bounded buffer), then checked as a datagram's frames are; every frame
+//!   we send goes to every client too (its bounded send queue: [`crate::link::tcp`]). A client
+//!   that closes, errs or stops reading is dropped (counted `tcp_lost`); a new one may connect.
 //!
 //! Nothing here panics on input: every length comes from the reader, every error is a count.
 
 use std::io;
-use std::net::{SocketAddr, UdpSocket};
+use std::net::{SocketAddr, TcpListener, UdpSocket};
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkReader, Message};
 use mavlink::{SigningConfig, SigningData};
+
+use crate::link::tcp::TcpStreamIo;
+use crate::link::StreamBuf;
 
 /// How many learned peers an endpoint answers.
 pub const MAX_PEERS: usize = 4;
@@ -29,6 +41,11 @@ pub const MAX_PEERS: usize = 4;
 pub const MAX_DATAGRAM: usize = 4096;
 /// Most datagrams drained per [`Endpoint::receive`] call (bounds one poll's work).
 pub const MAX_DATAGRAMS_PER_POLL: usize = 256;
+/// Most TCP clients served at once per endpoint (a ground station and a second tool, e.g. a
+/// log viewer).
+pub const MAX_TCP_CLIENTS: usize = 2;
+/// Most reads per TCP client per [`Endpoint::receive`] call (bounds one poll's work).
+pub const MAX_READS_PER_CLIENT: usize = 16;
 
 /// What an endpoint counted since it opened.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -49,8 +66,21 @@ pub struct Counters {
     pub replayed: u64,
     /// Frames sent (one per frame per destination).
     pub sent: u64,
-    /// Send errors (unreachable peer, full buffer).
+    /// Send errors (unreachable peer, full buffer, a lost TCP client).
     pub send_errors: u64,
+    /// TCP clients accepted.
+    pub tcp_accepted: u64,
+    /// TCP clients refused (more than [`MAX_TCP_CLIENTS`]).
+    pub tcp_refused: u64,
+    /// TCP clients lost (closed, a read or write error, not reading).
+    pub tcp_lost: u64,
+}
+
+/// One TCP client of an endpoint: its connection and its bytes not yet framed.
+#[derive(Debug)]
+struct TcpClient {
+    io: TcpStreamIo,
+    buf: StreamBuf,
 }
 
 /// A decoded, accepted frame.
@@ -70,8 +100,10 @@ pub struct Endpoint {
     sysid: u8,
     compid: u8,
     seq: u8,
-    target: Option<SocketAddr>,
+    targets: Vec<SocketAddr>,
     peers: Vec<SocketAddr>,
+    tcp: Option<TcpListener>,
+    clients: Vec<TcpClient>,
     signing: Option<(SigningData, [u8; 32])>,
     counters: Counters,
     buf: Vec<u8>,
@@ -99,17 +131,45 @@ impl Endpoint {
             sysid,
             compid,
             seq: 0,
-            target,
+            targets: target.into_iter().collect(),
             peers: Vec::with_capacity(MAX_PEERS),
+            tcp: None,
+            clients: Vec::with_capacity(MAX_TCP_CLIENTS),
             signing,
             counters: Counters::default(),
             buf: vec![0; MAX_DATAGRAM],
         })
     }
 
+    /// Also sends everything to `target` (a fixed destination, e.g. PX4's per-instance remote
+    /// port for a ground that listens).
+    pub fn add_target(&mut self, target: SocketAddr) {
+        if !self.targets.contains(&target) {
+            self.targets.push(target);
+        }
+    }
+
+    /// Listens on TCP `addr` too (port 0: a free port), non-blocking (module doc).
+    pub fn listen_tcp(&mut self, addr: SocketAddr) -> io::Result<()> {
+        let listener = TcpListener::bind(addr)?;
+        listener.set_nonblocking(true)?;
+        self.tcp = Some(listener);
+        Ok(())
+    }
+
     /// The bound address.
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
         self.socket.local_addr()
+    }
+
+    /// The TCP listening address, when listening.
+    pub fn tcp_addr(&self) -> Option<SocketAddr> {
+        self.tcp.as_ref().and_then(|l| l.local_addr().ok())
+    }
+
+    /// TCP clients connected now.
+    pub fn tcp_clients(&self) -> usize {
+        self.clients.len()
     }
     /// Our system id.
     pub fn sysid(&self) -> u8 {
@@ -129,7 +189,7 @@ impl Endpoint {
     }
     /// Whether anyone will receive what we send.
     pub fn has_destination(&self) -> bool {
-        self.target.is_some() || !self.peers.is_empty()
+        !self.targets.is_empty() || !self.peers.is_empty() || !self.clients.is_empty()
     }
 
     /// Drains the socket (at most [`MAX_DATAGRAMS_PER_POLL`] datagrams) into `out`; returns how
@@ -154,7 +214,7 @@ impl Endpoint {
                     break;
                 };
                 frames += 1;
-                if let Some(r) = self.accept(&raw, from) {
+                if let Some(r) = self.accept(&raw, from, true) {
                     out.push(r);
                     accepted += 1;
                 }
@@ -164,10 +224,81 @@ impl Endpoint {
             }
         }
         self.buf = buf;
+        accepted + self.receive_tcp(out)
+    }
+
+    /// Accepts new TCP clients and reads every client (bounded), frames into `out`.
+    fn receive_tcp(&mut self, out: &mut Vec<Received>) -> usize {
+        let Some(listener) = &self.tcp else {
+            return 0;
+        };
+        // a few connections per poll: a flood of connects cannot stall the clock
+        for _ in 0..MAX_TCP_CLIENTS + 1 {
+            match listener.accept() {
+                Ok((stream, _)) if self.clients.len() < MAX_TCP_CLIENTS => {
+                    match TcpStreamIo::new(stream) {
+                        Ok(io) => {
+                            self.counters.tcp_accepted += 1;
+                            self.clients.push(TcpClient {
+                                io,
+                                buf: StreamBuf::default(),
+                            });
+                        }
+                        Err(_) => self.counters.tcp_refused += 1,
+                    }
+                }
+                // over the limit: closed at once (dropped)
+                Ok(_) => self.counters.tcp_refused += 1,
+                Err(_) => break,
+            }
+        }
+        let mut accepted = 0;
+        let mut clients = std::mem::take(&mut self.clients);
+        for c in &mut clients {
+            let from = c.io.peer();
+            for _ in 0..MAX_READS_PER_CLIENT {
+                match c.io.recv(c.buf.space()) {
+                    Ok(Some(n)) => c.buf.filled(n),
+                    Ok(None) | Err(_) => break,
+                }
+                self.counters.datagrams += 1;
+                let mut junk = 0u64;
+                let mut got = Vec::new();
+                c.buf.split(
+                    || junk += 1,
+                    |frame| {
+                        let mut reader = MavlinkReader::new(frame);
+                        match reader.read_any_raw_message::<MavMessage>() {
+                            Ok(raw) => {
+                                got.push(raw);
+                                true
+                            }
+                            Err(_) => false,
+                        }
+                    },
+                );
+                self.counters.malformed += junk;
+                for raw in got {
+                    if let Some(r) = self.accept(&raw, from, false) {
+                        out.push(r);
+                        accepted += 1;
+                    }
+                }
+            }
+        }
+        let before = clients.len();
+        clients.retain(|c| c.io.lost().is_none());
+        self.counters.tcp_lost += (before - clients.len()) as u64;
+        self.clients = clients;
         accepted
     }
 
-    fn accept(&mut self, raw: &MAVLinkMessageRaw, from: SocketAddr) -> Option<Received> {
+    fn accept(
+        &mut self,
+        raw: &MAVLinkMessageRaw,
+        from: SocketAddr,
+        learn: bool,
+    ) -> Option<Received> {
         if let Some((signing, key)) = &self.signing {
             let MAVLinkMessageRaw::V2(v2) = raw else {
                 self.counters.unsigned += 1;
@@ -203,7 +334,10 @@ impl Endpoint {
             }
         };
         self.counters.accepted += 1;
-        self.learn(from);
+        if learn {
+            // a UDP sender is answered at its address; a TCP client is answered on its stream
+            self.learn(from);
+        }
         Some(Received {
             header,
             message,
@@ -212,7 +346,7 @@ impl Endpoint {
     }
 
     fn learn(&mut self, from: SocketAddr) {
-        if Some(from) == self.target {
+        if self.targets.contains(&from) {
             return;
         }
         if let Some(pos) = self.peers.iter().position(|p| *p == from) {
@@ -244,9 +378,15 @@ impl Endpoint {
             None => raw.serialize_message(header, message),
         }
         let bytes = raw.raw_bytes();
-        for dest in self.target.iter().chain(self.peers.iter()) {
+        for dest in self.targets.iter().chain(self.peers.iter()) {
             match self.socket.send_to(bytes, dest) {
                 Ok(_) => self.counters.sent += 1,
+                Err(_) => self.counters.send_errors += 1,
+            }
+        }
+        for c in &mut self.clients {
+            match c.io.send(bytes) {
+                Ok(()) => self.counters.sent += 1,
                 Err(_) => self.counters.send_errors += 1,
             }
         }
@@ -265,4 +405,77 @@ fn signature_matches(v2: &MAVLinkV2MessageRaw, key: &[u8; 32]) -> bool {
 /// ([`crate::link::SigningKey::from_file`]), so `smqt sitl` and `smqt fly` accept the same files.
 pub fn read_signing_key(path: &std::path::Path) -> Result<[u8; 32], String> {
     crate::link::SigningKey::from_file(path).map(|k| k.to_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::{heartbeat, FrameBuf, Framer};
+    use mavlink::MavlinkVersion;
+    use std::io::{Read, Write};
+    use std::net::TcpStream;
+    use std::time::{Duration, Instant};
+
+    /// Receives on `ep` until `n` frames came or 3 s pass (bounded).
+    fn receive_until(ep: &mut Endpoint, out: &mut Vec<Received>, n: usize) {
+        let end = Instant::now() + Duration::from_secs(3);
+        while out.len() < n && Instant::now() < end {
+            ep.receive(out);
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// The SITL's TCP server (module doc): a frame a client splits across two writes arrives
+    /// whole; what the endpoint sends reaches the client (decoded by the mavlink crate's
+    /// reader); a client past MAX_TCP_CLIENTS is refused; a client that closes is dropped and
+    /// counted, and its place is free again.
+    #[test]
+    fn tcp_clients_are_served_refused_and_dropped() {
+        let mut ep = Endpoint::bind("127.0.0.1:0".parse().unwrap(), 1, 1, None, None).unwrap();
+        ep.listen_tcp("127.0.0.1:0".parse().unwrap()).unwrap();
+        let addr = ep.tcp_addr().unwrap();
+        let mut a = TcpStream::connect(addr).unwrap();
+        let mut b = TcpStream::connect(addr).unwrap();
+        let mut hb = FrameBuf::default();
+        Framer::new(245, 191).frame(&heartbeat(), &mut hb);
+        let bytes = hb.as_bytes();
+        a.write_all(&bytes[..7]).unwrap();
+        let mut out = Vec::new();
+        ep.receive(&mut out);
+        std::thread::sleep(Duration::from_millis(20));
+        a.write_all(&bytes[7..]).unwrap();
+        receive_until(&mut ep, &mut out, 1);
+        assert_eq!(out.len(), 1, "{:?}", ep.counters());
+        assert_eq!(out[0].header.system_id, 245);
+        assert_eq!(ep.tcp_clients(), 2);
+        // a third is accepted by the OS and closed by the endpoint
+        let mut c = TcpStream::connect(addr).unwrap();
+        c.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        ep.receive(&mut out);
+        let end = Instant::now() + Duration::from_secs(2);
+        while ep.counters().tcp_refused == 0 && Instant::now() < end {
+            ep.receive(&mut out);
+        }
+        let mut buf = [0u8; 512];
+        assert_eq!(c.read(&mut buf).unwrap_or(0), 0, "refused: closed");
+        // the endpoint's stream reaches both clients
+        ep.send(&MavMessage::HEARTBEAT(heartbeat()));
+        for s in [&mut a, &mut b] {
+            s.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+            let n = s.read(&mut buf).unwrap();
+            let mut r = MavlinkReader::new(&buf[..n]);
+            let (h, m) = r.read_message::<MavMessage>(MavlinkVersion::V2).unwrap();
+            assert_eq!(h.system_id, 1);
+            assert!(matches!(m, MavMessage::HEARTBEAT(_)));
+        }
+        drop(a);
+        let end = Instant::now() + Duration::from_secs(2);
+        while ep.tcp_clients() == 2 && Instant::now() < end {
+            ep.receive(&mut out);
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let cn = ep.counters();
+        assert_eq!((cn.tcp_accepted, cn.tcp_refused, cn.tcp_lost), (2, 1, 1));
+        assert_eq!(ep.tcp_clients(), 1);
+    }
 }

@@ -10,6 +10,10 @@
 //!      [--duration S]                  # stop after S s of SITL clock (default: until Ctrl-C)
 //!      [--signing-key FILE]            # require MAVLink 2 signing (32 raw bytes or 64 hex digits)
 //!      [--target HOST:PORT]            # also send every vehicle's and the mocap's stream there
+//!      [--target-base HOST:PORT]       # vehicle i also sends to PORT+i, the mocap to PORT+N
+//!                                      # (PX4 SITL's 14540 + i: a ground listening on udpin://)
+//!      [--tcp-base-port P]             # vehicle i also listens on TCP P+10 i, the mocap on
+//!                                      # P+10 N (ArduPilot SITL's 5760 + 10 i; 0: free ports)
 //!      [-o LOG.mcap]                   # the flown periods as an smqt MCAP log
 //! ```
 //! It prints one line per endpoint, e.g. for two quadrotors on the default base port:
@@ -102,6 +106,12 @@ pub struct SitlOptions {
     pub mocap_sysid: u8,
     /// Also send every stream here.
     pub target: Option<SocketAddr>,
+    /// Vehicle $i$ also sends to this port + $i$, the mocap to port + N (PX4 SITL instance $i$'s
+    /// remote port 14540 + $i$, for a ground listening with `udpin://`).
+    pub target_base: Option<SocketAddr>,
+    /// Vehicle $i$ also listens on TCP this + 10 $i$, the mocap on this + 10 N (ArduPilot SITL
+    /// instance $i$'s SERIAL0 on 5760 + 10 $i$); 0: free ports.
+    pub tcp_base_port: Option<u16>,
     /// Require MAVLink 2 signing with this key.
     pub signing_key: Option<[u8; 32]>,
     /// Whose rules the vehicles follow (PX4 offboard, or ArduCopter GUIDED_NOGPS).
@@ -127,6 +137,8 @@ impl Default for SitlOptions {
             first_sysid: DEFAULT_FIRST_SYSID,
             mocap_sysid: DEFAULT_MOCAP_SYSID,
             target: None,
+            target_base: None,
+            tcp_base_port: None,
             signing_key: None,
             autopilot: Autopilot::Px4,
             px4: Px4Params::default(),
@@ -165,6 +177,8 @@ pub struct EndpointInfo {
     pub compid: u8,
     /// Bound address.
     pub addr: SocketAddr,
+    /// The TCP listening address, if listening.
+    pub tcp: Option<SocketAddr>,
     /// A vehicle's hover share $\lambda_{h,i}$ (N) and its throttle on the vehicle's curve.
     pub hover: Option<(f64, f64)>,
 }
@@ -175,7 +189,11 @@ impl std::fmt::Display for EndpointInfo {
             f,
             "{:<10} sysid {:<4} comp {:<4} udp {}",
             self.name, self.sysid, self.compid, self.addr
-        )
+        )?;
+        match self.tcp {
+            Some(t) => write!(f, " tcp {t}"),
+            None => Ok(()),
+        }
     }
 }
 
@@ -233,14 +251,34 @@ fn bind(opts: &SitlOptions, offset: usize, sysid: u8, compid: u8) -> Result<Endp
     };
     let addr = SocketAddr::new(opts.bind_ip, port);
     let link_id = u8::try_from(offset).unwrap_or(u8::MAX);
-    Endpoint::bind(
+    let mut ep = Endpoint::bind(
         addr,
         sysid,
         compid,
         opts.target,
         opts.signing_key.map(|k| (k, link_id)),
     )
-    .map_err(|source| SitlError::Bind { addr, source })
+    .map_err(|source| SitlError::Bind { addr, source })?;
+    let past = |what: &str, base: u16, k: usize| {
+        let p = usize::from(base) + k;
+        u16::try_from(p)
+            .map_err(|_| SitlError::Build(format!("{what} {base} + {k} is past port 65535")))
+    };
+    if let Some(base) = opts.target_base {
+        let p = past("--target-base", base.port(), offset)?;
+        ep.add_target(SocketAddr::new(base.ip(), p));
+    }
+    if let Some(base) = opts.tcp_base_port {
+        let p = if base == 0 {
+            0
+        } else {
+            past("--tcp-base-port", base, 10 * offset)?
+        };
+        let tcp = SocketAddr::new(opts.bind_ip, p);
+        ep.listen_tcp(tcp)
+            .map_err(|source| SitlError::Bind { addr: tcp, source })?;
+    }
+    Ok(ep)
 }
 
 impl<const N: usize> Sitl<N> {
@@ -320,6 +358,7 @@ impl<const N: usize> Sitl<N> {
                     sysid: v.sysid(),
                     compid: AUTOPILOT_COMPONENT,
                     addr: v.local_addr().unwrap_or(unbound),
+                    tcp: v.tcp_addr(),
                     hover: Some((share, u)),
                 }
             })
@@ -329,6 +368,7 @@ impl<const N: usize> Sitl<N> {
             sysid: self.mocap.endpoint().sysid(),
             compid: MOCAP_COMPONENT,
             addr: self.mocap.endpoint().local_addr().unwrap_or(unbound),
+            tcp: self.mocap.endpoint().tcp_addr(),
             hover: None,
         });
         out

@@ -209,6 +209,10 @@ impl Vehicle {
     pub fn local_addr(&self) -> Option<SocketAddr> {
         self.endpoint.local_addr().ok()
     }
+    /// Its TCP listening address, when it listens (`SitlOptions::tcp_base_port`).
+    pub fn tcp_addr(&self) -> Option<SocketAddr> {
+        self.endpoint.tcp_addr()
+    }
     /// System id.
     pub fn sysid(&self) -> u8 {
         self.endpoint.sysid()

@@ -4,10 +4,11 @@
 //! component id, the link's sequence number, signed when a key is configured), on the stack:
 //! nothing here allocates, so the control tick can frame its setpoints.
 //!
-//! **In.** Every datagram (UDP) or byte chunk (serial) goes through [`Inbound::accept`], which
+//! **In.** Every datagram (UDP) or byte chunk (TCP, serial) goes through [`Inbound`], which
 //! keeps a frame only if all of these hold, and otherwise drops it and **counts** why
 //! ([`LinkCounters`]):
-//! 1. it came from the configured address (UDP) — else `wrong_address` (the whole datagram);
+//! 1. it came from the link's peer address (UDP: the configured one for `udpout`, the locked
+//!    one for `udpin`) — else `wrong_address` (the whole datagram);
 //! 2. it is a well-formed MAVLink 2 frame (start byte 0xFD, known incompatibility flags, the
 //!    length fits) — else `malformed` (MAVLink 1 frames count here too);
 //! 3. its CRC-16/MCRF4XX with the message's CRC_EXTRA matches — else `crc_error`;
@@ -19,20 +20,40 @@
 //! 6. the common dialect knows the message and its payload decodes — else `unknown_message`.
 //!
 //! Scanning goes on after a bad frame (one byte past its start), so garbage in front of a good
-//! frame costs only the garbage.
+//! frame costs only the garbage. A datagram is read whole ([`Inbound::accept`]: a frame cut at
+//! its end is `malformed`); a byte stream ([`Inbound::accept_stream`]) keeps a frame cut at the
+//! end of a read in a [`StreamBuf`] of [`STREAM_BUF`] bytes until the rest arrives, so frames
+//! split across reads are whole again ([`split_stream`], the one stream-framing rule, also the
+//! SITL's). A cut frame is at most [`MAX_FRAME`] − 1 bytes, so the buffer never fills; a false
+//! start in garbage (a 0xFD whose "header" claims a long frame) holds the frames behind it back
+//! until that many bytes have come and its CRC fails: at most [`MAX_FRAME`] bytes of delay.
 //!
-//! **Transports.** [`Transport`] is what a link sends and receives through: [`UdpTransport`]
-//! (a non-blocking socket that sends to the vehicle's address and accepts datagrams from that
-//! address only) and [`SerialTransport`] (a serial port; the address check does not apply).
+//! **Transports** ([`Transport`]; the URL forms in [`url`]): `udpout://` ([`udp::UdpOut`]: sends
+//! to the configured address, accepts datagrams from it only), `udpin://` ([`udp::UdpIn`]: binds
+//! and listens; the first datagram holding an accepted frame — right system id, and signed with
+//! our key when signing is on — locks its sender's address in for the life of the link; we reply
+//! there; every other address is then `wrong_address`; before the lock nothing is sent and each
+//! frame not sent is counted `no_peer`), `tcp://` ([`tcp::TcpTransport`]: a client connection,
+//! connected once with a bounded timeout), `serial://` ([`serial::SerialTransport`]). A lost
+//! connection (TCP: closed by the peer, a read or write error, a send queue full) is kept as the
+//! link's [`Link::lost`] reason; every later send fails with it (counted `send_errors`), and no
+//! frame arrives, so the flight's link timeout aborts it (there is no reconnection).
 //! [`Link`] puts a transport, a framer, the inbound filter and the 1-Hz heartbeat together.
 //!
 //! **Keys** come from a file only ([`SigningKey::from_file`]): 32 raw bytes or 64 hex digits.
 //! There is no way to give a key as a command-line value.
 
-use std::io::{self, Read, Write};
-use std::net::{SocketAddr, UdpSocket};
+pub mod serial;
+pub mod tcp;
+pub mod udp;
+pub mod url;
+
+pub use url::{Endpoint, ACCEPTED_FORMS, MAX_BAUD};
+
+use std::io;
+use std::net::SocketAddr;
 use std::path::Path;
-use std::time::{Duration, SystemTime};
+use std::time::SystemTime;
 
 use mavlink::dialects::common::{
     MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
@@ -215,7 +236,8 @@ pub struct LinkCounters {
     pub datagrams: u64,
     /// Frames accepted.
     pub accepted: u64,
-    /// Datagrams from another address (dropped whole).
+    /// Datagrams from an address other than the link's peer (`udpout`: the configured one;
+    /// `udpin`: the one locked in), dropped whole.
     pub wrong_address: u64,
     /// Frames or bytes that are not a MAVLink 2 frame (including MAVLink 1).
     pub malformed: u64,
@@ -233,8 +255,10 @@ pub struct LinkCounters {
     pub unknown_message: u64,
     /// Frames sent.
     pub sent: u64,
-    /// Sends that failed.
+    /// Sends that failed (the OS refused it, or the connection is lost: [`Link::lost`]).
     pub send_errors: u64,
+    /// Frames not sent because a listening link (`udpin`) has no peer locked in yet.
+    pub no_peer: u64,
 }
 
 impl LinkCounters {
@@ -265,11 +289,189 @@ pub struct Accepted {
 /// The most signing streams remembered per link (link id × component of the one system).
 const MAX_STREAMS: usize = 16;
 
-/// The inbound filter of one link (module doc): configured peer, signing state, counters.
+/// How long the frame at the start of a byte run is, by MAVLink's framing rule (the header's
+/// payload length and flags; nothing checked yet).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Extent {
+    /// The run does not start with a start byte (0xFD, 0xFE).
+    NotAFrame,
+    /// Too few bytes to read the header's length and flags.
+    ShortHeader,
+    /// A MAVLink 2 start with incompatibility flags other than "signed": unreadable.
+    BadFlags,
+    /// A MAVLink 2 frame of `total` bytes (10 header + payload + 2 CRC + 13 if signed).
+    V2 {
+        /// Its length (bytes).
+        total: usize,
+        /// The signed flag.
+        signed: bool,
+    },
+    /// A MAVLink 1 frame of `total` bytes (6 header + payload + 2 CRC).
+    V1 {
+        /// Its length (bytes).
+        total: usize,
+    },
+}
+
+/// The extent of the frame starting at `rest[0]` ([`Extent`]).
+pub fn extent(rest: &[u8]) -> Extent {
+    match rest.first() {
+        Some(&STX_V2) => {
+            let (Some(&len), Some(&iflags)) = (rest.get(1), rest.get(2)) else {
+                return Extent::ShortHeader;
+            };
+            if iflags & !IFLAG_SIGNED != 0 {
+                // unknown incompatibility flags (or 32-bit system ids): must be dropped
+                return Extent::BadFlags;
+            }
+            let signed = iflags & IFLAG_SIGNED != 0;
+            Extent::V2 {
+                total: 1
+                    + HEADER_LEN
+                    + usize::from(len)
+                    + 2
+                    + if signed { SIGNATURE_LEN } else { 0 },
+                signed,
+            }
+        }
+        Some(&STX_V1) => match rest.get(1) {
+            Some(&len) => Extent::V1 {
+                total: 6 + usize::from(len) + 2,
+            },
+            None => Extent::ShortHeader,
+        },
+        _ => Extent::NotAFrame,
+    }
+}
+
+/// Splits the front of a byte stream into frames: skips bytes up to a start byte (one
+/// `on_junk` per run of them), hands each whole frame (MAVLink 1 or 2, by [`extent`]) to
+/// `on_frame`, which returns whether it was a frame (consumed) or not (`false`: scanning goes
+/// on one byte past its start: resynchronisation). Stops at a frame cut by the end of `data`
+/// and returns the bytes consumed: the caller keeps `data[consumed..]` (less than
+/// [`MAX_FRAME`] bytes) for the next read. The stream-framing rule of every byte-stream reader
+/// (the flight's TCP and serial links, the SITL's TCP clients).
+pub fn split_stream(
+    data: &[u8],
+    mut on_junk: impl FnMut(),
+    mut on_frame: impl FnMut(&[u8]) -> bool,
+) -> usize {
+    let mut i = 0usize;
+    let mut junk = false;
+    while let Some(rest) = data.get(i..).filter(|r| !r.is_empty()) {
+        let total = match extent(rest) {
+            Extent::ShortHeader => return i,
+            Extent::NotAFrame | Extent::BadFlags => {
+                if !junk {
+                    on_junk();
+                    junk = true;
+                }
+                i += 1;
+                continue;
+            }
+            Extent::V2 { total, .. } | Extent::V1 { total } => total,
+        };
+        let Some(frame) = rest.get(..total) else {
+            return i;
+        };
+        if on_frame(frame) {
+            junk = false;
+            i += total;
+        } else {
+            junk = true;
+            i += 1;
+        }
+    }
+    i
+}
+
+/// Size of a byte-stream link's reassembly buffer (bytes): a read fills what a cut frame
+/// (< [`MAX_FRAME`]) leaves, so every read has at least `STREAM_BUF − MAX_FRAME` bytes of room.
+pub const STREAM_BUF: usize = 4096;
+
+/// The bytes of a byte-stream link not yet framed: a frame cut by the end of a read waits here
+/// for its rest. Fixed size, allocated once.
+#[derive(Clone)]
+pub struct StreamBuf {
+    bytes: Box<[u8; STREAM_BUF]>,
+    len: usize,
+}
+
+impl Default for StreamBuf {
+    fn default() -> Self {
+        Self {
+            bytes: Box::new([0; STREAM_BUF]),
+            len: 0,
+        }
+    }
+}
+
+impl core::fmt::Debug for StreamBuf {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "StreamBuf({} bytes waiting)", self.len)
+    }
+}
+
+impl StreamBuf {
+    /// The free space after the waiting bytes: read into it, then [`StreamBuf::filled`].
+    pub fn space(&mut self) -> &mut [u8] {
+        self.bytes.get_mut(self.len..).unwrap_or(&mut [])
+    }
+    /// `n` bytes were read into [`StreamBuf::space`].
+    pub fn filled(&mut self, n: usize) {
+        self.len = (self.len + n).min(STREAM_BUF);
+    }
+    /// Appends `data` (as much as fits; returns how much did).
+    pub fn push(&mut self, data: &[u8]) -> usize {
+        let space = self.space();
+        let n = data.len().min(space.len());
+        if let (Some(dst), Some(src)) = (space.get_mut(..n), data.get(..n)) {
+            dst.copy_from_slice(src);
+        }
+        self.filled(n);
+        n
+    }
+    /// Runs [`split_stream`] over the waiting bytes and keeps only the cut tail.
+    pub fn split(&mut self, on_junk: impl FnMut(), on_frame: impl FnMut(&[u8]) -> bool) {
+        let data = self.bytes.get(..self.len).unwrap_or(&[]);
+        let used = split_stream(data, on_junk, on_frame).min(self.len);
+        self.bytes.copy_within(used..self.len, 0);
+        self.len -= used;
+        if self.len >= STREAM_BUF - MAX_FRAME {
+            // unreachable by split_stream's rule (a cut frame is < MAX_FRAME bytes); a backstop
+            // that keeps every later read possible
+            self.len = 0;
+        }
+    }
+    /// Bytes waiting.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// Nothing waiting.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// Which sender addresses a link's filter takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PeerRule {
+    /// Any (a connected stream: TCP, serial; or no address known, as in tests).
+    Any,
+    /// Only this one (`udpout`).
+    Fixed(SocketAddr),
+    /// The sender of the first datagram with an accepted frame, then only it (`udpin`).
+    LockFirst,
+}
+
+/// The inbound filter of one link (module doc): its peer, signing state, counters.
 #[derive(Clone, Debug)]
 pub struct Inbound {
-    /// The only address accepted (UDP); `None`: any (serial).
+    /// The only address accepted (UDP: configured, or locked in by [`PeerRule::LockFirst`]);
+    /// `None`: any (a stream; or a listening link before its lock).
     pub peer: Option<SocketAddr>,
+    /// The first accepted datagram's sender becomes `peer` (`udpin`).
+    pub lock_first: bool,
     /// The only system id accepted.
     pub system_id: u8,
     key: Option<SigningKey>,
@@ -283,8 +485,18 @@ pub struct Inbound {
 impl Inbound {
     /// A filter accepting `system_id` from `peer`; with a key, signed frames only.
     pub fn new(peer: Option<SocketAddr>, system_id: u8, key: Option<SigningKey>) -> Self {
+        let rule = peer.map_or(PeerRule::Any, PeerRule::Fixed);
+        Self::with_rule(rule, system_id, key)
+    }
+
+    /// A filter accepting `system_id` from the addresses `rule` allows.
+    pub fn with_rule(rule: PeerRule, system_id: u8, key: Option<SigningKey>) -> Self {
         Self {
-            peer,
+            peer: match rule {
+                PeerRule::Fixed(p) => Some(p),
+                PeerRule::Any | PeerRule::LockFirst => None,
+            },
+            lock_first: rule == PeerRule::LockFirst,
             system_id,
             key,
             streams: [(0, 0, 0); MAX_STREAMS],
@@ -294,7 +506,9 @@ impl Inbound {
     }
 
     /// Checks every frame of one datagram from `from` (module doc) and calls `on_frame` for each
-    /// accepted one. Allocation-free.
+    /// accepted one; a frame cut by the datagram's end is `malformed`. A listening filter
+    /// ([`PeerRule::LockFirst`]) with no peer yet locks `from` in when a frame is accepted.
+    /// Allocation-free.
     pub fn accept(
         &mut self,
         datagram: &[u8],
@@ -308,21 +522,20 @@ impl Inbound {
                 return;
             }
         }
+        let accepted_before = self.counters.accepted;
         let mut i = 0usize;
         let mut junk = false;
-        while i < datagram.len() {
-            let rest = datagram.get(i..).unwrap_or(&[]);
-            match rest.first() {
-                Some(&STX_V2) => {}
-                Some(&STX_V1) => {
+        while let Some(rest) = datagram.get(i..).filter(|r| !r.is_empty()) {
+            let total = match extent(rest) {
+                Extent::V2 { total, .. } => total,
+                Extent::V1 { total } => {
                     // MAVLink 1 is not accepted: skip its frame
                     self.counters.malformed += 1;
-                    let len = rest.get(1).map_or(0, |&l| usize::from(l));
-                    i += (6 + len + 2).min(rest.len());
+                    i += total.min(rest.len());
                     junk = false;
                     continue;
                 }
-                _ => {
+                Extent::NotAFrame => {
                     if !junk {
                         self.counters.malformed += 1;
                         junk = true;
@@ -330,64 +543,95 @@ impl Inbound {
                     i += 1;
                     continue;
                 }
-            }
+                Extent::ShortHeader | Extent::BadFlags => {
+                    self.counters.malformed += 1;
+                    junk = false;
+                    i += 1;
+                    continue;
+                }
+            };
             junk = false;
-            match self.one_frame(rest) {
-                Ok((len, accepted)) => {
-                    i += len;
+            let Some(frame) = rest.get(..total) else {
+                // cut by the datagram's end
+                self.counters.malformed += 1;
+                i += 1;
+                continue;
+            };
+            match self.one_frame(frame) {
+                Some(accepted) => {
+                    i += total;
                     if let Some(a) = accepted {
                         self.counters.accepted += 1;
                         on_frame(a);
                     }
                 }
-                Err(()) => i += 1,
+                None => i += 1,
             }
+        }
+        if self.lock_first && self.peer.is_none() && self.counters.accepted > accepted_before {
+            self.peer = from;
         }
     }
 
-    /// One frame at the start of `rest` (which starts with 0xFD): `Ok((length, kept))` when
-    /// the frame is whole and its CRC right (kept or counted), `Err` to rescan from the next
-    /// byte (counted).
-    fn one_frame(&mut self, rest: &[u8]) -> Result<(usize, Option<Accepted>), ()> {
-        let (Some(&len), Some(&iflags)) = (rest.get(1), rest.get(2)) else {
-            self.counters.malformed += 1;
-            return Err(());
-        };
-        if iflags & !IFLAG_SIGNED != 0 {
-            // unknown incompatibility flags (or 32-bit system ids): must be dropped
-            self.counters.malformed += 1;
-            return Err(());
-        }
-        let signed = iflags & IFLAG_SIGNED != 0;
-        let total = 1 + HEADER_LEN + usize::from(len) + 2 + if signed { SIGNATURE_LEN } else { 0 };
-        let Some(bytes) = rest.get(..total) else {
-            self.counters.malformed += 1;
-            return Err(());
-        };
+    /// Checks the frames waiting in `buf` (one more chunk of a byte stream was read into it):
+    /// whole frames are checked as in [`Inbound::accept`], garbage is skipped (one `malformed`
+    /// per run, and per MAVLink 1 frame), a frame cut at the end waits in `buf` for its rest.
+    /// Allocation-free.
+    pub fn accept_stream(&mut self, buf: &mut StreamBuf, mut on_frame: impl FnMut(Accepted)) {
+        self.counters.datagrams += 1;
+        let mut junk = 0u64;
+        buf.split(
+            || junk += 1,
+            |frame| match extent(frame) {
+                Extent::V2 { .. } => match self.one_frame(frame) {
+                    Some(accepted) => {
+                        if let Some(a) = accepted {
+                            self.counters.accepted += 1;
+                            on_frame(a);
+                        }
+                        true
+                    }
+                    None => false,
+                },
+                // MAVLink 1 is not accepted: counted, rescanned from its next byte
+                _ => {
+                    self.counters.malformed += 1;
+                    false
+                }
+            },
+        );
+        self.counters.malformed += junk;
+    }
+
+    /// One whole MAVLink 2 frame (`frame` holds exactly its [`extent`]): `Some(kept)` when its
+    /// CRC is right (kept, or dropped and counted), `None` to rescan from the next byte (a bad
+    /// CRC, counted).
+    fn one_frame(&mut self, frame: &[u8]) -> Option<Option<Accepted>> {
+        let signed = matches!(extent(frame), Extent::V2 { signed: true, .. });
         let mut raw = MAVLinkV2MessageRaw::new();
-        if let Some(dst) = raw.as_mut_slice().get_mut(..total) {
-            dst.copy_from_slice(bytes);
+        if let Some(dst) = raw.as_mut_slice().get_mut(..frame.len()) {
+            dst.copy_from_slice(frame);
         }
         if !raw.has_valid_crc::<MavMessage>() {
             self.counters.crc_error += 1;
-            return Err(());
+            return None;
         }
         let system_id = u8::try_from(raw.system_id()).unwrap_or(0);
         let component_id = raw.component_id();
         if system_id != self.system_id {
             self.counters.foreign_system += 1;
-            return Ok((total, None));
+            return Some(None);
         }
         if let Some(key) = &self.key {
             if !signed {
                 self.counters.unsigned += 1;
-                return Ok((total, None));
+                return Some(None);
             }
             let mut sig = [0u8; 6];
             raw.calculate_signature(&key.0, &mut sig);
             if sig != raw.signature_value() {
                 self.counters.bad_signature += 1;
-                return Ok((total, None));
+                return Some(None);
             }
             if !self.fresh(
                 raw.signature_link_id(),
@@ -395,21 +639,18 @@ impl Inbound {
                 raw.signature_timestamp(),
             ) {
                 self.counters.replayed += 1;
-                return Ok((total, None));
+                return Some(None);
             }
         }
         match MavMessage::parse(MavlinkVersion::V2, raw.message_id(), raw.payload()) {
-            Ok(message) => Ok((
-                total,
-                Some(Accepted {
-                    system_id,
-                    component_id,
-                    message,
-                }),
-            )),
+            Ok(message) => Some(Some(Accepted {
+                system_id,
+                component_id,
+                message,
+            })),
             Err(_) => {
                 self.counters.unknown_message += 1;
-                Ok((total, None))
+                Some(None)
             }
         }
     }
@@ -444,198 +685,35 @@ impl Inbound {
     }
 }
 
-/// What a link sends and receives through.
+/// How a transport delivers bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Framing {
+    /// Whole datagrams (UDP): each read is checked alone.
+    Datagram,
+    /// A byte stream (TCP, serial): frames may be split across reads ([`StreamBuf`]).
+    Stream,
+}
+
+/// What a link sends and receives through. Every call returns at once (non-blocking sockets,
+/// a 1-ms serial timeout): the control loop never waits on a link.
 pub trait Transport: Send {
-    /// Sends one frame (a datagram for UDP).
-    fn send(&mut self, bytes: &[u8]) -> io::Result<()>;
+    /// Sends one frame (a datagram for UDP): `Ok(true)` sent (or queued, TCP), `Ok(false)` not
+    /// sent because there is no peer yet (`udpin` before its lock).
+    fn send(&mut self, bytes: &[u8]) -> io::Result<bool>;
     /// Receives what is there without blocking: `Ok(None)` when nothing is waiting; else the
     /// byte count in `buf` and the sender's address (UDP).
     fn try_recv(&mut self, buf: &mut [u8]) -> io::Result<Option<(usize, Option<SocketAddr>)>>;
-    /// The peer's address, when there is one (UDP).
-    fn peer(&self) -> Option<SocketAddr>;
-}
-
-/// UDP: a non-blocking socket sending to the vehicle's address.
-#[derive(Debug)]
-pub struct UdpTransport {
-    socket: UdpSocket,
-    peer: SocketAddr,
-}
-
-impl UdpTransport {
-    /// Binds `local` (e.g. `127.0.0.1:0`) and sends to `peer`.
-    pub fn open(local: SocketAddr, peer: SocketAddr) -> io::Result<Self> {
-        let socket = UdpSocket::bind(local)?;
-        socket.set_nonblocking(true)?;
-        Ok(Self { socket, peer })
+    /// Which sender addresses the link's filter takes.
+    fn peer_rule(&self) -> PeerRule;
+    /// Datagrams or a byte stream.
+    fn framing(&self) -> Framing {
+        Framing::Datagram
     }
-
-    /// The bound local address.
-    pub fn local_addr(&self) -> io::Result<SocketAddr> {
-        self.socket.local_addr()
-    }
-}
-
-impl Transport for UdpTransport {
-    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.socket.send_to(bytes, self.peer).map(|_| ())
-    }
-    fn try_recv(&mut self, buf: &mut [u8]) -> io::Result<Option<(usize, Option<SocketAddr>)>> {
-        match self.socket.recv_from(buf) {
-            Ok((n, from)) => Ok(Some((n, Some(from)))),
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
-            // ICMP port unreachable on loopback surfaces here: nothing to read
-            Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => Ok(None),
-            Err(e) => Err(e),
-        }
-    }
-    fn peer(&self) -> Option<SocketAddr> {
-        Some(self.peer)
-    }
-}
-
-/// A serial port (8N1, no flow control), read with a 1-ms timeout.
-pub struct SerialTransport {
-    port: Box<dyn serialport::SerialPort>,
-}
-
-impl core::fmt::Debug for SerialTransport {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        write!(f, "SerialTransport({:?})", self.port.name())
-    }
-}
-
-impl SerialTransport {
-    /// Opens `path` at `baud`.
-    pub fn open(path: &str, baud: u32) -> io::Result<Self> {
-        let port = serialport::new(path, baud)
-            .timeout(Duration::from_millis(1))
-            .open()
-            .map_err(io::Error::other)?;
-        Ok(Self { port })
-    }
-}
-
-impl Transport for SerialTransport {
-    fn send(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.port.write_all(bytes)
-    }
-    fn try_recv(&mut self, buf: &mut [u8]) -> io::Result<Option<(usize, Option<SocketAddr>)>> {
-        match self.port.read(buf) {
-            Ok(0) => Ok(None),
-            Ok(n) => Ok(Some((n, None))),
-            Err(e) if e.kind() == io::ErrorKind::TimedOut => Ok(None),
-            Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
-            Err(e) => Err(e),
-        }
-    }
-    fn peer(&self) -> Option<SocketAddr> {
+    /// The filter locked `peer` in (`udpin`): send there from now on.
+    fn lock_peer(&mut self, _peer: SocketAddr) {}
+    /// Why the connection is gone, once it is (TCP); `None` while it works.
+    fn lost(&self) -> Option<&str> {
         None
-    }
-}
-
-/// The highest serial baud rate accepted (12 Mbaud: the fastest common USB-serial bridges, e.g.
-/// FTDI's high-speed parts; autopilots use 57,600 to 2,000,000).
-pub const MAX_BAUD: u32 = 12_000_000;
-
-/// A peer must be one host on a port that can be sent to: not port 0, not the unspecified
-/// address, not a broadcast or multicast address.
-fn unicast_peer(peer: &SocketAddr) -> Result<(), String> {
-    if peer.port() == 0 {
-        return Err("port 0 cannot be sent to: give the peer's port (1..=65535)".into());
-    }
-    let ip = peer.ip();
-    if ip.is_unspecified() {
-        return Err(format!(
-            "{ip} is the unspecified address, not a host: give the peer's address"
-        ));
-    }
-    if ip.is_multicast() {
-        return Err(format!(
-            "{ip} is a multicast address: give one host's address"
-        ));
-    }
-    if let std::net::IpAddr::V4(v4) = ip {
-        if v4.is_broadcast() {
-            return Err(format!(
-                "{ip} is the broadcast address (sends are refused without SO_BROADCAST): give one host's address"
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Where a link goes, parsed from a flight file's URL.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Endpoint {
-    /// `udp://HOST:PORT`: the peer's address; we bind `local` (default: an ephemeral port on
-    /// the same address family, loopback for a loopback peer).
-    Udp {
-        /// The peer.
-        peer: SocketAddr,
-        /// Our socket.
-        local: SocketAddr,
-    },
-    /// `serial:///dev/ttyX:BAUD`.
-    Serial {
-        /// Device path.
-        path: String,
-        /// Baud rate.
-        baud: u32,
-    },
-}
-
-impl Endpoint {
-    /// Parses `udp://127.0.0.1:14580` or `serial:///dev/ttyUSB0:921600`. Refused: a UDP port 0
-    /// (nothing listens there: every send fails), a peer address that is not one host
-    /// (unspecified `0.0.0.0` / `::`, the broadcast `255.255.255.255`, multicast: sends fail or go
-    /// to no one vehicle), a serial baud rate of 0 or above [`MAX_BAUD`], an empty device path.
-    pub fn parse(url: &str) -> Result<Self, String> {
-        if let Some(rest) = url.strip_prefix("udp://") {
-            let peer: SocketAddr = rest.parse().map_err(|_| {
-                format!("`{url}`: expected udp://IP:PORT (e.g. udp://127.0.0.1:14580)")
-            })?;
-            unicast_peer(&peer).map_err(|why| format!("`{url}`: {why}"))?;
-            let local = if peer.ip().is_loopback() {
-                SocketAddr::new(peer.ip(), 0)
-            } else if peer.is_ipv4() {
-                SocketAddr::from(([0, 0, 0, 0], 0))
-            } else {
-                SocketAddr::from(([0u16; 8], 0))
-            };
-            return Ok(Endpoint::Udp { peer, local });
-        }
-        if let Some(rest) = url.strip_prefix("serial://") {
-            let (path, baud) = rest
-                .rsplit_once(':')
-                .ok_or_else(|| format!("`{url}`: expected serial:///dev/ttyX:BAUD"))?;
-            if path.is_empty() {
-                return Err(format!("`{url}`: no device path (serial:///dev/ttyX:BAUD)"));
-            }
-            let baud: u32 = baud
-                .parse()
-                .map_err(|_| format!("`{url}`: `{baud}` is not a baud rate"))?;
-            if baud == 0 || baud > MAX_BAUD {
-                return Err(format!(
-                    "`{url}`: baud rate {baud} must be in 1..={MAX_BAUD} (e.g. 57600, 115200, 921600)"
-                ));
-            }
-            return Ok(Endpoint::Serial {
-                path: path.to_owned(),
-                baud,
-            });
-        }
-        Err(format!(
-            "`{url}`: unknown link (udp://IP:PORT or serial:///dev/ttyX:BAUD)"
-        ))
-    }
-
-    /// Opens the transport.
-    pub fn open(&self) -> io::Result<Box<dyn Transport>> {
-        Ok(match self {
-            Endpoint::Udp { peer, local } => Box::new(UdpTransport::open(*local, *peer)?),
-            Endpoint::Serial { path, baud } => Box::new(SerialTransport::open(path, *baud)?),
-        })
     }
 }
 
@@ -663,13 +741,16 @@ pub struct Link {
     pub inbound: Inbound,
     next_heartbeat_s: f64,
     buf: Box<[u8; 2048]>,
+    /// A stream transport's bytes not yet framed.
+    stream: Option<StreamBuf>,
     last_send_error: Option<String>,
 }
 
 impl core::fmt::Debug for Link {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("Link")
-            .field("peer", &self.transport.peer())
+            .field("peer", &self.inbound.peer)
+            .field("lost", &self.transport.lost())
             .field("counters", &self.inbound.counters)
             .finish()
     }
@@ -684,22 +765,26 @@ impl Link {
         peer_system_id: u8,
         key: Option<SigningKey>,
     ) -> Self {
-        let peer = transport.peer();
+        let inbound = Inbound::with_rule(transport.peer_rule(), peer_system_id, key);
+        let stream = (transport.framing() == Framing::Stream).then(StreamBuf::default);
         Self {
             transport,
             framer,
-            inbound: Inbound::new(peer, peer_system_id, key),
+            inbound,
             next_heartbeat_s: 0.0,
             buf: Box::new([0u8; 2048]),
+            stream,
             last_send_error: None,
         }
     }
 
     /// Sends a framed message; a failure is counted, not returned (the link-loss timeout is
-    /// what ends a flight on a dead link).
+    /// what ends a flight on a dead link); a frame a listening link cannot send yet (no peer)
+    /// is counted `no_peer`.
     pub fn send_frame(&mut self, frame: &FrameBuf) {
         match self.transport.send(frame.as_bytes()) {
-            Ok(()) => self.inbound.counters.sent += 1,
+            Ok(true) => self.inbound.counters.sent += 1,
+            Ok(false) => self.inbound.counters.no_peer += 1,
             Err(e) => {
                 self.inbound.counters.send_errors += 1;
                 self.last_send_error = Some(e.to_string());
@@ -728,13 +813,34 @@ impl Link {
         }
     }
 
-    /// Reads everything waiting (at most `max_datagrams`), calling `on_frame` per accepted frame.
+    /// Why the link's connection is gone (TCP: closed by the peer, a read or write error), once
+    /// it is; `None` while it works. There is no reconnection: a lost link stays lost.
+    pub fn lost(&self) -> Option<&str> {
+        self.transport.lost()
+    }
+
+    /// Reads everything waiting (at most `max_datagrams` datagrams or stream chunks), calling
+    /// `on_frame` per accepted frame.
     pub fn poll(&mut self, max_datagrams: usize, mut on_frame: impl FnMut(Accepted)) {
         for _ in 0..max_datagrams {
+            if let Some(stream) = &mut self.stream {
+                match self.transport.try_recv(stream.space()) {
+                    Ok(Some((n, _))) => {
+                        stream.filled(n);
+                        self.inbound.accept_stream(stream, &mut on_frame);
+                    }
+                    Ok(None) | Err(_) => break,
+                }
+                continue;
+            }
             match self.transport.try_recv(&mut self.buf[..]) {
                 Ok(Some((n, from))) => {
                     let data = self.buf.get(..n).unwrap_or(&[]);
+                    let unlocked = self.inbound.peer.is_none();
                     self.inbound.accept(data, from, &mut on_frame);
+                    if let (true, Some(peer)) = (unlocked, self.inbound.peer) {
+                        self.transport.lock_peer(peer);
+                    }
                 }
                 Ok(None) | Err(_) => break,
             }
@@ -861,7 +967,7 @@ mod tests {
     /// by the kernel ("Permission denied"); `smqt fly` prints that text once per link.
     #[test]
     fn a_failing_send_keeps_its_reason() {
-        let t = UdpTransport::open(
+        let t = udp::UdpOut::open(
             SocketAddr::from(([0, 0, 0, 0], 0)),
             SocketAddr::from(([255, 255, 255, 255], 14550)),
         )
@@ -880,19 +986,73 @@ mod tests {
             .contains("broadcast"));
     }
 
+    /// A byte stream cut anywhere gives back its frames: two frames with garbage before,
+    /// between and after (a stray 0xFD with a plausible header among it), fed in chunks of every
+    /// size from 1 byte to the whole, are accepted exactly twice per pass (the two put in), and
+    /// the buffer is empty after each pass.
     #[test]
-    fn endpoints_parse() {
-        assert!(matches!(
-            Endpoint::parse("udp://127.0.0.1:14580"),
-            Ok(Endpoint::Udp { .. })
-        ));
-        assert_eq!(
-            Endpoint::parse("serial:///dev/ttyUSB0:921600"),
-            Ok(Endpoint::Serial {
-                path: "/dev/ttyUSB0".into(),
-                baud: 921_600
+    fn a_stream_cut_anywhere_gives_back_its_frames() {
+        let mut ours = Framer::new(9, 1);
+        let (a, b) = (framed(&mut ours), framed(&mut ours));
+        let mut bytes = vec![0x00, 0x55, 0xFD, 0x03];
+        bytes.extend_from_slice(&a);
+        bytes.extend_from_slice(&[0xFD, 0x02, 0x00, 0x11, 0x22]);
+        bytes.extend_from_slice(&b);
+        bytes.extend_from_slice(&[0x42, 0x43]);
+        // two frames were put in (the reference is the construction)
+        let crate_count = 2;
+        for chunk in 1..=bytes.len() {
+            let mut inb = Inbound::new(None, 9, None);
+            let mut buf = StreamBuf::default();
+            let mut n = 0;
+            for c in bytes.chunks(chunk) {
+                assert_eq!(buf.push(c), c.len());
+                inb.accept_stream(&mut buf, |_| n += 1);
+            }
+            assert_eq!(n, crate_count, "chunk {chunk}");
+            assert_eq!(inb.counters.accepted, 2, "chunk {chunk}");
+            assert!(inb.counters.malformed >= 1, "chunk {chunk}");
+            // the trailing garbage is not a frame start: nothing waits
+            assert!(buf.is_empty(), "chunk {chunk}: {buf:?}");
+        }
+        // the same bytes as one datagram: also two frames (the datagram rule)
+        let mut inb = Inbound::new(None, 9, None);
+        let mut n = 0;
+        inb.accept(&bytes, None, |_| n += 1);
+        assert_eq!(n, 2);
+    }
+
+    /// A stream of endless garbage never fills the buffer: 100 kB of 0xFD-led junk with frame
+    /// headers of every length, read in 1000-byte chunks, then a good frame, which is accepted.
+    #[test]
+    fn stream_garbage_is_bounded_and_resynchronised() {
+        let mut inb = Inbound::new(None, 9, None);
+        let mut buf = StreamBuf::default();
+        let mut n = 0;
+        let junk: Vec<u8> = (0..100_000u32)
+            .map(|k| {
+                if k % 7 == 0 {
+                    0xFD
+                } else {
+                    (k * 31 % 251) as u8
+                }
             })
-        );
-        assert!(Endpoint::parse("tcp://x").is_err());
+            .collect();
+        for c in junk.chunks(1000) {
+            buf.push(c);
+            inb.accept_stream(&mut buf, |_| n += 1);
+            assert!(buf.len() < MAX_FRAME, "{}", buf.len());
+        }
+        assert_eq!(n, 0);
+        // a cut junk header at the end claims at most MAX_FRAME bytes: the good frame, sent
+        // again and again, is found within that many bytes
+        let good = framed(&mut Framer::new(9, 1));
+        let mut pushes = 0;
+        while n == 0 && pushes < MAX_FRAME / good.len() + 2 {
+            buf.push(&good);
+            inb.accept_stream(&mut buf, |_| n += 1);
+            pushes += 1;
+        }
+        assert!(n >= 1, "{:?}", inb.counters);
     }
 }

@@ -24,7 +24,7 @@ import pytest
 from conftest import smqt_bin  # noqa: F401  (re-exported: the MAVLink tests import it from here)
 
 ROOT = Path(__file__).resolve().parents[2]
-SITL_LINE = re.compile(r"^(vehicle \d+|mocap)\s+sysid (\d+)\s+comp (\d+)\s+udp ([\d.]+):(\d+)")
+SITL_LINE = re.compile(r"^(vehicle \d+|mocap)\s+sysid (\d+)\s+comp (\d+)\s+udp ([\d.]+):(\d+)(?: tcp ([\d.]+):(\d+))?")
 
 
 class StderrLines(threading.Thread):
@@ -53,12 +53,13 @@ def start_sitl(*args: str, prefix: list[str] | None = None, scenario: str = "s2q
                scenario_file: str | None = None, duration: float = 120.0, wait_s: float = 60.0):
     """`smqt sitl --builtin SCENARIO (or SCENARIO_FILE) --base-port 0 --duration D ARGS…`;
     returns (process, {"vehicle 0": (sysid, port), …, "mocap": (sysid, port)}) once it printed
-    `ready`."""
+    `ready`; with `--tcp-base-port`, `process.tcp_ports` has each endpoint's TCP port."""
     source = [str(scenario_file)] if scenario_file else ["--builtin", scenario]
     cmd = list(prefix or []) + [smqt_bin(), "sitl", *source, "--base-port", "0",
                                 "--duration", str(duration), *args]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ports: dict[str, tuple[int, int]] = {}
+    tcp_ports: dict[str, int] = {}
     deadline = time.monotonic() + wait_s
     ready = False
     while time.monotonic() < deadline:
@@ -68,9 +69,12 @@ def start_sitl(*args: str, prefix: list[str] | None = None, scenario: str = "s2q
         m = SITL_LINE.match(line.strip())
         if m:
             ports[m[1]] = (int(m[2]), int(m[5]))
+            if m[7]:
+                tcp_ports[m[1]] = int(m[7])
         if line.strip() == "ready":
             ready = True
             break
+    proc.tcp_ports = tcp_ports
     proc.stderr_lines = StderrLines(proc)
     proc.stderr_lines.start()
     if not ready or "mocap" not in ports:

@@ -218,7 +218,7 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
             output::print_stderr(&format!(
                 "counters vehicle {i}: setpoints {} (bad {}), commands {}, attitude sent {}, \
                  heartbeats {}; datagrams {}, malformed {}, foreign {}, unsigned {}, \
-                 bad signature {}, replayed {}",
+                 bad signature {}, replayed {}; tcp clients {} (refused {}, lost {})",
                 v.setpoints,
                 v.bad_setpoints,
                 v.commands,
@@ -229,13 +229,22 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
                 link.foreign,
                 link.unsigned,
                 link.bad_signature,
-                link.replayed
+                link.replayed,
+                link.tcp_accepted,
+                link.tcp_refused,
+                link.tcp_lost
             ));
         }
         let (link, samples) = report.stats.mocap;
         output::print_stderr(&format!(
-            "counters mocap: samples sent {samples}; datagrams {}, malformed {}, foreign {}",
-            link.datagrams, link.malformed, link.foreign
+            "counters mocap: samples sent {samples}; datagrams {}, malformed {}, foreign {}; \
+             tcp clients {} (refused {}, lost {})",
+            link.datagrams,
+            link.malformed,
+            link.foreign,
+            link.tcp_accepted,
+            link.tcp_refused,
+            link.tcp_lost
         ));
     }
     if let Some(why) = &report.crash {

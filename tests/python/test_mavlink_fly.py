@@ -397,6 +397,10 @@ HOSTILE_FLIGHTS = [
     ("__MOCAP_URL__", "udp://255.255.255.255:14550", "mocap.url", "broadcast"),
     ("__MOCAP_URL__", "udp://0.0.0.0:14550", "mocap.url", "unspecified"),
     ("__MOCAP_URL__", "serial:///dev/ttyUSB0:0", "mocap.url", "baud"),
+    # a URL of no accepted form names the forms; a host name; pymavlink's listening `udp:`
+    ("__MOCAP_URL__", "mavlink://127.0.0.1:14550", "mocap.url", "accepted: udpin://IP:PORT (listen)"),
+    ("__MOCAP_URL__", "tcp://localhost:5760", "mocap.url", "no host names"),
+    ("__MOCAP_URL__", "udp:127.0.0.1:14550", "mocap.url", "write udpin://IP:PORT"),
     ("mission_s = 2.0", "mission_s = 1e308", "flight.mission_s", "3600"),
     ("warmup_s = 1.2", "warmup_s = 1.2\npreflight_timeout_s = 1e308", "flight.preflight_timeout_s", "600"),
     ("mocap_timeout_s = 0.3", "mocap_timeout_s = 1e308", "safety.mocap_timeout_s", "10"),

@@ -80,11 +80,15 @@ def test_fly_over_tcp_to_the_sitl_tcp_servers(tmp_path):
 
 
 def test_fly_over_udpin_with_the_sitl_sending_to_it(tmp_path):
+    """Signed both ways (`--signing-key`, `signing_key_file`): the lock is taken by a signed
+    frame, as on a lab's network."""
     # vehicle i (and the mocap, i = N) sends to base + i, where smqt fly listens
     base = free_udp_base(3)
-    sitl, ports = start_sitl("--target-base", f"127.0.0.1:{base}")
+    kf = tmp_path / "lab.key"
+    kf.write_bytes(bytes(range(32)))
+    sitl, ports = start_sitl("--target-base", f"127.0.0.1:{base}", "--signing-key", str(kf))
     try:
-        text = flight_toml(ports, **SHORT)
+        text = flight_toml(ports, **SHORT, extra_flight=f'signing_key_file = "{kf}"')
         names = sorted(n for n in ports if n.startswith("vehicle")) + ["mocap"]
         for k, name in enumerate(names):
             text = text.replace(f"udp://127.0.0.1:{ports[name][1]}\"", f"udpin://127.0.0.1:{base + k}\"")
@@ -93,8 +97,9 @@ def test_fly_over_udpin_with_the_sitl_sending_to_it(tmp_path):
         for c in report["links"] + [report["mocap_link"]]:
             assert c["accepted"] > 0 and c["sent"] > 0, c
             assert c["send_errors"] == 0 and c["malformed"] == 0, c
-            # one SITL endpoint per port: no second sender
+            # one SITL endpoint per port: no second sender; every frame signed with the key
             assert c["wrong_address"] == 0, c
+            assert c["unsigned"] == c["bad_signature"] == c["replayed"] == 0, c
         print(f"udpin: measured tip RMS {report['mission_tip_rms'] * 1e3:.2f} mm, {report['rate_hz']:.1f} Hz, "
               f"frames held before the lock {[c['no_peer'] for c in report['links']]}")
     finally:

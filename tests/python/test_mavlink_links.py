@@ -21,7 +21,7 @@ from sitl_fleet import StderrLines, flight_toml, smqt_bin, start_sitl, stop
 SHORT = dict(rate_hz=200.0, ramp_s=0.5, mission_s=2.0)
 
 
-def fly(tmp_path, text: str) -> dict:
+def fly(tmp_path, text: str) -> tuple[dict, str]:
     f = tmp_path / "flight.toml"
     f.write_text(text)
     p = subprocess.run([smqt_bin(), "fly", str(f), "--no-log", "--json"], capture_output=True,
@@ -31,7 +31,7 @@ def fly(tmp_path, text: str) -> dict:
     assert report["outcome"] == "done", report
     # the scenario's criterion on the measured tip (the mission's RMS, m)
     assert report["mission_tip_rms"] < 0.01, report["mission_tip_rms"]
-    return report
+    return report, p.stderr
 
 
 def free_udp_base(count: int) -> int:
@@ -67,7 +67,8 @@ def test_fly_over_tcp_to_the_sitl_tcp_servers(tmp_path):
         for name, (_, udp_port) in ports.items():
             text = text.replace(f"udp://127.0.0.1:{udp_port}\"", f"tcp://127.0.0.1:{tcp[name]}\"")
         assert "udp://" not in text
-        report = fly(tmp_path, text)
+        report, err = fly(tmp_path, text)
+        assert "locked in" not in err, err
         for c in report["links"] + [report["mocap_link"]]:
             assert c["accepted"] > 0 and c["sent"] > 0, c
             assert c["send_errors"] == 0 and c["no_peer"] == 0, c
@@ -93,7 +94,12 @@ def test_fly_over_udpin_with_the_sitl_sending_to_it(tmp_path):
         for k, name in enumerate(names):
             text = text.replace(f"udp://127.0.0.1:{ports[name][1]}\"", f"udpin://127.0.0.1:{base + k}\"")
         assert "udp://" not in text
-        report = fly(tmp_path, text)
+        report, err = fly(tmp_path, text)
+        # each link says once which SITL endpoint it locked in
+        for name, k in zip(names, range(len(names))):
+            who = "mocap" if name == "mocap" else name
+            line = f"{who}: udpin://127.0.0.1:{base + k} locked in its peer 127.0.0.1:{ports[name][1]}"
+            assert err.count(line) == 1, (line, err)
         for c in report["links"] + [report["mocap_link"]]:
             assert c["accepted"] > 0 and c["sent"] > 0, c
             assert c["send_errors"] == 0 and c["malformed"] == 0, c

@@ -19,7 +19,8 @@
 //! **Staleness.** Each sample carries its receive time on the caller's clock (s); the flight
 //! aborts when [`MocapSource::age_s`] exceeds its mocap timeout. A sample with a non-finite
 //! number is dropped and counted (`non_finite`). Only the configured system id and address are
-//! read ([`crate::link`]): a spoofed `ODOMETRY` is dropped and counted there.
+//! read ([`crate::link`]; on a `udpin://` link, the address of the first sender of an accepted
+//! frame from the mocap's system id): a spoofed `ODOMETRY` is dropped and counted there.
 
 use mavlink::dialects::common::{MavFrame, MavMessage, ATT_POS_MOCAP_DATA, ODOMETRY_DATA};
 use nalgebra::{Quaternion, UnitQuaternion};

@@ -203,6 +203,8 @@ fn fly_n<const N: usize>(
     let mut boot_ms = 0u32;
     // per link (the vehicles, then the mocap): its first failed send was reported
     let mut send_error_reported = vec![false; N + 1];
+    // per link: the peer a listening (udpin://) link locked in was noted
+    let mut lock_noted = vec![false; N + 1];
     // bounded: the machine always ends (every phase has a timeout); the cap is a backstop
     // (every term finite and bounded: config.rs)
     let command_s = f.command_timeout_s * f64::from(f.command_attempts);
@@ -272,6 +274,31 @@ fn fly_n<const N: usize>(
         mocap.poll(now);
         mocap.link_mut().heartbeat_if_due(now);
         let sample = mocap.latest().copied();
+        // a listening link says once which address it locked in (who the vehicle is)
+        let peers = links
+            .iter()
+            .map(|l| l.locked_peer())
+            .chain(std::iter::once(mocap.link_mut().locked_peer()));
+        let urls = file.vehicles.iter().map(|v| v.url.as_str());
+        for (k, (url, peer)) in urls
+            .chain(std::iter::once(file.mocap.url.as_str()))
+            .zip(peers)
+            .enumerate()
+        {
+            if let (Some(peer), Some(done)) = (peer, lock_noted.get_mut(k)) {
+                if !*done {
+                    *done = true;
+                    let who = if k == N {
+                        "mocap".to_owned()
+                    } else {
+                        format!("vehicle {k}")
+                    };
+                    let text = format!("{who}: {url} locked in its peer {peer}");
+                    recorder.note(now, NoteLevel::Info, &text)?;
+                    progress(&text);
+                }
+            }
+        }
         // a link whose sends fail says so once, with the OS's words (a preflight that then times
         // out on "no heartbeat" has its cause in the log)
         let urls = file.vehicles.iter().map(|v| (v.url.as_str(), "vehicle"));

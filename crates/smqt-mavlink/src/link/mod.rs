@@ -813,6 +813,16 @@ impl Link {
         }
     }
 
+    /// The peer a listening (`udpin://`) link locked in, once it has; `None` for every other
+    /// link.
+    pub fn locked_peer(&self) -> Option<SocketAddr> {
+        if self.inbound.lock_first {
+            self.inbound.peer
+        } else {
+            None
+        }
+    }
+
     /// Why the link's connection is gone (TCP: closed by the peer, a read or write error), once
     /// it is; `None` while it works. There is no reconnection: a lost link stays lost.
     pub fn lost(&self) -> Option<&str> {

@@ -158,6 +158,7 @@ mod tests {
         first.send_to(&heartbeat_from(1, None), here).unwrap();
         poll_until(&mut link, |l| l.counters().accepted == 1);
         assert_eq!(link.inbound.peer, Some(first.local_addr().unwrap()));
+        assert_eq!(link.locked_peer(), Some(first.local_addr().unwrap()));
         second.send_to(&heartbeat_from(1, None), here).unwrap();
         poll_until(&mut link, |l| l.counters().wrong_address == 1);
         let c = link.counters();

@@ -109,7 +109,11 @@ pub fn render(o: &Outcome, name: &str) -> String {
                 ),
                 (None, None) => force(c.guaranteed),
             };
-            let mark = if c.quadrotors == o.quadrotors { "*" } else { " " };
+            let mark = if c.quadrotors == o.quadrotors {
+                "*"
+            } else {
+                " "
+            };
             let _ = writeln!(s, "   {mark} N = {}: {what}", c.quadrotors);
         }
     }
@@ -127,12 +131,12 @@ pub fn render(o: &Outcome, name: &str) -> String {
             o.front_evaluations
         );
         for (k, p) in o.front.iter().enumerate() {
-            let floor = p
-                .floor_deg
-                .map_or(String::new(), |f| format!(" (floor {} deg)", num(f, 3, false)));
-            let margin = p
-                .closure_margin_deg
-                .map_or("no closure".into(), |m| format!("margin {} deg", num(m, 3, false)));
+            let floor = p.floor_deg.map_or(String::new(), |f| {
+                format!(" (floor {} deg)", num(f, 3, false))
+            });
+            let margin = p.closure_margin_deg.map_or("no closure".into(), |m| {
+                format!("margin {} deg", num(m, 3, false))
+            });
             let _ = writeln!(
                 s,
                 "    {:>2} {}, {}{}{}",

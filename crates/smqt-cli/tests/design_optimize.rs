@@ -126,3 +126,38 @@ fn an_unwritable_output_is_refused_before_the_search() {
     // the 100 000-evaluation search did not run
     assert!(t0.elapsed() < std::time::Duration::from_secs(10));
 }
+
+/// A range of counts, the rotor-disk clearance, the total-mass limit and a Pareto front, end to
+/// end: the report lists every count (the one over the mass limit with its reason), says the
+/// disks are clear, and prints the front; the JSON carries the same (`by_quadrotors`, `front`).
+#[test]
+fn a_range_of_counts_and_a_front_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = small()
+        .replace("name = \"slice\"", "name = \"slice\"\nquadrotors = [3, 4]")
+        .replace(
+            "min_separation = 0.5",
+            "min_separation = 0.5\nforce_closure = true\nrotor_radius = 0.1\nmax_total_mass = 2.6",
+        )
+        + "\n[pareto]\npoints = 3\n";
+    let f = write(dir.path(), "range.toml", &text);
+    let (code, out, err) = run(smqt().args(["design", "--optimize"]).arg(&f));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("counts searched (the best kept):"), "{out}");
+    assert!(out.contains("* N = 3:"), "{out}");
+    assert!(
+        out.contains("N = 4: not searched: the tool and 4 quadrotors weigh"),
+        "{out}"
+    );
+    assert!(out.contains("rotor disks (arm + 0.100 m) clear"), "{out}");
+    assert!(
+        out.contains("Pareto front, guaranteed force against force-closure margin"),
+        "{out}"
+    );
+    let (code, out, err) = run(smqt().args(["design", "--json", "--optimize"]).arg(&f));
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["by_quadrotors"].as_array().unwrap().len(), 2);
+    assert!(!v["front"].as_array().unwrap().is_empty());
+    assert_eq!(v["rotor_radius"], 0.1);
+}

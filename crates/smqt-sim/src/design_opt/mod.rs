@@ -69,7 +69,11 @@ pub fn parse(file: &str, text: &str) -> Result<(DesignFile, Plan), Box<Diagnosti
     let (lo, hi, ranged) = match f.quadrotors {
         Some(q) => {
             let r = q.counts();
-            (*r.start(), *r.end(), matches!(q, spec::QuadrotorCount::Range(_)))
+            (
+                *r.start(),
+                *r.end(),
+                matches!(q, spec::QuadrotorCount::Range(_)),
+            )
         }
         None => {
             let n = f.model.quad_count().map_err(|e| located(&e))? as u64;

@@ -122,7 +122,10 @@ impl<'de> Deserialize<'de> for QuadrotorCount {
             fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Self::Value, E> {
                 Ok(QuadrotorCount::One(v))
             }
-            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Self::Value, A::Error> {
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut a: A,
+            ) -> Result<Self::Value, A::Error> {
                 use serde::de::Error;
                 let mut next = |k: usize| -> Result<u64, A::Error> {
                     a.next_element::<u64>()?
@@ -456,10 +459,7 @@ impl DesignFile {
             if !(m.is_finite() && m > 0.0) {
                 return Err(err(
                     "constraints.max_total_mass",
-                    format!(
-                        "must be a mass > 0 kg (got {})",
-                        smqt_core::shown::Num(m)
-                    ),
+                    format!("must be a mass > 0 kg (got {})", smqt_core::shown::Num(m)),
                 ));
             }
         }
@@ -467,7 +467,10 @@ impl DesignFile {
             if !(2..=20).contains(&p.points) {
                 return Err(err(
                     "pareto.points",
-                    format!("must be in 2..=20 designs, both ends included (got {})", p.points),
+                    format!(
+                        "must be in 2..=20 designs, both ends included (got {})",
+                        p.points
+                    ),
                 ));
             }
         }

@@ -250,7 +250,10 @@ fn the_shipped_example_parses() {
 /// as the joints spread; above 0.54 m the balls are apart and nothing is refused.
 #[test]
 fn rotor_disks_that_can_touch_are_refused_with_a_graded_penalty() {
-    let text = SLICE.replace("min_separation = 0.5", "min_separation = 0.0\nrotor_radius = 0.1");
+    let text = SLICE.replace(
+        "min_separation = 0.5",
+        "min_separation = 0.0\nrotor_radius = 0.1",
+    );
     let (f, _) = parse("r.toml", &text).unwrap();
     let (mut f0, _) = slice("");
     f0.constraints.min_separation = 0.0;
@@ -262,9 +265,16 @@ fn rotor_disks_that_can_touch_are_refused_with_a_graded_penalty() {
     for r in [0.16, 0.2, 0.25, 0.3] {
         let e = p.evaluate(&at(r));
         let why = e.infeasible.clone().unwrap_or_default();
-        assert!(why.contains("rotor disks of quadrotors 1 and 2"), "r {r}: {why}");
+        assert!(
+            why.contains("rotor disks of quadrotors 1 and 2"),
+            "r {r}: {why}"
+        );
         // the geometric tier, 3 + v
-        assert!(e.cost > 3.0 && e.cost < last, "r {r}: cost {} after {last}", e.cost);
+        assert!(
+            e.cost > 3.0 && e.cost < last,
+            "r {r}: cost {} after {last}",
+            e.cost
+        );
         last = e.cost;
     }
     for r in [0.32, 0.45, 0.6] {
@@ -290,9 +300,16 @@ fn missing_force_closure_is_penalised_by_the_widening_it_needs() {
     for phi in [35.0, 45.0, 55.0] {
         let x = [(0.45 - 0.15) / 0.45, phi_x(phi)];
         let e = p.evaluate(&x);
-        assert_eq!(e.infeasible.as_deref(), Some("no force closure (constraints.force_closure)"));
+        assert_eq!(
+            e.infeasible.as_deref(),
+            Some("no force closure (constraints.force_closure)")
+        );
         // the closure tier, 2 + δ/(π/2)
-        assert!(e.cost > 2.0 && e.cost < 3.0 && e.cost < last, "φ {phi}: {}", e.cost);
+        assert!(
+            e.cost > 2.0 && e.cost < 3.0 && e.cost < last,
+            "φ {phi}: {}",
+            e.cost
+        );
         last = e.cost;
         let delta = (e.cost - 2.0) * core::f64::consts::FRAC_PI_2;
         let widened = |k: f64| {
@@ -303,7 +320,10 @@ fn missing_force_closure_is_penalised_by_the_widening_it_needs() {
             let m = smqt_core::SmqtModel::new(params).unwrap();
             design::force_closure_holds(&m).unwrap().0
         };
-        assert!(widened(1.0 + 1e-3), "φ {phi}: widening by δ = {delta} does not close");
+        assert!(
+            widened(1.0 + 1e-3),
+            "φ {phi}: widening by δ = {delta} does not close"
+        );
         assert!(!widened(1.0 - 1e-2), "φ {phi}: closes before δ = {delta}");
     }
 }
@@ -333,7 +353,11 @@ fn a_range_of_counts_searches_each_and_keeps_the_best() {
         ..plan
     };
     let out = optimize(&f, &plan).unwrap();
-    let by: Vec<_> = out.by_quadrotors.iter().map(|c| (c.quadrotors, c.guaranteed)).collect();
+    let by: Vec<_> = out
+        .by_quadrotors
+        .iter()
+        .map(|c| (c.quadrotors, c.guaranteed))
+        .collect();
     assert_eq!(by, [(3, Some(g3)), (4, Some(g4))]);
     assert_eq!(out.quadrotors, if g4 > g3 { 4 } else { 3 });
 
@@ -351,17 +375,38 @@ fn a_range_of_counts_searches_each_and_keeps_the_best() {
     let (_, plan) = parse("r.toml", &text).unwrap();
     assert_eq!(plan.counts, [3]);
     assert_eq!(plan.skipped.len(), 2, "{:?}", plan.skipped);
-    assert!(plan.skipped[0].1.contains("the tool and 4 quadrotors weigh"), "{:?}", plan.skipped);
+    assert!(
+        plan.skipped[0]
+            .1
+            .contains("the tool and 4 quadrotors weigh"),
+        "{:?}",
+        plan.skipped
+    );
     let e = parse_err(&text.replace("[3, 5]", "[4, 5]"));
-    assert!(e.contains("quadrotors: no count of the range can be searched"), "{e}");
+    assert!(
+        e.contains("quadrotors: no count of the range can be searched"),
+        "{e}"
+    );
     let e = parse_err(&text.replace("[3, 5]", "[5, 3]"));
     assert!(e.contains("quadrotors[1]: the range's upper end"), "{e}");
     let e = parse_err(&text.replace("[3, 5]", "[3, 9]"));
-    assert!(e.contains("quadrotors[1]: 9 quadrotors are not supported"), "{e}");
+    assert!(
+        e.contains("quadrotors[1]: 9 quadrotors are not supported"),
+        "{e}"
+    );
     let e = parse_err(&text.replace("[3, 5]", "\"four\""));
-    assert!(e.contains("a number of quadrotors (e.g. 4) or a range"), "{e}");
-    let e = parse_err(&SLICE.replace("min_separation = 0.5", "min_separation = 0.5\nrotor_radius = -0.1"));
-    assert!(e.contains("constraints.rotor_radius: must be a propeller radius"), "{e}");
+    assert!(
+        e.contains("a number of quadrotors (e.g. 4) or a range"),
+        "{e}"
+    );
+    let e = parse_err(&SLICE.replace(
+        "min_separation = 0.5",
+        "min_separation = 0.5\nrotor_radius = -0.1",
+    ));
+    assert!(
+        e.contains("constraints.rotor_radius: must be a propeller radius"),
+        "{e}"
+    );
 }
 
 /// The Pareto front of the guaranteed force against the closure margin, on the slice with
@@ -382,12 +427,17 @@ fn the_front_trades_force_for_closure_margin() {
         points: 4,
     });
     let out = optimize(&f, &plan).unwrap();
-    assert_eq!(out.after, plain.after, "the front does not change the main search");
+    assert_eq!(
+        out.after, plain.after,
+        "the front does not change the main search"
+    );
     assert!((2..=4).contains(&out.front.len()), "{:?}", out.front);
     let ends = (&out.front[0], &out.front[out.front.len() - 1]);
     assert_eq!(ends.0.guaranteed, plain.after.guaranteed);
     for p in &out.front {
-        let m = p.closure_margin_deg.expect("every point of the front has closure");
+        let m = p
+            .closure_margin_deg
+            .expect("every point of the front has closure");
         if let Some(floor) = p.floor_deg {
             assert!(m >= floor - 1e-9, "{p:?}");
         }
@@ -413,7 +463,9 @@ fn the_front_trades_force_for_closure_margin() {
         }
     }
     let top = ends.1.closure_margin_deg.unwrap();
-    assert!(top >= grid_best * 0.98, "front's margin {top} deg, grid {grid_best} deg");
+    assert!(
+        top >= grid_best * 0.98,
+        "front's margin {top} deg, grid {grid_best} deg"
+    );
     assert!(out.front_evaluations > 0);
 }
-

@@ -10,6 +10,7 @@
 //! - [`optimize`]: the whole run, its before/after [`Outcome`], and [`scenario_toml`], the best
 //!   design as a scenario that `smqt check` and `smqt run` accept.
 
+pub mod envelope;
 pub mod problem;
 #[cfg(feature = "optimize")]
 pub mod search;

@@ -434,6 +434,30 @@ fn render(frames: &[Frame], info: Option<&RunInfo>, out: &Path) -> Result<Vec<u8
     }
 }
 
+/// A PNG figure of `size` (width, height in pixels) drawn by `draw` on a white bitmap in memory,
+/// fonts registered: the encoder shared by the figures that are PNG only (the force envelopes
+/// of `smqt design --plot-dir`, [`crate::xy_figure`]). Errors are messages for the caller to
+/// prefix with the file.
+pub fn png_figure(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<()>,
+) -> Result<Vec<u8>> {
+    register_fonts();
+    let (w, h) = size;
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
+        draw(&root)?;
+        root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
+    let mut png = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut png)
+        .write_image(&rgb, w, h, image::ColorType::Rgb8)
+        .map_err(|e| anyhow::anyhow!("encoding the PNG: {e}"))?;
+    Ok(png)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -18,6 +18,7 @@
 
 mod commands;
 mod design_report;
+mod envelope_plot;
 mod failure;
 mod figure;
 mod input;
@@ -26,6 +27,9 @@ mod optimize_report;
 mod output;
 mod print;
 mod signals;
+// the Pareto-front figure's (issue #23, next): used by its tests until the lead calls it
+#[allow(dead_code)]
+mod xy_figure;
 
 use commands::{
     check, design, fly, plot, recover, run, scenarios, sitl, summary, sweep, sweep_plot,
@@ -45,6 +49,7 @@ Examples:
   smqt check my-scenario.toml                      validate a file without running it
   smqt design --preset s3qt                        actuation rank, force closure, capability
   smqt design --optimize designs/s3qt-optimize.toml -o best.toml   optimise the attachments
+  smqt design --optimize designs/s3qt-optimize.toml --plot-dir plots   and draw the force envelope
   smqt summary rect.mcap                           the end-of-run summary, from a log
   smqt plot rect.mcap -o rect.png                  tracking errors, attitude, thrusts, cone margins
 
@@ -225,6 +230,11 @@ struct DesignArgs {
     /// With --optimize: write the best design here, as a scenario file.
     #[arg(short, long, value_name = "FILE", requires = "optimize")]
     output: Option<PathBuf>,
+    /// Draw the force envelope (the largest tip force held along each direction, tool level)
+    /// into this folder: envelope-polar.png and envelope-3d.png; with --optimize, the start and
+    /// the best design.
+    #[arg(long, value_name = "DIR")]
+    plot_dir: Option<PathBuf>,
     /// A model preset instead: s2qt-prototype, s2qt-ideal, s3qt.
     #[arg(long, value_name = "NAME")]
     preset: Option<String>,
@@ -319,17 +329,23 @@ fn main() -> ExitCode {
             )))
         }
         Command::Design(a) if a.optimize.is_some() => match a.optimize.as_deref() {
-            Some(f) => design::optimize(f, a.output.as_deref(), a.json, cli.quiet),
+            Some(f) => design::optimize(
+                f,
+                (a.output.as_deref(), a.plot_dir.as_deref()),
+                a.json,
+                cli.quiet,
+            ),
             None => Ok(0),
         },
         // quiet: the model is loaded and validated (exit 2 if bad), no analysis, nothing printed
-        Command::Design(a) if cli.quiet && !a.json => {
+        Command::Design(a) if cli.quiet && !a.json && a.plot_dir.is_none() => {
             design_report::load(a.model.as_deref(), a.preset.as_deref()).map(|_| 0)
         }
         Command::Design(a) => design::design(
             a.model.as_deref(),
             a.preset.as_deref(),
-            a.json,
+            (a.json, cli.quiet),
+            a.plot_dir.as_deref(),
             &design_report::AnalysisOptions {
                 max_tilt_deg: a.max_tilt_deg,
                 tilt_steps: a.tilt_steps,

@@ -121,12 +121,16 @@ fn the_analysis_plots_one_envelope_also_when_quiet() {
 #[test]
 fn a_bad_plot_folder_is_refused_before_the_search() {
     let dir = tempfile::tempdir().unwrap();
-    // 100 000 evaluations: minutes, if the search ran
+    // particle swarm spends its whole budget (CMA-ES would stop early on this 2-variable
+    // slice): 100 000 evaluations, 600 000 SOCPs, minutes if the search ran
     let f = write(
         dir.path(),
         "small.toml",
-        &small().replace("budget = 40", "budget = 100000"),
+        &small()
+            .replace("budget = 40", "budget = 100000")
+            .replace("algorithm = \"cmaes\"", "algorithm = \"pso\""),
     );
+    assert!(std::fs::read_to_string(&f).unwrap().contains("\"pso\""));
     let file = write(dir.path(), "a-file", "x");
     for (bad, says) in [
         (

@@ -96,7 +96,7 @@ enum Command {
     },
     /// Actuation rank and missing direction (Prop. 1), force closure and capability of a design.
     #[command(
-        after_help = "Examples:\n  smqt design --preset s2qt-prototype\n  smqt design scenarios/s3qt-pose.toml --json"
+        after_help = "Examples:\n  smqt design --preset s2qt-prototype\n  smqt design scenarios/s3qt-pose.toml --json\n  smqt design --optimize designs/s3qt-optimize.toml -o best.toml --plot-dir plots"
     )]
     Design(DesignArgs),
     /// The end-of-run summary, recomputed from a log.

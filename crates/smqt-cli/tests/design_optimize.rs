@@ -141,8 +141,16 @@ fn a_range_of_counts_and_a_front_are_reported() {
         )
         + "\n[pareto]\npoints = 3\n";
     let f = write(dir.path(), "range.toml", &text);
-    let (code, out, err) = run(smqt().args(["design", "--optimize"]).arg(&f));
+    let plots = dir.path().join("plots");
+    let (code, out, err) = run(smqt()
+        .args(["design", "--optimize"])
+        .arg(&f)
+        .arg("--plot-dir")
+        .arg(&plots));
     assert_eq!(code, 0, "{err}");
+    // the front's figure beside the envelopes, a PNG (its signature)
+    let png = std::fs::read(plots.join("pareto-front.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     assert!(out.contains("counts searched (the best kept):"), "{out}");
     assert!(out.contains("* N = 3:"), "{out}");
     assert!(

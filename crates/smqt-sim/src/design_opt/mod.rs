@@ -11,6 +11,7 @@
 //!   design as a scenario that `smqt check` and `smqt run` accept.
 
 pub mod clearance;
+pub mod envelope;
 pub mod front;
 pub mod problem;
 #[cfg(feature = "optimize")]

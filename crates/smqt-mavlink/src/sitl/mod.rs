@@ -61,10 +61,14 @@
 //!   [`Sitl::poll`] and [`Sitl::advance`] themselves, single-threaded.
 
 pub mod ardupilot_json;
+pub mod ardupilot_launch;
+pub mod ardupilot_physics;
 pub mod ardupilot_rules;
+pub mod ardupilot_server;
 pub mod clock;
 pub mod endpoint;
 pub mod frames;
+pub mod lockstep;
 pub mod mocap_out;
 pub mod plant;
 pub mod px4_rules;

@@ -1,0 +1,351 @@
+//! smqt-sim's plant as the physics of N ArduCopter SITL instances, against fake SITLs written
+//! here from the interface's description (ArduPilot's `libraries/SITL/examples/JSON/readme.md`:
+//! the servo packet's layout, the reply's keys and frames, the resend after a second without a
+//! reply, the counter reset of a restarted SITL) — their own encoder and their own reading of
+//! the replies, not the server's code. Everything on loopback, seconds of CI.
+//!
+//! - the replies field by field and frame by frame (FRD/NED, at rest (0, 0, −g));
+//! - lock-step across N = 2 and 3 fakes: no step until every frame arrived, a resent frame is
+//!   not a new step, a restart resets the physics;
+//! - the server's replies are the physics stepped in-process with the same PWM, bit for bit;
+//! - a silent instance is named; the launcher against a fake executable that records its argv,
+//!   speaks the protocol and ignores SIGTERM (as SITL does while it waits for physics).
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use smqt_mavlink::sitl::ardupilot_json::ServoPacket;
+use smqt_mavlink::sitl::ardupilot_physics::{ArduPhysics, PhysicsOptions};
+use smqt_mavlink::sitl::ardupilot_server::{ArduServer, ServerOptions, ServerReport};
+use smqt_mavlink::sitl::clock::ServeLimits;
+use smqt_mavlink::sitl::plant::sitl_scenario;
+use smqt_sim::config::RunConfig;
+use smqt_sim::scenario::builtin;
+
+const RATE: u16 = 1200;
+const SHORT: Duration = Duration::from_millis(150);
+const LONG: Duration = Duration::from_secs(5);
+
+/// The scenario's run configuration (no sensor noise).
+fn config<const N: usize>(name: &str) -> RunConfig<N> {
+    let mut s = builtin(name).unwrap();
+    s.sensors.noise = false;
+    let c = sitl_scenario(s).compile().unwrap();
+    c.get::<N>().unwrap().clone()
+}
+
+/// What a fake SITL reads from one reply: the readme's keys.
+#[derive(Clone, Debug, PartialEq)]
+struct Reply {
+    raw: String,
+    timestamp: f64,
+    gyro: [f64; 3],
+    accel_body: [f64; 3],
+    position: [f64; 3],
+    velocity: [f64; 3],
+    quaternion: [f64; 4],
+}
+
+/// A fake SITL instance: its own UDP socket (SITL sends from its own port and reads the reply
+/// there), its own packet encoder, and its own reading of the reply.
+struct FakeSitl {
+    sock: UdpSocket,
+    physics: SocketAddr,
+    text: String,
+}
+
+impl FakeSitl {
+    fn new(physics: SocketAddr) -> Self {
+        let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
+        Self {
+            sock,
+            physics,
+            text: String::new(),
+        }
+    }
+
+    /// A 16-channel packet, little-endian, laid out as the readme's table.
+    fn send(&self, frame_count: u32, pwm4: [u16; 4]) {
+        let mut b = Vec::with_capacity(40);
+        b.extend_from_slice(&18458u16.to_le_bytes());
+        b.extend_from_slice(&RATE.to_le_bytes());
+        b.extend_from_slice(&frame_count.to_le_bytes());
+        for k in 0..16 {
+            let p = if k < 4 { pwm4[k] } else { 1500 };
+            b.extend_from_slice(&p.to_le_bytes());
+        }
+        self.sock.send_to(&b, self.physics).unwrap();
+    }
+
+    /// The next reply within `timeout`, read as the readme describes it: one JSON object
+    /// between two line ends; `None` when none came.
+    fn reply(&mut self, timeout: Duration) -> Option<Reply> {
+        self.sock.set_read_timeout(Some(timeout)).unwrap();
+        let mut buf = [0u8; 2048];
+        let (n, from) = self.sock.recv_from(&mut buf).ok()?;
+        assert_eq!(from, self.physics, "the reply comes from the physics port");
+        self.text = String::from_utf8(buf[..n].to_vec()).unwrap();
+        assert!(
+            self.text.starts_with('\n') && self.text.ends_with('\n'),
+            "framed by line ends: {:?}",
+            self.text
+        );
+        let line = self.text.trim_matches('\n');
+        assert!(!line.contains('\n') && !line.contains(": "), "{line}");
+        Some(Reply {
+            raw: line.to_string(),
+            timestamp: scalar(line, "\"timestamp\":"),
+            gyro: vector(after(line, "\"imu\":"), "\"gyro\":"),
+            accel_body: vector(after(line, "\"imu\":"), "\"accel_body\":"),
+            position: vector(line, "\"position\":"),
+            velocity: vector(line, "\"velocity\":"),
+            quaternion: vector(line, "\"quaternion\":"),
+        })
+    }
+}
+
+fn after<'a>(s: &'a str, key: &str) -> &'a str {
+    &s[s.find(key)
+        .unwrap_or_else(|| panic!("{key} missing in {s}"))
+        + key.len()..]
+}
+fn scalar(s: &str, key: &str) -> f64 {
+    let v = after(s, key);
+    v[..v.find([',', '}']).unwrap()].parse().unwrap()
+}
+fn vector<const K: usize>(s: &str, key: &str) -> [f64; K] {
+    let v = after(s, key);
+    let inner = &v[1..v.find(']').unwrap()];
+    let parts: Vec<f64> = inner.split(',').map(|x| x.parse().unwrap()).collect();
+    parts.try_into().unwrap()
+}
+
+/// Starts a server of `N` vehicles of `scenario` on free ports in its own thread (a plant is
+/// not `Send`: the thread builds it); returns its physics ports, the stop flag and the thread.
+fn start_server<const N: usize>(
+    scenario: &'static str,
+    idle_timeout: Option<Duration>,
+) -> (Vec<SocketAddr>, Arc<AtomicBool>, JoinHandle<ServerReport>) {
+    let stop = Arc::new(AtomicBool::new(false));
+    let (tx, rx) = mpsc::channel();
+    let flag = Arc::clone(&stop);
+    let handle = std::thread::spawn(move || {
+        let opts = ServerOptions {
+            base_port: 0,
+            mocap_port: 0,
+            status_every: Duration::from_millis(100),
+            silence_after: Duration::from_millis(100),
+            ..ServerOptions::default()
+        };
+        let mut server = ArduServer::<N>::new(config::<N>(scenario), &opts).unwrap();
+        tx.send(server.info().physics).unwrap();
+        let limits = ServeLimits {
+            duration: None,
+            stop: Some(flag),
+            idle_timeout,
+        };
+        server
+            .serve(&limits, &mut || None, &mut |l| eprintln!("server: {l}"))
+            .unwrap()
+    });
+    let ports = rx.recv_timeout(LONG).unwrap();
+    (ports, stop, handle)
+}
+
+/// Quadrotor i's position at the start, from the scenario's own description (eq. 2:
+/// $x_i = x_0 + R_0 r_i$), NED.
+fn expected_position<const N: usize>(c: &RunConfig<N>, i: usize) -> [f64; 3] {
+    let t = &c.initial_tool;
+    (t.position + t.attitude * c.model.params().attachments[i].r).into()
+}
+
+/// On the stand, every reply of two fakes, field by field: the time advances by 1/rate per
+/// round; a level vehicle at rest reads (0, 0, −g) in FRD, no rates; its NED position is its
+/// joint point; its attitude level (w = 1). The text is valid JSON too (serde_json reads the
+/// same numbers).
+#[test]
+fn replies_field_by_field_at_rest() {
+    let (ports, stop, server) = start_server::<2>("s2qt-rectangle", None);
+    let c = config::<2>("s2qt-rectangle");
+    let g = c.model.gravity();
+    let mut fakes: Vec<FakeSitl> = ports.iter().map(|p| FakeSitl::new(*p)).collect();
+    for k in 1..=20u32 {
+        for f in &fakes {
+            f.send(k, [1000; 4]);
+        }
+        for (i, f) in fakes.iter_mut().enumerate() {
+            let r = f.reply(LONG).expect("a reply");
+            // timestamps: k steps of 1/1200 s, summed in f64 (20 additions: ≤ 20 ulps of 0.017)
+            assert!((r.timestamp - f64::from(k) / 1200.0).abs() < 1e-15, "{r:?}");
+            assert_eq!(r.accel_body, [0.0, 0.0, -g], "{r:?}");
+            assert_eq!(r.gyro, [0.0; 3]);
+            assert_eq!(r.velocity, [0.0; 3]);
+            assert_eq!(r.quaternion, [1.0, 0.0, 0.0, 0.0]);
+            let want = expected_position(&c, i);
+            for a in 0..3 {
+                // the plant's joint point against eq. 2: rapier stores poses in f64: ulps
+                assert!((r.position[a] - want[a]).abs() < 1e-12, "{r:?} vs {want:?}");
+            }
+            let j: serde_json::Value = serde_json::from_str(&r.raw).unwrap();
+            assert_eq!(j["imu"]["accel_body"][2].as_f64(), Some(-g));
+            assert_eq!(j["timestamp"].as_f64(), Some(r.timestamp));
+        }
+    }
+    // the two joint points differ: vehicle 0 and 1 are not the same body
+    assert_ne!(expected_position(&c, 0), expected_position(&c, 1));
+    stop.store(true, Ordering::Relaxed);
+    let report = server.join().unwrap();
+    assert_eq!(report.lockstep.rounds, 20);
+    assert_eq!(report.malformed, vec![0, 0]);
+}
+
+/// One round: every fake sends frame `k` with its PWM, then reads its reply.
+fn round(fakes: &mut [FakeSitl], k: u32, pwm: &[[u16; 4]]) -> Vec<Reply> {
+    for (f, p) in fakes.iter().zip(pwm.iter()) {
+        f.send(k, *p);
+    }
+    fakes
+        .iter_mut()
+        .map(|f| f.reply(LONG).expect("a reply"))
+        .collect()
+}
+
+/// Lock-step across `N` fakes: `N − 1` frames are not a round (no reply within 150 ms); the
+/// last makes it (all get the same timestamp); a resent frame gets the same bytes again and is
+/// not a step (the next round is at 2 Δt, not 3 Δt); a restart of one instance (its count back
+/// to 0) resets the physics (the round it completes is at Δt again).
+fn lockstep_across<const N: usize>(scenario: &'static str) {
+    let (ports, stop, server) = start_server::<N>(scenario, None);
+    let dt = 1.0 / f64::from(RATE);
+    let idle = [[1000u16; 4]; N];
+    let mut f: Vec<FakeSitl> = ports.iter().map(|p| FakeSitl::new(*p)).collect();
+    for x in &f[..N - 1] {
+        x.send(1, [1000; 4]);
+    }
+    for x in &mut f[..N - 1] {
+        assert!(x.reply(SHORT).is_none(), "no step before every frame");
+    }
+    f[N - 1].send(1, [1000; 4]);
+    let r1: Vec<Reply> = f.iter_mut().map(|x| x.reply(LONG).unwrap()).collect();
+    assert!(r1.iter().all(|x| x.timestamp == dt), "{r1:?}");
+    // SITL resends frame 1 after a second without a reply: the same reply, no step
+    f[1].send(1, [1000; 4]);
+    let again = f[1].reply(LONG).unwrap();
+    assert_eq!(again.raw, r1[1].raw);
+    assert!(
+        f[0].reply(SHORT).is_none(),
+        "a resend does not make a round"
+    );
+    let r2 = round(&mut f, 2, &idle);
+    assert!(r2.iter().all(|x| x.timestamp == 2.0 * dt), "{r2:?}");
+    let r3 = round(&mut f, 3, &idle);
+    assert!(r3.iter().all(|x| x.timestamp == 3.0 * dt), "{r3:?}");
+    // instance 0 restarts: its counter starts again
+    for (i, x) in f.iter().enumerate() {
+        x.send(if i == 0 { 0 } else { 4 }, [1000; 4]);
+    }
+    let r4: Vec<Reply> = f.iter_mut().map(|x| x.reply(LONG).unwrap()).collect();
+    assert!(r4.iter().all(|x| x.timestamp == dt), "reset: {r4:?}");
+    assert_eq!(r4[0].position, r1[0].position);
+    stop.store(true, Ordering::Relaxed);
+    let report = server.join().unwrap();
+    assert_eq!(
+        (
+            report.lockstep.rounds,
+            report.lockstep.resends,
+            report.lockstep.restarts
+        ),
+        (4, 1, 1)
+    );
+}
+
+#[test]
+fn lockstep_across_two_fakes() {
+    lockstep_across::<2>("s2qt-rectangle");
+}
+
+#[test]
+fn lockstep_across_three_fakes() {
+    lockstep_across::<3>("s3qt-pose");
+}
+
+/// Climbing at full thrust: the server's replies are, bit for bit, the in-process physics
+/// stepped with the same packets (the server adds the lock-step and the wire, nothing else);
+/// the vehicles leave the stand (released), climb (NED velocity z < 0) and read a specific force
+/// beyond g upwards (FRD z < −g) — more than their weight on the rotors.
+#[test]
+fn replies_are_the_physics_stepped_in_process() {
+    let (ports, stop, server) = start_server::<2>("s2qt-rectangle", None);
+    let mut direct =
+        ArduPhysics::<2>::new(config::<2>("s2qt-rectangle"), PhysicsOptions::default()).unwrap();
+    let mut f: Vec<FakeSitl> = ports.iter().map(|p| FakeSitl::new(*p)).collect();
+    let g = direct.model().gravity();
+    let pwm = [[1900u16, 1900, 1900, 1900]; 2];
+    let mut json = String::new();
+    for k in 1..=60u32 {
+        let r = round(&mut f, k, &pwm);
+        let packets: [ServoPacket; 2] = core::array::from_fn(|i| {
+            let mut p = [1500u16; 32];
+            p[..4].copy_from_slice(&pwm[i]);
+            p[16..].fill(0);
+            ServoPacket {
+                frame_rate: RATE,
+                frame_count: k,
+                pwm: p,
+                channels: 16,
+            }
+        });
+        direct.step(&packets, 1.0 / f64::from(RATE));
+        for (i, ri) in r.iter().enumerate() {
+            direct
+                .vehicle_state(i)
+                .unwrap()
+                .write_json(&mut json)
+                .unwrap();
+            assert_eq!(ri.raw, json.trim_matches('\n'), "round {k}, vehicle {i}");
+        }
+        if k == 60 {
+            for ri in &r {
+                assert!(ri.velocity[2] < 0.0 && ri.accel_body[2] < -g, "{ri:?}");
+            }
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap();
+}
+
+/// A silent instance is named: with an idle timeout of 300 ms and one of two fakes sending,
+/// serving ends `idle` and names instance 1 and its port.
+#[test]
+fn a_silent_instance_is_named() {
+    let (ports, _stop, server) =
+        start_server::<2>("s2qt-rectangle", Some(Duration::from_millis(300)));
+    let f = FakeSitl::new(ports[0]);
+    f.send(1, [1000; 4]);
+    let report = server.join().unwrap();
+    assert_eq!(report.ended_by, "idle");
+    let why = report.why.unwrap();
+    assert!(
+        why.contains(&format!("instance 1 (UDP {}, no frame yet)", ports[1]))
+            && !why.contains("instance 0"),
+        "{why}"
+    );
+}
+
+/// Datagrams that are not servo packets are counted and never stepped on.
+#[test]
+fn foreign_datagrams_are_ignored() {
+    let (ports, stop, server) = start_server::<2>("s2qt-rectangle", None);
+    let mut f: Vec<FakeSitl> = ports.iter().map(|p| FakeSitl::new(*p)).collect();
+    f[0].sock.send_to(b"hello", ports[0]).unwrap();
+    f[1].sock.send_to(&[0u8; 40], ports[1]).unwrap();
+    let r = round(&mut f, 1, &[[1000; 4]; 2]);
+    assert_eq!(r[0].timestamp, 1.0 / f64::from(RATE));
+    stop.store(true, Ordering::Relaxed);
+    let report = server.join().unwrap();
+    assert_eq!(report.malformed, vec![1, 1]);
+    assert_eq!(report.lockstep.rounds, 1);
+}

@@ -73,8 +73,8 @@ impl FakeSitl {
         b.extend_from_slice(&18458u16.to_le_bytes());
         b.extend_from_slice(&RATE.to_le_bytes());
         b.extend_from_slice(&frame_count.to_le_bytes());
-        for k in 0..16 {
-            let p = if k < 4 { pwm4[k] } else { 1500 };
+        let rest = [1500u16; 12];
+        for p in pwm4.iter().chain(rest.iter()) {
             b.extend_from_slice(&p.to_le_bytes());
         }
         self.sock.send_to(&b, self.physics).unwrap();
@@ -348,4 +348,167 @@ fn foreign_datagrams_are_ignored() {
     let report = server.join().unwrap();
     assert_eq!(report.malformed, vec![1, 1]);
     assert_eq!(report.lockstep.rounds, 1);
+}
+
+/// A fresh directory under the temporary directory for one test.
+#[cfg(target_os = "linux")]
+fn temp_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("smqt-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The fake `arducopter` (tests/fake_arducopter.py), copied executable into `dir`.
+#[cfg(target_os = "linux")]
+fn fake_binary(dir: &std::path::Path) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fake_arducopter.py");
+    let bin = dir.join("arducopter");
+    std::fs::copy(&src, &bin).unwrap();
+    std::fs::set_permissions(&bin, std::fs::Permissions::from_mode(0o755)).unwrap();
+    bin
+}
+
+#[cfg(target_os = "linux")]
+fn pid_of(dir: &std::path::Path, i: usize) -> u32 {
+    let f = dir.join(format!("instance-{i}/pid.txt"));
+    for _ in 0..200 {
+        if let Ok(s) = std::fs::read_to_string(&f) {
+            if let Ok(p) = s.trim().parse() {
+                return p;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    panic!("no {}", f.display());
+}
+
+/// The launcher end to end: `run_scenario` starts three fake `arducopter`s (each records its
+/// argv, speaks the protocol, ignores SIGTERM), serves 0.25 s of physics in lock-step with them
+/// (300 rounds at 1200 Hz), and stops them: after it returns no process is left (SIGKILL after
+/// the grace, reaped). Each got SITL's command line: `--model JSON`, `-I i`, `--sysid 1+i`,
+/// `--home`, `--sim-port-out` = the port bound for it, `--defaults USER,instance-i/smqt.parm`.
+#[cfg(target_os = "linux")]
+#[test]
+fn launcher_starts_serves_and_kills() {
+    use smqt_mavlink::sitl::ardupilot_launch::{LaunchSpec, DEFAULT_HOME};
+    use smqt_mavlink::sitl::ardupilot_server::run_scenario;
+    let dir = temp_dir("launch");
+    let bin = fake_binary(&dir);
+    let user = dir.join("user.parm");
+    std::fs::write(&user, "SIM_RATE_HZ 1200\n").unwrap();
+    let spec = LaunchSpec {
+        binary: bin,
+        defaults: Some(user.clone()),
+        home: DEFAULT_HOME.into(),
+        first_sysid: 1,
+        speedup: 1.0,
+        dir: dir.join("run"),
+    };
+    let opts = ServerOptions {
+        base_port: 0,
+        mocap_port: 0,
+        ..ServerOptions::default()
+    };
+    let limits = ServeLimits {
+        duration: Some(0.25),
+        stop: None,
+        idle_timeout: Some(Duration::from_secs(20)),
+    };
+    let mut s = builtin("s3qt-pose").unwrap();
+    s.sensors.noise = false;
+    let mut ports = Vec::new();
+    let report = run_scenario(
+        &s,
+        &opts,
+        Some(&spec),
+        &limits,
+        &mut |info| ports = info.physics.iter().map(|a| a.port()).collect(),
+        &mut |l| eprintln!("server: {l}"),
+    )
+    .unwrap();
+    assert_eq!(report.ended_by, "duration", "{report:?}");
+    assert_eq!(report.lockstep.rounds, 300);
+    eprintln!(
+        "fake SITLs x3: real-time factor {:.2} over {:.2} s",
+        report.real_time_factor, report.wall_lockstep
+    );
+    for (i, port) in ports.iter().enumerate() {
+        let d = dir.join(format!("run/instance-{i}"));
+        let argv = std::fs::read_to_string(d.join("argv.txt")).unwrap();
+        let a: Vec<&str> = argv.lines().collect();
+        let value = |flag: &str| a[a.iter().position(|x| *x == flag).unwrap() + 1];
+        assert_eq!(value("--model"), "JSON");
+        assert_eq!(value("-I"), i.to_string());
+        assert_eq!(value("--sysid"), (i + 1).to_string());
+        assert_eq!(value("--home"), DEFAULT_HOME);
+        assert_eq!(value("--sim-port-out"), port.to_string());
+        let defaults = value("--defaults");
+        let (u, ours) = defaults.split_once(',').unwrap();
+        assert_eq!(std::path::Path::new(u), user.canonicalize().unwrap());
+        assert!(
+            ours.ends_with(&format!("instance-{i}/smqt.parm")),
+            "{defaults}"
+        );
+        let parm = std::fs::read_to_string(ours).unwrap();
+        assert!(
+            parm.contains("\nFRAME_CLASS 1\n") && parm.contains("\nMOT_THST_HOVER "),
+            "{parm}"
+        );
+        let pid = pid_of(&dir.join("run"), i);
+        assert!(
+            !std::path::Path::new(&format!("/proc/{pid}")).exists(),
+            "instance {i} (pid {pid}) still runs"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Dropping the launcher (an error path: nothing calls `stop`) kills the instances too, though
+/// they ignore SIGTERM; a missing binary is refused naming it, before anything starts.
+#[cfg(target_os = "linux")]
+#[test]
+fn dropped_launcher_kills_and_bad_binary_is_named() {
+    use smqt_mavlink::sitl::ardupilot_launch::{
+        InstanceParams, LaunchSpec, Launched, DEFAULT_HOME, GRACE,
+    };
+    use smqt_mavlink::sitl::ardupilot_physics::MotorCurve;
+    let dir = temp_dir("drop");
+    let spec = LaunchSpec {
+        binary: fake_binary(&dir),
+        defaults: None,
+        home: DEFAULT_HOME.into(),
+        first_sysid: 5,
+        speedup: 1.0,
+        dir: dir.join("run"),
+    };
+    let p = InstanceParams {
+        motors: MotorCurve::default(),
+        hover_fraction: 0.3,
+    };
+    // nobody answers on these ports: the fakes resend every second, as SITL does
+    let l = Launched::start(&spec, &[p, p], &[1, 2]).unwrap();
+    let pids = [pid_of(&dir.join("run"), 0), pid_of(&dir.join("run"), 1)];
+    assert_eq!(l.pids(), pids.to_vec());
+    let t0 = std::time::Instant::now();
+    drop(l);
+    // SIGTERM is ignored: the kill comes after the grace
+    assert!(t0.elapsed() >= GRACE, "{:?}", t0.elapsed());
+    for pid in pids {
+        assert!(
+            !std::path::Path::new(&format!("/proc/{pid}")).exists(),
+            "pid {pid} still runs"
+        );
+    }
+    let bad = LaunchSpec {
+        binary: dir.join("no-such-arducopter"),
+        ..spec
+    };
+    let e = Launched::start(&bad, &[p], &[1]).unwrap_err().to_string();
+    assert!(
+        e.contains("--ardupilot-bin") && e.contains("no-such-arducopter"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }

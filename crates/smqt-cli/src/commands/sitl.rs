@@ -35,7 +35,14 @@ Examples:
   smqt sitl --builtin s3qt-pose --base-port 0        # free ports, printed
   smqt sitl scenarios/s2qt-rectangle.toml --lockstep --duration 20 -o sitl.mcap
   smqt sitl --builtin s2qt-rectangle --signing-key key.bin   # require MAVLink 2 signing
-  smqt sitl --builtin s2qt-rectangle --autopilot ardupilot --ardupilot-boot-mode land   # ArduCopter's rules";
+  smqt sitl --builtin s2qt-rectangle --autopilot ardupilot --ardupilot-boot-mode land   # ArduCopter's rules
+
+ArduPilot SITL on smqt's physics (docs/ARDUPILOT_SITL.md): the plant answers N ArduCopter SITL
+instances over ArduPilot's JSON interface, lock-step, instance i on UDP 9002 + 10 i; the mocap
+as above. Point --ardupilot-bin at your own arducopter build to have smqt start (and kill) them:
+  smqt sitl --builtin s2qt-rectangle --physics ardupilot-json           # you start the SITLs
+  smqt sitl --builtin s3qt-pose --physics ardupilot-json \
+            --ardupilot-bin ~/ardupilot/build/sitl/bin/arducopter --defaults my-copter.parm";
 
 /// Arguments of `smqt sitl`.
 #[derive(Args, Debug)]
@@ -79,6 +86,41 @@ pub struct SitlArgs {
     /// Write the flown periods to this MCAP log.
     #[arg(short = 'o', long = "output", value_name = "LOG.mcap")]
     pub output: Option<PathBuf>,
+    /// The ArduPilot SITL options (`--physics ardupilot-json`).
+    #[command(flatten)]
+    pub ardupilot: Box<ArduJsonArgs>,
+}
+
+/// `smqt sitl`'s options of ArduPilot SITL on smqt's physics (boxed: the command's arguments
+/// stay small).
+#[derive(Args, Debug)]
+#[command(next_help_heading = "ArduPilot SITL on smqt's physics")]
+pub struct ArduJsonArgs {
+    /// Whose vehicles fly the plant: `smqt` (smqt's PX4/ArduCopter stand-ins, MAVLink per
+    /// vehicle) or `ardupilot-json` (N ArduCopter SITL processes over ArduPilot's JSON physics
+    /// interface, lock-step; docs/ARDUPILOT_SITL.md).
+    #[arg(long, value_name = "PHYSICS", default_value = "smqt", value_parser = ["smqt", "ardupilot-json"])]
+    pub physics: String,
+    /// ardupilot-json: instance i's physics port is P + 10 i (SITL's 9002 + 10 i for `-I i`).
+    #[arg(long, value_name = "P", default_value_t = smqt_mavlink::sitl::ardupilot_json::BASE_PORT)]
+    pub physics_port: u16,
+    /// ardupilot-json: start one instance of this `arducopter` binary per quadrotor (and kill
+    /// them at the end).
+    #[arg(long, value_name = "PATH")]
+    pub ardupilot_bin: Option<PathBuf>,
+    /// ardupilot-json with --ardupilot-bin: your parameter defaults file, read before smqt's.
+    #[arg(long, value_name = "FILE", requires = "ardupilot_bin")]
+    pub defaults: Option<PathBuf>,
+    /// ardupilot-json with --ardupilot-bin: every instance's home, LAT,LON,ALT,HDG.
+    #[arg(long, value_name = "LAT,LON,ALT,HDG", requires = "ardupilot_bin", default_value = smqt_mavlink::sitl::ardupilot_launch::DEFAULT_HOME)]
+    pub home: String,
+    /// ardupilot-json with --ardupilot-bin: the instances' directory (default: a new one in
+    /// the temporary directory).
+    #[arg(long, value_name = "DIR", requires = "ardupilot_bin")]
+    pub ardupilot_dir: Option<PathBuf>,
+    /// ardupilot-json: stop when no round came for this long (s); default: wait (Ctrl-C).
+    #[arg(long, value_name = "S")]
+    pub idle_timeout: Option<f64>,
 }
 
 /// Runs `smqt sitl`.
@@ -87,16 +129,33 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
     if let Some(d) = args.duration {
         input::check_duration(d)?;
     }
-    if !(args.thrust_expo.is_finite() && (0.0..=1.0).contains(&args.thrust_expo)) {
-        return Err(Failure::input(format!(
-            "--thrust-expo must be in [0, 1] (got {})",
-            smqt_core::shown::Num(args.thrust_expo)
-        )));
-    }
     if !(args.ground_depth.is_finite() && args.ground_depth > 0.0) {
         return Err(Failure::input(format!(
             "--ground-depth must be a positive number of metres (got {})",
             smqt_core::shown::Num(args.ground_depth)
+        )));
+    }
+    if args.ardupilot.physics == "ardupilot-json" {
+        return ardupilot_json(&args, &scenario, quiet);
+    }
+    for (given, name) in [
+        (args.ardupilot.ardupilot_bin.is_some(), "--ardupilot-bin"),
+        (args.ardupilot.idle_timeout.is_some(), "--idle-timeout"),
+        (
+            args.ardupilot.physics_port != smqt_mavlink::sitl::ardupilot_json::BASE_PORT,
+            "--physics-port",
+        ),
+    ] {
+        if given {
+            return Err(Failure::input(format!(
+                "{name} needs --physics ardupilot-json"
+            )));
+        }
+    }
+    if !(args.thrust_expo.is_finite() && (0.0..=1.0).contains(&args.thrust_expo)) {
+        return Err(Failure::input(format!(
+            "--thrust-expo must be in [0, 1] (got {})",
+            smqt_core::shown::Num(args.thrust_expo)
         )));
     }
     let signing_key = match &args.signing_key {
@@ -233,4 +292,161 @@ pub fn command(args: SitlArgs, quiet: bool) -> Result<u8, Failure> {
         return Ok(signals::exit_code(signals.received()));
     }
     Ok(0)
+}
+
+/// `smqt sitl --physics ardupilot-json`: the plant as the physics of N ArduCopter SITL
+/// instances (crates/smqt-mavlink/src/sitl/ardupilot_server.rs; docs/ARDUPILOT_SITL.md).
+/// Prints the physics ports, the mocap endpoint, each vehicle's hover share, `ready`; a status
+/// line every 5 s and every plant event on stderr; at the end the real-time factor reached.
+/// Exit code: 0 at the duration, the stop signal's code on Ctrl-C, 3 when the plant failed
+/// or an instance exited or stayed silent past --idle-timeout (the run failed), 2 for bad input.
+fn ardupilot_json(
+    args: &SitlArgs,
+    scenario: &smqt_sim::scenario::Scenario,
+    quiet: bool,
+) -> Result<u8, Failure> {
+    use smqt_mavlink::sitl::ardupilot_launch::LaunchSpec;
+    use smqt_mavlink::sitl::ardupilot_physics::PhysicsOptions;
+    use smqt_mavlink::sitl::ardupilot_server::{self as server, ServerInfo, ServerOptions};
+    for (given, name) in [
+        (args.lockstep, "--lockstep (it is always lock-step)"),
+        (args.signing_key.is_some(), "--signing-key"),
+        (args.output.is_some(), "-o"),
+        (
+            args.autopilot != "px4",
+            "--autopilot (the vehicles are ArduPilot's)",
+        ),
+    ] {
+        if given {
+            return Err(Failure::input(format!(
+                "{name} is not an option of --physics ardupilot-json"
+            )));
+        }
+    }
+    let n = scenario
+        .quad_count()
+        .map_err(|e| Failure::input(e.to_string()))?;
+    let idle_timeout = match args.ardupilot.idle_timeout {
+        Some(s) if s.is_finite() && s > 0.0 => Some(std::time::Duration::from_secs_f64(s)),
+        Some(s) => {
+            return Err(Failure::input(format!(
+                "--idle-timeout must be a positive number of seconds (got {})",
+                smqt_core::shown::Num(s)
+            )))
+        }
+        None => None,
+    };
+    let mocap_port = if args.base_port == 0 {
+        0
+    } else {
+        u16::try_from(usize::from(args.base_port) + n).map_err(|_| {
+            Failure::input(format!(
+                "--base-port {} + {n} is past port 65535",
+                args.base_port
+            ))
+        })?
+    };
+    let opts = ServerOptions {
+        base_port: args.ardupilot.physics_port,
+        mocap_port,
+        target: args.target,
+        physics: PhysicsOptions {
+            ground_depth: args.ground_depth,
+            ..PhysicsOptions::default()
+        },
+        ..ServerOptions::default()
+    };
+    let launch = args.ardupilot.ardupilot_bin.as_ref().map(|bin| LaunchSpec {
+        binary: bin.clone(),
+        defaults: args.ardupilot.defaults.clone(),
+        home: args.ardupilot.home.clone(),
+        first_sysid: engine::DEFAULT_FIRST_SYSID,
+        speedup: 1.0,
+        dir: args.ardupilot.ardupilot_dir.clone().unwrap_or_else(|| {
+            std::env::temp_dir().join(format!("smqt-ardupilot-{}", std::process::id()))
+        }),
+    });
+    let signals = StopSignals::install();
+    let limits = ServeLimits {
+        duration: args.duration,
+        stop: Some(Arc::clone(&signals.stop)),
+        idle_timeout,
+    };
+    let mut on_ready = |info: &ServerInfo| {
+        let mut text = String::new();
+        for (i, a) in info.physics.iter().enumerate() {
+            text.push_str(&format!(
+                "physics {i}  sysid {:<4} udp {a}\n",
+                usize::from(engine::DEFAULT_FIRST_SYSID) + i
+            ));
+        }
+        text.push_str(&format!(
+            "mocap      sysid {:<4} comp {:<4} udp {}\n",
+            smqt_mavlink::sitl::mocap_out::DEFAULT_MOCAP_SYSID,
+            smqt_mavlink::sitl::mocap_out::MOCAP_COMPONENT,
+            info.mocap
+        ));
+        for (i, (thrust, fraction)) in info.hover.iter().enumerate() {
+            text.push_str(&format!(
+                "hover vehicle {i} thrust_n {thrust:.4} thrust_fraction {fraction:.6}\n"
+            ));
+        }
+        if let Some(d) = &info.launched_dir {
+            text.push_str(&format!(
+                "ardupilot {n} instances in {} (MAVLink: tcp 127.0.0.1:5760 + 10 i)\n",
+                smqt_sim::show_path::show(d)
+            ));
+        }
+        text.push_str("ready\n");
+        output::print_stdout(&text);
+    };
+    let mut on_line = |l: &str| {
+        if !quiet {
+            output::print_stderr(l);
+        }
+    };
+    let report = server::run_scenario(
+        scenario,
+        &opts,
+        launch.as_ref(),
+        &limits,
+        &mut on_ready,
+        &mut on_line,
+    )
+    .map_err(|e| match e {
+        engine::SitlError::Bind { .. } => Failure::input(e.to_string()),
+        engine::SitlError::Build(m) => Failure::input(m),
+    })?;
+    if !quiet {
+        let c = report.lockstep;
+        output::print_stderr(&format!(
+            "sitl ended ({}) at physics t {:.3} s: {} rounds, real-time factor {:.2} \
+             (physics time / wall time over {:.2} s of lock-step); resent frames answered {}, \
+             restarts {}, frames replaced before their round {}, malformed datagrams {:?}, \
+             send errors {}, mocap samples {}",
+            report.ended_by,
+            report.physics_time,
+            c.rounds,
+            report.real_time_factor,
+            report.wall_lockstep,
+            c.resends,
+            c.restarts,
+            c.replaced,
+            report.malformed,
+            report.send_errors,
+            report.mocap_samples
+        ));
+    }
+    if let Some(why) = &report.why {
+        output::print_stderr(&format!("error: {why}"));
+    }
+    if let Some(why) = &report.crash {
+        output::print_stderr(&format!("error: the plant failed: {why}"));
+        return Ok(3);
+    }
+    match report.ended_by {
+        "stopped" => Ok(signals::exit_code(signals.received())),
+        "idle" | "instance exited" => Ok(3),
+        _ => Ok(0),
+    }
 }

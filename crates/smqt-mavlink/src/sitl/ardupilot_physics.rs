@@ -37,14 +37,17 @@
 //! - **Held** (start, and after each touchdown): the tool stands still (on its stand at the
 //!   scenario's initial pose, or where it touched down, at rest): the plant is not stepped, the
 //!   physics time advances, every vehicle reads rest. It is released when the rotors lift:
-//!   $\sum_i \lambda_i (R_i e_3)_z \ge$ [`LIFT_FRACTION`] $m g$ ($\lambda_i$ the sum of vehicle
-//!   $i$'s commanded rotor thrusts); the plant is then rebuilt at the held state with its
-//!   motors at the commanded thrusts (they spun up on the stand).
+//!   $\sum_i \lambda_i (R_i e_3)_z \ge k\, m g$ ($\lambda_i$ the sum of vehicle $i$'s
+//!   commanded rotor thrusts), $k$ = [`LIFT_FRACTION`] on the stand (as `smqt sitl`), $k$ = 1
+//!   on the ground (no less than the weight: a ground does not let a sinking tool go, and
+//!   releasing it would touch down again at once); the plant is then rebuilt at the held state
+//!   with its motors at the commanded thrusts (they spun up while held).
 //! - **Flying**: each round sets the rotor commands, the scenario's disturbances at the step's
 //!   start, and steps the plant by $\Delta t$ in the fewest equal substeps no longer than the
 //!   scenario's physics step (the cone limit's stiffness is sized for it).
 //! - **Touchdown**: the tool tip reached the ground plane ([`ArduPhysics::ground_z`],
-//!   `ground_depth` below the initial tip): the plant is rebuilt at rest there → Held.
+//!   `ground_depth` below the initial tip) moving down: the plant is rebuilt at rest there →
+//!   Held on the ground.
 //! - **Crashed**: the plant failed (runaway, NaN): final, the reason is kept.
 
 use smqt_core::{Rot3, SmqtModel, ToolState, Vec3};
@@ -154,6 +157,8 @@ impl Default for PhysicsOptions {
 pub enum PhysicsPhase {
     /// Standing still (stand or ground), waiting for the rotors to lift.
     Held,
+    /// Standing on the ground after a touchdown.
+    Landed,
     /// Stepped every round.
     Flying,
     /// The plant failed (final).
@@ -329,15 +334,15 @@ impl<const N: usize> ArduPhysics<N> {
         out
     }
 
-    /// Do the commanded thrusts lift the held system (module doc)?
-    fn lifts(&self, commands: &RotorArray<N>) -> bool {
+    /// Do the commanded thrusts lift the held system (`fraction` of its weight, module doc)?
+    fn lifts(&self, commands: &RotorArray<N>, fraction: f64) -> bool {
         let up: f64 = (0..N)
             .map(|i| {
                 let l: f64 = commands[i].iter().sum();
                 l * (self.state.quadrotors[i].attitude * Vec3::z()).z
             })
             .sum();
-        up >= LIFT_FRACTION * self.plant_model.mass_total() * self.plant_model.gravity()
+        up >= fraction * self.plant_model.mass_total() * self.plant_model.gravity()
     }
 
     /// Rebuilds the plant at rest in `s` with its motors at `commands`.
@@ -363,21 +368,26 @@ impl<const N: usize> ArduPhysics<N> {
         Ok(())
     }
 
-    fn sensors_for(&mut self, h: f64) -> &mut Sensors<N> {
-        let rebuild = self.sensors.as_ref().is_none_or(|(h0, _)| *h0 != h);
-        if rebuild {
-            // the scenario's mocap period and latency, in substeps of h
-            let c = &self.config.sensors;
-            let scale = c.dt / h;
-            let cfg = SensorConfig {
-                steps_per_sample: ((c.steps_per_sample as f64 * scale).round() as u64).max(1),
-                latency_steps: (c.latency_steps as f64 * scale).round() as u64,
-                dt: h,
-                ..*c
-            };
-            self.sensors = Some((h, Sensors::new(&cfg, self.config.seed)));
+    /// The sensors sample `seen` (after a substep of `h`), with the tip force `force`; built
+    /// (or rebuilt, when the frame rate changed `h`) with the scenario's mocap period and
+    /// latency in substeps of `h`.
+    fn sense(&mut self, h: f64, seen: &PlantState<N>, force: &Vec3) {
+        match &mut self.sensors {
+            Some((h0, s)) if *h0 == h => s.on_physics_step(seen, force),
+            _ => {
+                let c = &self.config.sensors;
+                let scale = c.dt / h;
+                let cfg = SensorConfig {
+                    steps_per_sample: ((c.steps_per_sample as f64 * scale).round() as u64).max(1),
+                    latency_steps: (c.latency_steps as f64 * scale).round() as u64,
+                    dt: h,
+                    ..*c
+                };
+                let mut s = Sensors::new(&cfg, self.config.seed);
+                s.on_physics_step(seen, force);
+                self.sensors = Some((h, s));
+            }
         }
-        &mut self.sensors.as_mut().expect("just built").1
     }
 
     /// One round of `dt` (s, > 0) with every vehicle's servo packet (module doc).
@@ -393,8 +403,13 @@ impl<const N: usize> ArduPhysics<N> {
         let substeps = (dt / self.config.timing.dt - 1e-9).ceil().max(1.0);
         let h = dt / substeps;
         let mut event = PhysicsEvent::None;
-        if self.phase == PhysicsPhase::Held {
-            if self.lifts(&commands) {
+        let support = match self.phase {
+            PhysicsPhase::Held => Some(LIFT_FRACTION),
+            PhysicsPhase::Landed => Some(1.0),
+            _ => None,
+        };
+        if let Some(fraction) = support {
+            if self.lifts(&commands, fraction) {
                 if let Err(e) = self.rebuild_at_rest(&commands) {
                     return self.crash(e.to_string());
                 }
@@ -405,7 +420,7 @@ impl<const N: usize> ArduPhysics<N> {
                 for _ in 0..substeps as u64 {
                     self.time += h;
                     let seen = self.seen(&self.state);
-                    self.sensors_for(h).on_physics_step(&seen, &Vec3::zeros());
+                    self.sense(h, &seen, &Vec3::zeros());
                 }
                 self.accel_world = [Vec3::zeros(); N];
                 self.mid_attitude = core::array::from_fn(|i| self.state.quadrotors[i].attitude);
@@ -428,7 +443,7 @@ impl<const N: usize> ArduPhysics<N> {
             let contact = self.plant.tip_contact_force().unwrap_or_else(Vec3::zeros);
             let force = self.config.disturbances.tip_force_at(self.time) + contact;
             let seen = self.seen(&self.plant.state());
-            self.sensors_for(h).on_physics_step(&seen, &force);
+            self.sense(h, &seen, &force);
         }
         let after = self.plant.state();
         self.state = after;
@@ -437,11 +452,12 @@ impl<const N: usize> ArduPhysics<N> {
             self.accel_world[i] = (q1.velocity - q0.velocity) / dt;
             self.mid_attitude[i] = q0.attitude.slerp(&q1.attitude, 0.5);
         }
-        if self.tip_z(&after) >= self.ground_z {
+        let tool = self.seen(&after).tool;
+        if tool.tip_position(&self.tip).z >= self.ground_z && tool.tip_velocity(&self.tip).z > 0.0 {
             if let Err(e) = self.rebuild_at_rest(&commands) {
                 return self.crash(e.to_string());
             }
-            self.phase = PhysicsPhase::Held;
+            self.phase = PhysicsPhase::Landed;
             return PhysicsEvent::Touchdown;
         }
         event
@@ -459,7 +475,7 @@ impl<const N: usize> ArduPhysics<N> {
         let f = self.mid_attitude[i].inverse() * (self.accel_world[i] - g * Vec3::z());
         let rq = nalgebra::UnitQuaternion::from_rotation_matrix(&q.attitude);
         let s = if rq.w < 0.0 { -1.0 } else { 1.0 };
-        let held = self.phase == PhysicsPhase::Held;
+        let held = matches!(self.phase, PhysicsPhase::Held | PhysicsPhase::Landed);
         let v = if held { Vec3::zeros() } else { q.velocity };
         let w = if held { Vec3::zeros() } else { q.omega };
         Some(PhysicsState {
@@ -653,5 +669,53 @@ mod tests {
         ph.reset().unwrap();
         assert_eq!(ph.phase(), &PhysicsPhase::Held);
         assert_eq!(ph.time(), 0.0);
+    }
+
+    /// A fall from the stand ends on the ground plane: one touchdown, then the vehicles read
+    /// rest there (no release/touchdown chatter); thrust short of the weight does not lift it
+    /// off the ground (k = 1 there), full thrust does.
+    #[test]
+    fn touchdown_holds_on_the_ground() {
+        let mut ph = physics(Start::Held);
+        let dt = 1.0 / 1200.0;
+        let full = [packet([2000; 4], 1), packet([2000; 4], 1)];
+        let idle = [packet([1000; 4], 1), packet([1000; 4], 1)];
+        assert_eq!(ph.step(&full, dt), PhysicsEvent::Released);
+        let mut events = Vec::new();
+        // idle from 2.5 mm above the stand: 1 m down in about 0.45 s; 1 s is enough
+        for _ in 0..1200 {
+            let e = ph.step(&idle, dt);
+            if e != PhysicsEvent::None {
+                events.push((ph.time(), e));
+            }
+        }
+        assert_eq!(events.len(), 1, "{events:?}");
+        assert_eq!(events[0].1, PhysicsEvent::Touchdown);
+        assert_eq!(ph.phase(), &PhysicsPhase::Landed);
+        let tip = ph.seen(&ph.state()).tool.tip_position(&ph.tip).z;
+        // one step past the plane at most: |v| Δt ≈ 4.4 m/s / 1200 Hz ≈ 4 mm
+        assert!(
+            tip >= ph.ground_z() && tip - ph.ground_z() < 5e-3,
+            "{tip} {}",
+            ph.ground_z()
+        );
+        let g = ph.plant_model.gravity();
+        let s = ph.vehicle_state(0).unwrap();
+        assert_eq!(s.velocity_ned, [0.0; 3]);
+        // level at touchdown (no torque in the fall): the rest reading
+        for (a, b) in s.accel_body_frd.iter().zip([0.0, 0.0, -g]) {
+            assert!((a - b).abs() < 1e-9, "{:?}", s.accel_body_frd);
+        }
+        // 97 % of the weight lifts off a stand, not off the ground
+        let m = *ph.motors(0).unwrap();
+        let w = ph.plant_model.mass_total() * g;
+        let pwm = (1000..=2000)
+            .find(|&p| 8.0 * m.rotor_thrust(p) >= 0.97 * w)
+            .unwrap();
+        assert!(8.0 * m.rotor_thrust(pwm) < w, "{pwm}");
+        let near = [packet([pwm; 4], 1), packet([pwm; 4], 1)];
+        assert_eq!(ph.step(&near, dt), PhysicsEvent::None);
+        assert_eq!(ph.phase(), &PhysicsPhase::Landed);
+        assert_eq!(ph.step(&full, dt), PhysicsEvent::Released);
     }
 }

@@ -306,7 +306,7 @@ impl<const N: usize> ArduServer<N> {
                             first_round = Some((last_round, self.physics.time()));
                             window = (last_round, self.physics.time());
                         }
-                        if rounds % 64 == 0 {
+                        if rounds & 63 == 0 {
                             self.mocap.poll(false);
                         }
                     }

@@ -6,7 +6,7 @@
 //! body → world, body rates in the body frame, SI units.
 //!
 //! ## PWM → rotor commands
-//! Vehicle $i$'s servo outputs 1–4 are ArduCopter's quad-X motors 1–4 ([`QUAD_X`]: front right
+//! Vehicle $i$'s servo outputs 1–4 are ArduCopter's quad-X motors 1–4 ([`super::ardupilot_json::QUAD_X`]: front right
 //! CCW, rear left CCW, front left CW, rear right CW). [`QuadXMotors::rotor_thrust`] turns each PWM
 //! into a thrust (N) on the motors' curve (`MOT_PWM_MIN/MAX`, `MOT_SPIN_MIN/MAX`,
 //! `MOT_THST_EXPO` of [`MotorCurve`], the scenario's `rotor_thrust_max`). smqt-sim's rotors

@@ -34,9 +34,13 @@
 //!   [`smqt_sim::closed_loop::ClosedLoop`]; held / flying / landed / crashed; the land descent;
 //!   [`plant::vehicle_thrust_curve`] (the curve the ground must use too).
 //! - [`px4_rules`]: arming, modes, the 1-s offboard rule, `COM_OF_LOSS_T` failsafe.
-//! - [`ardupilot_json`]: ArduPilot SITL's JSON physics interface, smqt's side (issue #25, the
-//!   groundwork of N ArduCopter SITL instances on smqt's physics): servo packets in, one JSON
-//!   state per step out, the lock-step frame counter.
+//! - [`ardupilot_json`]: ArduPilot SITL's JSON physics interface, smqt's side (issue #25):
+//!   servo packets in, one JSON state per step out, the frame counter, the quad-X motor curve.
+//! - `smqt sitl --physics ardupilot-json` (docs/ARDUPILOT_SITL.md), the plant as the physics of
+//!   N ArduCopter SITL processes: [`ardupilot_physics`] (PWM → plant, each vehicle's IMU on its
+//!   constrained body), [`lockstep`] (one round when every frame arrived), [`ardupilot_server`]
+//!   (sockets, status, real-time factor, mocap), [`ardupilot_launch`] (starting and killing the
+//!   user's `arducopter`).
 //! - [`ardupilot_rules`]: the same as ArduCopter in GUIDED_NOGPS (`SitlOptions::autopilot`):
 //!   LAND not armable, setpoints dropped outside a guided mode, disarm refused in the air, the
 //!   land detector, LAND's disarm.

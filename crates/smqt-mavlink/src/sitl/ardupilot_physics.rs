@@ -457,6 +457,10 @@ impl<const N: usize> ArduPhysics<N> {
             if let Err(e) = self.rebuild_at_rest(&commands) {
                 return self.crash(e.to_string());
             }
+            // the ground stopped it: from this round on the vehicles read rest (the impact's
+            // deceleration is not modelled)
+            self.accel_world = [Vec3::zeros(); N];
+            self.mid_attitude = core::array::from_fn(|i| self.state.quadrotors[i].attitude);
             self.phase = PhysicsPhase::Landed;
             return PhysicsEvent::Touchdown;
         }
@@ -691,6 +695,7 @@ mod tests {
         }
         assert_eq!(events.len(), 1, "{events:?}");
         assert_eq!(events[0].1, PhysicsEvent::Touchdown);
+        // (the round of the touchdown already reads rest, checked below after 1 s)
         assert_eq!(ph.phase(), &PhysicsPhase::Landed);
         let tip = ph.seen(&ph.state()).tool.tip_position(&ph.tip).z;
         // one step past the plane at most: |v| Δt ≈ 4.4 m/s / 1200 Hz ≈ 4 mm

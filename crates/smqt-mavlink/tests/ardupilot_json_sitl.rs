@@ -18,23 +18,33 @@ use std::thread::JoinHandle;
 use std::time::Duration;
 
 use smqt_mavlink::sitl::ardupilot_json::ServoPacket;
-use smqt_mavlink::sitl::ardupilot_physics::{ArduPhysics, PhysicsOptions};
+use smqt_mavlink::sitl::ardupilot_physics::{ArduPhysics, PhysicsOptions, Start};
 use smqt_mavlink::sitl::ardupilot_server::{ArduServer, ServerOptions, ServerReport};
 use smqt_mavlink::sitl::clock::ServeLimits;
 use smqt_mavlink::sitl::plant::sitl_scenario;
 use smqt_sim::config::RunConfig;
-use smqt_sim::scenario::builtin;
+use smqt_sim::scenario::{builtin, Scenario};
 
 const RATE: u16 = 1200;
 const SHORT: Duration = Duration::from_millis(150);
 const LONG: Duration = Duration::from_secs(5);
 
-/// The scenario's run configuration (no sensor noise).
-fn config<const N: usize>(name: &str) -> RunConfig<N> {
+/// The built-in scenario without sensor noise.
+fn scenario(name: &str) -> Scenario {
     let mut s = builtin(name).unwrap();
     s.sensors.noise = false;
-    let c = sitl_scenario(s).compile().unwrap();
+    s
+}
+
+/// The scenario's run configuration as the SITL compiles it.
+fn config_of<const N: usize>(s: &Scenario) -> RunConfig<N> {
+    let c = sitl_scenario(s.clone()).compile().unwrap();
     c.get::<N>().unwrap().clone()
+}
+
+/// The built-in's run configuration (no sensor noise).
+fn config<const N: usize>(name: &str) -> RunConfig<N> {
+    config_of(&scenario(name))
 }
 
 /// What a fake SITL reads from one reply: the readme's keys.
@@ -126,7 +136,16 @@ fn vector<const K: usize>(s: &str, key: &str) -> [f64; K] {
 /// Starts a server of `N` vehicles of `scenario` on free ports in its own thread (a plant is
 /// not `Send`: the thread builds it); returns its physics ports, the stop flag and the thread.
 fn start_server<const N: usize>(
-    scenario: &'static str,
+    name: &'static str,
+    idle_timeout: Option<Duration>,
+) -> (Vec<SocketAddr>, Arc<AtomicBool>, JoinHandle<ServerReport>) {
+    start_server_with::<N>(scenario(name), PhysicsOptions::default(), idle_timeout)
+}
+
+/// [`start_server`] of any scenario and physics options.
+fn start_server_with<const N: usize>(
+    scenario: Scenario,
+    physics: PhysicsOptions,
     idle_timeout: Option<Duration>,
 ) -> (Vec<SocketAddr>, Arc<AtomicBool>, JoinHandle<ServerReport>) {
     let stop = Arc::new(AtomicBool::new(false));
@@ -138,9 +157,10 @@ fn start_server<const N: usize>(
             mocap_port: 0,
             status_every: Duration::from_millis(100),
             silence_after: Duration::from_millis(100),
+            physics,
             ..ServerOptions::default()
         };
-        let mut server = ArduServer::<N>::new(config::<N>(scenario), &opts).unwrap();
+        let mut server = ArduServer::<N>::new(config_of::<N>(&scenario), &opts).unwrap();
         tx.send(server.info().physics).unwrap();
         let limits = ServeLimits {
             duration: None,
@@ -200,6 +220,85 @@ fn replies_field_by_field_at_rest() {
     let report = server.join().unwrap();
     assert_eq!(report.lockstep.rounds, 20);
     assert_eq!(report.malformed, vec![0, 0]);
+}
+
+/// FRD/NED on a tilted stand (the tool at roll 10°, pitch −5°, yaw 90°, the quadrotors aligned
+/// with it): each reply's quaternion is the ZYX Euler formula's, and its specific force the
+/// accelerometer's tilt formula $f_b = -g(-\sin\theta,\ \sin\phi\cos\theta,\ \cos\phi\cos\theta)$
+/// (a body-frame reading: with the vector in NED it would stay (0, 0, −g)). Tolerance: trig
+/// and rotation-matrix rounding, 1e-12.
+#[test]
+fn frames_on_a_tilted_stand() {
+    let mut s = scenario("s2qt-rectangle");
+    let (phi, theta, psi) = (10f64.to_radians(), (-5f64).to_radians(), 90f64.to_radians());
+    s.initial.attitude_offset_deg = [10.0, -5.0, 90.0];
+    let g = config_of::<2>(&s).model.gravity();
+    let (ports, stop, server) = start_server_with::<2>(s, PhysicsOptions::default(), None);
+    let mut f: Vec<FakeSitl> = ports.iter().map(|p| FakeSitl::new(*p)).collect();
+    let r = round(&mut f, 1, &[[1000; 4]; 2]);
+    let (c1, s1) = ((phi / 2.0).cos(), (phi / 2.0).sin());
+    let (c2, s2) = ((theta / 2.0).cos(), (theta / 2.0).sin());
+    let (c3, s3) = ((psi / 2.0).cos(), (psi / 2.0).sin());
+    let q = [
+        c1 * c2 * c3 + s1 * s2 * s3,
+        s1 * c2 * c3 - c1 * s2 * s3,
+        c1 * s2 * c3 + s1 * c2 * s3,
+        c1 * c2 * s3 - s1 * s2 * c3,
+    ];
+    let fb = [
+        g * theta.sin(),
+        -g * phi.sin() * theta.cos(),
+        -g * phi.cos() * theta.cos(),
+    ];
+    for ri in &r {
+        for k in 0..4 {
+            assert!((ri.quaternion[k] - q[k]).abs() < 1e-12, "{ri:?} vs {q:?}");
+        }
+        for k in 0..3 {
+            assert!((ri.accel_body[k] - fb[k]).abs() < 1e-12, "{ri:?} vs {fb:?}");
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap();
+}
+
+/// Free fall over the wire (the physics started flying with its motors stopped, no air drag):
+/// every reply reads zero specific force and the NED velocity g t, and the fall is rapier's
+/// semi-implicit Euler solution g Δt² k(k+1)/2 (tolerances as the unit test's: rounding,
+/// 1e-12).
+#[test]
+fn free_fall_over_the_wire() {
+    let mut s = scenario("s2qt-rectangle");
+    let d = &mut s.disturbances.drag;
+    (
+        d.quad_linear,
+        d.quad_quadratic,
+        d.tool_linear,
+        d.tool_quadratic,
+    ) = (0.0, 0.0, 0.0, 0.0);
+    let c = config_of::<2>(&s);
+    let g = c.model.gravity();
+    let z0 = [expected_position(&c, 0)[2], expected_position(&c, 1)[2]];
+    let physics = PhysicsOptions {
+        start: Start::MotorsOff,
+        ..PhysicsOptions::default()
+    };
+    let (ports, stop, server) = start_server_with::<2>(s, physics, None);
+    let mut f: Vec<FakeSitl> = ports.iter().map(|p| FakeSitl::new(*p)).collect();
+    let dt = 1.0 / f64::from(RATE);
+    for k in 1..=60u32 {
+        let r = round(&mut f, k, &[[1000; 4]; 2]);
+        let t = f64::from(k) * dt;
+        let fall = g * dt * dt * f64::from(k) * f64::from(k + 1) / 2.0;
+        for (i, ri) in r.iter().enumerate() {
+            assert!(ri.accel_body.iter().all(|a| a.abs() < 1e-12), "{ri:?}");
+            assert!((ri.velocity[2] - g * t).abs() < 1e-12, "{ri:?}");
+            // positions near 1.5 m: their rounding (2e-16 each step) dominates, 1e-12
+            assert!((ri.position[2] - z0[i] - fall).abs() < 1e-12, "{ri:?}");
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    server.join().unwrap();
 }
 
 /// One round: every fake sends frame `k` with its PWM, then reads its reply.

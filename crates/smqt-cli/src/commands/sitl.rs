@@ -118,6 +118,15 @@ pub struct ArduJsonArgs {
     /// the temporary directory).
     #[arg(long, value_name = "DIR", requires = "ardupilot_bin")]
     pub ardupilot_dir: Option<PathBuf>,
+    /// ardupilot-json with --ardupilot-bin: SITL's --speedup (each SITL paces itself to this
+    /// many times real time; the lock-step's real-time factor is at most this).
+    #[arg(
+        long,
+        value_name = "S",
+        requires = "ardupilot_bin",
+        default_value_t = 1.0
+    )]
+    pub speedup: f64,
     /// ardupilot-json: stop when no round came for this long (s); default: wait (Ctrl-C).
     #[arg(long, value_name = "S")]
     pub idle_timeout: Option<f64>,
@@ -361,7 +370,7 @@ fn ardupilot_json(
         defaults: args.ardupilot.defaults.clone(),
         home: args.ardupilot.home.clone(),
         first_sysid: engine::DEFAULT_FIRST_SYSID,
-        speedup: 1.0,
+        speedup: args.ardupilot.speedup,
         dir: args.ardupilot.ardupilot_dir.clone().unwrap_or_else(|| {
             std::env::temp_dir().join(format!("smqt-ardupilot-{}", std::process::id()))
         }),

@@ -99,7 +99,8 @@ pub struct ServerInfo {
 /// How serving ended.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServerReport {
-    /// `duration`, `stopped`, `idle`, `instance exited`.
+    /// `duration`, `stopped`, `idle` (no round for the idle timeout), `instance exited`,
+    /// `crashed` (the plant failed: [`ServerReport::crash`]), `sockets closed`.
     pub ended_by: &'static str,
     /// The message of the end (which instance was silent or exited), if any.
     pub why: Option<String>,

@@ -33,6 +33,15 @@
 //! under 1e-5 m/s²); with $R_{i,1}$ it would be $\frac{|\omega|\Delta t}{2}|a - g e_3|$
 //! (4 mm/s²). For a constant acceleration (rest, free fall) both are exact to rounding.
 //!
+//! ## Motion capture
+//! The scenario's sensors ([`smqt_sim::sensor`]: the mocap rate, noise, latency, all counted in
+//! the scenario's physics steps $\Delta t_s$) are fed on the scenario's own grid
+//! $k\,\Delta t_s$, whatever the frame rate: after each substep, every grid instant it passed is
+//! sampled with the substep's end state (late by less than one substep, 0.83 ms at 1200-Hz
+//! frames). SITL's frame rate is not constant — it reads its rate back from the reply's
+//! timestamps and nudges it by 1 Hz a frame towards `SIM_RATE_HZ` (`SIM_JSON.cpp`), so the
+//! rate in the packets can alternate by 1 Hz — and a cadence counted in substeps would drift with it.
+//!
 //! ## Phases
 //! - **Held** (start, and after each touchdown): the tool stands still (on its stand at the
 //!   scenario's initial pose, or where it touched down, at rest): the plant is not stepped, the
@@ -53,7 +62,7 @@
 use smqt_core::{Rot3, SmqtModel, ToolState, Vec3};
 use smqt_sim::config::RunConfig;
 use smqt_sim::plant::{self, PlantInit, PlantState, RotorArray, SimError};
-use smqt_sim::sensor::{MocapSample, SensorConfig, Sensors};
+use smqt_sim::sensor::{MocapSample, Sensors};
 
 use super::ardupilot_json::{PhysicsState, QuadXMotors, ServoPacket};
 pub use super::plant::LIFT_FRACTION;
@@ -188,8 +197,10 @@ pub struct ArduPhysics<const N: usize> {
     tip: Vec3,
     motors: [QuadXMotors; N],
     plant: Box<dyn plant::Plant<N>>,
-    /// Built on the first step (its cadence depends on the substep).
-    sensors: Option<(f64, Sensors<N>)>,
+    /// The scenario's sensors, fed on the scenario's physics grid (module doc).
+    sensors: Sensors<N>,
+    /// The next instant of that grid (s).
+    sensor_next: f64,
     phase: PhysicsPhase,
     /// Physics time since start or reset (s).
     time: f64,
@@ -237,7 +248,8 @@ impl<const N: usize> ArduPhysics<N> {
             plant_model,
             tip,
             motors,
-            sensors: None,
+            sensors: Sensors::new(&config.sensors, config.seed),
+            sensor_next: config.timing.dt,
             phase: if opts.start == Start::Held {
                 PhysicsPhase::Held
             } else {
@@ -253,6 +265,10 @@ impl<const N: usize> ArduPhysics<N> {
             config,
         };
         me.ground_z = me.tip_z(&state) + opts.ground_depth;
+        // sample 0: the initial state (as smqt-sim's closed loop does)
+        let seen = me.seen(&state);
+        let force = me.config.disturbances.tip_force_at(0.0);
+        me.sensors.on_physics_step(&seen, &force);
         Ok(me)
     }
 
@@ -304,10 +320,9 @@ impl<const N: usize> ArduPhysics<N> {
         s.time = self.time;
         s
     }
-    /// The latest motion-capture sample (the scenario's rate, noise, latency); `None` before
-    /// the first step.
+    /// The latest motion-capture sample (the scenario's rate, noise, latency).
     pub fn measured(&self) -> Option<&MocapSample<N>> {
-        self.sensors.as_ref().and_then(|(_, s)| s.mocap())
+        self.sensors.mocap()
     }
     /// The model.
     pub fn model(&self) -> &SmqtModel<N> {
@@ -368,25 +383,14 @@ impl<const N: usize> ArduPhysics<N> {
         Ok(())
     }
 
-    /// The sensors sample `seen` (after a substep of `h`), with the tip force `force`; built
-    /// (or rebuilt, when the frame rate changed `h`) with the scenario's mocap period and
-    /// latency in substeps of `h`.
-    fn sense(&mut self, h: f64, seen: &PlantState<N>, force: &Vec3) {
-        match &mut self.sensors {
-            Some((h0, s)) if *h0 == h => s.on_physics_step(seen, force),
-            _ => {
-                let c = &self.config.sensors;
-                let scale = c.dt / h;
-                let cfg = SensorConfig {
-                    steps_per_sample: ((c.steps_per_sample as f64 * scale).round() as u64).max(1),
-                    latency_steps: (c.latency_steps as f64 * scale).round() as u64,
-                    dt: h,
-                    ..*c
-                };
-                let mut s = Sensors::new(&cfg, self.config.seed);
-                s.on_physics_step(seen, force);
-                self.sensors = Some((h, s));
-            }
+    /// After a substep: the sensors take every instant $k\,\Delta t_s$ of the scenario's physics
+    /// grid passed since the last call, each with `seen` (the state at the substep's end, at
+    /// most one substep later than the instant) and the tip force `force`.
+    fn sense(&mut self, seen: &PlantState<N>, force: &Vec3) {
+        let dt_s = self.config.timing.dt;
+        while self.sensor_next <= self.time + 1e-9 * dt_s {
+            self.sensors.on_physics_step(seen, force);
+            self.sensor_next += dt_s;
         }
     }
 
@@ -420,7 +424,7 @@ impl<const N: usize> ArduPhysics<N> {
                 for _ in 0..substeps as u64 {
                     self.time += h;
                     let seen = self.seen(&self.state);
-                    self.sense(h, &seen, &Vec3::zeros());
+                    self.sense(&seen, &Vec3::zeros());
                 }
                 self.accel_world = [Vec3::zeros(); N];
                 self.mid_attitude = core::array::from_fn(|i| self.state.quadrotors[i].attitude);
@@ -443,7 +447,7 @@ impl<const N: usize> ArduPhysics<N> {
             let contact = self.plant.tip_contact_force().unwrap_or_else(Vec3::zeros);
             let force = self.config.disturbances.tip_force_at(self.time) + contact;
             let seen = self.seen(&self.plant.state());
-            self.sense(h, &seen, &force);
+            self.sense(&seen, &force);
         }
         let after = self.plant.state();
         self.state = after;
@@ -722,5 +726,43 @@ mod tests {
         assert_eq!(ph.step(&near, dt), PhysicsEvent::None);
         assert_eq!(ph.phase(), &PhysicsPhase::Landed);
         assert_eq!(ph.step(&full, dt), PhysicsEvent::Released);
+    }
+
+    /// The mocap keeps the scenario's cadence while SITL's frame rate alternates between 1199
+    /// and 1200 Hz (as SITL's rate nudging can make it): consecutive samples are one mocap
+    /// period apart to within one substep (each grid instant takes the state of the substep
+    /// that passed it), over 1 s.
+    #[test]
+    fn mocap_keeps_its_cadence_when_the_frame_rate_moves() {
+        let mut ph = physics(Start::Held);
+        let period = ph.config.sensors.steps_per_sample as f64 * ph.config.timing.dt;
+        let mut times: Vec<f64> = ph.measured().map(|m| m.time).into_iter().collect();
+        for k in 0..1200u32 {
+            let rate = if k % 2 == 0 { 1199u16 } else { 1200 };
+            let mut p = [packet([1000; 4], k + 1), packet([1000; 4], k + 1)];
+            for x in &mut p {
+                x.frame_rate = rate;
+            }
+            ph.step(&p, 1.0 / f64::from(rate));
+            let t = ph.measured().unwrap().time;
+            if times.last() != Some(&t) {
+                times.push(t);
+            }
+        }
+        let h = 1.0 / 1199.0;
+        for w in times.windows(2) {
+            let gap = w[1] - w[0];
+            assert!(
+                (gap - period).abs() <= h + 1e-12,
+                "gap {gap} vs {period}: {times:?}"
+            );
+        }
+        // about 1 s / period samples after the first
+        let n = (ph.time() / period).floor() as usize;
+        assert!(
+            times.len() - 1 >= n - 1 && times.len() - 1 <= n + 1,
+            "{} vs {n}",
+            times.len()
+        );
     }
 }

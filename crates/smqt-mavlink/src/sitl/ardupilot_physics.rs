@@ -759,8 +759,9 @@ mod tests {
         }
         // about 1 s / period samples after the first
         let n = (ph.time() / period).floor() as usize;
+        let samples = times.len() - 1;
         assert!(
-            times.len() - 1 >= n - 1 && times.len() - 1 <= n + 1,
+            samples + 1 >= n && samples <= n + 1,
             "{} vs {n}",
             times.len()
         );

@@ -146,14 +146,8 @@ impl PlotFiles {
         front_title: &str,
     ) -> Result<Vec<PathBuf>, Failure> {
         let mut written = Vec::new();
-        for ((path, out), render) in [
-            (
-                self.polar,
-                polar_png as fn(&[PlotDesign<'_>], &str) -> Result<Vec<u8>>,
-            ),
-            (self.sphere, sphere_png),
-        ] {
-            let bytes = render(designs, title).map_err(|e| {
+        let mut emit = |(path, out): (PathBuf, Output), bytes: Result<Vec<u8>>| {
+            let bytes = bytes.map_err(|e| {
                 Failure::run(format!(
                     "drawing {}: {e:#}",
                     smqt_sim::show_path::show(&path)
@@ -161,16 +155,12 @@ impl PlotFiles {
             })?;
             out.write_all("figure", &bytes)?;
             written.push(path);
-        }
-        if let (Some((path, out)), false) = (self.front, front.is_empty()) {
-            let bytes = front_png(front, front_title).map_err(|e| {
-                Failure::run(format!(
-                    "drawing {}: {e:#}",
-                    smqt_sim::show_path::show(&path)
-                ))
-            })?;
-            out.write_all("figure", &bytes)?;
-            written.push(path);
+            Ok::<(), Failure>(())
+        };
+        emit(self.polar, polar_png(designs, title))?;
+        emit(self.sphere, sphere_png(designs, title))?;
+        if let (Some(file), false) = (self.front, front.is_empty()) {
+            emit(file, front_png(front, front_title))?;
         }
         Ok(written)
     }

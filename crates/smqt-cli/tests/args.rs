@@ -5,21 +5,9 @@
 use std::path::Path;
 use std::time::Instant;
 
-use assert_cmd::Command;
+mod common;
 
-fn smqt() -> Command {
-    Command::cargo_bin("smqt").unwrap()
-}
-
-/// (exit code, stdout, stderr)
-fn out(cmd: &mut Command) -> (i32, String, String) {
-    let o = cmd.output().unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+use common::{run as out, smqt};
 
 #[test]
 fn negative_duration_and_seed_are_refused_for_their_value() {

@@ -2,41 +2,14 @@
 //! as a scenario that `smqt check` and `smqt design` accept, bad design files refused with
 //! file:line:column and exit 2, an unwritable output refused before the search.
 
-use std::path::{Path, PathBuf};
+mod common;
 
-use assert_cmd::Command;
-
-fn smqt() -> Command {
-    Command::cargo_bin("smqt").unwrap()
-}
-
-/// A small problem: the design-optimisation tests' slice (S3QT, rotational symmetry, radius and
-/// half-angle free, six task directions) with 40 evaluations (under a second).
-fn small() -> String {
-    include_str!("../../../tests/data/designs/s3qt-slice.toml")
-        .replace("seed = 7", "seed = 3")
-        .replace("budget = 150", "budget = 40")
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-fn run(cmd: &mut Command) -> (i32, String, String) {
-    let out = cmd.output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::{optimize_with_plots, run, small_design, smqt, write};
 
 #[test]
 fn the_best_design_passes_check_and_design() {
     let dir = tempfile::tempdir().unwrap();
-    let f = write(dir.path(), "small.toml", &small());
+    let f = write(dir.path(), "small.toml", &small_design());
     let best = dir.path().join("best.toml");
     let (code, out, err) = run(smqt()
         .args(["design", "--optimize"])
@@ -75,15 +48,15 @@ fn bad_design_files_exit_2_with_their_location() {
     let dir = tempfile::tempdir().unwrap();
     for (bad, at) in [
         (
-            small().replace("budget = 40", "budjet = 40"),
+            small_design().replace("budget = 40", "budjet = 40"),
             "bad.toml:24:1: optimizer.budjet: unknown field `budjet`",
         ),
         (
-            small().replace("phi_deg = [30.0, 65.0]", "phi_deg = [30.0, 95.0]"),
+            small_design().replace("phi_deg = [30.0, 65.0]", "phi_deg = [30.0, 95.0]"),
             "bad.toml:11:18: attachment.phi_deg[1]: must be in (0, 90]",
         ),
         (
-            small().replace("seed = 3", "seed = \"three\""),
+            small_design().replace("seed = 3", "seed = \"three\""),
             "bad.toml:23:8: optimizer.seed: invalid type",
         ),
     ] {
@@ -114,7 +87,7 @@ fn an_unwritable_output_is_refused_before_the_search() {
     let f = write(
         dir.path(),
         "small.toml",
-        &small().replace("budget = 40", "budget = 100000"),
+        &small_design().replace("budget = 40", "budget = 100000"),
     );
     let t0 = std::time::Instant::now();
     let (code, _, err) = run(smqt()
@@ -133,7 +106,7 @@ fn an_unwritable_output_is_refused_before_the_search() {
 #[test]
 fn a_range_of_counts_and_a_front_are_reported() {
     let dir = tempfile::tempdir().unwrap();
-    let text = small()
+    let text = small_design()
         .replace("name = \"slice\"", "name = \"slice\"\nquadrotors = [3, 4]")
         .replace(
             "min_separation = 0.5",
@@ -142,11 +115,7 @@ fn a_range_of_counts_and_a_front_are_reported() {
         + "\n[pareto]\npoints = 3\n";
     let f = write(dir.path(), "range.toml", &text);
     let plots = dir.path().join("plots");
-    let (code, out, err) = run(smqt()
-        .args(["design", "--optimize"])
-        .arg(&f)
-        .arg("--plot-dir")
-        .arg(&plots));
+    let (code, out, err) = optimize_with_plots(&f, &plots, &[]);
     assert_eq!(code, 0, "{err}");
     // the front's figure beside the envelopes, a PNG (its signature)
     let png = std::fs::read(plots.join("pareto-front.png")).unwrap();

@@ -6,33 +6,9 @@
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use assert_cmd::Command;
+mod common;
 
-fn smqt() -> Command {
-    Command::cargo_bin("smqt").unwrap()
-}
-
-/// The design-optimisation tests' slice (tests/design_optimize.rs) with 40 evaluations.
-fn small() -> String {
-    include_str!("../../../tests/data/designs/s3qt-slice.toml")
-        .replace("seed = 7", "seed = 3")
-        .replace("budget = 150", "budget = 40")
-}
-
-fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
-    let p = dir.join(name);
-    std::fs::write(&p, text).unwrap();
-    p
-}
-
-fn run(cmd: &mut Command) -> (i32, String, String) {
-    let out = cmd.output().unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::{optimize_with_plots, run, small_design, smqt, write};
 
 /// The (width, height) a PNG declares, read by the PNG specification (ISO/IEC 15948, 5.2 and
 /// 11.2.2): the 8-byte signature, then the first chunk, IHDR (4-byte length 13, the type
@@ -61,14 +37,10 @@ fn assert_figures(dir: &Path) {
 #[test]
 fn the_optimisation_plots_its_envelopes_before_and_after() {
     let dir = tempfile::tempdir().unwrap();
-    let f = write(dir.path(), "small.toml", &small());
+    let f = write(dir.path(), "small.toml", &small_design());
     // missing folders are created, as for -o
     let plots = dir.path().join("figures/envelope");
-    let (code, out, err) = run(smqt()
-        .args(["design", "--optimize"])
-        .arg(&f)
-        .arg("--plot-dir")
-        .arg(&plots));
+    let (code, out, err) = optimize_with_plots(&f, &plots, &[]);
     assert_eq!(code, 0, "{err}");
     assert!(
         out.contains("after (best found): guaranteed tip force"),
@@ -126,7 +98,7 @@ fn a_bad_plot_folder_is_refused_before_the_search() {
     let f = write(
         dir.path(),
         "small.toml",
-        &small()
+        &small_design()
             .replace("budget = 40", "budget = 100000")
             .replace("algorithm = \"cmaes\"", "algorithm = \"pso\""),
     );
@@ -148,11 +120,7 @@ fn a_bad_plot_folder_is_refused_before_the_search() {
         ),
     ] {
         let t0 = Instant::now();
-        let (code, out, err) = run(smqt()
-            .args(["design", "--optimize"])
-            .arg(&f)
-            .arg("--plot-dir")
-            .arg(&bad));
+        let (code, out, err) = optimize_with_plots(&f, &bad, &[]);
         assert_eq!(code, 2, "{bad:?}: {err}");
         assert!(err.contains(&says), "{bad:?}: {err}");
         assert_eq!(out, "", "{bad:?}");

@@ -3,21 +3,9 @@
 //! tests (`crates/smqt-mavlink/tests/fake_arducopter.py`: records its argv, speaks the JSON
 //! protocol lock-step, ignores SIGTERM) started by `--ardupilot-bin`, to its duration.
 
-use assert_cmd::Command;
+mod common;
 
-fn smqt() -> Command {
-    Command::cargo_bin("smqt").unwrap()
-}
-
-/// (exit code, stdout, stderr)
-fn out(cmd: &mut Command) -> (i32, String, String) {
-    let o = cmd.output().unwrap();
-    (
-        o.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&o.stdout).into_owned(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-    )
-}
+use common::{run as out, smqt};
 
 #[test]
 fn options_of_the_other_mode_are_refused_by_name() {

@@ -281,11 +281,7 @@ impl<const N: usize> ArduServer<N> {
         let mut crash = None;
         let mut why = None;
         let ended_by = loop {
-            if limits
-                .stop
-                .as_ref()
-                .is_some_and(|s| s.load(Ordering::Relaxed))
-            {
+            if limits.stop_requested() {
                 break "stopped";
             }
             if limits

@@ -43,6 +43,15 @@ pub struct ServeLimits {
     pub idle_timeout: Option<Duration>,
 }
 
+impl ServeLimits {
+    /// Whether the stop flag was raised.
+    pub fn stop_requested(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+    }
+}
+
 /// Why serving ended, and what it counted.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServeReport {
@@ -75,11 +84,7 @@ pub fn serve<const N: usize>(
     // real time: the wall time (s since start) of the next period
     let mut next_at = 0.0f64;
     let ended_by = loop {
-        if limits
-            .stop
-            .as_ref()
-            .is_some_and(|s| s.load(Ordering::Relaxed))
-        {
+        if limits.stop_requested() {
             break "stopped";
         }
         if limits.duration.is_some_and(|d| sitl.clock() >= d - 1e-9) {

@@ -13,6 +13,7 @@
 pub mod clearance;
 pub mod envelope;
 pub mod front;
+pub mod outline;
 pub mod problem;
 #[cfg(feature = "optimize")]
 pub mod search;
@@ -162,31 +163,44 @@ fn count_refusal(f: &DesignFile, n: usize) -> Result<(), ScenarioError> {
 /// attachments evenly spaced on a circle about the tool's D axis (the axis of `rotational`
 /// symmetry) at the box's mid height: of the radius of the box centre's distance from the axis,
 /// or half the box's smaller horizontal side when the box is centred on the axis; axes radial
-/// at mid tilt, mid half-angle. This is the evenly spaced layout.
+/// at mid tilt, mid half-angle. This is the evenly spaced layout. With a tool outline the N
+/// points are evenly spaced along it instead (arc-length fractions i/N), axes radial.
 pub fn start_spec(f: &DesignFile, n: usize) -> ModelSpec {
     if f.model.quad_count().ok() == Some(n) {
         return f.model.clone();
     }
     let b = &f.attachment;
     let mid = |r: [f64; 2]| 0.5 * (r[0] + r[1]);
-    let c = [0, 1, 2].map(|k| 0.5 * (b.r_min[k] + b.r_max[k]));
+    let (tilt, phi) = (mid(b.tilt_deg).to_radians(), mid(b.phi_deg));
+    let (r_min, r_max) = b.r_box();
+    let c = [0, 1, 2].map(|k| 0.5 * (r_min[k] + r_max[k]));
     let off_axis = c[0].hypot(c[1]);
     // a centre closer to the axis than 1 µm counts as on it (the model's coincidence bound)
     let (radius, th0) = if off_axis > 1e-6 {
         (off_axis, c[1].atan2(c[0]))
     } else {
-        (
-            0.5 * (b.r_max[0] - b.r_min[0]).min(b.r_max[1] - b.r_min[1]),
-            0.0,
-        )
+        (0.5 * (r_max[0] - r_min[0]).min(r_max[1] - r_min[1]), 0.0)
     };
-    let (tilt, phi) = (mid(b.tilt_deg).to_radians(), mid(b.phi_deg));
+    let outline = (!b.outline.is_empty()).then(|| outline::Outline::new(&b.outline));
     let attachments = (0..n)
         .map(|i| {
             let th = th0 + 2.0 * core::f64::consts::PI * (i as f64) / (n as f64);
+            // on an outline: evenly spaced along it, axes radial from the D axis
+            let r = match &outline {
+                Some(o) => {
+                    let p = o.point(i as f64 / n as f64);
+                    [p.x, p.y, p.z]
+                }
+                None => [radius * th.cos(), radius * th.sin(), c[2]],
+            };
+            let az = if outline.is_some() {
+                r[1].atan2(r[0])
+            } else {
+                th
+            };
             AttachmentSpec {
-                r: [radius * th.cos(), radius * th.sin(), c[2]],
-                p: [tilt.sin() * th.cos(), tilt.sin() * th.sin(), tilt.cos()],
+                r,
+                p: [tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos()],
                 phi_deg: phi,
             }
         })

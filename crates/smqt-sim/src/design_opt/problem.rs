@@ -37,6 +37,7 @@ use smqt_core::model::{Attachment, ModelParams};
 use smqt_core::{Real, Rot3, SmqtModel, Vec3};
 
 use super::clearance::{footprints_touch, Footprint};
+use super::outline::Outline;
 use super::spec::{DesignFile, DirectionKind, Symmetry};
 
 /// The penalty tiers of the module doc: each graded term is in [0, 1] (the geometric sum up to
@@ -93,6 +94,8 @@ pub struct Problem<const N: usize> {
     rotor_radius: Option<Real>,
     /// What the search maximises (default [`Goal::Force`]).
     pub goal: Goal,
+    /// The tool outline the joint points lie on, if the file gives one.
+    outline: Option<Outline>,
 }
 
 /// One scored design.
@@ -127,6 +130,15 @@ pub fn reflect(x: Real) -> Real {
     }
 }
 
+/// Maps any real to [0, 1) by wrapping (period 1): the repair of a periodic variable (an
+/// outline's arc-length fraction), whose ends are the same design — reflecting it would put an artificial wall where there is none.
+pub fn wrap(x: Real) -> Real {
+    if !x.is_finite() {
+        return 0.5;
+    }
+    x.rem_euclid(1.0)
+}
+
 fn axis_of(tilt: Real, azimuth: Real) -> Vec3 {
     Vec3::new(
         tilt.sin() * azimuth.cos(),
@@ -141,18 +153,25 @@ impl<const N: usize> Problem<N> {
     pub fn new(file: &DesignFile, base: ModelParams<N>) -> Self {
         let b = &file.attachment;
         let d2r = |x: f64| x.to_radians();
+        let outline = (!b.outline.is_empty()).then(|| Outline::new(&b.outline));
+        // on an outline, slot 0 is the arc-length fraction s ∈ [0, 1] and slots 1, 2 are fixed
+        let (r_min, r_max) = if outline.is_some() {
+            ([0.0; 3], [1.0, 0.0, 0.0])
+        } else {
+            b.r_box()
+        };
         let lo = [
-            b.r_min[0],
-            b.r_min[1],
-            b.r_min[2],
+            r_min[0],
+            r_min[1],
+            r_min[2],
             d2r(b.tilt_deg[0]),
             d2r(b.azimuth_deg[0]),
             d2r(b.phi_deg[0]),
         ];
         let hi = [
-            b.r_max[0],
-            b.r_max[1],
-            b.r_max[2],
+            r_max[0],
+            r_max[1],
+            r_max[2],
             d2r(b.tilt_deg[1]),
             d2r(b.azimuth_deg[1]),
             d2r(b.phi_deg[1]),
@@ -202,12 +221,35 @@ impl<const N: usize> Problem<N> {
             force_closure: file.constraints.force_closure,
             rotor_radius: file.constraints.rotor_radius,
             goal: Goal::Force,
+            outline,
         }
     }
 
     /// Number of searched variables d.
     pub fn dimension(&self) -> usize {
         self.variables.len()
+    }
+
+    /// Whether variable `j` (of [`Self::variables`]) is periodic: the arc-length fraction on an
+    /// outline. (An azimuth range of a whole turn is periodic too but is reflected, as it was
+    /// when the shipped figures were made: wrapping it would change them.)
+    pub fn is_periodic(&self, j: usize) -> bool {
+        self.variables[j].slot == 0 && self.outline.is_some()
+    }
+
+    /// The repair of CMA-ES's sample `x` into $[0,1]^d$: [`wrap`] for the periodic variables,
+    /// [`reflect`] for the others.
+    pub fn repair(&self, x: &[Real]) -> Vec<Real> {
+        x.iter()
+            .enumerate()
+            .map(|(j, v)| {
+                if self.is_periodic(j) {
+                    wrap(*v)
+                } else {
+                    reflect(*v)
+                }
+            })
+            .collect()
     }
 
     /// The range of a variable (SI: m, rad).
@@ -223,10 +265,11 @@ impl<const N: usize> Problem<N> {
             .map(|v| {
                 let a = &self.base.attachments[v.generator];
                 let p = a.p.normalize();
-                let value = match v.slot {
-                    0..=2 => a.r[v.slot],
-                    3 => p.z.clamp(-1.0, 1.0).acos(),
-                    4 => {
+                let value = match (v.slot, &self.outline) {
+                    (0, Some(o)) => o.project(&a.r).0,
+                    (0..=2, _) => a.r[v.slot],
+                    (3, _) => p.z.clamp(-1.0, 1.0).acos(),
+                    (4, _) => {
                         // the azimuth turned by whole turns into the range, if it fits
                         let az = p.y.atan2(p.x);
                         let turn = 2.0 * core::f64::consts::PI;
@@ -251,7 +294,10 @@ impl<const N: usize> Problem<N> {
         let gen = |k: usize| {
             let g = &vals[k.min(self.generators - 1)];
             Attachment {
-                r: Vec3::new(g[0], g[1], g[2]),
+                r: match &self.outline {
+                    Some(o) => o.point(g[0]),
+                    None => Vec3::new(g[0], g[1], g[2]),
+                },
                 p: axis_of(g[3], g[4]),
                 phi: g[5],
             }

@@ -9,14 +9,15 @@
 //! whatever the thread count (the test `same_seed_same_design_on_one_and_two_threads`).
 //!
 //! Box bounds by repair: CMA-ES samples all of $\mathbb R^d$ and each sample is reflected into
-//! the box ([`super::problem::reflect`]) before it is scored; PSO clamps (argmin). Both see the
+//! the box ([`super::problem::reflect`]; a periodic variable — an outline's arc length — is
+//! wrapped, [`super::problem::wrap`]) before it is scored; PSO clamps (argmin). Both see the
 //! penalised cost of [`super::problem`].
 
 use argmin::core::{CostFunction, Executor, State};
 use argmin::solver::particleswarm::ParticleSwarm;
 use rand::SeedableRng;
 
-use super::problem::{reflect, Problem};
+use super::problem::Problem;
 use super::spec::{Algorithm, OptimizerSpec};
 
 /// What a search returns.
@@ -66,7 +67,7 @@ fn cmaes_search<const N: usize>(
 ) -> Result<SearchResult, String> {
     let d = problem.dimension();
     let objective = |x: &cmaes::DVector<f64>| {
-        let y: Vec<f64> = x.iter().map(|v| reflect(*v)).collect();
+        let y = problem.repair(x.as_slice());
         problem.evaluate(&y).cost
     };
     let mut options = cmaes::CMAESOptions::new(start.to_vec(), opt.initial_step)
@@ -83,7 +84,7 @@ fn cmaes_search<const N: usize>(
         .overall_best_individual()
         .ok_or_else(|| "CMA-ES evaluated no candidate".to_string())?;
     Ok(SearchResult {
-        x: best.point.iter().map(|v| reflect(*v)).collect(),
+        x: problem.repair(best.point.as_slice()),
         cost: best.value,
         evaluations: es.function_evals() as u64,
         generations: es.generation() as u64,

@@ -156,14 +156,22 @@ pub enum Symmetry {
 }
 
 /// Bounds of one attachment's decision variables (shared by every free attachment). A range
-/// `[lo, hi]` with `lo = hi` fixes the variable.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+/// `[lo, hi]` with `lo = hi` fixes the variable. The joint point lies in a box (`r_min`,
+/// `r_max`) or on a tool outline (`outline`): one of the two.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AttachmentBounds {
-    /// Lower corner of the box holding the joint point $r_i$ (tool frame, m). Required.
-    pub r_min: [f64; 3],
-    /// Upper corner of that box (tool frame, m), ≥ `r_min`. Required.
-    pub r_max: [f64; 3],
+    /// Lower corner of the box holding the joint point $r_i$ (tool frame, m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_min: Option<[f64; 3]>,
+    /// Upper corner of that box (tool frame, m), ≥ `r_min`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_max: Option<[f64; 3]>,
+    /// A closed polygon of the tool (tool frame, m; at least 3 vertices, the last joined to the
+    /// first) on which every joint point lies ([`super::outline`]: one variable, the arc-length
+    /// fraction, per attachment).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub outline: Vec<[f64; 3]>,
     /// Range of the cone axis' angle from the tool's D axis (deg, within [0, 180]); default
     /// `[0, 45]`. $p_i = (\sin t\cos a,\ \sin t\sin a,\ \cos t)$.
     #[serde(default = "default_tilt")]
@@ -379,36 +387,85 @@ fn range(
     Ok(())
 }
 
+fn check_box(r_min: &[f64; 3], r_max: &[f64; 3]) -> Result<(), ScenarioError> {
+    for k in 0..3 {
+        for (name, v) in [("r_min", r_min[k]), ("r_max", r_max[k])] {
+            if !(v.is_finite() && v.abs() <= MAX_EXTENT_M) {
+                return Err(err(
+                    format!("attachment.{name}[{k}]"),
+                    format!(
+                        "must be within ±{MAX_EXTENT_M} m of the tool's centre of mass (got {})",
+                        smqt_core::shown::Num(v)
+                    ),
+                ));
+            }
+        }
+        if r_min[k] > r_max[k] {
+            return Err(err(
+                format!("attachment.r_max[{k}]"),
+                format!(
+                    "must be ≥ attachment.r_min[{k}] = {} (got {})",
+                    r_min[k], r_max[k]
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The farthest an attachment box reaches from the tool's centre of mass (m): a tool carried by
 /// quadrotors is metres across, and beyond this the model's moments lose their meaning (a box
 /// corner of 1e308 m overflowed only after the search).
 pub const MAX_EXTENT_M: f64 = 100.0;
+
+impl AttachmentBounds {
+    /// The box of the joint points: `r_min`, `r_max`, or the outline's bounding box.
+    pub fn r_box(&self) -> ([f64; 3], [f64; 3]) {
+        match (self.r_min, self.r_max) {
+            (Some(lo), Some(hi)) => (lo, hi),
+            _ => {
+                let mut lo = [f64::INFINITY; 3];
+                let mut hi = [f64::NEG_INFINITY; 3];
+                for v in &self.outline {
+                    for k in 0..3 {
+                        lo[k] = lo[k].min(v[k]);
+                        hi[k] = hi[k].max(v[k]);
+                    }
+                }
+                (lo, hi)
+            }
+        }
+    }
+}
+
+/// Vertices of an outline at most (a tool's polygon, not a mesh).
+pub const MAX_OUTLINE_VERTICES: usize = 1000;
 
 impl DesignFile {
     /// Checks every value the file format has (the model is checked when it is built); the
     /// error names the key.
     pub fn validate(&self, n: usize) -> Result<(), ScenarioError> {
         let b = &self.attachment;
-        for k in 0..3 {
-            for (name, v) in [("r_min", b.r_min[k]), ("r_max", b.r_max[k])] {
-                if !(v.is_finite() && v.abs() <= MAX_EXTENT_M) {
-                    return Err(err(
-                        format!("attachment.{name}[{k}]"),
-                        format!(
-                            "must be within ±{MAX_EXTENT_M} m of the tool's centre of mass (got {})",
-                            smqt_core::shown::Num(v)
-                        ),
-                    ));
-                }
-            }
-            if b.r_min[k] > b.r_max[k] {
+        match (b.r_min, b.r_max, b.outline.is_empty()) {
+            (Some(lo), Some(hi), true) => check_box(&lo, &hi)?,
+            (None, None, false) => self.check_outline(n)?,
+            (None, None, true) => {
                 return Err(err(
-                    format!("attachment.r_max[{k}]"),
-                    format!(
-                        "must be ≥ attachment.r_min[{k}] = {} (got {})",
-                        b.r_min[k], b.r_max[k]
-                    ),
-                ));
+                    "attachment",
+                    "give the joint points' box (r_min and r_max) or a tool outline (outline)",
+                ))
+            }
+            (_, _, false) => {
+                return Err(err(
+                    "attachment.outline",
+                    "give a box (r_min, r_max) or an outline, not both",
+                ))
+            }
+            (None, Some(_), true) => {
+                return Err(err("attachment.r_min", "missing (r_max is given)"))
+            }
+            (Some(_), None, true) => {
+                return Err(err("attachment.r_max", "missing (r_min is given)"))
             }
         }
         range("attachment.tilt_deg", &b.tilt_deg, 0.0, 180.0, false)?;
@@ -497,6 +554,61 @@ impl DesignFile {
             return Err(err(
                 "optimizer.initial_step",
                 format!("must be in (0, 1] (got {})", o.initial_step),
+            ));
+        }
+        Ok(())
+    }
+
+    fn check_outline(&self, n: usize) -> Result<(), ScenarioError> {
+        let o = &self.attachment.outline;
+        if o.len() < 3 || o.len() > MAX_OUTLINE_VERTICES {
+            return Err(err(
+                "attachment.outline",
+                format!(
+                    "a closed polygon needs 3 to {MAX_OUTLINE_VERTICES} vertices (got {})",
+                    o.len()
+                ),
+            ));
+        }
+        for (j, v) in o.iter().enumerate() {
+            for (k, x) in v.iter().enumerate() {
+                if !(x.is_finite() && x.abs() <= MAX_EXTENT_M) {
+                    return Err(err(
+                        format!("attachment.outline[{j}][{k}]"),
+                        format!(
+                            "must be within ±{MAX_EXTENT_M} m of the tool's centre of mass (got {})",
+                            smqt_core::shown::Num(*x)
+                        ),
+                    ));
+                }
+            }
+            let next = &o[(j + 1) % o.len()];
+            // consecutive vertices 1 µm apart at least (the model's coincidence bound)
+            if (0..3).map(|k| (next[k] - v[k]).powi(2)).sum::<f64>().sqrt() < 1e-6 {
+                return Err(err(
+                    format!("attachment.outline[{}]", (j + 1) % o.len()),
+                    format!("coincides with vertex {j}: an edge needs two distinct ends"),
+                ));
+            }
+        }
+        // a symmetry's derived joints stay on the tool only if it maps the outline onto itself
+        // (to 1 µm, the model's coincidence bound)
+        let outline = super::outline::Outline::new(o);
+        let fits = match self.symmetry {
+            Symmetry::None => true,
+            Symmetry::Rotational => outline.has_rotational_symmetry(n, 1e-6),
+            Symmetry::Mirror => outline.has_mirror_symmetry(1e-6),
+        };
+        if !fits {
+            return Err(err(
+                "symmetry",
+                format!(
+                    "the outline is not {} symmetric: the derived joint points would leave it",
+                    match self.symmetry {
+                        Symmetry::Rotational => format!("{n}-fold rotationally"),
+                        _ => "mirror".into(),
+                    }
+                ),
             ));
         }
         Ok(())

@@ -186,8 +186,8 @@ fn another_quadrotor_count_starts_evenly_spaced() {
     let (mut f, n) = slice("");
     assert_eq!(n.counts, [3]);
     f.quadrotors = Some(spec::QuadrotorCount::One(4));
-    f.attachment.r_min = [-0.5, -0.5, -0.05];
-    f.attachment.r_max = [0.5, 0.5, -0.05];
+    f.attachment.r_min = Some([-0.5, -0.5, -0.05]);
+    f.attachment.r_max = Some([0.5, 0.5, -0.05]);
     let p = problem::<4>(&f).unwrap();
     let a = p.base().attachments;
     // r on the circle of radius 0.5 about the centre: neighbours 0.5·√2 apart
@@ -468,4 +468,97 @@ fn the_front_trades_force_for_closure_margin() {
         "front's margin {top} deg, grid {grid_best} deg"
     );
     assert!(out.front_evaluations > 0);
+}
+
+/// The slice's problem with the joints on a tool outline instead of a box: a regular hexagon of
+/// circumradius 0.6 m at z = −0.05 m (3-fold symmetric, so `rotational` keeps every joint on
+/// it), the arc-length fraction s and the common φ free. Every joint point of the result lies
+/// on the outline (to rounding), and a dense grid over (s, φ) finds nothing better than the
+/// optimiser beyond 0.5 % (the objective is piecewise smooth along the outline, with kinks at the
+/// hexagon's corners, where a 150-evaluation search may stop a little short).
+#[test]
+fn joints_on_a_tool_outline() {
+    let hexagon: Vec<String> = (0..6)
+        .map(|k| {
+            let a = core::f64::consts::PI / 3.0 * k as f64;
+            format!("[{}, {}, -0.05]", 0.6 * a.cos(), 0.6 * a.sin())
+        })
+        .collect();
+    let text = SLICE
+        .replace(
+            "r_min = [0.15, 0.0, -0.05]\n",
+            &format!("outline = [{}]\n", hexagon.join(", ")),
+        )
+        .replace("r_max = [0.6, 0.0, -0.05]\n", "")
+        .replace("budget = 150", "budget = 300");
+    let (f, plan) = parse("outline.toml", &text).unwrap();
+    let p = problem::<3>(&f).unwrap();
+    assert_eq!(p.dimension(), 2);
+    let out = (1..=4)
+        .map(|seed| {
+            let mut f = f.clone();
+            f.optimizer.seed = seed;
+            optimize(&f, &plan).unwrap()
+        })
+        .max_by(|a, b| a.after.guaranteed.partial_cmp(&b.after.guaranteed).unwrap())
+        .unwrap();
+    let o = outline::Outline::new(&f.attachment.outline);
+    for a in &out.after.attachments {
+        let d = o.project(&smqt_core::Vec3::new(a.r[0], a.r[1], a.r[2])).1;
+        assert!(d < 1e-12, "joint {:?} is {d} m off the outline", a.r);
+    }
+    let best = out.after.guaranteed.unwrap();
+    let mut grid_best = (0.0f64, 0.0, 0.0);
+    for i in 0..=36 {
+        for j in 0..=14 {
+            let x = [i as f64 / 36.0, j as f64 / 14.0];
+            if let Some(g) = p.evaluate(&x).guaranteed {
+                if g.value > grid_best.0 {
+                    grid_best = (g.value, x[0], x[1]);
+                }
+            }
+        }
+    }
+    assert!(
+        grid_best.0 <= best * 1.005,
+        "grid {grid_best:?}, optimiser {best} N at {:?}",
+        out.after.attachments
+    );
+
+    // refusals: a box and an outline; a 4-vertex rectangle is not 3-fold symmetric; two
+    // vertices; coincident neighbours
+    let e = parse_err(&text.replace(
+        "outline = [",
+        "r_min = [0.0, 0.0, 0.0]\nr_max = [0.1, 0.1, 0.0]\noutline = [",
+    ));
+    assert!(
+        e.contains("attachment.outline: give a box (r_min, r_max) or an outline, not both"),
+        "{e}"
+    );
+    let rect =
+        "outline = [[0.5, 0.25, 0.0], [-0.5, 0.25, 0.0], [-0.5, -0.25, 0.0], [0.5, -0.25, 0.0]]";
+    let with = |o: &str| {
+        let i = text.find("outline = [").unwrap();
+        let j = i + text[i..].find('\n').unwrap();
+        format!("{}{o}{}", &text[..i], &text[j..])
+    };
+    let e = parse_err(&with(rect));
+    assert!(
+        e.contains("symmetry: the outline is not 3-fold rotationally symmetric"),
+        "{e}"
+    );
+    let e = parse_err(&with("outline = [[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]]"));
+    assert!(
+        e.contains("attachment.outline: a closed polygon needs 3"),
+        "{e}"
+    );
+    let e = parse_err(&with(
+        "outline = [[0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 0.5, 0.0]]",
+    ));
+    assert!(
+        e.contains("attachment.outline[1]: coincides with vertex 0"),
+        "{e}"
+    );
+    let e = parse_err(&with(""));
+    assert!(e.contains("r_min and r_max) or a tool outline"), "{e}");
 }

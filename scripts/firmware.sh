@@ -3,10 +3,13 @@
 # Cortex-M7 (double-precision FPU) and a Cortex-M4F (single-precision FPU, f64 in software),
 # checks that the image links with the panic-never handler and has no soft-float calls on the M7,
 # runs both under QEMU (mps2-an500, mps2-an386) with the instruction-count plugin, and compares
-# every command with the host build (tests/firmware_compare.rs).
+# every command with the host build (tests/firmware_compare.rs). The image runs the paper-law
+# ticks and the robust ticks (the robust layer of docs/ROBUST.md) over the same recorded states.
 #
 #   ./scripts/firmware.sh              # everything (as root it installs what it needs)
 #   ./scripts/firmware.sh panic-sites  # list the panic call sites (image with a real handler)
+#   ./scripts/firmware.sh profile KIND # where the M7 instructions of one tick kind go
+#                                      # (KIND: s3qt, s2qt, r3qt, r2qt; tbprofile plugin)
 #
 # Output: target/firmware/ (QEMU outputs, instruction counts, sizes, report.txt).
 set -euo pipefail
@@ -51,6 +54,23 @@ build() { # build CPU TARGET_DIR [cargo args...]
 if [ "${1:-}" = "panic-sites" ]; then
   build cortex-m7 "$ROOT/target/firmware-sites" --features panic-sites
   exec python3 "$ROOT/firmware/tools/panic_sites.py" "$ROOT/target/firmware-sites/$ELF_NAME"
+fi
+
+if [ "${1:-}" = "profile" ]; then
+  kind=${2:?usage: firmware.sh profile s3qt|s2qt|r3qt|r2qt}
+  build cortex-m7 "$ROOT/target/firmware-m7"
+  M7=$ROOT/target/firmware-m7/$ELF_NAME
+  cc -shared -fPIC -O2 -Wall -o "$OUT/libtbprofile.so" "$ROOT/firmware/qemu-plugin/tbprofile.c"
+  qemu() { timeout "$QEMU_TIMEOUT" qemu-system-arm -machine mps2-an500 -nographic -monitor none \
+    -serial none -semihosting-config enable=on,target=native "$@" -kernel "$M7"; }
+  qemu >"$OUT/profile-run.txt"
+  # measured passes: the empty pair, then each kind's rows in the order of the output
+  skip=$(awk -v k="$kind" '$1 == k {print NR; exit}' <(grep -E '^(s3qt|s2qt|r3qt|r2qt) ' "$OUT/profile-run.txt"))
+  take=$(grep -c "^$kind " "$OUT/profile-run.txt")
+  b=$(arm-none-eabi-nm "$M7" | awk '/ smqt_tick_begin$/{print "0x"$1}')
+  e=$(arm-none-eabi-nm "$M7" | awk '/ smqt_tick_end$/{print "0x"$1}')
+  qemu -plugin "$OUT/libtbprofile.so,begin=$b,end=$e,skip=$skip,take=$take,out=$OUT/profile-$kind.txt" >/dev/null
+  exec python3 "$ROOT/firmware/tools/profile.py" "$M7" "$OUT/profile-$kind.txt" "$take"
 fi
 
 echo "== build (Cortex-M7, Cortex-M4F): panic-never link"

@@ -26,44 +26,78 @@ mod states;
 
 use std::path::{Path, PathBuf};
 
-use ticks::{output_len, Commands, TickInput};
+use ticks::{output_len, TickInput, ROBUST_EXTRA};
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The host's command rows, S3QT then S2QT.
-fn host_rows() -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    fn row<const N: usize>(c: &Commands<N>) -> Vec<f64> {
-        let mut out = vec![0.0; output_len(N)];
-        let n = c.write_row(&mut out);
-        assert_eq!(n, output_len(N));
+/// Command rows per tick kind, in the firmware's output order: `s3qt`, `s2qt` (the paper's
+/// laws), `r3qt`, `r2qt` (the robust ticks, `ticks::RobustTick`).
+const KINDS: [(&str, usize); 4] = [("s3qt", 3), ("s2qt", 2), ("r3qt", 3), ("r2qt", 2)];
+
+/// Rows of each of [`KINDS`].
+type Rows = [Vec<Vec<f64>>; 4];
+
+/// The host's command rows, in the order of [`KINDS`].
+fn host_rows() -> Rows {
+    fn row(len: usize, write: impl FnOnce(&mut [f64]) -> usize) -> Vec<f64> {
+        let mut out = vec![0.0; len];
+        let n = write(&mut out);
+        assert_eq!(n, len);
         out
     }
     let mut s3 = ticks::s3qt_tick(&states::S3QT_CONFIG).expect("S3QT tick");
     let mut s2 = ticks::s2qt_tick(&states::S2QT_CONFIG).expect("S2QT tick");
+    let mut r3 = ticks::robust_s3qt_tick(&states::S3QT_CONFIG, states::S3QT_SPACING)
+        .expect("robust S3QT tick");
+    let mut r2 = ticks::robust_s2qt_tick(&states::S2QT_CONFIG, states::S2QT_SPACING)
+        .expect("robust S2QT tick");
     let a = states::S3QT
         .iter()
-        .map(|r| row(&s3.run(&TickInput::<3>::from_row(r))))
+        .map(|r| {
+            row(output_len(3), |o| {
+                s3.run(&TickInput::<3>::from_row(r)).write_row(o)
+            })
+        })
         .collect();
     let b = states::S2QT
         .iter()
-        .map(|r| row(&s2.run(&TickInput::<2>::from_row(r))))
+        .map(|r| {
+            row(output_len(2), |o| {
+                s2.run(&TickInput::<2>::from_row(r)).write_row(o)
+            })
+        })
         .collect();
-    (a, b)
+    let c = (0u32..)
+        .zip(states::S3QT.iter())
+        .map(|(k, r)| {
+            let cmd = r3.run(k, &TickInput::<3>::from_row(r));
+            row(output_len(3) + ROBUST_EXTRA, |o| cmd.write_row(o))
+        })
+        .collect();
+    let d = (0u32..)
+        .zip(states::S2QT.iter())
+        .map(|(k, r)| {
+            let cmd = r2.run(k, &TickInput::<2>::from_row(r));
+            row(output_len(2) + ROBUST_EXTRA, |o| cmd.write_row(o))
+        })
+        .collect();
+    [a, b, c, d]
 }
 
-/// The firmware's rows (`s3qt`, `s2qt`) from its output.
-fn firmware_rows(text: &str) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let mut s3 = Vec::new();
-    let mut s2 = Vec::new();
+/// The firmware's rows (in the order of [`KINDS`]) from its output.
+fn firmware_rows(text: &str) -> Rows {
+    let mut rows: Rows = Default::default();
     for line in text.lines() {
         let mut it = line.split_whitespace();
-        let dst = match it.next() {
-            Some("s3qt") => &mut s3,
-            Some("s2qt") => &mut s2,
-            _ => continue,
+        let Some(kind) = it
+            .next()
+            .and_then(|w| KINDS.iter().position(|(k, _)| *k == w))
+        else {
+            continue;
         };
+        let dst = &mut rows[kind];
         let k: usize = it.next().and_then(|s| s.parse().ok()).expect("row index");
         assert_eq!(k, dst.len(), "rows out of order: {line}");
         let _stack = it.next();
@@ -76,7 +110,7 @@ fn firmware_rows(text: &str) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
         text.lines().any(|l| l == "done"),
         "firmware output is incomplete"
     );
-    (s3, s2)
+    rows
 }
 
 /// Which output column is what (for the messages).
@@ -87,6 +121,15 @@ fn column_name(n: usize, c: usize) -> String {
         6 => "status".into(),
         7 => "iterations".into(),
         _ if c < 8 + 3 * n => format!("gamma_{}[{}]", (c - 8) / 3, (c - 8) % 3),
+        _ if c >= output_len(n) => {
+            let j = c - output_len(n);
+            let names = [
+                "horizon", "x0[0]", "x0[1]", "x0[2]", "v0[0]", "v0[1]", "v0[2]", "w0[0]", "w0[1]",
+                "w0[2]", "Fe[0]", "Fe[1]", "Fe[2]", "Te[0]", "Te[1]", "Te[2]", "Fc[0]", "Fc[1]",
+                "Fc[2]", "Tc[0]", "Tc[1]", "Tc[2]",
+            ];
+            format!("robust {}", names.get(j).copied().unwrap_or("?"))
+        }
         _ => {
             let k = c - 8 - 3 * n;
             let (q, j) = (k / 8, k % 8);
@@ -159,23 +202,24 @@ fn host_build_matches_the_firmware_under_qemu() {
         Ok(list) if !list.is_empty() => list.split(':').map(PathBuf::from).collect(),
         _ => vec![root().join("firmware/cortex-m7/expected/m7.txt")],
     };
-    let (host3, host2) = host_rows();
-    assert_eq!(host3.len(), states::S3QT.len());
+    let host = host_rows();
+    assert_eq!(host[0].len(), states::S3QT.len());
     assert!(
-        host3.len() >= 100 && host2.len() >= 100,
+        host[0].len() >= 100 && host[1].len() >= 100,
         "a few hundred states"
     );
     for file in &files {
         let text = std::fs::read_to_string(file)
             .unwrap_or_else(|e| panic!("cannot read {}: {e}", file.display()));
-        let (fw3, fw2) = firmware_rows(&text);
-        let (v3, i3, w3) = compare("s3qt", 3, &host3, &fw3, file);
-        let (v2, i2, w2) = compare("s2qt", 2, &host2, &fw2, file);
-        println!(
-            "{}: s3qt {i3}/{v3} values bit-identical (largest scaled difference {w3:.1e}), \
-             s2qt {i2}/{v2} (largest {w2:.1e})",
-            file.display()
-        );
+        let fw = firmware_rows(&text);
+        let mut line = format!("{}:", file.display());
+        for (i, (kind, n)) in KINDS.iter().enumerate() {
+            let (v, same, worst) = compare(kind, *n, &host[i], &fw[i], file);
+            line.push_str(&format!(
+                " {kind} {same}/{v} values bit-identical (largest scaled difference {worst:.1e});"
+            ));
+        }
+        println!("{line}");
     }
 }
 
@@ -273,17 +317,37 @@ mod recorder {
         (out, at_rest)
     }
 
-    fn record(name: &str, n: usize) -> Vec<(Vec<f64>, Frame, bool)> {
+    /// `ROWS` rows evenly spaced over a run of the built-in scenario `name`, and their spacing
+    /// $\Delta$ (s: row `k` is the frame of time $k\Delta$, checked to 1e-9 s).
+    fn record(name: &str, n: usize) -> (Vec<(Vec<f64>, Frame, bool)>, f64) {
         let scenario = smqt_sim::scenario::builtin(name).expect("built-in scenario");
         let (_, frames) = smqt_sim::runner::run_to_memory(&scenario).expect("scenario runs");
         assert!(frames.len() >= ROWS, "{name}: {} frames", frames.len());
         let step = frames.len() / ROWS;
-        (0..ROWS)
+        let spacing = frames[step].t - frames[0].t;
+        let rows: Vec<_> = (0..ROWS)
             .map(|i| {
                 let (r, at_rest) = row(&frames, i * step, n);
                 (r, frames[i * step].clone(), at_rest)
             })
-            .collect()
+            .collect();
+        for (k, (_, f, _)) in rows.iter().enumerate() {
+            // the frame times are sums of the control period: k Δ to rounding
+            assert!(
+                (f.t - frames[0].t - k as f64 * spacing).abs() < 1e-9,
+                "{name}: row {k} at {} s, not {k} x {spacing} s",
+                f.t
+            );
+        }
+        (rows, spacing)
+    }
+
+    fn spacing_source(name: &str, var: &str, spacing: f64) -> String {
+        format!(
+            "/// Time between two recorded rows of `{name}` (s): the robust ticks take row `k` as the\n\
+             /// tick at `k * {var}` (`ticks::RobustTick::run`).\n\
+             pub const {var}: f64 = {spacing:?};\n\n"
+        )
     }
 
     /// Where the reference is at rest, the tick's wrench on the recorded state must be the one
@@ -378,8 +442,8 @@ mod recorder {
 
     /// The whole `states.rs`.
     pub fn states_source() -> String {
-        let mut s3 = record("s3qt-pose", 3);
-        let s2 = record("s2qt-rectangle", 2);
+        let (mut s3, s3_spacing) = record("s3qt-pose", 3);
+        let (s2, s2_spacing) = record("s2qt-rectangle", 2);
         // fresh ticks per row: the wrench does not depend on the allocator's warm start
         check_against_frames::<3>("s3qt-pose", &s3, |i| {
             super::ticks::s3qt_tick(&S3QT_CONFIG).expect("tick").run(i)
@@ -403,6 +467,12 @@ mod recorder {
             "s2qt-rectangle",
             "S2QT_CONFIG",
             &S2QT_CONFIG,
+        ));
+        s.push_str(&spacing_source("s3qt-pose", "S3QT_SPACING", s3_spacing));
+        s.push_str(&spacing_source(
+            "s2qt-rectangle",
+            "S2QT_SPACING",
+            s2_spacing,
         ));
         s.push_str(&rows_source("s3qt-pose", "S3QT", 3, &s3, ROWS));
         s.push_str(&rows_source("s2qt-rectangle", "S2QT", 2, &s2, ROWS));

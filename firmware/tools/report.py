@@ -3,7 +3,7 @@
 
 Usage: report.py OUT_DIR M7_ELF M4_ELF. Reads OUT_DIR/{m7,m4}.txt (firmware output) and
 OUT_DIR/{m7,m4}-insns.txt (tickcount plugin: an empty begin/end pair first, then one count per
-S3QT tick, then one per S2QT tick).
+tick in the firmware's order: S3QT, S2QT, robust S3QT (r3qt), robust S2QT (r2qt)).
 """
 import statistics
 import struct
@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 out, elfs = Path(sys.argv[1]), {"m7": sys.argv[2], "m4": sys.argv[3]}
+KINDS = ("s3qt", "s2qt", "r3qt", "r2qt")  # in the firmware's order
 CLOCK = {"m7": (216e6, "216 MHz Cortex-M7 (STM32F7, PX4 FMUv5)"),
          "m4": (168e6, "168 MHz Cortex-M4F (STM32F4, PX4 FMUv2-v4)")}
 
@@ -41,8 +42,8 @@ def data_bytes(elf):
 
 def firmware(name):
     """Stack depth and allocator iterations of every tick, and the tick objects' sizes."""
-    rows = {"s3qt": [], "s2qt": []}
-    iters = {"s3qt": [], "s2qt": []}
+    rows = {k: [] for k in KINDS}
+    iters = {k: [] for k in KINDS}
     ram = {}
     for line in (out / f"{name}.txt").read_text().splitlines():
         p = line.split()
@@ -50,17 +51,21 @@ def firmware(name):
             rows[p[0]].append(int(p[2]))
             iters[p[0]].append(int(struct.unpack(">d", bytes.fromhex(p[3 + 7]))[0]))
         elif p and p[0] == "ram":
-            ram = {p[1]: int(p[2]), p[3]: int(p[4])}
+            ram = {p[i]: int(p[i + 1]) for i in range(1, len(p) - 1, 2)}
     return rows, iters, ram
 
 
-def insns(name, n3, n2):
+def insns(name, counts_per_kind):
     vals = [int(l) for l in (out / f"{name}-insns.txt").read_text().splitlines()
             if l and not l.startswith("#")]
     empty, rest = vals[0], vals[1:]
-    assert len(rest) == n3 + n2, f"{name}: {len(rest)} counts for {n3}+{n2} ticks"
-    return empty, {"s3qt": [v - empty for v in rest[:n3]],
-                   "s2qt": [v - empty for v in rest[n3:]]}
+    assert len(rest) == sum(counts_per_kind.values()), f"{name}: {len(rest)} counts for {counts_per_kind}"
+    counts, at = {}, 0
+    for kind in KINDS:
+        n = counts_per_kind[kind]
+        counts[kind] = [v - empty for v in rest[at:at + n]]
+        at += n
+    return empty, counts
 
 
 for name in ("m7", "m4"):
@@ -68,7 +73,7 @@ for name in ("m7", "m4"):
     states = data_bytes(elfs[name])
     flash = sec.get(".vector_table", 0) + sec.get(".text", 0) + sec.get(".rodata", 0) + sec.get(".data", 0)
     rows, iters, ram = firmware(name)
-    empty, counts = insns(name, len(rows["s3qt"]), len(rows["s2qt"]))
+    empty, counts = insns(name, {k: len(v) for k, v in rows.items()})
     hz, part = CLOCK[name]
     print(f"[{name}] {'Cortex-M7, mps2-an500' if name == 'm7' else 'Cortex-M4F, mps2-an386'}")
     print(f"  flash: .text {sec.get('.text', 0)} B, .rodata {sec.get('.rodata', 0)} B "
@@ -76,10 +81,13 @@ for name in ("m7", "m4"):
           f".data {sec.get('.data', 0)} B -> image without the states {flash - states} B")
     print(f"  static RAM: .data {sec.get('.data', 0)} B, .bss {sec.get('.bss', 0)} B")
     print(f"  tick objects (parameters + solver state, on main's stack): "
-          f"S3QT {ram.get('s3qt')} B, S2QT {ram.get('s2qt')} B")
+          f"S3QT {ram.get('s3qt')} B, S2QT {ram.get('s2qt')} B; robust (+ command history, "
+          f"observer) S3QT {ram.get('r3qt')} B, S2QT {ram.get('r2qt')} B")
     print(f"  marker overhead (empty begin/end): {empty} instructions (subtracted)")
     groups = [("s3qt", "s3qt", lambda i: True), ("s3qt", "s3qt, SOCP iterating", lambda i: i > 0),
-              ("s3qt", "s3qt, no iteration", lambda i: i == 0), ("s2qt", "s2qt", lambda i: True)]
+              ("s3qt", "s3qt, no iteration", lambda i: i == 0), ("s2qt", "s2qt", lambda i: True),
+              ("r3qt", "robust s3qt", lambda i: True), ("r3qt", "robust s3qt, SOCP iterating", lambda i: i > 0),
+              ("r3qt", "robust s3qt, no iteration", lambda i: i == 0), ("r2qt", "robust s2qt", lambda i: True)]
     for kind, label, keep in groups:
         sel = [k for k, i in enumerate(iters[kind]) if keep(i)]
         if not sel:

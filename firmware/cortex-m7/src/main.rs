@@ -5,7 +5,11 @@
 //!
 //! Output lines (all numbers of a command row in hex `f64` bits, see `ticks::Commands::write_row`):
 //! - `s3qt <row> <stack bytes> <hex> …` and `s2qt <row> <stack bytes> <hex> …`, one per state;
-//! - `ram s3qt <bytes> s2qt <bytes>`: the size of the tick objects (parameters and solver state);
+//! - `r3qt …` and `r2qt …`: the same states through the robust ticks (`ticks::RobustTick`: the
+//!   robust layer's prediction over a 30 ms latency and its disturbance observer), whose rows
+//!   append the layer's horizon, predicted state and estimate (`ticks::RobustCommands`);
+//! - `ram s3qt <bytes> s2qt <bytes> r3qt <bytes> r2qt <bytes>`: the size of the tick objects
+//!   (parameters, solver state, the robust layer's command history and observer);
 //! - `done`.
 //!
 //! **Stack high-water.** Before every tick the 32 KiB below the current stack pointer are painted
@@ -33,7 +37,7 @@ use core::sync::atomic::{compiler_fence, Ordering};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug;
 
-use ticks::{Commands, TickInput};
+use ticks::{Commands, RobustCommands, TickInput};
 
 /// Pattern of the painted stack.
 const PAINT: u32 = 0xA5C3_5AC3;
@@ -118,6 +122,16 @@ fn run_s2qt(tick: &mut ticks::S2qtTick, input: &TickInput<2>) -> Commands<2> {
     tick.run(input)
 }
 
+#[inline(never)]
+fn run_r3qt(tick: &mut ticks::RobustS3qtTick, k: u32, input: &TickInput<3>) -> RobustCommands<3> {
+    tick.run(k, input)
+}
+
+#[inline(never)]
+fn run_r2qt(tick: &mut ticks::RobustS2qtTick, k: u32, input: &TickInput<2>) -> RobustCommands<2> {
+    tick.run(k, input)
+}
+
 /// Runs `f` between the markers with the stack painted; returns its result and stack depth.
 fn measured<T>(k: u32, f: impl FnOnce() -> T) -> (T, usize) {
     let (bottom, top) = paint();
@@ -129,15 +143,8 @@ fn measured<T>(k: u32, f: impl FnOnce() -> T) -> (T, usize) {
     (r, sp.saturating_sub(low))
 }
 
-fn print_row<const N: usize>(
-    line: &mut out::Line,
-    name: &[u8],
-    k: usize,
-    stack: usize,
-    c: &Commands<N>,
-) {
-    let mut row = [0.0f64; 64];
-    let n = c.write_row(&mut row);
+/// Prints one output line: `name`, the row index, the stack depth and the `n` values of `row`.
+fn print_row(line: &mut out::Line, name: &[u8], k: usize, stack: usize, row: &[f64], n: usize) {
     line.clear();
     line.bytes(name);
     line.byte(b' ');
@@ -152,12 +159,41 @@ fn print_row<const N: usize>(
     line.flush();
 }
 
+/// Values in the longest output row (the robust S3QT tick's 63).
+const ROW_CAP: usize = 80;
+
+fn print_commands<const N: usize>(
+    line: &mut out::Line,
+    name: &[u8],
+    k: usize,
+    stack: usize,
+    c: &Commands<N>,
+) {
+    let mut row = [0.0f64; ROW_CAP];
+    let n = c.write_row(&mut row);
+    print_row(line, name, k, stack, &row, n);
+}
+
+fn print_robust<const N: usize>(
+    line: &mut out::Line,
+    name: &[u8],
+    k: usize,
+    stack: usize,
+    c: &RobustCommands<N>,
+) {
+    let mut row = [0.0f64; ROW_CAP];
+    let n = c.write_row(&mut row);
+    print_row(line, name, k, stack, &row, n);
+}
+
 #[entry]
 fn main() -> ! {
     let mut line = out::Line::new();
-    let (Ok(mut s3qt), Ok(mut s2qt)) = (
+    let (Ok(mut s3qt), Ok(mut s2qt), Ok(mut r3qt), Ok(mut r2qt)) = (
         ticks::s3qt_tick(&states::S3QT_CONFIG),
         ticks::s2qt_tick(&states::S2QT_CONFIG),
+        ticks::robust_s3qt_tick(&states::S3QT_CONFIG, states::S3QT_SPACING),
+        ticks::robust_s2qt_tick(&states::S2QT_CONFIG, states::S2QT_SPACING),
     ) else {
         line.bytes(b"error: the ticks could not be built\n");
         line.flush();
@@ -171,12 +207,22 @@ fn main() -> ! {
     for (k, row) in states::S3QT.iter().enumerate() {
         let input = TickInput::<3>::from_row(row);
         let (c, stack) = measured(k as u32, || run_s3qt(&mut s3qt, &input));
-        print_row(&mut line, b"s3qt", k, stack, &c);
+        print_commands(&mut line, b"s3qt", k, stack, &c);
     }
     for (k, row) in states::S2QT.iter().enumerate() {
         let input = TickInput::<2>::from_row(row);
         let (c, stack) = measured(k as u32, || run_s2qt(&mut s2qt, &input));
-        print_row(&mut line, b"s2qt", k, stack, &c);
+        print_commands(&mut line, b"s2qt", k, stack, &c);
+    }
+    for (k, row) in states::S3QT.iter().enumerate() {
+        let input = TickInput::<3>::from_row(row);
+        let (c, stack) = measured(k as u32, || run_r3qt(&mut r3qt, k as u32, &input));
+        print_robust(&mut line, b"r3qt", k, stack, &c);
+    }
+    for (k, row) in states::S2QT.iter().enumerate() {
+        let input = TickInput::<2>::from_row(row);
+        let (c, stack) = measured(k as u32, || run_r2qt(&mut r2qt, k as u32, &input));
+        print_robust(&mut line, b"r2qt", k, stack, &c);
     }
 
     line.clear();
@@ -184,6 +230,10 @@ fn main() -> ! {
     line.dec(core::mem::size_of::<ticks::S3qtTick>() as u32);
     line.bytes(b" s2qt ");
     line.dec(core::mem::size_of::<ticks::S2qtTick>() as u32);
+    line.bytes(b" r3qt ");
+    line.dec(core::mem::size_of::<ticks::RobustS3qtTick>() as u32);
+    line.bytes(b" r2qt ");
+    line.dec(core::mem::size_of::<ticks::RobustS2qtTick>() as u32);
     line.bytes(b"\ndone\n");
     line.flush();
     debug::exit(debug::EXIT_SUCCESS);

@@ -24,6 +24,14 @@ pub static S2QT_CONFIG: TickConfig = TickConfig {
     yaw: None,
 };
 
+/// Time between two recorded rows of `s3qt-pose` (s): the robust ticks take row `k` as the
+/// tick at `k * S3QT_SPACING` (`ticks::RobustTick::run`).
+pub const S3QT_SPACING: f64 = 0.17;
+
+/// Time between two recorded rows of `s2qt-rectangle` (s): the robust ticks take row `k` as the
+/// tick at `k * S2QT_SPACING` (`ticks::RobustTick::run`).
+pub const S2QT_SPACING: f64 = 0.16;
+
 /// 200 input rows from `s3qt-pose` (layout: `ticks::TickInput::from_row`).
 pub static S3QT: [[f64; 56]; 200] = [
     // t = 0.0 s

@@ -17,8 +17,20 @@
 //! and body frames as in smqt-core); quaternions are `[w, x, y, z]` (Hamilton, body → world). An
 //! output row ([`Commands::write_row`]) is the wrench, the allocation status and iterations, the
 //! Γᵢ, and per quadrotor λᵢ, τᵢ and the 4 rotor thrusts.
+//!
+//! **The robust ticks** ([`RobustTick`]): the same chain with smqt-core's robust layer
+//! (docs/ROBUST.md) on, through the calls the host's shared tick makes (`smqt_sim::tick::Tick`):
+//! `ToolStack::with_robust` and `ToolStack::tick_measured` (observer, predictor, the law with the
+//! estimate compensated, allocation, the allocated wrench recorded), then the attitude half of
+//! step 3–4 for the predicted tool attitude, as the simulation's attitude loop does. The recorded rows carry
+//! no time stamps: row `k` is taken as the tick at $t_k = k\,\Delta$ with $\Delta$ the
+//! recording's row spacing (`states::S3QT_SPACING`, `states::S2QT_SPACING`: the time between two
+//! recorded frames, so the 150 recorded rows sit at their own times in the run and the stressed
+//! rows continue the timeline), and its measurement as taken at $t_k - \ell$ with a configured
+//! latency $\ell$ ([`ROBUST_LATENCY`]). Its output row is the command row followed by
+//! [`ROBUST_EXTRA`] values of the layer ([`RobustCommands::write_row`]).
 
-use smqt_core::alloc::{Allocate, AllocationStatus, AllocatorConfig};
+use smqt_core::alloc::{Allocate, Allocation, AllocationStatus, AllocatorConfig};
 use smqt_core::alloc::{ClosedFormAllocator, RealtimeAllocator};
 use smqt_core::attitude::{
     thrust_direction_control, AttitudeGains, AttitudeParams, QuadAttitudeState, ThrustCommand,
@@ -26,7 +38,11 @@ use smqt_core::attitude::{
 };
 use smqt_core::control::{Gains, S2qtController, S3qtController, ToolController, ToolReference};
 use smqt_core::mixer::{Mixer, ThrustTorque};
-use smqt_core::{Mat3, ModelParams, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
+use smqt_core::robust::{Robust, RobustConfig, RobustOutput};
+use smqt_core::stack::{Measurement, ToolStack};
+use smqt_core::{
+    ExternalWrench, Mat3, ModelParams, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench,
+};
 
 /// Input row: tool state $x_0$ (3), $\dot x_0$ (3), $R_0$ quaternion (4), $\omega_0$ (3).
 pub const STATE_LEN: usize = 13;
@@ -195,27 +211,26 @@ pub enum SetupError {
     Mixer(smqt_core::mixer::MixerError),
     /// The model has fewer quadrotors than `N`.
     QuadCount,
+    /// The robust layer's settings were rejected (or its horizon does not fit the history).
+    Robust(smqt_core::robust::RobustError),
 }
 
-/// The whole on-board chain for `N` quadrotors: controller, allocator, and per quadrotor the
-/// thrust-direction parameters and the mixer.
-pub struct Tick<const N: usize, C, A> {
-    controller: C,
-    allocator: A,
+/// The attitude half for `N` quadrotors: per quadrotor the thrust-direction parameters and the
+/// mixer, and the yaw policy.
+pub struct QuadChain<const N: usize> {
     attitude: [AttitudeParams; N],
     mixers: [Mixer; N],
     yaw: YawPolicy,
 }
 
-impl<const N: usize, C: ToolController<N>, A: Allocate<N>> Tick<N, C, A> {
-    /// Builds the chain; attitude parameters and mixers come from the controller's model.
+impl<const N: usize> QuadChain<N> {
+    /// Attitude parameters and mixers of the quadrotors of `model`.
     pub fn new(
-        controller: C,
-        allocator: A,
+        model: &SmqtModel<N>,
         gains: AttitudeGains,
         yaw: YawPolicy,
     ) -> Result<Self, SetupError> {
-        let quads = controller.model().params().quadrotors;
+        let quads = &model.params().quadrotors;
         let q0 = quads.first().ok_or(SetupError::QuadCount)?;
         let p0 = AttitudeParams::for_quadrotor(q0, gains).map_err(SetupError::Attitude)?;
         let m0 = Mixer::new(q0).map_err(SetupError::Mixer)?;
@@ -228,11 +243,67 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> Tick<N, C, A> {
             mixers[i] = Mixer::new(q).map_err(SetupError::Mixer)?;
         }
         Ok(Self {
-            controller,
-            allocator,
             attitude,
             mixers,
             yaw,
+        })
+    }
+
+    /// The commands of the allocation `allocation` of `wrench`: N × (thrust-direction control
+    /// for the tool attitude `tool_attitude` → mixer), written straight into the command row's
+    /// arrays (`smqt_core::stack::AttitudeStack::tick` makes the same two calls per quadrotor but
+    /// returns each one's whole output, which costs copies the firmware does not need).
+    pub fn run(
+        &self,
+        wrench: Wrench,
+        allocation: &Allocation<N>,
+        tool_attitude: &Rot3,
+        quads: &[QuadAttitudeState; N],
+    ) -> Commands<N> {
+        let mut out = Commands {
+            wrench,
+            status: allocation.status,
+            iterations: allocation.iterations,
+            gammas: allocation.gammas,
+            thrusts: [0.0; N],
+            torques: [Vec3::zeros(); N],
+            rotors: [[0.0; 4]; N],
+        };
+        for i in 0..N {
+            let command = ThrustCommand::new(allocation.gammas[i], *tool_attitude, self.yaw);
+            let att = thrust_direction_control(&self.attitude[i], &command, &quads[i]);
+            let mix = self.mixers[i].mix(&ThrustTorque {
+                thrust: att.thrust,
+                torque: att.torque,
+            });
+            out.thrusts[i] = att.thrust;
+            out.torques[i] = att.torque;
+            out.rotors[i] = mix.rotor_thrusts;
+        }
+        out
+    }
+}
+
+/// The whole on-board chain for `N` quadrotors: controller, allocator, and the attitude half.
+pub struct Tick<const N: usize, C, A> {
+    controller: C,
+    allocator: A,
+    quads: QuadChain<N>,
+}
+
+impl<const N: usize, C: ToolController<N>, A: Allocate<N>> Tick<N, C, A> {
+    /// Builds the chain; attitude parameters and mixers come from the controller's model.
+    pub fn new(
+        controller: C,
+        allocator: A,
+        gains: AttitudeGains,
+        yaw: YawPolicy,
+    ) -> Result<Self, SetupError> {
+        let quads = QuadChain::new(controller.model(), gains, yaw)?;
+        Ok(Self {
+            controller,
+            allocator,
+            quads,
         })
     }
 
@@ -248,27 +319,8 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> Tick<N, C, A> {
                     (Wrench::zero(), a)
                 }
             };
-        let mut out = Commands {
-            wrench,
-            status: allocation.status,
-            iterations: allocation.iterations,
-            gammas: allocation.gammas,
-            thrusts: [0.0; N],
-            torques: [Vec3::zeros(); N],
-            rotors: [[0.0; 4]; N],
-        };
-        for i in 0..N {
-            let command = ThrustCommand::new(allocation.gammas[i], input.state.attitude, self.yaw);
-            let att = thrust_direction_control(&self.attitude[i], &command, &input.quads[i]);
-            let mix = self.mixers[i].mix(&ThrustTorque {
-                thrust: att.thrust,
-                torque: att.torque,
-            });
-            out.thrusts[i] = att.thrust;
-            out.torques[i] = att.torque;
-            out.rotors[i] = mix.rotor_thrusts;
-        }
-        out
+        self.quads
+            .run(wrench, &allocation, &input.state.attitude, &input.quads)
     }
 }
 
@@ -315,23 +367,21 @@ fn attitude_gains_of(c: &TickConfig) -> AttitudeGains {
     }
 }
 
-/// The S3QT tick on `ModelParams::s3qt()` with the default allocator settings.
-pub fn s3qt_tick(config: &TickConfig) -> Result<S3qtTick, SetupError> {
+/// The S3QT tool law and allocator on `ModelParams::s3qt()` with the default allocator settings.
+fn s3qt_parts(
+    config: &TickConfig,
+) -> Result<(S3qtController<3>, RealtimeAllocator<3>), SetupError> {
     let model = SmqtModel::new(ModelParams::<3>::s3qt()).map_err(SetupError::Model)?;
     let controller =
         S3qtController::new(model, gains_of(&config.gains)).map_err(SetupError::Controller)?;
     let allocator = RealtimeAllocator::new(&model, AllocatorConfig::default())
         .map_err(SetupError::Allocator)?;
-    Tick::new(
-        controller,
-        allocator,
-        attitude_gains_of(config),
-        yaw_of(config),
-    )
+    Ok((controller, allocator))
 }
 
-/// The S2QT tick on `ModelParams::s2qt_ideal()` with the default allocator settings.
-pub fn s2qt_tick(config: &TickConfig) -> Result<S2qtTick, SetupError> {
+/// The S2QT tool law (with the configured roll damping) and closed-form allocator on
+/// `ModelParams::s2qt_ideal()` with the default allocator settings.
+fn s2qt_parts(config: &TickConfig) -> Result<(S2qtController, ClosedFormAllocator), SetupError> {
     let model = SmqtModel::new(ModelParams::<2>::s2qt_ideal()).map_err(SetupError::Model)?;
     let mut controller =
         S2qtController::new(model, gains_of(&config.gains)).map_err(SetupError::Controller)?;
@@ -342,10 +392,185 @@ pub fn s2qt_tick(config: &TickConfig) -> Result<S2qtTick, SetupError> {
     }
     let allocator = ClosedFormAllocator::new(model, &AllocatorConfig::default())
         .map_err(SetupError::Allocator)?;
+    Ok((controller, allocator))
+}
+
+/// The S3QT tick on `ModelParams::s3qt()` with the default allocator settings.
+pub fn s3qt_tick(config: &TickConfig) -> Result<S3qtTick, SetupError> {
+    let (controller, allocator) = s3qt_parts(config)?;
     Tick::new(
         controller,
         allocator,
         attitude_gains_of(config),
         yaw_of(config),
+    )
+}
+
+/// The S2QT tick on `ModelParams::s2qt_ideal()` with the default allocator settings.
+pub fn s2qt_tick(config: &TickConfig) -> Result<S2qtTick, SetupError> {
+    let (controller, allocator) = s2qt_parts(config)?;
+    Tick::new(
+        controller,
+        allocator,
+        attitude_gains_of(config),
+        yaw_of(config),
+    )
+}
+
+/// The measurement's age $\ell$ the robust ticks are given (s): the latency at which the paper's
+/// law leaves the Fig. 5 rectangle's 5 m bound and the robust layer holds 1.47 mm
+/// (docs/ROBUST.md, "Results").
+pub const ROBUST_LATENCY: Real = 0.030;
+
+/// The robust layer of the robust ticks: prediction over the latency (no actuation delay, as in
+/// simulation; RK4 steps of at most 5 ms) and the observer at $K_o$ = 5 1/s, the gains of
+/// docs/ROBUST.md's "predict + K_o 5" rows, with the default clipping (20 N, 5 N·m).
+pub fn robust_config() -> RobustConfig {
+    RobustConfig {
+        predict: true,
+        observer_gain: 5.0,
+        ..RobustConfig::default()
+    }
+}
+
+/// Values a robust tick appends to its command row: the horizon $h$ (s), the predicted state the
+/// law was given ($x_0$ world m, $\dot x_0$ world m/s, $\omega_0$ tool rad/s), the estimate
+/// $\hat F_e$ (force world N, torque tool N·m) and its compensated (clipped) part.
+pub const ROBUST_EXTRA: usize = 1 + 9 + 6 + 6;
+
+/// What one robust tick commands: the commands and what the robust layer made of the measurement.
+#[derive(Clone, Copy, Debug)]
+pub struct RobustCommands<const N: usize> {
+    /// The commands, as for the paper's law.
+    pub commands: Commands<N>,
+    /// The robust layer's prediction and estimate.
+    pub robust: RobustOutput,
+}
+
+impl<const N: usize> RobustCommands<N> {
+    /// Writes the command row ([`Commands::write_row`]) and then the [`ROBUST_EXTRA`] values;
+    /// values past `out`'s end are dropped. Returns the number written.
+    pub fn write_row(&self, out: &mut [Real]) -> usize {
+        let mut n = self.commands.write_row(out);
+        let r = &self.robust;
+        let p = &r.predicted;
+        let extra = core::iter::once(r.horizon)
+            .chain(p.position.iter().copied())
+            .chain(p.velocity.iter().copied())
+            .chain(p.omega.iter().copied())
+            .chain(r.estimate.force_world.iter().copied())
+            .chain(r.estimate.torque_tool.iter().copied())
+            .chain(r.compensated.force_world.iter().copied())
+            .chain(r.compensated.torque_tool.iter().copied());
+        for v in extra {
+            if let Some(slot) = out.get_mut(n) {
+                *slot = v;
+                n += 1;
+            }
+        }
+        n
+    }
+}
+
+/// The on-board chain with the robust layer (module doc): smqt-core's [`ToolStack`] with a
+/// [`Robust`] layer, and the attitude half, on the recording's timeline.
+pub struct RobustTick<const N: usize, C, A> {
+    tool: ToolStack<N, C, A>,
+    quads: QuadChain<N>,
+    /// $\Delta$: time between two rows (s).
+    spacing: Real,
+    /// $\ell$: the measurement's age (s).
+    latency: Real,
+}
+
+impl<const N: usize, C: ToolController<N>, A: Allocate<N>> RobustTick<N, C, A> {
+    /// Builds the chain for rows `spacing` s apart, measured `latency` s before their tick: the
+    /// layer's settings are checked against that timeline (`RobustConfig::validate_horizon`:
+    /// one command recorded per row, $K_o\Delta < 1$, the horizon within the history).
+    pub fn new(
+        controller: C,
+        allocator: A,
+        gains: AttitudeGains,
+        yaw: YawPolicy,
+        robust: RobustConfig,
+        spacing: Real,
+        latency: Real,
+    ) -> Result<Self, SetupError> {
+        robust
+            .validate_horizon(latency, spacing, spacing)
+            .map_err(SetupError::Robust)?;
+        let layer = Robust::new(robust).map_err(SetupError::Robust)?;
+        let quads = QuadChain::new(controller.model(), gains, yaw)?;
+        Ok(Self {
+            tool: ToolStack::new(controller, allocator).with_robust(layer),
+            quads,
+            spacing,
+            latency,
+        })
+    }
+
+    /// The tick of row `k` (at $t_k = k\Delta$, measured at $t_k - \ell$; module doc): the tool
+    /// half with the robust layer (`ToolStack::tick_measured`), then thrust-direction control
+    /// and mixing for the predicted tool attitude, as the simulation's attitude loop does.
+    pub fn run(&mut self, k: u32, input: &TickInput<N>) -> RobustCommands<N> {
+        let now = Real::from(k) * self.spacing;
+        let measurement = Measurement {
+            state: input.state,
+            time: now - self.latency,
+            tip_force_world: None,
+        };
+        let tick = self
+            .tool
+            .tick_measured(now, &measurement, &input.reference, false);
+        // a tool stack with a robust layer always reports it; without one the law would have
+        // run on the measurement itself
+        let robust = tick.robust.unwrap_or(RobustOutput {
+            predicted: input.state,
+            horizon: 0.0,
+            estimate: ExternalWrench::zero(),
+            compensated: ExternalWrench::zero(),
+            unactuated_estimate: 0.0,
+        });
+        let commands = self.quads.run(
+            tick.wrench,
+            &tick.allocation,
+            &robust.predicted.attitude,
+            &input.quads,
+        );
+        RobustCommands { commands, robust }
+    }
+}
+
+/// The robust S3QT tick: [`S3qtTick`]'s chain with the robust layer.
+pub type RobustS3qtTick = RobustTick<3, S3qtController<3>, RealtimeAllocator<3>>;
+/// The robust S2QT tick: [`S2qtTick`]'s chain with the robust layer.
+pub type RobustS2qtTick = RobustTick<2, S2qtController, ClosedFormAllocator>;
+
+/// The robust S3QT tick on `ModelParams::s3qt()`, rows `spacing` s apart ([`robust_config`],
+/// [`ROBUST_LATENCY`]).
+pub fn robust_s3qt_tick(config: &TickConfig, spacing: Real) -> Result<RobustS3qtTick, SetupError> {
+    let (controller, allocator) = s3qt_parts(config)?;
+    RobustTick::new(
+        controller,
+        allocator,
+        attitude_gains_of(config),
+        yaw_of(config),
+        robust_config(),
+        spacing,
+        ROBUST_LATENCY,
+    )
+}
+
+/// The robust S2QT tick on `ModelParams::s2qt_ideal()`, rows `spacing` s apart.
+pub fn robust_s2qt_tick(config: &TickConfig, spacing: Real) -> Result<RobustS2qtTick, SetupError> {
+    let (controller, allocator) = s2qt_parts(config)?;
+    RobustTick::new(
+        controller,
+        allocator,
+        attitude_gains_of(config),
+        yaw_of(config),
+        robust_config(),
+        spacing,
+        ROBUST_LATENCY,
     )
 }

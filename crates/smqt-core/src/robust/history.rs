@@ -23,7 +23,10 @@ pub struct Command {
 
 /// The ring of the last [`HISTORY_LEN`] commands, oldest overwritten first. Commands are pushed
 /// in time order; a command that does not start after the newest replaces it (a front end that
-/// ticks twice at one time).
+/// ticks twice at one time), and any older ones that do not start before it either, so the held
+/// start times are strictly increasing from the oldest to the newest. That order is what lets
+/// [`Self::at`] and [`Self::next_change`] find their command by bisection (⌈log₂ 128⌉ = 7
+/// comparisons) instead of a scan of the ring.
 #[derive(Clone, Copy, Debug)]
 pub struct WrenchHistory {
     ring: [Command; HISTORY_LEN],
@@ -78,17 +81,19 @@ impl WrenchHistory {
     }
 
     /// Appends a command acting from `from` (s); the oldest is dropped when the ring is full.
+    /// The newest commands that do not start before `from` are replaced by it (module doc: the
+    /// start times stay strictly increasing). A `from` that is not a number is ignored.
     pub fn push(&mut self, from: Real, wrench: Wrench) {
-        let command = Command { from, wrench };
-        if self.len > 0 {
-            let newest = self.slot(self.len.wrapping_sub(1));
-            if let Some(last) = self.ring.get_mut(newest) {
-                if from <= last.from {
-                    *last = command;
-                    return;
-                }
-            }
+        if from.is_nan() {
+            return;
         }
+        while let Some(last) = self.len.checked_sub(1).and_then(|k| self.nth(k)) {
+            if from > last.from {
+                break;
+            }
+            self.len -= 1;
+        }
+        let command = Command { from, wrench };
         if self.len < HISTORY_LEN {
             let free = self.slot(self.len);
             if let Some(slot) = self.ring.get_mut(free) {
@@ -103,32 +108,52 @@ impl WrenchHistory {
         }
     }
 
+    /// The number of held commands that start at or before `t`: the index of the first that
+    /// starts after it (0 for a `t` before all, or not a number). By bisection over the strictly
+    /// increasing start times (module doc).
+    fn started_by(&self, t: Real) -> usize {
+        // `len <= HISTORY_LEN` always; the explicit bound keeps `lo + hi` (≤ 2·128) visibly free
+        // of overflow, so the firmware's build (overflow checks on, panic-never link) has no
+        // panic path here.
+        let (mut lo, mut hi) = (0, self.len.min(HISTORY_LEN));
+        // invariant: entries < lo start at or before t, entries >= hi after it (or t is NaN)
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            match self.nth(mid) {
+                Some(c) if c.from <= t => lo = mid + 1,
+                _ => hi = mid,
+            }
+        }
+        lo
+    }
+
     /// The wrench acting at time `t`: the newest command with `from ≤ t`; zero before the first
     /// command (and before the oldest held, which a validated horizon never asks for).
     pub fn at(&self, t: Real) -> Wrench {
-        let mut k = self.len;
-        while k > 0 {
-            k -= 1;
-            if let Some(c) = self.nth(k) {
-                if c.from <= t {
-                    return c.wrench;
-                }
-            }
-        }
-        Wrench::zero()
+        self.segment(t, t).0
     }
 
     /// The first time after `t` (exclusive) at which the acting command changes, if before
     /// `until`; `None` when the command acting at `t` acts until `until`.
     pub fn next_change(&self, t: Real, until: Real) -> Option<Real> {
-        for k in 0..self.len {
-            if let Some(c) = self.nth(k) {
-                if c.from > t {
-                    return (c.from < until).then_some(c.from);
-                }
-            }
-        }
-        None
+        self.change_after(self.started_by(t), t, until)
+    }
+
+    /// [`Self::at`] and [`Self::next_change`] together, from one bisection: the wrench acting at
+    /// `t` and the time it stops acting, if before `until` (what one integration segment needs).
+    pub fn segment(&self, t: Real, until: Real) -> (Wrench, Option<Real>) {
+        let k = self.started_by(t);
+        let acting = k
+            .checked_sub(1)
+            .and_then(|j| self.nth(j))
+            .map_or_else(Wrench::zero, |c| c.wrench);
+        (acting, self.change_after(k, t, until))
+    }
+
+    /// The start of entry `k` (the first after `t`), if it is after `t` and before `until`.
+    fn change_after(&self, k: usize, t: Real, until: Real) -> Option<Real> {
+        let c = self.nth(k)?;
+        (c.from > t && c.from < until).then_some(c.from)
     }
 }
 
@@ -170,5 +195,113 @@ mod tests {
         h.push(newest, w(-1.0));
         assert_eq!(h.at(newest + 1.0), w(-1.0));
         assert_eq!(h.len(), HISTORY_LEN);
+    }
+
+    /// The reference for the bisection: the ring as it was first written (a command that does
+    /// not start after the newest replaces the newest only; `at` the newest command with
+    /// `from ≤ t` and `next_change` the oldest with `from > t`, each by a scan of every entry).
+    struct Scanned(Vec<Command>);
+
+    impl Scanned {
+        fn push(&mut self, from: Real, wrench: Wrench) {
+            match self.0.last_mut() {
+                Some(last) if from <= last.from => *last = Command { from, wrench },
+                _ => {
+                    self.0.push(Command { from, wrench });
+                    if self.0.len() > HISTORY_LEN {
+                        self.0.remove(0);
+                    }
+                }
+            }
+        }
+        fn at(&self, t: Real) -> Wrench {
+            self.0
+                .iter()
+                .rev()
+                .find(|c| c.from <= t)
+                .map_or_else(Wrench::zero, |c| c.wrench)
+        }
+        fn next_change(&self, t: Real, until: Real) -> Option<Real> {
+            let c = self.0.iter().find(|c| c.from > t)?;
+            (c.from < until).then_some(c.from)
+        }
+    }
+
+    /// The bisection answers as the scan of every entry did, for the pushes a front end makes:
+    /// commands at the control rate, each `τ_a` ahead, interleaved with the thrusts as produced at
+    /// the attitude rate (which replace a command pushed ahead of them), repeated times, and more
+    /// than a ring's worth so that the ring wraps. Queried at every held start time, just before
+    /// and after it, between entries, before the oldest and after the newest, and at NaN.
+    #[test]
+    fn the_bisection_finds_what_a_scan_of_the_ring_finds() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(22);
+        for case in 0..40 {
+            let (mut h, mut reference) = (WrenchHistory::new(), Scanned(Vec::new()));
+            let control = [0.005, 0.01, 0.02][case % 3];
+            let attitude = [0.002, 0.001, 0.004][case % 3];
+            let delay = [0.0, 0.02, 0.003, 0.05][case % 4];
+            let (mut t_control, mut t_attitude, mut k, mut last) = (0.0, 0.0, 0.0, 0.0);
+            for _ in 0..(3 * HISTORY_LEN) {
+                k += 1.0;
+                let from = if k > 1.0 && rng.random_bool(0.05) {
+                    // now and then a second push at the previous push's time
+                    last
+                } else if t_attitude <= t_control {
+                    // the earlier of the two next events, as a front end's loop runs them
+                    t_attitude += attitude;
+                    t_attitude - attitude
+                } else {
+                    t_control += control;
+                    t_control - control + delay
+                };
+                last = from;
+                h.push(from, w(k));
+                reference.push(from, w(k));
+                assert_eq!(h.len(), reference.0.len(), "case {case}");
+                let mut queries: Vec<Real> = vec![Real::NAN, -1.0, 1e9];
+                for c in &reference.0 {
+                    queries.extend([
+                        c.from,
+                        c.from - 1e-4,
+                        c.from + 1e-4,
+                        c.from + 0.5 * attitude,
+                    ]);
+                }
+                for t in queries {
+                    assert_eq!(h.at(t), reference.at(t), "case {case} at({t})");
+                    for until in [t + 0.5 * attitude, t + 0.05, Real::INFINITY] {
+                        let expected = reference.next_change(t, until);
+                        assert_eq!(
+                            h.next_change(t, until),
+                            expected,
+                            "case {case} next_change({t}, {until})"
+                        );
+                        assert_eq!(h.segment(t, until), (reference.at(t), expected));
+                    }
+                }
+            }
+        }
+    }
+
+    /// A command pushed before the two newest replaces both, so the start times stay increasing; a
+    /// NaN time is ignored.
+    #[test]
+    fn a_command_older_than_several_replaces_them_all() {
+        let mut h = WrenchHistory::new();
+        for k in 0..5 {
+            h.push(k as Real, w(k as Real));
+        }
+        h.push(2.5, w(-1.0));
+        assert_eq!(h.len(), 4); // 0, 1, 2, 2.5: the 3 and the 4 are gone
+        assert_eq!(h.at(2.4), w(2.0));
+        assert_eq!(h.at(3.5), w(-1.0));
+        assert_eq!(h.at(10.0), w(-1.0));
+        assert_eq!(h.next_change(1.0, 10.0), Some(2.0));
+        assert_eq!(h.next_change(2.0, 10.0), Some(2.5));
+        assert_eq!(h.next_change(2.5, 10.0), None);
+        h.push(Real::NAN, w(7.0));
+        assert_eq!(h.len(), 4);
+        assert_eq!(h.at(10.0), w(-1.0));
     }
 }

@@ -125,8 +125,9 @@ fn command_impulse<const N: usize>(
         if t >= t1 {
             break;
         }
-        let end = history.next_change(t, t1).unwrap_or(t1);
-        let u = model.control_action_of_wrench(&state.attitude, &history.at(t));
+        let (w, change) = history.segment(t, t1);
+        let end = change.unwrap_or(t1);
+        let u = model.control_action_of_wrench(&state.attitude, &w);
         sum += u * (end - t);
         t = end;
     }

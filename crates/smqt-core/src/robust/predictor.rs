@@ -38,9 +38,9 @@ pub fn predict<const N: usize>(
         if t >= to {
             break;
         }
-        let end = history.next_change(t, to).unwrap_or(to);
+        let (w, change) = history.segment(t, to);
+        let end = change.unwrap_or(to);
         let h = (end - t).min(max_step);
-        let w = history.at(t);
         x = rk4_step(
             model,
             t,

@@ -253,6 +253,8 @@ impl<const N: usize> QuadChain<N> {
     /// for the tool attitude `tool_attitude` → mixer), written straight into the command row's
     /// arrays (`smqt_core::stack::AttitudeStack::tick` makes the same two calls per quadrotor but
     /// returns each one's whole output, which costs copies the firmware does not need).
+    // A range, not `enumerate`: its counter would carry an overflow check (a panic path).
+    #[allow(clippy::needless_range_loop)]
     pub fn run(
         &self,
         wrench: Wrench,

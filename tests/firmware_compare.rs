@@ -223,6 +223,86 @@ fn host_build_matches_the_firmware_under_qemu() {
     }
 }
 
+/// The firmware's robust ticks make the calls of the simulation's one shared tick: the same rows,
+/// times and measurements through `smqt_sim::tick::Tick::control` of the built-in scenario with
+/// the firmware's `[controller.robust]` give the same wrench, thrusts Γᵢ, prediction and
+/// estimate: bit for bit for the S3QT, to 1e-9 for the S2QT (see below).
+/// The scenario builds its own model, gains and allocator from its file, so this also checks
+/// that the firmware's settings are the scenario's.
+#[test]
+fn the_robust_ticks_are_the_shared_tick_of_the_simulation() {
+    fn check<const N: usize>(
+        name: &str,
+        rows: &[&[f64]],
+        spacing: f64,
+        tol: f64,
+        mut firmware: impl FnMut(u32, &TickInput<N>) -> ticks::RobustCommands<N>,
+    ) {
+        let mut scenario = smqt_sim::scenario::builtin(name).expect("built-in scenario");
+        scenario.controller.robust = Some(ticks::robust_config());
+        let compiled = scenario.compile().expect("scenario compiles");
+        let config = compiled.get::<N>().expect("quadrotor count");
+        let mut shared = smqt_sim::tick::Tick::new(config).expect("shared tick");
+        for (k, row) in (0u32..).zip(rows) {
+            let input = TickInput::<N>::from_row(row);
+            let fw = firmware(k, &input);
+            let now = f64::from(k) * spacing;
+            let measurement = smqt_core::stack::Measurement {
+                state: input.state,
+                time: now - ticks::ROBUST_LATENCY,
+                tip_force_world: None,
+            };
+            let out = shared.control(
+                &smqt_sim::tick::ToolCommand::Controller,
+                now,
+                &measurement,
+                &input.reference,
+            );
+            let a = out.allocation.expect("allocated");
+            let r = out.robust.expect("robust layer");
+            let values = |w: &smqt_core::Wrench,
+                          g: &[smqt_core::Vec3; N],
+                          r: &smqt_core::robust::RobustOutput| {
+                let mut v: Vec<f64> = w.to_vector().iter().copied().collect();
+                g.iter().for_each(|x| v.extend(x.iter()));
+                v.push(r.horizon);
+                for x in [
+                    r.predicted.position,
+                    r.predicted.velocity,
+                    r.predicted.omega,
+                ] {
+                    v.extend(x.iter());
+                }
+                v.extend(r.estimate.to_vector().iter());
+                v.extend(r.compensated.to_vector().iter());
+                v
+            };
+            let here = values(&out.wrench, &a.gammas, &r);
+            let there = values(&fw.commands.wrench, &fw.commands.gammas, &fw.robust);
+            for (c, (x, y)) in here.iter().zip(&there).enumerate() {
+                assert!(
+                    (x - y).abs() <= tol * x.abs().max(1.0),
+                    "{name} row {k} value {c}: {x:e} in the shared tick, {y:e} in the firmware's"
+                );
+            }
+        }
+    }
+    let s3: Vec<&[f64]> = states::S3QT.iter().map(|r| &r[..]).collect();
+    let s2: Vec<&[f64]> = states::S2QT.iter().map(|r| &r[..]).collect();
+    let mut r3 = ticks::robust_s3qt_tick(&states::S3QT_CONFIG, states::S3QT_SPACING).unwrap();
+    check::<3>("s3qt-pose", &s3, states::S3QT_SPACING, 0.0, |k, i| {
+        r3.run(k, i)
+    });
+    let mut r2 = ticks::robust_s2qt_tick(&states::S2QT_CONFIG, states::S2QT_SPACING).unwrap();
+    // the S2QT scenario's closed-form allocator, built from its file, rounds its first thrusts
+    // 2 ulp away from the firmware's (`ClosedFormAllocator::new(s2qt_ideal, default)`); through the
+    // command history those bits reach the observer and the prediction: so 1e-9 here, relative
+    // to max(1, |x|), and bit for bit for the S3QT
+    check::<2>("s2qt-rectangle", &s2, states::S2QT_SPACING, 1e-9, |k, i| {
+        r2.run(k, i)
+    });
+}
+
 /// Rewrites `firmware/cortex-m7/src/states.rs` from the built-in scenarios.
 #[test]
 #[ignore = "rewrites the recorded states (run by hand, see firmware/README.md)"]

@@ -39,6 +39,10 @@ HUMMINGBIRD = dict(FAKE_IXX=3.6e-3, FAKE_IYY=3.6e-3, FAKE_IZZ=7.2e-3, FAKE_ARM=0
 FLIGHT = dict(rate_hz=200.0, ramp_s=2.0, mission_s=20.0)
 # measured / in-process measured tip RMS allowed (see the assertion's comment)
 TIP_RMS_FACTOR = 3.0
+# the largest lag of the physics clock behind the wall clock (s) under which that bound applies,
+# and the bound beyond it (m; see the assertion's comment)
+MAX_LAG_S = 0.1
+LAGGED_TIP_RMS = 0.1
 PHYSICS_LINE = re.compile(r"^physics (\d+)\s+sysid (\d+)\s+udp ([\d.]+):(\d+)")
 MOCAP_LINE = re.compile(r"^mocap\s+sysid (\d+)\s+comp (\d+)\s+udp ([\d.]+):(\d+)")
 
@@ -185,10 +189,22 @@ def check_and_print(name: str, report: dict, fleet: FakeFleet, reference: dict):
         assert s["dropped_setpoints"] == 0, s
     # The bound: the in-process run (same plant, smqt's own attitude loop at 500 Hz, the mocap's
     # 5 ms latency) is the reference; the flight adds the fakes' attitude loop (the same gains at
-    # 400 Hz through PWM quantised to 1 us and the quad-X mixer), the link's delay and jitter and
+    # 250 Hz through PWM quantised to 1 us and the quad-X mixer), the link's delay and jitter and
     # the ground's 200-Hz wall-clock ticks; TIP_RMS_FACTOR x the reference still tells a tracking
     # flight from one that loses the tip (the flight's abort bound is 0.3 m).
-    assert rms <= TIP_RMS_FACTOR * ref, (rms, ref)
+    # The ground flies on the wall clock, the plant on the lock-step's physics clock: the bound
+    # holds only while the lock-step keeps real time. When the machine stalls the N + 2 processes
+    # of a round (measured on a 2-core machine at load 13: the physics fell 0.6 s behind with the
+    # plant on its stand and no ground, 3-4 s in flight, then raced to catch up), the tool is
+    # flown on a clock that is not the reference's: then only "it still tracks" is asserted (RMS
+    # under LAGGED_TIP_RMS, a third of the abort bound) and the lag is printed.
+    lag = max(s.get("lag_max_s", 0.0) for s in stats)
+    if lag <= MAX_LAG_S:
+        assert rms <= TIP_RMS_FACTOR * ref, (rms, ref, lag)
+    else:
+        print(f"{name}: the lock-step fell {lag:.2f} s behind the wall clock (an overloaded machine): "
+              f"tip RMS bounded by {LAGGED_TIP_RMS * 1e3:.0f} mm, not {TIP_RMS_FACTOR} x the reference")
+        assert rms <= LAGGED_TIP_RMS, (rms, lag)
     assert rtf, err[-2000:]
     return rms
 

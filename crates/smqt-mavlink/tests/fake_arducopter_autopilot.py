@@ -26,7 +26,7 @@ quadrotor's inertia J (FAKE_IXX, FAKE_IYY, FAKE_IZZ, kg m^2). Why it is stable: 
 linearised loop is J th'' = tau lagged by the motors' first-order lag tau_m (the plant's
 motor_time_constant) -> tau_m s^3 + s^2 + k_w s + k_R = 0, Routh-Hurwitz stable iff
 k_w > tau_m k_R: 36 > 0.02 * 800 = 16 for the Hummingbird's 20 ms; the one-frame delay of the
-lock-step (1/FRAME_RATE = 2.5 ms) adds to the lag (36 > 0.0225 * 800 = 18). Without lag the
+lock-step (1/FRAME_RATE = 4 ms) adds to the lag (36 > 0.024 * 800 = 19.2). Without lag the
 loop is w_n = sqrt(800) = 28.3 rad/s, zeta = 36 / (2 w_n) = 0.64.
 Collective T = thrust x 4 FAKE_ROTOR_TMAX (SET_ATTITUDE_TARGET's thrust is T/T_max: GUID_OPTIONS
 bit 3, ArduPilot linearises on board). The mixer inverts ArduCopter's quad-X (motor k on
@@ -73,7 +73,11 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-FRAME_RATE = 400
+# frames per physics second: 250 Hz, 4 ms = 4 of the scenario's 1-ms physics steps (the plant
+# takes the fewest equal substeps no longer than its step; 400 Hz would take 3 of 0.83 ms, 20 % more
+# plant work); fewer rounds than ArduCopter's 400-Hz loop keeps the N + 1 processes of a round
+# within real time on a loaded machine (docs/ARDUPILOT_SITL.md)
+FRAME_RATE = 250
 STABILIZE, LAND, GUIDED_NOGPS = 0, 9, 20
 FORCE = 21196
 LAND_SPEED = 0.5  # m/s down (ArduCopter LAND_SPEED 50 cm/s)
@@ -208,7 +212,7 @@ class Autopilot:
         self.collective = 0.0
         self.stats = dict(frames=0, resends=0, setpoints=0, dropped_setpoints=0, commands=0,
                           attitude_sent=0, att_err_sq=0.0, att_err_n=0, att_err_max_deg=0.0,
-                          late_frames=0, lag_s=0.0, lag_max_s=0.0, saturated=0, notes=[])
+                          late_frames=0, lag_s=0.0, lag_max_s=0.0, lag_max_at=0.0, lag_by_second=[], saturated=0, notes=[])
         self.next_stats = 1.0
 
     # -- MAVLink ---------------------------------------------------------------------------
@@ -455,6 +459,8 @@ class Autopilot:
                 self.attitude()
                 self.next_att = max(self.next_att + self.att_interval, t)
             if t >= self.next_stats:
+                self.stats["lag_by_second"].append(round(time.monotonic() - (wall0 + (t - t0) / self.speedup), 3)
+                                                   if wall0 is not None else None)
                 self.write_stats()
                 self.next_stats = t + 1.0
             # pace: physics time at most speedup x wall time (SITL's sync_frame_time)
@@ -463,7 +469,8 @@ class Autopilot:
                 wall0, t0 = now, t
             target = wall0 + (t - t0) / self.speedup
             lag = now - target
-            self.stats["lag_max_s"] = max(self.stats["lag_max_s"], lag)
+            if lag > self.stats["lag_max_s"]:
+                self.stats["lag_max_s"], self.stats["lag_max_at"] = lag, t
             self.stats["lag_s"] = lag
             if lag > 0.02:
                 self.stats["late_frames"] += 1

@@ -611,3 +611,47 @@ fn dropped_launcher_kills_and_bad_binary_is_named() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An instances' directory given relative to the working directory (`--ardupilot-dir run`) is
+/// made absolute: each instance runs in its own `instance-i`, where a relative `--defaults` path
+/// to its `smqt.parm` would not exist (ArduPilot would not find its parameters; the fake exits).
+#[cfg(target_os = "linux")]
+#[test]
+fn a_relative_instance_directory_is_made_absolute() {
+    use smqt_mavlink::sitl::ardupilot_launch::{
+        InstanceParams, LaunchSpec, Launched, DEFAULT_HOME,
+    };
+    use smqt_mavlink::sitl::ardupilot_physics::MotorCurve;
+    let dir = temp_dir("relative");
+    // the same directory, relative to the working directory: up to / and down again
+    let cwd = std::env::current_dir().unwrap();
+    let mut rel = std::path::PathBuf::new();
+    for _ in cwd.components().skip(1) {
+        rel.push("..");
+    }
+    rel.push(dir.strip_prefix("/").unwrap());
+    rel.push("run");
+    assert!(rel.is_relative());
+    let spec = LaunchSpec {
+        binary: fake_binary(&dir),
+        defaults: None,
+        home: DEFAULT_HOME.into(),
+        first_sysid: 1,
+        speedup: 1.0,
+        dir: rel,
+    };
+    let p = InstanceParams {
+        motors: MotorCurve::default(),
+        hover_fraction: 0.3,
+    };
+    let l = Launched::start(&spec, &[p], &[1]).unwrap();
+    let _ = pid_of(&dir.join("run"), 0);
+    let argv = std::fs::read_to_string(dir.join("run/instance-0/argv.txt")).unwrap();
+    let a: Vec<&str> = argv.lines().collect();
+    let defaults = a[a.iter().position(|x| *x == "--defaults").unwrap() + 1];
+    let parm = std::path::Path::new(defaults);
+    assert!(parm.is_absolute(), "{defaults}");
+    assert!(parm.exists(), "{defaults}");
+    drop(l);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -231,11 +231,18 @@ impl Launched {
             ),
             None => None,
         };
+        std::fs::create_dir_all(&spec.dir).map_err(io(format!("create {}", spec.dir.display())))?;
+        // each instance runs in its own directory: a relative path given to it (its smqt.parm)
+        // would be read from there, so the directory is made absolute
+        let dir = spec
+            .dir
+            .canonicalize()
+            .map_err(io(format!("{}", spec.dir.display())))?;
         let spec = LaunchSpec {
             defaults,
+            dir,
             ..spec.clone()
         };
-        std::fs::create_dir_all(&spec.dir).map_err(io(format!("create {}", spec.dir.display())))?;
         let mut me = Self {
             children: Vec::with_capacity(params.len()),
             dir: spec.dir.clone(),

@@ -464,10 +464,17 @@ values = [5.0, 1e-5, 5.0]
 
 
 SHIPPED = {
-    "s2qt-robustness.toml": 13 * 11 * 5,
+    "s2qt-robustness.toml": 13 * 13 * 5,
     "cone-angle-load.toml": 7 * 5 * 41,
     "model-mismatch-s2qt.toml": 2 * 13 * 7,
     "model-mismatch-s3qt.toml": 13 * 7,
+    # the robust twins (issue #22): the same grids and seeds, [controller.robust] added
+    "s2qt-robustness-robust.toml": 13 * 13 * 5,
+    "cone-angle-load-robust.toml": 7 * 5 * 41,
+    "model-mismatch-s2qt-robust.toml": 2 * 13 * 7,
+    "model-mismatch-s3qt-robust.toml": 13 * 7,
+    "model-mismatch-s2qt-robust-noise.toml": 3 * 2 * 2,
+    "model-mismatch-s3qt-robust-noise.toml": 3 * 2 * 2,
 }
 
 

@@ -14,6 +14,23 @@ fn slice(extra: &str) -> (DesignFile, Plan) {
     parse("slice.toml", &text).unwrap()
 }
 
+/// The largest `value` over the grid of `n_a` × `n_b` evenly spaced points of [0, 1]² (ends
+/// included), with its point: (value, x₀, x₁); `None` values are skipped.
+fn grid_max(n_a: usize, n_b: usize, value: impl Fn(&[f64; 2]) -> Option<f64>) -> (f64, f64, f64) {
+    let mut best = (f64::NEG_INFINITY, 0.0, 0.0);
+    for a in 0..n_a {
+        for b in 0..n_b {
+            let x = [a as f64 / (n_a - 1) as f64, b as f64 / (n_b - 1) as f64];
+            if let Some(v) = value(&x) {
+                if v > best.0 {
+                    best = (v, x[0], x[1]);
+                }
+            }
+        }
+    }
+    best
+}
+
 fn parse_err(text: &str) -> String {
     parse("d.toml", text).unwrap_err().to_string()
 }
@@ -41,18 +58,7 @@ fn the_slice_has_two_variables() {
 fn a_dense_grid_finds_nothing_better_than_the_optimiser() {
     let (f, _) = slice("");
     let p = problem::<3>(&f).unwrap();
-    let steps = 13;
-    let mut grid_best = (f64::NEG_INFINITY, 0.0, 0.0);
-    for a in 0..steps {
-        for b in 0..steps {
-            let x = [a as f64 / (steps - 1) as f64, b as f64 / (steps - 1) as f64];
-            if let Some(g) = p.evaluate(&x).guaranteed {
-                if g.value > grid_best.0 {
-                    grid_best = (g.value, x[0], x[1]);
-                }
-            }
-        }
-    }
+    let grid_best = grid_max(13, 13, |x| p.evaluate(x).guaranteed.map(|g| g.value));
     // CMA-ES at 150 evaluations. (PSO, 20 particles, fails this check even at 1 000
     // evaluations: it stays on the plateau φ < 60° where the upward load is thrust-bound; see
     // docs/DESIGN_OPTIMISATION.md, why CMA-ES is the default.)
@@ -450,18 +456,13 @@ fn the_front_trades_force_for_closure_margin() {
     }
     // the margin end against a 13 × 13 grid
     let p = problem::<3>(&f).unwrap();
-    let mut grid_best = 0.0f64;
-    for i in 0..13 {
-        for j in 0..13 {
-            let params = p.params(p.attachments(&[i as f64 / 12.0, j as f64 / 12.0]));
-            let m = smqt_core::SmqtModel::new(params).unwrap();
-            if let Ok(c) = design::force_closure(&m) {
-                if c.holds {
-                    grid_best = grid_best.max(c.angle_margin.unwrap_or(0.0).to_degrees());
-                }
-            }
-        }
-    }
+    let grid_best = grid_max(13, 13, |x| {
+        let m = smqt_core::SmqtModel::new(p.params(p.attachments(x))).unwrap();
+        let c = design::force_closure(&m).ok().filter(|c| c.holds)?;
+        Some(c.angle_margin.unwrap_or(0.0).to_degrees())
+    })
+    .0
+    .max(0.0);
     let top = ends.1.closure_margin_deg.unwrap();
     assert!(
         top >= grid_best * 0.98,
@@ -508,17 +509,7 @@ fn joints_on_a_tool_outline() {
         assert!(d < 1e-12, "joint {:?} is {d} m off the outline", a.r);
     }
     let best = out.after.guaranteed.unwrap();
-    let mut grid_best = (0.0f64, 0.0, 0.0);
-    for i in 0..=36 {
-        for j in 0..=14 {
-            let x = [i as f64 / 36.0, j as f64 / 14.0];
-            if let Some(g) = p.evaluate(&x).guaranteed {
-                if g.value > grid_best.0 {
-                    grid_best = (g.value, x[0], x[1]);
-                }
-            }
-        }
-    }
+    let grid_best = grid_max(37, 15, |x| p.evaluate(x).guaranteed.map(|g| g.value));
     assert!(
         grid_best.0 <= best * 1.005,
         "grid {grid_best:?}, optimiser {best} N at {:?}",

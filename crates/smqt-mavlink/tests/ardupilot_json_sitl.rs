@@ -168,7 +168,7 @@ fn start_server_with<const N: usize>(
             idle_timeout,
         };
         server
-            .serve(&limits, &mut || None, &mut |l| eprintln!("server: {l}"))
+            .serve(&limits, &mut Vec::new, &mut |l| eprintln!("server: {l}"))
             .unwrap()
     });
     let ports = rx.recv_timeout(LONG).unwrap();
@@ -561,6 +561,78 @@ fn launcher_starts_serves_and_kills() {
             "instance {i} (pid {pid}) still runs"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An instance killed mid-run (its autopilot died): the server retires it — its vehicle's
+/// motors off — and the plant goes on in lock-step with the other two to the end, which a
+/// ground station needs to see the failure and land the rest (before, the whole plant stopped:
+/// every other SITL waited for its reply, frozen, and answered no LAND). The run reports it.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_killed_instance_is_retired_and_the_others_fly_on() {
+    use smqt_mavlink::sitl::ardupilot_launch::{LaunchSpec, DEFAULT_HOME};
+    use smqt_mavlink::sitl::ardupilot_server::run_scenario;
+    let dir = temp_dir("kill");
+    let spec = LaunchSpec {
+        binary: fake_binary(&dir),
+        defaults: None,
+        home: DEFAULT_HOME.into(),
+        first_sysid: 1,
+        speedup: 1.0,
+        dir: dir.join("run"),
+    };
+    let opts = ServerOptions {
+        base_port: 0,
+        mocap_port: 0,
+        status_every: Duration::from_millis(20),
+        ..ServerOptions::default()
+    };
+    let limits = ServeLimits {
+        duration: Some(2.0),
+        stop: None,
+        idle_timeout: Some(Duration::from_secs(20)),
+    };
+    let mut s = builtin("s3qt-pose").unwrap();
+    s.sensors.noise = false;
+    let run = dir.join("run");
+    // kill instance 1 from the first status line past 0.1 s of physics (every 20 ms of wall
+    // time), so that it dies mid-run, whatever the machine's speed
+    let mut killed = None;
+    let mut lines = Vec::new();
+    let report = run_scenario(&s, &opts, Some(&spec), &limits, &mut |_| {}, &mut |l| {
+        eprintln!("server: {l}");
+        let t: Option<f64> = l
+            .strip_prefix("physics t ")
+            .and_then(|r| r.split(' ').next())
+            .and_then(|x| x.parse().ok());
+        if killed.is_none() && t.is_some_and(|t| t > 0.1) {
+            let pid = pid_of(&run, 1);
+            let _ = std::process::Command::new("kill")
+                .args(["-9", &pid.to_string()])
+                .status();
+            killed = Some((pid, t.unwrap_or(0.0)));
+        }
+        lines.push(l.to_string());
+    })
+    .unwrap();
+    let (pid, t_kill) = killed.expect("no status line past 0.1 s");
+    assert!(t_kill < 1.0, "killed at {t_kill} s: not mid-run");
+    assert_eq!(report.ended_by, "duration", "{report:?}");
+    assert_eq!(report.lockstep.rounds, 2400, "2 s at 1200 Hz");
+    assert_eq!(report.exited.len(), 1, "{report:?}");
+    assert_eq!(report.exited[0].0, 1);
+    assert!(
+        report.exited[0].1.contains("instance 1 exited"),
+        "{report:?}"
+    );
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("motors are off") && l.contains("with 2 instance(s)")),
+        "{lines:?}"
+    );
+    assert!(!std::path::Path::new(&format!("/proc/{pid}")).exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

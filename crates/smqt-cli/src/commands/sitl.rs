@@ -122,8 +122,10 @@ pub struct ArduJsonArgs {
     /// ardupilot-json with --ardupilot-bin: your parameter defaults file, read before smqt's.
     #[arg(long, value_name = "FILE", requires = "ardupilot_bin")]
     pub defaults: Option<PathBuf>,
-    /// ardupilot-json with --ardupilot-bin: every instance's home, LAT,LON,ALT,HDG.
-    #[arg(long, value_name = "LAT,LON,ALT,HDG", requires = "ardupilot_bin", default_value = smqt_mavlink::sitl::ardupilot_launch::DEFAULT_HOME)]
+    /// ardupilot-json: every instance's home, LAT,LON,ALT,HDG (passed to the instances with
+    /// --ardupilot-bin; give your own SITLs the same). Its altitude sets the air density the
+    /// rotors push (docs/ARDUPILOT_SITL.md, "Air density").
+    #[arg(long, value_name = "LAT,LON,ALT,HDG", allow_hyphen_values = true, default_value = smqt_mavlink::sitl::ardupilot_launch::DEFAULT_HOME)]
     pub home: String,
     /// ardupilot-json with --ardupilot-bin: the instances' directory (default: a new one in
     /// the temporary directory).
@@ -388,6 +390,10 @@ fn ardupilot_json(
         target: args.target,
         physics: PhysicsOptions {
             ground_depth: args.ground_depth,
+            home_altitude: smqt_mavlink::sitl::ardupilot_launch::home_altitude(
+                &args.ardupilot.home,
+            )
+            .map_err(Failure::input)?,
             ..PhysicsOptions::default()
         },
         ..ServerOptions::default()
@@ -476,13 +482,18 @@ fn ardupilot_json(
     if let Some(why) = &report.why {
         output::print_stderr(&format!("error: {why}"));
     }
+    for (_, why) in &report.exited {
+        output::print_stderr(&format!("error: {why}"));
+    }
     if let Some(why) = &report.crash {
         output::print_stderr(&format!("error: the plant failed: {why}"));
         return Ok(3);
     }
     match report.ended_by {
         "stopped" => Ok(signals::exit_code(signals.received())),
-        "idle" | "instance exited" => Ok(3),
+        "idle" | "every instance exited" => Ok(3),
+        // an instance that died mid-run is a failed run, though the plant went on
+        _ if !report.exited.is_empty() => Ok(3),
         _ => Ok(0),
     }
 }

@@ -151,6 +151,8 @@ pub struct Machine {
     phase: Phase,
     since: f64,
     trackers: Vec<Option<CommandTracker>>,
+    /// In Abort: the vehicles whose land command was given up (refused or unanswered).
+    land_given_up: Vec<usize>,
     acked: Vec<bool>,
     /// Per vehicle: an arm command was sent, or a heartbeat said armed (then it may need to land).
     may_be_armed: Vec<bool>,
@@ -175,6 +177,7 @@ impl Machine {
             phase: Phase::Preflight,
             since: 0.0,
             trackers: vec![None; n],
+            land_given_up: Vec::new(),
             acked: vec![false; n],
             may_be_armed: vec![false; n],
             transitions: Vec::new(),
@@ -226,6 +229,7 @@ impl Machine {
         let text = reason.to_string();
         self.go(t, Phase::Abort(reason.clone()), text);
         let armed = self.may_be_armed.clone();
+        self.land_given_up.clear();
         if self.start_commands_for(Command::SetMode(Mode::Land), |i, _| armed[i]) == 0 {
             self.go(
                 t,
@@ -525,17 +529,29 @@ impl Machine {
                 }
             }
             Phase::Abort(reason) => match self.run_commands(t, send) {
-                Ok(true) => self.go(
-                    t,
-                    Phase::Aborted(reason),
-                    "every vehicle acknowledged its land mode",
-                ),
+                Ok(true) => {
+                    let why = if self.land_given_up.is_empty() {
+                        "every vehicle acknowledged its land mode".to_string()
+                    } else {
+                        let gone: Vec<String> = self
+                            .land_given_up
+                            .iter()
+                            .map(|i| format!("vehicle {i}"))
+                            .collect();
+                        format!(
+                            "every other vehicle acknowledged its land mode ({} did not)",
+                            gone.join(", ")
+                        )
+                    };
+                    self.go(t, Phase::Aborted(reason), why);
+                }
                 Ok(false) => {}
                 Err((i, what)) => {
                     // give up on that vehicle, keep sending to the others
                     if let Some(tr) = self.trackers.get_mut(i) {
                         *tr = None;
                     }
+                    self.land_given_up.push(i);
                     self.transitions.push(Transition {
                         t,
                         from: "abort",
@@ -730,6 +746,8 @@ mod tests {
         finite: bool,
         stop: Option<&'static str>,
         obey: bool,
+        /// A vehicle that answers nothing (its autopilot died).
+        dead: Option<usize>,
         sent: Vec<(usize, COMMAND_LONG_DATA)>,
     }
 
@@ -768,6 +786,7 @@ mod tests {
                 finite: true,
                 stop: None,
                 obey: true,
+                dead: None,
                 sent: Vec::new(),
             }
         }
@@ -823,7 +842,7 @@ mod tests {
             self.outputs.push((t, r, self.status));
             for (i, c) in out {
                 self.sent.push((i, c.clone()));
-                if !self.obey {
+                if !self.obey || self.dead == Some(i) {
                     continue;
                 }
                 // the vehicle obeys and acks
@@ -990,6 +1009,32 @@ mod tests {
             |f| f.tip_error = f64::NAN,
             |r| matches!(r, AbortReason::TipError(_)),
         );
+    }
+
+    /// One autopilot dies in the mission: the abort lands the other, and the end names the one
+    /// that never acknowledged (not "every vehicle acknowledged").
+    #[test]
+    fn a_dead_vehicle_is_named_when_the_others_land() {
+        let mut f = Fake::new();
+        let t = f.run(0.0, 5.5);
+        assert_eq!(f.m.phase(), &Phase::Mission);
+        f.dead = Some(1);
+        f.obs[1].heartbeat_age_s = Some(3.6);
+        f.run(t, t + 5.0);
+        let tr = f.m.transitions();
+        let end = tr.last().unwrap();
+        assert!(matches!(
+            f.m.phase(),
+            Phase::Aborted(AbortReason::LinkLost(1, _))
+        ));
+        assert_eq!(
+            end.reason,
+            "every other vehicle acknowledged its land mode (vehicle 1 did not)"
+        );
+        assert!(tr
+            .iter()
+            .any(|x| x.reason.starts_with("vehicle 1: SetMode(Land) unanswered")));
+        assert!(f.status[0].landing && !f.status[1].landing);
     }
 
     #[test]

@@ -89,6 +89,18 @@ impl core::fmt::Display for ServoPacketError {
 impl std::error::Error for ServoPacketError {}
 
 impl ServoPacket {
+    /// The frame of a vehicle whose autopilot is gone ([`super::lockstep::Lockstep::retire`]):
+    /// every channel at PWM 0 (below `MOT_PWM_MIN`, so every motor below `MOT_SPIN_MIN`: no
+    /// thrust, [`QuadXMotors::rotor_thrust`]), frame rate 0 (it sets no time step).
+    pub const fn motors_off() -> Self {
+        Self {
+            frame_rate: 0,
+            frame_count: 0,
+            pwm: [0; 32],
+            channels: 16,
+        }
+    }
+
     /// Reads a datagram (see the module doc).
     pub fn parse(bytes: &[u8]) -> Result<Self, ServoPacketError> {
         let (channels, magic) = match bytes.len() {

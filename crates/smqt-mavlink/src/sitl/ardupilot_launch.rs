@@ -37,6 +37,8 @@ use super::ardupilot_physics::MotorCurve;
 pub const GRACE: Duration = Duration::from_millis(500);
 /// ArduPilot's default SITL location (CMAC in `Tools/autotest/locations.txt`), heading north.
 pub const DEFAULT_HOME: &str = "-35.363261,149.165230,584,0";
+/// [`DEFAULT_HOME`]'s altitude (m above mean sea level).
+pub const DEFAULT_HOME_ALTITUDE: f64 = 584.0;
 
 /// What to start.
 #[derive(Clone, Debug, PartialEq)]
@@ -143,9 +145,14 @@ pub fn instance_args(
     a
 }
 
-/// Checks `home` is `LAT,LON,ALT,HDG` with a latitude in [−90, 90] and a longitude in
-/// [−180, 180].
+/// Checks `home` is `LAT,LON,ALT,HDG` with a latitude in [−90, 90], a longitude in
+/// [−180, 180] and an altitude the physics' atmosphere models ([`super::atmosphere`]).
 pub fn check_home(home: &str) -> Result<(), String> {
+    home_altitude(home).map(|_| ())
+}
+
+/// The altitude (m above mean sea level) of a checked `home` ([`check_home`]).
+pub fn home_altitude(home: &str) -> Result<f64, String> {
     let parts: Vec<&str> = home.split(',').collect();
     let nums: Option<Vec<f64>> = parts.iter().map(|p| p.trim().parse().ok()).collect();
     match nums {
@@ -153,7 +160,8 @@ pub fn check_home(home: &str) -> Result<(), String> {
             if !(-90.0..=90.0).contains(&v[0]) || !(-180.0..=180.0).contains(&v[1]) {
                 Err(format!("--home {home}: latitude must be in [-90, 90] and longitude in [-180, 180]"))
             } else {
-                Ok(())
+                super::atmosphere::check_altitude(v[2]).map_err(|e| format!("--home {home}: {e}"))?;
+                Ok(v[2])
             }
         }
         _ => Err(format!(
@@ -167,7 +175,8 @@ pub fn check_home(home: &str) -> Result<(), String> {
 pub struct Launched {
     children: Vec<(usize, Child)>,
     dir: PathBuf,
-    exited_reported: bool,
+    /// Instances already reported by [`Launched::exited`].
+    reported: Vec<usize>,
 }
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> LaunchError {
@@ -246,7 +255,7 @@ impl Launched {
         let mut me = Self {
             children: Vec::with_capacity(params.len()),
             dir: spec.dir.clone(),
-            exited_reported: false,
+            reported: Vec::new(),
         };
         for (i, (p, &port)) in params.iter().zip(physics_ports.iter()).enumerate() {
             let d = spec.dir.join(format!("instance-{i}"));
@@ -281,25 +290,29 @@ impl Launched {
         self.children.iter().map(|(_, c)| c.id()).collect()
     }
 
-    /// The first instance that exited since the start (once), as a message naming it and its
-    /// status and log.
-    pub fn exited(&mut self) -> Option<String> {
-        if self.exited_reported {
-            return None;
-        }
+    /// The instances that exited since the last call (each reported once), with a message
+    /// naming each, its exit status and its log.
+    pub fn exited(&mut self) -> Vec<(usize, String)> {
+        let mut out = Vec::new();
         for (i, c) in &mut self.children {
+            if self.reported.contains(i) {
+                continue;
+            }
             if let Ok(Some(status)) = c.try_wait() {
-                self.exited_reported = true;
-                return Some(format!(
-                    "ArduPilot instance {i} exited ({status}); its output: {}",
-                    self.dir
-                        .join(format!("instance-{i}"))
-                        .join("stderr.log")
-                        .display()
+                self.reported.push(*i);
+                out.push((
+                    *i,
+                    format!(
+                        "ArduPilot instance {i} exited ({status}); its output: {}",
+                        self.dir
+                            .join(format!("instance-{i}"))
+                            .join("stderr.log")
+                            .display()
+                    ),
                 ));
             }
         }
-        None
+        out
     }
 
     /// SIGTERM, [`GRACE`], SIGKILL, reap (module doc). Idempotent.
@@ -389,5 +402,7 @@ mod tests {
         assert!(check_home("1,2,3").is_err());
         assert!(check_home("91,2,3,0").is_err());
         assert!(check_home(DEFAULT_HOME).is_ok());
+        assert_eq!(home_altitude(DEFAULT_HOME), Ok(DEFAULT_HOME_ALTITUDE));
+        assert!(check_home("1,2,20000,0").is_err());
     }
 }

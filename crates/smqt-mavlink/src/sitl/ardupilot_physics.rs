@@ -15,6 +15,13 @@
 //! [`PLANT_ROTOR_OF_MOTOR`] is the identity (the test `motor_order_rolls_pitches_and_yaws_the_plant`
 //! checks it by the torque signs of the plant's own mixer map).
 //!
+//! ## Air density
+//! The scenario's rotor thrusts are at sea-level density; at the vehicle's altitude
+//! $z_i = z_{home} - p_{i,z}$ (NED $p_i$ from home) each PWM's thrust is $\sigma(z_i)$ times it
+//! ([`super::atmosphere`]: the standard atmosphere, the one ArduPilot's SITL simulates its
+//! barometer with), as a real rotor's. ArduCopter divides its outputs by its estimate of
+//! $\sigma$; without this factor it would get $1/\sigma$ times the thrust it asked for.
+//!
 //! ## What each instance reads (its IMU on the constrained body)
 //! Over a step of $\Delta t$ from state 0 to state 1, quadrotor $i$ (its IMU at its centre of
 //! mass, which is also its joint point) reads
@@ -137,6 +144,8 @@ pub struct PhysicsOptions {
     pub ground_depth: f64,
     /// How the physics starts.
     pub start: Start,
+    /// Home's altitude above mean sea level (m): the air the rotors push (module doc).
+    pub home_altitude: f64,
 }
 
 /// How the physics starts.
@@ -157,6 +166,7 @@ impl Default for PhysicsOptions {
             motors: MotorCurve::default(),
             ground_depth: super::plant::DEFAULT_GROUND_DEPTH,
             start: Start::Held,
+            home_altitude: super::ardupilot_launch::DEFAULT_HOME_ALTITUDE,
         }
     }
 }
@@ -219,6 +229,7 @@ impl<const N: usize> ArduPhysics<N> {
     /// The physics of `config` (compiled from [`super::plant::sitl_scenario`]) with `opts`.
     pub fn new(config: RunConfig<N>, opts: PhysicsOptions) -> Result<Self, String> {
         opts.motors.validate()?;
+        super::atmosphere::check_altitude(opts.home_altitude)?;
         if !(opts.ground_depth.is_finite() && opts.ground_depth > 0.0) {
             return Err(format!(
                 "ground depth must be a positive number of metres (got {})",
@@ -337,16 +348,24 @@ impl<const N: usize> ArduPhysics<N> {
         core::array::from_fn(|i| (l[i], l[i] / q[i].thrust_max()))
     }
 
-    /// The plant's rotor commands (N, plant order) of each vehicle's servo packet.
+    /// The plant's rotor commands (N, plant order) of each vehicle's servo packet, in the air
+    /// at each vehicle's altitude (module doc).
     pub fn rotor_commands(&self, packets: &[ServoPacket; N]) -> RotorArray<N> {
         let mut out = [[0.0; 4]; N];
         for (i, (o, p)) in out.iter_mut().zip(packets.iter()).enumerate() {
             let t = self.motors[i].rotor_thrusts(p);
+            let sigma = self.density_ratio(i);
             for (k, &r) in PLANT_ROTOR_OF_MOTOR.iter().enumerate() {
-                o[r] = t[k];
+                o[r] = sigma * t[k];
             }
         }
         out
+    }
+
+    /// $\sigma$ at vehicle `i`'s altitude (module doc).
+    pub fn density_ratio(&self, i: usize) -> f64 {
+        let down = self.state.quadrotors.get(i).map_or(0.0, |q| q.position.z);
+        super::atmosphere::density_ratio(self.opts.home_altitude - down)
     }
 
     /// Do the commanded thrusts lift the held system (`fraction` of its weight, module doc)?
@@ -549,7 +568,9 @@ mod tests {
             let c = ph.rotor_commands(&[packet(pwm, 1), packet(pwm, 1)]);
             let (l, tau) = smqt_sim::actuator::thrust_and_torque(&quad, &c[0]);
             let m = ph.motors(0).unwrap();
-            let (l2, tau2) = m.body_wrench(&m.rotor_thrusts(&packet(pwm, 1)));
+            // in the air at the vehicle's altitude (module doc, "Air density")
+            let sigma = ph.density_ratio(0);
+            let (l2, tau2) = m.body_wrench(&m.rotor_thrusts(&packet(pwm, 1)).map(|t| sigma * t));
             // the same sums in another order: a few ulps of N·m
             assert!((l - l2).abs() < 1e-12, "{l} {l2}");
             for k in 0..3 {
@@ -642,8 +663,10 @@ mod tests {
             (m.pwm_range[0] + (m.pwm_range[1] - m.pwm_range[0]) * a).round() as u16
         };
         let shares = ph.hover_fractions();
-        let p: [ServoPacket; 2] =
-            core::array::from_fn(|i| packet([pwm_of(shares[i].0 / 4.0); 4], 1));
+        // the air at the vehicles' altitude (584 m home): 1/σ times the sea-level thrust
+        let p: [ServoPacket; 2] = core::array::from_fn(|i| {
+            packet([pwm_of(shares[i].0 / 4.0 / ph.density_ratio(i)); 4], 1)
+        });
         let g = ph.plant_model.gravity();
         let dt = 1.0 / 1200.0;
         for _ in 0..24 {
@@ -660,6 +683,56 @@ mod tests {
                 s.accel_body_frd
             );
         }
+    }
+
+    /// Every rotor's thrust is σ at its vehicle's altitude times the sea-level curve's
+    /// (module doc, "Air density"): the same PWM at a 2000-m home and at sea level differ by
+    /// σ(2000 + h)/σ(h) (h the vehicle's height above home); a retired instance's motors-off
+    /// frame gives no thrust.
+    #[test]
+    fn air_density_scales_every_rotor() {
+        let at = |home_altitude: f64| {
+            let mut s = builtin("s2qt-rectangle").unwrap();
+            s.sensors.noise = false;
+            let c = super::super::plant::sitl_scenario(s).compile().unwrap();
+            ArduPhysics::new(
+                c.get::<2>().unwrap().clone(),
+                PhysicsOptions {
+                    home_altitude,
+                    ..PhysicsOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let (sea, high) = (at(0.0), at(2000.0));
+        let p = [packet([1500; 4], 1), packet([1600; 4], 1)];
+        let (a, b) = (sea.rotor_commands(&p), high.rotor_commands(&p));
+        let m = *sea.motors(0).unwrap();
+        for i in 0..2 {
+            let h = -sea.state.quadrotors[i].position.z;
+            let want = super::super::atmosphere::density_ratio(2000.0 + h)
+                / super::super::atmosphere::density_ratio(h);
+            assert_eq!(
+                sea.density_ratio(i),
+                super::super::atmosphere::density_ratio(h)
+            );
+            for k in 0..4 {
+                let sea_level = m.rotor_thrust(p[i].pwm[k]);
+                assert!((a[i][k] - sea.density_ratio(i) * sea_level).abs() < 1e-12);
+                assert!((b[i][k] / a[i][k] - want).abs() < 1e-12, "{i} {k}");
+            }
+        }
+        assert!(b[0][0] < 0.83 * a[0][0]);
+        let off = high.rotor_commands(&[ServoPacket::motors_off(); 2]);
+        assert_eq!(off, [[0.0; 4]; 2]);
+        assert!(ArduPhysics::new(
+            sea.config.clone(),
+            PhysicsOptions {
+                home_altitude: 12_000.0,
+                ..PhysicsOptions::default()
+            }
+        )
+        .is_err());
     }
 
     /// The lift rule: just below LIFT_FRACTION of the weight the stand holds, at full thrust it

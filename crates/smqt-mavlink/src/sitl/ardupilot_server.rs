@@ -44,6 +44,9 @@ use super::SitlError;
 pub const READ_TIMEOUT: Duration = Duration::from_millis(50);
 /// The serving thread's longest wait for a datagram.
 pub const WAIT: Duration = Duration::from_millis(20);
+/// How often the serving thread asks whether a launched instance exited: a dead instance
+/// holds every round up until then (the others wait for their replies).
+pub const HEALTH_EVERY: Duration = Duration::from_millis(50);
 /// Largest datagram read (a 32-channel servo packet is 72 bytes).
 const DATAGRAM_MAX: usize = 128;
 
@@ -99,11 +102,14 @@ pub struct ServerInfo {
 /// How serving ended.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ServerReport {
-    /// `duration`, `stopped`, `idle` (no round for the idle timeout), `instance exited`,
+    /// `duration`, `stopped`, `idle` (no round for the idle timeout), `every instance exited`,
     /// `crashed` (the plant failed: [`ServerReport::crash`]), `sockets closed`.
     pub ended_by: &'static str,
-    /// The message of the end (which instance was silent or exited), if any.
+    /// The message of the end (which instance was silent), if any.
     pub why: Option<String>,
+    /// Each instance that exited while served, with its message (its vehicle flew on with
+    /// its motors off: [`super::lockstep::Lockstep::retire`]).
+    pub exited: Vec<(usize, String)>,
     /// The plant's failure.
     pub crash: Option<String>,
     /// Physics time (s) at the end.
@@ -263,13 +269,14 @@ impl<const N: usize> ArduServer<N> {
         &self.physics
     }
 
-    /// Serves until `limits` (or the plant fails); `health` is asked every status period
-    /// whether a launched instance exited (its message ends serving); every note and status
-    /// line goes to `on_line`.
+    /// Serves until `limits` (or the plant fails, or every instance exited); `health` is
+    /// asked at most every [`HEALTH_EVERY`] which launched instances exited since it was last
+    /// asked: each is retired from the lock-step (its vehicle's motors off, the plant goes on
+    /// with the others); every note and status line goes to `on_line`.
     pub fn serve(
         &mut self,
         limits: &ServeLimits,
-        health: &mut dyn FnMut() -> Option<String>,
+        health: &mut dyn FnMut() -> Vec<(usize, String)>,
         on_line: &mut dyn FnMut(&str),
     ) -> Result<ServerReport, SitlError> {
         let (receivers, rx) = Receivers::start(&self.sockets)
@@ -280,6 +287,8 @@ impl<const N: usize> ArduServer<N> {
         let mut window = (Instant::now(), 0.0f64);
         let mut crash = None;
         let mut why = None;
+        let mut exited = Vec::new();
+        let mut next_health = Instant::now();
         let ended_by = loop {
             if limits.stop_requested() {
                 break "stopped";
@@ -314,12 +323,22 @@ impl<const N: usize> ArduServer<N> {
                 Err(RecvTimeoutError::Disconnected) => break "sockets closed",
             }
             let now = Instant::now();
+            if now >= next_health {
+                next_health = now + HEALTH_EVERY;
+                let rounds = self.lockstep.counters().rounds;
+                if let Err(e) = self.retire(health(), &mut exited, on_line) {
+                    crash = Some(e);
+                    break "crashed";
+                }
+                if self.lockstep.counters().rounds != rounds {
+                    last_round = Instant::now();
+                }
+                if self.lockstep.live() == 0 {
+                    break "every instance exited";
+                }
+            }
             if now >= next_status {
                 next_status = now + self.status_every;
-                if let Some(msg) = health() {
-                    why = Some(msg);
-                    break "instance exited";
-                }
                 let dt_wall = now.duration_since(window.0).as_secs_f64();
                 let rtf = if first_round.is_some() && dt_wall > 0.0 {
                     (self.physics.time() - window.1) / dt_wall
@@ -364,6 +383,7 @@ impl<const N: usize> ArduServer<N> {
         Ok(ServerReport {
             ended_by,
             why,
+            exited,
             crash,
             physics_time: self.physics.time(),
             wall_lockstep: wall,
@@ -373,6 +393,33 @@ impl<const N: usize> ArduServer<N> {
             send_errors: self.send_errors,
             mocap_samples: self.mocap.samples_sent(),
         })
+    }
+
+    /// Retires each instance of `gone` (index, message) from the lock-step, names it on
+    /// `on_line`, and takes the round its frame was holding up; `Err` when the plant failed.
+    fn retire(
+        &mut self,
+        gone: Vec<(usize, String)>,
+        exited: &mut Vec<(usize, String)>,
+        on_line: &mut dyn FnMut(&str),
+    ) -> Result<(), String> {
+        for (i, msg) in gone {
+            if i >= N {
+                continue;
+            }
+            on_line(&format!(
+                "[{:9.3} s] {msg}: its vehicle's motors are off from now on; the plant goes on with {} instance(s)",
+                self.physics.time(),
+                self.lockstep.live().saturating_sub(1)
+            ));
+            self.peers[i] = None;
+            let ready = self.lockstep.retire(i);
+            exited.push((i, msg));
+            if ready {
+                self.round(on_line)?;
+            }
+        }
+        Ok(())
     }
 
     /// "instance 1 (UDP 127.0.0.1:9012, no frame yet)", … for the instances the round waits for.
@@ -448,7 +495,12 @@ impl<const N: usize> ArduServer<N> {
         if rate == 0 {
             return Err("every instance sent frame rate 0: no time step to take".into());
         }
-        if !self.rate_note && frames.iter().any(|f| f.frame_rate != rate) {
+        // a retired instance's motors-off frame has rate 0 and sets no step
+        if !self.rate_note
+            && frames
+                .iter()
+                .any(|f| f.frame_rate != rate && f.frame_rate != 0)
+        {
             self.rate_note = true;
             let rates: Vec<String> = frames.iter().map(|f| f.frame_rate.to_string()).collect();
             on_line(&format!(
@@ -541,7 +593,7 @@ fn serve_config<const N: usize>(
         None => None,
     };
     on_ready(&info);
-    let mut health = || launched.as_mut().and_then(Launched::exited);
+    let mut health = || launched.as_mut().map(Launched::exited).unwrap_or_default();
     let report = server.serve(limits, &mut health, on_line);
     if let Some(l) = launched.as_mut() {
         l.stop();

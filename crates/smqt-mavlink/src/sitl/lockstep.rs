@@ -13,7 +13,12 @@
 //!   same reply goes again; if it is still pending (waiting for another instance), nothing;
 //! - a **restart** (count lower than the last) resets the physics (the coupled plant cannot
 //!   restart one vehicle alone: every vehicle goes back to the stand, time to 0; the others read
-//!   a timestamp that went back, which SITL treats as a physics reset) and the frame is pending.
+//!   a timestamp that went back, which SITL treats as a physics reset) and the frame is pending;
+//! - an instance whose process **exited** ([`Lockstep::retire`]) is no longer waited for: its
+//!   vehicle's frame in every later round is [`ServoPacket::motors_off`] (PWM 0: every motor below
+//!   `MOT_SPIN_MIN`, no thrust), as a quadrotor whose autopilot died; the plant goes on with
+//!   the others, which is what lets a ground station see the failure and land the rest. Its
+//!   packets, should any still arrive, are ignored. No round is due once every instance retired.
 
 use super::ardupilot_json::{FrameAction, FrameCounter, ServoPacket};
 
@@ -54,6 +59,7 @@ pub struct Lockstep<const N: usize> {
     counters: [FrameCounter; N],
     pending: [Option<ServoPacket>; N],
     replied: [bool; N],
+    retired: [bool; N],
     stats: LockstepCounters,
 }
 
@@ -63,6 +69,7 @@ impl<const N: usize> Default for Lockstep<N> {
             counters: [FrameCounter::default(); N],
             pending: [None; N],
             replied: [false; N],
+            retired: [false; N],
             stats: LockstepCounters::default(),
         }
     }
@@ -71,7 +78,7 @@ impl<const N: usize> Default for Lockstep<N> {
 impl<const N: usize> Lockstep<N> {
     /// Classifies instance `i`'s packet (`i < N`; a larger index is ignored: `Wait`).
     pub fn accept(&mut self, i: usize, packet: ServoPacket) -> Arrival {
-        if i >= N {
+        if i >= N || self.retired[i] {
             return Arrival::Wait;
         }
         match self.counters[i].accept(packet.frame_count) {
@@ -105,8 +112,29 @@ impl<const N: usize> Lockstep<N> {
         }
     }
 
+    /// Every live instance has a pending frame, and one is live.
     fn all_pending(&self) -> bool {
-        self.pending.iter().all(Option::is_some)
+        self.live() > 0
+            && self
+                .pending
+                .iter()
+                .zip(self.retired)
+                .all(|(p, r)| r || p.is_some())
+    }
+
+    /// Instance `i` exited (`i < N`; a larger index is ignored): no longer waited for, its
+    /// motors off from the next round on (module doc). Returns whether a round is now due.
+    pub fn retire(&mut self, i: usize) -> bool {
+        if i < N {
+            self.retired[i] = true;
+            self.pending[i] = None;
+        }
+        self.all_pending()
+    }
+
+    /// Instances not retired.
+    pub fn live(&self) -> usize {
+        self.retired.iter().filter(|r| !**r).count()
     }
 
     /// Which instances have no pending frame (the ones the round waits for).
@@ -114,7 +142,7 @@ impl<const N: usize> Lockstep<N> {
         self.pending
             .iter()
             .enumerate()
-            .filter(|(_, p)| p.is_none())
+            .filter(|(i, p)| p.is_none() && !self.retired[*i])
             .map(|(i, _)| i)
     }
 
@@ -124,9 +152,15 @@ impl<const N: usize> Lockstep<N> {
         if !self.all_pending() {
             return None;
         }
-        let mut out = [self.pending[0]?; N];
-        for (o, p) in out.iter_mut().zip(self.pending.iter_mut()) {
-            *o = p.take()?;
+        let mut out = [ServoPacket::motors_off(); N];
+        for ((o, p), r) in out
+            .iter_mut()
+            .zip(self.pending.iter_mut())
+            .zip(self.retired)
+        {
+            if !r {
+                *o = p.take()?;
+            }
         }
         self.replied = [true; N];
         self.stats.rounds += 1;
@@ -193,5 +227,34 @@ mod tests {
             (2, 1, 1, 1, 1)
         );
         assert_eq!(l.accept(5, p(0, 1000)), Arrival::Wait);
+    }
+
+    /// An exited instance: the round no longer waits for it, its frame is motors-off, its
+    /// packets are ignored; none is due once all exited.
+    #[test]
+    fn a_retired_instance_is_not_waited_for_and_has_its_motors_off() {
+        let mut l = Lockstep::<3>::default();
+        assert_eq!(l.accept(0, p(1, 1500)), Arrival::Wait);
+        assert_eq!(l.accept(2, p(1, 1600)), Arrival::Wait);
+        assert_eq!(l.waiting_for().collect::<Vec<_>>(), vec![1]);
+        // instance 1 dies while the others wait for it: the round is due at once
+        assert!(l.retire(1));
+        assert_eq!(l.live(), 2);
+        assert_eq!(l.waiting_for().count(), 0);
+        let r = l.take_round().unwrap();
+        assert_eq!([r[0].pwm[0], r[1].pwm[0], r[2].pwm[0]], [1500, 0, 1600]);
+        assert_eq!(r[1], ServoPacket::motors_off());
+        // a late packet of the dead instance changes nothing
+        assert_eq!(l.accept(1, p(2, 1700)), Arrival::Wait);
+        assert_eq!(l.accept(0, p(2, 1500)), Arrival::Wait);
+        assert_eq!(l.accept(2, p(2, 1600)), Arrival::Ready);
+        assert_eq!(l.take_round().unwrap()[1].pwm[0], 0);
+        // the others die too: no round is ever due again
+        assert!(!l.retire(0));
+        assert!(!l.retire(2));
+        assert_eq!(l.live(), 0);
+        assert!(l.take_round().is_none());
+        assert_eq!(l.accept(0, p(3, 1500)), Arrival::Wait);
+        assert!(!l.retire(7));
     }
 }

@@ -73,6 +73,7 @@ pub mod ardupilot_launch;
 pub mod ardupilot_physics;
 pub mod ardupilot_rules;
 pub mod ardupilot_server;
+pub mod atmosphere;
 pub mod clock;
 pub mod endpoint;
 pub mod frames;

@@ -72,15 +72,13 @@ fn options_of_the_other_mode_are_refused_by_name() {
 #[cfg(target_os = "linux")]
 #[test]
 fn fake_sitls_fly_to_the_duration() {
-    use std::os::unix::fs::PermissionsExt;
     let dir = std::env::temp_dir().join(format!("smqt-cli-apsitl-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+    // run where it is (executable in git): a fresh copy can fail to exec with ETXTBSY while
+    // another test thread's fork still holds it open for writing
+    let bin = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../smqt-mavlink/tests/fake_arducopter.py");
-    let bin = dir.join("arducopter");
-    std::fs::copy(&src, &bin).unwrap();
-    std::fs::set_permissions(&bin, std::fs::Permissions::from_mode(0o755)).unwrap();
     let run = dir.join("run");
     let (code, stdout, stderr) = out(smqt().args([
         "sitl",

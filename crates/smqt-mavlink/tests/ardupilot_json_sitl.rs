@@ -458,15 +458,12 @@ fn temp_dir(name: &str) -> std::path::PathBuf {
     d
 }
 
-/// The fake `arducopter` (tests/fake_arducopter.py), copied executable into `dir`.
+/// The fake `arducopter` (tests/fake_arducopter.py, executable in git), run where it is: a copy
+/// written by one test thread can be exec'd while another thread's fork still holds it open
+/// for writing, and the exec fails with ETXTBSY ("text file busy"), as it once did here.
 #[cfg(target_os = "linux")]
-fn fake_binary(dir: &std::path::Path) -> std::path::PathBuf {
-    use std::os::unix::fs::PermissionsExt;
-    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fake_arducopter.py");
-    let bin = dir.join("arducopter");
-    std::fs::copy(&src, &bin).unwrap();
-    std::fs::set_permissions(&bin, std::fs::Permissions::from_mode(0o755)).unwrap();
-    bin
+fn fake_binary(_dir: &std::path::Path) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fake_arducopter.py")
 }
 
 #[cfg(target_os = "linux")]
@@ -543,6 +540,11 @@ fn launcher_starts_serves_and_kills() {
         assert_eq!(value("--sysid"), (i + 1).to_string());
         assert_eq!(value("--home"), DEFAULT_HOME);
         assert_eq!(value("--sim-port-out"), port.to_string());
+        assert_eq!(
+            value("--serial0"),
+            "tcp:0",
+            "SERIAL0 must not hold the boot"
+        );
         let defaults = value("--defaults");
         let (u, ours) = defaults.split_once(',').unwrap();
         assert_eq!(std::path::Path::new(u), user.canonicalize().unwrap());

@@ -15,7 +15,9 @@ code; it only does what the physics side sees of a SITL:
 - its motors: idle (1000 us) for the first 0.5 s, then open-loop hover: the PWM ArduCopter's
   output stage gives the hover thrust fraction MOT_THST_HOVER on the curve of the defaults
   files (MOT_PWM_MIN/MAX, MOT_SPIN_MIN/MAX, MOT_THST_EXPO; AP_MotorsMulticopter's published
-  formulas), so that the physics lifts off and flies (no attitude control: it drifts).
+  formulas), divided by the air density ratio at --home's altitude as ArduCopter's motors
+  compensate it (fake_atmosphere.py), so that the physics lifts off and flies (no attitude
+  control: it drifts).
 """
 import json
 import os
@@ -23,6 +25,8 @@ import signal
 import socket
 import struct
 import sys
+
+from fake_atmosphere import density_ratio, home_altitude
 
 RATE = 1200
 
@@ -41,9 +45,10 @@ def params(argv):
     return out
 
 
-def hover_pwm(p):
-    """ArduCopter's PWM for the thrust fraction MOT_THST_HOVER (no battery scaling)."""
-    f = p.get("MOT_THST_HOVER", 0.35)
+def hover_pwm(p, sigma):
+    """ArduCopter's PWM for the thrust fraction MOT_THST_HOVER in air of density ratio sigma
+    (no battery scaling)."""
+    f = min(p.get("MOT_THST_HOVER", 0.35) / sigma, 1.0)
     e = p.get("MOT_THST_EXPO", 0.65)
     x = ((e - 1.0) + ((1.0 - e) ** 2 + 4.0 * e * f) ** 0.5) / (2.0 * e)
     a = p.get("MOT_SPIN_MIN", 0.15) + (p.get("MOT_SPIN_MAX", 0.95) - p.get("MOT_SPIN_MIN", 0.15)) * x
@@ -69,7 +74,7 @@ def main(argv):
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(1.0)
-    hover = hover_pwm(params(argv))
+    hover = hover_pwm(params(argv), density_ratio(home_altitude(argv)))
     frame = 0
     last_t = None
     while True:

@@ -7,8 +7,8 @@ definitions, and ArduCopter's documented behaviour (its wiki: GUIDED_NOGPS, LAND
 land detector; the MOT_* parameter descriptions) -- not ArduPilot code.
 
 Command line: the one `smqt sitl --ardupilot-bin` gives (`-I i`, `--sysid S`, `--speedup X`,
-`--sim-address A`, `--sim-port-out P`, `--defaults F1,F2,...`; `--model`, `--home` are read and
-ignored). It runs in its instance directory and writes there `argv.txt`, `pid.txt` and:
+`--sim-address A`, `--sim-port-out P`, `--defaults F1,F2,...`, `--home LAT,LON,ALT,HDG` (its
+altitude only); `--model` is read and ignored). It runs in its instance directory and writes there `argv.txt`, `pid.txt` and:
   - `mavlink.txt`: `tcp 127.0.0.1:PORT` (and `udp 127.0.0.1:PORT -> 127.0.0.1:GCS` with a ground port);
   - `stats.json` (rewritten every physics second): frames, resends, setpoints, attitude error, ...
 
@@ -39,6 +39,10 @@ collective (ArduPilot's yaw headroom priority), then each T_k is clamped to [0, 
 Thrust -> PWM: the inverse of the motors' curve f = (1-e)x + e x^2 (MOT_THST_EXPO e),
 a = MOT_SPIN_MIN + (MOT_SPIN_MAX - MOT_SPIN_MIN) x, pwm = MOT_PWM_MIN + (MOT_PWM_MAX - MOT_PWM_MIN) a
 (values of the --defaults files: the launcher's smqt.parm). Disarmed: MOT_PWM_MIN (motors stopped).
+Air density, as ArduCopter compensates it on board (the motors' documented density compensation):
+every rotor thrust is divided by sigma = rho/rho_0 of the standard atmosphere (ISO 2533
+troposphere) at the vehicle's altitude, --home's altitude minus the reply's NED position down,
+before the PWM map, so that the collective asked for is the collective delivered in thin air.
 
 MAVLink side (system --sysid, component 1), on TCP 127.0.0.1:FAKE_TCP_PORT + 10 i (default 5760 +
 10 i, real SITL's SERIAL0; FAKE_TCP_PORT 0: a free port) and, with FAKE_GCS_UDP > 0, on UDP
@@ -73,6 +77,8 @@ import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from fake_atmosphere import density_ratio, home_altitude
+
 # frames per physics second: 250 Hz, 4 ms = 4 of the scenario's 1-ms physics steps (the plant
 # takes the fewest equal substeps no longer than its step; 400 Hz would take 3 of 0.83 ms, 20 % more
 # plant work); fewer rounds than ArduCopter's 400-Hz loop keeps the N + 1 processes of a round
@@ -84,6 +90,7 @@ LAND_SPEED = 0.5  # m/s down (ArduCopter LAND_SPEED 50 cm/s)
 LAND_KP, LAND_KI = 3.0, 3.0  # vertical-speed PI (1/s, 1/s^2) as a fraction of g
 LAND_DETECT_S = 1.0
 G = 9.80665
+
 
 
 def params(argv):
@@ -163,6 +170,7 @@ class Autopilot:
         self.instance = int(arg(argv, "-I", "0"))
         self.sysid = int(arg(argv, "--sysid", str(1 + self.instance)))
         self.speedup = float(arg(argv, "--speedup", "1"))
+        self.home_alt = home_altitude(argv)
         self.sim = (arg(argv, "--sim-address", "127.0.0.1"),
                     int(arg(argv, "--sim-port-out", str(9002 + 10 * self.instance))))
         p = params(argv)
@@ -208,6 +216,7 @@ class Autopilot:
         self.q = [1.0, 0.0, 0.0, 0.0]
         self.gyro = [0.0, 0.0, 0.0]
         self.vel = [0.0, 0.0, 0.0]
+        self.down = 0.0  # NED position down (m from home)
         self.t = 0.0
         self.collective = 0.0
         self.stats = dict(frames=0, resends=0, setpoints=0, dropped_setpoints=0, commands=0,
@@ -413,7 +422,8 @@ class Autopilot:
         thrusts = [base[k] + y[k] * yaw for k in range(4)]
         if any(t < 0 or t > tm for t in thrusts):
             self.stats["saturated"] += 1
-        return [self.motors.pwm(t) for t in thrusts]
+        sigma = density_ratio(self.home_alt - self.down)
+        return [self.motors.pwm(t / sigma) for t in thrusts]
 
     # -- main loop ---------------------------------------------------------------------------
     def run(self):
@@ -451,6 +461,7 @@ class Autopilot:
             self.q = [float(v) for v in reply["quaternion"]]
             self.gyro = [float(v) for v in reply["imu"]["gyro"]]
             self.vel = [float(v) for v in reply["velocity"]]
+            self.down = float(reply["position"][2])
             self.land_detector(dt)
             if t >= self.next_hb:
                 self.heartbeat()

@@ -8,9 +8,14 @@
 //! as
 //! ```text
 //! BIN --model JSON --speedup S -I i --sysid FIRST+i --home LAT,LON,ALT,HDG
-//!     --sim-address 127.0.0.1 --sim-port-out PORT_i --defaults [USER.parm,]DIR/instance-i/smqt.parm
+//!     --sim-address 127.0.0.1 --sim-port-out PORT_i --serial0 tcp:0
+//!     --defaults [USER.parm,]DIR/instance-i/smqt.parm
 //! ```
 //! - `-I i` moves every port of the instance by 10 i (MAVLink SERIAL0 on TCP 5760 + 10 i);
+//! - `--serial0 tcp:0`: SERIAL0 listens on that port *without waiting* — SITL's default,
+//!   `tcp:0:wait` (`AP_HAL_SITL/SITL_State.h`, `UARTDriver.cpp`), holds the firmware's boot until
+//!   a client connects, so no physics frame would come (and no EKF settle) before the ground
+//!   station does;
 //!   `--sim-port-out` after it names the physics port smqt bound for it (9002 + 10 i by
 //!   default; any port with a custom base);
 //! - `--sysid` sets `MAV_SYSID`; every instance has the same `--home` (the plant's NED origin),
@@ -37,8 +42,9 @@ use super::ardupilot_physics::MotorCurve;
 pub const GRACE: Duration = Duration::from_millis(500);
 /// ArduPilot's default SITL location (CMAC in `Tools/autotest/locations.txt`), heading north.
 pub const DEFAULT_HOME: &str = "-35.363261,149.165230,584,0";
-/// [`DEFAULT_HOME`]'s altitude (m above mean sea level).
-pub const DEFAULT_HOME_ALTITUDE: f64 = 584.0;
+/// [`DEFAULT_HOME`]'s altitude (m above mean sea level; the physics' default air, checked
+/// against [`DEFAULT_HOME`] by `arguments_follow_sitl_command_line`).
+pub use super::ardupilot_physics::DEFAULT_HOME_ALTITUDE;
 
 /// What to start.
 #[derive(Clone, Debug, PartialEq)]
@@ -140,6 +146,8 @@ pub fn instance_args(
     a.push("127.0.0.1".into());
     a.push("--sim-port-out".into());
     a.push(physics_port.to_string().into());
+    a.push("--serial0".into());
+    a.push("tcp:0".into());
     a.push("--defaults".into());
     a.push(defaults);
     a
@@ -387,7 +395,7 @@ mod tests {
         assert_eq!(
             a.join(" "),
             "--model JSON --speedup 1 -I 2 --sysid 3 --home -35.363261,149.165230,584,0 \
-             --sim-address 127.0.0.1 --sim-port-out 9022 \
+             --sim-address 127.0.0.1 --sim-port-out 9022 --serial0 tcp:0 \
              --defaults /u/copter.parm,/tmp/d/instance-2/smqt.parm"
         );
         let p = smqt_params(&InstanceParams {

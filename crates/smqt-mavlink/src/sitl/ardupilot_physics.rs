@@ -148,6 +148,10 @@ pub struct PhysicsOptions {
     pub home_altitude: f64,
 }
 
+/// The altitude (m above mean sea level) of ArduPilot's default SITL home, CMAC: the default air
+/// (module doc, "Air density").
+pub const DEFAULT_HOME_ALTITUDE: f64 = 584.0;
+
 /// How the physics starts.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Start {
@@ -166,7 +170,7 @@ impl Default for PhysicsOptions {
             motors: MotorCurve::default(),
             ground_depth: super::plant::DEFAULT_GROUND_DEPTH,
             start: Start::Held,
-            home_altitude: super::ardupilot_launch::DEFAULT_HOME_ALTITUDE,
+            home_altitude: DEFAULT_HOME_ALTITUDE,
         }
     }
 }

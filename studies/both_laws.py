@@ -9,8 +9,10 @@ against issue #22's goals:
   cell; the goal "every latency ≤ 30 ms at every gust ≤ 4 m/s passes" with the robust law, and
   the cells where it does not (pass count, mean and largest tip RMS over the seeds);
 - ``model-mismatch-s2qt``/``-s3qt``: per tool-mass scale the range over the centre-of-mass
-  offsets of the final tip error (``tip_final``) and the tip RMS, and at ±30 % of the mass every
-  cell against the goals (final ≤ 1 mm, RMS ≤ 5 mm);
+  offsets of the final tip error (``tip_final``, the last sample; ``tip_final_mean``, the mean
+  over the final second) and the tip RMS, and at ±30 % of the mass every cell against the goals
+  (final ≤ 1 mm, measured by ``tip_final_mean`` where the table has it: one noisy sample is not
+  a steady-state error; RMS ≤ 5 mm);
 - ``model-mismatch-*-robust-noise``: the robust twins' final tip error with the sensor noise on
   and off, over 6 and 12 s (what the final error is made of);
 - ``cone-angle-load``: the largest held load per (cone angle, load direction), both laws
@@ -121,29 +123,38 @@ def mismatch(out: Path, name: str) -> None:
         q = [r for r in robust if r.get(DAMPING) == d]
         masses = sorted({r[MASS] for r in p})
         print(f"\n**{label}**: over the 7 centre-of-mass offsets, mm\n")
-        print("| tool mass scale | paper final | robust final | paper tip RMS | robust tip RMS |")
-        print("|---|---|---|---|---|")
+        windowed = all("tip_final_mean" in r for r in p + q)
+        final = "tip_final_mean" if windowed else "tip_final"
+        if windowed:
+            print("| tool mass scale | paper final | robust final | paper final, 1-s mean | robust final, 1-s mean "
+                  "| paper tip RMS | robust tip RMS |")
+            print("|---|---|---|---|---|---|---|")
+        else:
+            print("| tool mass scale | paper final | robust final | paper tip RMS | robust tip RMS |")
+            print("|---|---|---|---|---|")
         for m in masses:
             pm = [r for r in p if r[MASS] == m]
             qm = [r for r in q if r[MASS] == m]
+            means = (f"{span([r['tip_final_mean'] for r in pm], 1)} | {span([r['tip_final_mean'] for r in qm], 2)} | "
+                     if windowed else "")
             print(
                 f"| {m:.2f} | {span([r['tip_final'] for r in pm], 1)} | {span([r['tip_final'] for r in qm], 2)} | "
-                f"{span([r['tip_rms'] for r in pm], 1)} | {span([r['tip_rms'] for r in qm], 2)} |"
+                f"{means}{span([r['tip_rms'] for r in pm], 1)} | {span([r['tip_rms'] for r in qm], 2)} |"
             )
         ends = [r for r in q if abs(abs(r[MASS] - 1.0) - 0.3) < EPS]
-        ok_final = [r for r in ends if r["tip_final"] is not None and r["tip_final"] <= GOAL_FINAL]
+        ok_final = [r for r in ends if r[final] is not None and r[final] <= GOAL_FINAL]
         ok_rms = [r for r in ends if r["tip_rms"] is not None and r["tip_rms"] <= GOAL_RMS]
         ok_both = [r for r in ok_final if r in ok_rms]
         print(
-            f"\nrobust law at ±30 % tool mass ({len(ends)} cells): final ≤ {1000 * GOAL_FINAL:g} mm in "
+            f"\nrobust law at ±30 % tool mass ({len(ends)} cells): final ({final}) ≤ {1000 * GOAL_FINAL:g} mm in "
             f"{len(ok_final)}, tip RMS ≤ {1000 * GOAL_RMS:g} mm in {len(ok_rms)}, both in {len(ok_both)}"
         )
         fails = [r for r in ends if r not in ok_both]
         if fails:
-            print("\n| tool mass scale | centre-of-mass offset (mm) | final (mm) | tip RMS (mm) |")
+            print(f"\n| tool mass scale | centre-of-mass offset (mm) | {final} (mm) | tip RMS (mm) |")
             print("|---|---|---|---|")
             for r in sorted(fails, key=lambda r: (r[MASS], r[COM])):
-                print(f"| {r[MASS]:.2f} | {1000 * r[COM]:+.1f} | {mm(r['tip_final'], 2)} | {mm(r['tip_rms'], 2)} |")
+                print(f"| {r[MASS]:.2f} | {1000 * r[COM]:+.1f} | {mm(r[final], 2)} | {mm(r['tip_rms'], 2)} |")
 
 
 def noise(out: Path) -> None:

@@ -52,6 +52,11 @@ pub struct Metrics {
     pub tip_max: f64,
     /// |y − y_d| at the last frame (m).
     pub tip_final: f64,
+    /// Mean of |y − y_d| over the frames of the last [`FINAL_WINDOW_S`] of the run,
+    /// $t \in [t_{end} - 1\,\mathrm{s},\ t_{end}]$ (m): the steady-state error, where
+    /// `tip_final`, one sample, carries the noise-driven motion of that instant.
+    #[serde(default)]
+    pub tip_final_mean: f64,
     /// RMS of the tip error as the sensors see it, |ŷ − y_d| ([`measured_tip_error`]; m): the
     /// figure a flight, which knows only its motion capture, can report, to compare a
     /// simulation with a flight like for like.
@@ -318,12 +323,17 @@ impl SolveTimes {
     }
 }
 
+/// The window of [`Metrics::tip_final_mean`] (s).
+pub const FINAL_WINDOW_S: f64 = 1.0;
+
 /// Streaming computation of [`Metrics`]: the one implementation of the metrics, used by runs,
 /// live summaries and flights.
 #[derive(Clone, Debug)]
 pub struct MetricsAccumulator {
     after: f64,
     m: Metrics,
+    /// (t, |y − y_d|) of the frames of the last [`FINAL_WINDOW_S`], oldest first.
+    final_window: std::collections::VecDeque<(f64, f64)>,
     tip_sq: f64,
     tip_measured_sq: f64,
     att_sq: f64,
@@ -340,6 +350,7 @@ impl MetricsAccumulator {
                 cone_margin_min: f64::INFINITY,
                 ..Metrics::default()
             },
+            final_window: std::collections::VecDeque::new(),
             tip_sq: 0.0,
             tip_measured_sq: 0.0,
             att_sq: 0.0,
@@ -363,6 +374,13 @@ impl MetricsAccumulator {
         self.tip_sq += e * e;
         m.tip_max = nan_max(m.tip_max, e);
         m.tip_final = e;
+        self.final_window.push_back((f.t, e));
+        while let Some(&(t0, _)) = self.final_window.front() {
+            if t0 >= f.t - FINAL_WINDOW_S - 1e-9 {
+                break;
+            }
+            self.final_window.pop_front();
+        }
         let em = measured_tip_error(f);
         self.tip_measured_sq += em * em;
         let a = f.attitude_error_angle;
@@ -412,6 +430,8 @@ impl MetricsAccumulator {
             m.tip_measured_rms = (self.tip_measured_sq / n).sqrt();
             m.attitude_rms = (self.att_sq / n).sqrt();
             m.iterations_mean = self.iterations as f64 / n;
+            let w = self.final_window.iter().map(|&(_, e)| e).sum::<f64>();
+            m.tip_final_mean = w / self.final_window.len().max(1) as f64;
             m.solve_p50_ns = self.solve.percentile(0.50);
             m.solve_p99_ns = self.solve.percentile(0.99);
             m.solve_max_ns = self.solve.max();
@@ -507,6 +527,39 @@ mod tests {
             }],
             ..Frame::default()
         }
+    }
+
+    /// The final-second mean against the mean written out: frames every 10 ms for 3 s with an
+    /// error e(t) = 2 − t/2 (m) and a spike at the last frame; the window holds t = 2.00 … 3.00
+    /// (101 frames, the one at t = 2.00 exactly 1 s before the end, kept by the 1e-9-s
+    /// allowance for the rounding of k · 0.01); `tip_final` is the spike alone.
+    #[test]
+    fn tip_final_mean_is_the_mean_of_the_last_second() {
+        let mut acc = MetricsAccumulator::new(0.0);
+        let mut window = Vec::new();
+        for k in 0..=300 {
+            let t = k as f64 * 0.01;
+            let e = if k == 300 { 0.9 } else { 2.0 - t / 2.0 };
+            acc.push(&frame(t, e, 0));
+            if t >= 3.0 - 1.0 - 1e-9 {
+                window.push(e);
+            }
+        }
+        let m = acc.finish();
+        assert_eq!(window.len(), 101);
+        let want = window.iter().sum::<f64>() / window.len() as f64;
+        assert!(
+            (m.tip_final_mean - want).abs() < 1e-15,
+            "{} {want}",
+            m.tip_final_mean
+        );
+        assert_eq!(m.tip_final, 0.9);
+        // a run shorter than the window: the mean of every frame
+        let mut short = MetricsAccumulator::new(0.0);
+        for (t, e) in [(0.0, 1.0), (0.5, 3.0)] {
+            short.push(&frame(t, e, 0));
+        }
+        assert_eq!(short.finish().tip_final_mean, 2.0);
     }
 
     /// ŷ from nalgebra's quaternion algebra, independently of the hand-written rotation: the

@@ -480,23 +480,24 @@ fn pid_of(dir: &std::path::Path, i: usize) -> u32 {
     panic!("no {}", f.display());
 }
 
-/// The launcher end to end: `run_scenario` starts three fake `arducopter`s (each records its
-/// argv, speaks the protocol, ignores SIGTERM), serves 0.25 s of physics in lock-step with them
-/// (300 rounds at 1200 Hz), and stops them: after it returns no process is left (SIGKILL after
-/// the grace, reaped). Each got SITL's command line: `--model JSON`, `-I i`, `--sysid 1+i`,
-/// `--home`, `--sim-port-out` = the port bound for it, `--defaults USER,instance-i/smqt.parm`.
+/// A launched run of the fakes on `s3qt-pose` (noise off) for `duration` s of physics: the
+/// launch spec in `dir/run` (`defaults` given), free ports, a status line every `status_every`.
 #[cfg(target_os = "linux")]
-#[test]
-fn launcher_starts_serves_and_kills() {
+fn launched_run(
+    dir: &std::path::Path,
+    defaults: Option<std::path::PathBuf>,
+    duration: f64,
+    status_every: Duration,
+) -> (
+    smqt_mavlink::sitl::ardupilot_launch::LaunchSpec,
+    ServerOptions,
+    ServeLimits,
+    Scenario,
+) {
     use smqt_mavlink::sitl::ardupilot_launch::{LaunchSpec, DEFAULT_HOME};
-    use smqt_mavlink::sitl::ardupilot_server::run_scenario;
-    let dir = temp_dir("launch");
-    let bin = fake_binary(&dir);
-    let user = dir.join("user.parm");
-    std::fs::write(&user, "SIM_RATE_HZ 1200\n").unwrap();
     let spec = LaunchSpec {
-        binary: bin,
-        defaults: Some(user.clone()),
+        binary: fake_binary(dir),
+        defaults,
         home: DEFAULT_HOME.into(),
         first_sysid: 1,
         speedup: 1.0,
@@ -505,15 +506,34 @@ fn launcher_starts_serves_and_kills() {
     let opts = ServerOptions {
         base_port: 0,
         mocap_port: 0,
+        status_every,
         ..ServerOptions::default()
     };
     let limits = ServeLimits {
-        duration: Some(0.25),
+        duration: Some(duration),
         stop: None,
         idle_timeout: Some(Duration::from_secs(20)),
     };
     let mut s = builtin("s3qt-pose").unwrap();
     s.sensors.noise = false;
+    (spec, opts, limits, s)
+}
+
+/// The launcher end to end: `run_scenario` starts three fake `arducopter`s (each records its
+/// argv, speaks the protocol, ignores SIGTERM), serves 0.25 s of physics in lock-step with them
+/// (300 rounds at 1200 Hz), and stops them: after it returns no process is left (SIGKILL after
+/// the grace, reaped). Each got SITL's command line: `--model JSON`, `-I i`, `--sysid 1+i`,
+/// `--home`, `--sim-port-out` = the port bound for it, `--defaults USER,instance-i/smqt.parm`.
+#[cfg(target_os = "linux")]
+#[test]
+fn launcher_starts_serves_and_kills() {
+    use smqt_mavlink::sitl::ardupilot_launch::DEFAULT_HOME;
+    use smqt_mavlink::sitl::ardupilot_server::run_scenario;
+    let dir = temp_dir("launch");
+    let user = dir.join("user.parm");
+    std::fs::write(&user, "SIM_RATE_HZ 1200\n").unwrap();
+    let (spec, opts, limits, s) =
+        launched_run(&dir, Some(user.clone()), 0.25, Duration::from_secs(5));
     let mut ports = Vec::new();
     let report = run_scenario(
         &s,
@@ -573,30 +593,9 @@ fn launcher_starts_serves_and_kills() {
 #[cfg(target_os = "linux")]
 #[test]
 fn a_killed_instance_is_retired_and_the_others_fly_on() {
-    use smqt_mavlink::sitl::ardupilot_launch::{LaunchSpec, DEFAULT_HOME};
     use smqt_mavlink::sitl::ardupilot_server::run_scenario;
     let dir = temp_dir("kill");
-    let spec = LaunchSpec {
-        binary: fake_binary(&dir),
-        defaults: None,
-        home: DEFAULT_HOME.into(),
-        first_sysid: 1,
-        speedup: 1.0,
-        dir: dir.join("run"),
-    };
-    let opts = ServerOptions {
-        base_port: 0,
-        mocap_port: 0,
-        status_every: Duration::from_millis(20),
-        ..ServerOptions::default()
-    };
-    let limits = ServeLimits {
-        duration: Some(2.0),
-        stop: None,
-        idle_timeout: Some(Duration::from_secs(20)),
-    };
-    let mut s = builtin("s3qt-pose").unwrap();
-    s.sensors.noise = false;
+    let (spec, opts, limits, s) = launched_run(&dir, None, 2.0, Duration::from_millis(20));
     let run = dir.join("run");
     // kill instance 1 from the first status line past 0.1 s of physics (every 20 ms of wall
     // time), so that it dies mid-run, whatever the machine's speed

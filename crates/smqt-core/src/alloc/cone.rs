@@ -302,8 +302,16 @@ mod tests {
             let bf = brute_force(&cone, radius, &x);
             // the closed form is at least as close as the brute force (up to its resolution) …
             prop_assert!((x - pr).norm() <= (x - bf).norm() + 1e-9);
-            // … and they are the same point (strict convexity: the nearest point is unique)
-            prop_assert!((pr - bf).norm() <= 1e-6 * (1.0 + xn), "closed {pr:?} brute {bf:?}");
+            // … and they are the same point, to what the brute force's distance allows: for the
+            // projection Π of x onto the convex K and any q ∈ K, |x − q|² ≥ |x − Π|² + |q − Π|²
+            // (the obtuse angle at Π), so |q − Π|² ≤ |x − q|² − |x − Π|². A point tolerance of
+            // 1e-6 (1 + |x|) failed where the distance is flat (x near the polar cone's edge: the
+            // brute force stopped at the apex, 4.3e-4 from Π, with a distance 1e-7 longer).
+            let gap = (x - bf).norm_squared() - (x - pr).norm_squared();
+            prop_assert!(
+                (pr - bf).norm_squared() <= gap + 1e-12 * (1.0 + xn) * (1.0 + xn),
+                "closed {pr:?} brute {bf:?}"
+            );
             for k in 0..64 {
                 let t = if radius.is_finite() { radius } else { 2.0 * xn + 1.0 } * ((k % 8) as Real / 7.0);
                 let a = phi * ((k / 8) as Real / 7.0);

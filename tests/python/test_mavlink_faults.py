@@ -277,6 +277,15 @@ def test_delay_margin_of_the_paper_gains_in_process(tmp_path):
     assert runs[(0.030, True)]["tip_error_rms"] < 0.005  # 25 ms more: still tracks (1.7 mm)
 
 
+# A command crosses the lossy link twice (command out, ack back): an attempt is answered with
+# p = 0.9² = 0.81, so the default 3 attempts leave a command unanswered with p = 0.19³ = 6.9e-3;
+# a flight sends each vehicle its mode, arm, land and disarm commands (≈ 8 over the two
+# vehicles): ≈ 5 % of flights aborted on "unanswered after 3 attempts" (seen in CI, stop 31).
+# 8 attempts: 0.19⁸ = 1.7e-6 a command, ≈ 1.4e-5 a flight. The bridge's retry is not what these
+# tests measure (test_mavlink_sitl and the machine's unit tests do), the tracking under loss is.
+LOSSY_COMMAND_ATTEMPTS = "command_attempts = 8"
+
+
 def test_loss_and_delay_on_the_setpoint_links_flight_completes(tmp_path):
     """10 % loss each way (kernel, nftables) and 20 ms delay each way (relay) on both vehicle
     links, the 10-s rectangle mission at 200 Hz with the delay-tolerant gains: the flight
@@ -298,7 +307,8 @@ def test_loss_and_delay_on_the_setpoint_links_flight_completes(tmp_path):
         # trips when 3 in a row are lost, p = 0.1³ per heartbeat, ≈ 34 heartbeats in a flight:
         # ≈ 3 % of flights (seen once in CI rehearsal); 5.5 s (5 in a row): ≈ 3e-4
         text = flight_toml(ports, vehicle_ports=dict(enumerate(relay.front_ports)),
-                           scenario_file=scenario, extra_safety="heartbeat_timeout_s = 5.5")
+                           scenario_file=scenario, extra_safety="heartbeat_timeout_s = 5.5",
+                           extra_flight=LOSSY_COMMAND_ATTEMPTS)
         fly, lines = start_fly(ns, tmp_path, text)
         report = finish_fly(fly, lines)
         relay.stop_event.set()
@@ -351,7 +361,8 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
             ns.drop(f"udp dport {p} numgen random mod 100 < 10")
             ns.drop(f"udp sport {p} numgen random mod 100 < 10")
         text = flight_toml(ports, vehicle_ports=dict(enumerate(relay.front_ports)),
-                           scenario_file=scenario, extra_safety="heartbeat_timeout_s = 5.5")
+                           scenario_file=scenario, extra_safety="heartbeat_timeout_s = 5.5",
+                           extra_flight=LOSSY_COMMAND_ATTEMPTS)
         fly, lines = start_fly(ns, tmp_path, text)
         report = finish_fly(fly, lines)
         relay.stop_event.set()

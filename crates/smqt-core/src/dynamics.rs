@@ -209,6 +209,20 @@ impl<const N: usize> SmqtModel<N> {
         self.forward_dynamics_u(state, &u, ext)
     }
 
+    /// The generalised momentum $p = M(R_0)\,\xi$ of eq. (4) without forming $M$ (the observer's
+    /// per-tick quantity, docs/ROBUST.md): from $M_{12} = -R_0S(\sigma)$ and
+    /// $M_{21} = M_{12}^\top = S(\sigma)R_0^\top$,
+    /// $$p = \begin{bmatrix} m\,\dot x_0 - R_0(\sigma\times\omega_0) \\
+    ///   \sigma\times(R_0^\top\dot x_0) + \bar J\omega_0 \end{bmatrix}$$
+    /// (N·s, N·m·s; `tests/reduced_dynamics.rs` checks it against [`Self::mass_matrix`]).
+    pub fn momentum(&self, state: &ToolState) -> Vec6 {
+        let r0 = &state.attitude;
+        let s = self.first_moment();
+        let p1 = state.velocity * self.mass_total() - r0 * s.cross(&state.omega);
+        let p2 = s.cross(&(r0.inverse() * state.velocity)) + self.inertia_bar() * state.omega;
+        vec6_from_halves(&p1, &p2)
+    }
+
     /// Kinetic energy $\tfrac12\xi^\top M\xi$ of the tool and the quadrotors' translation (J).
     pub fn kinetic_energy(&self, state: &ToolState) -> Real {
         let xi = state.xi();
@@ -274,7 +288,10 @@ fn advance(state: &ToolState, k: &StateDot, h: Real) -> ToolState {
 /// One classical RK4 step of eq. (4) from time `t` (s) of length `dt` (s), with the control action
 /// given as a function of time and the (intermediate) state, e.g. an ideal-actuation controller
 /// `|t, x| model.control_action_of_wrench(&x.attitude, &law(t, x))`. The attitude is integrated as a
-/// matrix and re-orthonormalised at the end (the error of that projection is O(dt⁵)).
+/// matrix and re-orthonormalised at the end by one polar Newton step
+/// ([`crate::so3::reorthonormalize`]): the matrix RK4 leaves $|R^\top R - I| = O((|\omega|\,dt)^5)$,
+/// the step its square, with no square root (nalgebra's `renormalize`, used before, iterates a
+/// polar decomposition through a quaternion: a third of the robust tick's cost on a Cortex-M7).
 pub fn rk4_step<const N: usize, F: Fn(Real, &ToolState) -> Vec6>(
     model: &SmqtModel<N>,
     t: Real,
@@ -295,7 +312,7 @@ pub fn rk4_step<const N: usize, F: Fn(Real, &ToolState) -> Vec6>(
         k1.3 + k2.3 * 2.0 + k3.3 * 2.0 + k4.3,
     );
     let mut next = advance(state, &sum, dt / 6.0);
-    next.attitude.renormalize();
+    next.attitude = crate::so3::reorthonormalize(&next.attitude);
     next
 }
 

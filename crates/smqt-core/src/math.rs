@@ -54,11 +54,20 @@ pub fn powf(x: Real, y: Real) -> Real {
 }
 
 /// True when every entry of the slice-like matrix or vector is finite.
+///
+/// Branch-free: $x - x$ is $+0$ for a finite $x$ and NaN for $\pm\infty$ or NaN, so the sum of
+/// the $x - x$ is 0 exactly when every entry is finite (NaN propagates; the sum never overflows).
+/// The same answer as `iter().all(|x| x.is_finite())` (tested), without its per-entry branch and
+/// move to the integer registers (`is_finite` masks the bits): on the Cortex-M7 the checks of a
+/// robust tick cost about 900 instructions that way.
 #[inline]
 pub fn all_finite<R: nalgebra::Dim, C: nalgebra::Dim, S: nalgebra::RawStorage<Real, R, C>>(
     m: &nalgebra::Matrix<Real, R, C, S>,
 ) -> bool {
-    m.iter().all(|x| x.is_finite())
+    // x − x on purpose: 0 for finite x, NaN otherwise (the doc above)
+    #[allow(clippy::eq_op)]
+    let all = m.iter().fold(0.0, |acc: Real, &x| acc + (x - x)) == 0.0;
+    all
 }
 
 /// `x` limited to `[lo, hi]`: `lo` if `x < lo`, `hi` if `x > hi`, else `x` (NaN stays NaN).
@@ -82,4 +91,39 @@ pub fn clamp(x: Real, lo: Real, hi: Real) -> Real {
 #[inline]
 pub fn floor(x: Real) -> Real {
     libm::floor(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `all_finite` against `is_finite` on every entry, for vectors mixing finite values (the
+    /// largest and smallest included) with infinities and NaN at every position.
+    #[test]
+    fn all_finite_is_every_entry_finite() {
+        let specials = [
+            0.0,
+            -0.0,
+            1.0,
+            Real::MAX,
+            -Real::MAX,
+            Real::MIN_POSITIVE,
+            5e-324,
+            Real::INFINITY,
+            Real::NEG_INFINITY,
+            Real::NAN,
+        ];
+        for &a in &specials {
+            for &b in &specials {
+                for &c in &specials {
+                    let v = crate::Vec3::new(a, b, c);
+                    assert_eq!(
+                        all_finite(&v),
+                        v.iter().all(|x| x.is_finite()),
+                        "{a} {b} {c}"
+                    );
+                }
+            }
+        }
+    }
 }

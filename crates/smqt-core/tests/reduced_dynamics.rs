@@ -129,6 +129,23 @@ fn mass_matrix_is_symmetric_positive_definite() {
     }
 }
 
+/// The momentum in closed form equals $M(R_0)\,\xi$ from the formed matrix (random models and
+/// states; the two differ by the round-off of 6×6 products: 1e-12 relative).
+#[test]
+fn momentum_is_the_mass_matrix_times_xi() {
+    let mut r = rng(8);
+    for _ in 0..200 {
+        let model: SmqtModel<3> = random_model(&mut r);
+        let s = random_state(&mut r, 2.0, 3.0);
+        let reference = model.mass_matrix(&s.attitude) * s.xi();
+        let p = model.momentum(&s);
+        assert!(
+            (p - reference).norm() <= 1e-12 * reference.norm().max(1.0),
+            "{p} vs {reference}"
+        );
+    }
+}
+
 /// With U = 0, F_e = 0 and g = 0 the kinetic energy ½ξᵀMξ is conserved; with g ≠ 0 the total
 /// energy (kinetic + potential) is. RK4 error bounds the drift.
 #[test]

@@ -136,3 +136,102 @@ fn the_prediction_is_the_plant_under_the_same_commands() {
     // and it is not the trivial answer
     assert!((p.position - start.position).norm() > 1e-4);
 }
+
+/// The plant of [`predict`]'s reference: RK4 at `fine` s steps, split at every command, the
+/// commands held as recorded.
+fn exact_piecewise(
+    model: &SmqtModel<3>,
+    history: &WrenchHistory,
+    start: &ToolState,
+    horizon: Real,
+    fe: &ExternalWrench,
+    fine: Real,
+) -> ToolState {
+    let mut x = *start;
+    let mut t = 0.0;
+    while t < horizon - 1e-15 {
+        let (w, change) = history.segment(t, horizon);
+        let h = (change.unwrap_or(horizon) - t).min(fine);
+        x = rk4_step(
+            model,
+            t,
+            &x,
+            |_, s: &ToolState| model.control_action_of_wrench(&s.attitude, &w),
+            fe,
+            h,
+        );
+        t += h;
+    }
+    x
+}
+
+/// Commands every `period` over `horizon`: [`commands`] plus a random jump per command (up to
+/// `jump` N and `jump`/10 N·m per axis), as a noisy measurement makes the law's commands jump.
+fn jumpy_history(
+    model: &SmqtModel<3>,
+    r: &mut impl rand::Rng,
+    start: &ToolState,
+    period: Real,
+    horizon: Real,
+    jump: Real,
+) -> WrenchHistory {
+    let mut history = WrenchHistory::new();
+    let n = (horizon / period).ceil() as usize;
+    for k in 0..=n {
+        let w = commands(k, model, &start.attitude);
+        let j = Wrench::new(vec3(r, jump), vec3(r, 0.1 * jump));
+        history.push(k as Real * period - 0.37 * period, w + j);
+    }
+    history
+}
+
+/// The prediction in few steps, the commands of a step as their least-squares line
+/// (`robust::predictor`, module doc), against the commands integrated exactly (RK4 at 0.1 ms
+/// split at every command): the largest tip-position error over random starts (0.5 m/s,
+/// 1 rad/s), command periods of 2 and 5 ms with random jumps of 1 N between commands.
+///
+/// Bound: 10 µm at the tip for horizons to 100 ms at the default `max_step` (50 ms), 1/50 of
+/// the motion capture's position noise (0.5 mm std) the prediction starts from, so invisible in
+/// the loop. Measured (2026-12-24): 0.02 / 0.38 / 2.1 / 3.5 µm at 10 / 30 / 50 / 100 ms; the
+/// line's slope with the wrong sign gives 21 / 172 / 359 / 592 µm (the test fails), i.e. the
+/// first moment is what makes one step enough.
+#[test]
+fn few_steps_with_the_commands_as_a_line_match_the_exact_integration() {
+    let model = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
+    let d = model.tip();
+    let mut r = rng(7);
+    let default_step = smqt_core::robust::RobustConfig::default().max_step;
+    assert_eq!(default_step, 0.05);
+    for (horizon, max_step) in [
+        (0.01, default_step),
+        (0.03, default_step),
+        (0.05, default_step),
+        (0.1, default_step),
+        (0.03, 0.005),
+    ] {
+        let mut worst: Real = 0.0;
+        let mut worst_v: Real = 0.0;
+        for period in [0.002, 0.005] {
+            for _ in 0..20 {
+                let fe = ExternalWrench {
+                    force_world: vec3(&mut r, 3.0),
+                    torque_tool: vec3(&mut r, 0.3),
+                };
+                let mut start = ToolState::at_rest(Vec3::new(0.0, 0.0, -2.0), rotation(&mut r));
+                start.omega = vec3(&mut r, 1.0);
+                start.velocity = vec3(&mut r, 0.5);
+                let history = jumpy_history(&model, &mut r, &start, period, horizon, 1.0);
+                let exact = exact_piecewise(&model, &history, &start, horizon, &fe, 1e-4);
+                let p = predict(&model, &history, &start, 0.0, horizon, &fe, max_step);
+                worst = worst.max((p.tip_position(&d) - exact.tip_position(&d)).norm());
+                worst_v = worst_v.max((p.tip_velocity(&d) - exact.tip_velocity(&d)).norm());
+            }
+        }
+        println!("horizon {horizon} max_step {max_step}: tip error {worst:.3e} m, tip velocity {worst_v:.3e} m/s");
+        assert!(worst < 1e-5, "horizon {horizon}: tip error {worst} m");
+        assert!(
+            worst_v < 1e-4,
+            "horizon {horizon}: tip velocity error {worst_v} m/s"
+        );
+    }
+}

@@ -425,7 +425,7 @@ pub fn s2qt_tick(config: &TickConfig) -> Result<S2qtTick, SetupError> {
 pub const ROBUST_LATENCY: Real = 0.030;
 
 /// The robust layer of the robust ticks: prediction over the latency (no actuation delay, as in
-/// simulation; RK4 steps of at most 5 ms) and the observer at $K_o$ = 5 1/s, the gains of
+/// simulation; the default `max_step`, 50 ms: one RK4 step) and the observer at $K_o$ = 5 1/s, the gains of
 /// docs/ROBUST.md's "predict + K_o 5" rows, with the default clipping (20 N, 5 N·m).
 pub fn robust_config() -> RobustConfig {
     RobustConfig {

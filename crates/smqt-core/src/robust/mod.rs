@@ -38,7 +38,8 @@ pub struct RobustConfig {
     /// $\tau_a$ (s, ≥ 0): from a command's computation to its action on the tool (setpoint link,
     /// autopilot); 0 in simulation, where a command acts from its tick.
     pub actuation_delay: Real,
-    /// Longest RK4 step of the prediction (s, > 0).
+    /// Longest RK4 step of the prediction (s, > 0); the commands inside a step enter as their
+    /// least-squares line (`predictor`, module doc), so one 50-ms step is accurate to µm.
     pub max_step: Real,
     /// $K_o$ (1/s, ≥ 0): the observer's bandwidth; 0 turns estimation off.
     pub observer_gain: Real,
@@ -54,7 +55,7 @@ impl Default for RobustConfig {
         Self {
             predict: false,
             actuation_delay: 0.0,
-            max_step: 0.005,
+            max_step: 0.05,
             observer_gain: 0.0,
             max_force: 20.0,
             max_torque: 5.0,
@@ -311,11 +312,12 @@ impl Robust {
     }
 }
 
-/// `v` scaled down to length `max` when longer.
+/// `v` scaled down to length `max` when longer (the square root only then: an estimate inside
+/// its bound, the usual case, costs no square root).
 fn clip(v: &Vec3, max: Real) -> Vec3 {
-    let n = v.norm();
-    if n > max {
-        v * (max / n)
+    let n2 = v.norm_squared();
+    if n2 > max * max {
+        v * (max / crate::math::sqrt(n2))
     } else {
         *v
     }

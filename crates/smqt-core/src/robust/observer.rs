@@ -20,14 +20,14 @@
 
 use super::history::WrenchHistory;
 use crate::dynamics::{vec6_from_halves, vec6_halves};
-use crate::{ExternalWrench, Real, SmqtModel, ToolState, Vec6};
+use crate::{ExternalWrench, Real, Rot3, SmqtModel, ToolState, Vec6};
 
 /// The observer's state (module doc). [`MomentumObserver::update`] once per new measurement.
 #[derive(Clone, Copy, Debug)]
 pub struct MomentumObserver {
     gain: Real,
-    /// time, state, and $\beta + F_k$ of the previous sample (`None` before the first)
-    last: Option<(Real, ToolState, Vec6)>,
+    /// time, attitude, and $\beta + F_k$ of the previous sample (`None` before the first)
+    last: Option<(Real, Rot3, Vec6)>,
     p0: Vec6,
     integral: Vec6,
     residual: Vec6,
@@ -70,7 +70,7 @@ impl MomentumObserver {
         if !(state.is_finite() && t.is_finite() && crate::math::all_finite(&known.to_vector())) {
             return self.estimate();
         }
-        let p = model.mass_matrix(&state.attitude) * state.xi();
+        let p = model.momentum(state);
         let drift = beta(model, state) + known.to_vector();
         match self.last {
             None => {
@@ -92,7 +92,7 @@ impl MomentumObserver {
                 }
             }
         }
-        self.last = Some((t, *state, drift));
+        self.last = Some((t, state.attitude, drift));
         self.estimate()
     }
 }
@@ -110,11 +110,11 @@ pub(crate) fn beta<const N: usize>(model: &SmqtModel<N>, state: &ToolState) -> V
 }
 
 /// $\int_{t_0}^{t_1} U\,dt$ of the piecewise-constant commands of `history`, the attitude held at
-/// `state`'s (N·s, N·m·s).
+/// `attitude` (N·s, N·m·s).
 fn command_impulse<const N: usize>(
     model: &SmqtModel<N>,
     history: &WrenchHistory,
-    state: &ToolState,
+    attitude: &Rot3,
     t0: Real,
     t1: Real,
 ) -> Vec6 {
@@ -127,7 +127,7 @@ fn command_impulse<const N: usize>(
         }
         let (w, change) = history.segment(t, t1);
         let end = change.unwrap_or(t1);
-        let u = model.control_action_of_wrench(&state.attitude, &w);
+        let u = model.control_action_of_wrench(attitude, &w);
         sum += u * (end - t);
         t = end;
     }

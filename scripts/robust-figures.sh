@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The robust layer's figures (docs/ROBUST.md, "Results"): each case run twice, same seed, with the
 # paper's law and with `[controller.robust]` added, and the tip RMS and max printed side by side.
+# "2nd order" rows: K₁ = 40 1/s, K₂ = 400 1/s², lead 30 ms.
 #
 #   ./scripts/robust-figures.sh [SMQT]      # SMQT: the binary (default target/release/smqt)
 #
@@ -74,5 +75,21 @@ for base in s2qt-prototype-move s3qt-move; do
     cp "studies/scenarios/$base.toml" "$TMP/m.toml"
     printf '\n[mismatch]\ntool_mass_scale = %s\n' "$scale" >> "$TMP/m.toml"
     row "$base, tool mass x $scale, predict + K_o 5" "$TMP/m.toml" "$BOTH"
+  done
+done
+# the second-order observer (docs/ROBUST.md, "The second-order observer")
+SECOND='predict = true\nobserver_gain = 40.0\nobserver_integral_gain = 400.0\nobserver_lead = 0.03'
+row "Fig. 5 rectangle, latency 0.005 s, predict + 2nd order" scenarios/s2qt-rectangle.toml "$SECOND"
+set_line scenarios/s2qt-rectangle.toml "$TMP/rect.toml" "noise = true" "noise = false"
+row "Fig. 5 rectangle, latency 0.005 s, sensor noise off, predict + 2nd order" "$TMP/rect.toml" "$SECOND"
+for s in s2qt-gust s3qt-gust s2qt-impedance s3qt-pose; do
+  "$SMQT" scenarios --toml "$s" > "$TMP/$s.toml"
+  row "$s, predict + 2nd order" "$TMP/$s.toml" "$SECOND"
+done
+for base in s2qt-prototype-move s3qt-move; do
+  for scale in 0.7 1.3; do
+    cp "studies/scenarios/$base.toml" "$TMP/m.toml"
+    printf '\n[mismatch]\ntool_mass_scale = %s\n' "$scale" >> "$TMP/m.toml"
+    row "$base, tool mass x $scale, predict + 2nd order" "$TMP/m.toml" "$SECOND"
   done
 done

@@ -5,7 +5,7 @@ Each study ``X`` has a robust twin ``X-robust`` (the same base, grid and seeds, 
 their Parquet tables in OUT, Markdown tables of the two laws beside each other and the checks
 against issue #22's goals:
 
-- ``s2qt-robustness``: pass count (of the 5 noise seeds) and mean tip RMS per (gust, latency)
+- ``s2qt-robustness`` (and ``-robust2``, the second-order observer's twin): pass count (of the 5 noise seeds) and mean tip RMS per (gust, latency)
   cell; the goal "every latency ≤ 30 ms at every gust ≤ 4 m/s passes" with the robust law, and
   the cells where it does not (pass count, mean and largest tip RMS over the seeds);
 - ``model-mismatch-s2qt``/``-s3qt``: per tool-mass scale the range over the centre-of-mass
@@ -67,9 +67,9 @@ def mean(values: list[float | None]) -> float | None:
     return sum(v) / len(v) if v else None
 
 
-def robustness(out: Path) -> None:
+def robustness(out: Path, twin: str = "s2qt-robustness-robust") -> None:
     paper = cells(rows(out, "s2qt-robustness"), GUST, LATENCY)
-    robust = cells(rows(out, "s2qt-robustness-robust"), GUST, LATENCY)
+    robust = cells(rows(out, twin), GUST, LATENCY)
     assert paper.keys() == robust.keys(), "the twins' grids differ"
     gusts = sorted({k[0] for k in paper})
     lats = sorted({k[1] for k in paper})
@@ -190,13 +190,16 @@ def cone(out: Path) -> None:
 def main(out: Path) -> int:
     parts = {
         "s2qt-robustness": lambda: robustness(out),
+        # the second-order observer's twin (docs/ROBUST.md, "The second-order observer")
+        "s2qt-robustness-robust2": lambda: robustness(out, "s2qt-robustness-robust2"),
         "model-mismatch-s2qt": lambda: mismatch(out, "model-mismatch-s2qt"),
         "model-mismatch-s3qt": lambda: mismatch(out, "model-mismatch-s3qt"),
         "cone-angle-load": lambda: cone(out),
     }
     for name, part in parts.items():
-        if not (out / f"{name}.parquet").exists() or not (out / f"{name}-robust.parquet").exists():
-            print(f"\n## {name}: not run (no {name}.parquet and {name}-robust.parquet in {out})")
+        paper, twin = (name, f"{name}-robust") if not name.endswith("2") else ("s2qt-robustness", name)
+        if not (out / f"{paper}.parquet").exists() or not (out / f"{twin}.parquet").exists():
+            print(f"\n## {name}: not run (no {paper}.parquet and {twin}.parquet in {out})")
             continue
         print(f"\n## {name}")
         part()

@@ -27,7 +27,7 @@ sweep() { # study name
 plot() { "$BIN" sweep-plot "$@"; }
 
 GUST='disturbances.wind.gusts[0].peak[1]'
-for s in s2qt-robustness s2qt-robustness-robust; do
+for s in s2qt-robustness s2qt-robustness-robust s2qt-robustness-robust2; do
   sweep "$s"
   plot "$OUT/$s.parquet" -o "$FIG/$s-tip-rms.png" --x "$GUST" --y sensors.latency --metric tip_rms
   plot "$OUT/$s.parquet" -o "$FIG/$s-pass.png" --x "$GUST" --y sensors.latency --metric pass

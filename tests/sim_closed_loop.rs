@@ -245,23 +245,37 @@ fn s2qt_impedance_fig6() {
 /// the prediction and the observer (K_o = 5 1/s), the measured tip force is the observer's known
 /// input, so the law still yields to it with 1/(k_e + k_x k_y) ± 5 %. The observer's estimate of
 /// everything else (none here) is what it cancels.
+/// The same holds with the second-order observer of the gust rows (K₁ = 40 1/s, K₂ = 400 1/s²,
+/// lead 30 ms).
 #[test]
 fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
-    let mut s = scenario::builtin("s2qt-impedance").unwrap();
-    s.controller.robust = Some(smqt::core::robust::RobustConfig {
+    let first = smqt::core::robust::RobustConfig {
         predict: true,
         observer_gain: 5.0,
         ..Default::default()
-    });
-    let (r, frames) = run(&s);
-    report("s2qt-impedance (Fig. 6), robust layer", &r);
-    assert_eq!(r.outcome, Outcome::Completed);
-    let (law, cs) = compliances(&s, &frames);
-    for c in cs {
-        assert!(
-            (c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE,
-            "compliance {c} m/N vs {law}"
+    };
+    let second = smqt::core::robust::RobustConfig {
+        observer_gain: 40.0,
+        observer_integral_gain: 400.0,
+        observer_lead: 0.03,
+        ..first
+    };
+    for (name, config) in [("K_o 5", first), ("second order", second)] {
+        let mut s = scenario::builtin("s2qt-impedance").unwrap();
+        s.controller.robust = Some(config);
+        let (r, frames) = run(&s);
+        report(
+            &format!("s2qt-impedance (Fig. 6), robust layer, {name}"),
+            &r,
         );
+        assert_eq!(r.outcome, Outcome::Completed);
+        let (law, cs) = compliances(&s, &frames);
+        for c in cs {
+            assert!(
+                (c / law - 1.0).abs() <= COMPLIANCE_TOLERANCE,
+                "{name}: compliance {c} m/N vs {law}"
+            );
+        }
     }
 }
 

@@ -470,6 +470,7 @@ SHIPPED = {
     "model-mismatch-s3qt.toml": 13 * 7,
     # the robust twins (issue #22): the same grids and seeds, [controller.robust] added
     "s2qt-robustness-robust.toml": 13 * 13 * 5,
+    "s2qt-robustness-robust2.toml": 13 * 13 * 5,  # the second-order observer
     "cone-angle-load-robust.toml": 7 * 5 * 41,
     "model-mismatch-s2qt-robust.toml": 2 * 13 * 7,
     "model-mismatch-s3qt-robust.toml": 13 * 7,

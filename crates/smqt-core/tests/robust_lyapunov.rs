@@ -4,7 +4,10 @@
 //! τ known, F_e constant) the composite function
 //!   W = V(x(t)) + (α/2)|F_e − F̂(t)|²,   α = 2 / (k K_o),  k = min(k_x, k_ω)
 //! never increases beyond the sampled-data tolerance, and the tip error goes to zero. Outside
-//! them (the latency not predicted) W grows: the guarantee ends there.
+//! them (the latency not predicted) W grows: the guarantee ends there. With the second-order
+//! observer (r = K₁q + K₂∫q, estimate r + τK₂q) the composite function is
+//!   W = V + α ζᵀ(P ⊗ I)ζ,  ζ = (q, ∫q − F_e/K₂),  AᵀP + PA = −I,  α = 2|c|²/k,
+//! A = [[−K₁, −K₂], [1, 0]], c = (−(K₁ + τK₂), −K₂) (docs/ROBUST.md, "The second-order observer").
 //!
 //! Ideal actuation: the allocator is the unconstrained least-norm Γ = Bᵀ(BBᵀ)⁻¹[F_d; M_d] (no cones),
 //! held over each control period T; the plant is eq. (4) by RK4 at the same step.
@@ -85,6 +88,19 @@ fn run(
     t_end: Real,
     period: Real,
 ) -> Run {
+    run_weighted(ctrl, config, case, tau, t_end, period, 1.0)
+}
+
+/// [`run`] with the observer's part of W scaled by `weight` (0: W = V, the law's function alone).
+fn run_weighted(
+    ctrl: &S3qtController<3>,
+    config: RobustConfig,
+    case: &Case,
+    tau: Real,
+    t_end: Real,
+    period: Real,
+    weight: Real,
+) -> Run {
     let Case {
         start,
         reference,
@@ -96,19 +112,43 @@ fn run(
         .with_robust(Robust::new(config).expect("valid config"));
     let gains = ctrl.gains();
     let k = gains.k_x.min(gains.k_omega);
-    let alpha = 2.0 / (k * config.observer_gain);
+    let alpha = weight * 2.0 / (k * config.observer_gain);
+    let (k1, k2, lead) = (
+        config.observer_gain,
+        config.observer_integral_gain,
+        config.observer_lead,
+    );
+    // P of AᵀP + PA = −I for A = [[−K₁, −K₂], [1, 0]] (solved by hand: docs/ROBUST.md)
+    let (p11, p12, p22) = if k2 > 0.0 {
+        let p12 = 1.0 / (2.0 * k2);
+        let p11 = (1.0 + 2.0 * p12) / (2.0 * k1);
+        (p11, p12, k1 * p12 + k2 * p11)
+    } else {
+        (0.0, 0.0, 0.0)
+    };
+    let c2 = (k1 + lead * k2).powi(2) + k2 * k2;
+    let alpha2 = weight * 2.0 * c2 / k;
     let delay = (tau / period).round() as usize;
     let mut past: VecDeque<(Real, ToolState)> = VecDeque::new();
     let mut x = start;
     let mut gammas = [Vec3::zeros(); 3];
     let steps = (t_end / period).round() as usize;
-    let composite = |x: &ToolState, est: &ExternalWrench| {
+    let composite = |x: &ToolState, est: &ExternalWrench, stack: &ToolStack<3, _, _>| {
         let v = ctrl.update(x, reference, None).expect("finite").1.lyapunov;
-        let e = fe.to_vector() - est.to_vector();
-        v + 0.5 * alpha * e.norm_squared()
+        if k2 > 0.0 {
+            let (q, q_int) = stack.robust().expect("robust layer").observer().stages();
+            let qt = q_int - fe.to_vector() / k2;
+            let quad: Real = (0..6)
+                .map(|i| p11 * q[i] * q[i] + 2.0 * p12 * q[i] * qt[i] + p22 * qt[i] * qt[i])
+                .sum();
+            v + alpha2 * quad
+        } else {
+            let e = fe.to_vector() - est.to_vector();
+            v + 0.5 * alpha * e.norm_squared()
+        }
     };
     let mut estimate = ExternalWrench::zero();
-    let w0 = composite(&x, &estimate);
+    let w0 = composite(&x, &estimate, &stack);
     let mut w_prev = w0;
     let mut worst_rise: Real = 0.0;
     for k in 0..steps {
@@ -129,7 +169,7 @@ fn run(
         estimate = tick.robust.expect("robust layer on").estimate;
         // the composite is evaluated once the measurement is τ old (before that the observer
         // has not started: the loop runs open on the initial state's prediction)
-        let w = composite(&x, &estimate);
+        let w = composite(&x, &estimate, &stack);
         if t >= tau + 2.0 * period {
             worst_rise = worst_rise.max(w - w_prev);
         }
@@ -191,17 +231,18 @@ fn random_case(r: &mut impl Rng, model: &SmqtModel<3>) -> Case {
     }
 }
 
-#[test]
-fn inside_the_assumptions_the_composite_function_never_rises_and_the_tip_converges() {
+/// The 50 random starts of the module doc with `config`: every W goes to zero and every estimate
+/// to F_e; returns the largest rise of W over one period relative to W(0) and the largest final
+/// tip error (m).
+fn fifty_starts(config: RobustConfig, tau: Real, period: Real) -> (Real, Real) {
     let ctrl = s3qt();
     let model = *ctrl.model();
     let mut r = rng(22);
-    let (period, tau, k_o) = (0.001, 0.030, 5.0);
     let mut worst_rel: Real = 0.0;
     let mut worst_tip: Real = 0.0;
     for k in 0..50 {
         let case = random_case(&mut r, &model);
-        let out = run(&ctrl, robust(k_o), &case, tau, 12.0, period);
+        let out = run(&ctrl, config, &case, tau, 12.0, period);
         worst_rel = worst_rel.max(out.worst_rise / out.w0);
         worst_tip = worst_tip.max(out.final_tip_error);
         assert!(
@@ -216,12 +257,60 @@ fn inside_the_assumptions_the_composite_function_never_rises_and_the_tip_converg
             out.final_estimate_error
         );
     }
+    (worst_rel, worst_tip)
+}
+
+#[test]
+fn inside_the_assumptions_the_composite_function_never_rises_and_the_tip_converges() {
+    let (worst_rel, worst_tip) = fifty_starts(robust(5.0), 0.030, 0.001);
     println!("worst rise of W per period / W(0): {worst_rel:.3e}; worst final tip error {worst_tip:.3e} m");
     assert!(
         worst_rel < 1e-6,
         "W rose by {worst_rel:e} of W(0) in one period"
     );
     assert!(worst_tip < 1e-6, "tip error {worst_tip} m after 12 s");
+}
+
+/// The same with the second-order observer of the gust rows (docs/ROBUST.md): K₁ = 40 1/s,
+/// K₂ = 400 1/s², lead τ = 30 ms; W of the module doc never rises beyond the same tolerance.
+#[test]
+fn with_the_second_order_observer_the_composite_function_never_rises() {
+    let config = RobustConfig {
+        observer_integral_gain: 400.0,
+        observer_lead: 0.03,
+        ..robust(40.0)
+    };
+    let (worst_rel, worst_tip) = fifty_starts(config, 0.030, 0.001);
+    println!("second order: worst rise of W per period / W(0): {worst_rel:.3e}; worst final tip error {worst_tip:.3e} m");
+    assert!(
+        worst_rel < 1e-6,
+        "W rose by {worst_rel:e} of W(0) in one period"
+    );
+    assert!(worst_tip < 1e-6, "tip error {worst_tip} m after 12 s");
+    // the observer's part is what keeps W from rising: from rest on the reference the unknown
+    // wrench first pushes the tool away, so V alone rises (V(0) = 0) while W does not
+    let ctrl = s3qt();
+    let mut r = rng(23);
+    let mut case = random_case(&mut r, ctrl.model());
+    case.start = ToolState::at_rest(
+        case.reference.tip_position - ctrl.model().tip(),
+        smqt_core::Rot3::identity(),
+    );
+    let w = run(&ctrl, config, &case, 0.030, 4.0, 0.001);
+    let v = run_weighted(&ctrl, config, &case, 0.030, 4.0, 0.001, 0.0);
+    println!(
+        "from rest on the reference: W rises at most {:.3e} of W(0); V alone rises by {:.3e} J (W(0) = {:.3e} J)",
+        w.worst_rise / w.w0,
+        v.worst_rise,
+        w.w0
+    );
+    assert!(w.worst_rise < 1e-6 * w.w0);
+    // V alone fails the tolerance W passes (measured: by 3.8×)
+    assert!(
+        v.worst_rise > 1e-6 * w.w0,
+        "V alone rose by only {} J",
+        v.worst_rise
+    );
 }
 
 /// Outside assumption A: the same loop with the latency not predicted. At 100 ms (control period

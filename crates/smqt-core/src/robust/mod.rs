@@ -41,8 +41,15 @@ pub struct RobustConfig {
     /// Longest RK4 step of the prediction (s, > 0); the commands inside a step enter as their
     /// least-squares line (`predictor`, module doc), so one 50-ms step is accurate to µm.
     pub max_step: Real,
-    /// $K_o$ (1/s, ≥ 0): the observer's bandwidth; 0 turns estimation off.
+    /// $K_o$ (1/s, ≥ 0): the observer's bandwidth; 0 turns estimation off. With
+    /// `observer_integral_gain`, $K_1$ of the second-order observer.
     pub observer_gain: Real,
+    /// $K_2$ (1/s², ≥ 0): the second-order observer's integral stage, $r = K_1q + K_2\int q$
+    /// (docs/ROBUST.md, "The second-order observer"); 0 = the first-order observer.
+    pub observer_integral_gain: Real,
+    /// $\tau$ (s, ≥ 0): the second-order estimate's lead, $\hat d = r + \tau K_2 q \approx
+    /// d(t + \tau)$, for the lag between an estimate and the thrust it sets; needs $K_2 > 0$.
+    pub observer_lead: Real,
     /// Largest compensated force $|\hat f_e|$ (N, > 0); a larger estimate is scaled down.
     pub max_force: Real,
     /// Largest compensated torque $|\hat\tau_e|$ (N·m, > 0); a larger estimate is scaled down.
@@ -50,13 +57,16 @@ pub struct RobustConfig {
 }
 
 impl Default for RobustConfig {
-    /// Both off; when turned on: 5 ms prediction steps, $K_o$ = 0 (set it), 20 N and 5 N·m.
+    /// Both off; when turned on: 50 ms prediction steps, $K_o$ = 0 (set it), first order, 20 N
+    /// and 5 N·m.
     fn default() -> Self {
         Self {
             predict: false,
             actuation_delay: 0.0,
             max_step: 0.05,
             observer_gain: 0.0,
+            observer_integral_gain: 0.0,
+            observer_lead: 0.0,
             max_force: 20.0,
             max_torque: 5.0,
         }
@@ -81,6 +91,18 @@ pub enum RobustError {
     },
     /// `max_force` or `max_torque` not positive and finite.
     Limit(&'static str, Real),
+    /// `observer_integral_gain` or `observer_lead` negative or not finite, or set without the
+    /// stage it needs (`observer_gain` > 0 for the integral, the integral for the lead).
+    SecondOrder(&'static str, Real),
+    /// $K_2T \ge 2K_1$: the discrete second-order observer is unstable (docs/ROBUST.md).
+    IntegralTooFast {
+        /// $K_2$ (1/s²)
+        integral_gain: Real,
+        /// $K_1$ (1/s)
+        gain: Real,
+        /// the control period (s)
+        period: Real,
+    },
     /// The horizon (latency + actuation delay) needs more commands than the history holds.
     Horizon {
         /// the horizon (s)
@@ -110,6 +132,21 @@ impl core::fmt::Display for RobustError {
                  the control rate"
             ),
             RobustError::Limit(key, v) => write!(f, "{key} = {v}: must be > 0 and finite"),
+            RobustError::SecondOrder(key, v) => write!(
+                f,
+                "{key} = {v}: must be finite and >= 0; observer_integral_gain needs \
+                 observer_gain > 0, observer_lead needs observer_integral_gain > 0"
+            ),
+            RobustError::IntegralTooFast {
+                integral_gain,
+                gain,
+                period,
+            } => write!(
+                f,
+                "observer_integral_gain = {integral_gain} 1/s² with observer_gain = {gain} 1/s \
+                 and a control period of {period} s: integral gain x period must be below \
+                 2 x observer_gain (the discrete observer is unstable above it)"
+            ),
             RobustError::Horizon { horizon, max } => write!(
                 f,
                 "latency + actuation_delay = {horizon} s: the command history covers at most \
@@ -138,6 +175,14 @@ impl RobustConfig {
         if !(self.observer_gain.is_finite() && self.observer_gain >= 0.0) {
             return Err(RobustError::ObserverGain(self.observer_gain));
         }
+        let k2 = self.observer_integral_gain;
+        if !(k2.is_finite() && k2 >= 0.0) || (k2 > 0.0 && self.observer_gain == 0.0) {
+            return Err(RobustError::SecondOrder("observer_integral_gain", k2));
+        }
+        let lead = self.observer_lead;
+        if !(lead.is_finite() && lead >= 0.0) || (lead > 0.0 && k2 == 0.0) {
+            return Err(RobustError::SecondOrder("observer_lead", lead));
+        }
         if !(self.max_force.is_finite() && self.max_force > 0.0) {
             return Err(RobustError::Limit("max_force", self.max_force));
         }
@@ -160,6 +205,15 @@ impl RobustConfig {
         self.validate()?;
         if self.observer_gain * period >= 1.0 {
             return Err(RobustError::ObserverTooFast {
+                gain: self.observer_gain,
+                period,
+            });
+        }
+        if self.observer_integral_gain * period >= 2.0 * self.observer_gain
+            && self.observer_integral_gain > 0.0
+        {
+            return Err(RobustError::IntegralTooFast {
+                integral_gain: self.observer_integral_gain,
                 gain: self.observer_gain,
                 period,
             });
@@ -206,13 +260,19 @@ impl Robust {
         Ok(Self {
             config,
             history: WrenchHistory::new(),
-            observer: MomentumObserver::new(config.observer_gain),
+            observer: MomentumObserver::new(config.observer_gain)
+                .with_integral(config.observer_integral_gain, config.observer_lead),
         })
     }
 
     /// The settings.
     pub fn config(&self) -> &RobustConfig {
         &self.config
+    }
+
+    /// The disturbance observer (its stages for the composite function, docs/ROBUST.md).
+    pub fn observer(&self) -> &MomentumObserver {
+        &self.observer
     }
 
     /// The time lead of the state the law is given over the tick's time (s): $\tau_a$ with

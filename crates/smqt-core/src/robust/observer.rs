@@ -26,10 +26,18 @@ use crate::{ExternalWrench, Real, Rot3, SmqtModel, ToolState, Vec6};
 #[derive(Clone, Copy, Debug)]
 pub struct MomentumObserver {
     gain: Real,
+    /// $K_2$ (1/s²): the integral stage; 0 = the first-order observer
+    integral_gain: Real,
+    /// $\tau$ (s): the estimate's lead, $\hat d = r + \tau K_2 q$
+    lead: Real,
     /// time, attitude, and $\beta + F_k$ of the previous sample (`None` before the first)
     last: Option<(Real, Rot3, Vec6)>,
     p0: Vec6,
     integral: Vec6,
+    /// $q = p - p_0 - \int(U + F_k + \beta + r)$ at the last sample
+    q: Vec6,
+    /// $\int q\,dt$ (trapezoid rule)
+    q_integral: Vec6,
     residual: Vec6,
 }
 
@@ -38,17 +46,41 @@ impl MomentumObserver {
     pub fn new(gain: Real) -> Self {
         Self {
             gain,
+            integral_gain: 0.0,
+            lead: 0.0,
             last: None,
             p0: Vec6::zeros(),
             integral: Vec6::zeros(),
+            q: Vec6::zeros(),
+            q_integral: Vec6::zeros(),
             residual: Vec6::zeros(),
         }
     }
 
+    /// The second-order observer (docs/ROBUST.md, "The second-order observer"): $r = K_1 q +
+    /// K_2\int q$ with $K_1$ = `gain`, $K_2$ = `integral_gain` (1/s², ≥ 0), and the estimate led
+    /// by `lead` $\tau$ (s, ≥ 0): $\hat d = r + \tau K_2 q$. With $K_2 = 0$ it is [`Self::new`]'s.
+    pub fn with_integral(mut self, integral_gain: Real, lead: Real) -> Self {
+        self.integral_gain = integral_gain;
+        self.lead = lead;
+        self
+    }
+
+    /// The second-order stages $(q, \int q\,dt)$ (N·s, N·s²; force world, torque tool), zero for
+    /// the first-order observer: what the composite function of docs/ROBUST.md is made of.
+    pub fn stages(&self) -> (Vec6, Vec6) {
+        (self.q, self.q_integral)
+    }
+
     /// The estimate $\hat F_e - F_k$: force (world, N) and torque about the centre of mass (tool,
-    /// N·m). Zero until two samples have been seen.
+    /// N·m). Zero until two samples have been seen. With the integral stage, $r + \tau K_2 q$.
     pub fn estimate(&self) -> ExternalWrench {
-        let (f, t) = vec6_halves(&self.residual);
+        let d = if self.integral_gain > 0.0 {
+            self.residual + self.q * (self.lead * self.integral_gain)
+        } else {
+            self.residual
+        };
+        let (f, t) = vec6_halves(&d);
         ExternalWrench {
             force_world: f,
             torque_tool: t,
@@ -76,6 +108,8 @@ impl MomentumObserver {
             None => {
                 self.p0 = p;
                 self.integral = Vec6::zeros();
+                self.q = Vec6::zeros();
+                self.q_integral = Vec6::zeros();
                 self.residual = Vec6::zeros();
             }
             Some((t_prev, prev, drift_prev)) => {
@@ -85,9 +119,17 @@ impl MomentumObserver {
                 let dt = t - t_prev;
                 self.integral += (drift_prev + self.residual) * dt
                     + command_impulse(model, history, &prev, t_prev, t);
-                self.residual = (p - self.p0 - self.integral) * self.gain;
+                let q = p - self.p0 - self.integral;
+                if self.integral_gain > 0.0 {
+                    // r = K₁ q + K₂ ∫q, ∫q by the trapezoid rule
+                    self.q_integral += (self.q + q) * (0.5 * dt);
+                    self.residual = q * self.gain + self.q_integral * self.integral_gain;
+                } else {
+                    self.residual = q * self.gain;
+                }
+                self.q = q;
                 if !crate::math::all_finite(&self.residual) {
-                    *self = Self::new(self.gain);
+                    *self = Self::new(self.gain).with_integral(self.integral_gain, self.lead);
                     return self.estimate();
                 }
             }

@@ -205,7 +205,8 @@ pub(crate) fn robust_error(e: &RobustError) -> ScenarioError {
         RobustError::ActuationDelay(_) => "actuation_delay",
         RobustError::MaxStep(_) => "max_step",
         RobustError::ObserverGain(_) | RobustError::ObserverTooFast { .. } => "observer_gain",
-        RobustError::Limit(key, _) => key,
+        RobustError::Limit(key, _) | RobustError::SecondOrder(key, _) => key,
+        RobustError::IntegralTooFast { .. } => "observer_integral_gain",
         RobustError::Horizon { .. } => "actuation_delay",
     };
     ScenarioError::from_core(format!("controller.robust.{key}"), e)

@@ -219,6 +219,43 @@ fn core_checks_name_the_scenario_key() {
     let e = s.validate().unwrap_err();
     assert_eq!(e.path, "model.attachments[0].phi_deg");
     assert_eq!(e.message, "must be in (0, 90] degrees (got 120)");
+    // the robust layer's second-order observer: each setting at its key
+    let robust = |f: &dyn Fn(&mut smqt_core::robust::RobustConfig)| {
+        err_path(|s| {
+            let mut r = smqt_core::robust::RobustConfig {
+                predict: true,
+                observer_gain: 40.0,
+                observer_integral_gain: 400.0,
+                observer_lead: 0.03,
+                ..Default::default()
+            };
+            f(&mut r);
+            s.controller.robust = Some(r);
+        })
+    };
+    assert_eq!(
+        robust(&|r| r.observer_gain = 0.0),
+        "controller.robust.observer_integral_gain"
+    );
+    assert_eq!(
+        robust(&|r| r.observer_integral_gain = f64::NAN),
+        "controller.robust.observer_integral_gain"
+    );
+    assert_eq!(
+        robust(&|r| {
+            r.observer_integral_gain = 0.0;
+        }),
+        "controller.robust.observer_lead"
+    );
+    assert_eq!(
+        robust(&|r| r.observer_lead = -0.01),
+        "controller.robust.observer_lead"
+    );
+    // K₂T ≥ 2K₁ at the 200 Hz control rate: 16,000 × 0.005 = 80 = 2 × 40
+    assert_eq!(
+        robust(&|r| r.observer_integral_gain = 16_000.0),
+        "controller.robust.observer_integral_gain"
+    );
 }
 
 #[test]

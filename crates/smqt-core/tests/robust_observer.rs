@@ -235,3 +235,31 @@ fn few_steps_with_the_commands_as_a_line_match_the_exact_integration() {
         );
     }
 }
+
+/// A horizon of round-off length (down to the smallest subnormal) predicts a finite state equal
+/// to the start to within that step: no overflow of the line's slope, no NaN.
+#[test]
+fn a_vanishing_horizon_predicts_the_start() {
+    let model = SmqtModel::new(ModelParams::<3>::s3qt()).unwrap();
+    let mut r = rng(9);
+    let mut start = ToolState::at_rest(Vec3::new(0.0, 0.0, -2.0), rotation(&mut r));
+    start.omega = vec3(&mut r, 1.0);
+    start.velocity = vec3(&mut r, 0.5);
+    let history = jumpy_history(&model, &mut r, &start, 0.005, 0.03, 1.0);
+    for horizon in [1e-6, 1e-12, 1e-100, 1e-300, 5e-324] {
+        let p = predict(
+            &model,
+            &history,
+            &start,
+            0.0,
+            horizon,
+            &ExternalWrench::zero(),
+            0.05,
+        );
+        assert!(p.is_finite(), "horizon {horizon}");
+        assert!(
+            (p.position - start.position).norm() <= 1e-5,
+            "horizon {horizon}"
+        );
+    }
+}

@@ -30,6 +30,12 @@ pub const MAX_STEPS: usize = 4 * HISTORY_LEN;
 /// The commands acting over `[a, a + delta]` as the line $w_0 + w_1 (s - c)$ of the module doc:
 /// `(w_0, w_1)` (tool frame; N, N·m and N/s, N·m/s). At most one pass over the commands held.
 pub fn commands_as_line(history: &WrenchHistory, a: Real, delta: Real) -> (Wrench, Wrench) {
+    // a step shorter than a nanosecond (a remainder of round-off) takes the command acting at
+    // its start: the mean's 1/δ and the slope's 12/δ³ would overflow there, and a line changes
+    // nothing at that length
+    if delta.is_nan() || delta < MIN_LINE_STEP {
+        return (history.at(a), Wrench::zero());
+    }
     let end = a + delta;
     let c = a + 0.5 * delta;
     let (mut impulse, mut moment) = (Wrench::zero(), Wrench::zero());
@@ -51,6 +57,10 @@ pub fn commands_as_line(history: &WrenchHistory, a: Real, delta: Real) -> (Wrenc
         scaled(&moment, 12.0 / (delta * delta * delta)),
     )
 }
+
+/// Shortest step (s) whose commands enter as their line; a shorter one takes the command acting
+/// at its start.
+const MIN_LINE_STEP: Real = 1e-9;
 
 fn scaled(w: &Wrench, k: Real) -> Wrench {
     Wrench::new(w.force * k, w.moment * k)

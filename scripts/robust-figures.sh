@@ -65,31 +65,26 @@ for lat in 0.005 0.010 0.0125 0.020 0.030 0.050; do
   set_line scenarios/s2qt-rectangle.toml "$TMP/rect.toml" "latency = 0.005" "latency = $lat"
   row "Fig. 5 rectangle, latency $lat s, predict" "$TMP/rect.toml" "$PRED"
 done
-row "Fig. 5 rectangle, latency 0.005 s, predict + K_o 5" scenarios/s2qt-rectangle.toml "$BOTH"
-for s in s2qt-gust s3qt-gust s2qt-impedance s3qt-pose; do
-  "$SMQT" scenarios --toml "$s" > "$TMP/$s.toml"
-  row "$s, predict + K_o 5" "$TMP/$s.toml" "$BOTH"
-done
-for base in s2qt-prototype-move s3qt-move; do
-  for scale in 0.7 1.3; do
-    cp "studies/scenarios/$base.toml" "$TMP/m.toml"
-    printf '\n[mismatch]\ntool_mass_scale = %s\n' "$scale" >> "$TMP/m.toml"
-    row "$base, tool mass x $scale, predict + K_o 5" "$TMP/m.toml" "$BOTH"
+# observer_rows LABEL KEYS: the built-ins and the mass-mismatch bases, each with KEYS
+observer_rows() {
+  local label=$1 keys=$2 s base scale
+  for s in s2qt-gust s3qt-gust s2qt-impedance s3qt-pose; do
+    "$SMQT" scenarios --toml "$s" > "$TMP/$s.toml"
+    row "$s, predict + $label" "$TMP/$s.toml" "$keys"
   done
-done
+  for base in s2qt-prototype-move s3qt-move; do
+    for scale in 0.7 1.3; do
+      cp "studies/scenarios/$base.toml" "$TMP/m.toml"
+      printf '\n[mismatch]\ntool_mass_scale = %s\n' "$scale" >> "$TMP/m.toml"
+      row "$base, tool mass x $scale, predict + $label" "$TMP/m.toml" "$keys"
+    done
+  done
+}
+row "Fig. 5 rectangle, latency 0.005 s, predict + K_o 5" scenarios/s2qt-rectangle.toml "$BOTH"
+observer_rows "K_o 5" "$BOTH"
 # the second-order observer (docs/ROBUST.md, "The second-order observer")
 SECOND='predict = true\nobserver_gain = 40.0\nobserver_integral_gain = 400.0\nobserver_lead = 0.03'
 row "Fig. 5 rectangle, latency 0.005 s, predict + 2nd order" scenarios/s2qt-rectangle.toml "$SECOND"
 set_line scenarios/s2qt-rectangle.toml "$TMP/rect.toml" "noise = true" "noise = false"
 row "Fig. 5 rectangle, latency 0.005 s, sensor noise off, predict + 2nd order" "$TMP/rect.toml" "$SECOND"
-for s in s2qt-gust s3qt-gust s2qt-impedance s3qt-pose; do
-  "$SMQT" scenarios --toml "$s" > "$TMP/$s.toml"
-  row "$s, predict + 2nd order" "$TMP/$s.toml" "$SECOND"
-done
-for base in s2qt-prototype-move s3qt-move; do
-  for scale in 0.7 1.3; do
-    cp "studies/scenarios/$base.toml" "$TMP/m.toml"
-    printf '\n[mismatch]\ntool_mass_scale = %s\n' "$scale" >> "$TMP/m.toml"
-    row "$base, tool mass x $scale, predict + 2nd order" "$TMP/m.toml" "$SECOND"
-  done
-done
+observer_rows "2nd order" "$SECOND"

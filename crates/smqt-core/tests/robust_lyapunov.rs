@@ -80,19 +80,9 @@ struct Case {
     fe: ExternalWrench,
 }
 
+/// `weight` scales the observer's part of W (1: the composite function; 0: W = V, the law's
+/// function alone).
 fn run(
-    ctrl: &S3qtController<3>,
-    config: RobustConfig,
-    case: &Case,
-    tau: Real,
-    t_end: Real,
-    period: Real,
-) -> Run {
-    run_weighted(ctrl, config, case, tau, t_end, period, 1.0)
-}
-
-/// [`run`] with the observer's part of W scaled by `weight` (0: W = V, the law's function alone).
-fn run_weighted(
     ctrl: &S3qtController<3>,
     config: RobustConfig,
     case: &Case,
@@ -242,7 +232,7 @@ fn fifty_starts(config: RobustConfig, tau: Real, period: Real) -> (Real, Real) {
     let mut worst_tip: Real = 0.0;
     for k in 0..50 {
         let case = random_case(&mut r, &model);
-        let out = run(&ctrl, config, &case, tau, 12.0, period);
+        let out = run(&ctrl, config, &case, tau, 12.0, period, 1.0);
         worst_rel = worst_rel.max(out.worst_rise / out.w0);
         worst_tip = worst_tip.max(out.final_tip_error);
         assert!(
@@ -296,8 +286,8 @@ fn with_the_second_order_observer_the_composite_function_never_rises() {
         case.reference.tip_position - ctrl.model().tip(),
         smqt_core::Rot3::identity(),
     );
-    let w = run(&ctrl, config, &case, 0.030, 4.0, 0.001);
-    let v = run_weighted(&ctrl, config, &case, 0.030, 4.0, 0.001, 0.0);
+    let w = run(&ctrl, config, &case, 0.030, 4.0, 0.001, 1.0);
+    let v = run(&ctrl, config, &case, 0.030, 4.0, 0.001, 0.0);
     println!(
         "from rest on the reference: W rises at most {:.3e} of W(0); V alone rises by {:.3e} J (W(0) = {:.3e} J)",
         w.worst_rise / w.w0,
@@ -328,7 +318,7 @@ fn without_the_prediction_a_long_latency_breaks_the_guarantee() {
     config
         .validate_horizon(tau, period, period)
         .expect("inside the history");
-    let inside = run(&ctrl, config, &case, tau, 12.0, period);
+    let inside = run(&ctrl, config, &case, tau, 12.0, period, 1.0);
     let outside = run(
         &ctrl,
         RobustConfig {
@@ -339,6 +329,7 @@ fn without_the_prediction_a_long_latency_breaks_the_guarantee() {
         tau,
         12.0,
         period,
+        1.0,
     );
     println!(
         "tau {tau} s: predicted: worst rise/W(0) {:.3e}, W(12 s)/W(0) {:.3e}; not predicted: worst rise/W(0) {:.3e}, W(12 s)/W(0) {:.3e}",

@@ -38,7 +38,6 @@ pub struct MomentumObserver {
     q: Vec6,
     /// $\int q\,dt$ (trapezoid rule)
     q_integral: Vec6,
-    residual: Vec6,
 }
 
 impl MomentumObserver {
@@ -53,7 +52,6 @@ impl MomentumObserver {
             integral: Vec6::zeros(),
             q: Vec6::zeros(),
             q_integral: Vec6::zeros(),
-            residual: Vec6::zeros(),
         }
     }
 
@@ -66,19 +64,28 @@ impl MomentumObserver {
         self
     }
 
-    /// The second-order stages $(q, \int q\,dt)$ (N·s, N·s²; force world, torque tool), zero for
-    /// the first-order observer: what the composite function of docs/ROBUST.md is made of.
+    /// The stages $(q, \int q\,dt)$ (N·s, N·s²; force world, torque tool; $\int q$ stays zero for
+    /// the first-order observer): what the composite function of docs/ROBUST.md is made of.
     pub fn stages(&self) -> (Vec6, Vec6) {
         (self.q, self.q_integral)
+    }
+
+    /// The residual $r = K_oq$, or $K_1q + K_2\int q$ with the integral stage (module doc).
+    fn residual(&self) -> Vec6 {
+        if self.integral_gain > 0.0 {
+            self.q * self.gain + self.q_integral * self.integral_gain
+        } else {
+            self.q * self.gain
+        }
     }
 
     /// The estimate $\hat F_e - F_k$: force (world, N) and torque about the centre of mass (tool,
     /// N·m). Zero until two samples have been seen. With the integral stage, $r + \tau K_2 q$.
     pub fn estimate(&self) -> ExternalWrench {
         let d = if self.integral_gain > 0.0 {
-            self.residual + self.q * (self.lead * self.integral_gain)
+            self.residual() + self.q * (self.lead * self.integral_gain)
         } else {
-            self.residual
+            self.residual()
         };
         let (f, t) = vec6_halves(&d);
         ExternalWrench {
@@ -110,25 +117,21 @@ impl MomentumObserver {
                 self.integral = Vec6::zeros();
                 self.q = Vec6::zeros();
                 self.q_integral = Vec6::zeros();
-                self.residual = Vec6::zeros();
             }
             Some((t_prev, prev, drift_prev)) => {
                 if t <= t_prev {
                     return self.estimate();
                 }
                 let dt = t - t_prev;
-                self.integral += (drift_prev + self.residual) * dt
+                self.integral += (drift_prev + self.residual()) * dt
                     + command_impulse(model, history, &prev, t_prev, t);
                 let q = p - self.p0 - self.integral;
                 if self.integral_gain > 0.0 {
-                    // r = K₁ q + K₂ ∫q, ∫q by the trapezoid rule
+                    // ∫q by the trapezoid rule
                     self.q_integral += (self.q + q) * (0.5 * dt);
-                    self.residual = q * self.gain + self.q_integral * self.integral_gain;
-                } else {
-                    self.residual = q * self.gain;
                 }
                 self.q = q;
-                if !crate::math::all_finite(&self.residual) {
+                if !crate::math::all_finite(&self.residual()) {
                     *self = Self::new(self.gain).with_integral(self.integral_gain, self.lead);
                     return self.estimate();
                 }

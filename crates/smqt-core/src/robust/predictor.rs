@@ -16,7 +16,7 @@
 //! $\int_a^{a+\delta}(a+\delta-s)\,\ddot x\,ds$ is impulse and first moment: both exact for the
 //! line, and RK4 integrates a forcing linear in time exactly. What is left is the coupling of
 //! the commands' within-step variation with the attitude's change, $O(\delta\,|\omega|\,|\Delta w|)$
-//! — measured in `tests/robust_prediction.rs` against the exact piecewise integration. One step
+//! — measured in `tests/robust_observer.rs` against the exact piecewise integration. One step
 //! covers a 30 ms horizon where splitting at every command took six or more (the cost, docs/ROBUST.md).
 
 use super::history::{WrenchHistory, HISTORY_LEN};

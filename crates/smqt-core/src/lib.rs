@@ -78,6 +78,7 @@ pub mod robust;
 pub mod shown;
 pub mod so3;
 pub mod stack;
+pub mod tip_force_filter;
 pub mod trajectory;
 pub mod wrench;
 

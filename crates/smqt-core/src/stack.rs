@@ -27,6 +27,7 @@ use crate::attitude::{
 use crate::control::{ControlError, Diagnostics, ToolController, ToolReference};
 use crate::mixer::{Mixer, MixerError, MixerOutput, ThrustTorque};
 use crate::robust::{Robust, RobustOutput};
+use crate::tip_force_filter::TipForceFilter;
 use crate::{ExternalWrench, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
 /// Why an [`AttitudeStack`] (or a [`ControlStack`]) could not be built.
@@ -103,6 +104,7 @@ pub struct ToolStack<const N: usize, C, A> {
     controller: C,
     allocator: A,
     robust: Option<Robust>,
+    tip_force_filter: Option<TipForceFilter>,
 }
 
 impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
@@ -112,6 +114,7 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
             controller,
             allocator,
             robust: None,
+            tip_force_filter: None,
         }
     }
 
@@ -119,6 +122,13 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
     /// used by [`Self::tick_measured`].
     pub fn with_robust(mut self, robust: Robust) -> Self {
         self.robust = Some(robust);
+        self
+    }
+
+    /// The same stack with the measured tip force low-passed before it is fed forward
+    /// (`crate::tip_force_filter`), used by [`Self::tick_measured`].
+    pub fn with_tip_force_filter(mut self, filter: TipForceFilter) -> Self {
+        self.tip_force_filter = Some(filter);
         self
     }
 
@@ -192,9 +202,11 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
     }
 
     /// The tick at time `now` (s) on a timed measurement: without a robust layer exactly
-    /// [`Self::tick`] (the measured tip force fed forward when `feed_forward`); with one, the law
-    /// runs on the state predicted at `now + τ_a` with the estimated external wrench compensated,
-    /// and the allocated thrusts' wrench is recorded (`crate::robust`, module doc).
+    /// [`Self::tick`] (the measured tip force fed forward when `feed_forward`, low-passed first
+    /// by the tip-force filter if the stack has one); with one, the law runs on the state
+    /// predicted at `now + τ_a` with the estimated external wrench compensated, and the allocated
+    /// thrusts' wrench is recorded (`crate::robust`, module doc; its observer takes the measured
+    /// force unfiltered).
     pub fn tick_measured(
         &mut self,
         now: Real,
@@ -202,10 +214,12 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         reference: &ToolReference,
         feed_forward: bool,
     ) -> ToolTick<N> {
-        let fed = if feed_forward {
-            measurement.tip_force_world
-        } else {
-            None
+        let fed = match (feed_forward, measurement.tip_force_world) {
+            (true, Some(f)) => Some(match self.tip_force_filter.as_mut() {
+                Some(filter) => filter.update(measurement.time, f),
+                None => f,
+            }),
+            _ => None,
         };
         let Some(robust) = self.robust.as_mut() else {
             return self.tick(&measurement.state, reference, fed);

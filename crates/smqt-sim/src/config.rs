@@ -20,6 +20,7 @@ use smqt_core::control::{
     ToolReference,
 };
 use smqt_core::robust::RobustConfig;
+use smqt_core::tip_force_filter::TipForceFilter;
 use smqt_core::trajectory::{self, MinJerk, Trajectory};
 use smqt_core::{ExternalWrench, ModelError, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 
@@ -304,6 +305,8 @@ pub struct RunConfig<const N: usize> {
     pub controller: ControllerConfig,
     /// Feed the measured tip force forward (the $f_e$ terms of Theorems 1/2).
     pub tip_force_feedforward: bool,
+    /// The fed-forward force's low-pass (validated); `None`: the raw measurement.
+    pub tip_force_filter: Option<TipForceFilter>,
     /// Latency compensation and disturbance estimation (validated, on); `None`: the paper's law.
     pub robust: Option<RobustConfig>,
     /// The thrust allocator.
@@ -342,6 +345,7 @@ impl<const N: usize> PartialEq for RunConfig<N> {
             && self.model == other.model
             && self.controller == other.controller
             && self.tip_force_feedforward == other.tip_force_feedforward
+            && self.tip_force_filter == other.tip_force_filter
             && self.robust == other.robust
             && self.allocator == other.allocator
             && self.attitude == other.attitude

@@ -155,7 +155,8 @@ pub struct Observed<'a> {
     pub quads: Vec<QuadFrame>,
     /// External force on the tip (world, N): prescribed plus contact; zero in flight.
     pub tip_force_world: Vec3,
-    /// The tip force the controller was fed forward (world, N), if any.
+    /// The measured tip force when it is fed forward (world, N: the sensor reading; with
+    /// `controller.tip_force_filter` the controller gets its low-pass), if any.
     pub tip_force_measured_world: Option<Vec3>,
     /// Wind at the tick (world, m/s); zero in flight.
     pub wind_world: Vec3,
@@ -193,6 +194,9 @@ impl<const N: usize> Tick<N> {
             let robust =
                 Robust::new(r).map_err(|e| RunError::Build(format!("controller.robust: {e}")))?;
             tool = tool.with_robust(robust);
+        }
+        if let Some(filter) = config.tip_force_filter {
+            tool = tool.with_tip_force_filter(filter);
         }
         Ok(Self {
             tool,

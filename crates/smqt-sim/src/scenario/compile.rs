@@ -19,6 +19,7 @@
 
 use smqt_core::attitude::{AttitudeParamError, AttitudeParams};
 use smqt_core::control::S2qtController;
+use smqt_core::tip_force_filter::TipForceFilter;
 use smqt_core::trajectory::Trajectory;
 use smqt_core::{SmqtModel, ToolState, Vec3};
 
@@ -175,6 +176,7 @@ impl Scenario {
             model,
             controller,
             tip_force_feedforward: self.controller.tip_force_feedforward,
+            tip_force_filter: self.controller.tip_force_filter()?,
             robust,
             allocator,
             attitude,
@@ -200,6 +202,22 @@ fn positive_duration(d: f64) -> Result<(), ScenarioError> {
 }
 
 impl super::ControllerSpec {
+    /// The fed-forward force's low-pass, checked: τ finite and > 0, and a force fed forward.
+    fn tip_force_filter(&self) -> Result<Option<TipForceFilter>, ScenarioError> {
+        let Some(tau) = self.tip_force_filter else {
+            return Ok(None);
+        };
+        if !self.tip_force_feedforward {
+            return Err(ScenarioError::new(
+                "controller.tip_force_filter",
+                "filters the fed-forward tip force, but `controller.tip_force_feedforward` is off",
+            ));
+        }
+        TipForceFilter::new(tau)
+            .map(Some)
+            .map_err(|e| ScenarioError::new("controller.tip_force_filter", e.to_string()))
+    }
+
     /// The controller of this spec for `kind` on `model`: unset gains from `kind`'s defaults,
     /// the S2QT roll damping from the model when unset. Gains and roll damping are checked by
     /// the controllers' constructors (`smqt_core::control`), whose errors name the field.

@@ -60,6 +60,11 @@ pub struct ControllerSpec {
     /// i.e. external forces meet the law's impedance (compliance $1/(k_e + k_x k_y)$ m/N at rest).
     #[serde(default)]
     pub tip_force_feedforward: bool,
+    /// Time constant τ (s, > 0) of a first-order low-pass on the measured tip force before it is
+    /// fed forward (`smqt_core::tip_force_filter`: lag ≈ τ on a ramp, white-noise std × ≈ √(T/2τ)
+    /// at sample period T); unset: the raw measurement. Needs `tip_force_feedforward = true`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tip_force_filter: Option<f64>,
     /// S2QT only: the roll damping gain $k_\phi$ (N·m·s/rad, ≥ 0) through the lateral force, for a
     /// centre of mass off the joint line (`smqt_core::control::s2qt`, beyond the paper); unset:
     /// `S2qtController::default_roll_damping` (0 when the line passes through the centre of mass);

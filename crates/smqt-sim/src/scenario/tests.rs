@@ -87,6 +87,17 @@ fn bad_values_name_the_field() {
         "controller.roll_damping"
     );
     assert_eq!(
+        err_path(|s| {
+            s.controller.tip_force_feedforward = true;
+            s.controller.tip_force_filter = Some(-0.05);
+        }),
+        "controller.tip_force_filter"
+    );
+    assert_eq!(
+        err_path(|s| s.controller.tip_force_filter = Some(0.05)),
+        "controller.tip_force_filter"
+    );
+    assert_eq!(
         err_path(|s| s.controller.kind = Some(ControllerKind::S3qt)),
         "controller.kind"
     );

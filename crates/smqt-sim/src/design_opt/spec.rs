@@ -33,8 +33,8 @@ pub struct DesignFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quadrotors: Option<QuadrotorCount>,
     /// `none` (default), `rotational` (attachment i is attachment 1 turned by 360°·i/N about the
-    /// tool's D axis) or `mirror` (N even: attachment i + N/2 is attachment i mirrored in the
-    /// tool's N–D plane).
+    /// tool's D axis), `mirror` (N even: attachment i + N/2 is attachment i mirrored in the
+    /// tool's N–D plane) or `dihedral` (N = 2k ≥ 4: both, [`Symmetry::Dihedral`]).
     #[serde(default)]
     pub symmetry: Symmetry,
     /// The bounds of the decision variables of every attachment. Required.
@@ -153,6 +153,41 @@ pub enum Symmetry {
     Rotational,
     /// Mirror in the tool's N–D plane (y → −y), N even: N/2 attachments free.
     Mirror,
+    /// Rotation and mirror (the dihedral group of order N = 2k, k ≥ 2): one attachment free;
+    /// attachment j + 1 (j < k) is it turned by 360°·j/k about the tool's D axis, attachment
+    /// k + j + 1 that one mirrored in the tool's N–D plane (y → −y) ([`super::problem`]).
+    Dihedral,
+}
+
+impl Symmetry {
+    /// The free attachments (the search's generators) of N quadrotors.
+    pub fn free(self, n: usize) -> usize {
+        match self {
+            Self::None => n,
+            Self::Rotational | Self::Dihedral => 1,
+            Self::Mirror => n / 2,
+        }
+    }
+
+    /// Why the symmetry cannot lay out N quadrotors, if it cannot: `mirror` needs N even,
+    /// `dihedral` N = 2k ≥ 4 (for N = 2 its group is the mirror alone).
+    pub fn refusal(self, n: usize) -> Option<String> {
+        match self {
+            Self::Mirror if n % 2 == 1 => Some(format!(
+                "`mirror` pairs the attachments: it needs an even number of quadrotors, not {n}"
+            )),
+            Self::Dihedral if n % 2 == 1 || n < 4 => Some(format!(
+                "`dihedral` pairs k rotations with their mirror images: it needs N = 2k ≥ 4 \
+                 quadrotors, not {n}{}",
+                if n == 2 {
+                    " (for 2, `mirror` is the same layout)"
+                } else {
+                    ""
+                }
+            )),
+            _ => None,
+        }
+    }
 }
 
 /// Bounds of one attachment's decision variables (shared by every free attachment). A range
@@ -483,11 +518,8 @@ impl DesignFile {
             ));
         }
         range("attachment.phi_deg", &b.phi_deg, 0.0, 90.0, true)?;
-        if self.symmetry == Symmetry::Mirror && n % 2 == 1 {
-            return Err(err(
-                "symmetry",
-                format!("`mirror` pairs the attachments: it needs an even number of quadrotors, not {n}"),
-            ));
+        if let Some(why) = self.symmetry.refusal(n) {
+            return Err(err("symmetry", why));
         }
         let c = &self.constraints;
         if !(c.min_separation.is_finite() && (0.0..=2.0 * MAX_EXTENT_M).contains(&c.min_separation))
@@ -598,6 +630,9 @@ impl DesignFile {
             Symmetry::None => true,
             Symmetry::Rotational => outline.has_rotational_symmetry(n, 1e-6),
             Symmetry::Mirror => outline.has_mirror_symmetry(1e-6),
+            Symmetry::Dihedral => {
+                outline.has_rotational_symmetry(n / 2, 1e-6) && outline.has_mirror_symmetry(1e-6)
+            }
         };
         if !fits {
             return Err(err(
@@ -606,6 +641,7 @@ impl DesignFile {
                     "the outline is not {} symmetric: the derived joint points would leave it",
                     match self.symmetry {
                         Symmetry::Rotational => format!("{n}-fold rotationally"),
+                        Symmetry::Dihedral => format!("{}-fold rotationally and mirror", n / 2),
                         _ => "mirror".into(),
                     }
                 ),

@@ -7,16 +7,20 @@ use super::*;
 /// A two-parameter slice of the S3QT design: rotational symmetry, the attachment radius
 /// r_x ∈ [0.15, 0.6] m and the common half-angle φ ∈ [30°, 65°] free, everything else fixed at
 /// the preset's (height −0.05 m, tilt 30° outward). Six task directions (±N, ±E, ±D at the tip).
-const SLICE: &str = include_str!("../../../../tests/data/designs/s3qt-slice.toml");
+pub(super) const SLICE: &str = include_str!("../../../../tests/data/designs/s3qt-slice.toml");
 
-fn slice(extra: &str) -> (DesignFile, Plan) {
+pub(super) fn slice(extra: &str) -> (DesignFile, Plan) {
     let text = SLICE.replace("[optimizer]", &format!("{extra}\n[optimizer]"));
     parse("slice.toml", &text).unwrap()
 }
 
 /// The largest `value` over the grid of `n_a` × `n_b` evenly spaced points of [0, 1]² (ends
 /// included), with its point: (value, x₀, x₁); `None` values are skipped.
-fn grid_max(n_a: usize, n_b: usize, value: impl Fn(&[f64; 2]) -> Option<f64>) -> (f64, f64, f64) {
+pub(super) fn grid_max(
+    n_a: usize,
+    n_b: usize,
+    value: impl Fn(&[f64; 2]) -> Option<f64>,
+) -> (f64, f64, f64) {
     let mut best = (f64::NEG_INFINITY, 0.0, 0.0);
     for a in 0..n_a {
         for b in 0..n_b {
@@ -31,7 +35,7 @@ fn grid_max(n_a: usize, n_b: usize, value: impl Fn(&[f64; 2]) -> Option<f64>) ->
     best
 }
 
-fn parse_err(text: &str) -> String {
+pub(super) fn parse_err(text: &str) -> String {
     parse("d.toml", text).unwrap_err().to_string()
 }
 

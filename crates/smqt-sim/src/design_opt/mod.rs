@@ -21,6 +21,8 @@ pub mod spec;
 #[cfg(all(test, feature = "optimize"))]
 mod tests;
 #[cfg(all(test, feature = "optimize"))]
+mod tests_bounds;
+#[cfg(all(test, feature = "optimize"))]
 mod tests_symmetry;
 
 use serde::Serialize;

@@ -7,7 +7,9 @@
 //! from the tool's D axis and azimuth $a$ from N towards E (rad), with
 //! $p = (\sin t\cos a,\ \sin t\sin a,\ \cos t)$, and the half-angle $\phi$ (rad). A variable
 //! whose range is a single value is fixed and not searched. Variable $j$ with range
-//! $[\ell_j, h_j]$ is $\ell_j + x_j (h_j - \ell_j)$. The others follow by symmetry:
+//! $[\ell_j, h_j]$ is $\ell_j + x_j (h_j - \ell_j)$. The ranges are per free attachment: its
+//! `[[attachment.each]]` table's, else the shared `[attachment]` ones
+//! ([`super::spec::AttachmentBounds::of_generator`]). The others follow by symmetry:
 //! `rotational`: $r_i = R_z(2\pi i/N)\,r_1$, $p_i = R_z(2\pi i/N)\,p_1$, $\phi_i = \phi_1$;
 //! `mirror`: $r_{i+N/2} = S r_i$, $p_{i+N/2} = S p_i$, $S = \operatorname{diag}(1,-1,1)$;
 //! `dihedral` ($N = 2k$, $k \ge 2$; 0-based $j = 0..k-1$): $r_j = R_z(2\pi j/k)\,r_0$,
@@ -47,7 +49,7 @@ use smqt_core::{Real, Rot3, SmqtModel, Vec3};
 
 use super::clearance::{footprints_touch, Footprint};
 use super::outline::Outline;
-use super::spec::{DesignFile, DirectionKind, Symmetry};
+use super::spec::{DesignFile, DirectionKind, GeneratorBounds, Symmetry};
 
 /// The penalty tiers of the module doc: each graded term is in [0, 1] (the geometric sum up to
 /// 2 for two terms), so a tier's worst stays below the next tier's best.
@@ -91,8 +93,9 @@ pub enum Goal {
 pub struct Problem<const N: usize> {
     base: ModelParams<N>,
     symmetry: Symmetry,
-    lo: [Real; SLOTS],
-    hi: [Real; SLOTS],
+    /// Per free attachment, the lower and upper end of each slot (SI: m, rad).
+    lo: Vec<[Real; SLOTS]>,
+    hi: Vec<[Real; SLOTS]>,
     generators: usize,
     /// The searched variables, in the order of $x$.
     pub variables: Vec<Variable>,
@@ -169,6 +172,34 @@ pub fn dihedral_image(a: &Attachment, i: usize, n: usize) -> Attachment {
     }
 }
 
+/// The slot ranges (SI: m, rad) of one free attachment's bounds; on an outline, slot 0 is the
+/// arc-length fraction s ∈ [0, 1] and slots 1, 2 are fixed.
+fn slot_ranges(b: &GeneratorBounds, on_outline: bool) -> ([Real; SLOTS], [Real; SLOTS]) {
+    let d2r = |x: f64| x.to_radians();
+    let (r_min, r_max) = if on_outline {
+        ([0.0; 3], [1.0, 0.0, 0.0])
+    } else {
+        b.r_box
+    };
+    let lo = [
+        r_min[0],
+        r_min[1],
+        r_min[2],
+        d2r(b.tilt_deg[0]),
+        d2r(b.azimuth_deg[0]),
+        d2r(b.phi_deg[0]),
+    ];
+    let hi = [
+        r_max[0],
+        r_max[1],
+        r_max[2],
+        d2r(b.tilt_deg[1]),
+        d2r(b.azimuth_deg[1]),
+        d2r(b.phi_deg[1]),
+    ];
+    (lo, hi)
+}
+
 /// The mirror in the tool's N–D plane, $S = \operatorname{diag}(1,-1,1)$ (y → −y).
 fn mirror(v: Vec3) -> Vec3 {
     Vec3::new(v.x, -v.y, v.z)
@@ -187,35 +218,15 @@ impl<const N: usize> Problem<N> {
     /// its attachments are the start design). `file` must have been validated for N.
     pub fn new(file: &DesignFile, base: ModelParams<N>) -> Self {
         let b = &file.attachment;
-        let d2r = |x: f64| x.to_radians();
         let outline = (!b.outline.is_empty()).then(|| Outline::new(&b.outline));
-        // on an outline, slot 0 is the arc-length fraction s ∈ [0, 1] and slots 1, 2 are fixed
-        let (r_min, r_max) = if outline.is_some() {
-            ([0.0; 3], [1.0, 0.0, 0.0])
-        } else {
-            b.r_box()
-        };
-        let lo = [
-            r_min[0],
-            r_min[1],
-            r_min[2],
-            d2r(b.tilt_deg[0]),
-            d2r(b.azimuth_deg[0]),
-            d2r(b.phi_deg[0]),
-        ];
-        let hi = [
-            r_max[0],
-            r_max[1],
-            r_max[2],
-            d2r(b.tilt_deg[1]),
-            d2r(b.azimuth_deg[1]),
-            d2r(b.phi_deg[1]),
-        ];
         let generators = file.symmetry.free(N);
+        let (lo, hi): (Vec<_>, Vec<_>) = (0..generators)
+            .map(|g| slot_ranges(&b.of_generator(g), outline.is_some()))
+            .unzip();
         let mut variables = Vec::new();
         for generator in 0..generators {
             for slot in 0..SLOTS {
-                if hi[slot] > lo[slot] {
+                if hi[generator][slot] > lo[generator][slot] {
                     variables.push(Variable { generator, slot });
                 }
             }
@@ -285,7 +296,7 @@ impl<const N: usize> Problem<N> {
 
     /// The range of a variable (SI: m, rad).
     pub fn range(&self, v: &Variable) -> (Real, Real) {
-        (self.lo[v.slot], self.hi[v.slot])
+        (self.lo[v.generator][v.slot], self.hi[v.generator][v.slot])
     }
 
     /// The start point: the base attachments' variables, projected into the bounds (free
@@ -304,7 +315,7 @@ impl<const N: usize> Problem<N> {
                         // the azimuth turned by whole turns into the range, if it fits
                         let az = p.y.atan2(p.x);
                         let turn = 2.0 * core::f64::consts::PI;
-                        let k = ((self.lo[4] - az) / turn).ceil();
+                        let k = ((self.lo[v.generator][4] - az) / turn).ceil();
                         az + k * turn
                     }
                     _ => a.phi,
@@ -317,7 +328,7 @@ impl<const N: usize> Problem<N> {
 
     /// The attachments of the point `x` (each coordinate clamped to [0, 1]).
     pub fn attachments(&self, x: &[Real]) -> [Attachment; N] {
-        let mut vals = vec![self.lo; self.generators];
+        let mut vals = self.lo.clone();
         for (v, xj) in self.variables.iter().zip(x) {
             let (lo, hi) = self.range(v);
             vals[v.generator][v.slot] = lo + xj.clamp(0.0, 1.0) * (hi - lo);

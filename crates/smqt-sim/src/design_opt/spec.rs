@@ -160,6 +160,16 @@ pub enum Symmetry {
 }
 
 impl Symmetry {
+    /// The name in the design file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Rotational => "rotational",
+            Self::Mirror => "mirror",
+            Self::Dihedral => "dihedral",
+        }
+    }
+
     /// The free attachments (the search's generators) of N quadrotors.
     pub fn free(self, n: usize) -> usize {
         match self {
@@ -190,9 +200,10 @@ impl Symmetry {
     }
 }
 
-/// Bounds of one attachment's decision variables (shared by every free attachment). A range
-/// `[lo, hi]` with `lo = hi` fixes the variable. The joint point lies in a box (`r_min`,
-/// `r_max`) or on a tool outline (`outline`): one of the two.
+/// Bounds of one attachment's decision variables (shared by every free attachment, unless
+/// [`AttachmentBounds::each`] overrides them for one). A range `[lo, hi]` with `lo = hi` fixes
+/// the variable. The joint point lies in a box (`r_min`, `r_max`) or on a tool outline
+/// (`outline`): one of the two.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AttachmentBounds {
@@ -217,6 +228,47 @@ pub struct AttachmentBounds {
     pub azimuth_deg: [f64; 2],
     /// Range of the cone half-angle $\phi_i$ (deg, within (0, 90]); the upper end is the joint's
     /// mechanical bound. Required.
+    pub phi_deg: [f64; 2],
+    /// `[[attachment.each]]`: per free attachment, in order, its own bounds; a key it leaves
+    /// out is the shared one above. Exactly one table per free attachment (N without
+    /// symmetry, N/2 with `mirror`, 1 with `rotational` or `dihedral`), or none (default).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub each: Vec<AttachmentOverride>,
+}
+
+/// One free attachment's own bounds (`[[attachment.each]]`): the keys of `[attachment]` but the
+/// outline (one tool, one outline: with an outline, the box keys are refused here), each
+/// optional, units and rules as there.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttachmentOverride {
+    /// Lower corner of this attachment's box (tool frame, m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_min: Option<[f64; 3]>,
+    /// Upper corner of this attachment's box (tool frame, m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_max: Option<[f64; 3]>,
+    /// Range of this cone axis' tilt from the tool's D axis (deg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_deg: Option<[f64; 2]>,
+    /// Range of this cone axis' azimuth from N towards E (deg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub azimuth_deg: Option<[f64; 2]>,
+    /// Range of this cone's half-angle (deg); the upper end is this joint's mechanical bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phi_deg: Option<[f64; 2]>,
+}
+
+/// The bounds of one free attachment, its overrides applied: what the problem decodes with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GeneratorBounds {
+    /// The box of the joint point (m): `r_min`, `r_max` (an outline's bounding box with one).
+    pub r_box: ([f64; 3], [f64; 3]),
+    /// Tilt range (deg).
+    pub tilt_deg: [f64; 2],
+    /// Azimuth range (deg).
+    pub azimuth_deg: [f64; 2],
+    /// Half-angle range (deg).
     pub phi_deg: [f64; 2],
 }
 
@@ -422,12 +474,37 @@ fn range(
     Ok(())
 }
 
-fn check_box(r_min: &[f64; 3], r_max: &[f64; 3]) -> Result<(), ScenarioError> {
+/// The key of an attachment bound: `attachment.{field}`, or `attachment.each[i].{field}` when
+/// free attachment i's table gives it.
+#[derive(Clone, Copy)]
+struct BoundKeys<'a> {
+    each: Option<(usize, &'a AttachmentOverride)>,
+}
+
+impl BoundKeys<'_> {
+    fn given(&self, field: &str) -> bool {
+        self.each.is_some_and(|(_, o)| match field {
+            "r_min" => o.r_min.is_some(),
+            "r_max" => o.r_max.is_some(),
+            "tilt_deg" => o.tilt_deg.is_some(),
+            "azimuth_deg" => o.azimuth_deg.is_some(),
+            _ => o.phi_deg.is_some(),
+        })
+    }
+    fn of(&self, field: &str) -> String {
+        match self.each {
+            Some((i, _)) if self.given(field) => format!("attachment.each[{i}].{field}"),
+            _ => format!("attachment.{field}"),
+        }
+    }
+}
+
+fn check_box(r_min: &[f64; 3], r_max: &[f64; 3], keys: BoundKeys) -> Result<(), ScenarioError> {
     for k in 0..3 {
         for (name, v) in [("r_min", r_min[k]), ("r_max", r_max[k])] {
             if !(v.is_finite() && v.abs() <= MAX_EXTENT_M) {
                 return Err(err(
-                    format!("attachment.{name}[{k}]"),
+                    format!("{}[{k}]", keys.of(name)),
                     format!(
                         "must be within ±{MAX_EXTENT_M} m of the tool's centre of mass (got {})",
                         smqt_core::shown::Num(v)
@@ -436,16 +513,44 @@ fn check_box(r_min: &[f64; 3], r_max: &[f64; 3]) -> Result<(), ScenarioError> {
             }
         }
         if r_min[k] > r_max[k] {
-            return Err(err(
-                format!("attachment.r_max[{k}]"),
-                format!(
-                    "must be ≥ attachment.r_min[{k}] = {} (got {})",
-                    r_min[k], r_max[k]
-                ),
-            ));
+            // the key given last is at fault: an attachment's own r_min against the shared r_max
+            let (lo, hi) = (keys.of("r_min"), keys.of("r_max"));
+            return Err(if keys.given("r_min") && !keys.given("r_max") {
+                err(
+                    format!("{lo}[{k}]"),
+                    format!("must be ≤ {hi}[{k}] = {} (got {})", r_max[k], r_min[k]),
+                )
+            } else {
+                err(
+                    format!("{hi}[{k}]"),
+                    format!("must be ≥ {lo}[{k}] = {} (got {})", r_min[k], r_max[k]),
+                )
+            });
         }
     }
     Ok(())
+}
+
+/// The angle ranges of one attachment's bounds (`box_too`: and its box).
+fn check_bounds(b: &GeneratorBounds, keys: BoundKeys, box_too: bool) -> Result<(), ScenarioError> {
+    if box_too {
+        check_box(&b.r_box.0, &b.r_box.1, keys)?;
+    }
+    range(&keys.of("tilt_deg"), &b.tilt_deg, 0.0, 180.0, false)?;
+    range(
+        &keys.of("azimuth_deg"),
+        &b.azimuth_deg,
+        -360.0,
+        360.0,
+        false,
+    )?;
+    if b.azimuth_deg[1] - b.azimuth_deg[0] > 360.0 {
+        return Err(err(
+            keys.of("azimuth_deg"),
+            "the range may span at most 360 degrees",
+        ));
+    }
+    range(&keys.of("phi_deg"), &b.phi_deg, 0.0, 90.0, true)
 }
 
 /// The farthest an attachment box reaches from the tool's centre of mass (m): a tool carried by
@@ -473,6 +578,36 @@ impl AttachmentBounds {
     }
 }
 
+impl AttachmentBounds {
+    /// The bounds of free attachment `g` (0-based): its `[[attachment.each]]` table's keys,
+    /// the shared ones for the keys it leaves out (all of them without tables).
+    pub fn of_generator(&self, g: usize) -> GeneratorBounds {
+        let shared = self.shared();
+        let Some(o) = self.each.get(g) else {
+            return shared;
+        };
+        GeneratorBounds {
+            r_box: (
+                o.r_min.unwrap_or(shared.r_box.0),
+                o.r_max.unwrap_or(shared.r_box.1),
+            ),
+            tilt_deg: o.tilt_deg.unwrap_or(shared.tilt_deg),
+            azimuth_deg: o.azimuth_deg.unwrap_or(shared.azimuth_deg),
+            phi_deg: o.phi_deg.unwrap_or(shared.phi_deg),
+        }
+    }
+
+    /// The shared bounds (`[attachment]` without its tables).
+    pub fn shared(&self) -> GeneratorBounds {
+        GeneratorBounds {
+            r_box: self.r_box(),
+            tilt_deg: self.tilt_deg,
+            azimuth_deg: self.azimuth_deg,
+            phi_deg: self.phi_deg,
+        }
+    }
+}
+
 /// Vertices of an outline at most (a tool's polygon, not a mesh).
 pub const MAX_OUTLINE_VERTICES: usize = 1000;
 
@@ -481,8 +616,9 @@ impl DesignFile {
     /// error names the key.
     pub fn validate(&self, n: usize) -> Result<(), ScenarioError> {
         let b = &self.attachment;
+        let shared = BoundKeys { each: None };
         match (b.r_min, b.r_max, b.outline.is_empty()) {
-            (Some(lo), Some(hi), true) => check_box(&lo, &hi)?,
+            (Some(lo), Some(hi), true) => check_box(&lo, &hi, shared)?,
             (None, None, false) => self.check_outline(n)?,
             (None, None, true) => {
                 return Err(err(
@@ -503,24 +639,11 @@ impl DesignFile {
                 return Err(err("attachment.r_max", "missing (r_min is given)"))
             }
         }
-        range("attachment.tilt_deg", &b.tilt_deg, 0.0, 180.0, false)?;
-        range(
-            "attachment.azimuth_deg",
-            &b.azimuth_deg,
-            -360.0,
-            360.0,
-            false,
-        )?;
-        if b.azimuth_deg[1] - b.azimuth_deg[0] > 360.0 {
-            return Err(err(
-                "attachment.azimuth_deg",
-                "the range may span at most 360 degrees",
-            ));
-        }
-        range("attachment.phi_deg", &b.phi_deg, 0.0, 90.0, true)?;
+        check_bounds(&b.shared(), shared, false)?;
         if let Some(why) = self.symmetry.refusal(n) {
             return Err(err("symmetry", why));
         }
+        self.check_each(n)?;
         let c = &self.constraints;
         if !(c.min_separation.is_finite() && (0.0..=2.0 * MAX_EXTENT_M).contains(&c.min_separation))
         {
@@ -587,6 +710,39 @@ impl DesignFile {
                 "optimizer.initial_step",
                 format!("must be in (0, 1] (got {})", o.initial_step),
             ));
+        }
+        Ok(())
+    }
+
+    /// `[[attachment.each]]`: one table per free attachment, each checked as the shared bounds
+    /// are, the errors at its own keys.
+    fn check_each(&self, n: usize) -> Result<(), ScenarioError> {
+        let b = &self.attachment;
+        let free = self.symmetry.free(n);
+        if !b.each.is_empty() && b.each.len() != free {
+            return Err(err(
+                "attachment.each",
+                format!(
+                    "{} tables, but N = {n} with symmetry `{}` has {free} free attachment{}: \
+                     give exactly {free} [[attachment.each]] tables, one per free attachment, or none",
+                    b.each.len(),
+                    self.symmetry.name(),
+                    if free == 1 { "" } else { "s" }
+                ),
+            ));
+        }
+        let on_outline = !b.outline.is_empty();
+        for (i, o) in b.each.iter().enumerate() {
+            let keys = BoundKeys { each: Some((i, o)) };
+            if on_outline && (o.r_min.is_some() || o.r_max.is_some()) {
+                let field = if o.r_min.is_some() { "r_min" } else { "r_max" };
+                return Err(err(
+                    keys.of(field),
+                    "the joints lie on attachment.outline: an attachment's own box needs the \
+                     shared bounds to be a box (r_min, r_max), not an outline",
+                ));
+            }
+            check_bounds(&b.of_generator(i), keys, !on_outline)?;
         }
         Ok(())
     }

@@ -24,7 +24,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use smqt_core::Vec3;
 use smqt_sim::design_opt::envelope::{Envelope, Envelopes, PLANE_STEP_DEG};
-use smqt_sim::design_opt::front::FrontPoint;
+use smqt_sim::design_opt::front::{FrontObjective, FrontPoint};
 
 use crate::failure::Failure;
 use crate::output::Output;
@@ -64,22 +64,28 @@ pub struct PlotDesign<'a> {
     pub guaranteed: Option<Guaranteed>,
 }
 
-/// The Pareto front (`[pareto]`): guaranteed tip force against the force-closure margin, the
-/// non-dominated designs joined in order of the margin, the dominated ones grey, the report's
-/// design (the largest force) marked.
-pub fn front_png(front: &[FrontPoint], title: &str) -> Result<Vec<u8>> {
+/// The Pareto front (`[pareto]`): guaranteed tip force against the second objective (the
+/// force-closure margin in deg, or a second tip force in N, `objective`), the non-dominated
+/// designs joined in order of it, the dominated ones grey, the report's design (the largest
+/// force) marked.
+pub fn front_png(front: &[FrontPoint], objective: &FrontObjective, title: &str) -> Result<Vec<u8>> {
     let pts = |dominated: bool| -> Vec<(f64, f64)> {
         front
             .iter()
             .filter(|p| p.dominated == dominated)
-            .filter_map(|p| Some((p.closure_margin_deg?, p.guaranteed?)))
+            .filter_map(|p| Some((p.second?, p.guaranteed?)))
             .collect()
+    };
+    let x_label = if objective.name == "tip-force" {
+        format!("{} (N)", objective.label)
+    } else {
+        "force-closure margin (deg): every cone may narrow by it".into()
     };
     let mut line = Series::line("non-dominated designs", RGBColor(31, 119, 180), pts(false));
     line.style = Style::LinePoints;
     let fig = XyFigure {
         title: title.to_string(),
-        x_label: "force-closure margin (deg): every cone may narrow by it".into(),
+        x_label,
         y_label: "guaranteed tip force (N)".into(),
         series: vec![
             line,
@@ -87,7 +93,7 @@ pub fn front_png(front: &[FrontPoint], title: &str) -> Result<Vec<u8>> {
         ],
         marked: front
             .iter()
-            .find_map(|p| Some((p.closure_margin_deg?, p.guaranteed?)))
+            .find_map(|p| Some((p.second?, p.guaranteed?)))
             .map(|point| Marked {
                 label: "the report's design (largest force)".into(),
                 point,
@@ -143,6 +149,7 @@ impl PlotFiles {
         designs: &[PlotDesign<'_>],
         title: &str,
         front: &[FrontPoint],
+        front_objective: Option<&FrontObjective>,
         front_title: &str,
     ) -> Result<Vec<PathBuf>, Failure> {
         let mut written = Vec::new();
@@ -159,8 +166,10 @@ impl PlotFiles {
         };
         emit(self.polar, polar_png(designs, title))?;
         emit(self.sphere, sphere_png(designs, title))?;
-        if let (Some(file), false) = (self.front, front.is_empty()) {
-            emit(file, front_png(front, front_title))?;
+        if let (Some(file), Some(objective), false) =
+            (self.front, front_objective, front.is_empty())
+        {
+            emit(file, front_png(front, objective, front_title))?;
         }
         Ok(written)
     }

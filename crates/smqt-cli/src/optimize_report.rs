@@ -124,19 +124,33 @@ pub fn render(o: &Outcome, name: &str) -> String {
     } else {
         let _ = writeln!(s, "  on a bound: {}", o.active_bounds.join("; "));
     }
+    let second = o.front_objective.as_ref();
     if !o.front.is_empty() {
+        let label = second.map_or("force-closure margin", |g| g.label.as_str());
         let _ = writeln!(
             s,
-            "  Pareto front, guaranteed force against force-closure margin ({} more evaluations):",
+            "  Pareto front, guaranteed force against {label} ({} more evaluations):",
             o.front_evaluations
         );
+        let tip_force = second.is_some_and(|g| g.name == "tip-force");
         for (k, p) in o.front.iter().enumerate() {
-            let floor = p.floor_deg.map_or(String::new(), |f| {
-                format!(" (floor {} deg)", num(f, 3, false))
+            let unit = if tip_force { "N" } else { "deg" };
+            let floor = p.floor.map_or(String::new(), |f| {
+                format!(" (floor {} {unit})", num(f, 3, false))
             });
             let margin = p.closure_margin_deg.map_or("no closure".into(), |m| {
                 format!("margin {} deg", num(m, 3, false))
             });
+            // a tip-force front: the second force first, the design's margin beside it
+            let margin = if tip_force {
+                format!(
+                    "second {}, {margin}",
+                    p.second
+                        .map_or("none".into(), |v| format!("{} N", num(v, 3, false)))
+                )
+            } else {
+                margin
+            };
             let _ = writeln!(
                 s,
                 "    {:>2} {}, {}{}{}",

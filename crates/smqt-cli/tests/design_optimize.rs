@@ -138,3 +138,38 @@ fn a_range_of_counts_and_a_front_are_reported() {
     assert!(!v["front"].as_array().unwrap().is_empty());
     assert_eq!(v["rotor_radius"], 0.1);
 }
+
+/// A front against a second tip force: the report names it and its unit (N), the JSON's
+/// `front_objective` says `tip-force` in `N` with its directions, each point's `second` is in N,
+/// and the figure is written.
+#[test]
+fn a_front_against_a_second_tip_force_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = small_design()
+        + "\n[pareto]\npoints = 3\n[pareto.objective.tip-force]\ndirections = \"tasks\"\n\
+           task = [{ direction = [1.0, 0.0, 0.0] }]\n";
+    let f = write(dir.path(), "second.toml", &text);
+    let plots = dir.path().join("plots");
+    let (code, out, err) = optimize_with_plots(&f, &plots, &[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains(
+            "Pareto front, guaranteed force against guaranteed tip force over the front's 1 direction"
+        ),
+        "{out}"
+    );
+    assert!(out.contains(" N, second "), "{out}");
+    let png = std::fs::read(plots.join("pareto-front.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let (code, out, err) = run(smqt().args(["design", "--json", "--optimize"]).arg(&f));
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["front_objective"]["name"], "tip-force");
+    assert_eq!(v["front_objective"]["unit"], "N");
+    assert_eq!(v["front_objective"]["directions"][0][0], 1.0);
+    let front = v["front"].as_array().unwrap();
+    assert!(!front.is_empty());
+    assert!(front
+        .iter()
+        .all(|p| p["second"].as_f64().unwrap() > 0.0 && p["floor_deg"].is_null()));
+}

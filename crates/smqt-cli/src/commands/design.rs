@@ -68,7 +68,7 @@ pub fn design(
             }),
         };
         let title = format!("Force envelope of {name} (tool level)");
-        say_written(&plots.write(&[design], &title, &[], "")?, json, quiet);
+        say_written(&plots.write(&[design], &title, &[], None, "")?, json, quiet);
     }
     // an analysis the solver could not finish is a failed run (exit 3), after its report
     if let Some(why) = r.as_ref().and_then(|r| r.analysis_error.as_ref()) {
@@ -161,10 +161,20 @@ fn plot_optimisation(
         outcome.evaluations
     );
     let front_title = format!(
-        "Pareto front of {}: guaranteed tip force against force-closure margin ({}, N = {})",
+        "Pareto front of {}: guaranteed tip force against {} ({}, N = {})",
         smqt_sim::show_path::text(&spec.name),
+        outcome
+            .front_objective
+            .as_ref()
+            .map_or("force-closure margin", |g| g.label.as_str()),
         outcome.algorithm,
         outcome.quadrotors
     );
-    plots.write(&designs, &title, &outcome.front, &front_title)
+    plots.write(
+        &designs,
+        &title,
+        &outcome.front,
+        outcome.front_objective.as_ref(),
+        &front_title,
+    )
 }

@@ -23,6 +23,8 @@ mod tests;
 #[cfg(all(test, feature = "optimize"))]
 mod tests_bounds;
 #[cfg(all(test, feature = "optimize"))]
+mod tests_front;
+#[cfg(all(test, feature = "optimize"))]
 mod tests_symmetry;
 
 use serde::Serialize;
@@ -308,9 +310,11 @@ pub struct Outcome {
     /// Every count of the file's range (one for a single N): its best design's guaranteed force,
     /// or why it was not searched. The outcome above is the count with the largest force.
     pub by_quadrotors: Vec<CountResult>,
-    /// With `[pareto]`: the front of the guaranteed force against the closure margin for the
-    /// best count, by the margin, lowest first (`front`); empty without.
+    /// With `[pareto]`: the front of the guaranteed force against the second objective for
+    /// the best count, by the second objective, lowest first (`front`); empty without.
     pub front: Vec<front::FrontPoint>,
+    /// With `[pareto]`: what the front's second objective is (name, unit, directions).
+    pub front_objective: Option<front::FrontObjective>,
     /// Evaluations the front's searches spent (beyond `evaluations`).
     pub front_evaluations: u64,
 }
@@ -422,9 +426,10 @@ pub fn optimize(f: &DesignFile, plan: &Plan) -> Result<Outcome, String> {
     if let Some(p) = &f.pareto {
         let n = best.quadrotors;
         let points = usize::try_from(p.points).unwrap_or(2);
-        let (front, spent) = crate::with_quad_count!(n, N => front_n::<N>(f, &x, points),
+        let (front, objective, spent) = crate::with_quad_count!(n, N => front_n::<N>(f, &x, points),
             else Err(unsupported_message(n)))?;
         best.front = front;
+        best.front_objective = Some(objective);
         best.front_evaluations = spent;
     }
     Ok(best)
@@ -435,11 +440,12 @@ fn front_n<const N: usize>(
     f: &DesignFile,
     best: &[f64],
     points: usize,
-) -> Result<(Vec<front::FrontPoint>, u64), String> {
+) -> Result<(Vec<front::FrontPoint>, front::FrontObjective, u64), String> {
     let problem = problem::<N>(f)?;
-    front::front(&problem, &f.optimizer, best, points, |x| {
+    let (front, spent) = front::front(&problem, &f.optimizer, best, points, |x| {
         attachment_specs(&problem.params(problem.attachments(x)))
-    })
+    })?;
+    Ok((front, front::FrontObjective::of(&problem.second), spent))
 }
 
 /// The problem of a parsed file for N quadrotors (the start design is its base).
@@ -488,6 +494,7 @@ fn optimize_n<const N: usize>(f: &DesignFile) -> Result<(Outcome, Vec<f64>), Str
         model,
         by_quadrotors: Vec::new(),
         front: Vec::new(),
+        front_objective: None,
         front_evaluations: 0,
     };
     Ok((outcome, result.x))

@@ -40,7 +40,8 @@
 //! the separation deficit and, for the first pair whose rotor disks can touch inside their cones
 //! ([`super::clearance`], with `constraints.rotor_radius`), the overlap of their enclosing balls
 //! (≥ 10⁻³); $\delta_{\text{closure}}$ is the widening of every cone that would give closure
-//! (π/2 when none does); $m$ the closure margin ([`Goal`]). A design violating a geometric
+//! (π/2 when none does); $m$ the closure margin, or for a front whose second objective is a tip
+//! force, the floor's tier is $1 + (\varepsilon - F_2)/\varepsilon$ with $F_2$ that force ([`Goal`]). A design violating a geometric
 //! constraint is not solved at all (its SOCPs are skipped).
 
 use smqt_core::design::{self, WeightedDirection};
@@ -49,7 +50,9 @@ use smqt_core::{Real, Rot3, SmqtModel, Vec3};
 
 use super::clearance::{footprints_touch, Footprint};
 use super::outline::Outline;
-use super::spec::{DesignFile, DirectionKind, GeneratorBounds, Symmetry};
+use super::spec::{
+    DesignFile, DirectionKind, GeneratorBounds, ObjectiveSpec, SecondObjective, Symmetry,
+};
 
 /// The penalty tiers of the module doc: each graded term is in [0, 1] (the geometric sum up to
 /// 2 for two terms), so a tier's worst stays below the next tier's best.
@@ -77,15 +80,52 @@ pub struct Variable {
 pub enum Goal {
     /// The guaranteed tip force (the design file's objective).
     Force,
-    /// The guaranteed tip force with the force-closure margin at least `floor` (rad): a design
-    /// below it costs $1 + (\text{floor} - m)/(\pi/2)$ (graded, ranked below every feasible one).
-    ForceWithMargin {
-        /// The least closure margin (rad).
+    /// The guaranteed tip force with the second objective ([`Second`]) at least `floor`: a
+    /// design below it costs $1 + (\text{floor} - m)/(\pi/2)$ for the closure margin $m$,
+    /// $1 + (\text{floor} - F_2)/\text{floor}$ for a second tip force $F_2 \ge 0$ (graded in
+    /// (0, 1], ranked below every feasible design).
+    ForceWithFloor {
+        /// The least second objective (SI: rad, N).
         floor: Real,
     },
-    /// The force-closure margin $m$ alone (cost $-m$ in radians; a design without closure is
-    /// penalised by the widening it needs, as with `force_closure = true`).
-    Margin,
+    /// The second objective alone: cost $-m$ (rad; a design without closure is penalised by the
+    /// widening it needs, as with `force_closure = true`) or $-F_2$ (N; the file's constraints
+    /// as for the main force).
+    Second,
+}
+
+/// A Pareto front's second objective as the problem scores it (`[pareto] objective`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Second {
+    /// The force-closure angular margin (rad).
+    #[default]
+    ClosureMargin,
+    /// The guaranteed tip force (N) over these directions (world NED, unit) and weights.
+    TipForce(Vec<WeightedDirection>),
+}
+
+/// The weighted directions of a direction set (`[objective]`, `[pareto.objective.tip-force]`):
+/// the Fibonacci sphere or hemisphere at weight 1, or the task directions normalised.
+pub fn weighted_directions(o: &ObjectiveSpec) -> Vec<WeightedDirection> {
+    let unit = |w: &[f64; 3]| Vec3::new(w[0], w[1], w[2]).normalize();
+    match o.directions {
+        DirectionKind::Sphere => design::directions::fibonacci_sphere(o.points as usize),
+        DirectionKind::Hemisphere => {
+            design::directions::fibonacci_hemisphere(o.points as usize, &unit(&o.axis))
+                .unwrap_or_default()
+        }
+        DirectionKind::Tasks => Vec::new(),
+    }
+    .into_iter()
+    .map(|direction| WeightedDirection {
+        direction,
+        weight: 1.0,
+    })
+    .chain(o.task.iter().map(|t| WeightedDirection {
+        direction: unit(&t.direction),
+        weight: t.weight,
+    }))
+    .collect()
 }
 
 /// The decoded and scored design problem for N quadrotors.
@@ -106,6 +146,8 @@ pub struct Problem<const N: usize> {
     rotor_radius: Option<Real>,
     /// What the search maximises (default [`Goal::Force`]).
     pub goal: Goal,
+    /// The front's second objective (default the closure margin).
+    pub second: Second,
     /// The tool outline the joint points lie on, if the file gives one.
     outline: Option<Outline>,
 }
@@ -124,6 +166,9 @@ pub struct Evaluation {
     /// The force-closure angular margin (rad: every cone may narrow by it and closure holds),
     /// when the goal needs it and closure holds.
     pub margin: Option<Real>,
+    /// The second objective ([`Second`]; SI: rad, N) when the goal needs it and it was
+    /// reached (the margin: `margin`; a tip force: after the file's constraints held).
+    pub second: Option<Real>,
     /// Why the design is infeasible, if it is.
     pub infeasible: Option<String>,
 }
@@ -231,26 +276,11 @@ impl<const N: usize> Problem<N> {
                 }
             }
         }
-        let o = &file.objective;
-        let unit = |w: &[f64; 3]| Vec3::new(w[0], w[1], w[2]).normalize();
-        let directions = match o.directions {
-            DirectionKind::Sphere => design::directions::fibonacci_sphere(o.points as usize),
-            DirectionKind::Hemisphere => {
-                design::directions::fibonacci_hemisphere(o.points as usize, &unit(&o.axis))
-                    .unwrap_or_default()
-            }
-            DirectionKind::Tasks => Vec::new(),
-        }
-        .into_iter()
-        .map(|direction| WeightedDirection {
-            direction,
-            weight: 1.0,
-        })
-        .chain(o.task.iter().map(|t| WeightedDirection {
-            direction: unit(&t.direction),
-            weight: t.weight,
-        }))
-        .collect();
+        let directions = weighted_directions(&file.objective);
+        let second = match file.pareto.as_ref().map(|p| &p.objective) {
+            Some(SecondObjective::TipForce(o)) => Second::TipForce(weighted_directions(o)),
+            _ => Second::ClosureMargin,
+        };
         Self {
             base,
             symmetry: file.symmetry,
@@ -263,6 +293,7 @@ impl<const N: usize> Problem<N> {
             force_closure: file.constraints.force_closure,
             rotor_radius: file.constraints.rotor_radius,
             goal: Goal::Force,
+            second,
             outline,
         }
     }
@@ -397,6 +428,7 @@ impl<const N: usize> Problem<N> {
             separation,
             closure: None,
             margin: None,
+            second: None,
             infeasible: None,
         };
         // the geometric constraints first: graded, and a design violating one is not solved
@@ -433,19 +465,20 @@ impl<const N: usize> Problem<N> {
                 return e;
             }
         };
-        if self.goal != Goal::Force {
+        if self.goal != Goal::Force && self.second == Second::ClosureMargin {
             // the margin goals need closure and its margin
             match design::force_closure(&model) {
                 Ok(c) if c.holds => {
                     let m = c.angle_margin.unwrap_or(0.0);
                     e.closure = Some((true, c.internal_force_margin));
                     e.margin = Some(m);
+                    e.second = Some(m);
                     match self.goal {
-                        Goal::Margin => {
+                        Goal::Second => {
                             e.cost = -m;
                             return e;
                         }
-                        Goal::ForceWithMargin { floor } if m < floor => {
+                        Goal::ForceWithFloor { floor } if m < floor => {
                             e.cost = BELOW_FLOOR + (floor - m) / core::f64::consts::FRAC_PI_2;
                             e.infeasible = Some(format!(
                                 "force-closure margin {:.3} deg below the front's floor {:.3} deg",
@@ -482,6 +515,30 @@ impl<const N: usize> Problem<N> {
                     e.infeasible = Some(format!("force closure: {err}"));
                     return e;
                 }
+            }
+        }
+        if let (Second::TipForce(dirs), true) = (&self.second, self.goal != Goal::Force) {
+            let f2 = match design::guaranteed_tip_force(&model, &Rot3::identity(), dirs) {
+                Ok(g) => g.map_or(0.0, |g| g.value),
+                Err(err) => {
+                    e.infeasible = Some(format!("second objective: {err}"));
+                    return e;
+                }
+            };
+            e.second = Some(f2);
+            match self.goal {
+                Goal::Second => {
+                    e.cost = -f2;
+                    return e;
+                }
+                Goal::ForceWithFloor { floor } if f2 < floor => {
+                    e.cost = BELOW_FLOOR + ((floor - f2) / floor).min(1.0);
+                    e.infeasible = Some(format!(
+                        "second tip force {f2:.3} N below the front's floor {floor:.3} N"
+                    ));
+                    return e;
+                }
+                _ => {}
             }
         }
         match design::guaranteed_tip_force(&model, &Rot3::identity(), &self.directions) {

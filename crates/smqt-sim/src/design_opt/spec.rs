@@ -53,22 +53,79 @@ pub struct DesignFile {
     pub pareto: Option<ParetoSpec>,
 }
 
-/// The second objective of a Pareto front.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// The second objective of a Pareto front: `objective = "closure-margin"`, or the table
+/// `[pareto.objective.tip-force]` (the keys of `[objective]`: `directions`, `points`,
+/// `max_points`, `axis`, `task`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SecondObjective {
     /// The force-closure angular margin: how much every cone may narrow (the joints' play,
     /// a worn stop) with force closure kept (`smqt_core::design::force_closure`).
     #[default]
     ClosureMargin,
+    /// The guaranteed tip force over a second direction set (N), e.g. the force along a few
+    /// weighted task directions against the main objective's all-direction guarantee.
+    TipForce(ObjectiveSpec),
+}
+
+impl<'de> Deserialize<'de> for SecondObjective {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        const VARIANTS: &[&str] = &["closure-margin", "tip-force"];
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = SecondObjective;
+            fn expecting(&self, f: &mut core::fmt::Formatter) -> core::fmt::Result {
+                f.write_str(
+                    "\"closure-margin\" or a table `tip-force = { directions = …, … }` with the keys of [objective]",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                match v {
+                    "closure-margin" => Ok(SecondObjective::ClosureMargin),
+                    "tip-force" => Err(E::custom(
+                        "the tip force needs its direction set: write the table \
+                         [pareto.objective.tip-force] with the keys of [objective] \
+                         (directions, points, axis, task) instead of the string",
+                    )),
+                    _ => Err(E::unknown_variant(v, VARIANTS)),
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut a: A,
+            ) -> Result<Self::Value, A::Error> {
+                use serde::de::Error;
+                let Some(key) = a.next_key::<String>()? else {
+                    return Err(A::Error::custom(
+                        "an empty table: give `tip-force = { … }` or \"closure-margin\"",
+                    ));
+                };
+                let value =
+                    match key.as_str() {
+                        "tip-force" => SecondObjective::TipForce(a.next_value()?),
+                        "closure-margin" => return Err(A::Error::custom(
+                            "`closure-margin` takes no table: write objective = \"closure-margin\"",
+                        )),
+                        _ => return Err(A::Error::unknown_variant(&key, VARIANTS)),
+                    };
+                if let Some(k) = a.next_key::<String>()? {
+                    return Err(A::Error::custom(format!(
+                        "one second objective at a time (got `{k}` beside `tip-force`)"
+                    )));
+                }
+                Ok(value)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// `[pareto]`: the front of the guaranteed force against a second objective, by ε-constraint
 /// searches ([`super::front`]).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParetoSpec {
-    /// The second objective; default `closure-margin`.
+    /// The second objective; default `closure-margin`; or `[pareto.objective.tip-force]`.
     #[serde(default)]
     pub objective: SecondObjective,
     /// Designs on the front, both ends included (2..=20; fewer when a search finds no design
@@ -686,7 +743,14 @@ impl DesignFile {
                 ));
             }
         }
-        self.validate_objective()?;
+        validate_directions("objective", &self.objective)?;
+        if let Some(ParetoSpec {
+            objective: SecondObjective::TipForce(o),
+            ..
+        }) = &self.pareto
+        {
+            validate_directions("pareto.objective.tip-force", o)?;
+        }
         let o = &self.optimizer;
         if o.budget < 1 || o.budget > o.max_budget {
             return Err(err(
@@ -805,73 +869,75 @@ impl DesignFile {
         }
         Ok(())
     }
+}
 
-    fn validate_objective(&self) -> Result<(), ScenarioError> {
-        let o = &self.objective;
-        let nonzero = |path: &str, v: &[f64; 3]| -> Result<(), ScenarioError> {
-            for (k, x) in v.iter().enumerate() {
-                if !x.is_finite() {
-                    return Err(err(
-                        format!("{path}[{k}]"),
-                        format!("must be finite (got {x})"),
-                    ));
-                }
+/// Checks a direction set (`[objective]`, or a Pareto front's second tip force
+/// `[pareto.objective.tip-force]`, which has the same keys): the errors name the key under
+/// `prefix`.
+fn validate_directions(prefix: &str, o: &ObjectiveSpec) -> Result<(), ScenarioError> {
+    let nonzero = |path: &str, v: &[f64; 3]| -> Result<(), ScenarioError> {
+        for (k, x) in v.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(err(
+                    format!("{path}[{k}]"),
+                    format!("must be finite (got {x})"),
+                ));
             }
-            // a direction is normalised: 1e-9 of a unit is below any meaningful input
-            if v.iter().map(|x| x * x).sum::<f64>().sqrt() < 1e-9 {
-                return Err(err(path, "must be a non-zero vector"));
+        }
+        // a direction is normalised: 1e-9 of a unit is below any meaningful input
+        if v.iter().map(|x| x * x).sum::<f64>().sqrt() < 1e-9 {
+            return Err(err(path, "must be a non-zero vector"));
+        }
+        Ok(())
+    };
+    match o.directions {
+        DirectionKind::Sphere | DirectionKind::Hemisphere => {
+            if o.points < 1 || o.points > o.max_points {
+                return Err(err(
+                    format!("{prefix}.points"),
+                    format!(
+                        "must be in 1..={} (got {}); raise {prefix}.max_points for a finer set",
+                        o.max_points, o.points
+                    ),
+                ));
             }
-            Ok(())
-        };
-        match o.directions {
-            DirectionKind::Sphere | DirectionKind::Hemisphere => {
-                if o.points < 1 || o.points > o.max_points {
-                    return Err(err(
-                        "objective.points",
-                        format!(
-                            "must be in 1..={} (got {}); raise objective.max_points for a finer set",
-                            o.max_points, o.points
-                        ),
-                    ));
-                }
-                if !o.task.is_empty() {
-                    return Err(err(
-                        "objective.task",
-                        "task directions are used with `directions = \"tasks\"` only",
-                    ));
-                }
-                if o.directions == DirectionKind::Hemisphere {
-                    nonzero("objective.axis", &o.axis)?;
-                }
+            if !o.task.is_empty() {
+                return Err(err(
+                    format!("{prefix}.task"),
+                    "task directions are used with `directions = \"tasks\"` only",
+                ));
             }
-            DirectionKind::Tasks => {
-                if o.task.is_empty() {
+            if o.directions == DirectionKind::Hemisphere {
+                nonzero(&format!("{prefix}.axis"), &o.axis)?;
+            }
+        }
+        DirectionKind::Tasks => {
+            if o.task.is_empty() {
+                return Err(err(
+                    format!("{prefix}.task"),
+                    format!("`directions = \"tasks\"` needs at least one [[{prefix}.task]]"),
+                ));
+            }
+            if o.task.len() as u64 > o.max_points {
+                return Err(err(
+                    format!("{prefix}.task"),
+                    format!(
+                        "at most {prefix}.max_points = {} tasks (got {})",
+                        o.max_points,
+                        o.task.len()
+                    ),
+                ));
+            }
+            for (k, t) in o.task.iter().enumerate() {
+                nonzero(&format!("{prefix}.task[{k}].direction"), &t.direction)?;
+                if !(t.weight.is_finite() && t.weight > 0.0) {
                     return Err(err(
-                        "objective.task",
-                        "`directions = \"tasks\"` needs at least one [[objective.task]]",
+                        format!("{prefix}.task[{k}].weight"),
+                        format!("must be a finite number > 0 (got {})", t.weight),
                     ));
-                }
-                if o.task.len() as u64 > o.max_points {
-                    return Err(err(
-                        "objective.task",
-                        format!(
-                            "at most objective.max_points = {} tasks (got {})",
-                            o.max_points,
-                            o.task.len()
-                        ),
-                    ));
-                }
-                for (k, t) in o.task.iter().enumerate() {
-                    nonzero(&format!("objective.task[{k}].direction"), &t.direction)?;
-                    if !(t.weight.is_finite() && t.weight > 0.0) {
-                        return Err(err(
-                            format!("objective.task[{k}].weight"),
-                            format!("must be a finite number > 0 (got {})", t.weight),
-                        ));
-                    }
                 }
             }
         }
-        Ok(())
     }
+    Ok(())
 }

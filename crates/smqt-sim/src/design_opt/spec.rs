@@ -33,8 +33,8 @@ pub struct DesignFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub quadrotors: Option<QuadrotorCount>,
     /// `none` (default), `rotational` (attachment i is attachment 1 turned by 360°·i/N about the
-    /// tool's D axis) or `mirror` (N even: attachment i + N/2 is attachment i mirrored in the
-    /// tool's N–D plane).
+    /// tool's D axis), `mirror` (N even: attachment i + N/2 is attachment i mirrored in the
+    /// tool's N–D plane) or `dihedral` (N = 2k ≥ 4: both, [`Symmetry::Dihedral`]).
     #[serde(default)]
     pub symmetry: Symmetry,
     /// The bounds of the decision variables of every attachment. Required.
@@ -53,22 +53,79 @@ pub struct DesignFile {
     pub pareto: Option<ParetoSpec>,
 }
 
-/// The second objective of a Pareto front.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+/// The second objective of a Pareto front: `objective = "closure-margin"`, or the table
+/// `[pareto.objective.tip-force]` (the keys of `[objective]`: `directions`, `points`,
+/// `max_points`, `axis`, `task`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SecondObjective {
     /// The force-closure angular margin: how much every cone may narrow (the joints' play,
     /// a worn stop) with force closure kept (`smqt_core::design::force_closure`).
     #[default]
     ClosureMargin,
+    /// The guaranteed tip force over a second direction set (N), e.g. the force along a few
+    /// weighted task directions against the main objective's all-direction guarantee.
+    TipForce(ObjectiveSpec),
+}
+
+impl<'de> Deserialize<'de> for SecondObjective {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        const VARIANTS: &[&str] = &["closure-margin", "tip-force"];
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = SecondObjective;
+            fn expecting(&self, f: &mut core::fmt::Formatter) -> core::fmt::Result {
+                f.write_str(
+                    "\"closure-margin\" or a table `tip-force = { directions = …, … }` with the keys of [objective]",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                match v {
+                    "closure-margin" => Ok(SecondObjective::ClosureMargin),
+                    "tip-force" => Err(E::custom(
+                        "the tip force needs its direction set: write the table \
+                         [pareto.objective.tip-force] with the keys of [objective] \
+                         (directions, points, axis, task) instead of the string",
+                    )),
+                    _ => Err(E::unknown_variant(v, VARIANTS)),
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut a: A,
+            ) -> Result<Self::Value, A::Error> {
+                use serde::de::Error;
+                let Some(key) = a.next_key::<String>()? else {
+                    return Err(A::Error::custom(
+                        "an empty table: give `tip-force = { … }` or \"closure-margin\"",
+                    ));
+                };
+                let value =
+                    match key.as_str() {
+                        "tip-force" => SecondObjective::TipForce(a.next_value()?),
+                        "closure-margin" => return Err(A::Error::custom(
+                            "`closure-margin` takes no table: write objective = \"closure-margin\"",
+                        )),
+                        _ => return Err(A::Error::unknown_variant(&key, VARIANTS)),
+                    };
+                if let Some(k) = a.next_key::<String>()? {
+                    return Err(A::Error::custom(format!(
+                        "one second objective at a time (got `{k}` beside `tip-force`)"
+                    )));
+                }
+                Ok(value)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// `[pareto]`: the front of the guaranteed force against a second objective, by ε-constraint
 /// searches ([`super::front`]).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParetoSpec {
-    /// The second objective; default `closure-margin`.
+    /// The second objective; default `closure-margin`; or `[pareto.objective.tip-force]`.
     #[serde(default)]
     pub objective: SecondObjective,
     /// Designs on the front, both ends included (2..=20; fewer when a search finds no design
@@ -153,11 +210,57 @@ pub enum Symmetry {
     Rotational,
     /// Mirror in the tool's N–D plane (y → −y), N even: N/2 attachments free.
     Mirror,
+    /// Rotation and mirror (the dihedral group of order N = 2k, k ≥ 2): one attachment free;
+    /// attachment j + 1 (j < k) is it turned by 360°·j/k about the tool's D axis, attachment
+    /// k + j + 1 that one mirrored in the tool's N–D plane (y → −y) ([`super::problem`]).
+    Dihedral,
 }
 
-/// Bounds of one attachment's decision variables (shared by every free attachment). A range
-/// `[lo, hi]` with `lo = hi` fixes the variable. The joint point lies in a box (`r_min`,
-/// `r_max`) or on a tool outline (`outline`): one of the two.
+impl Symmetry {
+    /// The name in the design file.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Rotational => "rotational",
+            Self::Mirror => "mirror",
+            Self::Dihedral => "dihedral",
+        }
+    }
+
+    /// The free attachments (the search's generators) of N quadrotors.
+    pub fn free(self, n: usize) -> usize {
+        match self {
+            Self::None => n,
+            Self::Rotational | Self::Dihedral => 1,
+            Self::Mirror => n / 2,
+        }
+    }
+
+    /// Why the symmetry cannot lay out N quadrotors, if it cannot: `mirror` needs N even,
+    /// `dihedral` N = 2k ≥ 4 (for N = 2 its group is the mirror alone).
+    pub fn refusal(self, n: usize) -> Option<String> {
+        match self {
+            Self::Mirror if n % 2 == 1 => Some(format!(
+                "`mirror` pairs the attachments: it needs an even number of quadrotors, not {n}"
+            )),
+            Self::Dihedral if n % 2 == 1 || n < 4 => Some(format!(
+                "`dihedral` pairs k rotations with their mirror images: it needs N = 2k ≥ 4 \
+                 quadrotors, not {n}{}",
+                if n == 2 {
+                    " (for 2, `mirror` is the same layout)"
+                } else {
+                    ""
+                }
+            )),
+            _ => None,
+        }
+    }
+}
+
+/// Bounds of one attachment's decision variables (shared by every free attachment, unless
+/// [`AttachmentBounds::each`] overrides them for one). A range `[lo, hi]` with `lo = hi` fixes
+/// the variable. The joint point lies in a box (`r_min`, `r_max`) or on a tool outline
+/// (`outline`): one of the two.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AttachmentBounds {
@@ -182,6 +285,47 @@ pub struct AttachmentBounds {
     pub azimuth_deg: [f64; 2],
     /// Range of the cone half-angle $\phi_i$ (deg, within (0, 90]); the upper end is the joint's
     /// mechanical bound. Required.
+    pub phi_deg: [f64; 2],
+    /// `[[attachment.each]]`: per free attachment, in order, its own bounds; a key it leaves
+    /// out is the shared one above. Exactly one table per free attachment (N without
+    /// symmetry, N/2 with `mirror`, 1 with `rotational` or `dihedral`), or none (default).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub each: Vec<AttachmentOverride>,
+}
+
+/// One free attachment's own bounds (`[[attachment.each]]`): the keys of `[attachment]` but the
+/// outline (one tool, one outline: with an outline, the box keys are refused here), each
+/// optional, units and rules as there.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttachmentOverride {
+    /// Lower corner of this attachment's box (tool frame, m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_min: Option<[f64; 3]>,
+    /// Upper corner of this attachment's box (tool frame, m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub r_max: Option<[f64; 3]>,
+    /// Range of this cone axis' tilt from the tool's D axis (deg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tilt_deg: Option<[f64; 2]>,
+    /// Range of this cone axis' azimuth from N towards E (deg).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub azimuth_deg: Option<[f64; 2]>,
+    /// Range of this cone's half-angle (deg); the upper end is this joint's mechanical bound.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phi_deg: Option<[f64; 2]>,
+}
+
+/// The bounds of one free attachment, its overrides applied: what the problem decodes with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GeneratorBounds {
+    /// The box of the joint point (m): `r_min`, `r_max` (an outline's bounding box with one).
+    pub r_box: ([f64; 3], [f64; 3]),
+    /// Tilt range (deg).
+    pub tilt_deg: [f64; 2],
+    /// Azimuth range (deg).
+    pub azimuth_deg: [f64; 2],
+    /// Half-angle range (deg).
     pub phi_deg: [f64; 2],
 }
 
@@ -387,12 +531,37 @@ fn range(
     Ok(())
 }
 
-fn check_box(r_min: &[f64; 3], r_max: &[f64; 3]) -> Result<(), ScenarioError> {
+/// The key of an attachment bound: `attachment.{field}`, or `attachment.each[i].{field}` when
+/// free attachment i's table gives it.
+#[derive(Clone, Copy)]
+struct BoundKeys<'a> {
+    each: Option<(usize, &'a AttachmentOverride)>,
+}
+
+impl BoundKeys<'_> {
+    fn given(&self, field: &str) -> bool {
+        self.each.is_some_and(|(_, o)| match field {
+            "r_min" => o.r_min.is_some(),
+            "r_max" => o.r_max.is_some(),
+            "tilt_deg" => o.tilt_deg.is_some(),
+            "azimuth_deg" => o.azimuth_deg.is_some(),
+            _ => o.phi_deg.is_some(),
+        })
+    }
+    fn of(&self, field: &str) -> String {
+        match self.each {
+            Some((i, _)) if self.given(field) => format!("attachment.each[{i}].{field}"),
+            _ => format!("attachment.{field}"),
+        }
+    }
+}
+
+fn check_box(r_min: &[f64; 3], r_max: &[f64; 3], keys: BoundKeys) -> Result<(), ScenarioError> {
     for k in 0..3 {
         for (name, v) in [("r_min", r_min[k]), ("r_max", r_max[k])] {
             if !(v.is_finite() && v.abs() <= MAX_EXTENT_M) {
                 return Err(err(
-                    format!("attachment.{name}[{k}]"),
+                    format!("{}[{k}]", keys.of(name)),
                     format!(
                         "must be within ±{MAX_EXTENT_M} m of the tool's centre of mass (got {})",
                         smqt_core::shown::Num(v)
@@ -401,16 +570,44 @@ fn check_box(r_min: &[f64; 3], r_max: &[f64; 3]) -> Result<(), ScenarioError> {
             }
         }
         if r_min[k] > r_max[k] {
-            return Err(err(
-                format!("attachment.r_max[{k}]"),
-                format!(
-                    "must be ≥ attachment.r_min[{k}] = {} (got {})",
-                    r_min[k], r_max[k]
-                ),
-            ));
+            // the key given last is at fault: an attachment's own r_min against the shared r_max
+            let (lo, hi) = (keys.of("r_min"), keys.of("r_max"));
+            return Err(if keys.given("r_min") && !keys.given("r_max") {
+                err(
+                    format!("{lo}[{k}]"),
+                    format!("must be ≤ {hi}[{k}] = {} (got {})", r_max[k], r_min[k]),
+                )
+            } else {
+                err(
+                    format!("{hi}[{k}]"),
+                    format!("must be ≥ {lo}[{k}] = {} (got {})", r_min[k], r_max[k]),
+                )
+            });
         }
     }
     Ok(())
+}
+
+/// The angle ranges of one attachment's bounds (`box_too`: and its box).
+fn check_bounds(b: &GeneratorBounds, keys: BoundKeys, box_too: bool) -> Result<(), ScenarioError> {
+    if box_too {
+        check_box(&b.r_box.0, &b.r_box.1, keys)?;
+    }
+    range(&keys.of("tilt_deg"), &b.tilt_deg, 0.0, 180.0, false)?;
+    range(
+        &keys.of("azimuth_deg"),
+        &b.azimuth_deg,
+        -360.0,
+        360.0,
+        false,
+    )?;
+    if b.azimuth_deg[1] - b.azimuth_deg[0] > 360.0 {
+        return Err(err(
+            keys.of("azimuth_deg"),
+            "the range may span at most 360 degrees",
+        ));
+    }
+    range(&keys.of("phi_deg"), &b.phi_deg, 0.0, 90.0, true)
 }
 
 /// The farthest an attachment box reaches from the tool's centre of mass (m): a tool carried by
@@ -438,6 +635,36 @@ impl AttachmentBounds {
     }
 }
 
+impl AttachmentBounds {
+    /// The bounds of free attachment `g` (0-based): its `[[attachment.each]]` table's keys,
+    /// the shared ones for the keys it leaves out (all of them without tables).
+    pub fn of_generator(&self, g: usize) -> GeneratorBounds {
+        let shared = self.shared();
+        let Some(o) = self.each.get(g) else {
+            return shared;
+        };
+        GeneratorBounds {
+            r_box: (
+                o.r_min.unwrap_or(shared.r_box.0),
+                o.r_max.unwrap_or(shared.r_box.1),
+            ),
+            tilt_deg: o.tilt_deg.unwrap_or(shared.tilt_deg),
+            azimuth_deg: o.azimuth_deg.unwrap_or(shared.azimuth_deg),
+            phi_deg: o.phi_deg.unwrap_or(shared.phi_deg),
+        }
+    }
+
+    /// The shared bounds (`[attachment]` without its tables).
+    pub fn shared(&self) -> GeneratorBounds {
+        GeneratorBounds {
+            r_box: self.r_box(),
+            tilt_deg: self.tilt_deg,
+            azimuth_deg: self.azimuth_deg,
+            phi_deg: self.phi_deg,
+        }
+    }
+}
+
 /// Vertices of an outline at most (a tool's polygon, not a mesh).
 pub const MAX_OUTLINE_VERTICES: usize = 1000;
 
@@ -446,8 +673,9 @@ impl DesignFile {
     /// error names the key.
     pub fn validate(&self, n: usize) -> Result<(), ScenarioError> {
         let b = &self.attachment;
+        let shared = BoundKeys { each: None };
         match (b.r_min, b.r_max, b.outline.is_empty()) {
-            (Some(lo), Some(hi), true) => check_box(&lo, &hi)?,
+            (Some(lo), Some(hi), true) => check_box(&lo, &hi, shared)?,
             (None, None, false) => self.check_outline(n)?,
             (None, None, true) => {
                 return Err(err(
@@ -468,27 +696,11 @@ impl DesignFile {
                 return Err(err("attachment.r_max", "missing (r_min is given)"))
             }
         }
-        range("attachment.tilt_deg", &b.tilt_deg, 0.0, 180.0, false)?;
-        range(
-            "attachment.azimuth_deg",
-            &b.azimuth_deg,
-            -360.0,
-            360.0,
-            false,
-        )?;
-        if b.azimuth_deg[1] - b.azimuth_deg[0] > 360.0 {
-            return Err(err(
-                "attachment.azimuth_deg",
-                "the range may span at most 360 degrees",
-            ));
+        check_bounds(&b.shared(), shared, false)?;
+        if let Some(why) = self.symmetry.refusal(n) {
+            return Err(err("symmetry", why));
         }
-        range("attachment.phi_deg", &b.phi_deg, 0.0, 90.0, true)?;
-        if self.symmetry == Symmetry::Mirror && n % 2 == 1 {
-            return Err(err(
-                "symmetry",
-                format!("`mirror` pairs the attachments: it needs an even number of quadrotors, not {n}"),
-            ));
-        }
+        self.check_each(n)?;
         let c = &self.constraints;
         if !(c.min_separation.is_finite() && (0.0..=2.0 * MAX_EXTENT_M).contains(&c.min_separation))
         {
@@ -531,7 +743,14 @@ impl DesignFile {
                 ));
             }
         }
-        self.validate_objective()?;
+        validate_directions("objective", &self.objective)?;
+        if let Some(ParetoSpec {
+            objective: SecondObjective::TipForce(o),
+            ..
+        }) = &self.pareto
+        {
+            validate_directions("pareto.objective.tip-force", o)?;
+        }
         let o = &self.optimizer;
         if o.budget < 1 || o.budget > o.max_budget {
             return Err(err(
@@ -555,6 +774,39 @@ impl DesignFile {
                 "optimizer.initial_step",
                 format!("must be in (0, 1] (got {})", o.initial_step),
             ));
+        }
+        Ok(())
+    }
+
+    /// `[[attachment.each]]`: one table per free attachment, each checked as the shared bounds
+    /// are, the errors at its own keys.
+    fn check_each(&self, n: usize) -> Result<(), ScenarioError> {
+        let b = &self.attachment;
+        let free = self.symmetry.free(n);
+        if !b.each.is_empty() && b.each.len() != free {
+            return Err(err(
+                "attachment.each",
+                format!(
+                    "{} tables, but N = {n} with symmetry `{}` has {free} free attachment{}: \
+                     give exactly {free} [[attachment.each]] tables, one per free attachment, or none",
+                    b.each.len(),
+                    self.symmetry.name(),
+                    if free == 1 { "" } else { "s" }
+                ),
+            ));
+        }
+        let on_outline = !b.outline.is_empty();
+        for (i, o) in b.each.iter().enumerate() {
+            let keys = BoundKeys { each: Some((i, o)) };
+            if on_outline && (o.r_min.is_some() || o.r_max.is_some()) {
+                let field = if o.r_min.is_some() { "r_min" } else { "r_max" };
+                return Err(err(
+                    keys.of(field),
+                    "the joints lie on attachment.outline: an attachment's own box needs the \
+                     shared bounds to be a box (r_min, r_max), not an outline",
+                ));
+            }
+            check_bounds(&b.of_generator(i), keys, !on_outline)?;
         }
         Ok(())
     }
@@ -598,6 +850,9 @@ impl DesignFile {
             Symmetry::None => true,
             Symmetry::Rotational => outline.has_rotational_symmetry(n, 1e-6),
             Symmetry::Mirror => outline.has_mirror_symmetry(1e-6),
+            Symmetry::Dihedral => {
+                outline.has_rotational_symmetry(n / 2, 1e-6) && outline.has_mirror_symmetry(1e-6)
+            }
         };
         if !fits {
             return Err(err(
@@ -606,6 +861,7 @@ impl DesignFile {
                     "the outline is not {} symmetric: the derived joint points would leave it",
                     match self.symmetry {
                         Symmetry::Rotational => format!("{n}-fold rotationally"),
+                        Symmetry::Dihedral => format!("{}-fold rotationally and mirror", n / 2),
                         _ => "mirror".into(),
                     }
                 ),
@@ -613,73 +869,75 @@ impl DesignFile {
         }
         Ok(())
     }
+}
 
-    fn validate_objective(&self) -> Result<(), ScenarioError> {
-        let o = &self.objective;
-        let nonzero = |path: &str, v: &[f64; 3]| -> Result<(), ScenarioError> {
-            for (k, x) in v.iter().enumerate() {
-                if !x.is_finite() {
-                    return Err(err(
-                        format!("{path}[{k}]"),
-                        format!("must be finite (got {x})"),
-                    ));
-                }
+/// Checks a direction set (`[objective]`, or a Pareto front's second tip force
+/// `[pareto.objective.tip-force]`, which has the same keys): the errors name the key under
+/// `prefix`.
+fn validate_directions(prefix: &str, o: &ObjectiveSpec) -> Result<(), ScenarioError> {
+    let nonzero = |path: &str, v: &[f64; 3]| -> Result<(), ScenarioError> {
+        for (k, x) in v.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(err(
+                    format!("{path}[{k}]"),
+                    format!("must be finite (got {x})"),
+                ));
             }
-            // a direction is normalised: 1e-9 of a unit is below any meaningful input
-            if v.iter().map(|x| x * x).sum::<f64>().sqrt() < 1e-9 {
-                return Err(err(path, "must be a non-zero vector"));
+        }
+        // a direction is normalised: 1e-9 of a unit is below any meaningful input
+        if v.iter().map(|x| x * x).sum::<f64>().sqrt() < 1e-9 {
+            return Err(err(path, "must be a non-zero vector"));
+        }
+        Ok(())
+    };
+    match o.directions {
+        DirectionKind::Sphere | DirectionKind::Hemisphere => {
+            if o.points < 1 || o.points > o.max_points {
+                return Err(err(
+                    format!("{prefix}.points"),
+                    format!(
+                        "must be in 1..={} (got {}); raise {prefix}.max_points for a finer set",
+                        o.max_points, o.points
+                    ),
+                ));
             }
-            Ok(())
-        };
-        match o.directions {
-            DirectionKind::Sphere | DirectionKind::Hemisphere => {
-                if o.points < 1 || o.points > o.max_points {
-                    return Err(err(
-                        "objective.points",
-                        format!(
-                            "must be in 1..={} (got {}); raise objective.max_points for a finer set",
-                            o.max_points, o.points
-                        ),
-                    ));
-                }
-                if !o.task.is_empty() {
-                    return Err(err(
-                        "objective.task",
-                        "task directions are used with `directions = \"tasks\"` only",
-                    ));
-                }
-                if o.directions == DirectionKind::Hemisphere {
-                    nonzero("objective.axis", &o.axis)?;
-                }
+            if !o.task.is_empty() {
+                return Err(err(
+                    format!("{prefix}.task"),
+                    "task directions are used with `directions = \"tasks\"` only",
+                ));
             }
-            DirectionKind::Tasks => {
-                if o.task.is_empty() {
+            if o.directions == DirectionKind::Hemisphere {
+                nonzero(&format!("{prefix}.axis"), &o.axis)?;
+            }
+        }
+        DirectionKind::Tasks => {
+            if o.task.is_empty() {
+                return Err(err(
+                    format!("{prefix}.task"),
+                    format!("`directions = \"tasks\"` needs at least one [[{prefix}.task]]"),
+                ));
+            }
+            if o.task.len() as u64 > o.max_points {
+                return Err(err(
+                    format!("{prefix}.task"),
+                    format!(
+                        "at most {prefix}.max_points = {} tasks (got {})",
+                        o.max_points,
+                        o.task.len()
+                    ),
+                ));
+            }
+            for (k, t) in o.task.iter().enumerate() {
+                nonzero(&format!("{prefix}.task[{k}].direction"), &t.direction)?;
+                if !(t.weight.is_finite() && t.weight > 0.0) {
                     return Err(err(
-                        "objective.task",
-                        "`directions = \"tasks\"` needs at least one [[objective.task]]",
+                        format!("{prefix}.task[{k}].weight"),
+                        format!("must be a finite number > 0 (got {})", t.weight),
                     ));
-                }
-                if o.task.len() as u64 > o.max_points {
-                    return Err(err(
-                        "objective.task",
-                        format!(
-                            "at most objective.max_points = {} tasks (got {})",
-                            o.max_points,
-                            o.task.len()
-                        ),
-                    ));
-                }
-                for (k, t) in o.task.iter().enumerate() {
-                    nonzero(&format!("objective.task[{k}].direction"), &t.direction)?;
-                    if !(t.weight.is_finite() && t.weight > 0.0) {
-                        return Err(err(
-                            format!("objective.task[{k}].weight"),
-                            format!("must be a finite number > 0 (got {})", t.weight),
-                        ));
-                    }
                 }
             }
         }
-        Ok(())
     }
+    Ok(())
 }

@@ -244,13 +244,28 @@ fn what_no_search_can_fix_is_refused_before_it() {
     );
 }
 
-/// The shipped example parses and checks.
+/// The shipped examples parse and check.
 #[test]
 fn the_shipped_example_parses() {
     let text = include_str!("../../../../designs/s3qt-optimize.toml");
     let (f, n) = parse("designs/s3qt-optimize.toml", text).unwrap();
     assert_eq!(n.counts, [3]);
     assert_eq!(problem::<3>(&f).unwrap().dimension(), 6);
+    for (name, text) in [
+        (
+            "designs/s3qt-pareto.toml",
+            include_str!("../../../../designs/s3qt-pareto.toml"),
+        ),
+        (
+            "designs/s3qt-pareto-tasks.toml",
+            include_str!("../../../../designs/s3qt-pareto-tasks.toml"),
+        ),
+    ] {
+        let (f, n) = parse(name, text).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(n.counts, [3], "{name}");
+        assert!(f.pareto.is_some(), "{name}");
+        problem::<3>(&f).unwrap();
+    }
 }
 
 /// The rotor disks (Hummingbirds: arm 0.17 m + 0.1 m propellers, ρ = 0.27 m) on the slice:

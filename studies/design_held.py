@@ -69,8 +69,9 @@ class Design:
 DESIGNS = [
     # "before" of `smqt design --optimize designs/s3qt-optimize.toml --json`
     Design("design-s3qt-preset-load", "S3QT preset", 5.682674497009082, 0.1),
-    # "after", CMA-ES seed 2, budget 600
-    Design("design-s3qt-opt3-load", "optimised, N = 3", 16.530336464400303, 0.3),
+    # "after", CMA-ES seed 2, budget 600 (16.530 N reported; 16.409 N with the base scenario's
+    # 2-N least axial thrust, which the search did not have: the preset and N = 4 keep theirs)
+    Design("design-s3qt-opt3-load", "optimised, N = 3", 16.409369752198817, 0.3),
     # "after", quadrotors = 4, CMA-ES seed 3, budget 2000
     Design("design-s3qt-opt4-load", "optimised, N = 4", 21.42749507599309, 0.4),
 ]

@@ -748,3 +748,99 @@ fn capability_s2qt_anchor() {
         AllocationStatus::BestEffort
     );
 }
+
+// ---------------------------------------------------------------- least axial thrust
+
+/// `random_model` with a least axial thrust cᵢ on every quadrotor, from 0.1 to 0.8 of the largest
+/// the model accepts (4 f_max cos φᵢ).
+fn random_model_with_floor<const N: usize>(rng: &mut ChaCha8Rng) -> SmqtModel<N> {
+    let m = random_model::<N>(rng);
+    let mut p = *m.params();
+    for i in 0..N {
+        let max = m.thrust_max()[i] * m.cones()[i].cos;
+        p.quadrotors[i].min_axial_thrust = rng.random_range(0.1..0.8) * max;
+    }
+    SmqtModel::new(p).expect("floors inside the accepted range")
+}
+
+/// Real-time (the floor's closed-form projection, `cone::project_with_jacobian_floor`) against
+/// clarabel (the floor as one linear row `p_iᵀΓ_i ≥ c_i`, interior point, not polished) on random
+/// feasible problems with a least axial thrust on every quadrotor. Tolerances from clarabel's
+/// unpolished accuracy: its answer stops near a 1e-8 scaled residual, so the objective agrees
+/// closely (measured ≤ 4.3e-8 relative; bound 1e-6, the sharp check) while Γ, whose error enters
+/// the objective only to second order, is looser (measured up to 2.0e-3 N; bound 5e-3 N); the real-time answer
+/// meets the wrench to 1e-8 and every floor to 1e-9 N. Counts how often a floor is active at the
+/// optimum (the new pieces of the projection are exercised, not just present).
+fn floor_batch<const N: usize>(seed: u64, problems: usize) -> (usize, usize) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut done, mut floor_active) = (0, 0);
+    let mut worst: (Real, Real) = (0.0, 0.0);
+    while done < problems {
+        let m = random_model_with_floor::<N>(&mut rng);
+        let limits = rng.random_bool(0.5);
+        let cfg = random_config::<N>(&mut rng, limits);
+        let mut rt = RealtimeAllocator::new(&m, cfg).unwrap();
+        let mut cl = ClarabelAllocator::new(m, cfg).expect("clarabel setup");
+        let floors = m.min_axial_thrust();
+        for _ in 0..5 {
+            // a feasible wrench: every Γ⁰ᵢ in its cone, above its floor, inside its ball
+            let g0: [Vec3; N] = core::array::from_fn(|i| loop {
+                let g = random_gamma_in_cone(&mut rng, &m, i);
+                if m.cones()[i].axis.dot(&g) >= floors[i] {
+                    break g;
+                }
+            });
+            let w = wrench_of(&m, &g0);
+            let tag = format!("N={N} problem {done} w={w:?}");
+            let a = rt.allocate(&w);
+            let b = cl.allocate(&w);
+            assert_eq!(
+                a.status,
+                AllocationStatus::Optimal,
+                "{tag}: real-time {a:?}"
+            );
+            assert_eq!(b.status, AllocationStatus::Optimal, "{tag}: clarabel {b:?}");
+            assert_feasible(&m, limits, &a, &format!("{tag} real-time"));
+            let ra = max_abs(&(wrench_of(&m, &a.gammas) - w));
+            assert!(ra <= 1e-8, "{tag}: real-time wrench residual {ra}");
+            let mut active = false;
+            #[allow(clippy::needless_range_loop)]
+            // i indexes four arrays of the model and both answers
+            for i in 0..N {
+                let axial = m.cones()[i].axis.dot(&a.gammas[i]);
+                assert!(
+                    axial >= floors[i] - 1e-9,
+                    "{tag}: Γ{i} axial {axial} < {}",
+                    floors[i]
+                );
+                active |= axial <= floors[i] + 1e-6;
+                let d = (a.gammas[i] - b.gammas[i]).norm();
+                assert!(d <= 5e-3, "{tag}: Γ{i} differs by {d} N");
+                worst.0 = worst.0.max(d);
+            }
+            let rel = (a.objective - b.objective).abs() / b.objective.abs().max(1e-12);
+            assert!(
+                rel <= 1e-6,
+                "{tag}: objective {} vs {} (rel {rel})",
+                a.objective,
+                b.objective
+            );
+            worst.1 = worst.1.max(rel);
+            floor_active += usize::from(active);
+            done += 1;
+        }
+    }
+    eprintln!(
+        "N={N}: largest Γ difference {:.2e} N, objective {:.2e} relative",
+        worst.0, worst.1
+    );
+    (done, floor_active)
+}
+
+#[test]
+fn least_axial_thrust_realtime_vs_clarabel() {
+    let (n3, a3) = floor_batch::<3>(31, 600);
+    let (n4, a4) = floor_batch::<4>(41, 600);
+    eprintln!("N=3: {a3} of {n3} with a floor active; N=4: {a4} of {n4}");
+    assert!(a3 > 100 && a4 > 100, "floors active: {a3}, {a4}");
+}

@@ -9,7 +9,8 @@ loop": the first load not held there is 0.98-0.99 × the static capability sₖ,
 saturated), 0.9 sₖ and 0.95 sₖ must be held (no saturated allocation, tip within 5 cm) and 1.03 sₖ
 must saturate the allocation or diverge. The margins (10 % and 5 % below, 3 % above) are wider
 than the closed loop's measured 1-2 % shortfall along these two directions (held 0.984 and
-0.983 sₖ, first not held 0.993 and 0.995 sₖ in the shipped study, with its 50-ms tip-force filter). Six runs of the CLI
+0.985 sₖ, first not held 0.993 and 0.997 sₖ in the shipped study, with its 50-ms tip-force filter
+and 2-N least axial thrust). Six runs of the CLI
 (``$SMQT_BIN``), two workers: about 5 s.
 """
 

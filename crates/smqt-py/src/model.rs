@@ -91,6 +91,7 @@ pub fn spec_of<const N: usize>(m: &SmqtModel<N>) -> ModelSpec {
                     rotor_drag_coefficient: Some(q.rotor_drag_coefficient),
                     rotor_thrust_max: Some(q.rotor_thrust_max),
                     motor_time_constant: Some(q.motor_time_constant),
+                    min_axial_thrust: (q.min_axial_thrust > 0.0).then_some(q.min_axial_thrust),
                 })
                 .collect(),
         ),

@@ -372,7 +372,7 @@ fn item5_an_inertia_violating_the_triangle_inequality_is_refused() {
 #[test]
 fn item6_model_quadrotor_values_are_reported_at_model_quadrotor() {
     type Set = fn(&mut QuadSpec);
-    let cases: [(&str, Set, &str); 8] = [
+    let cases: [(&str, Set, &str); 10] = [
         ("arm_length", |q| q.arm_length = Some(0.0), "got 0"),
         ("mass", |q| q.mass = Some(0.0), "got 0"),
         ("mass", |q| q.mass = Some(f64::NAN), "finite"),
@@ -400,6 +400,17 @@ fn item6_model_quadrotor_values_are_reported_at_model_quadrotor() {
             "rotor_thrust_coefficient",
             |q| q.rotor_thrust_coefficient = Some(0.0),
             "got 0",
+        ),
+        (
+            "min_axial_thrust",
+            |q| q.min_axial_thrust = Some(-1.0),
+            "from 0 to",
+        ),
+        (
+            // above 4 × 5 N × cos 65° = 8.45 N (the pose scenario's quadrotors and cones)
+            "min_axial_thrust",
+            |q| q.min_axial_thrust = Some(9.0),
+            "not 9",
         ),
     ];
     for (key, set, word) in cases {

@@ -66,6 +66,11 @@ pub enum ConeRegion {
     Sphere,
     /// Onto the circle where the cone meets the sphere: $\Pi(x) = \lambda e$.
     Rim,
+    /// Onto the floor $p^\top x = c$ (a least axial thrust, [`project_with_jacobian_floor`]),
+    /// inside its disk: $\Pi(x) = c\,p + x_\perp$.
+    Floor,
+    /// Onto the floor's circle $p^\top x = c$, $|x_\perp| = c\tan\phi$: $\Pi(x) = c\,p + c\tan\phi\,u$.
+    FloorRim,
 }
 
 /// A projection with its generalised Jacobian.
@@ -454,5 +459,169 @@ mod tests {
         let on = e * 3.0;
         let pb = project_with_jacobian(&cone, 5.0, &on);
         assert!((pb.point - on).norm() < 1e-14);
+    }
+}
+
+/// $\Pi_{K_\lambda\cap F}(x)$ with its generalised Jacobian, $F = \{p^\top x\ge c\}$ the floor of a
+/// least axial thrust $c$ (`floor`, N; ≤ 0: none, exactly [`project_with_jacobian`]). With
+/// $c \le \lambda\cos\phi$ (checked by the model) the set's section at $p^\top x = c$ is the disk of
+/// radius $\rho = c\tan\phi$ about $c\,p$, inside the ball.
+///
+/// **Why two steps suffice.** If $\Pi_{K_\lambda}(x)$ meets the floor it is the answer (the nearest
+/// point of a superset that lies in the subset). Otherwise the answer lies on the plane
+/// $p^\top x = c$: were it inside the half-space it would be a local, hence (convexity) the
+/// global, minimiser of the distance over $K_\lambda$, i.e. $\Pi_{K_\lambda}(x)$, which is not in
+/// $F$. On the plane it is the projection onto the disk: $c\,p + x_\perp\min(1, \rho/|x_\perp|)$,
+/// with Jacobian $I - pp^\top$ inside the disk and $(\rho/|x_\perp|)(I - pp^\top - uu^\top)$ on its
+/// circle ($u = x_\perp/|x_\perp|$): the derivative of each smooth piece, an element of the
+/// B-subdifferential, as the other regions' are.
+#[inline]
+pub fn project_with_jacobian_floor(cone: &Cone, radius: Real, floor: Real, x: &Vec3) -> Projection {
+    let p = project_with_jacobian(cone, radius, x);
+    if floor <= 0.0 || cone.axis.dot(&p.point) >= floor {
+        return p;
+    }
+    let sp = axial_parts(cone, x);
+    let rho = floor * cone.sin / cone.cos;
+    let plane = Mat3::identity() - cone.axis * cone.axis.transpose();
+    if sp.b <= rho {
+        Projection {
+            point: cone.axis * floor + sp.perp,
+            jacobian: plane,
+            region: ConeRegion::Floor,
+        }
+    } else {
+        let u = sp.perp / sp.b;
+        Projection {
+            point: cone.axis * floor + u * rho,
+            jacobian: (plane - u * u.transpose()) * (rho / sp.b),
+            region: ConeRegion::FloorRim,
+        }
+    }
+}
+
+#[cfg(test)]
+mod floor_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn mk_cone(axis: Vec3, phi: Real) -> Cone {
+        let axis = axis.normalize();
+        Cone {
+            axis,
+            half_angle: phi,
+            cos: phi.cos(),
+            sin: phi.sin(),
+        }
+    }
+
+    /// Dykstra's alternating projections between $K_\lambda$ ([`project_cone_ball`], tested
+    /// against a brute-force search above) and the half-space $p^\top x \ge c$: it converges to
+    /// the projection onto their intersection (Boyle & Dykstra 1986), independently of the
+    /// two-step argument of [`project_with_jacobian_floor`]. 20 000 sweeps.
+    fn dykstra(cone: &Cone, radius: Real, floor: Real, x: &Vec3) -> Vec3 {
+        let (mut y, mut p, mut q) = (*x, Vec3::zeros(), Vec3::zeros());
+        for _ in 0..20_000 {
+            let a = project_cone_ball(cone, radius, &(y + p));
+            p += y - a;
+            let b = a + q;
+            let t = cone.axis.dot(&b);
+            let h = if t >= floor {
+                b
+            } else {
+                b + cone.axis * (floor - t)
+            };
+            q = b - h;
+            y = h;
+        }
+        y
+    }
+
+    fn unit(th: Real, ps: Real) -> Vec3 {
+        Vec3::new(th.sin() * ps.cos(), th.sin() * ps.sin(), th.cos())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// The floor's projection against Dykstra's (to 1e-7 of |x| + λ: what 20 000 sweeps give
+        /// on these sets), and it meets the cone, the ball and the floor.
+        #[test]
+        fn the_floor_projection_matches_dykstra(
+            th in 0.0..core::f64::consts::PI, ps in 0.0..core::f64::consts::TAU,
+            phi in 0.1..1.4f64,
+            xth in 0.0..core::f64::consts::PI, xps in 0.0..core::f64::consts::TAU, xn in 0.0..30.0f64,
+            radius in 2.0..20.0f64, frac in 0.05..1.0f64,
+        ) {
+            let cone = mk_cone(unit(th, ps), phi);
+            let floor = frac * radius * cone.cos;
+            let x = unit(xth, xps) * xn;
+            let got = project_with_jacobian_floor(&cone, radius, floor, &x);
+            let reference = dykstra(&cone, radius, floor, &x);
+            let tol = 1e-7 * (xn + radius);
+            prop_assert!((got.point - reference).norm() <= tol,
+                "{:?} vs {:?} ({:?})", got.point, reference, got.region);
+            prop_assert!(cone.axis.dot(&got.point) >= floor - 1e-12 * radius);
+            prop_assert!(got.point.norm() <= radius * (1.0 + 1e-12));
+            prop_assert!(cone.axis.dot(&got.point) >= got.point.norm() * cone.cos - 1e-12 * radius);
+        }
+
+        /// Its Jacobian against central differences (h = 1e-6 |x|, to 1e-5), where the region
+        /// does not change across the stencil (the derivative of the piece it is on).
+        #[test]
+        fn the_floor_jacobian_matches_finite_differences(
+            th in 0.0..core::f64::consts::PI, ps in 0.0..core::f64::consts::TAU,
+            phi in 0.1..1.4f64,
+            xth in 0.0..core::f64::consts::PI, xps in 0.0..core::f64::consts::TAU, xn in 0.5..30.0f64,
+            radius in 2.0..20.0f64, frac in 0.05..1.0f64,
+        ) {
+            let cone = mk_cone(unit(th, ps), phi);
+            let floor = frac * radius * cone.cos;
+            let x = unit(xth, xps) * xn;
+            let at = project_with_jacobian_floor(&cone, radius, floor, &x);
+            let h = 1e-6 * xn;
+            for k in 0..3 {
+                let mut e = Vec3::zeros();
+                e[k] = h;
+                let plus = project_with_jacobian_floor(&cone, radius, floor, &(x + e));
+                let minus = project_with_jacobian_floor(&cone, radius, floor, &(x - e));
+                if plus.region != at.region || minus.region != at.region {
+                    continue;
+                }
+                let fd = (plus.point - minus.point) / (2.0 * h);
+                let col = at.jacobian.column(k).into_owned();
+                prop_assert!((fd - col).norm() <= 1e-5, "{:?}: {fd:?} vs {col:?}", at.region);
+            }
+        }
+    }
+
+    #[test]
+    fn no_floor_is_the_plain_projection_and_each_new_piece_is_reached() {
+        let cone = mk_cone(Vec3::new(0.2, -0.1, 1.0), 0.6);
+        let (radius, floor) = (10.0, 3.0);
+        let x = Vec3::new(4.0, -2.0, -7.0);
+        assert_eq!(
+            project_with_jacobian_floor(&cone, radius, 0.0, &x),
+            project_with_jacobian(&cone, radius, &x)
+        );
+        // below the floor, near the axis: onto the disk; far out sideways: onto its circle
+        let below = cone.axis * 1.0;
+        assert_eq!(
+            project_with_jacobian_floor(&cone, radius, floor, &below).region,
+            ConeRegion::Floor
+        );
+        let (u, _) = {
+            let t = if cone.axis.x.abs() < 0.9 {
+                Vec3::x()
+            } else {
+                Vec3::y()
+            };
+            let u = cone.axis.cross(&t).normalize();
+            (u, ())
+        };
+        let side = cone.axis * 0.5 + u * 3.0;
+        let p = project_with_jacobian_floor(&cone, radius, floor, &side);
+        assert_eq!(p.region, ConeRegion::FloorRim);
+        assert!((p.point - (cone.axis * floor + u * (floor * 0.6f64.tan()))).norm() < 1e-12);
     }
 }

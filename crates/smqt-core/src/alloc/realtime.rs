@@ -36,6 +36,12 @@
 //! method would factor a larger KKT system 10–20 times, and first-order methods (ADMM,
 //! projected gradient) need hundreds of iterations for 1e-10 accuracy.
 //!
+//! **Least axial thrust.** A quadrotor with `min_axial_thrust` $c_i > 0$ adds the half-space
+//! $p_i^\top\Gamma_i \ge c_i$ to $\mathcal K_i$; the method is unchanged, with
+//! [`super::cone::project_with_jacobian_floor`] as $\Pi_{\mathcal K_i}$ (two more pieces: the floor's
+//! disk and its circle). Such a quadrotor never reaches its polar cone, so rule 3 below does not
+//! fire for it; rules 2 and 4 still bound an infeasible wrench.
+//!
 //! **Start point (warm start).** The cold start is the unconstrained optimum
 //! $y_0 = (BW^{-1}B^\top)^{-1}w$ (the inverse is computed once per model): when no cone and no
 //! bound is active it is the answer, with zero iterations. The last converged dual of the previous
@@ -97,7 +103,7 @@
 
 use nalgebra::Cholesky;
 
-use super::cone::{project_with_jacobian, ConeRegion};
+use super::cone::{project_with_jacobian_floor, ConeRegion};
 use super::{Allocate, Allocation, AllocationStatus, AllocatorConfig, AllocatorConfigError};
 use crate::check;
 use crate::model::Cone;
@@ -127,6 +133,8 @@ pub struct RealtimeAllocator<const N: usize> {
     inv_w: [Real; N],
     /// $\lambda_{\max,i}$ (N), or infinity without thrust limits
     radius: [Real; N],
+    /// the least axial thrust $c_i$ (N; 0 = none: `SmqtModel::min_axial_thrust`)
+    floor: [Real; N],
     /// $1 + |r_i|$ (rounding scale of the moment rows)
     lever: [Real; N],
     /// $B_iB_i^\top / w_i$
@@ -235,6 +243,7 @@ impl<const N: usize> RealtimeAllocator<N> {
             effectiveness,
             inv_w,
             radius,
+            floor: model.min_axial_thrust(),
             lever,
             bbt,
             missing,
@@ -296,7 +305,7 @@ impl<const N: usize> RealtimeAllocator<N> {
         let mut scale = inf_norm(w);
         for i in 0..N {
             let z = (yf + ym.cross(&self.r[i])) * self.inv_w[i];
-            let p = project_with_jacobian(&self.cones[i], self.radius[i], &z);
+            let p = project_with_jacobian_floor(&self.cones[i], self.radius[i], self.floor[i], &z);
             let gam = p.point;
             force += gam;
             moment += self.r[i].cross(&gam);

@@ -25,6 +25,8 @@ pub enum Field {
     RotorThrustMax(usize),
     /// `quadrotors[i].motor_time_constant`
     MotorTimeConstant(usize),
+    /// `quadrotors[i].min_axial_thrust`
+    MinAxialThrust(usize),
     /// `attachments[i].r`
     AttachmentPoint(usize),
     /// `attachments[i].p`
@@ -51,6 +53,7 @@ impl fmt::Display for Field {
             Field::DragCoefficient(i) => write!(f, "quadrotors[{i}].rotor_drag_coefficient"),
             Field::RotorThrustMax(i) => write!(f, "quadrotors[{i}].rotor_thrust_max"),
             Field::MotorTimeConstant(i) => write!(f, "quadrotors[{i}].motor_time_constant"),
+            Field::MinAxialThrust(i) => write!(f, "quadrotors[{i}].min_axial_thrust"),
             Field::AttachmentPoint(i) => write!(f, "attachments[{i}].r"),
             Field::ConeAxis(i) => write!(f, "attachments[{i}].p"),
             Field::ConeHalfAngle(i) => write!(f, "attachments[{i}].phi"),
@@ -102,6 +105,16 @@ pub enum ModelError {
         /// the offending value (rad)
         value: Real,
     },
+    /// A least axial thrust below 0 or above $4 f_{\max}\cos\phi_i$ (the largest the thrust ball
+    /// holds on the whole cone).
+    MinAxialThrustOutOfRange {
+        /// the parameter
+        field: Field,
+        /// the offending value (N)
+        value: Real,
+        /// the largest accepted (N)
+        max: Real,
+    },
     /// A zero cone axis.
     ZeroConeAxis {
         /// the parameter
@@ -152,6 +165,13 @@ impl fmt::Display for ModelError {
                 crate::shown::Num(value)
             ),
             ModelError::ZeroConeAxis { field } => write!(f, "{field}: cone axis must be non-zero"),
+            ModelError::MinAxialThrustOutOfRange { field, value, max } => write!(
+                f,
+                "{field}: must be from 0 to {} N (4 × rotor_thrust_max × cos φ: the thrust ball must \
+                 hold the floor's whole circle), not {}",
+                crate::shown::Num(max),
+                crate::shown::Num(value)
+            ),
             ModelError::CoincidentAttachments { i, j } => write!(
                 f,
                 "attachments[{i}].r and attachments[{j}].r coincide (closer than {COINCIDENT_TOLERANCE} m)"

@@ -113,6 +113,15 @@ impl<const N: usize> SmqtModel<N> {
             }
             cones[i] = Cone::new(a.p / pn, a.phi);
             points[i] = a.r;
+            let floor_max = q.thrust_max() * cones[i].cos;
+            let floor = q.min_axial_thrust;
+            if !(floor >= 0.0 && floor <= floor_max) {
+                return Err(ModelError::MinAxialThrustOutOfRange {
+                    field: Field::MinAxialThrust(i),
+                    value: floor,
+                    max: floor_max,
+                });
+            }
         }
         let effectiveness = Effectiveness::new(&points);
         for i in 0..N {
@@ -163,6 +172,17 @@ impl<const N: usize> SmqtModel<N> {
     /// The joint cones (unit axes).
     pub fn cones(&self) -> &[Cone; N] {
         &self.cones
+    }
+    /// Per quadrotor the least axial thrust $p_i^\top\Gamma_i$ the allocation keeps (N; 0 = none).
+    pub fn min_axial_thrust(&self) -> [Real; N] {
+        core::array::from_fn(|i| self.params.quadrotors[i].min_axial_thrust)
+    }
+    /// Whether any quadrotor has a least axial thrust.
+    pub fn has_axial_floor(&self) -> bool {
+        self.params
+            .quadrotors
+            .iter()
+            .any(|q| q.min_axial_thrust > 0.0)
     }
     /// The effectiveness matrix $B(r) = [I\cdots I;\ S(r_1)\cdots S(r_N)]$ of eq. (4), by blocks
     /// (built once here; every allocator reads it, see [`Effectiveness`]).

@@ -38,6 +38,14 @@ pub struct QuadrotorParams {
     pub rotor_thrust_max: Real,
     /// First-order motor (thrust) time constant (s).
     pub motor_time_constant: Real,
+    /// Least thrust along its cone axis the allocation may give it (N, ≥ 0; 0 = none): every
+    /// allocator and the capability SOCPs keep $p_i^\top\Gamma_i \ge$ this, so that the quadrotor
+    /// keeps a collective thrust at which its mixer has roll/pitch authority left (at a low
+    /// collective two rotors reach zero and the thrust direction can no longer be turned: see
+    /// docs/STUDIES.md, "Design optimiser, closed loop"). At most $4 f_{\max}\cos\phi_i$ (the
+    /// thrust ball must hold the floor's whole circle).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub min_axial_thrust: Real,
 }
 
 impl QuadrotorParams {

@@ -17,6 +17,7 @@ pub fn hummingbird() -> QuadrotorParams {
         rotor_thrust_coefficient: 6.1e-6,
         rotor_drag_coefficient: 6.1e-6 * 0.016,
         rotor_thrust_max: 5.0,
+        min_axial_thrust: 0.0,
         motor_time_constant: 0.02,
     }
 }

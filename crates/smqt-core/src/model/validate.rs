@@ -215,7 +215,7 @@ mod tests {
     fn validation_names_each_field() {
         let base = ModelParams::<2>::s2qt_prototype();
         type Case = (fn(&mut ModelParams<2>), &'static str);
-        let cases: [Case; 14] = [
+        let cases: [Case; 17] = [
             (|p| p.tool.mass = -1.0, "tool.mass"),
             (|p| p.tool.mass = Real::NAN, "tool.mass"),
             (|p| p.tool.inertia[(0, 1)] = 0.1, "tool.inertia"),
@@ -236,6 +236,19 @@ mod tests {
             (
                 |p| p.quadrotors[0].motor_time_constant = -0.01,
                 "quadrotors[0].motor_time_constant",
+            ),
+            (
+                |p| p.quadrotors[1].min_axial_thrust = -0.5,
+                "quadrotors[1].min_axial_thrust",
+            ),
+            (
+                // above 4 f_max cos φ (20 N × cos 65° ≈ 8.5 N for the presets)
+                |p| p.quadrotors[0].min_axial_thrust = 20.0,
+                "quadrotors[0].min_axial_thrust",
+            ),
+            (
+                |p| p.quadrotors[0].min_axial_thrust = Real::NAN,
+                "quadrotors[0].min_axial_thrust",
             ),
             (|p| p.attachments[1].phi = 0.0, "attachments[1].phi"),
             (|p| p.attachments[0].phi = 1.6, "attachments[0].phi"),

@@ -25,8 +25,8 @@ use smqt_core::{SmqtModel, ToolState, Vec3};
 
 use super::{attitude_from_deg, steps_per, Scenario, ScenarioError};
 use crate::config::{
-    check_sizes, controller_error, two_quadrotor_model, AllocatorChoice, AttitudeConfig,
-    ControllerConfig, ControllerKind, DivergenceBounds, RunConfig, Timing,
+    check_sizes, controller_error, two_quadrotor_model, AllocatorChoice, AllocatorKind,
+    AttitudeConfig, ControllerConfig, ControllerKind, DivergenceBounds, RunConfig, Timing,
 };
 use crate::disturbance::{Disturbances, Gust, TipForcePulse, Wind};
 use crate::sensor::{NoiseStd, SensorConfig};
@@ -53,6 +53,13 @@ impl Scenario {
             .config
             .validate()
             .map_err(|e| ScenarioError::from_core(format!("allocator.{}", e.field()), &e))?;
+        if self.allocator.kind == AllocatorKind::ClosedForm && model.has_axial_floor() {
+            return Err(ScenarioError::new(
+                "allocator.kind",
+                "closed-form (eqs. 14-16) does not keep a least axial thrust \
+                 (model.quadrotors[i].min_axial_thrust > 0): use realtime or clarabel",
+            ));
+        }
         let attitude = AttitudeConfig {
             gains: self.attitude.gains(),
             yaw: self.attitude.yaw(),

@@ -68,6 +68,9 @@ pub struct QuadSpec {
     /// Motor time constant (s).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub motor_time_constant: Option<f64>,
+    /// Least thrust along the cone axis the allocation keeps (N; `QuadrotorParams::min_axial_thrust`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_axial_thrust: Option<f64>,
 }
 
 impl QuadSpec {
@@ -81,6 +84,7 @@ impl QuadSpec {
             "rotor_drag_coefficient" => self.rotor_drag_coefficient.is_some(),
             "rotor_thrust_max" => self.rotor_thrust_max.is_some(),
             "motor_time_constant" => self.motor_time_constant.is_some(),
+            "min_axial_thrust" => self.min_axial_thrust.is_some(),
             _ => false,
         }
     }
@@ -106,6 +110,9 @@ impl QuadSpec {
         }
         if let Some(v) = self.motor_time_constant {
             q.motor_time_constant = v;
+        }
+        if let Some(v) = self.min_axial_thrust {
+            q.min_axial_thrust = v;
         }
     }
 }
@@ -306,6 +313,7 @@ fn model_error(e: &smqt_core::ModelError) -> ScenarioError {
         | E::InertiaNotPhysical { field }
         | E::TooLarge { field, .. }
         | E::ConeAngleOutOfRange { field, .. }
+        | E::MinAxialThrustOutOfRange { field, .. }
         | E::ZeroConeAxis { field } => Some(field.to_string()),
         E::CoincidentAttachments { j, .. } => Some(format!("attachments[{j}].r")),
         _ => None,

@@ -97,6 +97,21 @@ fn bad_values_name_the_field() {
         err_path(|s| s.controller.tip_force_filter = Some(0.05)),
         "controller.tip_force_filter"
     );
+    let floor = |c: f64| QuadSpec {
+        min_axial_thrust: Some(c),
+        ..QuadSpec::default()
+    };
+    assert_eq!(
+        err_path(|s| s.model.quadrotor = Some(floor(-1.0))),
+        "model.quadrotor.min_axial_thrust"
+    );
+    assert_eq!(
+        err_path(|s| {
+            s.allocator.kind = AllocatorKind::ClosedForm;
+            s.model.quadrotor = Some(floor(1.0));
+        }),
+        "allocator.kind"
+    );
     assert_eq!(
         err_path(|s| s.controller.kind = Some(ControllerKind::S3qt)),
         "controller.kind"

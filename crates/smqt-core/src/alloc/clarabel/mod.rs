@@ -237,7 +237,9 @@ impl<const N: usize> ThrustSocp<N> {
     /// Eq. (1) for quadrotor `i` with an optional margin variable $t_j$ (`margin = Some(j)`):
     /// $p_i^\top\Gamma_i - t_j \ge |\Gamma_i|\cos\phi_i$, written as
     /// $(p_i^\top\Gamma_i - t_j,\ \cos\phi_i\,\Gamma_i)\in\mathrm{SOC}_4$ (no division by $\cos\phi_i$);
-    /// for $\cos\phi_i < 10^{-12}$ the half-space row $p_i^\top\Gamma_i - t_j\ge0$.
+    /// for $\cos\phi_i < 10^{-12}$ the half-space row $p_i^\top\Gamma_i - t_j\ge0$. Without a margin
+    /// variable, the quadrotor's least axial thrust $c_i > 0$ adds the row $p_i^\top\Gamma_i \ge c_i$
+    /// (`SmqtModel::min_axial_thrust`; the closure-margin problem, which narrows the cones, has none).
     pub fn joint_cone(&mut self, model: &SmqtModel<N>, i: usize, margin: Option<usize>) {
         let cone = &model.cones()[i];
         let (col, axis, cos_phi) = (Self::gamma_column(i), cone.axis, cone.cos);
@@ -254,6 +256,11 @@ impl<const N: usize> ThrustSocp<N> {
             self.row(&[(col + k, -cos_phi)], 0.0);
         }
         self.cones.push(SupportedConeT::SecondOrderConeT(4));
+        let floor = model.min_axial_thrust()[i];
+        if margin.is_none() && floor > 0.0 {
+            self.row(&p, -floor);
+            self.cones.push(SupportedConeT::NonnegativeConeT(1));
+        }
     }
 
     /// $|\Gamma_i|\le\lambda$ (N) for quadrotor `i`, as $(\lambda, \Gamma_i)\in\mathrm{SOC}_4$.
@@ -515,6 +522,11 @@ impl<const N: usize> ClarabelAllocator<N> {
                 w: None,
             }
         };
+        // the polish knows the cones and balls, not a least axial thrust: with one, clarabel's
+        // own answer (its accuracy, ~1e-5 N) is kept
+        if self.model.has_axial_floor() {
+            return Some(raw);
+        }
         match prob.polish(&raw) {
             Some(g) => {
                 let flat: Vec<Real> = g.iter().flat_map(|v| [v.x, v.y, v.z]).collect();

@@ -188,7 +188,7 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn mk_cone(axis: Vec3, phi: Real) -> Cone {
+    pub(super) fn mk_cone(axis: Vec3, phi: Real) -> Cone {
         let axis = axis.normalize();
         Cone {
             axis,
@@ -273,7 +273,7 @@ mod tests {
         best.1
     }
 
-    fn unit(theta: Real, psi: Real) -> Vec3 {
+    pub(super) fn unit(theta: Real, psi: Real) -> Vec3 {
         Vec3::new(
             theta.sin() * psi.cos(),
             theta.sin() * psi.sin(),
@@ -502,18 +502,9 @@ pub fn project_with_jacobian_floor(cone: &Cone, radius: Real, floor: Real, x: &V
 
 #[cfg(test)]
 mod floor_tests {
+    use super::tests::{mk_cone, unit};
     use super::*;
     use proptest::prelude::*;
-
-    fn mk_cone(axis: Vec3, phi: Real) -> Cone {
-        let axis = axis.normalize();
-        Cone {
-            axis,
-            half_angle: phi,
-            cos: phi.cos(),
-            sin: phi.sin(),
-        }
-    }
 
     /// Dykstra's alternating projections between $K_\lambda$ ([`project_cone_ball`], tested
     /// against a brute-force search above) and the half-space $p^\top x \ge c$: it converges to
@@ -535,10 +526,6 @@ mod floor_tests {
             y = h;
         }
         y
-    }
-
-    fn unit(th: Real, ps: Real) -> Vec3 {
-        Vec3::new(th.sin() * ps.cos(), th.sin() * ps.sin(), th.cos())
     }
 
     proptest! {

@@ -153,6 +153,30 @@ fn assert_feasible<const N: usize>(m: &SmqtModel<N>, limits: bool, a: &Allocatio
     }
 }
 
+/// Both allocators' answers to the feasible wrench `w`: both `Optimal`, the real-time one inside
+/// every cone and bound and meeting `w` to 1e-8.
+fn both_optimal<const N: usize>(
+    m: &SmqtModel<N>,
+    limits: bool,
+    w: &Wrench,
+    rt: &mut RealtimeAllocator<N>,
+    cl: &mut ClarabelAllocator<N>,
+    tag: &str,
+) -> (Allocation<N>, Allocation<N>) {
+    let a = rt.allocate(w);
+    let b = cl.allocate(w);
+    assert_eq!(
+        a.status,
+        AllocationStatus::Optimal,
+        "{tag}: real-time {a:?}"
+    );
+    assert_eq!(b.status, AllocationStatus::Optimal, "{tag}: clarabel {b:?}");
+    assert_feasible(m, limits, &a, &format!("{tag} real-time"));
+    let ra = max_abs(&(wrench_of(m, &a.gammas) - *w));
+    assert!(ra <= 1e-8, "{tag}: real-time wrench residual {ra}");
+    (a, b)
+}
+
 #[derive(Default, Debug)]
 struct Counts {
     problems: usize,
@@ -199,19 +223,9 @@ fn feasible_batch<const N: usize>(seed: u64, problems: usize) -> Counts {
             let g0: [Vec3; N] = core::array::from_fn(|i| random_gamma_in_cone(&mut rng, &m, i));
             let w = wrench_of(&m, &g0);
             let tag = format!("N={N} problem {k} w={w:?}");
-            let a = rt.allocate(&w);
-            let b = cl.allocate(&w);
-            assert_eq!(
-                a.status,
-                AllocationStatus::Optimal,
-                "{tag}: real-time {a:?}"
-            );
-            assert_eq!(b.status, AllocationStatus::Optimal, "{tag}: clarabel {b:?}");
-            assert_feasible(&m, limits, &a, &format!("{tag} real-time"));
+            let (a, b) = both_optimal(&m, limits, &w, &mut rt, &mut cl, &tag);
             assert_feasible(&m, limits, &b, &format!("{tag} clarabel"));
-            let ra = max_abs(&(wrench_of(&m, &a.gammas) - w));
             let rb = max_abs(&(wrench_of(&m, &b.gammas) - w));
-            assert!(ra <= 1e-8, "{tag}: real-time wrench residual {ra}");
             assert!(rb <= 1e-8, "{tag}: clarabel wrench residual {rb}");
             let rel = (a.objective - b.objective).abs() / b.objective.abs().max(1e-12);
             assert!(
@@ -792,17 +806,7 @@ fn floor_batch<const N: usize>(seed: u64, problems: usize) -> (usize, usize) {
             });
             let w = wrench_of(&m, &g0);
             let tag = format!("N={N} problem {done} w={w:?}");
-            let a = rt.allocate(&w);
-            let b = cl.allocate(&w);
-            assert_eq!(
-                a.status,
-                AllocationStatus::Optimal,
-                "{tag}: real-time {a:?}"
-            );
-            assert_eq!(b.status, AllocationStatus::Optimal, "{tag}: clarabel {b:?}");
-            assert_feasible(&m, limits, &a, &format!("{tag} real-time"));
-            let ra = max_abs(&(wrench_of(&m, &a.gammas) - w));
-            assert!(ra <= 1e-8, "{tag}: real-time wrench residual {ra}");
+            let (a, b) = both_optimal(&m, limits, &w, &mut rt, &mut cl, &tag);
             let mut active = false;
             #[allow(clippy::needless_range_loop)]
             // i indexes four arrays of the model and both answers

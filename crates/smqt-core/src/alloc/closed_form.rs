@@ -166,6 +166,15 @@ struct LineSetup {
     moment_tol: Real,
 }
 
+/// Whether the closed form can serve `model` (any N, so that a scenario is refused before it is
+/// built): it cannot keep a least axial thrust (`QuadrotorParams::min_axial_thrust`).
+pub fn serves<const N: usize>(model: &SmqtModel<N>) -> Result<(), AllocatorConfigError> {
+    match model.min_axial_thrust().iter().position(|c| *c > 0.0) {
+        Some(index) => Err(AllocatorConfigError::AxialFloorUnsupported { index }),
+        None => Ok(()),
+    }
+}
+
 /// The S2QT closed form with its geometry precomputed once per model.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct S2qtClosedForm {
@@ -197,6 +206,7 @@ impl S2qtClosedForm {
         config: &AllocatorConfig<2>,
     ) -> Result<Self, AllocatorConfigError> {
         config.validate()?;
+        serves(model)?;
         Ok(Self::with_weights(
             model,
             config.weights,
@@ -622,6 +632,21 @@ mod tests {
 
     fn ideal() -> SmqtModel<2> {
         SmqtModel::new(ModelParams::<2>::s2qt_ideal()).unwrap()
+    }
+
+    /// A least axial thrust is refused by name (the closed form would silently drop it).
+    #[test]
+    fn a_least_axial_thrust_is_refused() {
+        let mut p = ModelParams::<2>::s2qt_ideal();
+        p.quadrotors[1].min_axial_thrust = 1.0;
+        let m = SmqtModel::new(p).unwrap();
+        let e = ClosedFormAllocator::new(m, &AllocatorConfig::default()).unwrap_err();
+        assert_eq!(e, AllocatorConfigError::AxialFloorUnsupported { index: 1 });
+        assert!(
+            e.to_string().contains("quadrotors[1].min_axial_thrust"),
+            "{e}"
+        );
+        assert!(ClosedFormAllocator::new(ideal(), &AllocatorConfig::default()).is_ok());
     }
 
     /// Eq. (16) written out literally for geometry (9), as the paper prints it.

@@ -528,21 +528,29 @@ mod floor_tests {
         y
     }
 
+    /// A random cone (axis anywhere, φ in [0.1, 1.4] rad), ball radius λ ∈ [2, 20] N, floor
+    /// c = (0.05..1) λ cos φ, and a point x of norm in [`min_norm`, 30): (cone, λ, c, x, |x|).
+    fn floor_case(min_norm: Real) -> impl Strategy<Value = (Cone, Real, Real, Vec3, Real)> {
+        use core::f64::consts::{PI, TAU};
+        (
+            (0.0..PI, 0.0..TAU, 0.1..1.4f64),
+            (0.0..PI, 0.0..TAU, min_norm..30.0f64),
+            (2.0..20.0f64, 0.05..1.0f64),
+        )
+            .prop_map(|((th, ps, phi), (xth, xps, xn), (radius, frac))| {
+                let cone = mk_cone(unit(th, ps), phi);
+                let floor = frac * radius * cone.cos;
+                (cone, radius, floor, unit(xth, xps) * xn, xn)
+            })
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(200))]
 
         /// The floor's projection against Dykstra's (to 1e-7 of |x| + λ: what 20 000 sweeps give
         /// on these sets), and it meets the cone, the ball and the floor.
         #[test]
-        fn the_floor_projection_matches_dykstra(
-            th in 0.0..core::f64::consts::PI, ps in 0.0..core::f64::consts::TAU,
-            phi in 0.1..1.4f64,
-            xth in 0.0..core::f64::consts::PI, xps in 0.0..core::f64::consts::TAU, xn in 0.0..30.0f64,
-            radius in 2.0..20.0f64, frac in 0.05..1.0f64,
-        ) {
-            let cone = mk_cone(unit(th, ps), phi);
-            let floor = frac * radius * cone.cos;
-            let x = unit(xth, xps) * xn;
+        fn the_floor_projection_matches_dykstra((cone, radius, floor, x, xn) in floor_case(0.0)) {
             let got = project_with_jacobian_floor(&cone, radius, floor, &x);
             let reference = dykstra(&cone, radius, floor, &x);
             let tol = 1e-7 * (xn + radius);
@@ -556,15 +564,7 @@ mod floor_tests {
         /// Its Jacobian against central differences (h = 1e-6 |x|, to 1e-5), where the region
         /// does not change across the stencil (the derivative of the piece it is on).
         #[test]
-        fn the_floor_jacobian_matches_finite_differences(
-            th in 0.0..core::f64::consts::PI, ps in 0.0..core::f64::consts::TAU,
-            phi in 0.1..1.4f64,
-            xth in 0.0..core::f64::consts::PI, xps in 0.0..core::f64::consts::TAU, xn in 0.5..30.0f64,
-            radius in 2.0..20.0f64, frac in 0.05..1.0f64,
-        ) {
-            let cone = mk_cone(unit(th, ps), phi);
-            let floor = frac * radius * cone.cos;
-            let x = unit(xth, xps) * xn;
+        fn the_floor_jacobian_matches_finite_differences((cone, radius, floor, x, xn) in floor_case(0.5)) {
             let at = project_with_jacobian_floor(&cone, radius, floor, &x);
             let h = 1e-6 * xn;
             for k in 0..3 {

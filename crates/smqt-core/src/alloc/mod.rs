@@ -107,6 +107,8 @@ pub enum ConfigField {
     Tolerance,
     /// `max_iterations`
     MaxIterations,
+    /// the allocator chosen (`kind`), when it cannot serve the model
+    Kind,
 }
 
 impl core::fmt::Display for ConfigField {
@@ -117,6 +119,7 @@ impl core::fmt::Display for ConfigField {
             ConfigField::Rho => write!(f, "rho"),
             ConfigField::Tolerance => write!(f, "tolerance"),
             ConfigField::MaxIterations => write!(f, "max_iterations"),
+            ConfigField::Kind => write!(f, "kind"),
         }
     }
 }
@@ -141,6 +144,12 @@ pub enum AllocatorConfigError {
     },
     /// `max_iterations` is 0: an iterative solver could not take a step.
     NoIterations,
+    /// The closed form (eqs. 14-16) cannot keep a least axial thrust, and quadrotor `index` has
+    /// one (`QuadrotorParams::min_axial_thrust` > 0).
+    AxialFloorUnsupported {
+        /// the quadrotor
+        index: usize,
+    },
 }
 
 impl AllocatorConfigError {
@@ -150,6 +159,7 @@ impl AllocatorConfigError {
             AllocatorConfigError::NotPositive { field, .. }
             | AllocatorConfigError::Negative { field, .. } => field,
             AllocatorConfigError::NoIterations => ConfigField::MaxIterations,
+            AllocatorConfigError::AxialFloorUnsupported { .. } => ConfigField::Kind,
         }
     }
 }
@@ -164,6 +174,11 @@ impl core::fmt::Display for AllocatorConfigError {
                 write!(f, "{field}: must be finite and non-negative (got {value})")
             }
             AllocatorConfigError::NoIterations => write!(f, "max_iterations: must be at least 1"),
+            AllocatorConfigError::AxialFloorUnsupported { index } => write!(
+                f,
+                "kind: closed-form (eqs. 14-16) does not keep a least axial thrust \
+                 (quadrotors[{index}].min_axial_thrust > 0): use realtime or clarabel"
+            ),
         }
     }
 }

@@ -18,6 +18,7 @@ pub mod problem;
 #[cfg(feature = "optimize")]
 pub mod search;
 pub mod spec;
+mod spec_check;
 #[cfg(all(test, feature = "optimize"))]
 mod tests;
 #[cfg(all(test, feature = "optimize"))]

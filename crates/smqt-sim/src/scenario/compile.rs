@@ -53,12 +53,9 @@ impl Scenario {
             .config
             .validate()
             .map_err(|e| ScenarioError::from_core(format!("allocator.{}", e.field()), &e))?;
-        if self.allocator.kind == AllocatorKind::ClosedForm && model.has_axial_floor() {
-            return Err(ScenarioError::new(
-                "allocator.kind",
-                "closed-form (eqs. 14-16) does not keep a least axial thrust \
-                 (model.quadrotors[i].min_axial_thrust > 0): use realtime or clarabel",
-            ));
+        if self.allocator.kind == AllocatorKind::ClosedForm {
+            smqt_core::alloc::closed_form::serves(&model)
+                .map_err(|e| ScenarioError::from_core(format!("allocator.{}", e.field()), &e))?;
         }
         let attitude = AttitudeConfig {
             gains: self.attitude.gains(),

@@ -386,6 +386,9 @@ pub struct ClarabelAllocator<const N: usize> {
     h_soft: DMatrix<Real>,
     /// $\rho B^\top W_r^2$ (soft polish: $c = \rho B^\top W_r^2 w$)
     c_soft: DMatrix<Real>,
+    /// Polish the answers: the polish knows the cones and balls, not a least axial thrust, so a
+    /// model with one keeps clarabel's own answer (its accuracy, ~1e-5 N).
+    polish: bool,
     last_good: [Vec3; N],
 }
 
@@ -451,6 +454,7 @@ impl<const N: usize> ClarabelAllocator<N> {
             h_hard,
             h_soft,
             c_soft,
+            polish: !model.has_axial_floor(),
             last_good: [Vec3::zeros(); N],
         };
         let hover = me.allocate(&model.hover_wrench());
@@ -505,6 +509,9 @@ impl<const N: usize> ClarabelAllocator<N> {
     /// Clarabel's Γ (cleaned), polished when the polish certifies (module doc).
     fn refine(&self, x: &[Real], w: &[Real; 6], hard: bool) -> Option<[Vec3; N]> {
         let raw = gammas_from(&self.model, &self.thrust_max, x)?;
+        if !self.polish {
+            return Some(raw);
+        }
         let prob = if hard {
             PolishProblem {
                 model: &self.model,
@@ -522,11 +529,6 @@ impl<const N: usize> ClarabelAllocator<N> {
                 w: None,
             }
         };
-        // the polish knows the cones and balls, not a least axial thrust: with one, clarabel's
-        // own answer (its accuracy, ~1e-5 N) is kept
-        if self.model.has_axial_floor() {
-            return Some(raw);
-        }
         match prob.polish(&raw) {
             Some(g) => {
                 let flat: Vec<Real> = g.iter().flat_map(|v| [v.x, v.y, v.z]).collect();

@@ -246,7 +246,9 @@ fn s2qt_impedance_fig6() {
 /// input, so the law still yields to it with 1/(k_e + k_x k_y) ± 5 %. The observer's estimate of
 /// everything else (none here) is what it cancels.
 /// The same holds with the second-order observer of the gust rows (K₁ = 40 1/s, K₂ = 400 1/s²,
-/// lead 30 ms).
+/// lead 30 ms), and with either when the known tip force is low-passed first
+/// (`controller.tip_force_filter = 0.5` s, docs/ROBUST.md "The known wrench": the compliance is
+/// a static figure, which a filter of unit DC gain keeps).
 #[test]
 fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
     let first = smqt::core::robust::RobustConfig {
@@ -260,9 +262,20 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
         observer_lead: 0.03,
         ..first
     };
-    for (name, config) in [("K_o 5", first), ("second order", second)] {
+    let cases = [
+        ("K_o 5", first, None),
+        ("second order", second, None),
+        ("K_o 5, known force filtered 0.5 s", first, Some(0.5)),
+        (
+            "second order, known force filtered 0.5 s",
+            second,
+            Some(0.5),
+        ),
+    ];
+    for (name, config, filter) in cases {
         let mut s = scenario::builtin("s2qt-impedance").unwrap();
         s.controller.robust = Some(config);
+        s.controller.tip_force_filter = filter;
         let (r, frames) = run(&s);
         report(
             &format!("s2qt-impedance (Fig. 6), robust layer, {name}"),

@@ -202,11 +202,12 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
     }
 
     /// The tick at time `now` (s) on a timed measurement: without a robust layer exactly
-    /// [`Self::tick`] (the measured tip force fed forward when `feed_forward`, low-passed first
-    /// by the tip-force filter if the stack has one); with one, the law runs on the state
-    /// predicted at `now + τ_a` with the estimated external wrench compensated, and the allocated
-    /// thrusts' wrench is recorded (`crate::robust`, module doc; its observer takes the measured
-    /// force unfiltered).
+    /// [`Self::tick`] (the measured tip force fed forward when `feed_forward`); with one, the law
+    /// runs on the state predicted at `now + τ_a` with the estimated external wrench
+    /// compensated, and the allocated thrusts' wrench is recorded (`crate::robust`, module doc).
+    /// The measured tip force, if the stack has a tip-force filter, is low-passed once per tick,
+    /// and that one value is both the force fed forward and the observer's known wrench $F_k$
+    /// (docs/ROBUST.md, "The known wrench").
     pub fn tick_measured(
         &mut self,
         now: Real,
@@ -214,24 +215,18 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         reference: &ToolReference,
         feed_forward: bool,
     ) -> ToolTick<N> {
-        let fed = match (feed_forward, measurement.tip_force_world) {
-            (true, Some(f)) => Some(match self.tip_force_filter.as_mut() {
+        let tip_force = measurement
+            .tip_force_world
+            .map(|f| match self.tip_force_filter.as_mut() {
                 Some(filter) => filter.update(measurement.time, f),
                 None => f,
-            }),
-            _ => None,
-        };
+            });
+        let fed = if feed_forward { tip_force } else { None };
         let Some(robust) = self.robust.as_mut() else {
             return self.tick(&measurement.state, reference, fed);
         };
         let model = self.controller.model();
-        let out = robust.prepare(
-            model,
-            now,
-            &measurement.state,
-            measurement.time,
-            measurement.tip_force_world,
-        );
+        let out = robust.prepare(model, now, &measurement.state, measurement.time, tip_force);
         let estimate = robust.estimates().then_some(out.compensated);
         let mut tick = self.law_and_allocation(&out.predicted, reference, fed, estimate.as_ref());
         let achieved = self.controller.model().wrench_of(&tick.allocation.gammas);

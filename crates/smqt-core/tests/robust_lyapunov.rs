@@ -347,3 +347,74 @@ fn without_the_prediction_a_long_latency_breaks_the_guarantee() {
         outside.worst_rise / outside.w0
     );
 }
+
+/// The observer's known wrench is the tip force the controller uses: with a tip-force filter,
+/// the filtered one (`ToolStack::tick_measured`; docs/ROBUST.md, "The known wrench"). The
+/// reference is the derivation: the observer estimates $F_e - F_k$, here with no true external
+/// wrench and a measured tip force that steps to $F$ at $t_0$ (a sensor offset), so its
+/// estimate is $-F_k$ through its first-order response. Unfiltered that is
+/// $-F(1 - e^{-K_o s})$, $s = t - t_0$; through the filter's lag $1/(\tau s + 1)$ it is the two
+/// lags in cascade, $-F\big(1 - \frac{a e^{-bs} - b e^{-as}}{a - b}\big)$ with $a = K_o$,
+/// $b = 1/\tau$. Tolerance 5e-3 of $|F|$: the observer's left-rule recursion deviates from the
+/// continuous lag by about $K_oT/2$ = 2.5e-3 relative at $T$ = 1 ms (the filter is discretised
+/// exactly), measured below it. With the raw force in the observer (the rule before) the
+/// filtered case deviates by 0.54 of $|F|$.
+#[test]
+fn the_observer_takes_the_filtered_tip_force_as_known() {
+    let ctrl = s3qt();
+    let model = *ctrl.model();
+    let (k_o, tau, period, t0): (Real, Real, Real, Real) = (5.0, 0.5, 0.001, 0.1);
+    let f = Vec3::new(1.5, -1.0, 0.5);
+    let config = RobustConfig {
+        predict: false,
+        ..robust(k_o)
+    };
+    let reference = ToolReference::hold(Vec3::new(0.0, 0.0, -2.0), smqt_core::Rot3::identity());
+    for filtered in [false, true] {
+        let mut stack = ToolStack::new(ctrl, LeastNorm { model })
+            .with_robust(Robust::new(config).expect("valid config"));
+        if filtered {
+            stack = stack.with_tip_force_filter(
+                smqt_core::tip_force_filter::TipForceFilter::new(tau).expect("valid τ"),
+            );
+        }
+        let mut x = ToolState::at_rest(
+            reference.tip_position - model.tip(),
+            smqt_core::Rot3::identity(),
+        );
+        let mut worst: Real = 0.0;
+        for k in 0..((2.0 / period).round() as usize) {
+            let t = k as Real * period;
+            let m = Measurement {
+                state: x,
+                time: t,
+                tip_force_world: Some(if t >= t0 - 1e-12 { f } else { Vec3::zeros() }),
+            };
+            let tick = stack.tick_measured(t, &m, &reference, false);
+            let estimate = tick.robust.expect("robust layer on").estimate.force_world;
+            let s = t - t0;
+            let response = if s < 0.0 {
+                0.0
+            } else if filtered {
+                let (a, b) = (k_o, 1.0 / tau);
+                1.0 - (a * (-b * s).exp() - b * (-a * s).exp()) / (a - b)
+            } else {
+                1.0 - (-k_o * s).exp()
+            };
+            worst = worst.max((estimate + f * response).norm() / f.norm());
+            let g = tick.allocation.gammas;
+            x = rk4_step(
+                &model,
+                t,
+                &x,
+                |_, s: &ToolState| model.control_action(&s.attitude, &g),
+                &ExternalWrench::zero(),
+                period,
+            );
+        }
+        println!(
+            "filtered {filtered}: largest deviation from the derived response {worst:.2e} of |F|"
+        );
+        assert!(worst < 5e-3, "filtered {filtered}: {worst}");
+    }
+}

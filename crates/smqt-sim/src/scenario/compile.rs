@@ -206,15 +206,19 @@ fn positive_duration(d: f64) -> Result<(), ScenarioError> {
 }
 
 impl super::ControllerSpec {
-    /// The fed-forward force's low-pass, checked: τ finite and > 0, and a force fed forward.
+    /// The measured tip force's low-pass, checked: τ finite and > 0, and the force used — fed
+    /// forward, or the robust observer's known wrench.
     fn tip_force_filter(&self) -> Result<Option<TipForceFilter>, ScenarioError> {
         let Some(tau) = self.tip_force_filter else {
             return Ok(None);
         };
-        if !self.tip_force_feedforward {
+        let observed = self.robust.is_some_and(|r| r.observer_gain > 0.0);
+        if !self.tip_force_feedforward && !observed {
             return Err(ScenarioError::new(
                 "controller.tip_force_filter",
-                "filters the fed-forward tip force, but `controller.tip_force_feedforward` is off",
+                "filters the measured tip force, but nothing uses it: \
+                 `controller.tip_force_feedforward` is off and there is no observer \
+                 (`controller.robust.observer_gain`)",
             ));
         }
         TipForceFilter::new(tau)

@@ -62,7 +62,9 @@ pub struct ControllerSpec {
     pub tip_force_feedforward: bool,
     /// Time constant τ (s, > 0) of a first-order low-pass on the measured tip force before it is
     /// fed forward (`smqt_core::tip_force_filter`: lag ≈ τ on a ramp, white-noise std × ≈ √(T/2τ)
-    /// at sample period T); unset: the raw measurement. Needs `tip_force_feedforward = true`.
+    /// at sample period T); unset: the raw measurement. The filtered force is the one the
+    /// controller uses: fed forward and, with a robust observer, its known wrench $F_k$
+    /// (docs/ROBUST.md, "The known wrench"). Needs `tip_force_feedforward = true` or an observer.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tip_force_filter: Option<f64>,
     /// S2QT only: the roll damping gain $k_\phi$ (N·m·s/rad, ≥ 0) through the lateral force, for a

@@ -97,6 +97,24 @@ fn bad_values_name_the_field() {
         err_path(|s| s.controller.tip_force_filter = Some(0.05)),
         "controller.tip_force_filter"
     );
+    // a prediction alone takes no tip force either; an observer does (its known wrench)
+    let robust = |observer_gain: f64| smqt_core::robust::RobustConfig {
+        predict: true,
+        observer_gain,
+        ..Default::default()
+    };
+    assert_eq!(
+        err_path(|s| {
+            s.controller.robust = Some(robust(0.0));
+            s.controller.tip_force_filter = Some(0.5);
+        }),
+        "controller.tip_force_filter"
+    );
+    let mut s = s2qt_rectangle();
+    s.controller.robust = Some(robust(5.0));
+    s.controller.tip_force_filter = Some(0.5);
+    s.validate()
+        .expect("a filtered known force for the observer");
     let floor = |c: f64| QuadSpec {
         min_axial_thrust: Some(c),
         ..QuadSpec::default()

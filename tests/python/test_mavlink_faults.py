@@ -190,10 +190,11 @@ class DelayRelay(threading.Thread):
                         heapq.heappush(heap, (now + self.delay_s, next(seq), front, data, flight_addr[k]))
 
 
-def start_fly(ns: Netns | None, tmp_path, text: str, *args: str):
+def start_fly(ns: Netns | None, tmp_path, text: str, *args: str, log=None):
     f = tmp_path / "flight.toml"
     f.write_text(text)
-    cmd = (ns.prefix if ns else []) + [smqt_bin(), "fly", str(f), "--no-log", "--json", *args]
+    logging = ["-o", str(log)] if log else ["--no-log"]
+    cmd = (ns.prefix if ns else []) + [smqt_bin(), "fly", str(f), *logging, "--json", *args]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     if ns:
         ns.procs.append(proc)
@@ -345,15 +346,17 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
     """Issue #22's flight goal: the faulted flight of the test above (10 % loss and 20 ms delay
     each way on both vehicle links) with the **paper's gains** and the robust layer's prediction
     (`actuation_delay` = the relay's 20 ms): the flight completes, its measured mission tip RMS
-    within 2 x the in-process run's measured RMS (the issue's goal is 3 mm; see the bound).
+    within 2 x the in-process run's measured RMS, and its true tip RMS (`smqt truth` on the
+    SITL's log, the issue's 3-mm goal) printed beside it (see the bounds).
     Without the prediction the paper's gains lose the tip at 15 ms of latency
     (`test_delay_margin_of_the_paper_gains_in_process`). The reference printed beside it: the
     in-process run with the 20 ms added to its sensor latency, predicted."""
     scenario = robust_rectangle(tmp_path, 0.005, 0.020)
     ref = in_process(robust_rectangle(tmp_path, 0.025, 0.0))
     assert ref["tip_error_rms"] < 0.003, ref  # true tip RMS, predicted: 1.4 mm
+    sitl_log, flight_log = tmp_path / "sitl.mcap", tmp_path / "flight.mcap"
     with Netns() as ns:
-        sitl, ports, sitl_err = sitl_in(ns, scenario_file=scenario)
+        sitl, ports, sitl_err = sitl_in(ns, "-o", str(sitl_log), scenario_file=scenario)
         vports = [ports["vehicle 0"][1], ports["vehicle 1"][1]]
         relay = DelayRelay(ns, vports, delay_s=0.020)
         relay.start()
@@ -363,19 +366,30 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
         text = flight_toml(ports, vehicle_ports=dict(enumerate(relay.front_ports)),
                            scenario_file=scenario, extra_safety="heartbeat_timeout_s = 5.5",
                            extra_flight=LOSSY_COMMAND_ATTEMPTS)
-        fly, lines = start_fly(ns, tmp_path, text)
+        fly, lines = start_fly(ns, tmp_path, text, log=flight_log)
         report = finish_fly(fly, lines)
         relay.stop_event.set()
+        _, sitl_text = stop(sitl)  # SIGTERM: the SITL finishes its log
         assert report is not None, lines.text()[-3000:]
         assert report["outcome"] == "done", (report, lines.text()[-3000:])
         rms, mx = report["mission_tip_rms"], report["mission_tip_max"]
+        r = subprocess.run([smqt_bin(), "truth", str(flight_log), "--sitl", str(sitl_log), "--json"],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, (r.stderr, sitl_text[-3000:])
+        truth = json.loads(r.stdout)
+        overruns = re.findall(r"(\d+) real-time overruns", sitl_text)
         print(f"\n10 % loss + 20 ms delay each way, paper gains + prediction: outcome "
               f"{report['outcome']}, mission tip RMS {rms * 1e3:.2f} mm (measured), max "
               f"{mx * 1e3:.2f} mm, {report['rate_hz']:.1f} Hz, late {report['late_ticks']}; "
               f"in-process, 25 ms latency, predicted: measured "
               f"{ref['tip_error_measured_rms'] * 1e3:.2f} mm, true {ref['tip_error_rms'] * 1e3:.2f} mm; "
               f"relay: {relay.forwarded} datagrams, late by {relay.late_sum / max(relay.forwarded, 1) * 1e3:.2f} ms "
-              f"on average, {relay.late_max * 1e3:.1f} ms at most")
+              f"on average, {relay.late_max * 1e3:.1f} ms at most; true (SITL plant, `smqt truth`): "
+              f"RMS {truth['tip_rms'] * 1e3:.2f} mm, max {truth['tip_max'] * 1e3:.2f} mm over "
+              f"{truth['frames']} frames (measured over them {truth['measured_tip_rms'] * 1e3:.2f} mm), "
+              f"offset {truth['clock_offset_s']:.6f} s, at +/-1 ms "
+              f"{[round(x * 1e3, 2) if x else None for x in truth['tip_rms_shifted']]} mm; "
+              f"SITL overruns {overruns}")
         # measured (mocap) RMS, sensor noise included: the in-process run's measured RMS at 25 ms
         # is 3.5 mm (true 1.4 mm), so the bound is that reference's, not the issue's 3 mm goal.
         # The flight adds what the reference does not model: 10 % random loss of setpoints and
@@ -385,6 +399,17 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
         # which still tells a tracking flight from one that loses the tip (without the
         # prediction: 110 mm RMS at 15 ms in process, an abort at 0.3 m in flight).
         assert rms <= 2.0 * ref["tip_error_measured_rms"], (rms, ref["tip_error_measured_rms"])
+        # the true (SITL plant) error, paired through the mocap clock's offset (`smqt truth`):
+        # the goal's figure. Measured 2026-12-25 on an idle 2-core machine, 11 runs: 1.54-3.47 mm,
+        # median 2.06 mm, 10 of 11 within the issue's 3 mm (the in-process reference: 1.36 mm).
+        # What is asserted is the pairing's consistency, not the goal (a CI machine's loop
+        # jitter has doubled the measured figure before): the true error is below the measured
+        # one over the same frames (the mocap adds its noise and a latency's lag), and 1 ms of
+        # error in the offset moves it by less than 10 %.
+        assert truth["frames"] >= 1900, truth  # 10 s at 200 Hz
+        assert truth["tip_rms"] < truth["measured_tip_rms"], truth
+        for shifted in truth["tip_rms_shifted"]:
+            assert abs(shifted - truth["tip_rms"]) < 0.1 * truth["tip_rms"], truth
 
 
 def test_cutting_one_vehicle_link_aborts_and_every_vehicle_lands(tmp_path):

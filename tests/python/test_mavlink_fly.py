@@ -341,16 +341,23 @@ def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
     in-process run's measured-tip RMS (`tip_error_measured_rms` of `smqt run --json`; the same
     sensors: 0.5 mm, 0.1 deg, 5 ms). The in-process true-state RMS is printed beside them."""
     exe = smqt_bin()
-    sitl, ports = start_sitl()
+    sitl_log, flight_log = tmp_path / "sitl.mcap", tmp_path / "flight.mcap"
+    sitl, ports = start_sitl("-o", str(sitl_log))
     try:
         text = flight_toml(ports)  # 200 Hz, 2-s ramps, 10-s mission, the built-in s2qt-rectangle
         f = tmp_path / "flight.toml"
         f.write_text(text)
-        fly = subprocess.run([exe, "fly", str(f), "--no-log", "--json"], capture_output=True, text=True, timeout=90)
+        fly = subprocess.run([exe, "fly", str(f), "-o", str(flight_log), "--json"], capture_output=True,
+                             text=True, timeout=90)
         assert fly.returncode == 0, (fly.stdout, fly.stderr)
         report = json.loads(fly.stdout)
         assert report["outcome"] == "done", report
         rms = report["mission_tip_rms"]
+        stop(sitl)  # SIGTERM: the SITL finishes its log
+        t = subprocess.run([exe, "truth", str(flight_log), "--sitl", str(sitl_log), "--json"],
+                           capture_output=True, text=True, timeout=120)
+        assert t.returncode == 0, t.stderr
+        truth = json.loads(t.stdout)
         run = subprocess.run([exe, "run", "--builtin", "s2qt-rectangle", "--duration", "10", "--json", "--no-log"],
                              capture_output=True, text=True, timeout=300)
         # the seeded in-process run passes the rectangle's criteria (tip RMS 1.3 mm of 10, max 3.8 of 50)
@@ -361,10 +368,16 @@ def test_sitl_rectangle_closed_loop_over_mavlink(tmp_path):
         print(
             f"flight: measured tip RMS {rms * 1e3:.2f} mm (max {report['mission_tip_max'] * 1e3:.2f} mm) over the "
             f"mission, {report['rate_hz']:.1f} Hz, "
-            f"late {report['late_ticks']}; in-process: measured {ref * 1e3:.2f} mm, true {doc['tip_error_rms'] * 1e3:.2f} mm"
+            f"late {report['late_ticks']}; in-process: measured {ref * 1e3:.2f} mm, true {doc['tip_error_rms'] * 1e3:.2f} mm; "
+            f"flight true (`smqt truth`): RMS {truth['tip_rms'] * 1e3:.2f} mm, max {truth['tip_max'] * 1e3:.2f} mm, "
+            f"mean {[round(x * 1e3, 2) for x in truth['tip_error_mean_world']]} mm, at +/-1 ms "
+            f"{[round(x * 1e3, 2) if x else None for x in truth['tip_rms_shifted']]} mm"
         )
         assert rms < 0.01
         assert rms <= 2.0 * ref
+        # the true error (SITL plant, `smqt truth`): 1.83 mm on 2026-12-25 (in-process 1.25 mm);
+        # below the measured one over the same frames (the mocap's noise and lag add to it)
+        assert truth["tip_rms"] < truth["measured_tip_rms"], truth
     finally:
         stop(sitl)
 

@@ -30,7 +30,7 @@ mod signals;
 mod xy_figure;
 
 use commands::{
-    check, design, fly, plot, recover, run, scenarios, sitl, summary, sweep, sweep_plot,
+    check, design, fly, plot, recover, run, scenarios, sitl, summary, sweep, sweep_plot, truth,
 };
 
 use std::path::PathBuf;
@@ -128,6 +128,21 @@ enum Command {
         /// The finished copy (written beside as a temporary file, renamed when done).
         #[arg(short, long, value_name = "OUT.mcap")]
         output: PathBuf,
+    },
+    /// The true tip error of a flight's mission, from the log of the SITL it flew against
+    /// (both logs written with `-o`; the flight's mocap clock offset pairs their clocks).
+    #[command(
+        after_help = "Example:\n  smqt sitl --builtin s2qt-rectangle -o sitl.mcap &\n  smqt fly flight.toml -o flight.mcap\n  smqt truth flight.mcap --sitl sitl.mcap --json"
+    )]
+    Truth {
+        /// The flight's log (written by `smqt fly -o`).
+        flight: PathBuf,
+        /// The log of the SITL it flew against (written by `smqt sitl -o`).
+        #[arg(long, value_name = "SITL.mcap")]
+        sitl: PathBuf,
+        /// Print as JSON.
+        #[arg(long)]
+        json: bool,
     },
     /// Run every run of a study (a parameter sweep or Monte Carlo) to a Parquet table.
     #[command(
@@ -353,6 +368,7 @@ fn main() -> ExitCode {
         Command::Summary { log, json } => summary::command(&log, json, cli.quiet),
         Command::Plot { log, output } => plot::plot(&log, &output, cli.quiet),
         Command::Recover { input, output } => recover::recover(&input, &output, cli.quiet),
+        Command::Truth { flight, sitl, json } => truth::command(&flight, &sitl, json, cli.quiet),
         Command::Sweep(a) => sweep::sweep(
             &sweep::SweepOptions {
                 study: a.study,

@@ -156,3 +156,48 @@ thrust_curve = {{ kind = "scenario" }}
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `smqt truth` refuses, with exit 2 and the file named, what is not the pair it needs: a file
+/// that is not a log, and a simulation's log as the flight's (no `smqt.flight` record). (The
+/// records' values: `flight::truth`'s unit tests; a real pair: the SITL flight tests.)
+#[test]
+fn truth_refuses_logs_that_are_not_a_flight_and_its_sitl() {
+    let dir = std::env::temp_dir().join(format!("smqt-truth-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let run_log = dir.join("run.mcap");
+    let (code, err) = output(
+        smqt()
+            .args([
+                "run",
+                "--builtin",
+                "s2qt-rectangle",
+                "--duration",
+                "0.1",
+                "--quiet",
+                "-o",
+            ])
+            .arg(&run_log),
+    );
+    assert!(code == 0 || code == 1, "{code} {err}");
+    let text = dir.join("not-a-log.mcap");
+    std::fs::write(&text, "duration = 1\n").unwrap();
+    let (code, err) = output(smqt().arg("truth").arg(&text).arg("--sitl").arg(&run_log));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("not-a-log.mcap") && err.contains("is not an MCAP file"),
+        "{err}"
+    );
+    let (code, err) = output(
+        smqt()
+            .arg("truth")
+            .arg(&run_log)
+            .arg("--sitl")
+            .arg(&run_log),
+    );
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("run.mcap: no `smqt.flight` metadata: not a log of `smqt fly`"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -201,6 +201,16 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         }
     }
 
+    /// The thrusts really sent at `now` (tool frame, N), in place of the allocated ones the tick
+    /// at `now` recorded (`Robust::record`: acting from `now + τ_a`): a front end that scales
+    /// them (a flight's thrust ramps) or sends none; nothing without a robust layer.
+    pub fn record_sent(&mut self, now: Real, gammas: &[Vec3; N]) {
+        let wrench = self.controller.model().wrench_of(gammas);
+        if let Some(r) = self.robust.as_mut() {
+            r.record(now, wrench);
+        }
+    }
+
     /// The tick at time `now` (s) on a timed measurement: without a robust layer exactly
     /// [`Self::tick`] (the measured tip force fed forward when `feed_forward`); with one, the law
     /// runs on the state predicted at `now + τ_a` with the estimated external wrench

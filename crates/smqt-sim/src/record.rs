@@ -18,6 +18,7 @@
 
 use serde::{Deserialize, Serialize};
 use smqt_core::{Rot3, ToolState, Vec3};
+use std::collections::BTreeMap;
 
 /// Why a recorder failed. The runner stops the run and returns it.
 #[derive(Debug, thiserror::Error)]
@@ -351,6 +352,17 @@ pub trait Recorder {
         let _ = (t, channel, json);
         Ok(())
     }
+    /// A named metadata record of `entries` (e.g. a flight's clock offset, `smqt.flight`),
+    /// written before [`Self::finish`]; the default drops it. The MCAP recorder writes an MCAP
+    /// metadata record.
+    fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        let _ = (name, entries);
+        Ok(())
+    }
     /// Flush and close. Called exactly once, also after an early stop.
     fn finish(&mut self) -> Result<(), RecordError>;
 }
@@ -379,6 +391,13 @@ impl<R: Recorder + ?Sized> Recorder for &mut R {
     fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
         (**self).json(t, channel, json)
     }
+    fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        (**self).metadata(name, entries)
+    }
     fn finish(&mut self) -> Result<(), RecordError> {
         (**self).finish()
     }
@@ -396,6 +415,13 @@ impl<R: Recorder + ?Sized> Recorder for Box<R> {
     }
     fn json(&mut self, t: f64, channel: &JsonChannel, json: &str) -> Result<(), RecordError> {
         (**self).json(t, channel, json)
+    }
+    fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        (**self).metadata(name, entries)
     }
     fn finish(&mut self) -> Result<(), RecordError> {
         (**self).finish()

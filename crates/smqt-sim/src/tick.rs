@@ -379,6 +379,13 @@ impl<const N: usize> Tick<N> {
         self.tool.record_applied(t, gammas);
     }
 
+    /// The thrusts really sent at `now` (tool frame, N), in place of those the last
+    /// [`Self::control`] at `now` allocated, for the robust layer's history
+    /// (`smqt_core::stack::ToolStack::record_sent`; a flight's thrust ramps); nothing without it.
+    pub fn record_sent(&mut self, now: f64, gammas: &[Vec3; N]) {
+        self.tool.record_sent(now, gammas);
+    }
+
     /// Whether the scenario feeds the measured tip force forward.
     pub fn feeds_tip_force_forward(&self) -> bool {
         self.tip_force_feedforward

@@ -114,6 +114,7 @@ fn report_json(r: &FlightReport) -> serde_json::Value {
         "links": r.links.iter().map(counters).collect::<Vec<_>>(),
         "mocap_link": counters(&r.mocap_link),
         "mocap": serde_json::to_value(r.mocap).unwrap_or(serde_json::Value::Null),
+        "timing": serde_json::to_value(r.timing).unwrap_or(serde_json::Value::Null),
         "wall_s": r.wall_s,
     })
 }

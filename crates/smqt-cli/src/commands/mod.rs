@@ -14,3 +14,4 @@ pub mod sitl;
 pub mod summary;
 pub mod sweep;
 pub mod sweep_plot;
+pub mod truth;

@@ -59,6 +59,14 @@ impl LatencyEstimator {
         self.least = Some((least, arrival));
         stamp + least - self.floor
     }
+
+    /// The sender's clock to ours, $\hat o = \hat c - \ell_{\min}$ (s): a time $s$ on the sender's
+    /// clock is $s + \hat o$ on ours. `None` before the first stamped sample. It is exact when
+    /// the least-delayed sample seen took exactly the floor (a flight's log keeps it to align the
+    /// SITL's truth, `smqt truth`).
+    pub fn clock_offset(&self) -> Option<Real> {
+        self.least.map(|(c, _)| c - self.floor)
+    }
 }
 
 #[cfg(test)]
@@ -84,11 +92,15 @@ mod tests {
             let t = e.measured_at(arrival, stamp);
             assert!((t - taken).abs() < 1e-9, "k {k}: {t} vs {taken}");
         }
+        // the sender's clock is ours + 1000 s
+        let o = e.clock_offset().unwrap();
+        assert!((o + 1000.0).abs() < 1e-9, "{o}");
     }
 
     #[test]
     fn without_a_stamp_the_floor_is_the_latency() {
         let mut e = LatencyEstimator::new(0.005, 0.0);
         assert_eq!(e.measured_at(2.0, Real::NAN), 1.995);
+        assert_eq!(e.clock_offset(), None);
     }
 }

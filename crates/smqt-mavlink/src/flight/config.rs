@@ -501,6 +501,22 @@ impl Flight {
                  set it to false in the scenario",
             ));
         }
+        if let Some(r) = scenario.controller.robust.filter(|r| r.observer_gain > 0.0) {
+            // the observer integrates the thrusts as the quadrotors apply them (the simulation
+            // records them from their attitudes); a flight has only the commanded ones, and the
+            // thrust-direction loops' lag then reads as a disturbance it feeds back
+            return Err(invalid(
+                "scenario",
+                format!(
+                    "its robust layer runs the disturbance observer \
+                     (controller.robust.observer_gain = {}), which needs the thrusts as the \
+                     quadrotors apply them; a flight knows only the commanded ones, and with \
+                     those the observer destabilises the law (docs/ROBUST.md, \"Latency in \
+                     flight\"): set observer_gain = 0 (the prediction alone flies)",
+                    r.observer_gain
+                ),
+            ));
+        }
         let rotor_max = rotor_thrust_max(&compiled);
         let mut endpoints = Vec::new();
         let mut curves = Vec::new();
@@ -686,6 +702,32 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
     fn refused(from: &str, to: &str) -> Diagnostic {
         let bad = GOOD.replace(from, to);
         *Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err()
+    }
+
+    /// A scenario whose robust layer runs the observer is refused (it needs the applied
+    /// thrusts); the prediction alone is accepted.
+    #[test]
+    fn an_observer_scenario_is_refused() {
+        let dir = std::env::temp_dir().join(format!("smqt-obs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut sc = smqt_sim::scenario::builtin("s2qt-rectangle").unwrap();
+        let mut robust = smqt_core::robust::RobustConfig {
+            predict: true,
+            observer_gain: 5.0,
+            ..Default::default()
+        };
+        sc.controller.robust = Some(robust);
+        let text = GOOD.replace("builtin = \"s2qt-rectangle\"", "file = \"obs.toml\"");
+        std::fs::write(dir.join("obs.toml"), sc.to_commented_toml().unwrap()).unwrap();
+        let d = *Flight::from_toml_source("f.toml", &text, &dir).unwrap_err();
+        assert_eq!(d.key_path.as_deref(), Some("scenario"), "{}", d.message);
+        assert!(d.message.contains("observer_gain = 5"), "{}", d.message);
+        robust.observer_gain = 0.0;
+        sc.controller.robust = Some(robust);
+        std::fs::write(dir.join("obs.toml"), sc.to_commented_toml().unwrap()).unwrap();
+        let ok = Flight::from_toml_source("f.toml", &text, &dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(ok.is_ok(), "{:?}", ok.err());
     }
 
     /// A scenario whose law feeds the tip force forward is refused: a flight measures none.

@@ -7,6 +7,7 @@
 //! - [`links_log`]: the links' state as the log's `/flight/links` channel (JSON, 10 Hz).
 //! - [`run`]: the real-time loop over the links: mocap → controller → allocator → setpoints,
 //!   the machine's commands, the log.
+//! - [`truth`]: a flight's true tip error from the log of the SITL it flew against (`smqt truth`).
 
 pub mod config;
 pub mod links_log;
@@ -14,3 +15,4 @@ pub mod machine;
 pub mod phase;
 pub mod reference;
 pub mod run;
+pub mod truth;

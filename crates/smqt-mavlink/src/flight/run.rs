@@ -16,7 +16,9 @@
 //! **The log** has a simulation's channels: each frame's "true" tool state is the measured one
 //! (a flight has no truth), a quadrotor's position is its joint point $x_0 + R_0 r_i$, its
 //! actual thrust `lambda` is the commanded one (no rotor telemetry), rotor fields are zero.
-//! Transitions and link counters are notes (`smqt summary` shows them).
+//! Transitions and link counters are notes (`smqt summary` shows them). The `smqt.flight`
+//! metadata record keeps the mocap clock's offset and the mission's span, so that a flight
+//! against `smqt sitl -o` gets its true tip error (`smqt truth`, [`super::truth`]).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -37,6 +39,7 @@ use super::config::Flight;
 use super::links_log::{LinksMessage, MocapLink, VehicleLink, LINKS_CHANNEL, LINKS_RATE_HZ};
 use super::machine::{Machine, Observation, Output, Phase, ReferencePlan, VehicleObservation};
 use super::reference::{at_rest, ramp};
+use super::truth::{FlightTiming, FLIGHT_METADATA};
 use crate::autopilot::{attitude_stream_request, VehicleStatus};
 use crate::link::{Framer, Link, LinkCounters, SigningKey};
 use crate::mocap::{unit_quaternion, MavlinkMocap, MocapCounters, MocapSource};
@@ -83,6 +86,9 @@ pub struct FlightReport {
     pub mocap_link: LinkCounters,
     /// The mocap decoder's counters.
     pub mocap: MocapCounters,
+    /// The log's `smqt.flight` record ([`super::truth`]): the mocap clock's offset and the
+    /// mission's first and last frame times.
+    pub timing: FlightTiming,
     /// Wall time (s).
     pub wall_s: f64,
 }
@@ -196,6 +202,8 @@ fn fly_n<const N: usize>(
     let (mut tip_error, mut tilt_deg, mut finite) = (0.0, 0.0, true);
     let (mut ticks, mut setpoint_ticks, mut late) = (0u64, 0u64, 0u64);
     let mut mission = MetricsAccumulator::new(f64::NEG_INFINITY);
+    // the fly-clock times of the mission's first and last frames (the log's `smqt.flight`)
+    let mut mission_span: Option<(f64, f64)> = None;
     let mut logged_transitions = 0usize;
     let links_every = ((f.rate_hz / LINKS_RATE_HZ).round() as u64).max(1);
     let mut next_stream_request = 0.0f64;
@@ -446,6 +454,9 @@ fn fly_n<const N: usize>(
             // the thrust ramps (machine::Output::thrust_scale): every thrust vector scaled,
             // its direction kept
             let sent = gammas.map(|g| g * out.thrust_scale);
+            // the robust layer's prediction integrates what the vehicles were sent: scaled by
+            // the ramps, nothing when not streaming
+            tick.record_sent(now, &if out.stream { sent } else { [Vec3::zeros(); N] });
             let sps = encoder.setpoints(&sent, &s.tool.attitude);
             finite = !controller_failed && sps.iter().all(|p| !p.flags.non_finite_input);
             let y = s.tool.tip_position(&d);
@@ -470,6 +481,8 @@ fn fly_n<const N: usize>(
                 Ok(frame) => {
                     if matches!(out.reference, ReferencePlan::Mission(_)) {
                         mission.push(&frame);
+                        let first = mission_span.map_or(frame.t, |(a, _)| a);
+                        mission_span = Some((first, frame.t));
                     }
                 }
                 // a non-finite output: not logged, and the machine aborts on the next tick
@@ -498,6 +511,12 @@ fn fly_n<const N: usize>(
         NoteLevel::Info,
         &format!("link mocap: {mocap_link:?}; mocap: {:?}", mocap.counters()),
     )?;
+    let timing = FlightTiming {
+        clock_offset_s: latency.clock_offset(),
+        mission_start_s: mission_span.map(|s| s.0),
+        mission_end_s: mission_span.map(|s| s.1),
+    };
+    recorder.metadata(FLIGHT_METADATA, timing.to_metadata())?;
     recorder.finish()?;
     let mission_metrics = mission.finish();
     let (outcome, abort_reason) = match machine.phase() {
@@ -522,6 +541,7 @@ fn fly_n<const N: usize>(
         links: links_c,
         mocap_link,
         mocap: mocap.counters(),
+        timing,
         wall_s,
     })
 }

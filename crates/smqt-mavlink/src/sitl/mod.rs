@@ -89,6 +89,7 @@ use smqt_sim::record::{NoteLevel, Recorder};
 use smqt_sim::scenario::RunConfig;
 
 use crate::autopilot::Autopilot;
+use crate::flight::truth::{SitlTiming, SITL_METADATA};
 use ardupilot_rules::{ArduCopterVehicle, ArduMode, ArduParams};
 use endpoint::{Counters, Endpoint};
 use mocap_out::{MocapOut, DEFAULT_MOCAP_SYSID, MOCAP_COMPONENT};
@@ -521,6 +522,12 @@ impl<const N: usize> Sitl<N> {
         }
     }
 
+    /// The SITL clock at which the plant was released from its stand, its time 0 (s; `None`
+    /// while held): a flying plant's mocap stamps are this plus the plant's time.
+    pub fn release_clock(&self) -> Option<f64> {
+        (!matches!(self.plant.phase(), Phase::Held)).then_some(self.release_clock)
+    }
+
     /// True once the plant can no longer fly (landed or crashed).
     pub fn finished(&self) -> bool {
         matches!(self.plant.phase(), Phase::Landed | Phase::Crashed(_))
@@ -563,6 +570,13 @@ fn serve_config<const N: usize>(
         .begin(&info)
         .map_err(|e| SitlError::Build(format!("log: {e}")))?;
     let report = clock::serve(&mut sitl, mode, limits, recorder, on_note);
+    // the plant's time 0 on the SITL clock: a flight's truth pairs with it (`smqt truth`)
+    let timing = SitlTiming {
+        release_clock_s: sitl.release_clock(),
+    };
+    recorder
+        .metadata(SITL_METADATA, timing.to_metadata())
+        .map_err(|e| SitlError::Build(format!("log: {e}")))?;
     recorder
         .finish()
         .map_err(|e| SitlError::Build(format!("log: {e}")))?;

@@ -194,6 +194,13 @@ impl Recorder for McapRecorder {
 
     /// Closes the queue and joins the writer thread, which ends the last chunk and writes the
     /// summary section and footer.
+    fn metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), RecordError> {
+        self.add_metadata(name, entries)
+    }
     fn finish(&mut self) -> Result<(), RecordError> {
         if self.queue.is_none() {
             return match &self.failed {

@@ -142,3 +142,22 @@ seeds_row "predict + K_o 5" "$BOTH" ""
 seeds_row "predict + K_o 5 + filter 0.5 s" "$BOTH" "$FILTER"
 seeds_row "predict + 2nd order" "$SECOND" ""
 seeds_row "predict + 2nd order + filter 0.5 s" "$SECOND" "$FILTER"
+# ... and the second order's gains with the filter (docs/ROBUST.md, "The second-order observer
+# with the filter"): what the lead buys against gusts and costs in delay margin
+echo
+echo "| K₁ (1/s) | K₂ (1/s²) | lead (s) | Fig. 5, 5 ms | s2qt-gust | s3qt-gust | Fig. 5, 30 ms | Fig. 5, 50 ms |"
+echo "|---|---|---|---|---|---|---|---|"
+"$SMQT" scenarios --toml s2qt-gust > "$TMP/g2.toml"
+"$SMQT" scenarios --toml s3qt-gust > "$TMP/g3.toml"
+set_line scenarios/s2qt-rectangle.toml "$TMP/r30.toml" "latency = 0.005" "latency = 0.030"
+set_line scenarios/s2qt-rectangle.toml "$TMP/r50.toml" "latency = 0.005" "latency = 0.050"
+for gains in "40 400 0.03" "20 300 0.03" "20 300 0.02" "20 300 0" "25 400 0.02" "25 400 0" "30 225 0.05" "30 400 0.02"; do
+  read -r k1 k2 lead <<<"$gains"
+  keys="predict = true\nobserver_gain = $k1\nobserver_integral_gain = $k2\nobserver_lead = $lead"
+  printf '| %s | %s | %s | %s | %s | %s | %s | %s |\n' "$k1" "$k2" "$lead" \
+    "$(variant scenarios/s2qt-rectangle.toml "$keys" "$FILTER" 1)" \
+    "$(variant "$TMP/g2.toml" "$keys" "$FILTER" 1)" \
+    "$(variant "$TMP/g3.toml" "$keys" "$FILTER" 1)" \
+    "$(variant "$TMP/r30.toml" "$keys" "$FILTER" 1)" \
+    "$(variant "$TMP/r50.toml" "$keys" "$FILTER" 1)"
+done

@@ -5,10 +5,11 @@
 //! a flight log without its `smqt.flight` record, or a SITL log that does not cover the mission
 //! (each message names the file and the key or the times).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use smqt_mavlink::flight::truth::{
-    mission_truth, FlightTiming, SitlTiming, Truth, FLIGHT_METADATA, SITL_METADATA,
+    mission_truth, FlightTiming, SitlTiming, Truth, TruthError, FLIGHT_METADATA, SITL_METADATA,
 };
 use smqt_sim::show_path::show;
 
@@ -75,26 +76,42 @@ fn table(t: &Truth) -> String {
         .collect()
 }
 
+/// The metadata record `name` of the log at `path`, parsed by `parse`; its absence or a bad value
+/// is bad input naming the file (`writer`: the command and the version that write it).
+fn record<T>(
+    c: &smqt_sim::mcap_log::LogContents,
+    path: &Path,
+    name: &str,
+    writer: &str,
+    parse: impl Fn(&BTreeMap<String, String>) -> Result<T, TruthError>,
+) -> Result<T, Failure> {
+    let m = c.metadata.get(name).ok_or_else(|| {
+        Failure::input(format!(
+            "{}: no `{name}` metadata: not a log of {writer}",
+            show(path)
+        ))
+    })?;
+    parse(m).map_err(|e| Failure::input(format!("{}: {e}", show(path))))
+}
+
 /// Runs `smqt truth`.
 pub fn command(flight: &Path, sitl: &Path, json: bool, quiet: bool) -> Result<u8, Failure> {
     let f = log_summary::read(flight, quiet)?;
     let s = log_summary::read(sitl, quiet)?;
-    let record = f.metadata.get(FLIGHT_METADATA).ok_or_else(|| {
-        Failure::input(format!(
-            "{}: no `{FLIGHT_METADATA}` metadata: not a log of `smqt fly`, or one written before flights kept their clock offset",
-            show(flight)
-        ))
-    })?;
-    let timing = FlightTiming::from_metadata(record)
-        .map_err(|e| Failure::input(format!("{}: {e}", show(flight))))?;
-    let sitl_record = s.metadata.get(SITL_METADATA).ok_or_else(|| {
-        Failure::input(format!(
-            "{}: no `{SITL_METADATA}` metadata: not a log of `smqt sitl -o`, or one written before SITLs kept their release clock",
-            show(sitl)
-        ))
-    })?;
-    let sitl_timing = SitlTiming::from_metadata(sitl_record)
-        .map_err(|e| Failure::input(format!("{}: {e}", show(sitl))))?;
+    let timing = record(
+        &f,
+        flight,
+        FLIGHT_METADATA,
+        "`smqt fly`, or one written before flights kept their clock offset",
+        FlightTiming::from_metadata,
+    )?;
+    let sitl_timing = record(
+        &s,
+        sitl,
+        SITL_METADATA,
+        "`smqt sitl -o`, or one written before SITLs kept their release clock",
+        SitlTiming::from_metadata,
+    )?;
     let truth = mission_truth(&f.frames, &timing, &s.frames, &sitl_timing)
         .map_err(|e| Failure::input(format!("{} against {}: {e}", show(flight), show(sitl))))?;
     if json {

@@ -332,26 +332,31 @@ def test_loss_and_delay_on_the_setpoint_links_flight_completes(tmp_path):
         assert rms < 0.01
 
 
-def robust_rectangle(tmp_path, latency_s: float, actuation_delay_s: float):
+def robust_rectangle(tmp_path, latency_s: float, actuation_delay_s: float, observer_gain: float = 0.0):
     """The built-in rectangle with the paper's gains and the robust layer's prediction
     (docs/ROBUST.md): the law acts on the state predicted over the mocap sample's age (from its
-    stamp in flight) and `actuation_delay` (the setpoint link's delay)."""
-    path = rectangle_with(tmp_path, f"rectangle-robust-{latency_s}-{actuation_delay_s}", latency_s, False)
+    stamp in flight) and `actuation_delay` (the setpoint link's delay); with `observer_gain`,
+    the disturbance observer too."""
+    path = rectangle_with(tmp_path, f"rectangle-robust-{latency_s}-{actuation_delay_s}-{observer_gain}",
+                          latency_s, False)
     path.write_text(path.read_text() + "\n[controller.robust]\npredict = true\n"
-                    f"actuation_delay = {actuation_delay_s}\n")
+                    f"actuation_delay = {actuation_delay_s}\nobserver_gain = {observer_gain}\n")
     return path
 
 
-def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes(tmp_path):
+@pytest.mark.parametrize("observer_gain", [0.0, 5.0], ids=["prediction", "prediction+observer"])
+def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes(tmp_path, observer_gain):
     """Issue #22's flight goal: the faulted flight of the test above (10 % loss and 20 ms delay
     each way on both vehicle links) with the **paper's gains** and the robust layer's prediction
     (`actuation_delay` = the relay's 20 ms): the flight completes, its measured mission tip RMS
     within 2 x the in-process run's measured RMS, and its true tip RMS (`smqt truth` on the
-    SITL's log, the issue's 3-mm goal) printed beside it (see the bounds).
+    SITL's log, the issue's 3-mm goal) printed beside it (see the bounds). With the observer
+    (K_o = 5), which takes the thrusts the vehicles applied from their attitudes (flight/run.rs):
+    before it did, the observer saw only the commanded thrusts and the flight tracked at 134 mm.
     Without the prediction the paper's gains lose the tip at 15 ms of latency
     (`test_delay_margin_of_the_paper_gains_in_process`). The reference printed beside it: the
     in-process run with the 20 ms added to its sensor latency, predicted."""
-    scenario = robust_rectangle(tmp_path, 0.005, 0.020)
+    scenario = robust_rectangle(tmp_path, 0.005, 0.020, observer_gain)
     ref = in_process(robust_rectangle(tmp_path, 0.025, 0.0))
     assert ref["tip_error_rms"] < 0.003, ref  # true tip RMS, predicted: 1.4 mm
     sitl_log, flight_log = tmp_path / "sitl.mcap", tmp_path / "flight.mcap"
@@ -378,7 +383,7 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
         assert r.returncode == 0, (r.stderr, sitl_text[-3000:])
         truth = json.loads(r.stdout)
         overruns = re.findall(r"(\d+) real-time overruns", sitl_text)
-        print(f"\n10 % loss + 20 ms delay each way, paper gains + prediction: outcome "
+        print(f"\n10 % loss + 20 ms delay each way, paper gains + prediction, K_o {observer_gain}: outcome "
               f"{report['outcome']}, mission tip RMS {rms * 1e3:.2f} mm (measured), max "
               f"{mx * 1e3:.2f} mm, {report['rate_hz']:.1f} Hz, late {report['late_ticks']}; "
               f"in-process, 25 ms latency, predicted: measured "
@@ -400,8 +405,8 @@ def test_loss_and_delay_with_the_paper_gains_and_the_prediction_flight_completes
         # prediction: 110 mm RMS at 15 ms in process, an abort at 0.3 m in flight).
         assert rms <= 2.0 * ref["tip_error_measured_rms"], (rms, ref["tip_error_measured_rms"])
         # the true (SITL plant) error, paired through the mocap clock's offset (`smqt truth`):
-        # the goal's figure. Measured 2026-12-25 on an idle 2-core machine, 11 runs: 1.54-3.47 mm,
-        # median 2.06 mm, 10 of 11 within the issue's 3 mm (the in-process reference: 1.36 mm).
+        # the goal's figure. Measured 2026-12-25 on an idle 2-core machine, 12 runs: 1.54-3.47 mm,
+        # median 2.05 mm, 11 of 12 within the issue's 3 mm (the in-process reference: 1.36 mm).
         # What is asserted is the pairing's consistency, not the goal (a CI machine's loop
         # jitter has doubled the measured figure before): the true error is below the measured
         # one over the same frames (the mocap adds its noise and a latency's lag), and 1 ms of

@@ -211,6 +211,46 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         }
     }
 
+    /// The robust layer's observer is fed apart from the ticks ([`Self::observe`];
+    /// `Robust::observe_apart`); nothing without a robust layer.
+    pub fn observe_apart(&mut self) {
+        if let Some(r) = self.robust.as_mut() {
+            r.observe_apart();
+        }
+    }
+
+    /// The observer's update on `measurement` (`Robust::observe`: its tip force low-passed by
+    /// the stack's filter, if any, like a tick's); nothing without a robust layer.
+    pub fn observe(&mut self, measurement: &Measurement) {
+        let tip_force = measurement
+            .tip_force_world
+            .map(|f| match self.tip_force_filter.as_mut() {
+                Some(filter) => filter.update(measurement.time, f),
+                None => f,
+            });
+        let model = self.controller.model();
+        if let Some(r) = self.robust.as_mut() {
+            r.observe(model, &measurement.state, measurement.time, tip_force);
+        }
+    }
+
+    /// The thrusts measured at `t` (tool frame, N; the previous measurement at `after`) into the
+    /// robust layer's history (`Robust::record_measured`); nothing without a robust layer.
+    pub fn record_measured(&mut self, after: Real, t: Real, gammas: &[Vec3; N]) {
+        let wrench = self.controller.model().wrench_of(gammas);
+        if let Some(r) = self.robust.as_mut() {
+            r.record_measured(after, t, wrench);
+        }
+    }
+
+    /// Restarts the robust layer's observer (`Robust::restart_observer`): the tool is held by a
+    /// support; nothing without a robust layer.
+    pub fn restart_observer(&mut self) {
+        if let Some(r) = self.robust.as_mut() {
+            r.restart_observer();
+        }
+    }
+
     /// The tick at time `now` (s) on a timed measurement: without a robust layer exactly
     /// [`Self::tick`] (the measured tip force fed forward when `feed_forward`); with one, the law
     /// runs on the state predicted at `now + τ_a` with the estimated external wrench

@@ -386,6 +386,31 @@ impl<const N: usize> Tick<N> {
         self.tool.record_sent(now, gammas);
     }
 
+    /// The robust layer's observer is fed apart ([`Self::observe`]), once the applied thrusts
+    /// cover a measurement's time (`smqt_core::robust::Robust::observe_apart`); nothing without
+    /// it.
+    pub fn observe_apart(&mut self) {
+        self.tool.observe_apart();
+    }
+
+    /// The observer's update on `measured` (after [`Self::observe_apart`]).
+    pub fn observe(&mut self, measured: &Measurement) {
+        self.tool.observe(measured);
+    }
+
+    /// The thrusts measured at `t` (tool frame, N; the previous measurement at `after`) into
+    /// the robust layer's history, in place of the commands recorded for `(after, t]` and before
+    /// those for later times (a flight's vehicle attitudes); nothing without it.
+    pub fn record_measured(&mut self, after: f64, t: f64, gammas: &[Vec3; N]) {
+        self.tool.record_measured(after, t, gammas);
+    }
+
+    /// Restarts the robust layer's observer: the tool is held by a support the model does not
+    /// know (`smqt_core::robust::MomentumObserver::restart`); nothing without it.
+    pub fn restart_observer(&mut self) {
+        self.tool.restart_observer();
+    }
+
     /// Whether the scenario feeds the measured tip force forward.
     pub fn feeds_tip_force_forward(&self) -> bool {
         self.tip_force_feedforward

@@ -108,6 +108,65 @@ impl WrenchHistory {
         }
     }
 
+    /// The command measured to act from `from` on, in place of every held one that starts in
+    /// `(after, from]`, keeping those that start after `from`: a flight's thrusts, measured from
+    /// the vehicles' attitudes at `from` (the previous measurement at `after`), which arrive
+    /// after the commands sent for later times. On a full ring the oldest is dropped first; a
+    /// command older than every one held then is dropped instead.
+    pub fn insert_measured(&mut self, after: Real, from: Real, wrench: Wrench) {
+        if from.is_nan() || after.is_nan() {
+            return;
+        }
+        let hi = self.started_by(from);
+        let lo = self.started_by(after).min(hi);
+        let command = Command { from, wrench };
+        if hi > lo {
+            // overwrite the first of the replaced, close the gap of the others
+            let gap = hi - lo - 1;
+            let slot = self.slot(lo);
+            if let Some(c) = self.ring.get_mut(slot) {
+                *c = command;
+            }
+            let mut k = lo + 1;
+            while k + gap < self.len {
+                let (to, src) = (self.slot(k), self.slot(k + gap));
+                if let Some(c) = self.ring.get(src).copied() {
+                    if let Some(t) = self.ring.get_mut(to) {
+                        *t = c;
+                    }
+                }
+                k += 1;
+            }
+            self.len -= gap;
+            return;
+        }
+        let mut k = lo;
+        if self.len >= HISTORY_LEN {
+            if k == 0 {
+                return;
+            }
+            self.start = self.slot(1);
+            self.len -= 1;
+            k -= 1;
+        }
+        // shift the entries k.. one place towards the newest end, then write entry k
+        let mut j = self.len;
+        while j > k {
+            let (to, src) = (self.slot(j), self.slot(j - 1));
+            if let Some(c) = self.ring.get(src).copied() {
+                if let Some(t) = self.ring.get_mut(to) {
+                    *t = c;
+                }
+            }
+            j -= 1;
+        }
+        let slot = self.slot(k);
+        if let Some(c) = self.ring.get_mut(slot) {
+            *c = command;
+        }
+        self.len += 1;
+    }
+
     /// The number of held commands that start at or before `t`: the index of the first that
     /// starts after it (0 for a `t` before all, or not a number). By bisection over the strictly
     /// increasing start times (module doc).
@@ -164,6 +223,79 @@ mod tests {
 
     fn w(x: Real) -> Wrench {
         Wrench::new(Vec3::new(x, 0.0, 0.0), Vec3::zeros())
+    }
+
+    /// A measured command replaces those since the previous measurement and keeps the later
+    /// ones (reference: the same history pushed in time order without the replaced); on a full
+    /// ring it drops the oldest, and one older than all held is dropped.
+    #[test]
+    fn a_measured_command_keeps_the_later_commands() {
+        let mut h = WrenchHistory::new();
+        for k in 0..6 {
+            h.push(0.01 * k as Real, w(k as Real));
+        }
+        // measured at 0.025, the previous measurement at 0.005: replaces 0.01 and 0.02
+        h.insert_measured(0.005, 0.025, w(10.0));
+        let mut r = WrenchHistory::new();
+        for (t, x) in [
+            (0.0, 0.0),
+            (0.025, 10.0),
+            (0.03, 3.0),
+            (0.04, 4.0),
+            (0.05, 5.0),
+        ] {
+            r.push(t, w(x));
+        }
+        assert_eq!(h.len(), r.len());
+        let same = |h: &WrenchHistory, r: &WrenchHistory| {
+            for k in 0..70 {
+                let t = 0.001 * k as Real;
+                assert_eq!(h.at(t), r.at(t), "t {t}");
+                assert_eq!(h.next_change(t, 1.0), r.next_change(t, 1.0), "t {t}");
+            }
+        };
+        same(&h, &r);
+        // nothing held in (0.025, 0.035] but 0.03: replaced; one between two held: inserted
+        h.insert_measured(0.025, 0.035, w(20.0));
+        h.insert_measured(0.035, 0.045, w(30.0));
+        let mut r = WrenchHistory::new();
+        for (t, x) in [
+            (0.0, 0.0),
+            (0.025, 10.0),
+            (0.035, 20.0),
+            (0.04, 4.0),
+            (0.045, 30.0),
+            (0.05, 5.0),
+        ] {
+            r.push(t, w(x));
+        }
+        // (0.04 starts after 0.035 and at or before 0.045: replaced too)
+        let mut r2 = WrenchHistory::new();
+        for (t, x) in [
+            (0.0, 0.0),
+            (0.025, 10.0),
+            (0.035, 20.0),
+            (0.045, 30.0),
+            (0.05, 5.0),
+        ] {
+            r2.push(t, w(x));
+        }
+        assert_ne!(h.len(), r.len());
+        assert_eq!(h.len(), r2.len());
+        same(&h, &r2);
+        let mut full = WrenchHistory::new();
+        for k in 0..HISTORY_LEN {
+            full.push(k as Real, w(k as Real));
+        }
+        full.insert_measured(-2.0, -1.0, w(-1.0));
+        assert_eq!(full.len(), HISTORY_LEN);
+        assert_eq!(full.at(0.5), w(0.0));
+        full.insert_measured(5.0, 5.5, w(55.0));
+        assert_eq!(full.len(), HISTORY_LEN);
+        assert_eq!(full.at(0.5), Wrench::zero()); // the oldest (0) dropped
+        assert_eq!(full.at(5.7), w(55.0));
+        assert_eq!(full.at(6.2), w(6.0));
+        assert_eq!(full.at(HISTORY_LEN as Real), w((HISTORY_LEN - 1) as Real));
     }
 
     #[test]

@@ -251,6 +251,8 @@ pub struct Robust {
     config: RobustConfig,
     history: WrenchHistory,
     observer: MomentumObserver,
+    /// the front end feeds the observer itself ([`Robust::observe`]); `prepare` only reads it
+    observed_apart: bool,
 }
 
 impl Robust {
@@ -262,6 +264,7 @@ impl Robust {
             history: WrenchHistory::new(),
             observer: MomentumObserver::new(config.observer_gain)
                 .with_integral(config.observer_integral_gain, config.observer_lead),
+            observed_apart: false,
         })
     }
 
@@ -305,7 +308,9 @@ impl Robust {
         let tip = tip_force_world
             .map(|f| ExternalWrench::at_tip(&d, &measured.attitude, &f))
             .unwrap_or_default();
-        let estimate = if self.config.observer_gain > 0.0 {
+        let estimate = if self.config.observer_gain > 0.0 && self.observed_apart {
+            self.observer.estimate()
+        } else if self.config.observer_gain > 0.0 {
             self.observer
                 .update(model, &self.history, measured, t_m, &tip)
         } else {
@@ -364,6 +369,47 @@ impl Robust {
     /// happened, with the thrust-direction loops' lag, rather than as commanded.
     pub fn record_applied(&mut self, t: Real, applied: Wrench) {
         self.history.push(t, applied);
+    }
+
+    /// From now on the front end feeds the observer itself ([`Self::observe`]) and
+    /// [`Self::prepare`] only reads its estimate: a front end that knows the applied thrusts
+    /// later than the measurements (a flight: the vehicles' attitudes come over their links)
+    /// observes a measurement only once the history holds the applied thrusts up to its time.
+    pub fn observe_apart(&mut self) {
+        self.observed_apart = true;
+    }
+
+    /// The observer's update on the measurement `measured` of time `t` (s) with the measured tip
+    /// force (world, N; `None` without a sensor), for a front end that observes apart
+    /// ([`Self::observe_apart`]); its estimate (zero without the observer).
+    pub fn observe<const N: usize>(
+        &mut self,
+        model: &SmqtModel<N>,
+        measured: &ToolState,
+        t: Real,
+        tip_force_world: Option<Vec3>,
+    ) -> ExternalWrench {
+        if self.config.observer_gain <= 0.0 {
+            return ExternalWrench::zero();
+        }
+        let tip = tip_force_world
+            .map(|f| ExternalWrench::at_tip(&model.tip(), &measured.attitude, &f))
+            .unwrap_or_default();
+        self.observer
+            .update(model, &self.history, measured, t, &tip)
+    }
+
+    /// The thrusts' wrench measured at `t` (tool frame; the previous measurement at `after`),
+    /// in place of the commands recorded for `(after, t]` and before those for later times
+    /// ([`WrenchHistory::insert_measured`]): a flight's vehicle attitudes, which arrive after the
+    /// commands sent since.
+    pub fn record_measured(&mut self, after: Real, t: Real, applied: Wrench) {
+        self.history.insert_measured(after, t, applied);
+    }
+
+    /// Restarts the observer ([`MomentumObserver::restart`]): the tool is held by a support.
+    pub fn restart_observer(&mut self) {
+        self.observer.restart();
     }
 
     /// Whether the law is given an estimate to compensate.

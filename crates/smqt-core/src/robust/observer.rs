@@ -64,6 +64,14 @@ impl MomentumObserver {
         self
     }
 
+    /// Forgets everything observed: the estimate is zero, and the next sample starts the observer
+    /// anew (its momentum the new $p_0$). For a front end whose tool is held by a support the
+    /// model does not know (a stand, the ground before lift-off), which the observer would
+    /// otherwise take for an external wrench and carry into the flight.
+    pub fn restart(&mut self) {
+        *self = Self::new(self.gain).with_integral(self.integral_gain, self.lead);
+    }
+
     /// The stages $(q, \int q\,dt)$ (N·s, N·s²; force world, torque tool; $\int q$ stays zero for
     /// the first-order observer): what the composite function of docs/ROBUST.md is made of.
     pub fn stages(&self) -> (Vec6, Vec6) {

@@ -6,7 +6,7 @@
 //! rate_hz = 100            # control rate (≥ 100 Hz; PX4 leaves offboard under 2 Hz)
 //! ramp_s = 2.0             # ramp from the measured rest pose to the reference, and back
 //! mission_s = 10.0         # optional: default the scenario's duration
-//! attitude_rate_hz = 100   # ATTITUDE_QUATERNION rate asked of each vehicle in preflight (0: don't)
+//! attitude_rate_hz = 100   # ATTITUDE_QUATERNION rate asked of each vehicle in preflight (0: don't; the robust layer's observer needs it)
 //! system_id = 245          # ours (and component_id = 191, onboard computer); every system id
 //!                          # (ours, the mocap's, each vehicle's) must be unique and not 0
 //! land_timeout_s = 30      # after a refused disarm: the wait for every heartbeat to say disarmed
@@ -501,18 +501,20 @@ impl Flight {
                  set it to false in the scenario",
             ));
         }
-        if let Some(r) = scenario.controller.robust.filter(|r| r.observer_gain > 0.0) {
-            // the observer integrates the thrusts as the quadrotors apply them (the simulation
-            // records them from their attitudes); a flight has only the commanded ones, and the
-            // thrust-direction loops' lag then reads as a disturbance it feeds back
+        if let Some(r) = scenario
+            .controller
+            .robust
+            .filter(|r| r.observer_gain > 0.0 && f.attitude_rate_hz == 0.0)
+        {
+            // the observer integrates the thrusts as the quadrotors apply them, which a flight
+            // measures from the vehicles' ATTITUDE_QUATERNION stream (run.rs)
             return Err(invalid(
-                "scenario",
+                "flight.attitude_rate_hz",
                 format!(
-                    "its robust layer runs the disturbance observer \
-                     (controller.robust.observer_gain = {}), which needs the thrusts as the \
-                     quadrotors apply them; a flight knows only the commanded ones, and with \
-                     those the observer destabilises the law (docs/ROBUST.md, \"Latency in \
-                     flight\"): set observer_gain = 0 (the prediction alone flies)",
+                    "0 asks for no attitude stream, but the scenario's robust layer runs the \
+                     disturbance observer (controller.robust.observer_gain = {}), which needs \
+                     the thrusts as the vehicles apply them, from their attitudes: ask for the \
+                     stream (e.g. 100) or set observer_gain = 0",
                     r.observer_gain
                 ),
             ));
@@ -704,30 +706,33 @@ thrust_curve = { kind = "hover", hover_throttle = 0.4, hover_thrust = 5.9 }
         *Flight::from_toml_source("f.toml", &bad, Path::new(".")).unwrap_err()
     }
 
-    /// A scenario whose robust layer runs the observer is refused (it needs the applied
-    /// thrusts); the prediction alone is accepted.
+    /// A scenario whose robust layer runs the observer flies with the vehicles' attitude stream
+    /// (the applied thrusts) and is refused without it, at `flight.attitude_rate_hz`.
     #[test]
-    fn an_observer_scenario_is_refused() {
+    fn an_observer_scenario_needs_the_attitude_stream() {
         let dir = std::env::temp_dir().join(format!("smqt-obs-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let mut sc = smqt_sim::scenario::builtin("s2qt-rectangle").unwrap();
-        let mut robust = smqt_core::robust::RobustConfig {
+        sc.controller.robust = Some(smqt_core::robust::RobustConfig {
             predict: true,
             observer_gain: 5.0,
             ..Default::default()
-        };
-        sc.controller.robust = Some(robust);
+        });
+        std::fs::write(dir.join("obs.toml"), sc.to_commented_toml().unwrap()).unwrap();
         let text = GOOD.replace("builtin = \"s2qt-rectangle\"", "file = \"obs.toml\"");
-        std::fs::write(dir.join("obs.toml"), sc.to_commented_toml().unwrap()).unwrap();
-        let d = *Flight::from_toml_source("f.toml", &text, &dir).unwrap_err();
-        assert_eq!(d.key_path.as_deref(), Some("scenario"), "{}", d.message);
-        assert!(d.message.contains("observer_gain = 5"), "{}", d.message);
-        robust.observer_gain = 0.0;
-        sc.controller.robust = Some(robust);
-        std::fs::write(dir.join("obs.toml"), sc.to_commented_toml().unwrap()).unwrap();
         let ok = Flight::from_toml_source("f.toml", &text, &dir);
+        let off = text.replace("rate_hz = 100", "rate_hz = 100\nattitude_rate_hz = 0");
+        let refused = Flight::from_toml_source("f.toml", &off, &dir);
         std::fs::remove_dir_all(&dir).unwrap();
         assert!(ok.is_ok(), "{:?}", ok.err());
+        let d = *refused.unwrap_err();
+        assert_eq!(
+            d.key_path.as_deref(),
+            Some("flight.attitude_rate_hz"),
+            "{}",
+            d.message
+        );
+        assert!(d.message.contains("observer_gain = 5"), "{}", d.message);
     }
 
     /// A scenario whose law feeds the tip force forward is refused: a flight measures none.

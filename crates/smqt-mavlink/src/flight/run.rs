@@ -100,7 +100,52 @@ struct VehicleState {
     last_attitude: Option<f64>,
     status: Option<VehicleStatus>,
     attitude: Option<(Rot3, Vec3)>,
+    /// the attitude's measurement time on our clock (its `time_boot_ms` through the vehicle's
+    /// [`LatencyEstimator`])
+    attitude_time: Option<f64>,
     battery_v: Option<f64>,
+}
+
+/// The last [`RECENT`] entries of something, by time: the thrust magnitudes sent (acting from
+/// send time + actuation delay) and the mocap measurements, for the observer, which takes a
+/// measurement only once the vehicles' attitudes cover its time (docs/ROBUST.md, "Latency in
+/// flight"). A fixed ring: nothing allocated in the loop.
+const RECENT: usize = 64;
+
+#[derive(Clone, Copy)]
+struct Recent<T: Copy> {
+    ring: [(f64, T); RECENT],
+    len: usize,
+    next: usize,
+}
+
+impl<T: Copy> Recent<T> {
+    fn new(fill: T) -> Self {
+        Self {
+            ring: [(f64::NEG_INFINITY, fill); RECENT],
+            len: 0,
+            next: 0,
+        }
+    }
+    fn push(&mut self, t: f64, v: T) {
+        if let Some(slot) = self.ring.get_mut(self.next) {
+            *slot = (t, v);
+        }
+        self.next = (self.next + 1) % RECENT;
+        self.len = (self.len + 1).min(RECENT);
+    }
+    /// The entries, oldest first.
+    fn iter(&self) -> impl Iterator<Item = &(f64, T)> {
+        let start = (self.next + RECENT - self.len) % RECENT;
+        (0..self.len).filter_map(move |k| self.ring.get((start + k) % RECENT))
+    }
+    /// The newest entry at or before `t`.
+    fn at(&self, t: f64) -> Option<&T> {
+        self.iter()
+            .filter(|(at, _)| *at <= t)
+            .last()
+            .map(|(_, v)| v)
+    }
 }
 
 /// Flies `flight`, recording to `recorder`; `stop` is raised by a signal (then the flight is
@@ -141,6 +186,23 @@ fn fly_n<const N: usize>(
         config.sensors.latency_steps as f64 * config.sensors.dt,
         1e-4,
     );
+    // the observer (robust layer) takes a measurement once the vehicles' attitudes, hence the
+    // thrusts they applied, cover its time; each vehicle's attitude stamp through its own
+    // estimator, the link's least latency taken as the actuation delay (a symmetric link)
+    let actuation_delay = config.robust.map_or(0.0, |r| r.actuation_delay);
+    let observing = config.robust.is_some_and(|r| r.observer_gain > 0.0);
+    if observing {
+        tick.observe_apart();
+    }
+    let mut att_latency = [LatencyEstimator::new(actuation_delay, 1e-4); N];
+    let mut sent_lambda: Recent<[f64; N]> = Recent::new([0.0; N]);
+    let mut measurements: Recent<Measurement> = Recent::new(Measurement {
+        state: ToolState::at_rest(Vec3::zeros(), Rot3::identity()),
+        time: f64::NEG_INFINITY,
+        tip_force_world: None,
+    });
+    // the time of the last thrusts measured into the history, of the last measurement observed
+    let (mut applied_until, mut observed_until) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     // read once, when the flight file was validated (config.rs): the one key read
     let key: Option<SigningKey> = flight.key.clone();
     let framer = || {
@@ -249,6 +311,9 @@ fn fly_n<const N: usize>(
                     MavMessage::ATTITUDE_QUATERNION(q) => {
                         if let Some(u) = unit_quaternion([q.q1, q.q2, q.q3, q.q4]) {
                             v.last_attitude = Some(now);
+                            v.attitude_time = Some(
+                                att_latency[i].measured_at(now, f64::from(q.time_boot_ms) * 1e-3),
+                            );
                             let w = Vec3::new(
                                 f64::from(q.rollspeed),
                                 f64::from(q.pitchspeed),
@@ -456,7 +521,35 @@ fn fly_n<const N: usize>(
             let sent = gammas.map(|g| g * out.thrust_scale);
             // the robust layer's prediction integrates what the vehicles were sent: scaled by
             // the ramps, nothing when not streaming
-            tick.record_sent(now, &if out.stream { sent } else { [Vec3::zeros(); N] });
+            let streamed = if out.stream { sent } else { [Vec3::zeros(); N] };
+            tick.record_sent(now, &streamed);
+            if observing {
+                sent_lambda.push(now + actuation_delay, streamed.map(|g| g.norm()));
+                if measured.time
+                    > measurements
+                        .iter()
+                        .last()
+                        .map_or(f64::NEG_INFINITY, |m| m.0)
+                {
+                    measurements.push(measured.time, measured);
+                }
+                if out.stream && out.thrust_scale >= 1.0 {
+                    observe_applied(
+                        &mut tick,
+                        &vehicles,
+                        &s.tool.attitude,
+                        &sent_lambda,
+                        &measurements,
+                        &mut applied_until,
+                        &mut observed_until,
+                    );
+                } else {
+                    // the tool rests on a support the model does not know (a stand, the
+                    // ground), which the observer would take for a disturbance
+                    tick.restart_observer();
+                    observed_until = measured.time;
+                }
+            }
             let sps = encoder.setpoints(&sent, &s.tool.attitude);
             finite = !controller_failed && sps.iter().all(|p| !p.flags.non_finite_input);
             let y = s.tool.tip_position(&d);
@@ -546,6 +639,43 @@ fn fly_n<const N: usize>(
     })
 }
 
+/// The thrusts the vehicles applied, $\Gamma_i = \lambda_i R_0^\top R_i e_3$ at the oldest of
+/// their latest attitudes' times (the magnitude the one sent to act then, no rotor telemetry),
+/// into the robust layer's history; then every measurement up to that time to the observer, in
+/// order (docs/ROBUST.md, "Latency in flight").
+fn observe_applied<const N: usize>(
+    tick: &mut Tick<N>,
+    vehicles: &[VehicleState; N],
+    tool_attitude: &Rot3,
+    sent_lambda: &Recent<[f64; N]>,
+    measurements: &Recent<Measurement>,
+    applied_until: &mut f64,
+    observed_until: &mut f64,
+) {
+    let mut until = f64::INFINITY;
+    for v in vehicles {
+        match v.attitude_time {
+            Some(t) if v.attitude.is_some() => until = until.min(t),
+            _ => return,
+        }
+    }
+    if until > *applied_until {
+        let lambda = sent_lambda.at(until).copied().unwrap_or([0.0; N]);
+        let applied: [Vec3; N] = core::array::from_fn(|i| {
+            let r_i = vehicles[i].attitude.map_or(Rot3::identity(), |a| a.0);
+            smqt_sim::plant::thrust_in_tool(tool_attitude, &r_i, lambda[i])
+        });
+        tick.record_measured(*applied_until, until, &applied);
+        *applied_until = until;
+    }
+    for (t, m) in measurements.iter() {
+        if *t > *observed_until && *t <= *applied_until {
+            tick.observe(m);
+            *observed_until = *t;
+        }
+    }
+}
+
 /// What a flight tick observed, for the tick's frame (module doc: what stands for what): the
 /// motion capture is both the true and the measured tool state; a quadrotor's position is its
 /// joint point $x_0 + R_0 r_i$, its attitude and rates its `ATTITUDE_QUATERNION`, its thrust the
@@ -604,6 +734,24 @@ fn observed<'a, const N: usize>(
 mod tests {
     use super::*;
     use smqt_sim::record::NullRecorder;
+
+    /// The ring keeps the last `RECENT` entries oldest first (across its wrap) and finds the
+    /// newest at or before a time (reference: a plain list of the same pushes).
+    #[test]
+    fn the_recent_ring_keeps_the_last_entries_in_order() {
+        let mut r: Recent<u32> = Recent::new(0);
+        assert_eq!(r.at(1.0), None);
+        let n = RECENT as u32 + 10;
+        for k in 0..n {
+            r.push(f64::from(k) * 0.01, k);
+        }
+        let kept: Vec<u32> = r.iter().map(|e| e.1).collect();
+        assert_eq!(kept, (10..n).collect::<Vec<_>>());
+        assert_eq!(r.at(0.205), Some(&20));
+        assert_eq!(r.at(0.2), Some(&20));
+        assert_eq!(r.at(0.05), None); // older than every entry kept
+        assert_eq!(r.at(100.0), Some(&(n - 1)));
+    }
 
     /// A flight's frame measures an S2QT's attitude error as the simulation does: the pointing
     /// error of the controlled axis, not the full rotation. Reference: a rotation of the tool

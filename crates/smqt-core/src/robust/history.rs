@@ -230,59 +230,67 @@ mod tests {
     /// ring it drops the oldest, and one older than all held is dropped.
     #[test]
     fn a_measured_command_keeps_the_later_commands() {
-        let mut h = WrenchHistory::new();
-        for k in 0..6 {
-            h.push(0.01 * k as Real, w(k as Real));
-        }
-        // measured at 0.025, the previous measurement at 0.005: replaces 0.01 and 0.02
-        h.insert_measured(0.005, 0.025, w(10.0));
-        let mut r = WrenchHistory::new();
-        for (t, x) in [
-            (0.0, 0.0),
-            (0.025, 10.0),
-            (0.03, 3.0),
-            (0.04, 4.0),
-            (0.05, 5.0),
-        ] {
-            r.push(t, w(x));
-        }
-        assert_eq!(h.len(), r.len());
+        let pushed = |entries: &[(Real, Real)]| {
+            let mut h = WrenchHistory::new();
+            for &(t, x) in entries {
+                h.push(t, w(x));
+            }
+            h
+        };
         let same = |h: &WrenchHistory, r: &WrenchHistory| {
+            assert_eq!(h.len(), r.len());
             for k in 0..70 {
                 let t = 0.001 * k as Real;
                 assert_eq!(h.at(t), r.at(t), "t {t}");
                 assert_eq!(h.next_change(t, 1.0), r.next_change(t, 1.0), "t {t}");
             }
         };
-        same(&h, &r);
-        // nothing held in (0.025, 0.035] but 0.03: replaced; one between two held: inserted
+        let mut h = pushed(&[
+            (0.0, 0.0),
+            (0.01, 1.0),
+            (0.02, 2.0),
+            (0.03, 3.0),
+            (0.04, 4.0),
+            (0.05, 5.0),
+        ]);
+        // measured at 0.025, the previous measurement at 0.005: replaces 0.01 and 0.02
+        h.insert_measured(0.005, 0.025, w(10.0));
+        same(
+            &h,
+            &pushed(&[
+                (0.0, 0.0),
+                (0.025, 10.0),
+                (0.03, 3.0),
+                (0.04, 4.0),
+                (0.05, 5.0),
+            ]),
+        );
+        // one replaced each: 0.03 by 0.035, 0.04 by 0.045; 0.05 kept
         h.insert_measured(0.025, 0.035, w(20.0));
         h.insert_measured(0.035, 0.045, w(30.0));
-        let mut r = WrenchHistory::new();
-        for (t, x) in [
-            (0.0, 0.0),
-            (0.025, 10.0),
-            (0.035, 20.0),
-            (0.04, 4.0),
-            (0.045, 30.0),
-            (0.05, 5.0),
-        ] {
-            r.push(t, w(x));
-        }
-        // (0.04 starts after 0.035 and at or before 0.045: replaced too)
-        let mut r2 = WrenchHistory::new();
-        for (t, x) in [
-            (0.0, 0.0),
-            (0.025, 10.0),
-            (0.035, 20.0),
-            (0.045, 30.0),
-            (0.05, 5.0),
-        ] {
-            r2.push(t, w(x));
-        }
-        assert_ne!(h.len(), r.len());
-        assert_eq!(h.len(), r2.len());
-        same(&h, &r2);
+        same(
+            &h,
+            &pushed(&[
+                (0.0, 0.0),
+                (0.025, 10.0),
+                (0.035, 20.0),
+                (0.045, 30.0),
+                (0.05, 5.0),
+            ]),
+        );
+        // none held in (0.045, 0.047]: inserted between two held
+        h.insert_measured(0.045, 0.047, w(40.0));
+        same(
+            &h,
+            &pushed(&[
+                (0.0, 0.0),
+                (0.025, 10.0),
+                (0.035, 20.0),
+                (0.045, 30.0),
+                (0.047, 40.0),
+                (0.05, 5.0),
+            ]),
+        );
         let mut full = WrenchHistory::new();
         for k in 0..HISTORY_LEN {
             full.push(k as Real, w(k as Real));

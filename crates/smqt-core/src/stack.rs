@@ -211,6 +211,17 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         }
     }
 
+    /// The measured tip force the controller uses (world, N): low-passed by the stack's
+    /// tip-force filter when it has one (one update per measurement), else as measured.
+    fn tip_force(&mut self, measurement: &Measurement) -> Option<Vec3> {
+        measurement
+            .tip_force_world
+            .map(|f| match self.tip_force_filter.as_mut() {
+                Some(filter) => filter.update(measurement.time, f),
+                None => f,
+            })
+    }
+
     /// The robust layer's observer is fed apart from the ticks ([`Self::observe`];
     /// `Robust::observe_apart`); nothing without a robust layer.
     pub fn observe_apart(&mut self) {
@@ -222,12 +233,7 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
     /// The observer's update on `measurement` (`Robust::observe`: its tip force low-passed by
     /// the stack's filter, if any, like a tick's); nothing without a robust layer.
     pub fn observe(&mut self, measurement: &Measurement) {
-        let tip_force = measurement
-            .tip_force_world
-            .map(|f| match self.tip_force_filter.as_mut() {
-                Some(filter) => filter.update(measurement.time, f),
-                None => f,
-            });
+        let tip_force = self.tip_force(measurement);
         let model = self.controller.model();
         if let Some(r) = self.robust.as_mut() {
             r.observe(model, &measurement.state, measurement.time, tip_force);
@@ -265,12 +271,7 @@ impl<const N: usize, C: ToolController<N>, A: Allocate<N>> ToolStack<N, C, A> {
         reference: &ToolReference,
         feed_forward: bool,
     ) -> ToolTick<N> {
-        let tip_force = measurement
-            .tip_force_world
-            .map(|f| match self.tip_force_filter.as_mut() {
-                Some(filter) => filter.update(measurement.time, f),
-                None => f,
-            });
+        let tip_force = self.tip_force(measurement);
         let fed = if feed_forward { tip_force } else { None };
         let Some(robust) = self.robust.as_mut() else {
             return self.tick(&measurement.state, reference, fed);

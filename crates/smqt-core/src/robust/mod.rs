@@ -24,7 +24,7 @@ pub mod latency;
 pub mod observer;
 pub mod predictor;
 
-use crate::{ExternalWrench, Real, SmqtModel, ToolState, Vec3, Wrench};
+use crate::{ExternalWrench, Real, Rot3, SmqtModel, ToolState, Vec3, Wrench};
 use history::{WrenchHistory, HISTORY_LEN};
 use observer::MomentumObserver;
 
@@ -304,10 +304,7 @@ impl Robust {
         } else {
             now
         };
-        let d = model.tip();
-        let tip = tip_force_world
-            .map(|f| ExternalWrench::at_tip(&d, &measured.attitude, &f))
-            .unwrap_or_default();
+        let tip = known_wrench(model, &measured.attitude, tip_force_world);
         let estimate = if self.config.observer_gain > 0.0 && self.observed_apart {
             self.observer.estimate()
         } else if self.config.observer_gain > 0.0 {
@@ -392,9 +389,7 @@ impl Robust {
         if self.config.observer_gain <= 0.0 {
             return ExternalWrench::zero();
         }
-        let tip = tip_force_world
-            .map(|f| ExternalWrench::at_tip(&model.tip(), &measured.attitude, &f))
-            .unwrap_or_default();
+        let tip = known_wrench(model, &measured.attitude, tip_force_world);
         self.observer
             .update(model, &self.history, measured, t, &tip)
     }
@@ -416,6 +411,19 @@ impl Robust {
     pub fn estimates(&self) -> bool {
         self.config.observer_gain > 0.0
     }
+}
+
+/// The known external wrench of a measured tip force (world, N) at the tool attitude
+/// `attitude`: the force at the tip and its moment about the centre of mass; zero without a
+/// force sensor.
+fn known_wrench<const N: usize>(
+    model: &SmqtModel<N>,
+    attitude: &Rot3,
+    tip_force_world: Option<Vec3>,
+) -> ExternalWrench {
+    tip_force_world
+        .map(|f| ExternalWrench::at_tip(&model.tip(), attitude, &f))
+        .unwrap_or_default()
 }
 
 /// `v` scaled down to length `max` when longer (the square root only then: an estimate inside

@@ -139,6 +139,13 @@ impl<T: Copy> Recent<T> {
         let start = (self.next + RECENT - self.len) % RECENT;
         (0..self.len).filter_map(move |k| self.ring.get((start + k) % RECENT))
     }
+    /// The newest entry's time (−∞ when empty).
+    fn newest_time(&self) -> f64 {
+        self.ring
+            .get((self.next + RECENT - 1) % RECENT)
+            .filter(|_| self.len > 0)
+            .map_or(f64::NEG_INFINITY, |e| e.0)
+    }
     /// The newest entry at or before `t`.
     fn at(&self, t: f64) -> Option<&T> {
         self.iter()
@@ -525,12 +532,7 @@ fn fly_n<const N: usize>(
             tick.record_sent(now, &streamed);
             if observing {
                 sent_lambda.push(now + actuation_delay, streamed.map(|g| g.norm()));
-                if measured.time
-                    > measurements
-                        .iter()
-                        .last()
-                        .map_or(f64::NEG_INFINITY, |m| m.0)
-                {
+                if measured.time > measurements.newest_time() {
                     measurements.push(measured.time, measured);
                 }
                 if out.stream && out.thrust_scale >= 1.0 {
@@ -741,6 +743,7 @@ mod tests {
     fn the_recent_ring_keeps_the_last_entries_in_order() {
         let mut r: Recent<u32> = Recent::new(0);
         assert_eq!(r.at(1.0), None);
+        assert_eq!(r.newest_time(), f64::NEG_INFINITY);
         let n = RECENT as u32 + 10;
         for k in 0..n {
             r.push(f64::from(k) * 0.01, k);
@@ -751,6 +754,7 @@ mod tests {
         assert_eq!(r.at(0.2), Some(&20));
         assert_eq!(r.at(0.05), None); // older than every entry kept
         assert_eq!(r.at(100.0), Some(&(n - 1)));
+        assert_eq!(r.newest_time(), f64::from(n - 1) * 0.01);
     }
 
     /// A flight's frame measures an S2QT's attitude error as the simulation does: the pointing

@@ -2,7 +2,9 @@
 # The robust layer's figures (docs/ROBUST.md, "Results"): each case run twice, same seed, with the
 # paper's law and with `[controller.robust]` added, and the tip RMS and max printed side by side.
 # "2nd order" rows: K₁ = 40 1/s, K₂ = 400 1/s², lead 30 ms; "filter 0.5 s": the measured tip force
-# low-passed (`controller.tip_force_filter = 0.5`) before the observer takes it as known.
+# low-passed (`controller.tip_force_filter = 0.5`) before the observer takes it as known; "one
+# setting": prediction, K₁ = 20 1/s, K₂ = 500 1/s², lead 30 ms and the filter (docs/ROBUST.md, "One
+# setting for every goal").
 #
 #   ./scripts/robust-figures.sh [SMQT]      # SMQT: the binary (default target/release/smqt)
 #
@@ -102,6 +104,13 @@ row "Fig. 5 rectangle, latency 0.005 s, predict + K_o 5 + filter 0.5 s" scenario
 observer_rows "K_o 5 + filter 0.5 s" "$BOTH" "$FILTER"
 row "Fig. 5 rectangle, latency 0.005 s, predict + 2nd order + filter 0.5 s" scenarios/s2qt-rectangle.toml "$SECOND" "$FILTER"
 observer_rows "2nd order + filter 0.5 s" "$SECOND" "$FILTER"
+# the one setting (docs/ROBUST.md, "One setting for every goal"): every row of the table with it
+ONE='predict = true\nobserver_gain = 20.0\nobserver_integral_gain = 500.0\nobserver_lead = 0.03'
+for lat in 0.005 0.010 0.0125 0.020 0.030 0.050; do
+  set_line scenarios/s2qt-rectangle.toml "$TMP/rect.toml" "latency = 0.005" "latency = $lat"
+  row "Fig. 5 rectangle, latency $lat s, one setting" "$TMP/rect.toml" "$ONE" "$FILTER"
+done
+observer_rows "one setting" "$ONE" "$FILTER"
 
 # docs/ROBUST.md, "The known wrench": the filter's time constant (Fig. 5 and Fig. 6, seed 1) ...
 
@@ -142,6 +151,7 @@ seeds_row "predict + K_o 5" "$BOTH" ""
 seeds_row "predict + K_o 5 + filter 0.5 s" "$BOTH" "$FILTER"
 seeds_row "predict + 2nd order" "$SECOND" ""
 seeds_row "predict + 2nd order + filter 0.5 s" "$SECOND" "$FILTER"
+seeds_row "one setting" "$ONE" "$FILTER"
 # ... and the second order's gains with the filter (docs/ROBUST.md, "The second-order observer
 # with the filter"): what the lead buys against gusts and costs in delay margin
 echo
@@ -151,7 +161,8 @@ echo "|---|---|---|---|---|---|---|---|"
 "$SMQT" scenarios --toml s3qt-gust > "$TMP/g3.toml"
 set_line scenarios/s2qt-rectangle.toml "$TMP/r30.toml" "latency = 0.005" "latency = 0.030"
 set_line scenarios/s2qt-rectangle.toml "$TMP/r50.toml" "latency = 0.005" "latency = 0.050"
-for gains in "40 400 0.03" "20 300 0.03" "20 300 0.02" "20 300 0" "25 400 0.02" "25 400 0" "30 225 0.05" "30 400 0.02"; do
+for gains in "40 400 0.03" "20 300 0.03" "20 300 0.02" "20 300 0" "25 400 0.02" "25 400 0" "30 225 0.05" "30 400 0.02" \
+  "20 400 0.03" "20 500 0.03" "20 600 0.03" "15 500 0.04" "15 600 0.03" "10 500 0.03" "20 500 0.05"; do
   read -r k1 k2 lead <<<"$gains"
   keys="predict = true\nobserver_gain = $k1\nobserver_integral_gain = $k2\nobserver_lead = $lead"
   printf '| %s | %s | %s | %s | %s | %s | %s | %s |\n' "$k1" "$k2" "$lead" \

@@ -248,7 +248,8 @@ fn s2qt_impedance_fig6() {
 /// The same holds with the second-order observer of the gust rows (K₁ = 40 1/s, K₂ = 400 1/s²,
 /// lead 30 ms), and with either when the known tip force is low-passed first
 /// (`controller.tip_force_filter = 0.5` s, docs/ROBUST.md "The known wrench": the compliance is
-/// a static figure, which a filter of unit DC gain keeps).
+/// a static figure, which a filter of unit DC gain keeps), and with the one setting
+/// ([`one_robust_setting`]).
 #[test]
 fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
     let first = smqt::core::robust::RobustConfig {
@@ -262,6 +263,9 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
         observer_lead: 0.03,
         ..first
     };
+    let mut one = scenario::builtin("s2qt-impedance").unwrap();
+    one_robust_setting(&mut one);
+    let one = one.controller.robust.unwrap();
     let cases = [
         ("K_o 5", first, None),
         ("second order", second, None),
@@ -271,6 +275,7 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
             second,
             Some(0.5),
         ),
+        ("the one setting", one, Some(0.5)),
     ];
     for (name, config, filter) in cases {
         let mut s = scenario::builtin("s2qt-impedance").unwrap();
@@ -289,6 +294,46 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
                 "{name}: compliance {c} m/N vs {law}"
             );
         }
+    }
+}
+
+/// The one robust setting of docs/ROBUST.md ("One setting for every goal"): prediction, the
+/// second-order observer K₁ = 20 1/s, K₂ = 500 1/s², lead 30 ms, the known tip force low-passed
+/// over 0.5 s.
+fn one_robust_setting(s: &mut Scenario) {
+    s.controller.robust = Some(smqt::core::robust::RobustConfig {
+        predict: true,
+        observer_gain: 20.0,
+        observer_integral_gain: 500.0,
+        observer_lead: 0.03,
+        ..Default::default()
+    });
+    s.controller.tip_force_filter = Some(0.5);
+}
+
+/// Issue #22's latency goal with the one robust setting: the Fig. 5 rectangle, the paper's gains,
+/// tip RMS ≤ 2 mm at 30 ms of sensor latency and ≤ 5 mm at 50 ms (measured 1.65 / 1.99 mm).
+/// The observer's history holds the thrusts the rotors produce (the motors' first-order lag,
+/// `smqt_core::motor::ThrustLag`): with the mixer's commands there instead, the observer took
+/// the 20-ms motor lag for a vertical disturbance, and the loop it closed through the latency
+/// grew a 3 Hz vertical oscillation (the same run: 100 mm and more).
+#[test]
+fn s2qt_rectangle_fig5_holds_30_and_50_ms_with_the_one_robust_setting() {
+    for (latency, bound) in [(0.03, 0.002), (0.05, 0.005)] {
+        let mut s = scenario::builtin("s2qt-rectangle").unwrap();
+        s.sensors.latency = latency;
+        one_robust_setting(&mut s);
+        let (r, _) = run(&s);
+        report(
+            &format!("s2qt-rectangle, latency {latency} s, one robust setting"),
+            &r,
+        );
+        assert_eq!(r.outcome, Outcome::Completed);
+        assert!(
+            r.metrics.tip_rms <= bound,
+            "latency {latency} s: tip RMS {} m > {bound} m",
+            r.metrics.tip_rms
+        );
     }
 }
 

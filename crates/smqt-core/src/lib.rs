@@ -74,6 +74,7 @@ pub mod effectiveness;
 pub mod math;
 pub mod mixer;
 pub mod model;
+pub mod motor;
 pub mod robust;
 pub mod shown;
 pub mod so3;

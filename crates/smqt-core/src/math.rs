@@ -47,6 +47,11 @@ pub fn abs(x: Real) -> Real {
 pub fn exp(x: Real) -> Real {
     libm::exp(x)
 }
+/// e^x − 1, accurate for small x.
+#[inline]
+pub fn exp_m1(x: Real) -> Real {
+    libm::expm1(x)
+}
 /// xʸ.
 #[inline]
 pub fn powf(x: Real, y: Real) -> Real {

@@ -171,6 +171,48 @@ mod tests {
     use approx::assert_relative_eq;
     use smqt_core::model::hummingbird;
 
+    /// The controller's model of the rotors (`smqt_core::motor::ThrustLag`, one λ per quadrotor)
+    /// against the plant's four rotors under the same held commands: the mean λ of each period
+    /// and the λ at its end agree to round-off (1e-12 N: the two evaluate e^x with different
+    /// libraries, libm and the platform's), also while a command saturates.
+    #[test]
+    fn the_controllers_thrust_lag_is_the_plants_rotors_summed() {
+        let model = smqt_core::SmqtModel::new(smqt_core::ModelParams::<2>::s2qt_ideal()).unwrap();
+        let params = model.params().quadrotors;
+        let start = [[1.5, 1.6, 1.4, 1.5], [2.0, 1.0, 1.2, 1.8]];
+        let mut rotors = [
+            Rotors::new(&params[0], &start[0]),
+            Rotors::new(&params[1], &start[1]),
+        ];
+        let mut lag = smqt_core::motor::ThrustLag::new(
+            &model,
+            core::array::from_fn(|i| rotors[i].thrust.iter().sum()),
+        );
+        let dt = 0.002;
+        for k in 0..200 {
+            let commands: [[Real; 4]; 2] = core::array::from_fn(|i| {
+                core::array::from_fn(|j| {
+                    2.0 + 1.5 * ((k as Real) * 0.05 + (i * 4 + j) as Real).sin()
+                        + if k > 100 { 1e3 } else { 0.0 } * (j as Real - 1.5).signum().max(0.0)
+                })
+            });
+            let mut saturated = [0.0; 2];
+            let mut mean = [0.0; 2];
+            for i in 0..2 {
+                rotors[i].set_command(&params[i], &commands[i]);
+                saturated[i] = rotors[i].command.iter().sum();
+                mean[i] = rotors[i].mean_over(&params[i], dt).iter().sum();
+                rotors[i].advance(&params[i], dt);
+            }
+            let got = lag.hold(&saturated, dt);
+            for i in 0..2 {
+                let end: Real = rotors[i].thrust.iter().sum();
+                assert_relative_eq!(got[i], mean[i], epsilon = 1e-12);
+                assert_relative_eq!(lag.thrust()[i], end, epsilon = 1e-12);
+            }
+        }
+    }
+
     #[test]
     fn closed_form_matches_effectiveness_matrix() {
         let p = hummingbird();

@@ -38,6 +38,7 @@
 //! seed: one seeded ChaCha8 stream for the sensors, fixed iteration order, single-threaded physics.
 
 use smqt_core::attitude::QuadAttitudeState;
+use smqt_core::motor::ThrustLag;
 use smqt_core::shown::{fixed, Num};
 use smqt_core::stack::{AttitudeStack, Measurement, QuadTick};
 use smqt_core::trajectory::Trajectory;
@@ -77,6 +78,9 @@ pub struct ClosedLoop<const N: usize> {
     /// The plant's tip contact force after the last step (world, N).
     contact: Vec3,
     last_quads: Option<[QuadTick; N]>,
+    /// The controller model's estimate of the thrusts the rotors produce (robust layer: the
+    /// applied thrusts' magnitudes).
+    thrust_lag: ThrustLag<N>,
     /// The first error, once a period failed: (time, message).
     halted: Option<(f64, String)>,
 }
@@ -112,6 +116,7 @@ impl<const N: usize> ClosedLoop<N> {
             end: Some(config.timing.total_steps),
             contact: Vec3::zeros(),
             last_quads: None,
+            thrust_lag: ThrustLag::new(&config.model, plant::hover_thrusts(&config.model)),
             halted: None,
             config,
         })
@@ -246,11 +251,16 @@ impl<const N: usize> ClosedLoop<N> {
             *c = q.mixer.rotor_thrusts;
         }
         if self.config.robust.is_some() {
-            // the thrusts as the quadrotors produce them, Γᵢ = λᵢ R₀ᵀ Rᵢ e₃ (their IMU attitudes,
-            // the mixer's achieved thrust), for the robust layer's history
+            // the thrusts as the quadrotors produce them, Γᵢ = λᵢ R₀ᵀ Rᵢ e₃ (their IMU attitudes;
+            // λᵢ the mixer's achieved thrust through the motors' lag, its mean over the attitude
+            // period), for the robust layer's history
+            let period = self.config.timing.dt * self.config.timing.attitude_div as f64;
+            let lambda = self
+                .thrust_lag
+                .hold(&qt.map(|q| q.mixer.achieved.thrust), period);
             let mut applied = [Vec3::zeros(); N];
-            for ((g, q), s) in applied.iter_mut().zip(qt.iter()).zip(quads.iter()) {
-                *g = plant::thrust_in_tool(tool_attitude, &s.attitude, q.mixer.achieved.thrust);
+            for (i, (g, s)) in applied.iter_mut().zip(quads.iter()).enumerate() {
+                *g = plant::thrust_in_tool(tool_attitude, &s.attitude, lambda[i]);
             }
             self.tick.record_applied(t, &applied);
         }

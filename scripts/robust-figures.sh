@@ -3,7 +3,7 @@
 # paper's law and with `[controller.robust]` added, and the tip RMS and max printed side by side.
 # "2nd order" rows: K₁ = 40 1/s, K₂ = 400 1/s², lead 30 ms; "filter 0.5 s": the measured tip force
 # low-passed (`controller.tip_force_filter = 0.5`) before the observer takes it as known; "one
-# setting": prediction, K₁ = 20 1/s, K₂ = 500 1/s², lead 30 ms and the filter (docs/ROBUST.md, "One
+# setting": prediction, K₁ = 15 1/s, K₂ = 400 1/s², lead 30 ms and the filter (docs/ROBUST.md, "One
 # setting for every goal").
 #
 #   ./scripts/robust-figures.sh [SMQT]      # SMQT: the binary (default target/release/smqt)
@@ -105,7 +105,7 @@ observer_rows "K_o 5 + filter 0.5 s" "$BOTH" "$FILTER"
 row "Fig. 5 rectangle, latency 0.005 s, predict + 2nd order + filter 0.5 s" scenarios/s2qt-rectangle.toml "$SECOND" "$FILTER"
 observer_rows "2nd order + filter 0.5 s" "$SECOND" "$FILTER"
 # the one setting (docs/ROBUST.md, "One setting for every goal"): every row of the table with it
-ONE='predict = true\nobserver_gain = 20.0\nobserver_integral_gain = 500.0\nobserver_lead = 0.03'
+ONE='predict = true\nobserver_gain = 15.0\nobserver_integral_gain = 400.0\nobserver_lead = 0.03'
 for lat in 0.005 0.010 0.0125 0.020 0.030 0.050; do
   set_line scenarios/s2qt-rectangle.toml "$TMP/rect.toml" "latency = 0.005" "latency = $lat"
   row "Fig. 5 rectangle, latency $lat s, one setting" "$TMP/rect.toml" "$ONE" "$FILTER"
@@ -162,7 +162,7 @@ echo "|---|---|---|---|---|---|---|---|"
 set_line scenarios/s2qt-rectangle.toml "$TMP/r30.toml" "latency = 0.005" "latency = 0.030"
 set_line scenarios/s2qt-rectangle.toml "$TMP/r50.toml" "latency = 0.005" "latency = 0.050"
 for gains in "40 400 0.03" "20 300 0.03" "20 300 0.02" "20 300 0" "25 400 0.02" "25 400 0" "30 225 0.05" "30 400 0.02" \
-  "20 400 0.03" "20 500 0.03" "20 600 0.03" "15 500 0.04" "15 600 0.03" "10 500 0.03" "20 500 0.05"; do
+  "15 400 0.03" "20 400 0.03" "20 500 0.03" "20 600 0.03" "15 500 0.04" "15 600 0.03" "10 500 0.03" "20 500 0.05"; do
   read -r k1 k2 lead <<<"$gains"
   keys="predict = true\nobserver_gain = $k1\nobserver_integral_gain = $k2\nobserver_lead = $lead"
   printf '| %s | %s | %s | %s | %s | %s | %s | %s |\n' "$k1" "$k2" "$lead" \

@@ -298,13 +298,13 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
 }
 
 /// The one robust setting of docs/ROBUST.md ("One setting for every goal"): prediction, the
-/// second-order observer K₁ = 20 1/s, K₂ = 500 1/s², lead 30 ms, the known tip force low-passed
+/// second-order observer K₁ = 15 1/s, K₂ = 400 1/s², lead 30 ms, the known tip force low-passed
 /// over 0.5 s.
 fn one_robust_setting(s: &mut Scenario) {
     s.controller.robust = Some(smqt::core::robust::RobustConfig {
         predict: true,
-        observer_gain: 20.0,
-        observer_integral_gain: 500.0,
+        observer_gain: 15.0,
+        observer_integral_gain: 400.0,
         observer_lead: 0.03,
         ..Default::default()
     });
@@ -312,7 +312,7 @@ fn one_robust_setting(s: &mut Scenario) {
 }
 
 /// Issue #22's latency goal with the one robust setting: the Fig. 5 rectangle, the paper's gains,
-/// tip RMS ≤ 2 mm at 30 ms of sensor latency and ≤ 5 mm at 50 ms (measured 1.65 / 1.99 mm).
+/// tip RMS ≤ 2 mm at 30 ms of sensor latency and ≤ 5 mm at 50 ms (measured 1.67 / 2.07 mm).
 /// The observer's history holds the thrusts the rotors produce (the motors' first-order lag,
 /// `smqt_core::motor::ThrustLag`): with the mixer's commands there instead, the observer took
 /// the 20-ms motor lag for a vertical disturbance, and the loop it closed through the latency

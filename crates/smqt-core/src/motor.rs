@@ -33,39 +33,55 @@ pub fn mean_thrust(f0: Real, c: Real, time_constant: Real, dt: Real) -> Real {
 }
 
 /// The thrust magnitude $\lambda_i$ (N) each quadrotor's rotors produce, from the commanded
-/// magnitudes held over each period, with the model's motor time constants (module doc).
+/// magnitudes, each held from its time until the next, with the model's motor time constants
+/// (module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ThrustLag<const N: usize> {
-    /// $\lambda_i$ at the start of the next period (N)
+    /// $\lambda_i$ at `since` (N)
     thrust: [Real; N],
+    /// the (saturated) commands held from `since` (N)
+    command: [Real; N],
+    /// the time of the last command (s)
+    since: Real,
     /// $T_i$ (s)
     time_constant: [Real; N],
 }
 
 impl<const N: usize> ThrustLag<N> {
-    /// The rotors of `model` producing `thrust` (N per quadrotor) now.
-    pub fn new(model: &SmqtModel<N>, thrust: [Real; N]) -> Self {
+    /// The rotors of `model` producing `thrust` (N per quadrotor) at `t` (s), and commanded it.
+    pub fn new(model: &SmqtModel<N>, thrust: [Real; N], t: Real) -> Self {
         Self {
             thrust,
+            command: thrust,
+            since: t,
             time_constant: core::array::from_fn(|i| {
                 model.params().quadrotors[i].motor_time_constant
             }),
         }
     }
 
-    /// The thrusts produced now (N).
-    pub fn thrust(&self) -> &[Real; N] {
-        &self.thrust
+    /// The commanded magnitudes `commands` (N, saturated) from `t` (s) on: the thrusts move to
+    /// `t` under the commands held until then. A time before the last command's counts as it.
+    pub fn command(&mut self, t: Real, commands: &[Real; N]) {
+        self.thrust = self.at(t);
+        self.command = *commands;
+        self.since = if t > self.since { t } else { self.since };
     }
 
-    /// The commanded magnitudes `commands` (N, saturated) held for the coming `dt` (s): the mean
-    /// thrust each quadrotor produces over it (its impulse over `dt`, N); the state moves to the
-    /// period's end.
-    pub fn hold(&mut self, commands: &[Real; N], dt: Real) -> [Real; N] {
+    /// The thrusts produced at `t` (N) under the commands held since the last one (a time before
+    /// it counts as it).
+    pub fn at(&self, t: Real) -> [Real; N] {
+        let s = if t > self.since { t - self.since } else { 0.0 };
         core::array::from_fn(|i| {
-            let (f0, c, tc) = (self.thrust[i], commands[i], self.time_constant[i]);
-            self.thrust[i] = thrust_after(f0, c, tc, dt);
-            mean_thrust(f0, c, tc, dt)
+            thrust_after(self.thrust[i], self.command[i], self.time_constant[i], s)
+        })
+    }
+
+    /// The mean thrusts over the `dt` (s) from the last command, if it is held that long (its
+    /// impulse over `dt`, N): what a history entry of that period holds.
+    pub fn mean_ahead(&self, dt: Real) -> [Real; N] {
+        core::array::from_fn(|i| {
+            mean_thrust(self.thrust[i], self.command[i], self.time_constant[i], dt)
         })
     }
 }

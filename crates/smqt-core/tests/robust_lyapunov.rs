@@ -303,6 +303,25 @@ fn with_the_second_order_observer_the_composite_function_never_rises() {
     );
 }
 
+/// The same proof at the one setting's gains (docs/ROBUST.md, "One setting for every goal"):
+/// K₁ = 15 1/s, K₂ = 400 1/s², lead 30 ms — an under-damped observer (damping 0.375), the
+/// composite function's $P$ and $\alpha$ from the same formulas.
+#[test]
+fn at_the_one_settings_gains_the_composite_function_never_rises() {
+    let config = RobustConfig {
+        observer_integral_gain: 400.0,
+        observer_lead: 0.03,
+        ..robust(15.0)
+    };
+    let (worst_rel, worst_tip) = fifty_starts(config, 0.030, 0.001);
+    println!("one setting: worst rise of W per period / W(0): {worst_rel:.3e}; worst final tip error {worst_tip:.3e} m");
+    assert!(
+        worst_rel < 1e-6,
+        "W rose by {worst_rel:e} of W(0) in one period"
+    );
+    assert!(worst_tip < 1e-6, "tip error {worst_tip} m after 12 s");
+}
+
 /// Outside assumption A: the same loop with the latency not predicted. At 100 ms (control period
 /// 2 ms: 50 commands in the horizon, inside the history's 62) the predicted loop still converges
 /// with W never rising; without the prediction W rises by 4.7 % of W(0) within one period (the

@@ -75,10 +75,14 @@ fn tool_attitude<const N: usize>(tick: &smqt_core::stack::ToolTick<N>) -> Rot3 {
         .map_or_else(Rot3::identity, |r| r.predicted.attitude)
 }
 
+/// The one setting of docs/ROBUST.md (prediction and the second-order observer, K₁ 15, K₂ 400,
+/// lead 30 ms): every stage of the layer runs.
 fn robust_config() -> RobustConfig {
     RobustConfig {
         predict: true,
-        observer_gain: 5.0,
+        observer_gain: 15.0,
+        observer_integral_gain: 400.0,
+        observer_lead: 0.03,
         ..RobustConfig::default()
     }
 }

@@ -187,6 +187,7 @@ mod tests {
         let mut lag = smqt_core::motor::ThrustLag::new(
             &model,
             core::array::from_fn(|i| rotors[i].thrust.iter().sum()),
+            0.0,
         );
         let dt = 0.002;
         for k in 0..200 {
@@ -204,11 +205,13 @@ mod tests {
                 mean[i] = rotors[i].mean_over(&params[i], dt).iter().sum();
                 rotors[i].advance(&params[i], dt);
             }
-            let got = lag.hold(&saturated, dt);
+            let t = k as Real * dt;
+            lag.command(t, &saturated);
+            let got = lag.mean_ahead(dt);
             for i in 0..2 {
                 let end: Real = rotors[i].thrust.iter().sum();
                 assert_relative_eq!(got[i], mean[i], epsilon = 1e-12);
-                assert_relative_eq!(lag.thrust()[i], end, epsilon = 1e-12);
+                assert_relative_eq!(lag.at(t + dt)[i], end, epsilon = 1e-12);
             }
         }
     }

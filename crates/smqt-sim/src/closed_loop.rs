@@ -116,7 +116,7 @@ impl<const N: usize> ClosedLoop<N> {
             end: Some(config.timing.total_steps),
             contact: Vec3::zeros(),
             last_quads: None,
-            thrust_lag: ThrustLag::new(&config.model, plant::hover_thrusts(&config.model)),
+            thrust_lag: ThrustLag::new(&config.model, plant::hover_thrusts(&config.model), 0.0),
             halted: None,
             config,
         })
@@ -255,9 +255,9 @@ impl<const N: usize> ClosedLoop<N> {
             // λᵢ the mixer's achieved thrust through the motors' lag, its mean over the attitude
             // period), for the robust layer's history
             let period = self.config.timing.dt * self.config.timing.attitude_div as f64;
-            let lambda = self
-                .thrust_lag
-                .hold(&qt.map(|q| q.mixer.achieved.thrust), period);
+            self.thrust_lag
+                .command(t, &qt.map(|q| q.mixer.achieved.thrust));
+            let lambda = self.thrust_lag.mean_ahead(period);
             let mut applied = [Vec3::zeros(); N];
             for (i, (g, s)) in applied.iter_mut().zip(quads.iter()).enumerate() {
                 *g = plant::thrust_in_tool(tool_attitude, &s.attitude, lambda[i]);

@@ -25,6 +25,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::MavMessage;
 use smqt_core::control::ToolReference;
+use smqt_core::motor::ThrustLag;
 use smqt_core::robust::latency::LatencyEstimator;
 use smqt_core::stack::Measurement;
 use smqt_core::trajectory::Trajectory;
@@ -202,7 +203,10 @@ fn fly_n<const N: usize>(
         tick.observe_apart();
     }
     let mut att_latency = [LatencyEstimator::new(actuation_delay, 1e-4); N];
-    let mut sent_lambda: Recent<[f64; N]> = Recent::new([0.0; N]);
+    // the thrusts the rotors produce for what was sent (the model's motor lag, docs/ROBUST.md
+    // "The applied thrusts"), and its state after each tick's command, for the observer
+    let mut sent_lag = ThrustLag::new(&config.model, [0.0; N], 0.0);
+    let mut sent_lambda: Recent<ThrustLag<N>> = Recent::new(sent_lag);
     let mut measurements: Recent<Measurement> = Recent::new(Measurement {
         state: ToolState::at_rest(Vec3::zeros(), Rot3::identity()),
         time: f64::NEG_INFINITY,
@@ -529,9 +533,18 @@ fn fly_n<const N: usize>(
             // the robust layer's prediction integrates what the vehicles were sent: scaled by
             // the ramps, nothing when not streaming
             let streamed = if out.stream { sent } else { [Vec3::zeros(); N] };
-            tick.record_sent(now, &streamed);
+            // ... as the rotors produce them: each magnitude through the motors' lag, its mean
+            // over the coming period, the direction as sent
+            let magnitudes = streamed.map(|g| g.norm());
+            sent_lag.command(now + actuation_delay, &magnitudes);
+            let produced = sent_lag.mean_ahead(period);
+            let lagged: [Vec3; N] = core::array::from_fn(|i| match magnitudes[i] {
+                n if n > 0.0 => streamed[i] * (produced[i] / n),
+                _ => Vec3::zeros(),
+            });
+            tick.record_sent(now, &lagged);
             if observing {
-                sent_lambda.push(now + actuation_delay, streamed.map(|g| g.norm()));
+                sent_lambda.push(now + actuation_delay, sent_lag);
                 if measured.time > measurements.newest_time() {
                     measurements.push(measured.time, measured);
                 }
@@ -642,14 +655,14 @@ fn fly_n<const N: usize>(
 }
 
 /// The thrusts the vehicles applied, $\Gamma_i = \lambda_i R_0^\top R_i e_3$ at the oldest of
-/// their latest attitudes' times (the magnitude the one sent to act then, no rotor telemetry),
-/// into the robust layer's history; then every measurement up to that time to the observer, in
-/// order (docs/ROBUST.md, "Latency in flight").
+/// their latest attitudes' times (the magnitude: the one sent, through the motors' lag,
+/// [`ThrustLag`]; no rotor telemetry), into the robust layer's history; then every measurement
+/// up to that time to the observer, in order (docs/ROBUST.md, "Latency in flight").
 fn observe_applied<const N: usize>(
     tick: &mut Tick<N>,
     vehicles: &[VehicleState; N],
     tool_attitude: &Rot3,
-    sent_lambda: &Recent<[f64; N]>,
+    sent_lambda: &Recent<ThrustLag<N>>,
     measurements: &Recent<Measurement>,
     applied_until: &mut f64,
     observed_until: &mut f64,
@@ -662,7 +675,7 @@ fn observe_applied<const N: usize>(
         }
     }
     if until > *applied_until {
-        let lambda = sent_lambda.at(until).copied().unwrap_or([0.0; N]);
+        let lambda = sent_lambda.at(until).map_or([0.0; N], |lag| lag.at(until));
         let applied: [Vec3; N] = core::array::from_fn(|i| {
             let r_i = vehicles[i].attitude.map_or(Rot3::identity(), |a| a.0);
             smqt_sim::plant::thrust_in_tool(tool_attitude, &r_i, lambda[i])

@@ -5,6 +5,9 @@ Each study ``X`` has a robust twin ``X-robust`` (the same base, grid and seeds, 
 their Parquet tables in OUT, Markdown tables of the two laws beside each other and the checks
 against issue #22's goals:
 
+The one setting of docs/ROBUST.md ("One setting for every goal") has its twins too:
+``s2qt-robustness-one``, ``model-mismatch-s2qt-one``, ``model-mismatch-s3qt-one``.
+
 - ``s2qt-robustness`` (and ``-robust2``, the second-order observer's twin): pass count (of the 5 noise seeds) and mean tip RMS per (gust, latency)
   cell; the goal "every latency ≤ 30 ms at every gust ≤ 4 m/s passes" with the robust law, and
   the cells where it does not (pass count, mean and largest tip RMS over the seeds);
@@ -114,8 +117,8 @@ def span(values: list[float | None], digits: int) -> str:
     return s + (" (some div.)" if len(v) < len(values) else "")
 
 
-def mismatch(out: Path, name: str) -> None:
-    paper, robust = rows(out, name), rows(out, f"{name}-robust")
+def mismatch(out: Path, name: str, twin: str | None = None) -> None:
+    paper, robust = rows(out, name), rows(out, twin or f"{name}-robust")
     groups = sorted({r.get(DAMPING) for r in paper}, key=lambda d: -1.0 if d is None else d)
     for d in groups:
         label = name if d is None else f"{name}, roll damping {d:g} N·m·s/rad"
@@ -188,16 +191,25 @@ def cone(out: Path) -> None:
 
 
 def main(out: Path) -> int:
+    # (paper study, its robust twin) -> what to print
     parts = {
-        "s2qt-robustness": lambda: robustness(out),
+        ("s2qt-robustness", "s2qt-robustness-robust"): lambda: robustness(out),
         # the second-order observer's twin (docs/ROBUST.md, "The second-order observer")
-        "s2qt-robustness-robust2": lambda: robustness(out, "s2qt-robustness-robust2"),
-        "model-mismatch-s2qt": lambda: mismatch(out, "model-mismatch-s2qt"),
-        "model-mismatch-s3qt": lambda: mismatch(out, "model-mismatch-s3qt"),
-        "cone-angle-load": lambda: cone(out),
+        ("s2qt-robustness", "s2qt-robustness-robust2"): lambda: robustness(out, "s2qt-robustness-robust2"),
+        # the one setting's twins (docs/ROBUST.md, "One setting for every goal")
+        ("s2qt-robustness", "s2qt-robustness-one"): lambda: robustness(out, "s2qt-robustness-one"),
+        ("model-mismatch-s2qt", "model-mismatch-s2qt-robust"): lambda: mismatch(out, "model-mismatch-s2qt"),
+        ("model-mismatch-s3qt", "model-mismatch-s3qt-robust"): lambda: mismatch(out, "model-mismatch-s3qt"),
+        ("model-mismatch-s2qt", "model-mismatch-s2qt-one"): lambda: mismatch(
+            out, "model-mismatch-s2qt", "model-mismatch-s2qt-one"
+        ),
+        ("model-mismatch-s3qt", "model-mismatch-s3qt-one"): lambda: mismatch(
+            out, "model-mismatch-s3qt", "model-mismatch-s3qt-one"
+        ),
+        ("cone-angle-load", "cone-angle-load-robust"): lambda: cone(out),
     }
-    for name, part in parts.items():
-        paper, twin = (name, f"{name}-robust") if not name.endswith("2") else ("s2qt-robustness", name)
+    for (paper, twin), part in parts.items():
+        name = twin
         if not (out / f"{paper}.parquet").exists() or not (out / f"{twin}.parquet").exists():
             print(f"\n## {name}: not run (no {paper}.parquet and {twin}.parquet in {out})")
             continue

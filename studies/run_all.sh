@@ -27,7 +27,7 @@ sweep() { # study name
 plot() { "$BIN" sweep-plot "$@"; }
 
 GUST='disturbances.wind.gusts[0].peak[1]'
-for s in s2qt-robustness s2qt-robustness-robust s2qt-robustness-robust2; do
+for s in s2qt-robustness s2qt-robustness-robust s2qt-robustness-robust2 s2qt-robustness-one; do
   sweep "$s"
   plot "$OUT/$s.parquet" -o "$FIG/$s-tip-rms.png" --x "$GUST" --y sensors.latency --metric tip_rms
   plot "$OUT/$s.parquet" -o "$FIG/$s-pass.png" --x "$GUST" --y sensors.latency --metric pass
@@ -35,7 +35,7 @@ done
 
 MASS=mismatch.tool_mass_scale
 COM='mismatch.tool_com_offset[2]'
-for law in "" -robust; do # the paper's law, then its robust twin (same grid and seeds)
+for law in "" -robust -one; do # the paper's law, its robust twin, the one setting (same grid and seeds)
   sweep "model-mismatch-s2qt$law"
   sweep "model-mismatch-s3qt$law"
   # the S2QT table has two roll dampings: one figure each

@@ -270,13 +270,7 @@ fn with_the_second_order_observer_the_composite_function_never_rises() {
         observer_lead: 0.03,
         ..robust(40.0)
     };
-    let (worst_rel, worst_tip) = fifty_starts(config, 0.030, 0.001);
-    println!("second order: worst rise of W per period / W(0): {worst_rel:.3e}; worst final tip error {worst_tip:.3e} m");
-    assert!(
-        worst_rel < 1e-6,
-        "W rose by {worst_rel:e} of W(0) in one period"
-    );
-    assert!(worst_tip < 1e-6, "tip error {worst_tip} m after 12 s");
+    assert_fifty_starts_converge("second order", config);
     // the observer's part is what keeps W from rising: from rest on the reference the unknown
     // wrench first pushes the tool away, so V alone rises (V(0) = 0) while W does not
     let ctrl = s3qt();
@@ -313,13 +307,22 @@ fn at_the_one_settings_gains_the_composite_function_never_rises() {
         observer_lead: 0.03,
         ..robust(15.0)
     };
+    assert_fifty_starts_converge("one setting", config);
+}
+
+/// The 50 starts of [`fifty_starts`] with `config` at 30 ms of latency: W never rises beyond
+/// round-off (1e-6 of W(0) per period) and the tip error is below 1 µm after 12 s.
+fn assert_fifty_starts_converge(name: &str, config: RobustConfig) {
     let (worst_rel, worst_tip) = fifty_starts(config, 0.030, 0.001);
-    println!("one setting: worst rise of W per period / W(0): {worst_rel:.3e}; worst final tip error {worst_tip:.3e} m");
+    println!("{name}: worst rise of W per period / W(0): {worst_rel:.3e}; worst final tip error {worst_tip:.3e} m");
     assert!(
         worst_rel < 1e-6,
-        "W rose by {worst_rel:e} of W(0) in one period"
+        "{name}: W rose by {worst_rel:e} of W(0) in one period"
     );
-    assert!(worst_tip < 1e-6, "tip error {worst_tip} m after 12 s");
+    assert!(
+        worst_tip < 1e-6,
+        "{name}: tip error {worst_tip} m after 12 s"
+    );
 }
 
 /// Outside assumption A: the same loop with the latency not predicted. At 100 ms (control period

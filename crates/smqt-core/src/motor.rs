@@ -7,8 +7,7 @@
 //! \bar f = \frac1{dt}\int_0^{dt} f\,ds = c + (f(t_0) - c)\,\frac{T}{dt}\big(1 - e^{-dt/T}\big).$$
 //! The four rotors of a quadrotor share $T$, so their sum, the thrust magnitude
 //! $\lambda = \sum_k f_k$, follows the same law with the summed command: [`ThrustLag`] keeps one
-//! $\lambda$ per quadrotor (the plant keeps the rotors, `smqt_sim::actuator::Rotors`, with the
-//! same two functions).
+//! $\lambda$ per quadrotor (the plant keeps the rotors, `smqt_sim::actuator::Rotors`).
 
 use crate::{math, Real, SmqtModel};
 

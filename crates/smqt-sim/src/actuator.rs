@@ -82,9 +82,32 @@ pub fn saturate(params: &QuadrotorParams, command: Real) -> Real {
     command.clamp(0.0, params.rotor_thrust_max)
 }
 
-/// First-order motor response held over one step, and its mean over the step: the one rule,
-/// `smqt_core::motor` (the controller's model of the rotors uses the same).
-pub use smqt_core::motor::{mean_thrust, thrust_after};
+/// First-order motor response held over one step: the thrust (N) `s` seconds after a step start
+/// with thrust `f0` and saturated command `c`, $c + (f_0 - c)e^{-s/T}$.
+///
+/// The plant's own, with the platform's $e^x$: `smqt_core::motor` has the controller's model of
+/// the same law with `libm`'s (`no_std`), which differs from it in the last bit for some
+/// arguments (−0.2, −1/12, −1/3 among the usual $-\delta/T$; not −0.05 or −0.1, the shipped
+/// presets'), so that the plant stays bit for bit what it was; the test
+/// `the_controllers_thrust_lag_is_the_plants_rotors_summed` holds the two together.
+#[inline]
+pub fn thrust_after(f0: Real, c: Real, time_constant: Real, s: Real) -> Real {
+    c + (f0 - c) * (-s / time_constant).exp()
+}
+
+/// Mean thrust (N) over a step of length `dt` of the response of [`thrust_after`]:
+/// $c + (f_0 - c)\,\frac{T}{dt}(1 - e^{-dt/T})$ (the exact impulse divided by `dt`).
+#[inline]
+pub fn mean_thrust(f0: Real, c: Real, time_constant: Real, dt: Real) -> Real {
+    let x = dt / time_constant;
+    // (1 − e^{−x})/x, with a series below 1e-6 (error O(x³))
+    let ratio = if x < 1e-6 {
+        1.0 - 0.5 * x + x * x / 6.0
+    } else {
+        -(-x).exp_m1() / x
+    };
+    c + (f0 - c) * ratio
+}
 
 /// The 4 rotors of one quadrotor: the actual thrusts and the (saturated) commands.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -156,8 +179,8 @@ mod tests {
 
     /// The controller's model of the rotors (`smqt_core::motor::ThrustLag`, one λ per quadrotor)
     /// against the plant's four rotors under the same held commands: the mean λ of each period
-    /// and the λ at its end agree to round-off (1e-12 N: one sum of four responses against the
-    /// response of the sum), also while a command saturates.
+    /// and the λ at its end agree to round-off (1e-12 N: the two evaluate e^x with different
+    /// libraries, libm and the platform's), also while a command saturates.
     #[test]
     fn the_controllers_thrust_lag_is_the_plants_rotors_summed() {
         let model = smqt_core::SmqtModel::new(smqt_core::ModelParams::<2>::s2qt_ideal()).unwrap();

@@ -263,9 +263,7 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
         observer_lead: 0.03,
         ..first
     };
-    let mut one = scenario::builtin("s2qt-impedance").unwrap();
-    one_robust_setting(&mut one);
-    let one = one.controller.robust.unwrap();
+    let one = one_robust_config();
     let cases = [
         ("K_o 5", first, None),
         ("second order", second, None),
@@ -275,7 +273,7 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
             second,
             Some(0.5),
         ),
-        ("the one setting", one, Some(0.5)),
+        ("the one setting", one, Some(ONE_TIP_FORCE_FILTER)),
     ];
     for (name, config, filter) in cases {
         let mut s = scenario::builtin("s2qt-impedance").unwrap();
@@ -297,18 +295,25 @@ fn s2qt_impedance_fig6_compliance_with_the_robust_layer() {
     }
 }
 
-/// The one robust setting of docs/ROBUST.md ("One setting for every goal"): prediction, the
-/// second-order observer K₁ = 15 1/s, K₂ = 400 1/s², lead 30 ms, the known tip force low-passed
-/// over 0.5 s.
-fn one_robust_setting(s: &mut Scenario) {
-    s.controller.robust = Some(smqt::core::robust::RobustConfig {
+/// The robust layer of the one setting of docs/ROBUST.md ("One setting for every goal"):
+/// prediction and the second-order observer K₁ = 15 1/s, K₂ = 400 1/s², lead 30 ms.
+fn one_robust_config() -> smqt::core::robust::RobustConfig {
+    smqt::core::robust::RobustConfig {
         predict: true,
         observer_gain: 15.0,
         observer_integral_gain: 400.0,
         observer_lead: 0.03,
         ..Default::default()
-    });
-    s.controller.tip_force_filter = Some(0.5);
+    }
+}
+
+/// The one setting's tip-force filter (s): the known tip force low-passed over 0.5 s.
+const ONE_TIP_FORCE_FILTER: f64 = 0.5;
+
+/// `s` with the one setting: [`one_robust_config`] and [`ONE_TIP_FORCE_FILTER`].
+fn one_robust_setting(s: &mut Scenario) {
+    s.controller.robust = Some(one_robust_config());
+    s.controller.tip_force_filter = Some(ONE_TIP_FORCE_FILTER);
 }
 
 /// Issue #22's latency goal with the one robust setting: the Fig. 5 rectangle, the paper's gains,
@@ -316,7 +321,7 @@ fn one_robust_setting(s: &mut Scenario) {
 /// The observer's history holds the thrusts the rotors produce (the motors' first-order lag,
 /// `smqt_core::motor::ThrustLag`): with the mixer's commands there instead, the observer took
 /// the 20-ms motor lag for a vertical disturbance, and the loop it closed through the latency
-/// grew a 3 Hz vertical oscillation (the same run: 100 mm and more).
+/// grew a 3 Hz vertical oscillation (the same run diverged at t = 4.2 s).
 #[test]
 fn s2qt_rectangle_fig5_holds_30_and_50_ms_with_the_one_robust_setting() {
     for (latency, bound) in [(0.03, 0.002), (0.05, 0.005)] {

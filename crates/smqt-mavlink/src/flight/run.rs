@@ -107,8 +107,8 @@ struct VehicleState {
     battery_v: Option<f64>,
 }
 
-/// The last [`RECENT`] entries of something, by time: the thrust magnitudes sent (acting from
-/// send time + actuation delay) and the mocap measurements, for the observer, which takes a
+/// The last [`RECENT`] entries of something, by time: the motors' lag states after each sent
+/// command (acting from send time + actuation delay) and the mocap measurements, for the observer, which takes a
 /// measurement only once the vehicles' attitudes cover its time (docs/ROBUST.md, "Latency in
 /// flight"). A fixed ring: nothing allocated in the loop.
 const RECENT: usize = 64;
@@ -206,7 +206,7 @@ fn fly_n<const N: usize>(
     // the thrusts the rotors produce for what was sent (the model's motor lag, docs/ROBUST.md
     // "The applied thrusts"), and its state after each tick's command, for the observer
     let mut sent_lag = ThrustLag::new(&config.model, [0.0; N], 0.0);
-    let mut sent_lambda: Recent<ThrustLag<N>> = Recent::new(sent_lag);
+    let mut sent_lags: Recent<ThrustLag<N>> = Recent::new(sent_lag);
     let mut measurements: Recent<Measurement> = Recent::new(Measurement {
         state: ToolState::at_rest(Vec3::zeros(), Rot3::identity()),
         time: f64::NEG_INFINITY,
@@ -544,7 +544,7 @@ fn fly_n<const N: usize>(
             });
             tick.record_sent(now, &lagged);
             if observing {
-                sent_lambda.push(now + actuation_delay, sent_lag);
+                sent_lags.push(now + actuation_delay, sent_lag);
                 if measured.time > measurements.newest_time() {
                     measurements.push(measured.time, measured);
                 }
@@ -553,7 +553,7 @@ fn fly_n<const N: usize>(
                         &mut tick,
                         &vehicles,
                         &s.tool.attitude,
-                        &sent_lambda,
+                        &sent_lags,
                         &measurements,
                         &mut applied_until,
                         &mut observed_until,
@@ -662,7 +662,7 @@ fn observe_applied<const N: usize>(
     tick: &mut Tick<N>,
     vehicles: &[VehicleState; N],
     tool_attitude: &Rot3,
-    sent_lambda: &Recent<ThrustLag<N>>,
+    sent_lags: &Recent<ThrustLag<N>>,
     measurements: &Recent<Measurement>,
     applied_until: &mut f64,
     observed_until: &mut f64,
@@ -675,7 +675,7 @@ fn observe_applied<const N: usize>(
         }
     }
     if until > *applied_until {
-        let lambda = sent_lambda.at(until).map_or([0.0; N], |lag| lag.at(until));
+        let lambda = sent_lags.at(until).map_or([0.0; N], |lag| lag.at(until));
         let applied: [Vec3; N] = core::array::from_fn(|i| {
             let r_i = vehicles[i].attitude.map_or(Rot3::identity(), |a| a.0);
             smqt_sim::plant::thrust_in_tool(tool_attitude, &r_i, lambda[i])
